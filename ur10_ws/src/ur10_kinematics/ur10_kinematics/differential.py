@@ -1,0 +1,109 @@
+"""Inverse differential kinematics: joint velocities for a tool twist, safe near singularities.
+
+``q_dot = J^-1 V`` (report eq 20) is exact away from singularities; near them it is replaced by
+a damped least-squares inverse whose damping is zero while the smallest singular value of J is
+above a threshold and grows smoothly (C1) as it falls below it (Nakamura / Maciejewski style):
+
+    lambda^2 = lambda_max^2 * (1 - (sigma_min / sigma_threshold)^2)^2   if sigma_min < threshold
+    q_dot    = V diag(sigma_i / (sigma_i^2 + lambda^2)) U^T twist
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ur10_kinematics.errors import InvalidInputError
+from ur10_kinematics.validation import as_finite_array
+
+DEFAULT_SIGMA_THRESHOLD = 0.04
+"""Smallest singular value of J (mixed m and rad units) below which damping starts."""
+
+DEFAULT_MAX_DAMPING = 0.04
+"""lambda_max: the damping reached at an exact singularity (same units as sigma)."""
+
+SINGULAR_RANK_TOLERANCE = 1e-6
+"""Singular values below this count as lost rank."""
+
+
+@dataclass(frozen=True)
+class DifferentialSolution:
+    """Result of :func:`solve_inverse_differential`.
+
+    Attributes:
+        q_dot: joint velocities in rad/s, shape (6,).
+        singular_values: of J, descending, shape (6,).
+        manipulability: Yoshikawa's measure sqrt(det(J J^T)) = product of singular values.
+        damping: lambda applied (0 away from singularities).
+        rank: number of singular values above SINGULAR_RANK_TOLERANCE.
+    """
+
+    q_dot: NDArray[np.float64]
+    singular_values: NDArray[np.float64]
+    manipulability: float
+    damping: float
+    rank: int
+
+    @property
+    def sigma_min(self) -> float:
+        """Smallest singular value of J."""
+        return float(self.singular_values[-1])
+
+    @property
+    def damped(self) -> bool:
+        """True when damping was applied (near a singularity)."""
+        return self.damping > 0.0
+
+    @property
+    def condition_number(self) -> float:
+        """sigma_max / sigma_min (inf at a singularity)."""
+        smin = self.sigma_min
+        return float('inf') if smin <= 0.0 else float(self.singular_values[0] / smin)
+
+
+def damping_for(sigma_min: float, sigma_threshold: float = DEFAULT_SIGMA_THRESHOLD,
+                max_damping: float = DEFAULT_MAX_DAMPING) -> float:
+    """Return lambda (>= 0) for a smallest singular value: 0 above the threshold, C1 below."""
+    if sigma_min >= sigma_threshold:
+        return 0.0
+    ratio = sigma_min / sigma_threshold
+    return float(max_damping * (1.0 - ratio * ratio))
+
+
+def solve_inverse_differential(J: ArrayLike, twist: ArrayLike,
+                               sigma_threshold: float = DEFAULT_SIGMA_THRESHOLD,
+                               max_damping: float = DEFAULT_MAX_DAMPING) -> DifferentialSolution:
+    """Return joint velocities for a desired twist, damped only near singularities.
+
+    Args:
+        J: (6, 6) geometric Jacobian of the tool point, base axes (see geometric_jacobian).
+        twist: (6,) desired ``[v; w]`` of the tool point, m/s and rad/s, base axes.
+        sigma_threshold: singular value below which damping starts (> 0).
+        max_damping: damping at an exact singularity (>= 0; 0 means
+            no damping at all, so only for analysis).
+
+    Returns:
+        A :class:`DifferentialSolution`; with zero damping its q_dot solves J q_dot = twist
+        exactly.
+
+    Raises:
+        InvalidInputError: wrong shapes, NaN / inf, or non-positive threshold.
+    """
+    Ja = as_finite_array(J, 'J', shape=(6, 6))
+    v = as_finite_array(twist, 'twist', shape=(6,))
+    if not sigma_threshold > 0.0 or not max_damping >= 0.0:
+        raise InvalidInputError(
+            f'sigma_threshold must be > 0 and max_damping >= 0, got {sigma_threshold}, '
+            f'{max_damping}')
+    U, s, Vt = np.linalg.svd(Ja)
+    lam = damping_for(float(s[-1]), sigma_threshold, max_damping)
+    if s[-1] >= sigma_threshold:
+        q_dot = Vt.T @ ((U.T @ v) / s)  # exact inverse: eq 20 unchanged
+    else:
+        gain = np.where(s > SINGULAR_RANK_TOLERANCE, s / (s * s + lam * lam), 0.0)
+        q_dot = Vt.T @ ((U.T @ v) * gain)
+    return DifferentialSolution(
+        q_dot=q_dot, singular_values=s, manipulability=float(np.prod(s)), damping=lam,
+        rank=int(np.sum(s > SINGULAR_RANK_TOLERANCE)))

@@ -1,0 +1,265 @@
+"""Shared plumbing of the ROS 2 node modules: parameters, message conversions, diagnostics.
+
+The node modules of every package (sim_node, planner_node, controller_node, recorder_node) use
+these helpers so that they stay thin shells around the numpy cores. Nothing here is used by a
+core module; this is the only module of ur10_kinematics besides sim_node that imports rclpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+import math
+import os
+import sys
+from typing import Any, TypeVar
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TwistStamped
+import numpy as np
+from numpy.typing import NDArray
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ur10_kinematics.errors import InvalidInputError, KinematicsError
+from ur10_kinematics.rotations import quaternion_from_rotation, rotation_from_quaternion
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+STALE = DiagnosticStatus.STALE
+
+
+class ConfigurationError(ValueError):
+    """A node parameter is missing, out of range or inconsistent: the node refuses to start."""
+
+
+def declare(node: Node, name: str, default: Any, description: str,
+            low: float | None = None, high: float | None = None,
+            read_only: bool = True) -> Any:
+    """Declare a parameter with a description (and numeric range) and return its value.
+
+    Args:
+        node: the node.
+        name: parameter name.
+        default: default value; its type fixes the parameter type.
+        description: what it is, with its unit.
+        low: inclusive lower bound for int / float parameters (shown by ``ros2 param
+            describe`` and enforced by rclpy).
+        high: inclusive upper bound.
+        read_only: parameters are read once at start; changing them later has no effect.
+
+    Returns:
+        The value in force (default, or the override from the command line / params file).
+
+    Raises:
+        ConfigurationError: the override is of the wrong type or out of range.
+    """
+    desc = ParameterDescriptor(name=name, description=description, read_only=read_only)
+    if low is not None and high is not None:
+        if isinstance(default, bool):
+            pass
+        elif isinstance(default, int):
+            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        elif isinstance(default, float):
+            desc.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                            to_value=float(high), step=0.0)]
+    try:
+        value = node.declare_parameter(name, default, desc).value
+    except Exception as err:  # rclpy raises several exception types for bad overrides
+        rng = f' (allowed range [{low}, {high}])' if low is not None else ''
+        raise ConfigurationError(f'parameter {name!r}: {err}{rng}') from err
+    return value
+
+
+def require(condition: bool, message: str) -> None:
+    """Raise :class:`ConfigurationError` with ``message`` unless ``condition`` holds."""
+    if not condition:
+        raise ConfigurationError(message)
+
+
+def stamp_to_seconds(stamp: TimeMsg) -> float:
+    """Return a builtin_interfaces/Time as float seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]
+                          ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """Map a JointState by name into (q, q_dot) arrays in ``joint_names`` order.
+
+    Extra joints (e.g. a gripper) are ignored; order in the message does not matter.
+
+    Returns:
+        ``(q, q_dot)`` in rad and rad/s; q_dot is None when the message has no velocities.
+
+    Raises:
+        InvalidInputError: a joint is missing or duplicated, the arrays have inconsistent
+            lengths, or a needed value is NaN / inf.
+    """
+    names = list(msg.name)
+    if len(msg.position) != len(names):
+        raise InvalidInputError(
+            f'joint_states has {len(names)} names but {len(msg.position)} positions')
+    index = {}
+    for i, n in enumerate(names):
+        if n in index:
+            raise InvalidInputError(f'joint_states names joint {n!r} twice')
+        index[n] = i
+    missing = [n for n in joint_names if n not in index]
+    if missing:
+        raise InvalidInputError(f'joint_states lacks joint(s) {missing} (got {names})')
+    idx = [index[n] for n in joint_names]
+    q = np.array([msg.position[i] for i in idx], dtype=np.float64)
+    if not np.all(np.isfinite(q)):
+        bad = [joint_names[k] for k in np.flatnonzero(~np.isfinite(q))]
+        raise InvalidInputError(f'joint_states position is NaN or inf for {bad}')
+    q_dot: NDArray[np.float64] | None = None
+    if len(msg.velocity) == len(names):
+        q_dot = np.array([msg.velocity[i] for i in idx], dtype=np.float64)
+        if not np.all(np.isfinite(q_dot)):
+            bad = [joint_names[k] for k in np.flatnonzero(~np.isfinite(q_dot))]
+            raise InvalidInputError(f'joint_states velocity is NaN or inf for {bad}')
+    elif len(msg.velocity) != 0:
+        raise InvalidInputError(
+            f'joint_states has {len(names)} names but {len(msg.velocity)} velocities')
+    return q, q_dot
+
+
+def pose_to_msg(T_base_tool: NDArray[np.float64], stamp: TimeMsg,
+                frame_id: str) -> PoseStamped:
+    """Return a PoseStamped (m, quaternion x y z w) of a (4, 4) pose in ``frame_id``."""
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    p = msg.pose.position
+    p.x, p.y, p.z = (float(v) for v in T_base_tool[:3, 3])
+    qx, qy, qz, qw = quaternion_from_rotation(T_base_tool[:3, :3])
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = float(qx), float(qy), float(qz), float(qw)
+    return msg
+
+
+def pose_from_msg(msg: PoseStamped) -> NDArray[np.float64]:
+    """Return the (4, 4) pose of a PoseStamped, validating every field.
+
+    Raises:
+        InvalidInputError: NaN / inf in the position or orientation.
+        InvalidQuaternionError: zero or non-unit quaternion (beyond 1e-3).
+    """
+    p, o = msg.pose.position, msg.pose.orientation
+    pos = np.array([p.x, p.y, p.z], dtype=np.float64)
+    if not np.all(np.isfinite(pos)):
+        raise InvalidInputError(f'pose position is not finite: {pos.tolist()}')
+    T = np.eye(4)
+    T[:3, :3] = rotation_from_quaternion([o.x, o.y, o.z, o.w])
+    T[:3, 3] = pos
+    return T
+
+
+def twist_to_msg(twist: NDArray[np.float64], stamp: TimeMsg, frame_id: str) -> TwistStamped:
+    """Return a TwistStamped of ``[v; w]`` (m/s, rad/s) expressed in ``frame_id`` axes."""
+    msg = TwistStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    lin, ang = msg.twist.linear, msg.twist.angular
+    lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = (float(v) for v in twist)
+    return msg
+
+
+def twist_from_msg(msg: TwistStamped) -> NDArray[np.float64]:
+    """Return ``[v; w]`` (6,) of a TwistStamped.
+
+    Raises:
+        InvalidInputError: NaN or inf in it.
+    """
+    lin, ang = msg.twist.linear, msg.twist.angular
+    v = np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z], dtype=np.float64)
+    if not np.all(np.isfinite(v)):
+        raise InvalidInputError(f'twist is not finite: {v.tolist()}')
+    return v
+
+
+def diagnostic_array(stamp: TimeMsg, name: str, level: int, message: str,
+                     values: dict[str, Any] | None = None,
+                     hardware_id: str = 'ur10') -> DiagnosticArray:
+    """Return a /diagnostics message with one status.
+
+    Args:
+        stamp: header stamp.
+        name: status name, conventionally ``'<node name>: <what>'``.
+        level: OK, WARN, ERROR or STALE of diagnostic_msgs/DiagnosticStatus.
+        message: a short human-readable summary.
+        values: key-value details (values are stringified; floats to 6 significant digits).
+        hardware_id: the hardware the status is about.
+    """
+    status = DiagnosticStatus()
+    status.level = bytes([level]) if isinstance(DiagnosticStatus().level, bytes) else level
+    status.name = name
+    status.message = message
+    status.hardware_id = hardware_id
+    for key, val in (values or {}).items():
+        text = f'{val:.6g}' if isinstance(val, float) else str(val)
+        status.values.append(KeyValue(key=str(key), value=text))
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp
+    arr.status.append(status)
+    return arr
+
+
+def finite_list(values: Sequence[float]) -> bool:
+    """True when every value is a finite float."""
+    return all(math.isfinite(v) for v in values)
+
+
+NodeT = TypeVar('NodeT', bound=Node)
+
+EXECUTOR_ENV = 'UR10_EXECUTOR'
+"""Environment variable choosing the executor: ``single`` (default) or ``events``."""
+
+
+def make_executor() -> Executor:
+    """Return the executor named by ``$UR10_EXECUTOR``: ``single`` (default) or ``events``.
+
+    ``single`` is rclpy's SingleThreadedExecutor; ``events`` is
+    rclpy.experimental.EventsExecutor (lower overhead per callback, still experimental).
+    """
+    choice = os.environ.get(EXECUTOR_ENV, 'single').strip().lower()
+    if choice == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    if choice not in ('', 'single'):
+        raise ConfigurationError(f'{EXECUTOR_ENV} must be single or events, got {choice!r}')
+    return SingleThreadedExecutor()
+
+
+def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int:
+    """Run a node until SIGINT / SIGTERM, the Jazzy way; return the process exit code.
+
+    A :class:`ConfigurationError` or :class:`KinematicsError` raised while constructing the
+    node is printed as one clear line and gives exit code 2 (the node refuses to start). A node
+    may ask to stop by itself by setting ``node.finished = True`` (exit code 0) or
+    ``node.exit_code``.
+    """
+    rclpy.init(args=args)
+    node: NodeT | None = None
+    code = 0
+    try:
+        node = factory()
+        executor = make_executor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, 'finished', False):
+            executor.spin_once(timeout_sec=0.1)
+        code = int(getattr(node, 'exit_code', 0))
+    except (ConfigurationError, KinematicsError) as err:
+        print(f'[ERROR] refusing to start: {err}', file=sys.stderr, flush=True)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,149 @@
+"""Kinematic simulator core: integrates commanded joint velocities like a perfect UR arm.
+
+This is what ``sim_node`` runs in place of ``ur_robot_driver``: it holds the joint state,
+accepts velocity commands (rad/s, joint order of the model), clamps them to the model's speed
+limits, stops at the position limits, and zeroes the velocity when no command arrived within
+the command timeout (like the driver's ``robot_receive_timeout``). Time is passed in
+explicitly (seconds), so the same core runs on wall time, ROS time or a lockstep clock.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ur10_kinematics.errors import InvalidInputError, JointLimitError
+from ur10_kinematics.forward import ModelLike
+from ur10_kinematics.inverse import closest_inverse_kinematics
+from ur10_kinematics.model import DHModel, get_model
+from ur10_kinematics.validation import as_finite_array
+
+DEFAULT_COMMAND_TIMEOUT = 0.1
+"""s: a command older than this no longer moves the arm (ur_robot_driver's default)."""
+
+
+@dataclass
+class StepReport:
+    """What happened in one integration step.
+
+    Attributes:
+        q: joint positions after the step, rad.
+        q_dot: joint velocities applied during the step, rad/s.
+        velocity_clamped: joints whose command exceeded the speed limit.
+        position_clamped: joints stopped at a position limit.
+        timed_out: True when the last command was older than the timeout (velocity zero).
+    """
+
+    q: NDArray[np.float64]
+    q_dot: NDArray[np.float64]
+    velocity_clamped: NDArray[np.bool_]
+    position_clamped: NDArray[np.bool_]
+    timed_out: bool
+
+
+@dataclass
+class KinematicSimulator:
+    """State and integrator of a velocity-controlled arm.
+
+    Attributes:
+        model: the arm (limits and joint order).
+        q: joint positions, rad, shape (6,).
+        command_timeout: s; after this without a command the velocity is zero.
+    """
+
+    model: DHModel
+    q: NDArray[np.float64]
+    command_timeout: float = DEFAULT_COMMAND_TIMEOUT
+    _command: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
+    _command_time: float | None = None
+    q_dot: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
+
+    @classmethod
+    def from_joint_positions(cls, q0: ArrayLike, model: ModelLike = 'report',
+                             command_timeout: float = DEFAULT_COMMAND_TIMEOUT
+                             ) -> KinematicSimulator:
+        """Start at joint positions ``q0`` (rad, model convention).
+
+        Raises:
+            InvalidInputError: q0 not 6 finite numbers, or timeout not > 0.
+            JointLimitError: q0 outside the model's position limits.
+        """
+        m = get_model(model)
+        q = as_finite_array(q0, 'initial joint positions', shape=(6,)).copy()
+        if not command_timeout > 0.0:
+            raise InvalidInputError(f'command_timeout must be > 0 s, got {command_timeout}')
+        lo, hi = m.lower_limits, m.upper_limits
+        outside = (q < lo) | (q > hi)
+        if outside.any():
+            names = [m.joint_names[i] for i in np.flatnonzero(outside)]
+            raise JointLimitError(f'initial joint positions outside the limits for {names}: '
+                                  f'{q.tolist()}')
+        return cls(model=m, q=q, command_timeout=command_timeout)
+
+    @classmethod
+    def from_tool_pose(cls, T_base_tool: ArrayLike, q_ref: ArrayLike,
+                       model: ModelLike = 'report',
+                       command_timeout: float = DEFAULT_COMMAND_TIMEOUT) -> KinematicSimulator:
+        """Start at the IK solution of ``T_base_tool`` closest to ``q_ref`` (the branch).
+
+        Raises:
+            UnreachablePoseError: the pose has no IK solution.
+        """
+        m = get_model(model)
+        q0 = closest_inverse_kinematics(T_base_tool, q_ref, m)
+        return cls.from_joint_positions(q0, m, command_timeout)
+
+    def validate_command(self, q_dot_cmd: ArrayLike) -> NDArray[np.float64]:
+        """Return the command as a (6,) array, or raise without touching the state.
+
+        Raises:
+            InvalidInputError: not 6 values, or NaN / inf among them.
+        """
+        try:
+            arr = np.asarray(q_dot_cmd, dtype=np.float64).ravel()
+        except (TypeError, ValueError) as err:
+            raise InvalidInputError(f'velocity command must be numeric: {err}') from err
+        if arr.shape != (6,):
+            raise InvalidInputError(
+                f'velocity command must hold 6 values (one per joint: '
+                f'{", ".join(self.model.joint_names)}), got {arr.shape[0]}')
+        return as_finite_array(arr, 'velocity command', shape=(6,))
+
+    def set_command(self, q_dot_cmd: ArrayLike, t: float) -> None:
+        """Accept a velocity command (rad/s) received at time ``t`` (s).
+
+        Raises:
+            InvalidInputError: see :meth:`validate_command`; the previous command stays.
+        """
+        self._command = self.validate_command(q_dot_cmd).copy()
+        self._command_time = float(t)
+
+    def step(self, t: float, dt: float) -> StepReport:
+        """Advance by ``dt`` seconds from time ``t`` holding the current command constant.
+
+        Args:
+            t: s, the time at the start of the step (checks the command's age).
+            dt: s, > 0.
+
+        Returns:
+            A :class:`StepReport`.
+        """
+        if not dt > 0.0:
+            raise InvalidInputError(f'dt must be > 0 s, got {dt}')
+        timed_out = self._command_time is None or t - self._command_time > self.command_timeout
+        cmd = np.zeros(6) if timed_out else self._command
+        vmax = self.model.velocity_limits
+        v_clamped = np.abs(cmd) > vmax
+        q_dot = np.clip(cmd, -vmax, vmax)
+        q_new = self.q + q_dot * dt
+        lo, hi = self.model.lower_limits, self.model.upper_limits
+        p_clamped = (q_new < lo) | (q_new > hi)
+        if p_clamped.any():
+            q_new = np.clip(q_new, lo, hi)
+            q_dot = np.where(p_clamped, (q_new - self.q) / dt, q_dot)
+        self.q = q_new
+        self.q_dot = q_dot
+        return StepReport(q=q_new.copy(), q_dot=q_dot.copy(), velocity_clamped=v_clamped,
+                          position_clamped=p_clamped, timed_out=bool(timed_out))
