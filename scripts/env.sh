@@ -58,7 +58,9 @@ _ur10_build() {
   fi
   local log="$UR10_WS/colcon-build.log"
   _ur10_log "building ur10_ws with colcon (log: $log)"
-  if ! (cd "$UR10_WS" && colcon build --event-handlers console_direct- ) >"$log" 2>&1; then
+  # flock: two shells building the same workspace at once would corrupt build/ and install/.
+  if ! (cd "$UR10_WS" && flock "$UR10_WS/.colcon-build.lock" \
+          colcon build --event-handlers console_direct- ) >"$log" 2>&1; then
     _ur10_log "error: colcon build failed; see $log"
     tail -n 30 "$log" >&2
     return 1

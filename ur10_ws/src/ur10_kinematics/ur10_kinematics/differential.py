@@ -97,13 +97,28 @@ def solve_inverse_differential(J: ArrayLike, twist: ArrayLike,
         raise InvalidInputError(
             f'sigma_threshold must be > 0 and max_damping >= 0, got {sigma_threshold}, '
             f'{max_damping}')
-    U, s, Vt = np.linalg.svd(Ja)
-    lam = damping_for(float(s[-1]), sigma_threshold, max_damping)
-    if s[-1] >= sigma_threshold:
-        q_dot = Vt.T @ ((U.T @ v) / s)  # exact inverse: eq 20 unchanged
-    else:
-        gain = np.where(s > SINGULAR_RANK_TOLERANCE, s / (s * s + lam * lam), 0.0)
-        q_dot = Vt.T @ ((U.T @ v) * gain)
+    q_dot, s, lam = damped_solve(Ja, v, sigma_threshold, max_damping)
     return DifferentialSolution(
         q_dot=q_dot, singular_values=s, manipulability=float(np.prod(s)), damping=lam,
         rank=int(np.sum(s > SINGULAR_RANK_TOLERANCE)))
+
+
+def damped_solve(J: NDArray[np.float64], twist: NDArray[np.float64], sigma_threshold: float,
+                 max_damping: float
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """The unchecked core of :func:`solve_inverse_differential`, for control loops.
+
+    Inputs must already be valid (6, 6) and (6,) float arrays (no checks: this runs at the
+    controller rate). Returns ``(q_dot, singular_values, damping)``.
+    """
+    s = np.asarray(np.linalg.svd(J, compute_uv=False), dtype=np.float64)
+    if s[-1] >= sigma_threshold:
+        # Well-conditioned: the exact inverse of eq 20 (an LU solve is cheaper than U, V).
+        exact = np.asarray(np.linalg.solve(J, twist), dtype=np.float64)
+        return exact, s, 0.0
+    U, s_full, Vt = np.linalg.svd(J)
+    s = np.asarray(s_full, dtype=np.float64)
+    lam = damping_for(float(s[-1]), sigma_threshold, max_damping)
+    gain = np.where(s > SINGULAR_RANK_TOLERANCE, s / (s * s + lam * lam), 0.0)
+    damped: NDArray[np.float64] = Vt.T @ ((U.T @ twist) * gain)
+    return damped, s, lam

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ur10_kinematics.errors import InvalidInputError, UnreachablePoseError
 from ur10_kinematics.forward import forward_kinematics, ModelLike
-from ur10_kinematics.model import get_model, URGeometry
+from ur10_kinematics.model import get_model, URGeometry, wrap_to_pi
 from ur10_kinematics.rotations import validate_rotation
 from ur10_kinematics.validation import as_finite_array
 
@@ -49,7 +49,9 @@ def _planar_candidates(R: NDArray[np.float64], p: NDArray[np.float64], g: URGeom
         y1 = np.array([0.0, 0.0, 1.0])
         z1 = np.array([s1, -c1, 0.0])
         c5 = max(-1.0, min(1.0, float(z6 @ z1)))
-        for q5 in (math.acos(c5), -math.acos(c5)):
+        # atan2 of |z6 x z1|, not acos(c5): acos loses sqrt(eps) ~ 1.5e-8 rad near q5 = 0 or pi.
+        a5 = math.atan2(float(np.linalg.norm(np.cross(z6, z1))), c5)
+        for q5 in (a5, -a5):
             s5 = math.sin(q5)
             if abs(s5) < _SINGULAR_EPS:
                 q6 = q6_ref  # wrist singularity: q4 and q6 turn about the same axis
@@ -138,7 +140,7 @@ def inverse_kinematics(T_base_tool: ArrayLike, model: ModelLike = 'report',
             shifted = _nearest_equivalent(q, ref, lo, hi)
             if shifted is None:
                 continue
-            if any(np.max(np.abs(shifted - s)) < 1e-7 for s in solutions):
+            if any(np.max(np.abs(wrap_to_pi(shifted - s))) < 1e-6 for s in solutions):
                 continue
             solutions.append(shifted)
     if not solutions:

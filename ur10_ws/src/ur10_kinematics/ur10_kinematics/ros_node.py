@@ -196,7 +196,9 @@ def diagnostic_array(stamp: TimeMsg, name: str, level: int, message: str,
         hardware_id: the hardware the status is about.
     """
     status = DiagnosticStatus()
-    status.level = bytes([level]) if isinstance(DiagnosticStatus().level, bytes) else level
+    # The level constants are bytes (b'\x00') in rclpy's generated messages; accept both.
+    lvl = level[0] if isinstance(level, (bytes, bytearray)) else int(level)
+    status.level = bytes([lvl]) if isinstance(DiagnosticStatus().level, bytes) else lvl
     status.name = name
     status.message = message
     status.hardware_id = hardware_id
@@ -243,7 +245,11 @@ def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int
     may ask to stop by itself by setting ``node.finished = True`` (exit code 0) or
     ``node.exit_code``.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as err:  # rcl reports bad --ros-args (e.g. a params file) this way
+        print(f'[ERROR] refusing to start: {err}', file=sys.stderr, flush=True)
+        return 2
     node: NodeT | None = None
     code = 0
     try:

@@ -12,7 +12,11 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ur10_kinematics.errors import InvalidQuaternionError, NotOrthonormalError
+from ur10_kinematics.errors import (
+    InvalidInputError,
+    InvalidQuaternionError,
+    NotOrthonormalError,
+)
 from ur10_kinematics.validation import as_finite_array
 
 ROTATION_TOLERANCE = 1e-6
@@ -272,8 +276,9 @@ def orientation_error(R_des: ArrayLike, R_act: ArrayLike) -> NDArray[np.float64]
     """
     Rd = np.asarray(R_des, dtype=float)
     Re = np.asarray(R_act, dtype=float)
-    return 0.5 * (np.cross(Re[:, 0], Rd[:, 0]) + np.cross(Re[:, 1], Rd[:, 1])
-                  + np.cross(Re[:, 2], Rd[:, 2]))
+    # sum_k a_k x b_k = vee(B A^T - A B^T): with M = Rd Re^T, eo = vee(M - M^T) / 2.
+    M = Rd @ Re.T
+    return 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
 
 
 def orientation_error_matrix_L(R_des: ArrayLike, R_act: ArrayLike) -> NDArray[np.float64]:
@@ -287,3 +292,41 @@ def orientation_error_matrix_L(R_des: ArrayLike, R_act: ArrayLike) -> NDArray[np
     # S(a) S(b) = b a^T - (a . b) I, so the sum is Re Rd^T - tr(Rd^T Re) I.
     L: NDArray[np.float64] = -0.5 * (Re @ Rd.T - float(np.trace(Rd.T @ Re)) * np.eye(3))
     return L
+
+
+EULER_CONVENTIONS = ('xyz_intrinsic', 'rpy')
+"""Euler conventions accepted by :func:`rotation_from_euler` (and config files)."""
+
+
+def rotation_from_euler(angles: ArrayLike, convention: str) -> NDArray[np.float64]:
+    """Return the rotation of three Euler angles (rad) in a named convention.
+
+    Args:
+        angles: three angles, rad.
+        convention: ``'xyz_intrinsic'`` (R = Rx Ry Rz, CoppeliaSim) or ``'rpy'``
+            (R = Rz(yaw) Ry(pitch) Rx(roll), ROS / URDF; angles given as roll, pitch, yaw).
+
+    Raises:
+        InvalidInputError: not three finite numbers, or an unknown convention.
+    """
+    a = as_finite_array(angles, f'euler angles ({convention})', shape=(3,))
+    if convention == 'xyz_intrinsic':
+        return rotation_from_euler_xyz_intrinsic(float(a[0]), float(a[1]), float(a[2]))
+    if convention == 'rpy':
+        return rotation_from_rpy(float(a[0]), float(a[1]), float(a[2]))
+    raise InvalidInputError(
+        f'unknown Euler convention {convention!r}; use one of {list(EULER_CONVENTIONS)}')
+
+
+def euler_from_rotation(R: ArrayLike, convention: str) -> NDArray[np.float64]:
+    """Return the three Euler angles (rad) of ``R`` in a named convention (see above).
+
+    Raises:
+        InvalidInputError: unknown convention.
+    """
+    if convention == 'xyz_intrinsic':
+        return euler_xyz_intrinsic_from_rotation(R)
+    if convention == 'rpy':
+        return rpy_from_rotation(R)
+    raise InvalidInputError(
+        f'unknown Euler convention {convention!r}; use one of {list(EULER_CONVENTIONS)}')

@@ -33,7 +33,8 @@ class StepReport:
         q_dot: joint velocities applied during the step, rad/s.
         velocity_clamped: joints whose command exceeded the speed limit.
         position_clamped: joints stopped at a position limit.
-        timed_out: True when the last command was older than the timeout (velocity zero).
+        timed_out: True when the command reached its timeout before the end of the step (or
+            there was none): the velocity is zero at the end of the step.
     """
 
     q: NDArray[np.float64]
@@ -123,27 +124,38 @@ class KinematicSimulator:
     def step(self, t: float, dt: float) -> StepReport:
         """Advance by ``dt`` seconds from time ``t`` holding the current command constant.
 
+        The command acts until it is ``command_timeout`` old, so a step that crosses the
+        timeout integrates only the part before it (then the arm stands still), exactly as a
+        long step made of many short ones would.
+
         Args:
-            t: s, the time at the start of the step (checks the command's age).
+            t: s, the time at the start of the step.
             dt: s, > 0.
 
         Returns:
-            A :class:`StepReport`.
+            A :class:`StepReport`; its q_dot is the velocity at the end of the step.
         """
         if not dt > 0.0:
             raise InvalidInputError(f'dt must be > 0 s, got {dt}')
-        timed_out = self._command_time is None or t - self._command_time > self.command_timeout
-        cmd = np.zeros(6) if timed_out else self._command
+        if self._command_time is None:
+            active = 0.0
+        else:
+            active = min(dt, max(0.0, self._command_time + self.command_timeout - t))
+        timed_out = active < dt
         vmax = self.model.velocity_limits
+        cmd = self._command
         v_clamped = np.abs(cmd) > vmax
-        q_dot = np.clip(cmd, -vmax, vmax)
-        q_new = self.q + q_dot * dt
+        q_dot = np.clip(cmd, -vmax, vmax) if active > 0.0 else np.zeros(6)
+        q_new = self.q + q_dot * active
         lo, hi = self.model.lower_limits, self.model.upper_limits
         p_clamped = (q_new < lo) | (q_new > hi)
         if p_clamped.any():
             q_new = np.clip(q_new, lo, hi)
-            q_dot = np.where(p_clamped, (q_new - self.q) / dt, q_dot)
+            q_dot = np.where(p_clamped, 0.0, q_dot)  # stopped at the limit
+        if timed_out:
+            q_dot = np.zeros(6)
         self.q = q_new
         self.q_dot = q_dot
-        return StepReport(q=q_new.copy(), q_dot=q_dot.copy(), velocity_clamped=v_clamped,
+        return StepReport(q=q_new.copy(), q_dot=q_dot.copy(),
+                          velocity_clamped=v_clamped if active > 0.0 else np.zeros(6, bool),
                           position_clamped=p_clamped, timed_out=bool(timed_out))

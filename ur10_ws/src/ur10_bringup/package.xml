@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ur10_bringup</name>
+  <version>0.1.0</version>
+  <description>Scenario parameter files and launch-free graph scripts that start sim_node, planner_node, controller_node and recorder_node together for the UR10 experiments.</description>
+  <maintainer email="maintainers@ur10-ws.dev">UR10 workspace maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>ur10_kinematics</exec_depend>
+  <exec_depend>ur10_planner</exec_depend>
+  <exec_depend>ur10_controller</exec_depend>
+  <exec_depend>ur10_analysis</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,26 @@
+"""ament_python package setup of ur10_bringup (scenario files and graph scripts)."""
+
+from glob import glob
+
+from setuptools import setup
+
+package_name = 'ur10_bringup'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=[package_name],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
+        ('lib/' + package_name, glob('scripts/*.sh')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='UR10 workspace maintainers',
+    maintainer_email='maintainers@ur10-ws.dev',
+    description='Scenario files and launch-free graph scripts of the UR10 workspace.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+)

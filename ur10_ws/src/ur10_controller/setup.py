@@ -1,0 +1,31 @@
+"""ament_python package setup of ur10_controller."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'ur10_controller'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='UR10 workspace maintainers',
+    maintainer_email='maintainers@ur10-ws.dev',
+    description='Eq 52 pose controller core, controller_node and the offline simulation.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'controller_node = ur10_controller.controller_node:main',
+            'offline_experiment = ur10_controller.cli:main',
+        ],
+    },
+)

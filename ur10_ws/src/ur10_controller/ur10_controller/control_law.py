@@ -1,0 +1,320 @@
+"""The report's eq 52 pose control law, singularity-robust and velocity-limited (no ROS).
+
+Per cycle, from the measured joint positions q and the desired pose, twist of the tool:
+
+    ep = p_des - p                                  (m, base axes)
+    eo = 1/2 (ne x nd + se x sd + ae x ad)          (Siciliano, rad for small errors)
+    L  = -1/2 (S(nd) S(ne) + S(sd) S(se) + S(ad) S(ae))
+    q_dot = J^-1 [ v_des + Kp ep ;  L^-1 (L^T w_des + Ko eo) ]      (eq 52)
+
+J^-1 is the damped inverse of ur10_kinematics (exact away from singularities); L^-1 is exact
+unless L is ill-conditioned (orientation error near 90 degrees), where a damped inverse keeps it
+bounded; the whole command is then scaled down uniformly (direction kept) when a joint would
+exceed its speed limit. Every cycle returns a :class:`ControlOutput` with its status.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import enum
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ur10_controller.errors import InvalidGainError
+from ur10_kinematics import (
+    DEFAULT_MAX_DAMPING,
+    DEFAULT_SIGMA_THRESHOLD,
+    DHModel,
+    forward_kinematics_and_jacobian,
+    get_model,
+    KinematicsError,
+    validate_rotation,
+)
+from ur10_kinematics.differential import damped_solve
+from ur10_kinematics.validation import as_finite_array
+
+L_CONDITION_LIMIT = 1e3
+"""Condition number of L above which L^-1 is replaced by a damped inverse."""
+
+L_DAMPING = 1e-2
+"""Damping used for L^-1 when L is ill-conditioned."""
+
+
+class CycleStatus(enum.Enum):
+    """What one control cycle did (the most severe condition wins)."""
+
+    OK = 'ok'
+    DAMPED = 'damped'          # near a singularity: damping on J^-1 (see sigma_min)
+    SATURATED = 'saturated'    # command scaled down to respect joint speed limits
+    HOLDING = 'holding'        # desired input stale: holding the last desired pose
+    NO_DESIRED = 'no_desired'  # no desired pose received yet: zero velocity
+    INPUT_STALE = 'input_stale'      # joint states too old: zero velocity
+    INPUT_INVALID = 'input_invalid'  # joint states or desired input invalid: zero velocity
+
+
+def gain_matrix(gain: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Return a (3, 3) gain matrix from a scalar, a 3-vector (diagonal) or a 3x3 matrix.
+
+    Raises:
+        InvalidGainError: non-finite, wrong shape, or not positive semi-definite (a negative
+            gain makes the error grow).
+    """
+    try:
+        g = np.asarray(gain, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InvalidGainError(f'{name} must be numeric, got {gain!r}') from err
+    if g.shape == ():
+        g = float(g) * np.eye(3)
+    elif g.shape == (3,):
+        g = np.diag(g)
+    elif g.shape == (9,):
+        g = g.reshape(3, 3)
+    if g.shape != (3, 3):
+        raise InvalidGainError(f'{name} must be a scalar, 3 values or a 3x3 matrix, got '
+                               f'shape {np.shape(gain)}')
+    if not np.all(np.isfinite(g)):
+        raise InvalidGainError(f'{name} contains NaN or inf: {g.tolist()}')
+    eig = np.linalg.eigvalsh(0.5 * (g + g.T))
+    if eig.min() < 0.0:
+        raise InvalidGainError(f'{name} must be positive (semi-)definite; its symmetric part has '
+                               f'eigenvalue {eig.min():.3g} < 0: the error would grow')
+    return g
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of the control law.
+
+    Attributes:
+        Kp: (3, 3) position gain, 1/s.
+        Ko: (3, 3) orientation gain, 1/s.
+        model: the kinematic model (limits and preset).
+        sigma_threshold: smallest singular value of J below which damping starts.
+        max_damping: damping reached at an exact singularity.
+        velocity_scale: fraction (0, 1] of the model's joint speed limits the command may use.
+        use_damping: False gives the plain eq 52 (J^-1 by SVD, no damping): for comparisons
+            only, it blows up at singularities.
+        enforce_velocity_limits: False leaves q_dot unscaled (for comparisons only).
+    """
+
+    Kp: NDArray[np.float64] = field(default_factory=lambda: 0.5 * np.eye(3))
+    Ko: NDArray[np.float64] = field(default_factory=lambda: 1.0 * np.eye(3))
+    model: DHModel = field(default_factory=lambda: get_model('report'))
+    sigma_threshold: float = DEFAULT_SIGMA_THRESHOLD
+    max_damping: float = DEFAULT_MAX_DAMPING
+    velocity_scale: float = 1.0
+    use_damping: bool = True
+    enforce_velocity_limits: bool = True
+
+    @classmethod
+    def create(cls, Kp: ArrayLike = 0.5, Ko: ArrayLike = 1.0, model: str | DHModel = 'report',
+               sigma_threshold: float = DEFAULT_SIGMA_THRESHOLD,
+               max_damping: float = DEFAULT_MAX_DAMPING, velocity_scale: float = 1.0,
+               use_damping: bool = True,
+               enforce_velocity_limits: bool = True) -> ControllerConfig:
+        """Build and validate a configuration (gains as scalars, 3-vectors or 3x3).
+
+        Raises:
+            InvalidGainError: bad gains or limits.
+            UnknownModelError: unknown model preset.
+        """
+        if not (math.isfinite(sigma_threshold) and sigma_threshold > 0.0):
+            raise InvalidGainError(f'sigma_threshold must be > 0, got {sigma_threshold}')
+        if not (math.isfinite(max_damping) and max_damping >= 0.0):
+            raise InvalidGainError(f'max_damping must be >= 0, got {max_damping}')
+        if not (math.isfinite(velocity_scale) and 0.0 < velocity_scale <= 1.0):
+            raise InvalidGainError(f'velocity_scale must be in (0, 1], got {velocity_scale}')
+        return cls(Kp=gain_matrix(Kp, 'Kp'), Ko=gain_matrix(Ko, 'Ko'), model=get_model(model),
+                   sigma_threshold=float(sigma_threshold), max_damping=float(max_damping),
+                   velocity_scale=float(velocity_scale), use_damping=use_damping,
+                   enforce_velocity_limits=enforce_velocity_limits)
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Result of one control cycle.
+
+    Attributes:
+        q_dot: joint velocity command, rad/s, (6,), model joint order. Zero when the status
+            is NO_DESIRED, INPUT_STALE or INPUT_INVALID.
+        status: the cycle's :class:`CycleStatus`.
+        T_base_tool: (4, 4) actual tool pose (None if q was invalid).
+        ep: (3,) position error, m, base axes.
+        eo: (3,) orientation error (Siciliano), base axes.
+        sigma_min: smallest singular value of J (nan if not computed).
+        damping: damping applied on J^-1.
+        scale: factor (<= 1) applied to respect speed limits.
+        L_damped: True when L was ill-conditioned and inverted with damping.
+        message: human-readable reason for a non-OK status.
+    """
+
+    q_dot: NDArray[np.float64]
+    status: CycleStatus
+    T_base_tool: NDArray[np.float64] | None = None
+    ep: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+    eo: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+    sigma_min: float = math.nan
+    damping: float = 0.0
+    scale: float = 1.0
+    L_damped: bool = False
+    message: str = ''
+
+
+def invert_L(L: NDArray[np.float64], cos_error: float) -> tuple[NDArray[np.float64], bool]:
+    """Return ``(L^-1, damped)`` for the orientation-error matrix L.
+
+    For an orientation error of angle theta, L has singular value |cos theta| along the error
+    axis and cos(theta / 2) twice across it, so ``cos_error = cos theta`` tells directly how
+    well-conditioned L is: below 1 / L_CONDITION_LIMIT a damped inverse replaces L^-1.
+    """
+    if abs(cos_error) * L_CONDITION_LIMIT > 1.0:
+        exact = np.asarray(np.linalg.inv(L), dtype=np.float64)
+        return exact, False
+    Linv: NDArray[np.float64] = np.linalg.solve(L.T @ L + L_DAMPING ** 2 * np.eye(3), L.T)
+    return Linv, True
+
+
+def pose_control_law(q: NDArray[np.float64], p_des: NDArray[np.float64],
+                     R_des: NDArray[np.float64], v_des: NDArray[np.float64],
+                     w_des: NDArray[np.float64], config: ControllerConfig,
+                     status_if_ok: CycleStatus = CycleStatus.OK) -> ControlOutput:
+    """Compute eq 52 for one cycle.
+
+    Args:
+        q: (6,) measured joint positions, rad, model convention.
+        p_des: (3,) desired tool position, m, base frame.
+        R_des: (3, 3) desired tool orientation in the base frame.
+        v_des: (3,) desired linear velocity of the tool, m/s, base axes.
+        w_des: (3,) desired angular velocity of the tool, rad/s, base axes.
+        config: gains, damping and limits.
+        status_if_ok: status to report when nothing else applies (HOLDING when the caller
+            is holding a stale desired pose).
+
+    Returns:
+        The :class:`ControlOutput` (q_dot bounded by the speed limits).
+    """
+    T_base_tool, J_base = forward_kinematics_and_jacobian(q, config.model)
+    R_act = T_base_tool[:3, :3]
+    ep = p_des - T_base_tool[:3, 3]
+    # eo and L from M = R_des R_act^T (see ur10_kinematics.rotations): one 3x3 product.
+    M = R_des @ R_act.T
+    eo = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    trace = float(M[0, 0] + M[1, 1] + M[2, 2])
+    L = 0.5 * (trace * np.eye(3) - M.T)
+    Linv, L_damped = invert_L(L, 0.5 * (trace - 1.0))
+    twist = np.empty(6)
+    twist[:3] = v_des + config.Kp @ ep
+    twist[3:] = Linv @ (L.T @ w_des + config.Ko @ eo)
+    if config.use_damping:
+        q_dot, s, lam = damped_solve(J_base, twist, config.sigma_threshold, config.max_damping)
+    else:
+        q_dot, s, lam = damped_solve(J_base, twist, 1e-300, 0.0)
+    limits = config.model.velocity_limits * config.velocity_scale
+    peak = float(np.max(np.abs(q_dot) / limits))
+    scale = 1.0 if peak <= 1.0 or not config.enforce_velocity_limits else 1.0 / peak
+    if scale < 1.0:
+        q_dot = q_dot * scale  # uniform scaling keeps the direction of the twist
+        status = CycleStatus.SATURATED
+    elif lam > 0.0:
+        status = CycleStatus.DAMPED
+    else:
+        status = status_if_ok
+    return ControlOutput(q_dot=q_dot, status=status, T_base_tool=T_base_tool, ep=ep, eo=eo,
+                         sigma_min=float(s[-1]), damping=lam, scale=scale, L_damped=L_damped)
+
+
+def zero_output(status: CycleStatus, message: str) -> ControlOutput:
+    """Return a zero-velocity output with a status and the reason."""
+    return ControlOutput(q_dot=np.zeros(6), status=status, message=message)
+
+
+class PoseController:
+    """Eq 52 with the input handling of a real controller: stale, missing or invalid input.
+
+    Feed it the desired state as it arrives (:meth:`set_desired`) and call :meth:`update` for
+    every joint-state measurement; times are seconds on one clock (wall or sim time).
+
+    Safe behaviour, by input condition:
+
+    * no desired pose received yet: zero joint velocity (status NO_DESIRED);
+    * desired input older than ``desired_timeout``: hold the last valid desired pose with zero
+      feed-forward twist, i.e. feedback only (status HOLDING), so the arm settles where it was
+      told to be instead of stopping with an error;
+    * joint positions NaN / inf / wrong length: zero velocity (INPUT_INVALID);
+    * a desired pose or twist that is invalid is refused (the previous one stays in force).
+    """
+
+    def __init__(self, config: ControllerConfig, desired_timeout: float = 0.1) -> None:
+        """Create the controller.
+
+        Args:
+            config: law parameters.
+            desired_timeout: s; desired input older than this is stale (> 0).
+
+        Raises:
+            InvalidGainError: desired_timeout not > 0.
+        """
+        if not (math.isfinite(desired_timeout) and desired_timeout > 0.0):
+            raise InvalidGainError(f'desired_timeout must be > 0 s, got {desired_timeout}')
+        self.config = config
+        self.desired_timeout = float(desired_timeout)
+        self._p_des: NDArray[np.float64] | None = None
+        self._R_des: NDArray[np.float64] | None = None
+        self._twist_des: NDArray[np.float64] = np.zeros(6)
+        self._t_des = -math.inf
+
+    @property
+    def twist_des(self) -> NDArray[np.float64]:
+        """The feed-forward twist in force, ``[v; w]`` (m/s, rad/s, base axes)."""
+        return np.array(self._twist_des, dtype=np.float64)
+
+    @property
+    def has_desired(self) -> bool:
+        """True once a valid desired pose has been received."""
+        return self._p_des is not None
+
+    def set_desired(self, t: float, T_base_des: ArrayLike,
+                    twist_des: ArrayLike | None = None) -> None:
+        """Store the desired tool pose and twist received at time ``t`` (s).
+
+        Args:
+            t: s, reception time (on the clock passed to :meth:`update`).
+            T_base_des: (4, 4) desired tool pose in the base frame.
+            twist_des: (6,) desired ``[v; w]`` (m/s, rad/s, base axes); None = zero.
+
+        Raises:
+            InvalidInputError: shape or NaN problems; NotOrthonormalError for a bad rotation.
+                The previously stored desired state is kept.
+        """
+        T = as_finite_array(T_base_des, 'desired pose', shape=(4, 4))
+        R = validate_rotation(T[:3, :3], 'desired orientation', tolerance=1e-6)
+        tw = np.zeros(6) if twist_des is None else as_finite_array(
+            twist_des, 'desired twist', shape=(6,))
+        self._p_des = T[:3, 3].copy()
+        self._R_des = R.copy()
+        self._twist_des = tw.copy()
+        self._t_des = float(t)
+
+    def attach_twist(self, twist_des: ArrayLike) -> None:
+        """Set the feed-forward twist (m/s, rad/s) of the desired pose already stored.
+
+        Raises:
+            InvalidInputError: not 6 finite values (the stored twist stays).
+        """
+        self._twist_des = np.array(as_finite_array(twist_des, 'desired twist', shape=(6,)))
+
+    def update(self, t: float, q: ArrayLike) -> ControlOutput:
+        """Return the command for the joint positions ``q`` (rad) measured at time ``t`` (s)."""
+        try:
+            qa = as_finite_array(q, 'joint positions', shape=(6,))
+        except KinematicsError as err:
+            return zero_output(CycleStatus.INPUT_INVALID, str(err))
+        if self._p_des is None or self._R_des is None:
+            return zero_output(CycleStatus.NO_DESIRED, 'no desired pose received yet')
+        if t - self._t_des > self.desired_timeout:
+            return pose_control_law(qa, self._p_des, self._R_des, np.zeros(3), np.zeros(3),
+                                    self.config, status_if_ok=CycleStatus.HOLDING)
+        return pose_control_law(qa, self._p_des, self._R_des, self._twist_des[:3],
+                                self._twist_des[3:], self.config)

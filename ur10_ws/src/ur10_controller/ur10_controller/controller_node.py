@@ -1,0 +1,246 @@
+"""controller_node: the eq 52 pose controller between the planner and the arm (or sim_node).
+
+Data flow: every ``joint_states`` message (sensor_msgs/JointState, joints mapped by name)
+produces exactly one command on ``forward_velocity_controller/commands``
+(std_msgs/Float64MultiArray: six joint velocities, rad/s, in the order shoulder_pan_joint ...
+wrist_3_joint, what ur_robot_driver's forward_velocity_controller accepts), computed from the
+latest ``desired_pose`` (PoseStamped) and ``desired_twist`` (TwistStamped, base axes). It also
+publishes ``tcp_pose`` (PoseStamped, the actual tool pose from forward kinematics),
+``tracking_error`` (TwistStamped: linear = ep in m, angular = eo, base axes; stamped with the
+joint state's stamp) and a status on ``/diagnostics`` (twice a second, and at once when the
+status becomes worse).
+
+Input failures (see :class:`ur10_controller.control_law.PoseController`):
+    no desired pose yet -> zero velocity; desired input older than ``desired_timeout`` ->
+    hold the last desired pose, feedback only; joint states invalid (NaN, missing joint,
+    inconsistent arrays) or older than ``max_joint_state_age`` -> zero velocity and a logged
+    reason; no joint states for ``joint_state_timeout`` -> a zero command is sent by a watchdog.
+    A desired pose or twist with NaN / bad quaternion is refused; the previous one stays.
+    desired_twist is used only when its stamp equals the desired pose's (they come in pairs
+    from planner_node); otherwise the feed-forward is zero.
+
+Parameters (read once at start; invalid values refuse to start with exit code 2):
+    model (string, 'report'): 'report' or 'ur' (use 'ur' with a real UR / ur_robot_driver).
+    kp (double or double[3] or double[9], 0.5): position gain Kp, 1/s, >= 0.
+    ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
+    sigma_threshold (double, 0.04, (0, 1]): smallest singular value of J where damping starts.
+    max_damping (double, 0.04, [0, 1]): damping at an exact singularity.
+    velocity_scale (double, 1.0, (0, 1]): fraction of the joint speed limits allowed.
+    desired_timeout (double, 0.1 s, (0, 10]): desired input older than this is stale.
+    joint_state_timeout (double, 0.1 s, (0, 10]): watchdog period without joint states.
+    max_joint_state_age (double, 0.0 s, [0, 10]): refuse joint states whose stamp is older
+        than this on our clock (0 disables: clocks of two machines may differ).
+    frame_id (string, 'base_link'): frame of tcp_pose and tracking_error.
+"""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ur10_controller.control_law import (
+    ControllerConfig,
+    ControlOutput,
+    CycleStatus,
+    PoseController,
+    zero_output,
+)
+from ur10_controller.errors import ControllerError
+from ur10_kinematics import KinematicsError
+from ur10_kinematics.ros_node import (
+    ConfigurationError,
+    declare,
+    diagnostic_array,
+    ERROR,
+    joint_state_to_arrays,
+    OK,
+    pose_from_msg,
+    pose_to_msg,
+    run_node,
+    stamp_to_seconds,
+    twist_from_msg,
+    WARN,
+)
+
+_SEVERITY = {
+    CycleStatus.OK: 0, CycleStatus.HOLDING: 0, CycleStatus.DAMPED: 1, CycleStatus.SATURATED: 1,
+    CycleStatus.NO_DESIRED: 1, CycleStatus.INPUT_STALE: 2, CycleStatus.INPUT_INVALID: 2,
+}
+_LEVEL = {0: OK, 1: WARN, 2: ERROR}
+
+
+class ControllerNode(Node):
+    """Event-driven eq 52 controller (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('controller_node')
+        model = declare(self, 'model', 'report', "DH preset: 'report' or 'ur'")
+        gains = {}
+        for name, default, what in (('kp', 0.5, 'position gain Kp, 1/s'),
+                                    ('ko', 1.0, 'orientation gain Ko, 1/s')):
+            desc = ParameterDescriptor(
+                name=name, read_only=True, dynamic_typing=True,
+                description=f'{what}: a scalar, 3 diagonal values or a row-major 3x3 matrix')
+            try:
+                gains[name] = self.declare_parameter(name, default, desc).value
+            except Exception as err:
+                raise ConfigurationError(f'parameter {name!r}: {err}') from err
+        sigma = declare(self, 'sigma_threshold', 0.04,
+                        'smallest singular value of J where damping starts', 1e-6, 1.0)
+        damping = declare(self, 'max_damping', 0.04, 'damping at an exact singularity', 0.0,
+                          1.0)
+        vscale = declare(self, 'velocity_scale', 1.0, 'fraction of the joint speed limits',
+                         1e-3, 1.0)
+        desired_timeout = declare(self, 'desired_timeout', 0.1,
+                                  'desired input older than this (s) is stale', 1e-3, 10.0)
+        js_timeout = declare(self, 'joint_state_timeout', 0.1,
+                             'watchdog: zero command after this long without joint states, s',
+                             1e-3, 10.0)
+        self._max_js_age = declare(self, 'max_joint_state_age', 0.0,
+                                   'refuse joint states older than this, s (0: off)', 0.0,
+                                   10.0)
+        self._frame_id = declare(self, 'frame_id', 'base_link',
+                                 'frame of tcp_pose and tracking_error')
+        try:
+            config = ControllerConfig.create(gains['kp'], gains['ko'], model, sigma, damping,
+                                              vscale)
+            self._controller = PoseController(config, desired_timeout)
+        except (ControllerError, KinematicsError) as err:
+            raise ConfigurationError(str(err)) from err
+        self._joint_names = list(config.model.joint_names)
+        self._js_timeout = js_timeout
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self._cmd_pub = self.create_publisher(
+            Float64MultiArray, 'forward_velocity_controller/commands', qos)
+        self._tcp_pub = self.create_publisher(PoseStamped, 'tcp_pose', qos)
+        self._err_pub = self.create_publisher(TwistStamped, 'tracking_error', qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state, qos)
+        self.create_subscription(PoseStamped, 'desired_pose', self._on_desired_pose, qos)
+        self.create_subscription(TwistStamped, 'desired_twist', self._on_desired_twist, qos)
+        self._pending_twists: dict[tuple[int, int], np.ndarray] = {}
+        self._last_pose_stamp: tuple[int, int] | None = None
+        self._cmd = Float64MultiArray()
+        self._counts = {s: 0 for s in CycleStatus}
+        self._cycles = 0
+        self._last: ControlOutput = zero_output(CycleStatus.NO_DESIRED, 'no joint states yet')
+        self._last_reported_severity = 0
+        self._last_js_time = self._now()
+        self._watchdog_fired = False
+        self.create_timer(min(js_timeout, 0.05), self._watchdog)
+        self.create_timer(0.5, self._publish_diagnostics)
+        self.get_logger().info(
+            f'model {config.model.name}, Kp = {np.diag(config.Kp).tolist()}, '
+            f'Ko = {np.diag(config.Ko).tolist()} (diagonals), desired_timeout {desired_timeout} s')
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # --- desired input -------------------------------------------------------------------
+    def _on_desired_pose(self, msg: PoseStamped) -> None:
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        try:
+            T = pose_from_msg(msg)
+            twist = self._pending_twists.pop(key, None)
+            # Until this pose's twist arrives, keep the previous one (it changes smoothly).
+            self._controller.set_desired(self._now(), T,
+                                         twist if twist is not None
+                                         else self._controller.twist_des)
+            self._last_pose_stamp = key
+        except KinematicsError as err:
+            self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
+        self._pending_twists.clear()
+
+    def _on_desired_twist(self, msg: TwistStamped) -> None:
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        try:
+            twist = twist_from_msg(msg)
+        except KinematicsError as err:
+            self.get_logger().error(f'refused desired_twist: {err}', throttle_duration_sec=1.0)
+            return
+        if key == self._last_pose_stamp:
+            # The pose of this pair arrived first: attach the twist to it.
+            self._controller.attach_twist(twist)
+        else:
+            self._pending_twists[key] = twist
+
+    # --- measurement -> command ----------------------------------------------------------
+    def _on_joint_state(self, msg: JointState) -> None:
+        now = self._now()
+        self._last_js_time = now
+        self._watchdog_fired = False
+        try:
+            q, _ = joint_state_to_arrays(msg, self._joint_names)
+            age = now - stamp_to_seconds(msg.header.stamp)
+            if self._max_js_age > 0.0 and age > self._max_js_age:
+                out = zero_output(CycleStatus.INPUT_STALE,
+                                  f'joint_states stamp is {age:.3f} s old '
+                                  f'(max_joint_state_age {self._max_js_age} s)')
+            else:
+                out = self._controller.update(now, q)
+        except KinematicsError as err:
+            out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
+        self._publish_command(out)
+        if out.T_base_tool is not None:
+            self._tcp_pub.publish(pose_to_msg(out.T_base_tool, msg.header.stamp, self._frame_id))
+            err_msg = TwistStamped()
+            err_msg.header.stamp = msg.header.stamp
+            err_msg.header.frame_id = self._frame_id
+            lin, ang = err_msg.twist.linear, err_msg.twist.angular
+            lin.x, lin.y, lin.z = (float(v) for v in out.ep)
+            ang.x, ang.y, ang.z = (float(v) for v in out.eo)
+            self._err_pub.publish(err_msg)
+
+    def _publish_command(self, out: ControlOutput) -> None:
+        self._cmd.data = out.q_dot.tolist()
+        self._cmd_pub.publish(self._cmd)
+        self._cycles += 1
+        self._counts[out.status] += 1
+        previous = self._last
+        self._last = out
+        if out.message and out.message != previous.message:
+            log = (self.get_logger().error if _SEVERITY[out.status] >= 2
+                   else self.get_logger().warning)
+            log(f'{out.status.value}: {out.message} -> zero velocity',
+                throttle_duration_sec=1.0)
+        if _SEVERITY[out.status] > self._last_reported_severity:
+            self._publish_diagnostics()
+
+    def _watchdog(self) -> None:
+        if self._watchdog_fired or self._now() - self._last_js_time <= self._js_timeout:
+            return
+        self._watchdog_fired = True
+        out = zero_output(CycleStatus.INPUT_STALE,
+                          f'no joint_states for {self._js_timeout} s')
+        self._publish_command(out)
+        self._cycles -= 1  # a watchdog command answers no joint state
+
+    def _publish_diagnostics(self) -> None:
+        out = self._last
+        severity = _SEVERITY[out.status]
+        self._last_reported_severity = severity
+        values = {'status': out.status.value, 'cycles': self._cycles,
+                  'position_error_m': float(np.linalg.norm(out.ep)),
+                  'orientation_error': float(np.linalg.norm(out.eo)),
+                  'sigma_min': out.sigma_min, 'damping': out.damping,
+                  'velocity_scale_applied': out.scale}
+        values.update({f'cycles_{s.value}': n for s, n in self._counts.items() if n})
+        message = out.message or out.status.value
+        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
+                                                'controller_node: eq 52 pose control',
+                                                _LEVEL[severity], message, values))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run controller_node until SIGINT / SIGTERM; return the exit code."""
+    return run_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,161 @@
+"""Scenarios: one parameter YAML for the whole graph, read here for the offline simulation.
+
+A scenario file is an ordinary ROS 2 parameters file with a section per node (``sim_node``,
+``planner_node``, ``controller_node``, optionally ``recorder_node``) and an optional ``/**``
+section shared by all. The graph script passes it to every node with ``--params-file``; the
+offline simulation reads the same keys, so both run the same experiment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+import yaml
+
+from ur10_controller.errors import InvalidScenarioError
+from ur10_kinematics import (
+    closest_inverse_kinematics,
+    DHModel,
+    forward_kinematics,
+    get_model,
+    KinematicsError,
+    rotation_from_euler,
+    rotation_from_quaternion,
+)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything the offline simulation needs to reproduce a graph run.
+
+    Attributes:
+        name: file stem.
+        model: kinematic model of every node.
+        rate_hz: sim (and controller) rate, Hz.
+        q_start: initial joint positions, rad.
+        T_base_goal: (4, 4) goal tool pose.
+        duration: s, motion time (0: from the planner's speed limits).
+        limits: planner limits (max_linear_speed, ...), used when duration is 0.
+        start_delay: s, wait after the first joint state before moving.
+        hold_time: s, the planner holds the final pose this long after the motion.
+        settle_time: s, how long the graph runs after the planner finished.
+        kp: position gain (scalar, 3 or 9 values), 1/s.
+        ko: orientation gain, 1/s.
+        controller: the remaining controller_node parameters.
+        source: the file read.
+    """
+
+    name: str
+    model: DHModel
+    rate_hz: float
+    q_start: NDArray[np.float64]
+    T_base_goal: NDArray[np.float64]
+    duration: float
+    limits: dict[str, float]
+    start_delay: float
+    hold_time: float
+    settle_time: float
+    kp: Any
+    ko: Any
+    controller: dict[str, Any]
+    source: Path | None = None
+
+    @property
+    def T_base_start(self) -> NDArray[np.float64]:
+        """(4, 4) tool pose at q_start."""
+        return forward_kinematics(self.q_start, self.model)
+
+
+def _section(doc: dict[str, Any], node: str) -> dict[str, Any]:
+    merged: dict[str, Any] = {}
+    for key in ('/**', node, f'/{node}'):
+        part = doc.get(key) or {}
+        params = part.get('ros__parameters') if isinstance(part, dict) else None
+        if params:
+            merged.update(params)
+    return merged
+
+
+def _pose(params: dict[str, Any], prefix: str, where: str) -> NDArray[np.float64] | None:
+    """Read ``<prefix>_position`` + orientation (quaternion or Euler with convention)."""
+    pos = params.get(f'{prefix}_position')
+    if pos is None or len(pos) == 0:
+        return None
+    quat = params.get(f'{prefix}_orientation_xyzw')
+    euler = params.get(f'{prefix}_euler')
+    try:
+        if quat is not None and len(quat) > 0:
+            R = rotation_from_quaternion(quat)
+        elif euler is not None and len(euler) > 0:
+            R = rotation_from_euler(euler, str(params.get(f'{prefix}_euler_convention',
+                                                          'xyz_intrinsic')))
+        else:
+            raise InvalidScenarioError(
+                f'{where}: {prefix}_position needs {prefix}_orientation_xyzw or {prefix}_euler')
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = np.asarray(pos, dtype=float)
+    except (KinematicsError, TypeError, ValueError) as err:
+        if isinstance(err, InvalidScenarioError):
+            raise
+        raise InvalidScenarioError(f'{where}: invalid {prefix} pose: {err}') from err
+    return T
+
+
+def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenario:
+    """Read a scenario parameters file.
+
+    Args:
+        path: the YAML file.
+        settle_time: s; overrides the file's ``ur10_scenario.ros__parameters.settle_time``.
+
+    Raises:
+        InvalidScenarioError: unreadable file, missing start or goal, unreachable start pose.
+    """
+    p = Path(path)
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise InvalidScenarioError(f'cannot read scenario {p}: {err}') from err
+    if not isinstance(doc, dict):
+        raise InvalidScenarioError(f'scenario {p} is not a YAML mapping')
+    sim = _section(doc, 'sim_node')
+    planner = _section(doc, 'planner_node')
+    ctrl = _section(doc, 'controller_node')
+    meta = _section(doc, 'ur10_scenario')
+    try:
+        model = get_model(str(sim.get('model', 'report')))
+    except KinematicsError as err:
+        raise InvalidScenarioError(f'{p}: {err}') from err
+    T_start = _pose(sim, 'initial_tool', f'{p} sim_node')
+    if T_start is not None:
+        ref = sim.get('initial_branch_reference') or sim.get('initial_positions') or [0.0] * 6
+        try:
+            q_start = closest_inverse_kinematics(T_start, ref, model)
+        except KinematicsError as err:
+            raise InvalidScenarioError(f'{p}: initial tool pose: {err}') from err
+    elif sim.get('initial_positions'):
+        q_start = np.asarray(sim['initial_positions'], dtype=float)
+    else:
+        raise InvalidScenarioError(f'{p}: sim_node needs initial_positions or initial_tool_*')
+    T_goal = _pose(planner, 'goal', f'{p} planner_node')
+    if T_goal is None:
+        raise InvalidScenarioError(f'{p}: planner_node needs goal_position and an orientation')
+    limit_keys = ('max_linear_speed', 'max_angular_speed', 'max_linear_acceleration',
+                  'max_angular_acceleration', 'min_duration')
+    settle = float(meta.get('settle_time', 10.0)) if settle_time is None else float(settle_time)
+    if not (math.isfinite(settle) and settle >= 0.0):
+        raise InvalidScenarioError(f'{p}: settle_time must be >= 0 s, got {settle}')
+    return Scenario(
+        name=p.stem, model=model, rate_hz=float(sim.get('rate_hz', 500.0)), q_start=q_start,
+        T_base_goal=T_goal, duration=float(planner.get('duration', 0.0)),
+        limits={k: float(planner[k]) for k in limit_keys if k in planner},
+        start_delay=float(planner.get('start_delay', 0.0)),
+        hold_time=float(planner.get('hold_time', 0.0)), settle_time=settle,
+        kp=ctrl.get('kp', 0.5), ko=ctrl.get('ko', 1.0),
+        controller={k: v for k, v in ctrl.items() if k not in ('kp', 'ko')}, source=p)

@@ -1,0 +1,194 @@
+"""sim_node: a kinematic UR10 that stands in for ur_robot_driver.
+
+Data flow: subscribes ``forward_velocity_controller/commands`` (std_msgs/Float64MultiArray,
+six joint velocities in rad/s, joint order of the model: the interface of ur_robot_driver's
+forward_velocity_controller), integrates them with :class:`KinematicSimulator` and publishes
+``joint_states`` (sensor_msgs/JointState: names, positions, velocities, stamp) at ``rate_hz``.
+Status on ``/diagnostics`` once a second.
+
+Parameters (all read once at start):
+    model (string, 'report'): DH preset, 'report' or 'ur' (the joint angles it publishes).
+    rate_hz (double, 500.0, [1, 5000]): joint_states rate and integration rate, Hz.
+    command_timeout (double, 0.1, (0, 10] s): after this without a command the arm stops.
+    initial_positions (double[6], see below): start configuration, rad, model convention.
+    initial_tool_position (double[3], empty): start from this tool position (m, base
+        frame) instead, through inverse kinematics ...
+    initial_tool_orientation_xyzw (double[4], empty) / initial_tool_euler (double[3], empty)
+        + initial_tool_euler_convention ('xyz_intrinsic' or 'rpy'): ... with this orientation,
+    initial_branch_reference (double[6], = initial_positions): ... choosing the IK solution
+        closest to this configuration (the branch: shoulder, elbow, wrist).
+    frame_id (string, ''): header frame of joint_states (empty, as ur_robot_driver).
+
+Refused commands (not 6 values, NaN or inf) are logged (throttled), counted on /diagnostics,
+and stop the arm (the velocity becomes zero): a sender that emits garbage is not trusted.
+"""
+
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ur10_kinematics.errors import KinematicsError
+from ur10_kinematics.model import get_model
+from ur10_kinematics.ros_node import (
+    ConfigurationError,
+    declare,
+    diagnostic_array,
+    ERROR,
+    OK,
+    require,
+    run_node,
+    WARN,
+)
+from ur10_kinematics.rotations import rotation_from_euler, rotation_from_quaternion
+from ur10_kinematics.simulator import KinematicSimulator
+
+DEFAULT_INITIAL_POSITIONS = [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]
+"""rad, report convention: an elbow-bent pose well away from singularities."""
+
+
+class SimNode(Node):
+    """Kinematic simulator node (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('sim_node')
+        model_name = declare(self, 'model', 'report', "DH preset: 'report' or 'ur'")
+        rate = declare(self, 'rate_hz', 500.0, 'joint_states and integration rate, Hz', 1.0,
+                       5000.0)
+        timeout = declare(self, 'command_timeout', 0.1,
+                          'seconds without a command after which the arm stops', 1e-3, 10.0)
+        q0 = declare(self, 'initial_positions', list(DEFAULT_INITIAL_POSITIONS),
+                     'initial joint positions, rad, model convention (6 values)')
+        position = declare(self, 'initial_tool_position', [float('nan')],
+                           'start at this tool position (m, base frame) via IK; [nan] = unused')
+        quat = declare(self, 'initial_tool_orientation_xyzw', [float('nan')],
+                       'orientation (x, y, z, w) of the initial tool pose; [nan] = unused')
+        euler = declare(self, 'initial_tool_euler', [float('nan')],
+                        'orientation of the initial tool pose as Euler angles, rad')
+        convention = declare(self, 'initial_tool_euler_convention', 'xyz_intrinsic',
+                             "convention of initial_tool_euler: 'xyz_intrinsic' (Rx Ry Rz) or "
+                             "'rpy' (Rz Ry Rx)")
+        branch = declare(self, 'initial_branch_reference', [float('nan')],
+                         'IK branch: the solution closest to this configuration (rad, 6 '
+                         'values); [nan] = initial_positions')
+        self._frame_id = declare(self, 'frame_id', '', 'header frame_id of joint_states')
+        try:
+            model = get_model(model_name)
+            require(len(q0) == 6, f'initial_positions needs 6 values, got {len(q0)}')
+            if _given(position):
+                require(len(position) == 3,
+                        f'initial_tool_position needs 3 values, got {len(position)}')
+                T = np.eye(4)
+                T[:3, 3] = position
+                if _given(quat):
+                    T[:3, :3] = rotation_from_quaternion(quat)
+                elif _given(euler):
+                    T[:3, :3] = rotation_from_euler(euler, convention)
+                else:
+                    raise ConfigurationError('initial_tool_position needs '
+                                             'initial_tool_orientation_xyzw or initial_tool_euler')
+                ref = branch if _given(branch) else q0
+                require(len(ref) == 6, 'initial_branch_reference needs 6 values')
+                self._sim = KinematicSimulator.from_tool_pose(T, ref, model, timeout)
+            else:
+                self._sim = KinematicSimulator.from_joint_positions(q0, model, timeout)
+        except KinematicsError as err:
+            raise ConfigurationError(str(err)) from err
+        self._model = model
+        self._dt_nominal = 1.0 / rate
+        self._refused = 0
+        self._accepted = 0
+        self._timeouts = 0
+        self._velocity_clamps = 0
+        self._position_clamps = 0
+        self._last_refusal = ''
+        self._was_timed_out = True
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self._js_pub = self.create_publisher(JointState, 'joint_states', qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Float64MultiArray, 'forward_velocity_controller/commands',
+                                 self._on_command, qos)
+        self._js = JointState()
+        self._js.name = list(model.joint_names)
+        self._last_step = self.get_clock().now()
+        self.create_timer(self._dt_nominal, self._on_timer)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f'model {model.name}, {rate:g} Hz, start q = {np.round(self._sim.q, 6).tolist()} rad')
+        self._publish_joint_states(self._last_step)
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        try:
+            self._sim.set_command(msg.data, now)
+            self._accepted += 1
+        except KinematicsError as err:
+            self._refused += 1
+            self._last_refusal = str(err)
+            self._sim.set_command(np.zeros(6), now)
+            self.get_logger().error(f'refused command (arm stopped): {err}',
+                                    throttle_duration_sec=1.0)
+
+    def _on_timer(self) -> None:
+        now = self.get_clock().now()
+        dt = (now - self._last_step).nanoseconds * 1e-9
+        self._last_step = now
+        if dt <= 0.0:
+            return
+        # The whole elapsed time is integrated, as a real arm keeps moving while this process
+        # is delayed; the command timeout still stops it (the core splits the step there).
+        report = self._sim.step(now.nanoseconds * 1e-9 - dt, dt)
+        if report.timed_out and not self._was_timed_out and self._accepted:
+            self._timeouts += 1
+            self.get_logger().warning('no command for command_timeout: arm stopped')
+        self._was_timed_out = report.timed_out
+        if report.velocity_clamped.any():
+            self._velocity_clamps += 1
+        if report.position_clamped.any():
+            self._position_clamps += 1
+            self.get_logger().warning('joint position limit reached', throttle_duration_sec=1.0)
+        self._publish_joint_states(now)
+
+    def _publish_joint_states(self, now: object) -> None:
+        js = self._js
+        js.header.stamp = now.to_msg()  # type: ignore[attr-defined]
+        js.header.frame_id = self._frame_id
+        js.position = self._sim.q.tolist()
+        js.velocity = self._sim.q_dot.tolist()
+        self._js_pub.publish(js)
+
+    def _publish_diagnostics(self) -> None:
+        level, message = OK, 'running'
+        if self._refused:
+            level, message = ERROR, f'{self._refused} command(s) refused: {self._last_refusal}'
+        elif self._position_clamps or self._velocity_clamps:
+            level, message = WARN, 'limits reached (see values)'
+        elif self._was_timed_out:
+            message = 'no recent command: holding still'
+        values = {
+            'commands_accepted': self._accepted, 'commands_refused': self._refused,
+            'command_timeouts': self._timeouts, 'velocity_clamp_steps': self._velocity_clamps,
+            'position_clamp_steps': self._position_clamps, 'model': self._model.name,
+            'q': np.round(self._sim.q, 6).tolist(),
+        }
+        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
+                                                'sim_node: simulator', level, message, values))
+
+
+def _given(values: list[float]) -> bool:
+    return len(values) > 0 and not all(math.isnan(v) for v in values)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run sim_node until SIGINT / SIGTERM; return the exit code."""
+    return run_node(SimNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,364 @@
+r"""planner_node: publishes the desired tool pose and twist of a quintic Cartesian plan.
+
+Data flow (DESIGN.md): ``joint_states`` -> (start pose by forward kinematics) -> plan ->
+``desired_pose`` / ``desired_twist`` at rate_hz -> controller_node. The math is the ROS-free
+core (:mod:`ur10_planner.segment`, :mod:`ur10_planner.plan`, :mod:`ur10_planner.config`).
+
+Behaviour:
+
+* The start pose is the forward kinematics of the first ``joint_states`` (joints mapped by
+  name), so the first desired pose equals the actual tool pose: no jump. From then on the node
+  publishes at rate_hz; while idle it holds that pose with zero twist.
+* A goal comes from the goal_* parameters (started start_delay s after the first joint_states)
+  and/or from ``goal_pose`` messages at any time. A goal received while moving is QUEUED: it
+  becomes the next waypoint and its segment starts when the current motion reaches rest, so
+  the velocity stays continuous (no preemption). A goal received when idle or done starts at
+  once from the last desired pose.
+* Invalid goals (NaN, zero or non-unit quaternion, a frame other than frame_id) and
+  unreachable ones (no IK solution at the goal or at one of reachability_samples points along
+  the straight path) are rejected with an error log naming the problem and an ERROR status on
+  ``/diagnostics``; the node never moves toward them.
+* After the motion it keeps publishing the final pose with zero twist (the controller keeps
+  converging); with exit_when_done it exits (code 0) hold_time s after the motion ends, or
+  with code 1 when its parameter goal is rejected.
+* Times and stamps come from the node clock (``use_sim_time`` works); ``desired_pose`` and
+  ``desired_twist`` of one tick carry the same stamp.
+
+Topics: subscribes ``joint_states`` (sensor_msgs/JointState, sensor-data QoS), ``goal_pose``
+(geometry_msgs/PoseStamped); publishes ``desired_pose`` (geometry_msgs/PoseStamped),
+``desired_twist`` (geometry_msgs/TwistStamped, base axes), ``planned_path`` (nav_msgs/Path,
+transient-local, reliable, depth 1: the whole queued plan, each pose stamped with the time it is
+desired at), ``/diagnostics`` (state idle / moving / done / rejected, on change and at 1 Hz).
+
+Parameters (read once at start; all in config/planner_node.yaml):
+
+* ``model`` (str, 'report'): kinematics preset, 'report' or 'ur'.
+* ``frame_id`` (str, 'base_link'): frame of every published pose and twist.
+* ``rate_hz`` (float, 500.0, [1, 2000]): publishing rate.
+* ``goal_position`` (float[3], unset): goal [x, y, z] m in frame_id.
+* ``goal_orientation_xyzw`` (float[4], unset): goal quaternion; or
+* ``goal_euler`` (float[3], unset): goal Euler angles in rad, with
+* ``goal_euler_convention`` (str, 'xyz_intrinsic'): 'xyz_intrinsic' = Rx Ry Rz (CoppeliaSim,
+  the report) or 'rpy' = Rz(yaw) Ry(pitch) Rx(roll) with [roll, pitch, yaw].
+* ``duration`` (float, 0.0 s, [0, 3600]): duration of every move; 0 = shortest duration
+  meeting the limits below.
+* ``max_linear_speed`` (0.25 m/s), ``max_angular_speed`` (0.5 rad/s),
+  ``max_linear_acceleration`` (0.5 m/s^2), ``max_angular_acceleration`` (1.0 rad/s^2):
+  limits used when duration = 0 (0 = no limit; one linear and one angular must be > 0).
+* ``min_duration`` (float, 0.5 s): floor on a limit-timed move (and duration of a null move).
+* ``start_delay`` (float, 0.0 s): wait after the first joint_states before the parameter goal.
+* ``exit_when_done`` (bool, false): exit when the motion is done (for scripts).
+* ``hold_time`` (float, 1.0 s): with exit_when_done, keep publishing the final pose this long.
+* ``path_samples`` (int, 100): poses per segment in planned_path.
+* ``reachability_samples`` (int, 50): IK checks along each new segment (0 = goal only).
+
+Example::
+
+    planner_node --ros-args --params-file config/planner_node.yaml \
+        -p goal_position:='[0.5, 0.3, 0.8]' -p goal_euler:='[3.14159, 0.0, 0.0]'
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Path
+import numpy as np
+from numpy.typing import NDArray
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    qos_profile_sensor_data,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rclpy.time import Time
+from sensor_msgs.msg import JointState
+
+from ur10_kinematics import forward_kinematics, JOINT_NAMES, KinematicsError
+from ur10_kinematics.ros_node import (
+    ConfigurationError,
+    declare,
+    diagnostic_array,
+    ERROR,
+    joint_state_to_arrays,
+    OK,
+    pose_from_msg,
+    pose_to_msg,
+    run_node,
+    twist_to_msg,
+)
+from ur10_planner.config import (
+    build_config,
+    check_reachable,
+    PlannerConfig,
+    time_segment,
+)
+from ur10_planner.errors import InvalidPoseError, PlannerError
+from ur10_planner.plan import CartesianPlan
+
+NODE_NAME = 'planner_node'
+_ZERO_TWIST = np.zeros(6)
+
+
+def declare_parameters(node: Node) -> dict[str, Any]:
+    """Declare every planner parameter (with description and range) and return the values."""
+    d = PlannerConfig()
+    dbl_array = Parameter.Type.DOUBLE_ARRAY
+    values = {
+        'model': declare(node, 'model', d.model, "kinematics preset: 'report' or 'ur'"),
+        'frame_id': declare(node, 'frame_id', d.frame_id, 'frame of the published poses'),
+        'rate_hz': declare(node, 'rate_hz', d.rate_hz, 'publishing rate (Hz)', 1.0, 2000.0),
+        'goal_position': declare(node, 'goal_position', dbl_array,
+                                 'goal [x, y, z] (m) in frame_id; unset = wait for goal_pose'),
+        'goal_orientation_xyzw': declare(node, 'goal_orientation_xyzw', dbl_array,
+                                         'goal quaternion [x, y, z, w]'),
+        'goal_euler': declare(node, 'goal_euler', dbl_array,
+                              'goal Euler angles (rad), convention goal_euler_convention'),
+        'goal_euler_convention': declare(
+            node, 'goal_euler_convention', 'xyz_intrinsic',
+            "'xyz_intrinsic' = Rx Ry Rz (CoppeliaSim) or 'rpy' = Rz(yaw) Ry(pitch) Rx(roll)"),
+        'duration': declare(node, 'duration', d.duration,
+                            'duration of each move (s); 0 = shortest within the limits',
+                            0.0, 3600.0),
+        'max_linear_speed': declare(node, 'max_linear_speed', d.max_linear_speed,
+                                    'peak tool speed (m/s) when duration = 0; 0 = none',
+                                    0.0, 10.0),
+        'max_angular_speed': declare(node, 'max_angular_speed', d.max_angular_speed,
+                                     'peak tool angular speed (rad/s); 0 = none', 0.0, 20.0),
+        'max_linear_acceleration': declare(node, 'max_linear_acceleration',
+                                           d.max_linear_acceleration,
+                                           'peak tool acceleration (m/s^2); 0 = none',
+                                           0.0, 100.0),
+        'max_angular_acceleration': declare(node, 'max_angular_acceleration',
+                                            d.max_angular_acceleration,
+                                            'peak angular acceleration (rad/s^2); 0 = none',
+                                            0.0, 200.0),
+        'min_duration': declare(node, 'min_duration', d.min_duration,
+                                'shortest limit-timed move (s)', 0.0, 3600.0),
+        'start_delay': declare(node, 'start_delay', d.start_delay,
+                               'wait after the first joint_states before the goal (s)',
+                               0.0, 3600.0),
+        'exit_when_done': declare(node, 'exit_when_done', d.exit_when_done,
+                                  'exit when the motion is done'),
+        'hold_time': declare(node, 'hold_time', d.hold_time,
+                             'final pose held this long before exit_when_done exits (s)',
+                             0.0, 3600.0),
+        'path_samples': declare(node, 'path_samples', d.path_samples,
+                                'poses per segment in planned_path', 2, 100000),
+        'reachability_samples': declare(node, 'reachability_samples', d.reachability_samples,
+                                        'IK checks along each new segment', 0, 100000),
+    }
+    return values
+
+
+class PlannerNode(Node):
+    """ROS shell around :class:`CartesianPlan`: joint_states in, desired pose / twist out."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        try:
+            self.cfg = build_config(declare_parameters(self))
+        except PlannerError as err:
+            raise ConfigurationError(str(err)) from err
+        self.finished = False
+        self.exit_code = 0
+        self.state = 'idle'
+        self.detail = 'waiting for joint_states'
+        self.last_rejection = ''
+        self.hold_T: NDArray[np.float64] | None = None  # pose held when not moving
+        self.q_ref: NDArray[np.float64] | None = None   # IK branch at the last queued goal
+        self.plan: CartesianPlan | None = None
+        self.plan_start: Time | None = None
+        self.waypoints: list[NDArray[np.float64]] = []
+        self.durations: list[float] = []
+        self.pending: list[tuple[NDArray[np.float64], str]] = []
+        self.param_goal_at: Time | None = None
+        self.done_at: Time | None = None
+        self.ticks = 0
+
+        path_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                              reliability=ReliabilityPolicy.RELIABLE)
+        self.pose_pub = self.create_publisher(PoseStamped, 'desired_pose', 10)
+        self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist', 10)
+        self.path_pub = self.create_publisher(Path, 'planned_path', path_qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states,
+                                 qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, 10)
+        self.timer = self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer)
+        self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        goal = 'none (waiting for goal_pose)' if self.cfg.goal_T_base_tool is None else (
+            f'{np.round(self.cfg.goal_T_base_tool[:3, 3], 4).tolist()} m')
+        self.get_logger().info(
+            f'model {self.cfg.model!r}, {self.cfg.rate_hz:g} Hz, frame {self.cfg.frame_id!r}, '
+            f'goal {goal}; waiting for joint_states')
+
+    # -- inputs -------------------------------------------------------------------------------
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        if self.hold_T is not None:
+            return
+        try:
+            q, _ = joint_state_to_arrays(msg, JOINT_NAMES)
+            T = forward_kinematics(q, self.cfg.model)
+        except KinematicsError as err:
+            self.get_logger().warn(f'ignoring joint_states: {err}', throttle_duration_sec=2.0)
+            return
+        self.hold_T = T
+        self.q_ref = q
+        now = self.get_clock().now()
+        self.detail = 'holding the start pose'
+        self.get_logger().info(
+            f'start pose {np.round(T[:3, 3], 4).tolist()} m from joint_states')
+        if self.cfg.goal_T_base_tool is not None:
+            self.param_goal_at = now + Duration(seconds=self.cfg.start_delay)
+        pending, self.pending = self.pending, []
+        for T_goal, source in pending:
+            self._add_goal(T_goal, source)
+        self._publish_diagnostics()
+
+    def _on_goal_pose(self, msg: PoseStamped) -> None:
+        frame = msg.header.frame_id
+        try:
+            if frame and frame != self.cfg.frame_id:
+                raise InvalidPoseError(
+                    f'goal_pose is in frame {frame!r}, expected {self.cfg.frame_id!r} '
+                    '(no TF lookup here)')
+            T_goal = pose_from_msg(msg)
+        except (KinematicsError, PlannerError) as err:
+            self._reject(f'invalid goal_pose: {err}', 'goal_pose')
+            return
+        if self.hold_T is None:
+            self.pending.append((T_goal, 'goal_pose'))
+            self.get_logger().info('goal_pose queued until the first joint_states')
+            return
+        self._add_goal(T_goal, 'goal_pose')
+
+    # -- planning -----------------------------------------------------------------------------
+
+    def _add_goal(self, T_goal: NDArray[np.float64], source: str) -> None:
+        assert self.hold_T is not None and self.q_ref is not None
+        moving = self.plan is not None
+        T_from = self.plan.T_goal if self.plan is not None else self.hold_T
+        try:
+            seg = time_segment(T_from, T_goal, self.cfg)
+            q_goal = check_reachable(seg, self.q_ref, self.cfg.model,
+                                     self.cfg.reachability_samples)
+        except PlannerError as err:
+            self._reject(f'{source} goal {np.round(T_goal[:3, 3], 4).tolist()} m rejected: '
+                         f'{err}', source)
+            return
+        now = self.get_clock().now()
+        if self.plan is None:
+            self.waypoints, self.durations = [], []
+            self.plan_start = now
+            T_plan_start = self.hold_T
+        else:
+            T_plan_start = self.plan.T_start
+        self.waypoints.append(seg.T_goal)
+        self.durations.append(seg.duration)
+        self.plan = CartesianPlan(T_plan_start, self.waypoints, durations=self.durations)
+        self.q_ref = q_goal
+        self.state = 'moving'
+        self.last_rejection = ''
+        self.done_at = None
+        self.detail = (f'{"queued" if moving else "moving to"} {source} goal '
+                       f'{np.round(seg.T_goal[:3, 3], 4).tolist()} m in {seg.duration:.3f} s')
+        self.get_logger().info(self.detail)
+        self._publish_path()
+        self._publish_diagnostics()
+
+    def _reject(self, message: str, source: str) -> None:
+        self.get_logger().error(message)
+        self.last_rejection = message
+        if self.plan is None:
+            self.state = 'rejected'
+            self.detail = message
+        self._publish_diagnostics(level=ERROR, message=message)
+        if source == 'parameter' and self.cfg.exit_when_done:
+            self.exit_code = 1
+            self.finished = True
+
+    # -- outputs ------------------------------------------------------------------------------
+
+    def _on_timer(self) -> None:
+        if self.hold_T is None:
+            return
+        now = self.get_clock().now()
+        if self.param_goal_at is not None and now >= self.param_goal_at:
+            self.param_goal_at = None
+            assert self.cfg.goal_T_base_tool is not None
+            self._add_goal(self.cfg.goal_T_base_tool, 'parameter')
+        stamp = now.to_msg()
+        if self.plan is not None and self.plan_start is not None:
+            t = (now - self.plan_start).nanoseconds * 1e-9
+            s = self.plan.sample(t)
+            self._publish_pose(s.T_base_tool, s.twist, stamp)
+            if t >= self.plan.duration:
+                self.hold_T = self.plan.T_goal
+                self.plan = None
+                self.state = 'done'
+                self.done_at = now
+                self.detail = f'reached {np.round(self.hold_T[:3, 3], 4).tolist()} m'
+                self.get_logger().info(f'motion done: {self.detail}')
+                self._publish_diagnostics()
+        else:
+            self._publish_pose(self.hold_T, _ZERO_TWIST, stamp)
+        if (self.cfg.exit_when_done and self.state == 'done' and self.done_at is not None
+                and self.param_goal_at is None and not self.pending
+                and (now - self.done_at).nanoseconds * 1e-9 >= self.cfg.hold_time):
+            self.get_logger().info('exit_when_done: exiting')
+            self.finished = True
+
+    def _publish_pose(self, T_base_tool: NDArray[np.float64], twist: NDArray[np.float64],
+                      stamp: TimeMsg) -> None:
+        self.pose_pub.publish(pose_to_msg(T_base_tool, stamp, self.cfg.frame_id))
+        self.twist_pub.publish(twist_to_msg(twist, stamp, self.cfg.frame_id))
+        self.ticks += 1
+
+    def _publish_path(self) -> None:
+        assert self.plan is not None and self.plan_start is not None
+        times = np.concatenate([
+            start + np.linspace(0.0, seg.duration, self.cfg.path_samples)
+            for start, seg in zip(self.plan.start_times, self.plan.segments)])
+        T_all = self.plan.sample(times).T_base_tool
+        path = Path()
+        path.header.stamp = self.get_clock().now().to_msg()
+        path.header.frame_id = self.cfg.frame_id
+        for t, T in zip(times, T_all):
+            stamp = (self.plan_start + Duration(nanoseconds=int(round(t * 1e9)))).to_msg()
+            path.poses.append(pose_to_msg(T, stamp, self.cfg.frame_id))
+        self.path_pub.publish(path)
+
+    def _publish_diagnostics(self, level: int | None = None, message: str | None = None) -> None:
+        if level is None:
+            level = ERROR if self.state == 'rejected' else OK
+        values: dict[str, Any] = {
+            'state': self.state, 'model': self.cfg.model, 'frame_id': self.cfg.frame_id,
+            'rate_hz': self.cfg.rate_hz, 'published': self.ticks,
+            'queued_waypoints': len(self.waypoints) if self.plan is not None else 0,
+        }
+        if self.plan is not None and self.plan_start is not None:
+            t = (self.get_clock().now() - self.plan_start).nanoseconds * 1e-9
+            values['progress'] = min(t / self.plan.duration, 1.0) if self.plan.duration else 1.0
+            values['duration'] = self.plan.duration
+        if self.last_rejection:
+            values['last_rejection'] = self.last_rejection
+        text = message or f'{self.state}: {self.detail}'
+        self.diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
+                                               f'{NODE_NAME}: state', level, text, values))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the planner node (console script ``planner_node``); returns the exit code."""
+    return run_node(PlannerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
