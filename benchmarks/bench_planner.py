@@ -14,6 +14,7 @@ import platform
 import time
 
 import numpy as np
+
 from ur10_planner import CartesianPlan, CartesianSegment
 from ur10_planner.report_case import report_poses
 
@@ -50,6 +51,7 @@ def main() -> None:
         lambda: (lambda s: (s.T_base_tool, s.twist))(plan.sample(next(it))), 2001)
     try:
         from builtin_interfaces.msg import Time
+
         from ur10_kinematics.ros_node import pose_to_msg, twist_to_msg
 
         stamp = Time(sec=1, nanosec=2)

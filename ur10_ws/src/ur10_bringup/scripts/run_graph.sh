@@ -86,12 +86,20 @@ executable() {  # executable <pkg> <exe>: the command line that runs it
   return 1
 }
 
+# The loop nodes (sim and controller) get a higher CPU priority when allowed, as a real
+# ros2_control / ur_robot_driver setup would; on a busy 2-core machine this keeps every joint
+# state answered. UR10_NICE='' disables it.
+loop_nice="${UR10_NICE--10}"
+if [ -n "$loop_nice" ] && ! nice -n "$loop_nice" true 2>/dev/null; then loop_nice=''; fi
+if [ -n "$loop_nice" ] && [ "$(nice -n "$loop_nice" nice)" -ge "$(nice)" ]; then loop_nice=''; fi
+
 start_node() {  # start_node <pkg> <exe> [extra ros args...]
   local pkg="$1" exe="$2"; shift 2
-  local -a cmd
+  local -a cmd prio=()
   mapfile -t cmd < <(executable "$pkg" "$exe") || true
   [ ${#cmd[@]} -gt 0 ] || die "executable $pkg/$exe not found (is the workspace built and sourced?)"
-  "${cmd[@]}" --ros-args --params-file "$scenario_file" "$@" \
+  case "$exe" in sim_node|controller_node) [ -n "$loop_nice" ] && prio=(nice -n "$loop_nice") ;; esac
+  ${prio[@]+"${prio[@]}"} "${cmd[@]}" --ros-args --params-file "$scenario_file" "$@" \
     >"$out_dir/logs/$exe.log" 2>&1 &
   pid_of[$exe]=$!
   order+=("$exe")
@@ -142,9 +150,25 @@ if [ "$record" = 1 ]; then
     sleep 0.1
   done
 fi
+wait_recorded() {  # wait_recorded <topic>: until the recorder has its first message
+  [ "$record" = 1 ] || return 0
+  local i
+  for i in $(seq 200); do
+    grep -q "first message on .*$1\$" "$out_dir/logs/recorder_node.log" 2>/dev/null && return 0
+    sleep 0.05
+  done
+  log "warning: the recorder got no $1 within 10 s; the bag may miss the start"
+}
+
+# DDS discovery among processes started together can take seconds: make sure the recorder
+# hears the sim and the controller before the planner starts, and let the planner wait for
+# its subscribers (the controller, and the recorder) before it moves.
 start_node ur10_kinematics sim_node "${extra[@]}"
+wait_recorded joint_states
 start_node ur10_controller controller_node "${extra[@]}"
-start_node ur10_planner planner_node -p exit_when_done:=true "${extra[@]}"
+wait_recorded commands
+start_node ur10_planner planner_node -p exit_when_done:=true \
+  -p wait_for_subscribers:=$(( 1 + record )) "${extra[@]}"
 
 # Wait for the planner to finish, watching every node.
 deadline=$(( $(date +%s) + timeout ))

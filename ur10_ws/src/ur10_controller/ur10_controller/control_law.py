@@ -264,6 +264,7 @@ class PoseController:
         self._R_des: NDArray[np.float64] | None = None
         self._twist_des: NDArray[np.float64] = np.zeros(6)
         self._t_des = -math.inf
+        self._stamp_des: float | None = None
 
     @property
     def twist_des(self) -> NDArray[np.float64]:
@@ -276,13 +277,16 @@ class PoseController:
         return self._p_des is not None
 
     def set_desired(self, t: float, T_base_des: ArrayLike,
-                    twist_des: ArrayLike | None = None) -> None:
+                    twist_des: ArrayLike | None = None, stamp: float | None = None) -> None:
         """Store the desired tool pose and twist received at time ``t`` (s).
 
         Args:
             t: s, reception time (on the clock passed to :meth:`update`).
             T_base_des: (4, 4) desired tool pose in the base frame.
             twist_des: (6,) desired ``[v; w]`` (m/s, rad/s, base axes); None = zero.
+            stamp: s, the time the desired sample is for (its header stamp); with the
+                measurement's stamp in :meth:`update`, the desired pose is carried forward
+                along the twist to the measurement time (see :meth:`update`).
 
         Raises:
             InvalidInputError: shape or NaN problems; NotOrthonormalError for a bad rotation.
@@ -296,6 +300,7 @@ class PoseController:
         self._R_des = R.copy()
         self._twist_des = tw.copy()
         self._t_des = float(t)
+        self._stamp_des = None if stamp is None else float(stamp)
 
     def attach_twist(self, twist_des: ArrayLike) -> None:
         """Set the feed-forward twist (m/s, rad/s) of the desired pose already stored.
@@ -305,8 +310,19 @@ class PoseController:
         """
         self._twist_des = np.array(as_finite_array(twist_des, 'desired twist', shape=(6,)))
 
-    def update(self, t: float, q: ArrayLike) -> ControlOutput:
-        """Return the command for the joint positions ``q`` (rad) measured at time ``t`` (s)."""
+    def update(self, t: float, q: ArrayLike, stamp: float | None = None) -> ControlOutput:
+        """Return the command for the joint positions ``q`` (rad) measured at time ``t`` (s).
+
+        Args:
+            t: s, now (on the clock of :meth:`set_desired`'s ``t``).
+            q: (6,) joint positions, rad.
+            stamp: s, the measurement's own time stamp. When both it and the desired sample's
+                stamp are known, the desired pose is evaluated at the measurement time:
+                ``p_des + v_des tau`` and ``rot(w_des tau) R_des`` with tau = stamp difference
+                in [0, desired_timeout]. This removes the up-to-one-period lag between the
+                planner's and the sim's timers (0.66 mm at 0.33 m/s and 500 Hz) without
+                changing eq 52.
+        """
         try:
             qa = as_finite_array(q, 'joint positions', shape=(6,))
         except KinematicsError as err:
@@ -316,5 +332,22 @@ class PoseController:
         if t - self._t_des > self.desired_timeout:
             return pose_control_law(qa, self._p_des, self._R_des, np.zeros(3), np.zeros(3),
                                     self.config, status_if_ok=CycleStatus.HOLDING)
-        return pose_control_law(qa, self._p_des, self._R_des, self._twist_des[:3],
-                                self._twist_des[3:], self.config)
+        p_des, R_des = self._p_des, self._R_des
+        v_des, w_des = self._twist_des[:3], self._twist_des[3:]
+        if stamp is not None and self._stamp_des is not None:
+            tau = min(max(stamp - self._stamp_des, 0.0), self.desired_timeout)
+            if tau > 0.0:
+                p_des = p_des + v_des * tau
+                R_des = _rotate(w_des * tau) @ R_des
+        return pose_control_law(qa, p_des, R_des, v_des, w_des, self.config)
+
+
+def _rotate(rotation_vector: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rodrigues' rotation matrix of a rotation vector (rad), unchecked, for the hot path."""
+    angle = math.sqrt(float(rotation_vector @ rotation_vector))
+    if angle < 1e-15:
+        return np.eye(3)
+    x, y, z = rotation_vector / angle
+    S = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    R: NDArray[np.float64] = np.eye(3) + math.sin(angle) * S + (1.0 - math.cos(angle)) * (S @ S)
+    return R

@@ -16,8 +16,10 @@ Input failures (see :class:`ur10_controller.control_law.PoseController`):
     inconsistent arrays) or older than ``max_joint_state_age`` -> zero velocity and a logged
     reason; no joint states for ``joint_state_timeout`` -> a zero command is sent by a watchdog.
     A desired pose or twist with NaN / bad quaternion is refused; the previous one stays.
-    desired_twist is used only when its stamp equals the desired pose's (they come in pairs
-    from planner_node); otherwise the feed-forward is zero.
+    desired_twist is paired with the desired_pose of the same stamp (planner_node publishes
+    them in pairs); until a pose's twist arrives the previous twist is kept. The desired pose
+    is carried forward along the twist from its stamp to the joint state's stamp (at most
+    desired_timeout), so the planner's timer phase adds no lag.
 
 Parameters (read once at start; invalid values refuse to start with exit code 2):
     model (string, 'report'): 'report' or 'ur' (use 'ur' with a real UR / ur_robot_driver).
@@ -127,6 +129,9 @@ class ControllerNode(Node):
         self._pending_twists: dict[tuple[int, int], np.ndarray] = {}
         self._last_pose_stamp: tuple[int, int] | None = None
         self._cmd = Float64MultiArray()
+        self._tcp_msg = PoseStamped()
+        self._err_msg = TwistStamped()
+        self._err_msg.header.frame_id = self._frame_id
         self._counts = {s: 0 for s in CycleStatus}
         self._cycles = 0
         self._last: ControlOutput = zero_output(CycleStatus.NO_DESIRED, 'no joint states yet')
@@ -151,7 +156,8 @@ class ControllerNode(Node):
             # Until this pose's twist arrives, keep the previous one (it changes smoothly).
             self._controller.set_desired(self._now(), T,
                                          twist if twist is not None
-                                         else self._controller.twist_des)
+                                         else self._controller.twist_des,
+                                         stamp=stamp_to_seconds(msg.header.stamp))
             self._last_pose_stamp = key
         except KinematicsError as err:
             self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
@@ -183,18 +189,19 @@ class ControllerNode(Node):
                                   f'joint_states stamp is {age:.3f} s old '
                                   f'(max_joint_state_age {self._max_js_age} s)')
             else:
-                out = self._controller.update(now, q)
+                out = self._controller.update(now, q, stamp_to_seconds(msg.header.stamp))
         except KinematicsError as err:
             out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
         self._publish_command(out)
         if out.T_base_tool is not None:
-            self._tcp_pub.publish(pose_to_msg(out.T_base_tool, msg.header.stamp, self._frame_id))
-            err_msg = TwistStamped()
+            # Filled in place: allocating messages every cycle costs more than the law itself.
+            self._tcp_pub.publish(pose_to_msg(out.T_base_tool, msg.header.stamp, self._frame_id,
+                                              self._tcp_msg, trusted=True))
+            err_msg = self._err_msg
             err_msg.header.stamp = msg.header.stamp
-            err_msg.header.frame_id = self._frame_id
             lin, ang = err_msg.twist.linear, err_msg.twist.angular
-            lin.x, lin.y, lin.z = (float(v) for v in out.ep)
-            ang.x, ang.y, ang.z = (float(v) for v in out.eo)
+            lin.x, lin.y, lin.z = out.ep.tolist()
+            ang.x, ang.y, ang.z = out.eo.tolist()
             self._err_pub.publish(err_msg)
 
     def _publish_command(self, out: ControlOutput) -> None:
@@ -205,10 +212,12 @@ class ControllerNode(Node):
         previous = self._last
         self._last = out
         if out.message and out.message != previous.message:
-            log = (self.get_logger().error if _SEVERITY[out.status] >= 2
-                   else self.get_logger().warning)
-            log(f'{out.status.value}: {out.message} -> zero velocity',
-                throttle_duration_sec=1.0)
+            # One call site per severity: rclpy's throttling refuses a changing severity.
+            text = f'{out.status.value}: {out.message} -> zero velocity'
+            if _SEVERITY[out.status] >= 2:
+                self.get_logger().error(text, throttle_duration_sec=1.0)
+            else:
+                self.get_logger().warning(text, throttle_duration_sec=1.0)
         if _SEVERITY[out.status] > self._last_reported_severity:
             self._publish_diagnostics()
 

@@ -27,6 +27,9 @@ from ur10_kinematics.validation import as_joint_array
 
 ModelLike = str | DHModel
 
+_BLOCK = 4096
+"""Configurations per block of the vectorized closed form."""
+
 
 def _dh_matrices(model: DHModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Return the (N, 6, 4, 4) individual link transforms (i-1)T(i) for q of shape (N, 6)."""
@@ -204,21 +207,26 @@ def forward_kinematics_and_jacobian(
         return _generic_tool_and_jacobian(m, qa)
     if qa.ndim == 1:
         return forward_kinematics_and_jacobian(np.array(qa, dtype=np.float64), m)
-    qu = (qa + np.asarray(m.q_offset_to_ur)).T
-    angles = np.empty((6, qa.shape[0]))
-    angles[[0, 1, 4, 5]] = qu[[0, 1, 4, 5]]
-    angles[2] = qu[1] + qu[2]
-    angles[3] = angles[2] + qu[3]
-    vals = _ur_tool_and_jacobian(np.cos(angles), np.sin(angles), g)
     n = qa.shape[0]
-    # Fill row-major entries along a leading axis (contiguous writes), then view as (N, ...).
     flat_T = np.zeros((16, n))
-    for i, v in enumerate(vals[:12]):
-        flat_T[i] = v
     flat_T[15] = 1.0
     flat_J = np.empty((36, n))
-    for i, v in enumerate(vals[12:]):
-        flat_J[i] = v
+    qu = (qa + np.asarray(m.q_offset_to_ur)).T
+    # Blocks of a few thousand configurations keep the ~100 temporaries in cache (2x faster
+    # than one pass over 100,000); each block is fully vectorized.
+    for lo in range(0, n, _BLOCK):
+        hi = min(lo + _BLOCK, n)
+        qb = qu[:, lo:hi]
+        angles = np.empty((6, hi - lo))
+        angles[[0, 1, 4, 5]] = qb[[0, 1, 4, 5]]
+        angles[2] = qb[1] + qb[2]
+        angles[3] = angles[2] + qb[3]
+        vals = _ur_tool_and_jacobian(np.cos(angles), np.sin(angles), g)
+        # Row-major entries along a leading axis (contiguous writes), viewed as (N, ...) below.
+        for i, v in enumerate(vals[:12]):
+            flat_T[i, lo:hi] = v
+        for i, v in enumerate(vals[12:]):
+            flat_J[i, lo:hi] = v
     return flat_T.T.reshape(n, 4, 4), flat_J.T.reshape(n, 6, 6)
 
 

@@ -25,7 +25,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ur10_kinematics.errors import InvalidInputError, KinematicsError
-from ur10_kinematics.rotations import quaternion_from_rotation, rotation_from_quaternion
+from ur10_kinematics.rotations import (
+    quaternion_from_rotation,
+    quaternion_from_rotation_unchecked,
+    rotation_from_quaternion,
+)
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -128,17 +132,27 @@ def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]
     return q, q_dot
 
 
-def pose_to_msg(T_base_tool: NDArray[np.float64], stamp: TimeMsg,
-                frame_id: str) -> PoseStamped:
-    """Return a PoseStamped (m, quaternion x y z w) of a (4, 4) pose in ``frame_id``."""
-    msg = PoseStamped()
+def pose_to_msg(T_base_tool: NDArray[np.float64], stamp: TimeMsg, frame_id: str,
+                msg: PoseStamped | None = None, trusted: bool = False) -> PoseStamped:
+    """Return a PoseStamped (m, quaternion x y z w) of a (4, 4) pose in ``frame_id``.
+
+    Args:
+        T_base_tool: the pose.
+        stamp: header stamp.
+        frame_id: header frame.
+        msg: a message to fill in place (saves an allocation per cycle), or None for a new one.
+        trusted: the rotation is exact by construction (forward kinematics): skip its check.
+    """
+    if msg is None:
+        msg = PoseStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     p = msg.pose.position
-    p.x, p.y, p.z = (float(v) for v in T_base_tool[:3, 3])
-    qx, qy, qz, qw = quaternion_from_rotation(T_base_tool[:3, :3])
+    p.x, p.y, p.z = T_base_tool[:3, 3].tolist()
+    R = T_base_tool[:3, :3]
+    quat = quaternion_from_rotation_unchecked(R) if trusted else quaternion_from_rotation(R)
     o = msg.pose.orientation
-    o.x, o.y, o.z, o.w = float(qx), float(qy), float(qz), float(qw)
+    o.x, o.y, o.z, o.w = quat.tolist()
     return msg
 
 
@@ -219,21 +233,23 @@ def finite_list(values: Sequence[float]) -> bool:
 NodeT = TypeVar('NodeT', bound=Node)
 
 EXECUTOR_ENV = 'UR10_EXECUTOR'
-"""Environment variable choosing the executor: ``single`` (default) or ``events``."""
+"""Environment variable choosing the executor: ``events`` (default) or ``single``."""
 
 
 def make_executor() -> Executor:
-    """Return the executor named by ``$UR10_EXECUTOR``: ``single`` (default) or ``events``.
+    """Return the executor named by ``$UR10_EXECUTOR``: ``events`` (default) or ``single``.
 
-    ``single`` is rclpy's SingleThreadedExecutor; ``events`` is
-    rclpy.experimental.EventsExecutor (lower overhead per callback, still experimental).
+    ``events`` is rclpy.experimental.EventsExecutor; ``single`` is SingleThreadedExecutor.
+    Measured on the 500 Hz graph on a 2-core machine (README, "Executor"): the events executor
+    needs about half the CPU, answers every joint state (single: 97 %) and halves the command
+    latency, so it is the default although rclpy still calls it experimental.
     """
-    choice = os.environ.get(EXECUTOR_ENV, 'single').strip().lower()
-    if choice == 'events':
+    choice = os.environ.get(EXECUTOR_ENV, 'events').strip().lower()
+    if choice in ('', 'events'):
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
-    if choice not in ('', 'single'):
-        raise ConfigurationError(f'{EXECUTOR_ENV} must be single or events, got {choice!r}')
+    if choice != 'single':
+        raise ConfigurationError(f'{EXECUTOR_ENV} must be events or single, got {choice!r}')
     return SingleThreadedExecutor()
 
 

@@ -141,6 +141,15 @@ def quaternion_from_rotation(R: ArrayLike) -> NDArray[np.float64]:
     Uses Shepperd's method (branch on the largest diagonal term), accurate for every rotation.
     """
     m = validate_rotation(R, 'R', tolerance=ORTHONORMALIZE_TOLERANCE)
+    return quaternion_from_rotation_unchecked(m)
+
+
+def quaternion_from_rotation_unchecked(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`quaternion_from_rotation` without the input check, for exact rotations.
+
+    For matrices that are rotations by construction (forward kinematics) in hot loops; any
+    other input must go through :func:`quaternion_from_rotation`.
+    """
     tr = m[0, 0] + m[1, 1] + m[2, 2]
     if tr > max(m[0, 0], m[1, 1], m[2, 2]):
         w = 0.5 * math.sqrt(1.0 + tr)

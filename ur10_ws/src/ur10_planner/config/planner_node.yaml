@@ -23,3 +23,4 @@ planner_node:
     hold_time: 1.0              # s of final pose before exit_when_done exits
     path_samples: 100           # poses per segment in planned_path
     reachability_samples: 50    # IK checks along each new segment
+    wait_for_subscribers: 0     # start the parameter goal only with this many subscribers

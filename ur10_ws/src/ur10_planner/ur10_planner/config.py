@@ -56,6 +56,7 @@ class PlannerConfig:
     hold_time: float = 1.0
     path_samples: int = 100
     reachability_samples: int = 50
+    wait_for_subscribers: int = 0
 
     def limits(self) -> dict[str, float | None]:
         """Return the limits as keyword arguments of CartesianSegment.with_limits (0 -> None)."""
@@ -178,8 +179,10 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
         raise InvalidConfigError('goal orientation is set but goal_position is not')
     path_samples = params.get('path_samples', d.path_samples)
     reach = params.get('reachability_samples', d.reachability_samples)
+    wait_subs = params.get('wait_for_subscribers', d.wait_for_subscribers)
     for name, value, low in (('path_samples', path_samples, 2),
-                             ('reachability_samples', reach, 0)):
+                             ('reachability_samples', reach, 0),
+                             ('wait_for_subscribers', wait_subs, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 100000:
             raise InvalidConfigError(f'{name} must be an integer in [{low}, 100000], got '
                                      f'{value!r}')
@@ -202,7 +205,8 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
         start_delay=_number(params, 'start_delay', d.start_delay, 0.0, 3600.0),
         exit_when_done=exit_when_done,
         hold_time=_number(params, 'hold_time', d.hold_time, 0.0, 3600.0),
-        path_samples=path_samples, reachability_samples=reach)
+        path_samples=path_samples, reachability_samples=reach,
+        wait_for_subscribers=wait_subs)
     linear_limited = bool(cfg.max_linear_speed or cfg.max_linear_acceleration)
     angular_limited = bool(cfg.max_angular_speed or cfg.max_angular_acceleration)
     if cfg.duration == 0.0 and not (linear_limited and angular_limited):

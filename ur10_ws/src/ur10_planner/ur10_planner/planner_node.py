@@ -51,6 +51,9 @@ Parameters (read once at start; all in config/planner_node.yaml):
 * ``hold_time`` (float, 1.0 s): with exit_when_done, keep publishing the final pose this long.
 * ``path_samples`` (int, 100): poses per segment in planned_path.
 * ``reachability_samples`` (int, 50): IK checks along each new segment (0 = goal only).
+* ``wait_for_subscribers`` (int, 0): the parameter goal starts (after start_delay) only once
+  desired_pose and desired_twist each have this many matched subscribers (graph scripts: the
+  controller and the recorder), so that nobody misses the start of the motion.
 
 Example::
 
@@ -153,6 +156,9 @@ def declare_parameters(node: Node) -> dict[str, Any]:
                                 'poses per segment in planned_path', 2, 100000),
         'reachability_samples': declare(node, 'reachability_samples', d.reachability_samples,
                                         'IK checks along each new segment', 0, 100000),
+        'wait_for_subscribers': declare(node, 'wait_for_subscribers', d.wait_for_subscribers,
+                                        'the parameter goal starts only when desired_pose and '
+                                        'desired_twist have this many subscribers', 0, 100),
     }
     return values
 
@@ -291,7 +297,8 @@ class PlannerNode(Node):
         if self.hold_T is None:
             return
         now = self.get_clock().now()
-        if self.param_goal_at is not None and now >= self.param_goal_at:
+        if (self.param_goal_at is not None and now >= self.param_goal_at
+                and self._subscribers_ready()):
             self.param_goal_at = None
             assert self.cfg.goal_T_base_tool is not None
             self._add_goal(self.cfg.goal_T_base_tool, 'parameter')
@@ -315,6 +322,21 @@ class PlannerNode(Node):
                 and (now - self.done_at).nanoseconds * 1e-9 >= self.cfg.hold_time):
             self.get_logger().info('exit_when_done: exiting')
             self.finished = True
+
+    def _subscribers_ready(self) -> bool:
+        """True when desired_pose and desired_twist have wait_for_subscribers subscribers.
+
+        DDS discovery between processes started together can take seconds; a graph script
+        sets this (controller + recorder = 2) so that nobody misses the start of the motion.
+        """
+        need = self.cfg.wait_for_subscribers
+        have = min(self.pose_pub.get_subscription_count(),
+                   self.twist_pub.get_subscription_count())
+        if have >= need:
+            return True
+        self.get_logger().info(f'waiting for {need} subscribers of desired_pose / desired_twist '
+                               f'(have {have})', throttle_duration_sec=1.0)
+        return False
 
     def _publish_pose(self, T_base_tool: NDArray[np.float64], twist: NDArray[np.float64],
                       stamp: TimeMsg) -> None:

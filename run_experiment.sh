@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# The main job: the report's section 4.3 experiment (X0 -> Xf, Kp = 0.5, Ko = 1) through the
+# real ROS 2 node graph, recorded to a rosbag2 (MCAP) bag, then analysed.
+#
+#   ./run_experiment.sh [--scenario NAME|FILE] [--output-dir DIR] [--settle-time S]
+#                       [--no-animation]
+#
+# Steps (the first run also creates .venv/ and builds ur10_ws/, see scripts/env.sh):
+#   1. offline reference: the same scenario simulated without ROS (offline_experiment);
+#   2. the graph: recorder_node, sim_node, controller_node, planner_node started by
+#      ur10_bringup's run_graph.sh, stopped with SIGINT when the motion has settled;
+#   3. analysis of the bag (analyze_bag): metrics.json, plots, an animation, report.md,
+#      and the difference to the offline reference.
+# Output: runs/<timestamp>/ by default (gitignored), or --output-dir / $UR10_OUTPUT_DIR.
+set -euo pipefail
+cd "$(dirname "$0")"
+# shellcheck source=scripts/env.sh
+. scripts/env.sh
+ur10_env
+
+scenario=report_4_3 out_dir="${UR10_OUTPUT_DIR:-}" graph_args=() analysis_args=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --scenario) scenario="${2:?--scenario needs a value}"; shift 2 ;;
+    --output-dir) out_dir="${2:?--output-dir needs a value}"; shift 2 ;;
+    --settle-time) graph_args+=(--settle-time "${2:?--settle-time needs a value}"); shift 2 ;;
+    --no-animation) analysis_args+=(--no-animation); shift ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    *) echo "run_experiment.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+out_dir="${out_dir:-runs/$(date +%Y%m%d-%H%M%S)}"
+mkdir -p "$out_dir"
+out_dir="$(cd "$out_dir" && pwd)"
+bringup="$UR10_WS/install/ur10_bringup"
+if [ -f "$scenario" ]; then
+  scenario_file="$(cd "$(dirname "$scenario")" && pwd)/$(basename "$scenario")"
+else
+  scenario_file="$bringup/share/ur10_bringup/config/scenarios/$scenario.yaml"
+  [ -f "$scenario_file" ] || { echo "run_experiment.sh: no scenario '$scenario'" >&2; exit 2; }
+fi
+
+echo "== 1/3 offline reference simulation (no ROS)"
+offline_experiment --scenario "$scenario_file" --output-dir "$out_dir/offline" \
+  ${graph_args[@]+"${graph_args[@]}"}
+
+echo "== 2/3 node graph: recorder_node, sim_node, controller_node, planner_node" \
+     "(ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery $ROS_AUTOMATIC_DISCOVERY_RANGE)"
+"$bringup/lib/ur10_bringup/run_graph.sh" --scenario "$scenario_file" --output-dir "$out_dir" \
+  ${graph_args[@]+"${graph_args[@]}"}
+
+echo "== 3/3 analysis of $out_dir/bag"
+analyze_bag "$out_dir/bag" --output-dir "$out_dir/analysis" \
+  --reference-csv "$out_dir/offline/timeseries.csv" ${analysis_args[@]+"${analysis_args[@]}"}
+
+echo
+echo "Done. Bag: $out_dir/bag   report: $out_dir/analysis/report.md"

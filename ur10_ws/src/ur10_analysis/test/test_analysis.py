@@ -1,0 +1,223 @@
+"""Replay analysis on synthetic bags with known errors, timing and singularities."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ur10_analysis.analyze import analyze
+from ur10_analysis.bag_reader import read_bag
+from ur10_analysis.compare import compare_series, read_csv, TimeSeries, write_csv
+from ur10_analysis.metrics import compute_metrics
+from ur10_analysis.so3 import exp_so3, interpolate_poses, log_so3, siciliano_error
+from ur10_kinematics import forward_kinematics, orientation_error, rotation_from_axis_angle
+
+sys.path.insert(0, str(Path(__file__).parent))
+from synthetic import make_scenario, write_bag  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[4]
+BIN = REPO / 'ur10_ws/install/ur10_analysis/lib/ur10_analysis'
+
+
+@pytest.fixture(scope='module')
+def scenario_bag(tmp_path_factory):
+    sc = make_scenario()
+    bag = write_bag(tmp_path_factory.mktemp('bags') / 'run', sc)
+    return sc, bag
+
+
+def _stats(x):
+    return x[-1], np.max(x), np.sqrt(np.mean(x**2))
+
+
+def test_read_bag_maps_joints_by_name(scenario_bag):
+    sc, bag = scenario_bag
+    data = read_bag(bag)
+    assert data.joint_states.q == pytest.approx(sc.q, abs=1e-12)
+    assert data.joint_states.t_stamp == pytest.approx(sc.t, abs=1e-9)
+    assert data.joint_states.t_log - data.joint_states.t_stamp == pytest.approx(
+        np.full(len(sc.t), 0.001), abs=1e-9)
+    assert data.topics['joint_states'].count == len(sc.t)
+    assert data.planned_path is not None and len(data.planned_path.p) == len(sc.t[::50])
+    assert data.diagnostics[0].name == 'sim: state'
+
+
+def test_errors_equal_injected(scenario_bag):
+    sc, bag = scenario_bag
+    m = compute_metrics(read_bag(bag), 'report')
+    v = m.values
+    err = v['tracking_error']
+    assert err['source'] == 'desired_pose vs tcp_pose'
+    pos = np.linalg.norm(sc.pos_offset, axis=1)
+    # the tcp_pose gap (60 samples) leaves those stamps out of the error series
+    keep = np.array([not (400 <= i < 460) for i in range(len(sc.t))])
+    for got, want in zip(err['position_m'].values(), _stats(pos[keep])):
+        assert got == pytest.approx(want, abs=1e-9)
+    for got, want in zip(err['orientation_angle_rad'].values(), _stats(sc.angle[keep])):
+        assert got == pytest.approx(want, abs=1e-7)
+    for got, want in zip(err['orientation_eo_rad'].values(), _stats(np.sin(sc.angle[keep]))):
+        assert got == pytest.approx(want, abs=1e-7)
+    fk = v['tracking_error_fk']
+    assert fk['source'] == 'desired_pose vs FK(joint_states, report)'
+    assert fk['samples'] == len(sc.t)
+    for got, want in zip(fk['position_m'].values(), _stats(pos)):
+        assert got == pytest.approx(want, abs=1e-9)
+    assert v['tcp_pose_vs_fk']['position_max_m'] < 1e-9
+
+
+def test_wrong_model_shows_in_tcp_vs_fk(scenario_bag):
+    _sc, bag = scenario_bag
+    v = compute_metrics(read_bag(bag), 'ur').values
+    assert v['tcp_pose_vs_fk']['position_max_m'] > 0.1
+
+
+def test_timing_saturation_singularity(scenario_bag):
+    sc, bag = scenario_bag
+    v = compute_metrics(read_bag(bag), 'report').values
+    st = v['joint_states_timing']['stamp']
+    assert st['rate_hz'] == pytest.approx(200.0, rel=1e-9)
+    assert st['jitter_std_ms'] == pytest.approx(0.0, abs=1e-6)
+    lat = np.array(sc.cmd_latency)
+    cl = v['command_latency_ms']
+    assert cl['count'] == len(lat)
+    assert cl['p50'] == pytest.approx(np.percentile(lat, 50) * 1e3, abs=1e-6)
+    assert cl['p99'] == pytest.approx(np.percentile(lat, 99) * 1e3, abs=1e-6)
+    assert cl['max'] == pytest.approx(5.5, abs=1e-6)
+    cpj = v['command_per_joint_state']
+    assert cpj['intervals'] == sc.n_intervals
+    assert cpj['exactly_one'] == pytest.approx(sc.n_exactly_one / sc.n_intervals)
+    assert cpj['none'] == pytest.approx(1 / sc.n_intervals)
+    assert v['saturation']['commands_saturated'] == sc.n_saturated == 49
+    assert v['saturation']['time_saturated_s'] == pytest.approx(sc.saturated_time, abs=1e-9)
+    assert v['joint_velocity']['max_abs_command_rad_s'][2] == pytest.approx(np.pi)
+    # q5 crosses 0 (wrist singularity) at the middle sample
+    mid = len(sc.t) // 2
+    assert v['sigma_min']['min'] < 1e-9
+    assert v['sigma_min']['t_s'] == pytest.approx(sc.t[mid])
+    gap = v['topics']['tcp_pose']
+    assert gap['largest_gap_ms'] == pytest.approx(61 * 5.0, abs=1e-3)
+    assert gap['median_interval_ms'] == pytest.approx(5.0, abs=1e-3)
+    assert v['topics']['joint_states']['count'] == len(sc.t)
+
+
+def test_tracking_error_topic_is_preferred_and_fk_fallback(tmp_path):
+    sc = make_scenario(duration=1.0)
+    bag = write_bag(tmp_path / 'te', sc, with_tracking_error=True, with_tcp_pose=False,
+                    namespace='/robot1')
+    data = read_bag(bag, namespace='/robot1')
+    assert data.topics['joint_states'].name == '/robot1/joint_states'
+    v = compute_metrics(data).values
+    assert v['tracking_error']['source'] == 'tracking_error topic'
+    pos = np.linalg.norm(sc.pos_offset, axis=1)
+    assert v['tracking_error']['position_m']['max'] == pytest.approx(pos.max())
+    assert v['tracking_error']['orientation_eo_rad']['max'] == pytest.approx(sc.angle.max())
+    # without tcp_pose the computed error is against FK(joint_states)
+    comp = v['tracking_error_computed']
+    assert comp['source'] == 'desired_pose vs FK(joint_states, report)'
+    assert comp['orientation_angle_rad']['max'] == pytest.approx(sc.angle.max(), abs=1e-7)
+
+
+def test_so3_helpers_match_kinematics():
+    rng = np.random.default_rng(1)
+    w = rng.normal(size=(50, 3))
+    w[0] = 0
+    w[1] = [np.pi - 1e-6, 0, 0]
+    R = exp_so3(w)
+    ref = np.array([rotation_from_axis_angle(v / max(np.linalg.norm(v), 1e-12),
+                                             np.linalg.norm(v)) for v in w])
+    assert R == pytest.approx(ref, abs=1e-9)
+    w2 = log_so3(R)
+    assert exp_so3(w2) == pytest.approx(R, abs=1e-7)
+    R2 = exp_so3(rng.normal(size=(50, 3)))
+    eo = siciliano_error(R, R2)
+    assert eo == pytest.approx(np.array([orientation_error(a, b) for a, b in zip(R, R2)]))
+    # geodesic interpolation half-way between I and Rx(1) is Rx(0.5)
+    t = np.array([0.0, 1.0])
+    Rs = np.stack([np.eye(3), rotation_from_axis_angle(np.array([1.0, 0, 0]), 1.0)])
+    p, Ri, ok = interpolate_poses(t, np.zeros((2, 3)), Rs, np.array([-1.0, 0.5, 3.0]))
+    assert list(ok) == [False, True, True]
+    assert Ri[1] == pytest.approx(rotation_from_axis_angle(np.array([1.0, 0, 0]), 0.5))
+    assert Ri[2] == pytest.approx(Rs[1])
+
+
+def test_compare_series_aligns_motion_start():
+    sc = make_scenario(duration=2.0)
+    q = np.vstack([np.repeat(sc.q[:1], 40, axis=0), sc.q])  # 0.2 s still, then moves
+    t = np.arange(len(q)) / 200.0
+    T = forward_kinematics(q)
+    run = TimeSeries(t, T[:, :3, 3], T[:, :3, :3], q)
+    ref_q = sc.q.copy()
+    ref_T = forward_kinematics(ref_q)
+    ref = TimeSeries(sc.t + 5.0, ref_T[:, :3, 3] + [0.0, 0.0, 0.003], ref_T[:, :3, :3], ref_q)
+    res = compare_series(run, ref)
+    assert res['time_shift_s'] == pytest.approx(0.2 - 5.0 + 0.005 * 0, abs=0.006)
+    assert res['position_m']['max'] == pytest.approx(0.003, abs=2e-4)
+    assert res['orientation_rad']['max'] < 5e-3
+    assert res['joints_rad']['max'] < 5e-3
+
+
+def test_csv_round_trip(tmp_path):
+    sc = make_scenario(duration=0.5)
+    T = forward_kinematics(sc.q)
+    ts = TimeSeries(sc.t, T[:, :3, 3], T[:, :3, :3], sc.q)
+    write_csv(ts, tmp_path / 's.csv')
+    back = read_csv(tmp_path / 's.csv')
+    assert back.t == pytest.approx(ts.t)
+    assert back.R == pytest.approx(ts.R, abs=1e-7)
+    assert back.q == pytest.approx(ts.q, abs=1e-8)
+    assert compare_series(ts, back)['position_m']['max'] < 1e-7
+
+
+def test_analyze_pipeline_writes_everything(scenario_bag, tmp_path):
+    sc, bag = scenario_bag
+    out = tmp_path / 'out'
+    res = analyze(bag, out, max_frames=20)
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['tracking_error']['position_m']['final'] == pytest.approx(
+        np.linalg.norm(sc.pos_offset[-1]))
+    for name in ('position', 'orientation_rpy', 'position_error', 'orientation_error',
+                 'joint_positions', 'joint_velocities', 'path_3d', 'latency_histogram',
+                 'sigma_min'):
+        png = out / f'{name}.png'
+        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', name
+    assert res.animation is not None and res.animation.read_bytes()[:6] == b'GIF89a'
+    report = (out / 'report.md').read_text()
+    assert 'position.png' in report and 'animation.gif' in report
+    assert 'Rz(yaw) Ry(pitch) Rx(roll)' in report
+    assert '<img src="path_3d.png">' in (out / 'report.html').read_text()
+    assert read_csv(out / 'series.csv').q == pytest.approx(sc.q, abs=1e-8)
+
+
+def test_analyze_bag_cli_with_reference(scenario_bag, tmp_path):
+    sc, bag = scenario_bag
+    T = forward_kinematics(sc.q)
+    ref = TimeSeries(sc.t, T[:, :3, 3] + [0.002, 0, 0], T[:, :3, :3], sc.q)
+    write_csv(ref, tmp_path / 'ref.csv')
+    out = tmp_path / 'cli'
+    res = subprocess.run([str(BIN / 'analyze_bag'), str(bag), '--output-dir', str(out),
+                          '--no-animation', '--reference-csv', str(tmp_path / 'ref.csv')],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert 'tracking error' in res.stdout and 'vs reference' in res.stdout
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['comparison']['position_m']['max'] == pytest.approx(0.002, abs=1e-6)
+    assert not (out / 'animation.gif').exists()
+    bad = subprocess.run([str(BIN / 'analyze_bag'), str(tmp_path / 'nope'), '-o',
+                          str(tmp_path / 'x')], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 1 and 'cannot open bag' in bad.stderr
+
+
+def test_core_does_not_import_rclpy():
+    code = ('import sys\n'
+            'import ur10_analysis, ur10_analysis.bag_reader, ur10_analysis.metrics, '
+            'ur10_analysis.compare, ur10_analysis.plots, ur10_analysis.animation, '
+            'ur10_analysis.report, ur10_analysis.analyze, ur10_analysis.salvage, '
+            'ur10_analysis.bag_writer, ur10_analysis.topics, ur10_analysis.cli\n'
+            "assert 'rclpy' not in sys.modules, 'rclpy imported'\n")
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr

@@ -1,0 +1,309 @@
+"""Read a UR10 graph bag into numpy time series (ROS-free: rosbags AnyReader, numpy).
+
+First stage of the replay analysis: ``read_bag(path)`` returns a :class:`BagData` with one
+series per topic of DESIGN.md's graph (joint states mapped by name into JOINT_NAMES order,
+poses as positions + rotation matrices, twists, commands, the last planned path,
+diagnostics) plus per-topic log times for rate and gap statistics. Times are float seconds
+relative to the bag's first log time ``t0_ns``; header stamps use the same origin, so
+``t_log - t_stamp`` is a delay in seconds when publisher and recorder share a clock.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
+
+from ur10_analysis.errors import BagReadError
+from ur10_analysis.topics import (
+    COMMANDS,
+    DEFAULT_TOPIC_TYPES,
+    DESIRED_POSE,
+    DESIRED_TWIST,
+    DIAGNOSTICS,
+    GOAL_POSE,
+    JOINT_STATES,
+    PLANNED_PATH,
+    relative_name,
+    TCP_POSE,
+    TRACKING_ERROR,
+)
+from ur10_kinematics import JOINT_NAMES
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic of the bag.
+
+    Attributes:
+        name: resolved name as stored (``'/joint_states'``).
+        msgtype: ROS 2 type.
+        count: number of messages.
+        t_log: log (receive) times, s since ``t0``, shape (count,).
+        offered_qos: the offered QoS profiles stored with the topic (rosbags Qos tuples).
+    """
+
+    name: str
+    msgtype: str
+    count: int
+    t_log: Array
+    offered_qos: tuple[Any, ...] = ()
+
+
+@dataclass(frozen=True)
+class JointStates:
+    """joint_states: ``q`` (N, 6) rad and ``qd`` (N, 6) rad/s (NaN when not published)."""
+
+    t_log: Array
+    t_stamp: Array
+    q: Array
+    qd: Array
+
+
+@dataclass(frozen=True)
+class PoseSeries:
+    """A PoseStamped topic: positions ``p`` (N, 3) m and rotations ``R`` (N, 3, 3), base frame."""
+
+    t_log: Array
+    t_stamp: Array
+    p: Array
+    quat: Array
+    R: Array
+    frame_id: str = ''
+
+
+@dataclass(frozen=True)
+class TwistSeries:
+    """A TwistStamped topic: ``linear`` and ``angular`` (N, 3) in the header frame's axes."""
+
+    t_log: Array
+    t_stamp: Array
+    linear: Array
+    angular: Array
+
+
+@dataclass(frozen=True)
+class Commands:
+    """forward_velocity_controller/commands: ``qd`` (N, 6) rad/s; no stamp, log time only."""
+
+    t_log: Array
+    qd: Array
+    malformed: int = 0
+
+
+@dataclass(frozen=True)
+class PlannedPath:
+    """The last nav_msgs/Path of planned_path: ``p`` (M, 3), ``R`` (M, 3, 3), ``t_stamp`` (M,)."""
+
+    t_log: float
+    t_stamp: Array
+    p: Array
+    R: Array
+
+
+@dataclass(frozen=True)
+class DiagnosticRecord:
+    """One status of a /diagnostics message."""
+
+    t_log: float
+    name: str
+    level: int
+    message: str
+
+
+@dataclass
+class BagData:
+    """Everything the analysis uses from a bag (see module docstring for the time origin)."""
+
+    path: Path
+    t0_ns: int
+    duration: float
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+    joint_states: JointStates | None = None
+    commands: Commands | None = None
+    desired_pose: PoseSeries | None = None
+    desired_twist: TwistSeries | None = None
+    tcp_pose: PoseSeries | None = None
+    goal_pose: PoseSeries | None = None
+    tracking_error: TwistSeries | None = None
+    planned_path: PlannedPath | None = None
+    diagnostics: list[DiagnosticRecord] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+def rotations_from_quaternions(quat_xyzw: Array) -> Array:
+    """Return (N, 3, 3) rotation matrices of (N, 4) quaternions (x, y, z, w), normalized first.
+
+    Raises:
+        BagReadError: a quaternion has zero or non-finite norm.
+    """
+    qa = np.asarray(quat_xyzw, dtype=np.float64).reshape(-1, 4)
+    norm = np.linalg.norm(qa, axis=1)
+    if not np.all(np.isfinite(norm)) or np.any(norm < 1e-9):
+        raise BagReadError('a pose has a zero or non-finite quaternion')
+    x, y, z, w = (qa / norm[:, None]).T
+    R = np.empty((len(qa), 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - z * w)
+    R[:, 0, 2] = 2 * (x * z + y * w)
+    R[:, 1, 0] = 2 * (x * y + z * w)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - x * w)
+    R[:, 2, 0] = 2 * (x * z - y * w)
+    R[:, 2, 1] = 2 * (y * z + x * w)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def _seconds(ns: Any, t0: int) -> Array:
+    """Float seconds since ``t0`` (ns) of integer ns times."""
+    out: Array = (np.asarray(ns, dtype=np.int64) - t0).astype(np.float64) * 1e-9
+    return out
+
+
+def _stamp_ns(header: Any) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _pose_series(rows: list[tuple[int, Any]], t0: int) -> PoseSeries:
+    t_log = np.array([t for t, _ in rows], dtype=np.int64)
+    stamps = np.array([_stamp_ns(m.header) for _, m in rows], dtype=np.int64)
+    p = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in rows])
+    quat = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+                      m.pose.orientation.w] for _, m in rows])
+    return PoseSeries(_seconds(t_log, t0), _seconds(stamps, t0), p.reshape(-1, 3),
+                      quat.reshape(-1, 4), rotations_from_quaternions(quat),
+                      rows[0][1].header.frame_id if rows else '')
+
+
+def _twist_series(rows: list[tuple[int, Any]], t0: int) -> TwistSeries:
+    t_log = np.array([t for t, _ in rows], dtype=np.int64)
+    stamps = np.array([_stamp_ns(m.header) for _, m in rows], dtype=np.int64)
+    lin = np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z] for _, m in rows])
+    ang = np.array([[m.twist.angular.x, m.twist.angular.y, m.twist.angular.z] for _, m in rows])
+    return TwistSeries(_seconds(t_log, t0), _seconds(stamps, t0), lin.reshape(-1, 3),
+                       ang.reshape(-1, 3))
+
+
+def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str]) -> JointStates:
+    t_log, stamps, qs, qds = [], [], [], []
+    bad = 0
+    for t, m in rows:
+        index = {n: i for i, n in enumerate(m.name)}
+        pos = np.asarray(m.position, dtype=np.float64)
+        vel = np.asarray(m.velocity, dtype=np.float64)
+        try:
+            idx = [index[n] for n in JOINT_NAMES]
+            q = pos[idx]
+        except (KeyError, IndexError):
+            bad += 1
+            continue
+        qd = vel[idx] if len(vel) == len(m.name) else np.full(6, np.nan)
+        t_log.append(t)
+        stamps.append(_stamp_ns(m.header))
+        qs.append(q)
+        qds.append(qd)
+    if bad:
+        warnings.append(f'{bad} joint_states messages lack a UR10 joint and were skipped')
+    return JointStates(_seconds(np.array(t_log, dtype=np.int64), t0),
+                       _seconds(np.array(stamps, dtype=np.int64), t0),
+                       np.array(qs).reshape(-1, 6), np.array(qds).reshape(-1, 6))
+
+
+def read_bag(path: str | Path, namespace: str = '') -> BagData:
+    """Read a bag of the UR10 graph into numpy time series.
+
+    Args:
+        path: the bag folder (rosbag2, MCAP or sqlite3 storage).
+        namespace: namespace of the graph in the bag (``'/ns'``); '' takes, for each topic,
+            the connection with the most messages whatever its namespace.
+
+    Returns:
+        A :class:`BagData`; series of topics absent from the bag are None.
+
+    Raises:
+        BagReadError: the bag cannot be opened or a message cannot be decoded.
+    """
+    bag_path = Path(path)
+    try:
+        reader = AnyReader([bag_path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+        reader.open()
+    except Exception as err:  # rosbags raises several error classes (AnyReaderError, ...)
+        raise BagReadError(f'cannot open bag {bag_path}: {err}') from err
+    try:
+        chosen: dict[str, Any] = {}
+        for conn in reader.connections:
+            rel = relative_name(conn.topic, namespace)
+            if namespace and rel.startswith('/') and rel != DIAGNOSTICS:
+                continue
+            if rel not in DEFAULT_TOPIC_TYPES:
+                rel = conn.topic
+            if rel in chosen and chosen[rel].msgcount >= conn.msgcount:
+                continue
+            chosen[rel] = conn
+        t0 = int(reader.start_time) if reader.message_count else 0
+        data = BagData(bag_path, t0, max(0, reader.end_time - reader.start_time) * 1e-9
+                       if reader.message_count else 0.0)
+        rows: dict[str, list[tuple[int, Any]]] = {rel: [] for rel in chosen}
+        times: dict[str, list[int]] = {rel: [] for rel in chosen}
+        by_id = {conn.id: rel for rel, conn in chosen.items()}
+        decode = {rel for rel, conn in chosen.items()
+                  if DEFAULT_TOPIC_TYPES.get(rel) == conn.msgtype}
+        for conn, timestamp, raw in reader.messages(connections=list(chosen.values())):
+            rel = by_id[conn.id]
+            times[rel].append(timestamp)
+            if rel in decode:
+                try:
+                    rows[rel].append((timestamp, reader.deserialize(raw, conn.msgtype)))
+                except Exception as err:  # rosbags raises several deserialization errors
+                    raise BagReadError(f'{conn.topic}: cannot decode a message: {err}') from err
+    finally:
+        reader.close()
+    for rel, conn in chosen.items():
+        qos = tuple(getattr(conn.ext, 'offered_qos_profiles', ()) or ())
+        data.topics[rel] = TopicInfo(conn.topic, conn.msgtype, len(times[rel]),
+                                     _seconds(np.array(times[rel], dtype=np.int64), t0), qos)
+        if rel in DEFAULT_TOPIC_TYPES and rel not in decode:
+            data.warnings.append(f'{conn.topic} has type {conn.msgtype}, skipped')
+
+    def has(rel: str) -> bool:
+        return rel in decode and len(rows[rel]) > 0
+
+    if has(JOINT_STATES):
+        data.joint_states = _joint_states(rows[JOINT_STATES], t0, data.warnings)
+    if has(COMMANDS):
+        ok = [(t, m) for t, m in rows[COMMANDS] if len(m.data) == 6]
+        cmd = np.array([m.data for _, m in ok], dtype=np.float64).reshape(-1, 6)
+        data.commands = Commands(_seconds(np.array([t for t, _ in ok], dtype=np.int64), t0),
+                                 cmd, len(rows[COMMANDS]) - len(ok))
+        if data.commands.malformed:
+            data.warnings.append(f'{data.commands.malformed} commands do not have 6 values')
+    for rel, attr in ((DESIRED_POSE, 'desired_pose'), (TCP_POSE, 'tcp_pose'),
+                      (GOAL_POSE, 'goal_pose')):
+        if has(rel):
+            setattr(data, attr, _pose_series(rows[rel], t0))
+    for rel, attr in ((DESIRED_TWIST, 'desired_twist'), (TRACKING_ERROR, 'tracking_error')):
+        if has(rel):
+            setattr(data, attr, _twist_series(rows[rel], t0))
+    if has(PLANNED_PATH):
+        t_last, msg = rows[PLANNED_PATH][-1]
+        poses = [(0, ps) for ps in msg.poses]
+        if poses:
+            series = _pose_series(poses, t0)
+            data.planned_path = PlannedPath((t_last - t0) * 1e-9, series.t_stamp, series.p,
+                                            series.R)
+    if has(DIAGNOSTICS):
+        for t, msg in rows[DIAGNOSTICS]:
+            for st in msg.status:
+                level = st.level if isinstance(st.level, int) else int.from_bytes(st.level,
+                                                                                  'little')
+                data.diagnostics.append(DiagnosticRecord((t - t0) * 1e-9, st.name, int(level),
+                                                         st.message))
+    return data

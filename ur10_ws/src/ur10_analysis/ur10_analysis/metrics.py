@@ -1,0 +1,329 @@
+"""Metrics of a recorded run (ROS-free): tracking errors, joint speeds, singularity, timing.
+
+Second stage of the replay analysis: :func:`compute_metrics` takes the :class:`BagData` of
+:func:`ur10_analysis.bag_reader.read_bag` and returns the derived time series (for the plots)
+and a JSON-ready dictionary of numbers (``metrics.json``). Definitions:
+
+* actual pose: ``tcp_pose`` when recorded, else forward kinematics of ``joint_states`` with
+  the model preset (the ground truth; both are reported, with their mutual difference);
+* tracking error: the ``tracking_error`` topic (ep = linear in m, eo = angular in rad) when
+  recorded; otherwise desired_pose (interpolated at the actual poses' stamps, held after its
+  last sample) against the actual pose. The error against FK(joint_states) is always given.
+  Orientation error = Siciliano's ``|eo|`` and the angle of ``R_act^T R_des`` (rad);
+* saturation: a command with some ``|q_dot_i| >= qd_max_i`` of the model; each command lasts
+  until the next one (the last one a median interval);
+* command latency: commands carry no stamp, so latency = bag log time of the command minus the
+  header stamp of the latest joint_states logged before it (needs the publisher and the
+  recorder on one clock: both wall time, or both /clock);
+* gaps: per topic, the largest interval between consecutive log times against the median.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ur10_analysis.bag_reader import BagData, PoseSeries
+from ur10_analysis.so3 import interpolate_poses, relative_angle, siciliano_error
+from ur10_kinematics import forward_kinematics_and_jacobian, get_model
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ErrorSeries:
+    """A tracking-error time series.
+
+    Attributes:
+        t: s (since the bag's t0).
+        ep: (N, 3) position error ``p_des - p_act``, m, base axes.
+        eo: (N, 3) Siciliano orientation error, rad, base axes.
+        angle: (N,) rotation angle of ``R_act^T R_des``, rad (NaN when unknown, e.g. from the
+            tracking_error topic).
+        source: where it comes from.
+    """
+
+    t: Array
+    ep: Array
+    eo: Array
+    angle: Array
+    source: str
+
+    @property
+    def position_norm(self) -> Array:
+        """|ep|, m."""
+        out: Array = np.linalg.norm(self.ep, axis=1)
+        return out
+
+    @property
+    def orientation_norm(self) -> Array:
+        """|eo|, rad."""
+        out: Array = np.linalg.norm(self.eo, axis=1)
+        return out
+
+
+@dataclass(frozen=True)
+class PoseTrack:
+    """Poses at times ``t``: ``p`` (N, 3) m, ``R`` (N, 3, 3), base frame."""
+
+    t: Array
+    p: Array
+    R: Array
+    source: str
+
+
+@dataclass
+class Metrics:
+    """Output of :func:`compute_metrics`: JSON-ready ``values`` and the derived series."""
+
+    values: dict[str, Any]
+    fk: PoseTrack | None = None
+    actual: PoseTrack | None = None
+    desired: PoseTrack | None = None
+    error: ErrorSeries | None = None
+    error_fk: ErrorSeries | None = None
+    sigma_min: Array | None = None
+    latency: Array | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _stats(x: Array) -> dict[str, float]:
+    """Final / max / RMS of a non-negative series (NaN-free part)."""
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return {'final': float('nan'), 'max': float('nan'), 'rms': float('nan')}
+    return {'final': float(x[-1]), 'max': float(np.max(x)),
+            'rms': float(np.sqrt(np.mean(x * x)))}
+
+
+def error_between(desired: PoseTrack, actual: PoseTrack, source: str) -> ErrorSeries | None:
+    """Tracking error of ``actual`` against ``desired`` resampled at the actual's times.
+
+    Args:
+        desired: the desired poses (times increasing).
+        actual: the actual poses.
+        source: label of the result.
+
+    Returns:
+        The error at the actual's times from the first desired sample on; None when empty.
+    """
+    if len(desired.t) == 0 or len(actual.t) == 0:
+        return None
+    p_des, R_des, valid = interpolate_poses(desired.t, desired.p, desired.R, actual.t)
+    if not np.any(valid):
+        return None
+    p_act, R_act = actual.p[valid], actual.R[valid]
+    return ErrorSeries(actual.t[valid], p_des[valid] - p_act,
+                       siciliano_error(R_des[valid], R_act),
+                       relative_angle(R_act, R_des[valid]), source)
+
+
+def _error_values(err: ErrorSeries | None) -> dict[str, Any] | None:
+    if err is None:
+        return None
+    out: dict[str, Any] = {'source': err.source, 'samples': int(len(err.t)),
+                           'position_m': _stats(err.position_norm),
+                           'orientation_eo_rad': _stats(err.orientation_norm)}
+    if np.any(np.isfinite(err.angle)):
+        out['orientation_angle_rad'] = _stats(err.angle)
+    return out
+
+
+def _intervals(t: Array) -> dict[str, float] | None:
+    if len(t) < 3:
+        return None
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    dev = np.abs(dt - med)
+    return {'rate_hz': float((len(t) - 1) / (t[-1] - t[0])) if t[-1] > t[0] else float('nan'),
+            'median_interval_ms': med * 1e3, 'jitter_std_ms': float(np.std(dt)) * 1e3,
+            'jitter_p99_ms': float(np.percentile(dev, 99)) * 1e3,
+            'max_interval_ms': float(np.max(dt)) * 1e3}
+
+
+def _pose_track(series: PoseSeries, source: str) -> PoseTrack:
+    order = np.argsort(series.t_stamp, kind='stable')
+    return PoseTrack(series.t_stamp[order], series.p[order], series.R[order], source)
+
+
+def compute_metrics(data: BagData, model: str = 'report') -> Metrics:
+    """Compute every metric of a recorded run.
+
+    Args:
+        data: the bag's series.
+        model: kinematic preset of the joint angles in the bag (``'report'`` or ``'ur'``).
+
+    Returns:
+        A :class:`Metrics`; ``values`` holds, when the topics are there: ``tracking_error``
+        (final / max / RMS position m and orientation rad), ``tracking_error_fk``,
+        ``tcp_pose_vs_fk``, ``joint_velocity``, ``saturation``, ``sigma_min``,
+        ``joint_states_timing``, ``command_latency_ms``, ``command_per_joint_state`` and
+        ``topics`` (count, rate, largest gap vs median interval).
+
+    Raises:
+        UnknownModelError: unknown preset.
+    """
+    dh = get_model(model)
+    v: dict[str, Any] = {'bag': str(data.path), 'model': dh.name,
+                         'duration_s': data.duration, 'warnings': list(data.warnings)}
+    m = Metrics(values=v)
+    js = data.joint_states
+    if js is not None and len(js.t_log):
+        T, J = forward_kinematics_and_jacobian(js.q, dh)
+        T = T.reshape(-1, 4, 4)
+        m.fk = PoseTrack(js.t_stamp, T[:, :3, 3], T[:, :3, :3], f'FK(joint_states, {dh.name})')
+        sv = np.linalg.svd(J.reshape(-1, 6, 6), compute_uv=False)
+        sigma: Array = np.asarray(sv[:, -1], dtype=np.float64)
+        m.sigma_min = sigma
+        k = int(np.argmin(sigma))
+        v['sigma_min'] = {'min': float(sigma[k]), 't_s': float(js.t_stamp[k]),
+                          'final': float(sigma[-1])}
+        v['joint_states_timing'] = {'count': int(len(js.t_log)),
+                                    'stamp': _intervals(js.t_stamp),
+                                    'log': _intervals(js.t_log)}
+    if data.desired_pose is not None:
+        m.desired = _pose_track(data.desired_pose, 'desired_pose')
+    if data.tcp_pose is not None:
+        m.actual = _pose_track(data.tcp_pose, 'tcp_pose')
+    elif m.fk is not None:
+        m.actual = m.fk
+    if m.fk is not None and data.tcp_pose is not None:
+        p_fk, R_fk, ok = interpolate_poses(m.fk.t, m.fk.p, m.fk.R, m.actual.t)  # type: ignore
+        if np.any(ok):
+            assert m.actual is not None
+            dp = np.linalg.norm(p_fk[ok] - m.actual.p[ok], axis=1)
+            da = relative_angle(m.actual.R[ok], R_fk[ok])
+            v['tcp_pose_vs_fk'] = {'position_max_m': float(np.max(dp)),
+                                   'angle_max_rad': float(np.max(da))}
+    if m.desired is not None and m.actual is not None:
+        m.error = error_between(m.desired, m.actual, f'desired_pose vs {m.actual.source}')
+        if m.fk is not None and m.actual is not m.fk:
+            m.error_fk = error_between(m.desired, m.fk, f'desired_pose vs {m.fk.source}')
+        else:
+            m.error_fk = m.error
+    if data.tracking_error is not None and len(data.tracking_error.t_stamp):
+        te = data.tracking_error
+        order = np.argsort(te.t_stamp, kind='stable')
+        m.extra['computed_error'] = m.error
+        m.error = ErrorSeries(te.t_stamp[order], te.linear[order], te.angular[order],
+                              np.full(len(order), np.nan), 'tracking_error topic')
+        v['tracking_error_computed'] = _error_values(m.extra['computed_error'])
+    v['tracking_error'] = _error_values(m.error)
+    v['tracking_error_fk'] = _error_values(m.error_fk)
+    _joint_speed_metrics(data, dh.velocity_limits, v)
+    m.latency = _latency_metrics(data, v)
+    v['topics'] = _topic_metrics(data)
+    return m
+
+
+def _joint_speed_metrics(data: BagData, qd_max: Array, v: dict[str, Any]) -> None:
+    out: dict[str, Any] = {'limit_rad_s': qd_max.tolist()}
+    js = data.joint_states
+    if js is not None and np.any(np.isfinite(js.qd)):
+        out['max_abs_joint_states_rad_s'] = np.nanmax(np.abs(js.qd), axis=0).tolist()
+    if js is not None and len(js.t_stamp) > 2:
+        dt = np.diff(js.t_stamp)
+        good = dt > 0
+        if np.any(good):
+            fd = np.abs(np.diff(js.q, axis=0)[good] / dt[good, None])
+            out['max_abs_finite_difference_rad_s'] = fd.max(axis=0).tolist()
+    cmd = data.commands
+    if cmd is not None and len(cmd.t_log):
+        out['max_abs_command_rad_s'] = np.max(np.abs(cmd.qd), axis=0).tolist()
+        sat = np.any(np.abs(cmd.qd) >= qd_max * (1.0 - 1e-9), axis=1)
+        dt = np.diff(cmd.t_log)
+        last = float(np.median(dt)) if len(dt) else 0.0
+        hold = np.append(dt, last)
+        v['saturation'] = {'commands_saturated': int(np.sum(sat)),
+                           'time_saturated_s': float(np.sum(hold[sat])),
+                           'fraction_of_commands': float(np.mean(sat))}
+    out['max_abs_rad_s'] = float(max(
+        (max(out[k]) for k in ('max_abs_joint_states_rad_s', 'max_abs_command_rad_s')
+         if k in out), default=float('nan')))
+    v['joint_velocity'] = out
+
+
+def _latency_metrics(data: BagData, v: dict[str, Any]) -> Array | None:
+    js, cmd = data.joint_states, data.commands
+    if js is None or cmd is None or len(js.t_log) == 0 or len(cmd.t_log) == 0:
+        return None
+    order = np.argsort(js.t_log, kind='stable')
+    t_js_log, t_js_stamp = js.t_log[order], js.t_stamp[order]
+    idx = np.searchsorted(t_js_log, cmd.t_log, side='right') - 1
+    ok = idx >= 0
+    lat: Array = cmd.t_log[ok] - t_js_stamp[idx[ok]]
+    if len(lat):
+        v['command_latency_ms'] = {
+            'definition': 'command log time - header stamp of the latest joint_states logged '
+                          'before it',
+            'count': int(len(lat)), 'p50': float(np.percentile(lat, 50)) * 1e3,
+            'p99': float(np.percentile(lat, 99)) * 1e3, 'max': float(np.max(lat)) * 1e3,
+            'min': float(np.min(lat)) * 1e3}
+    # commands per joint_states interval [t_i, t_{i+1}) (log times), while the controller runs
+    if len(t_js_log) > 1:
+        cmd_idx = np.searchsorted(t_js_log, cmd.t_log, side='right') - 1
+        counts = np.bincount(cmd_idx[cmd_idx >= 0], minlength=len(t_js_log))
+        first, last = max(int(cmd_idx[0]), 0), min(int(cmd_idx[-1]), len(t_js_log) - 2)
+        per = counts[first:last + 1]
+        if len(per):
+            v['command_per_joint_state'] = {
+                'intervals': int(len(per)), 'exactly_one': float(np.mean(per == 1)),
+                'none': float(np.mean(per == 0)), 'more_than_one': float(np.mean(per > 1))}
+    _answer_metrics(data, v)
+    return lat
+
+
+def _answer_metrics(data: BagData, v: dict[str, Any]) -> None:
+    """Exact matching: controller_node stamps tracking_error with the joint state it answers.
+
+    Over the joint states from the first to the last answered one, counts how many were
+    answered exactly once, never, or more than once, and the answer latency (tracking_error
+    log time - joint_states stamp; it is published right after the command).
+    """
+    js, te = data.joint_states, data.tracking_error
+    if js is None or te is None or len(js.t_stamp) == 0 or len(te.t_stamp) == 0:
+        return
+    # Stamps to integer ns so that equal stamps compare equal.
+    js_ns = np.round(js.t_stamp * 1e9).astype(np.int64)
+    te_ns = np.round(te.t_stamp * 1e9).astype(np.int64)
+    window = (js_ns >= te_ns.min()) & (js_ns <= te_ns.max())
+    stamps, counts = np.unique(te_ns, return_counts=True)
+    pos = np.searchsorted(stamps, js_ns[window])
+    pos = np.minimum(pos, len(stamps) - 1)
+    found = stamps[pos] == js_ns[window]
+    n_answers = np.where(found, counts[pos], 0)
+    lat = te.t_log - te.t_stamp
+    total = int(window.sum())
+    v['joint_states_answered'] = {
+        'definition': 'joint_states whose stamp appears in tracking_error (controller_node '
+                      'stamps it with the joint state it answers), between the first and the '
+                      'last answered one',
+        'joint_states': total,
+        'exactly_one': float(np.mean(n_answers == 1)) if total else float('nan'),
+        'missing': int(np.sum(n_answers == 0)),
+        'more_than_one': int(np.sum(n_answers > 1)),
+        'latency_ms': {'p50': float(np.percentile(lat, 50)) * 1e3,
+                       'p99': float(np.percentile(lat, 99)) * 1e3,
+                       'max': float(np.max(lat)) * 1e3},
+    }
+
+
+def _topic_metrics(data: BagData) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for rel, info in sorted(data.topics.items()):
+        entry: dict[str, Any] = {'name': info.name, 'type': info.msgtype, 'count': info.count}
+        if info.count >= 3:
+            dt = np.diff(info.t_log)
+            k = int(np.argmax(dt))
+            med = float(np.median(dt))
+            entry.update({'rate_hz': float((info.count - 1) / (info.t_log[-1] - info.t_log[0]))
+                          if info.t_log[-1] > info.t_log[0] else float('nan'),
+                          'median_interval_ms': med * 1e3,
+                          'largest_gap_ms': float(dt[k]) * 1e3,
+                          'largest_gap_at_s': float(info.t_log[k]),
+                          'gap_over_median': float(dt[k] / med) if med > 0 else float('inf')})
+        out[rel] = entry
+    return out

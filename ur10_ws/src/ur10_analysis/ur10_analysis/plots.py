@@ -1,0 +1,227 @@
+"""PNG figures of a recorded run (ROS-free, matplotlib Agg backend).
+
+Third stage of the replay analysis: one function per figure, each taking the
+:class:`~ur10_analysis.metrics.Metrics` / :class:`~ur10_analysis.bag_reader.BagData` and a
+file path, and :func:`make_all_plots` to write them all. Euler angles appear only here, with
+their convention in the axis labels: roll, pitch, yaw with ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
+
+from ur10_analysis.bag_reader import BagData  # noqa: E402
+from ur10_analysis.metrics import Metrics, PoseTrack  # noqa: E402
+from ur10_kinematics import get_model, JOINT_NAMES, rpy_from_rotation  # noqa: E402
+
+Array = NDArray[np.float64]
+RPY_CONVENTION = 'R = Rz(yaw) Ry(pitch) Rx(roll)'
+MAX_POINTS = 4000
+DPI = 100
+
+
+def _thin(n: int) -> slice:
+    return slice(None, None, max(1, n // MAX_POINTS))
+
+
+def rpy_series(R: Array) -> Array:
+    """(N, 3) roll, pitch, yaw (rad, unwrapped over time) of (N, 3, 3) rotations."""
+    out = np.array([rpy_from_rotation(r) if np.all(np.isfinite(r)) else np.full(3, np.nan)
+                    for r in R]).reshape(-1, 3)
+    ok = np.all(np.isfinite(out), axis=1)
+    if np.count_nonzero(ok) > 1:
+        out[ok] = np.unwrap(out[ok], axis=0)
+    return out
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _tracks(metrics: Metrics) -> list[tuple[PoseTrack, str, str]]:
+    out = []
+    if metrics.desired is not None:
+        out.append((metrics.desired, 'desired', '--'))
+    if metrics.actual is not None:
+        out.append((metrics.actual, f'actual ({metrics.actual.source})', '-'))
+    if metrics.fk is not None and metrics.actual is not metrics.fk:
+        out.append((metrics.fk, metrics.fk.source, ':'))
+    return out
+
+
+def plot_position(metrics: Metrics, path: Path) -> Path:
+    """Desired vs actual x, y, z of the tool point (m, base frame) vs time (report fig. 2)."""
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    for track, label, style in _tracks(metrics):
+        s = _thin(len(track.t))
+        for k, ax in enumerate(axes):
+            ax.plot(track.t[s], track.p[s, k], style, label=label)
+    for k, ax in enumerate(axes):
+        ax.set_ylabel(f'{"xyz"[k]} (m)')
+        ax.grid(True)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title('Tool position in base_link: desired vs actual')
+    axes[-1].set_xlabel('t (s)')
+    return _save(fig, path)
+
+
+def plot_orientation(metrics: Metrics, path: Path) -> Path:
+    """Desired vs actual roll, pitch, yaw (rad) vs time (report fig. 3)."""
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    for track, label, style in _tracks(metrics):
+        s = _thin(len(track.t))
+        rpy = rpy_series(track.R[s])
+        for k, ax in enumerate(axes):
+            ax.plot(track.t[s], rpy[:, k], style, label=label)
+    for k, ax in enumerate(axes):
+        ax.set_ylabel(f'{("roll", "pitch", "yaw")[k]} (rad)')
+        ax.grid(True)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(f'Tool orientation, roll-pitch-yaw with {RPY_CONVENTION}')
+    axes[-1].set_xlabel('t (s)')
+    return _save(fig, path)
+
+
+def plot_position_error(metrics: Metrics, path: Path) -> Path:
+    """Position error ``ep = p_des - p_act`` (m, base axes) and its norm (report fig. 5)."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    err = metrics.error
+    if err is not None:
+        s = _thin(len(err.t))
+        for k in range(3):
+            ax.plot(err.t[s], err.ep[s, k], label=f'e_{"xyz"[k]}')
+        ax.plot(err.t[s], err.position_norm[s], 'k', label='|ep|')
+        ax.set_title(f'Position error ({err.source})')
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('m')
+    ax.grid(True)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_orientation_error(metrics: Metrics, path: Path) -> Path:
+    """Orientation error eo (rad, Siciliano, base axes), |eo| and angle of R_act^T R_des."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    err = metrics.error
+    if err is not None:
+        s = _thin(len(err.t))
+        for k in range(3):
+            ax.plot(err.t[s], err.eo[s, k], label=f'eo_{"xyz"[k]}')
+        ax.plot(err.t[s], err.orientation_norm[s], 'k', label='|eo|')
+        if np.any(np.isfinite(err.angle)):
+            ax.plot(err.t[s], err.angle[s], 'k--', label='angle(R_act^T R_des)')
+        ax.set_title(f'Orientation error ({err.source})')
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('rad')
+    ax.grid(True)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_joints(data: BagData, model: str, pos_path: Path, vel_path: Path) -> list[Path]:
+    """Joint positions (rad) and velocities (rad/s: joint_states and commands, with limits)."""
+    js, cmd = data.joint_states, data.commands
+    fig, ax = plt.subplots(figsize=(8, 4))
+    if js is not None:
+        s = _thin(len(js.t_stamp))
+        for j in range(6):
+            ax.plot(js.t_stamp[s], js.q[s, j], label=JOINT_NAMES[j])
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('q (rad)')
+    ax.set_title('Joint positions (joint_states)')
+    ax.grid(True)
+    ax.legend(fontsize=7, ncol=2)
+    out = [_save(fig, pos_path)]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    if js is not None and np.any(np.isfinite(js.qd)):
+        s = _thin(len(js.t_stamp))
+        for j in range(6):
+            ax.plot(js.t_stamp[s], js.qd[s, j], color=colors[j], label=JOINT_NAMES[j])
+    if cmd is not None:
+        s = _thin(len(cmd.t_log))
+        for j in range(6):
+            ax.plot(cmd.t_log[s], cmd.qd[s, j], ':', color=colors[j])
+    qd_max = get_model(model).velocity_limits
+    for lim in sorted(set(qd_max.tolist())):
+        ax.axhline(lim, color='grey', lw=0.8)
+        ax.axhline(-lim, color='grey', lw=0.8)
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('q_dot (rad/s)')
+    ax.set_title('Joint velocities: joint_states (solid), commands (dotted), limits (grey)')
+    ax.grid(True)
+    ax.legend(fontsize=7, ncol=2)
+    out.append(_save(fig, vel_path))
+    return out
+
+
+def plot_path_3d(metrics: Metrics, data: BagData, path: Path) -> Path:
+    """The 3D tool path: planned_path, desired and actual (m, base frame)."""
+    fig = plt.figure(figsize=(6, 6))
+    ax = fig.add_subplot(projection='3d')
+    if data.planned_path is not None:
+        pp = data.planned_path.p
+        ax.plot(pp[:, 0], pp[:, 1], pp[:, 2], 'o', ms=2, label='planned_path')
+    for track, label, style in _tracks(metrics):
+        s = _thin(len(track.t))
+        ax.plot(track.p[s, 0], track.p[s, 1], track.p[s, 2], style, label=label)
+    ax.set_xlabel('x (m)')
+    ax.set_ylabel('y (m)')
+    ax.set_zlabel('z (m)')
+    ax.set_title('Tool path in base_link')
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_latency(metrics: Metrics, path: Path) -> Path:
+    """Histogram of command latency (ms): command log time - latest joint_states stamp."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if metrics.latency is not None and len(metrics.latency):
+        ax.hist(metrics.latency * 1e3, bins=60)
+    ax.set_xlabel('latency (ms)')
+    ax.set_ylabel('commands')
+    ax.set_title('Command latency: command arrival - stamp of latest joint_states')
+    ax.grid(True)
+    return _save(fig, path)
+
+
+def plot_sigma_min(metrics: Metrics, data: BagData, path: Path) -> Path:
+    """Smallest singular value of the geometric Jacobian along the run."""
+    fig, ax = plt.subplots(figsize=(8, 3))
+    if metrics.sigma_min is not None and data.joint_states is not None:
+        s = _thin(len(metrics.sigma_min))
+        ax.plot(data.joint_states.t_stamp[s], metrics.sigma_min[s])
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('sigma_min(J)')
+    ax.set_title('Distance to singularity: smallest singular value of J_base')
+    ax.grid(True)
+    return _save(fig, path)
+
+
+def make_all_plots(metrics: Metrics, data: BagData, out_dir: Path,
+                   model: str = 'report') -> dict[str, Path]:
+    """Write every figure into ``out_dir``; return them by name."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figs = {
+        'position': plot_position(metrics, out_dir / 'position.png'),
+        'orientation_rpy': plot_orientation(metrics, out_dir / 'orientation_rpy.png'),
+        'position_error': plot_position_error(metrics, out_dir / 'position_error.png'),
+        'orientation_error': plot_orientation_error(metrics, out_dir / 'orientation_error.png'),
+    }
+    figs['joint_positions'], figs['joint_velocities'] = plot_joints(
+        data, model, out_dir / 'joint_positions.png', out_dir / 'joint_velocities.png')
+    figs['path_3d'] = plot_path_3d(metrics, data, out_dir / 'path_3d.png')
+    figs['latency'] = plot_latency(metrics, out_dir / 'latency_histogram.png')
+    figs['sigma_min'] = plot_sigma_min(metrics, data, out_dir / 'sigma_min.png')
+    return figs

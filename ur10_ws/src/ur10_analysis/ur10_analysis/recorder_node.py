@@ -1,0 +1,239 @@
+"""recorder_node: records the UR10 graph's topics into a rosbag2 bag (MCAP storage).
+
+Subscribes with ``raw=True`` (the stored bytes are the wire bytes; nothing is re-serialized)
+to every topic of the configured list, from the start, even before publishers exist, with
+transient-local durability where the graph publishes latched (``planned_path``). Each topic's
+connection is added to the bag when its publishers are discovered (or at its first message)
+with the publishers' offered QoS profiles. Log time = receive time on the node clock (ns).
+The bag is flushed every ``flush_period`` and finished (summary + metadata.yaml) on SIGINT /
+SIGTERM; after SIGKILL run ``salvage_bag`` on it. The bag logic lives in
+:mod:`ur10_analysis.bag_writer` (ROS-free).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime
+import importlib
+import sys
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+
+from ur10_analysis.bag_writer import BagRecorder, make_qos
+from ur10_analysis.errors import BagWriteError
+from ur10_analysis.topics import DEFAULT_TOPIC_TYPES, parse_topic_spec, TRANSIENT_LOCAL_TOPICS
+from ur10_kinematics.ros_node import ConfigurationError, declare, require, run_node
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """The recorder's parameters, validated."""
+
+    output_dir: str
+    topics: tuple[tuple[str, str], ...]
+    flush_period: float
+    storage: str
+    queue_depth: int
+    discovery_period: float
+
+
+def _message_class(msgtype: str) -> Any:
+    """Import the Python class of ``pkg/msg/Type``."""
+    pkg, _, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{pkg}.msg'), name)
+    except (ImportError, AttributeError) as err:
+        raise ConfigurationError(f'message type {msgtype} is not installed') from err
+
+
+def _duration_ns(duration: Any) -> int:
+    return int(getattr(duration, 'nanoseconds', 0))
+
+
+class _Topic:
+    """One recorded topic: its subscription and QoS."""
+
+    def __init__(self, relative: str, msgtype: str, msg_class: Any) -> None:
+        self.relative = relative
+        self.msgtype = msgtype
+        self.msg_class = msg_class
+        self.resolved = ''
+        self.subscription: Subscription | None = None
+        self.qos: QoSProfile | None = None
+        self.received = 0
+
+
+class RecorderNode(Node):
+    """Records the configured topics into a rosbag2 MCAP bag."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder_node')
+        self.config = self._read_parameters()
+        self.close_failed = False
+        self.bag = BagRecorder(self.config.output_dir)  # raises BagWriteError if not empty
+        self._topics: list[_Topic] = []
+        for name, msgtype in self.config.topics:
+            require(msgtype in self.bag.typestore.fielddefs,
+                    f'topic {name}: type {msgtype} is not in the rosbags Jazzy typestore')
+            self._topics.append(_Topic(name, msgtype, _message_class(msgtype)))
+        self.bag.open()
+        for topic in self._topics:
+            transient = topic.relative in TRANSIENT_LOCAL_TOPICS
+            self._subscribe(topic, transient_local=transient, reliable=True)
+        self.create_timer(self.config.flush_period, self._flush)
+        self.create_timer(self.config.discovery_period, self._discover)
+        self.get_logger().info(
+            f'recording {len(self._topics)} topics to {self.bag.path} (mcap, flush every '
+            f'{self.config.flush_period:g} s): '
+            + ', '.join(t.resolved for t in self._topics))
+
+    def _read_parameters(self) -> RecorderConfig:
+        stamp = datetime.now().strftime('%Y_%m_%d-%H_%M_%S')
+        output_dir = declare(self, 'output_dir', '',
+                             'bag folder to create (must not exist or be empty); '
+                             "'' = ./ur10_bag_<date-time>")
+        topics = declare(self, 'topics', list(DEFAULT_TOPIC_TYPES),
+                         "topics to record, relative names resolved in the node's namespace; "
+                         "'name' for the graph's topics, 'name:pkg/msg/Type' for others")
+        flush_period = declare(self, 'flush_period', 0.5,
+                               'seconds between forced writes of the pending data to disk '
+                               '(bounds the loss on SIGKILL)', 0.01, 60.0)
+        storage = declare(self, 'storage', 'mcap', "bag storage plugin: only 'mcap'")
+        queue_depth = declare(self, 'queue_depth', 1000,
+                              'subscription history depth (messages) per topic', 1, 100000)
+        discovery_period = declare(self, 'discovery_period', 0.2,
+                                   'seconds between checks for new publishers (offered QoS)',
+                                   0.01, 60.0)
+        require(storage == 'mcap', f"storage must be 'mcap', got {storage!r}")
+        require(isinstance(topics, list) and len(topics) > 0 and topics != [''],
+                'topics must be a non-empty string array')
+        parsed: list[tuple[str, str]] = []
+        for spec in topics:
+            try:
+                name, msgtype = parse_topic_spec(str(spec))
+            except ValueError as err:
+                raise ConfigurationError(f'topics: {err}') from err
+            require(msgtype is not None,
+                    f'topics: type of {name!r} unknown, write it as {name}:pkg/msg/Type')
+            assert msgtype is not None
+            parsed.append((name, msgtype))
+        names = [n for n, _ in parsed]
+        require(len(set(names)) == len(names), f'topics: duplicate entries in {names}')
+        output_dir = str(output_dir) or f'ur10_bag_{stamp}'
+        return RecorderConfig(output_dir, tuple(parsed), float(flush_period), str(storage),
+                              int(queue_depth), float(discovery_period))
+
+    def _subscribe(self, topic: _Topic, transient_local: bool, reliable: bool) -> None:
+        if topic.subscription is not None:
+            self.destroy_subscription(topic.subscription)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=self.config.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient_local
+                        else DurabilityPolicy.VOLATILE))
+        topic.qos = qos
+        topic.subscription = self.create_subscription(
+            topic.msg_class, topic.relative, lambda data, t=topic: self._on_message(t, data),
+            qos, raw=True)
+        topic.resolved = topic.subscription.topic_name
+
+    def _on_message(self, topic: _Topic, data: bytes) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if not self.bag.is_open:
+            return
+        if not self.bag.has_topic(topic.resolved):
+            self._add_connection(topic)
+        self.bag.write(topic.resolved, now_ns, data)
+        if topic.received == 0:
+            # Graph scripts wait for these lines before they start the motion.
+            self.get_logger().info(f'first message on {topic.resolved}')
+        topic.received += 1
+
+    def _add_connection(self, topic: _Topic) -> None:
+        infos = self.get_publishers_info_by_topic(topic.resolved)
+        profiles = []
+        for info in infos:
+            q = info.qos_profile
+            profiles.append(make_qos(
+                int(q.history), int(q.depth), int(q.reliability), int(q.durability),
+                _duration_ns(q.deadline), _duration_ns(q.lifespan), int(q.liveliness),
+                _duration_ns(q.liveliness_lease_duration),
+                bool(q.avoid_ros_namespace_conventions)))
+        self.bag.add_topic(topic.resolved, topic.msgtype, profiles)
+        self._adapt_qos(topic, infos)
+
+    def _adapt_qos(self, topic: _Topic, infos: list[Any]) -> None:
+        """Re-subscribe when our QoS cannot match the offered one (as rosbag2 adapts)."""
+        if not infos or topic.qos is None:
+            return
+        all_reliable = all(int(i.qos_profile.reliability) == int(ReliabilityPolicy.RELIABLE)
+                           for i in infos)
+        all_latched = all(int(i.qos_profile.durability) == int(DurabilityPolicy.TRANSIENT_LOCAL)
+                          for i in infos)
+        reliable = topic.qos.reliability == ReliabilityPolicy.RELIABLE
+        latched = topic.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        # Reliable-vs-best-effort and transient-local-vs-volatile pairs never match; a latched
+        # publisher seen before any message is worth a transient-local re-subscription.
+        if (reliable and not all_reliable) or (latched and not all_latched) or (
+                not latched and all_latched and topic.received == 0):
+            self.get_logger().info(
+                f'{topic.resolved}: re-subscribing to match the offered QoS '
+                f'(reliable={all_reliable}, transient_local={all_latched})')
+            self._subscribe(topic, transient_local=all_latched, reliable=all_reliable)
+
+    def _discover(self) -> None:
+        for topic in self._topics:
+            if self.bag.is_open and not self.bag.has_topic(topic.resolved):
+                if self.get_publishers_info_by_topic(topic.resolved):
+                    self._add_connection(topic)
+
+    def _flush(self) -> None:
+        self.bag.flush()
+
+    def close_bag(self) -> None:
+        """Finish the bag and log the message count per topic (idempotent)."""
+        if not self.bag.is_open:
+            return
+        try:
+            counts = self.bag.close()
+        except BagWriteError as err:
+            self.close_failed = True
+            print(f'[ERROR] recorder_node: {err}; run salvage_bag on it', file=sys.stderr,
+                  flush=True)
+            return
+        total = sum(counts.values())
+        lines = [f'  {name}: {count}' for name, count in sorted(counts.items())]
+        missing = [t.resolved for t in self._topics if t.resolved not in counts]
+        text = (f'bag {self.bag.path} closed: {total} messages written\n' + '\n'.join(lines)
+                + (f'\n  never published: {", ".join(missing)}' if missing else ''))
+        print(f'[INFO] recorder_node: {text}', file=sys.stderr, flush=True)
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
+        self.close_bag()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the recorder until SIGINT / SIGTERM (exit 0), 2 on bad parameters, 1 on write error."""
+    nodes: list[RecorderNode] = []
+
+    def factory() -> RecorderNode:
+        try:
+            node = RecorderNode()
+        except BagWriteError as err:
+            raise ConfigurationError(str(err)) from err
+        nodes.append(node)
+        return node
+
+    code = run_node(factory, args)
+    if nodes and nodes[0].close_failed:
+        code = 1
+    sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,153 @@
+"""One page putting the numbers and the figures of a run together: report.md and report.html.
+
+Last stage of the replay analysis (ROS-free): takes the ``metrics.json`` dictionary and the
+figure files and writes a Markdown page and the same content as a standalone HTML page
+(figures referenced by relative path, next to the page).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import html
+from pathlib import Path
+from typing import Any
+
+Row = tuple[str, str]
+
+
+def _fmt(x: Any, unit: str = '', scale: float = 1.0, digits: int = 4) -> str:
+    if x is None:
+        return 'n/a'
+    if isinstance(x, float):
+        return f'{x * scale:.{digits}g}{(" " + unit) if unit else ""}'
+    return f'{x}{(" " + unit) if unit else ""}'
+
+
+def summary_rows(v: dict[str, Any]) -> list[Row]:
+    """The key numbers of a metrics dictionary as (label, value) rows."""
+    rows: list[Row] = [('bag', str(v.get('bag'))), ('model preset', str(v.get('model'))),
+                       ('duration', _fmt(v.get('duration_s'), 's'))]
+    for key, label in (('tracking_error', 'tracking error'),
+                       ('tracking_error_fk', 'error vs FK(joint_states)')):
+        err = v.get(key)
+        if err:
+            rows.append((f'{label}: source', err['source']))
+            for q in ('final', 'max', 'rms'):
+                rows.append((f'{label}: position {q}',
+                             _fmt(err['position_m'][q], 'mm', 1e3)))
+            for q in ('final', 'max', 'rms'):
+                rows.append((f'{label}: orientation |eo| {q}',
+                             _fmt(err['orientation_eo_rad'][q], 'mrad', 1e3)))
+            if 'orientation_angle_rad' in err:
+                rows.append((f'{label}: orientation angle max',
+                             _fmt(err['orientation_angle_rad']['max'], 'mrad', 1e3)))
+    if v.get('tcp_pose_vs_fk'):
+        rows.append(('tcp_pose vs FK: max position difference',
+                     _fmt(v['tcp_pose_vs_fk']['position_max_m'], 'mm', 1e3)))
+    jv = v.get('joint_velocity', {})
+    rows.append(('max joint speed', _fmt(jv.get('max_abs_rad_s'), 'rad/s')))
+    if v.get('saturation'):
+        rows.append(('time with a joint at its speed limit',
+                     _fmt(v['saturation']['time_saturated_s'], 's')))
+    if v.get('sigma_min'):
+        rows.append(('smallest singular value of J',
+                     f"{_fmt(v['sigma_min']['min'])} at t = {_fmt(v['sigma_min']['t_s'], 's')}"))
+    timing = (v.get('joint_states_timing') or {}).get('stamp')
+    if timing:
+        rows.append(('joint_states rate', _fmt(timing['rate_hz'], 'Hz')))
+        rows.append(('joint_states jitter (std / p99)',
+                     f"{_fmt(timing['jitter_std_ms'], 'ms')} / "
+                     f"{_fmt(timing['jitter_p99_ms'], 'ms')}"))
+    lat = v.get('command_latency_ms')
+    if lat:
+        rows.append(('command latency p50 / p99 / max',
+                     f"{_fmt(lat['p50'])} / {_fmt(lat['p99'])} / {_fmt(lat['max'])} ms"))
+    cpj = v.get('command_per_joint_state')
+    if cpj:
+        rows.append(('joint_states answered by exactly one command',
+                     _fmt(cpj['exactly_one'] * 100.0, '%')))
+    cmp_ = v.get('comparison')
+    if cmp_:
+        rows.append(('vs reference: position max / rms',
+                     f"{_fmt(cmp_['position_m']['max'], 'mm', 1e3)} / "
+                     f"{_fmt(cmp_['position_m']['rms'], 'mm', 1e3)}"))
+        rows.append(('vs reference: orientation max',
+                     _fmt(cmp_['orientation_rad']['max'], 'mrad', 1e3)))
+        rows.append(('vs reference: joints max', _fmt(cmp_['joints_rad']['max'], 'rad')))
+    return rows
+
+
+def topic_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
+    """Per-topic rows: name, type, count, rate, largest gap, gap / median."""
+    out: list[tuple[str, ...]] = []
+    for entry in v.get('topics', {}).values():
+        out.append((entry['name'], entry['type'], str(entry['count']),
+                    _fmt(entry.get('rate_hz'), 'Hz'), _fmt(entry.get('largest_gap_ms'), 'ms'),
+                    _fmt(entry.get('gap_over_median'))))
+    return out
+
+
+def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path,
+                 animation: Path | None = None) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.html`` into ``out_dir``.
+
+    Args:
+        values: the metrics dictionary (as in metrics.json).
+        figures: figure name -> PNG path (inside ``out_dir``).
+        out_dir: destination folder.
+        animation: the GIF / MP4, if any.
+
+    Returns:
+        ``(report_md, report_html)``.
+    """
+    rows = summary_rows(values)
+    topics = topic_rows(values)
+    header = ('topic', 'type', 'messages', 'rate', 'largest gap', 'gap / median')
+    rel = {k: p.name for k, p in figures.items()}
+    md = ['# UR10 run report', '', f"Bag: `{values.get('bag')}`", '', '## Summary', '',
+          '| metric | value |', '|---|---|']
+    def cell(text: str) -> str:
+        return text.replace('|', '\\|')  # a bare pipe would split the Markdown cell
+
+    md += [f'| {cell(a)} | {cell(b)} |' for a, b in rows]
+    md += ['', '## Topics', '', '| ' + ' | '.join(header) + ' |',
+           '|' + '---|' * len(header)]
+    md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in topics]
+    for w in values.get('warnings', []):
+        md.append(f'\n> warning: {w}')
+    md += ['', '## Figures', '']
+    for name, fname in rel.items():
+        md += [f'### {name.replace("_", " ")}', '', f'![{name}]({fname})', '']
+    if animation is not None:
+        md += ['### animation', '', f'![animation]({animation.name})', '']
+    md += ['Definitions: see `metrics.json` and the ur10_analysis.metrics module docstring '
+           '(latency = command log time - header stamp of the latest joint_states logged '
+           'before it; Euler angles: R = Rz(yaw) Ry(pitch) Rx(roll)).', '']
+    md_path = out_dir / 'report.md'
+    md_path.write_text('\n'.join(md), encoding='utf-8')
+
+    def table(head: tuple[str, ...], body: Sequence[tuple[str, ...]]) -> str:
+        th = ''.join(f'<th>{html.escape(h)}</th>' for h in head)
+        trs = ''.join('<tr>' + ''.join(f'<td>{html.escape(c)}</td>' for c in r) + '</tr>'
+                      for r in body)
+        return f'<table><tr>{th}</tr>{trs}</table>'
+
+    imgs = ''.join(f'<h3>{html.escape(n.replace("_", " "))}</h3><img src="{html.escape(f)}">'
+                   for n, f in rel.items())
+    if animation is not None:
+        if animation.suffix == '.mp4':
+            imgs += f'<h3>animation</h3><video controls src="{animation.name}"></video>'
+        else:
+            imgs += f'<h3>animation</h3><img src="{animation.name}">'
+    warn = ''.join(f'<p><b>warning:</b> {html.escape(w)}</p>'
+                   for w in values.get('warnings', []))
+    page = ('<!DOCTYPE html><html><head><meta charset="utf-8"><title>UR10 run report</title>'
+            '<style>body{font-family:sans-serif;max-width:900px;margin:auto}'
+            'table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}'
+            'img{max-width:100%}</style></head><body><h1>UR10 run report</h1>'
+            f'<h2>Summary</h2>{table(("metric", "value"), rows)}'
+            f'<h2>Topics</h2>{table(header, topics)}{warn}<h2>Figures</h2>{imgs}'
+            '</body></html>')
+    html_path = out_dir / 'report.html'
+    html_path.write_text(page, encoding='utf-8')
+    return md_path, html_path

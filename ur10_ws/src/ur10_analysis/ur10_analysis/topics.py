@@ -1,0 +1,79 @@
+"""The topics of the UR10 node graph (DESIGN.md) and their message types, as plain strings.
+
+Shared by the recorder node (which subscribes to them) and the analysis (which finds them in a
+bag). Names are relative, as the nodes publish them, except the ROS-wide ``/diagnostics``;
+a bag stores the fully resolved names (``/joint_states`` or ``/ns/joint_states``).
+"""
+
+from __future__ import annotations
+
+JOINT_STATES = 'joint_states'
+COMMANDS = 'forward_velocity_controller/commands'
+DESIRED_POSE = 'desired_pose'
+DESIRED_TWIST = 'desired_twist'
+PLANNED_PATH = 'planned_path'
+GOAL_POSE = 'goal_pose'
+TCP_POSE = 'tcp_pose'
+TRACKING_ERROR = 'tracking_error'
+DIAGNOSTICS = '/diagnostics'
+
+DEFAULT_TOPIC_TYPES: dict[str, str] = {
+    JOINT_STATES: 'sensor_msgs/msg/JointState',
+    COMMANDS: 'std_msgs/msg/Float64MultiArray',
+    DESIRED_POSE: 'geometry_msgs/msg/PoseStamped',
+    DESIRED_TWIST: 'geometry_msgs/msg/TwistStamped',
+    PLANNED_PATH: 'nav_msgs/msg/Path',
+    GOAL_POSE: 'geometry_msgs/msg/PoseStamped',
+    TCP_POSE: 'geometry_msgs/msg/PoseStamped',
+    TRACKING_ERROR: 'geometry_msgs/msg/TwistStamped',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+}
+"""Relative topic name -> ROS 2 message type of every topic of DESIGN.md's graph."""
+
+TRANSIENT_LOCAL_TOPICS: frozenset[str] = frozenset({PLANNED_PATH})
+"""Topics published with transient-local durability: a late subscriber must ask for it too."""
+
+
+def parse_topic_spec(spec: str) -> tuple[str, str | None]:
+    """Split a ``'name'`` or ``'name:pkg/msg/Type'`` topic entry of the recorder's list.
+
+    Args:
+        spec: a topic name, optionally followed by ``:`` and its message type.
+
+    Returns:
+        ``(name, type)``; the type is the known one for the graph's topics, None when unknown.
+
+    Raises:
+        ValueError: empty name or a malformed type.
+    """
+    name, sep, typ = spec.strip().partition(':')
+    name = name.strip()
+    if not name:
+        raise ValueError(f'empty topic name in {spec!r}')
+    if sep:
+        typ = typ.strip()
+        parts = typ.split('/')
+        if len(parts) == 2:
+            parts = [parts[0], 'msg', parts[1]]
+        if len(parts) != 3 or not all(parts) or parts[1] != 'msg':
+            raise ValueError(f'topic type must be pkg/msg/Type, got {typ!r} in {spec!r}')
+        return name, '/'.join(parts)
+    return name, DEFAULT_TOPIC_TYPES.get(name)
+
+
+def relative_name(resolved: str, namespace: str = '') -> str:
+    """Return the graph-relative name of a resolved topic name (``'/ns/joint_states'``).
+
+    Args:
+        resolved: the fully resolved name stored in a bag.
+        namespace: the namespace to strip (``'/ns'``); '' strips only the leading slash.
+
+    Returns:
+        e.g. ``'joint_states'``; ``'/diagnostics'`` stays absolute.
+    """
+    if resolved == DIAGNOSTICS:
+        return resolved
+    ns = namespace.rstrip('/')
+    if ns and resolved.startswith(ns + '/'):
+        return resolved[len(ns) + 1:]
+    return resolved.lstrip('/')

@@ -1,0 +1,260 @@
+"""Rotation utilities: round trips, edge angles, Siciliano's eo and L, checked against scipy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ur10_kinematics import (
+    axis_angle_from_rotation,
+    euler_xyz_intrinsic_from_rotation,
+    normalize_quaternion,
+    NotOrthonormalError,
+    orientation_error,
+    orientation_error_matrix_L,
+    orthonormalize_rotation,
+    quaternion_from_rotation,
+    rotation_from_axis_angle,
+    rotation_from_euler_xyz_intrinsic,
+    rotation_from_quaternion,
+    rotation_from_rpy,
+    rotation_vector_from_rotation,
+    rpy_from_rotation,
+    skew,
+    validate_rotation,
+)
+
+# SPEC section 4: the report's Rf, printed to 4 digits.
+RF_4_DIGITS = np.array([[0.433, -0.75, 0.5], [0.6495, -0.125, -0.75], [0.625, 0.6495, 0.433]])
+
+
+def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
+    return Rotation.random(n, random_state=rng).as_matrix()
+
+
+def unit(rng: np.random.Generator) -> np.ndarray:
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+def test_skew_is_the_cross_product(rng: np.random.Generator) -> None:
+    np.testing.assert_array_equal(skew([1, 2, 3]), [[0, -3, 2], [3, 0, -1], [-2, 1, 0]])
+    for _ in range(20):
+        a, b = rng.normal(size=3), rng.normal(size=3)
+        np.testing.assert_allclose(skew(a) @ b, np.cross(a, b), atol=1e-15)
+
+
+# --- axis-angle ----------------------------------------------------------------------------
+
+def test_axis_angle_round_trip_random(rng: np.random.Generator) -> None:
+    for R in random_rotations(rng, 300):
+        u, theta = axis_angle_from_rotation(R)
+        assert 0.0 <= theta <= math.pi
+        assert np.linalg.norm(u) == pytest.approx(1.0)
+        np.testing.assert_allclose(rotation_from_axis_angle(u, theta), R, atol=1e-12)
+        np.testing.assert_allclose(rotation_vector_from_rotation(R),
+                                   Rotation.from_matrix(R).as_rotvec(), atol=1e-10)
+
+
+@pytest.mark.parametrize('theta', [0.0, 1e-15, 1e-10, 1e-7, 1e-3, 1.0, math.pi - 1e-3,
+                                   math.pi - 1e-6, math.pi - 1e-9, math.pi])
+def test_axis_angle_edge_angles(theta: float, rng: np.random.Generator) -> None:
+    for _ in range(30):
+        u = unit(rng)
+        R = rotation_from_axis_angle(u, theta)
+        np.testing.assert_allclose(R, Rotation.from_rotvec(u * theta).as_matrix(), atol=1e-14)
+        u2, theta2 = axis_angle_from_rotation(R)
+        np.testing.assert_allclose(rotation_from_axis_angle(u2, theta2), R, atol=1e-12)
+        if theta == 0.0:
+            assert theta2 == 0.0
+            np.testing.assert_array_equal(u2, [0.0, 0.0, 1.0])
+        elif theta < 1e-12:
+            assert theta2 < 1e-11
+        else:
+            assert theta2 == pytest.approx(theta, abs=1e-10)
+            if theta == math.pi:
+                # u and -u are the same half turn.
+                assert abs(float(u2 @ u)) == pytest.approx(1.0, abs=1e-12)
+            elif theta > 1e-7:
+                np.testing.assert_allclose(u2, u, atol=1e-8 / min(theta, math.pi - theta)
+                                           + 1e-12)
+
+
+def test_axis_angle_accepts_zero_axis_only_with_zero_angle() -> None:
+    np.testing.assert_array_equal(rotation_from_axis_angle([0, 0, 0], 0.0), np.eye(3))
+    with pytest.raises(NotOrthonormalError, match='zero length'):
+        rotation_from_axis_angle([0, 0, 0], 0.3)
+    # A non-unit axis is normalized.
+    np.testing.assert_allclose(rotation_from_axis_angle([0, 0, 5], math.pi / 2) @ [1, 0, 0],
+                               [0, 1, 0], atol=1e-15)
+
+
+# --- quaternions ---------------------------------------------------------------------------
+
+def test_quaternion_round_trip_and_sign(rng: np.random.Generator) -> None:
+    for R in random_rotations(rng, 300):
+        quat = quaternion_from_rotation(R)
+        assert quat[3] >= 0.0
+        assert np.linalg.norm(quat) == pytest.approx(1.0, abs=1e-15)
+        ref = Rotation.from_matrix(R).as_quat()  # scipy is (x, y, z, w) too
+        ref = -ref if ref[3] < 0 else ref
+        np.testing.assert_allclose(quat, ref, atol=1e-12)
+        np.testing.assert_allclose(rotation_from_quaternion(quat), R, atol=1e-12)
+        np.testing.assert_allclose(rotation_from_quaternion(-quat), R, atol=1e-12)
+
+
+@pytest.mark.parametrize('axis', [(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, -1, 1)])
+def test_quaternion_of_half_turns_and_identity(axis: tuple[int, ...]) -> None:
+    u = np.array(axis, dtype=float) / np.linalg.norm(axis)
+    for theta in (0.0, math.pi - 1e-9, math.pi):
+        R = rotation_from_axis_angle(u, theta)
+        quat = quaternion_from_rotation(R)
+        assert quat[3] >= 0.0
+        np.testing.assert_allclose(rotation_from_quaternion(quat), R, atol=1e-12)
+    np.testing.assert_allclose(quaternion_from_rotation(np.eye(3)), [0, 0, 0, 1], atol=0)
+
+
+def test_quaternion_normalization() -> None:
+    np.testing.assert_allclose(normalize_quaternion([0, 0, 0, 1.0005]), [0, 0, 0, 1])
+    np.testing.assert_allclose(normalize_quaternion([0, 0, 0, 7], tolerance=math.inf),
+                               [0, 0, 0, 1])
+
+
+# --- Euler angles --------------------------------------------------------------------------
+
+def test_euler_xyz_intrinsic_round_trip(rng: np.random.Generator) -> None:
+    for R in random_rotations(rng, 300):
+        angles = euler_xyz_intrinsic_from_rotation(R)
+        assert abs(angles[1]) <= math.pi / 2
+        np.testing.assert_allclose(rotation_from_euler_xyz_intrinsic(*angles), R, atol=1e-12)
+        # scipy: uppercase = intrinsic.
+        np.testing.assert_allclose(angles, Rotation.from_matrix(R).as_euler('XYZ'), atol=1e-9)
+    for a, b, g in rng.uniform(-1.5, 1.5, size=(100, 3)):
+        np.testing.assert_allclose(euler_xyz_intrinsic_from_rotation(
+            rotation_from_euler_xyz_intrinsic(a, b, g)), [a, b, g], atol=1e-12)
+        np.testing.assert_allclose(rotation_from_euler_xyz_intrinsic(a, b, g),
+                                   Rotation.from_euler('XYZ', [a, b, g]).as_matrix(),
+                                   atol=1e-15)
+
+
+def test_rpy_round_trip(rng: np.random.Generator) -> None:
+    for R in random_rotations(rng, 300):
+        rpy = rpy_from_rotation(R)
+        assert abs(rpy[1]) <= math.pi / 2
+        np.testing.assert_allclose(rotation_from_rpy(*rpy), R, atol=1e-12)
+        # scipy: lowercase = extrinsic x-y-z, the ROS rpy convention.
+        np.testing.assert_allclose(rpy, Rotation.from_matrix(R).as_euler('xyz'), atol=1e-9)
+    for r, p, y in rng.uniform(-1.5, 1.5, size=(100, 3)):
+        np.testing.assert_allclose(rpy_from_rotation(rotation_from_rpy(r, p, y)), [r, p, y],
+                                   atol=1e-12)
+        np.testing.assert_allclose(rotation_from_rpy(r, p, y),
+                                   Rotation.from_euler('xyz', [r, p, y]).as_matrix(),
+                                   atol=1e-15)
+
+
+@pytest.mark.parametrize('sign', [1.0, -1.0])
+def test_gimbal_lock(sign: float, rng: np.random.Generator) -> None:
+    for a, g in rng.uniform(-3, 3, size=(30, 2)):
+        R = rotation_from_euler_xyz_intrinsic(a, sign * math.pi / 2, g)
+        angles = euler_xyz_intrinsic_from_rotation(R)
+        assert angles[1] == pytest.approx(sign * math.pi / 2)
+        assert angles[2] == 0.0
+        np.testing.assert_allclose(rotation_from_euler_xyz_intrinsic(*angles), R, atol=1e-12)
+        R = rotation_from_rpy(a, sign * math.pi / 2, g)
+        rpy = rpy_from_rotation(R)
+        assert rpy[1] == pytest.approx(sign * math.pi / 2)
+        assert rpy[0] == 0.0
+        np.testing.assert_allclose(rotation_from_rpy(*rpy), R, atol=1e-12)
+
+
+def test_report_x0_orientation_convention() -> None:
+    # SPEC section 5: X0's angles are CoppeliaSim's, R = Rx(a) Ry(b) Rz(g).
+    a, b, g = 0.30910149216651917, -0.4955812096595764, 0.5295810699462891
+    R = rotation_from_euler_xyz_intrinsic(a, b, g)
+    c, s = math.cos, math.sin
+    Rx = np.array([[1, 0, 0], [0, c(a), -s(a)], [0, s(a), c(a)]])
+    Ry = np.array([[c(b), 0, s(b)], [0, 1, 0], [-s(b), 0, c(b)]])
+    Rz = np.array([[c(g), -s(g), 0], [s(g), c(g), 0], [0, 0, 1]])
+    np.testing.assert_allclose(R, Rx @ Ry @ Rz, atol=1e-15)
+
+
+# --- orientation error and L ----------------------------------------------------------------
+
+def test_orientation_error_is_sin_theta_u(rng: np.random.Generator) -> None:
+    for theta in (1e-6, 0.1, 1.0, math.pi / 2, 2.5):
+        u = unit(rng)
+        R_act = random_rotations(rng, 1)[0]
+        # R_des = rot(u, theta) R_act: an error of theta about u, in base axes.
+        R_des = rotation_from_axis_angle(u, theta) @ R_act
+        np.testing.assert_allclose(orientation_error(R_des, R_act), math.sin(theta) * u,
+                                   atol=1e-14)
+    R = random_rotations(rng, 1)[0]
+    np.testing.assert_allclose(orientation_error(R, R), 0.0, atol=1e-15)
+
+
+def test_L_is_identity_at_zero_error_and_singular_at_90_degrees(rng: np.random.Generator
+                                                                 ) -> None:
+    for R in random_rotations(rng, 20):
+        np.testing.assert_allclose(orientation_error_matrix_L(R, R), np.eye(3), atol=1e-14)
+        u = unit(rng)
+        R_des = rotation_from_axis_angle(u, math.pi / 2) @ R
+        L = orientation_error_matrix_L(R_des, R)
+        assert abs(np.linalg.det(L)) < 1e-14
+        assert np.linalg.matrix_rank(L, tol=1e-10) == 2
+        # Below 90 degrees L stays invertible.
+        L = orientation_error_matrix_L(rotation_from_axis_angle(u, 1.2) @ R, R)
+        assert abs(np.linalg.det(L)) > 1e-3
+
+
+def test_eo_dot_equals_LT_w_des_minus_L_w_act(rng: np.random.Generator) -> None:
+    h = 1e-6
+    for _ in range(50):
+        R_des, R_act = random_rotations(rng, 2)
+        w_des, w_act = rng.normal(size=3), rng.normal(size=3)
+
+        def eo(t: float, R_des=R_des, R_act=R_act, w_des=w_des, w_act=w_act) -> np.ndarray:
+            # Both frames turn at constant angular velocities given in base axes.
+            return orientation_error(rotation_from_axis_angle(w_des, np.linalg.norm(w_des) * t)
+                                     @ R_des,
+                                     rotation_from_axis_angle(w_act, np.linalg.norm(w_act) * t)
+                                     @ R_act)
+
+        eo_dot_num = (eo(h) - eo(-h)) / (2 * h)
+        L = orientation_error_matrix_L(R_des, R_act)
+        np.testing.assert_allclose(eo_dot_num, L.T @ w_des - L @ w_act, atol=1e-8)
+
+
+def test_L_matches_the_skew_definition(rng: np.random.Generator) -> None:
+    R_des, R_act = random_rotations(rng, 2)
+    expected = -0.5 * sum(skew(R_des[:, k]) @ skew(R_act[:, k]) for k in range(3))
+    np.testing.assert_allclose(orientation_error_matrix_L(R_des, R_act), expected, atol=1e-15)
+
+
+# --- validation and repair -----------------------------------------------------------------
+
+def test_orthonormalize_repairs_the_report_rf() -> None:
+    with pytest.raises(NotOrthonormalError):
+        validate_rotation(RF_4_DIGITS)
+    R = orthonormalize_rotation(RF_4_DIGITS)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-14)
+    assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-14)
+    np.testing.assert_allclose(R, RF_4_DIGITS, atol=1e-3)  # the nearest rotation: tiny change
+    validate_rotation(R)
+    # Nearest in Frobenius norm: no other rotation nearby is closer.
+    d0 = np.linalg.norm(R - RF_4_DIGITS)
+    for axis in np.eye(3):
+        for eps in (1e-4, -1e-4):
+            assert np.linalg.norm(rotation_from_axis_angle(axis, eps) @ R - RF_4_DIGITS) > d0
+
+
+def test_orthonormalize_rejects_far_matrices_and_reflections() -> None:
+    with pytest.raises(NotOrthonormalError, match='too far'):
+        orthonormalize_rotation(RF_4_DIGITS * 1.01)
+    with pytest.raises(NotOrthonormalError, match='too far'):
+        orthonormalize_rotation(np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(NotOrthonormalError):
+        orthonormalize_rotation(RF_4_DIGITS, tolerance=1e-6)
+    np.testing.assert_allclose(orthonormalize_rotation(np.eye(3)), np.eye(3), atol=1e-15)
