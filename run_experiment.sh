@@ -40,17 +40,19 @@ else
   [ -f "$scenario_file" ] || { echo "run_experiment.sh: no scenario '$scenario'" >&2; exit 2; }
 fi
 
+exe() { printf '%s\n' "$UR10_WS/install/$1/lib/$1/$2"; }
+
 echo "== 1/3 offline reference simulation (no ROS)"
-offline_experiment --scenario "$scenario_file" --output-dir "$out_dir/offline" \
+"$(exe ur10_controller offline_experiment)" --scenario "$scenario_file" --output-dir "$out_dir/offline" \
   ${graph_args[@]+"${graph_args[@]}"}
 
 echo "== 2/3 node graph: recorder_node, sim_node, controller_node, planner_node" \
      "(ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery $ROS_AUTOMATIC_DISCOVERY_RANGE)"
-"$bringup/lib/ur10_bringup/run_graph.sh" --scenario "$scenario_file" --output-dir "$out_dir" \
+"$(exe ur10_bringup run_graph.sh)" --scenario "$scenario_file" --output-dir "$out_dir" \
   ${graph_args[@]+"${graph_args[@]}"}
 
 echo "== 3/3 analysis of $out_dir/bag"
-analyze_bag "$out_dir/bag" --output-dir "$out_dir/analysis" \
+"$(exe ur10_analysis analyze_bag)" "$out_dir/bag" --output-dir "$out_dir/analysis" \
   --reference-csv "$out_dir/offline/timeseries.csv" ${analysis_args[@]+"${analysis_args[@]}"}
 
 echo

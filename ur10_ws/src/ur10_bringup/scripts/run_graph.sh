@@ -86,7 +86,7 @@ executable() {  # executable <pkg> <exe>: the command line that runs it
   return 1
 }
 
-# The loop nodes (sim and controller) get a higher CPU priority when allowed, as a real
+# The loop nodes (sim, controller, planner) get a higher CPU priority when allowed, as a real
 # ros2_control / ur_robot_driver setup would; on a busy 2-core machine this keeps every joint
 # state answered. UR10_NICE='' disables it.
 loop_nice="${UR10_NICE--10}"
@@ -98,7 +98,7 @@ start_node() {  # start_node <pkg> <exe> [extra ros args...]
   local -a cmd prio=()
   mapfile -t cmd < <(executable "$pkg" "$exe") || true
   [ ${#cmd[@]} -gt 0 ] || die "executable $pkg/$exe not found (is the workspace built and sourced?)"
-  case "$exe" in sim_node|controller_node) [ -n "$loop_nice" ] && prio=(nice -n "$loop_nice") ;; esac
+  case "$exe" in sim_node|controller_node|planner_node) [ -n "$loop_nice" ] && prio=(nice -n "$loop_nice") ;; esac
   ${prio[@]+"${prio[@]}"} "${cmd[@]}" --ros-args --params-file "$scenario_file" "$@" \
     >"$out_dir/logs/$exe.log" 2>&1 &
   pid_of[$exe]=$!
@@ -138,11 +138,18 @@ on_signal() { log "interrupted: stopping every node"; cleanup; exit 130; }
 trap on_signal INT TERM
 trap cleanup EXIT
 
-extra=()
-[ "$lockstep" = 1 ] && extra=(-p use_sim_time:=true)
+# --lockstep: sim_node publishes /clock and steps only when the command answering its last
+# joint state has arrived; every other node runs on that clock and answers in order, so a run
+# is reproducible and equals the offline simulation (and goes as fast as the CPU allows).
+extra=() sim_extra=()
+if [ "$lockstep" = 1 ]; then
+  extra=(-p use_sim_time:=true -p lockstep:=true)
+  sim_extra=(-p lockstep:=true)
+fi
 
 if [ "$record" = 1 ]; then
-  start_node ur10_analysis recorder_node -p "output_dir:=$out_dir/bag" "${extra[@]}"
+  start_node ur10_analysis recorder_node -p "output_dir:=$out_dir/bag" \
+    ${extra[@]+-p use_sim_time:=true}
   # The recorder prints 'recording' once its subscriptions exist: start nothing before.
   for i in $(seq 150); do
     grep -q 'recording' "$out_dir/logs/recorder_node.log" 2>/dev/null && break
@@ -163,12 +170,12 @@ wait_recorded() {  # wait_recorded <topic>: until the recorder has its first mes
 # DDS discovery among processes started together can take seconds: make sure the recorder
 # hears the sim and the controller before the planner starts, and let the planner wait for
 # its subscribers (the controller, and the recorder) before it moves.
-start_node ur10_kinematics sim_node "${extra[@]}"
+start_node ur10_kinematics sim_node ${sim_extra[@]+"${sim_extra[@]}"}
 wait_recorded joint_states
-start_node ur10_controller controller_node "${extra[@]}"
+start_node ur10_controller controller_node ${extra[@]+"${extra[@]}"}
 wait_recorded commands
 start_node ur10_planner planner_node -p exit_when_done:=true \
-  -p wait_for_subscribers:=$(( 1 + record )) "${extra[@]}"
+  -p wait_for_subscribers:=$(( 1 + record )) ${extra[@]+"${extra[@]}"}
 
 # Wait for the planner to finish, watching every node.
 deadline=$(( $(date +%s) + timeout ))

@@ -239,9 +239,10 @@ class PoseController:
     Safe behaviour, by input condition:
 
     * no desired pose received yet: zero joint velocity (status NO_DESIRED);
-    * desired input older than ``desired_timeout``: hold the last valid desired pose with zero
-      feed-forward twist, i.e. feedback only (status HOLDING), so the arm settles where it was
-      told to be instead of stopping with an error;
+    * desired input older than ``desired_timeout``: hold the last valid desired pose, carried
+      along its twist up to the timeout, with zero feed-forward twist, i.e. feedback only
+      (status HOLDING), so the arm settles where it was told to be instead of stopping with an
+      error (at rest, as after the planner's final sample, the carried pose is that pose);
     * joint positions NaN / inf / wrong length: zero velocity (INPUT_INVALID);
     * a desired pose or twist that is invalid is refused (the previous one stays in force).
     """
@@ -265,6 +266,7 @@ class PoseController:
         self._twist_des: NDArray[np.float64] = np.zeros(6)
         self._t_des = -math.inf
         self._stamp_des: float | None = None
+        self._hold: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 
     @property
     def twist_des(self) -> NDArray[np.float64]:
@@ -301,6 +303,7 @@ class PoseController:
         self._twist_des = tw.copy()
         self._t_des = float(t)
         self._stamp_des = None if stamp is None else float(stamp)
+        self._hold: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 
     def attach_twist(self, twist_des: ArrayLike) -> None:
         """Set the feed-forward twist (m/s, rad/s) of the desired pose already stored.
@@ -330,16 +333,27 @@ class PoseController:
         if self._p_des is None or self._R_des is None:
             return zero_output(CycleStatus.NO_DESIRED, 'no desired pose received yet')
         if t - self._t_des > self.desired_timeout:
-            return pose_control_law(qa, self._p_des, self._R_des, np.zeros(3), np.zeros(3),
+            if self._hold is None:
+                # The desired stream stopped (planner stalled or gone): hold the desired pose
+                # carried along its twist to the timeout, so a stall shorter than the timeout
+                # is bridged smoothly and a longer one never pulls the arm back.
+                self._hold = self._carried(self.desired_timeout)
+            return pose_control_law(qa, self._hold[0], self._hold[1], np.zeros(3), np.zeros(3),
                                     self.config, status_if_ok=CycleStatus.HOLDING)
-        p_des, R_des = self._p_des, self._R_des
-        v_des, w_des = self._twist_des[:3], self._twist_des[3:]
+        tau = 0.0
         if stamp is not None and self._stamp_des is not None:
             tau = min(max(stamp - self._stamp_des, 0.0), self.desired_timeout)
-            if tau > 0.0:
-                p_des = p_des + v_des * tau
-                R_des = _rotate(w_des * tau) @ R_des
-        return pose_control_law(qa, p_des, R_des, v_des, w_des, self.config)
+        p_des, R_des = self._carried(tau)
+        return pose_control_law(qa, p_des, R_des, self._twist_des[:3], self._twist_des[3:],
+                                self.config)
+
+    def _carried(self, tau: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The stored desired pose carried along the stored twist for tau seconds."""
+        assert self._p_des is not None and self._R_des is not None
+        if tau <= 0.0:
+            return self._p_des, self._R_des
+        return (self._p_des + self._twist_des[:3] * tau,
+                _rotate(self._twist_des[3:] * tau) @ self._R_des)
 
 
 def _rotate(rotation_vector: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -33,18 +33,27 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     max_joint_state_age (double, 0.0 s, [0, 10]): refuse joint states whose stamp is older
         than this on our clock (0 disables: clocks of two machines may differ).
     frame_id (string, 'base_link'): frame of tcp_pose and tracking_error.
+    lockstep (bool, false): deterministic mode, with use_sim_time and sim_node's lockstep:
+        every time is a message stamp, and while the planner answers every joint state a
+        joint state waits (at most lockstep_wait wall seconds) for the desired sample of its
+        own stamp, so that the run equals the offline simulation; each answer is confirmed on
+        ``lockstep_answer`` (std_msgs/Header, the joint state's stamp) right after its command.
+    lockstep_wait (double, 0.5 s): see lockstep.
 """
 
 from __future__ import annotations
+
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 
 from ur10_controller.control_law import (
     ControllerConfig,
@@ -109,6 +118,14 @@ class ControllerNode(Node):
                                    10.0)
         self._frame_id = declare(self, 'frame_id', 'base_link',
                                  'frame of tcp_pose and tracking_error')
+        self._lockstep = declare(self, 'lockstep', False,
+                                 'deterministic mode (with use_sim_time): times are message '
+                                 'stamps, and a joint state waits for the desired sample of '
+                                 'its own stamp while the planner is publishing')
+        self._lockstep_wait = declare(self, 'lockstep_wait', 0.5,
+                                      'lockstep: wall seconds a joint state waits for its '
+                                      'desired sample (the planner may have exited)', 1e-3,
+                                      60.0)
         try:
             config = ControllerConfig.create(gains['kp'], gains['ko'], model, sigma, damping,
                                               vscale)
@@ -128,6 +145,18 @@ class ControllerNode(Node):
         self.create_subscription(TwistStamped, 'desired_twist', self._on_desired_twist, qos)
         self._pending_twists: dict[tuple[int, int], np.ndarray] = {}
         self._last_pose_stamp: tuple[int, int] | None = None
+        self._pair_stamp = -float('inf')     # stamp of the last complete pose + twist pair
+        self._prev_js_stamp = -float('inf')  # stamp of the last joint state answered
+        self._pending_js: JointState | None = None
+        self._pending_since = 0.0
+        if self._lockstep:
+            # A steady-clock timer: this node's clock is sim time, which stands still while a
+            # joint state waits here (rclpy's EventsExecutor supports neither such timers nor
+            # guard conditions, hence executor_kind).
+            self.executor_kind = 'single'
+            self.create_timer(0.05, self._lockstep_release,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._answer_pub = self.create_publisher(Header, 'lockstep_answer', qos)
         self._cmd = Float64MultiArray()
         self._tcp_msg = PoseStamped()
         self._err_msg = TwistStamped()
@@ -150,15 +179,17 @@ class ControllerNode(Node):
     # --- desired input -------------------------------------------------------------------
     def _on_desired_pose(self, msg: PoseStamped) -> None:
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        stamp = stamp_to_seconds(msg.header.stamp)
         try:
             T = pose_from_msg(msg)
             twist = self._pending_twists.pop(key, None)
             # Until this pose's twist arrives, keep the previous one (it changes smoothly).
-            self._controller.set_desired(self._now(), T,
+            self._controller.set_desired(stamp if self._lockstep else self._now(), T,
                                          twist if twist is not None
-                                         else self._controller.twist_des,
-                                         stamp=stamp_to_seconds(msg.header.stamp))
+                                         else self._controller.twist_des, stamp=stamp)
             self._last_pose_stamp = key
+            if twist is not None:
+                self._pair_complete(stamp)
         except KinematicsError as err:
             self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
         self._pending_twists.clear()
@@ -173,26 +204,65 @@ class ControllerNode(Node):
         if key == self._last_pose_stamp:
             # The pose of this pair arrived first: attach the twist to it.
             self._controller.attach_twist(twist)
+            self._pair_complete(stamp_to_seconds(msg.header.stamp))
         else:
             self._pending_twists[key] = twist
 
+    def _pair_complete(self, stamp: float) -> None:
+        self._pair_stamp = stamp
+        pending = self._pending_js
+        if pending is not None and stamp >= stamp_to_seconds(pending.header.stamp):
+            self._pending_js = None
+            self._answer(pending)
+
+    def _lockstep_release(self) -> None:
+        """Answer a joint state whose desired sample did not come within lockstep_wait."""
+        pending = self._pending_js
+        if pending is None or time.monotonic() - self._pending_since < 0.9 * self._lockstep_wait:
+            return
+        self._pending_js = None
+        self.get_logger().info('lockstep: no desired sample within lockstep_wait (planner '
+                               'done?): answering with the last one')
+        self._answer(pending)
+
     # --- measurement -> command ----------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
-        now = self._now()
-        self._last_js_time = now
+        self._last_js_time = self._now()
         self._watchdog_fired = False
+        if self._lockstep:
+            stamp = stamp_to_seconds(msg.header.stamp)
+            # While the planner answers every joint state, wait for the sample of this one.
+            # While the planner answers every joint state, wait for the sample of this one
+            # (at most lockstep_wait: the planner may have exited).
+            if self._prev_js_stamp <= self._pair_stamp < stamp:
+                if self._pending_js is not None:
+                    self._answer(self._pending_js)  # superseded: answer it as it is
+                self._pending_js = msg
+                self._pending_since = time.monotonic()
+                return
+        self._answer(msg)
+
+    def _answer(self, msg: JointState) -> None:
+        """Compute and publish the command (and tcp_pose, tracking_error) for one joint state."""
+        stamp = stamp_to_seconds(msg.header.stamp)
+        now = stamp if self._lockstep else self._now()
+        self._prev_js_stamp = stamp
         try:
             q, _ = joint_state_to_arrays(msg, self._joint_names)
-            age = now - stamp_to_seconds(msg.header.stamp)
+            age = self._now() - stamp
             if self._max_js_age > 0.0 and age > self._max_js_age:
                 out = zero_output(CycleStatus.INPUT_STALE,
                                   f'joint_states stamp is {age:.3f} s old '
                                   f'(max_joint_state_age {self._max_js_age} s)')
             else:
-                out = self._controller.update(now, q, stamp_to_seconds(msg.header.stamp))
+                out = self._controller.update(now, q, stamp)
         except KinematicsError as err:
             out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
         self._publish_command(out)
+        if self._lockstep:
+            answer = Header()
+            answer.stamp = msg.header.stamp
+            self._answer_pub.publish(answer)  # after the command: sim_node may step now
         if out.T_base_tool is not None:
             # Filled in place: allocating messages every cycle costs more than the law itself.
             self._tcp_pub.publish(pose_to_msg(out.T_base_tool, msg.header.stamp, self._frame_id,

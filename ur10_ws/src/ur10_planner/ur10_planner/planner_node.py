@@ -51,6 +51,9 @@ Parameters (read once at start; all in config/planner_node.yaml):
 * ``hold_time`` (float, 1.0 s): with exit_when_done, keep publishing the final pose this long.
 * ``path_samples`` (int, 100): poses per segment in planned_path.
 * ``reachability_samples`` (int, 50): IK checks along each new segment (0 = goal only).
+* ``lockstep`` (bool, false): deterministic mode (with ``use_sim_time`` and sim_node's
+  lockstep): no timer; one desired sample per joint state, stamped and sampled at that joint
+  state's stamp.
 * ``wait_for_subscribers`` (int, 0): the parameter goal starts (after start_delay) only once
   desired_pose and desired_twist each have this many matched subscribers (graph scripts: the
   controller and the recorder), so that nobody misses the start of the motion.
@@ -71,6 +74,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 import numpy as np
 from numpy.typing import NDArray
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -194,10 +198,18 @@ class PlannerNode(Node):
         self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist', 10)
         self.path_pub = self.create_publisher(Path, 'planned_path', path_qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.lockstep = bool(self.declare_parameter(
+            'lockstep', False, ParameterDescriptor(
+                description='deterministic mode (with use_sim_time and sim_node lockstep): one '
+                            'desired sample per joint state, for its stamp, instead of the '
+                            'rate_hz timer', read_only=True)).value)
+        self._tick_time: Time | None = None
         self.create_subscription(JointState, 'joint_states', self._on_joint_states,
-                                 qos_profile_sensor_data)
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+                                 if self.lockstep else qos_profile_sensor_data)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, 10)
-        self.timer = self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer)
+        self.timer = (None if self.lockstep
+                      else self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer))
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         goal = 'none (waiting for goal_pose)' if self.cfg.goal_T_base_tool is None else (
             f'{np.round(self.cfg.goal_T_base_tool[:3, 3], 4).tolist()} m')
@@ -209,6 +221,9 @@ class PlannerNode(Node):
 
     def _on_joint_states(self, msg: JointState) -> None:
         if self.hold_T is not None:
+            if self.lockstep:
+                # Lockstep: one desired sample per joint state, for that state's own stamp.
+                self._tick(Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type))
             return
         try:
             q, _ = joint_state_to_arrays(msg, JOINT_NAMES)
@@ -218,7 +233,10 @@ class PlannerNode(Node):
             return
         self.hold_T = T
         self.q_ref = q
-        now = self.get_clock().now()
+        if self.lockstep:
+            self._tick_time = Time.from_msg(msg.header.stamp,
+                                            clock_type=self.get_clock().clock_type)
+        now = self._now()
         self.detail = 'holding the start pose'
         self.get_logger().info(
             f'start pose {np.round(T[:3, 3], 4).tolist()} m from joint_states')
@@ -260,7 +278,7 @@ class PlannerNode(Node):
             self._reject(f'{source} goal {np.round(T_goal[:3, 3], 4).tolist()} m rejected: '
                          f'{err}', source)
             return
-        now = self.get_clock().now()
+        now = self._now()
         if self.plan is None:
             self.waypoints, self.durations = [], []
             self.plan_start = now
@@ -296,7 +314,17 @@ class PlannerNode(Node):
     def _on_timer(self) -> None:
         if self.hold_T is None:
             return
-        now = self.get_clock().now()
+        self._tick(self.get_clock().now())
+
+    def _now(self) -> Time:
+        """The time of the current tick in lockstep mode, else the node clock."""
+        if self.lockstep and self._tick_time is not None:
+            return self._tick_time
+        return self.get_clock().now()
+
+    def _tick(self, now: Time) -> None:
+        """Publish the desired sample for time ``now`` (and start / finish motions)."""
+        self._tick_time = now
         if (self.param_goal_at is not None and now >= self.param_goal_at
                 and self._subscribers_ready()):
             self.param_goal_at = None
@@ -351,7 +379,7 @@ class PlannerNode(Node):
             for start, seg in zip(self.plan.start_times, self.plan.segments)])
         T_all = self.plan.sample(times).T_base_tool
         path = Path()
-        path.header.stamp = self.get_clock().now().to_msg()
+        path.header.stamp = self._now().to_msg()
         path.header.frame_id = self.cfg.frame_id
         for t, T in zip(times, T_all):
             stamp = (self.plan_start + Duration(nanoseconds=int(round(t * 1e9)))).to_msg()
@@ -367,13 +395,13 @@ class PlannerNode(Node):
             'queued_waypoints': len(self.waypoints) if self.plan is not None else 0,
         }
         if self.plan is not None and self.plan_start is not None:
-            t = (self.get_clock().now() - self.plan_start).nanoseconds * 1e-9
+            t = (self._now() - self.plan_start).nanoseconds * 1e-9
             values['progress'] = min(t / self.plan.duration, 1.0) if self.plan.duration else 1.0
             values['duration'] = self.plan.duration
         if self.last_rejection:
             values['last_rejection'] = self.last_rejection
         text = message or f'{self.state}: {self.detail}'
-        self.diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
+        self.diag_pub.publish(diagnostic_array(self._now().to_msg(),
                                                f'{NODE_NAME}: state', level, text, values))
 
 
