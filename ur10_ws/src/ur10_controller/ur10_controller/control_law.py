@@ -303,7 +303,7 @@ class PoseController:
         self._twist_des = tw.copy()
         self._t_des = float(t)
         self._stamp_des = None if stamp is None else float(stamp)
-        self._hold: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._hold = None
 
     def attach_twist(self, twist_des: ArrayLike) -> None:
         """Set the feed-forward twist (m/s, rad/s) of the desired pose already stored.

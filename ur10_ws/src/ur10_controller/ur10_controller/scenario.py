@@ -148,14 +148,28 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
         raise InvalidScenarioError(f'{p}: planner_node needs goal_position and an orientation')
     limit_keys = ('max_linear_speed', 'max_angular_speed', 'max_linear_acceleration',
                   'max_angular_acceleration', 'min_duration')
-    settle = float(meta.get('settle_time', 10.0)) if settle_time is None else float(settle_time)
-    if not (math.isfinite(settle) and settle >= 0.0):
-        raise InvalidScenarioError(f'{p}: settle_time must be >= 0 s, got {settle}')
+
+    def number(section: dict[str, Any], key: str, default: float, where: str,
+               positive: bool = False) -> float:
+        raw = section.get(key, default)
+        try:
+            value = float(raw)
+        except (TypeError, ValueError) as err:
+            raise InvalidScenarioError(
+                f'{p}: {where} {key} must be a number, got {raw!r}') from err
+        if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
+            raise InvalidScenarioError(
+                f'{p}: {where} {key} must be {"> 0" if positive else ">= 0"}, got {raw!r}')
+        return value
+
+    settle = (number(meta, 'settle_time', 10.0, 'ur10_scenario') if settle_time is None
+              else number({'settle_time': settle_time}, 'settle_time', 0.0, 'override'))
     return Scenario(
-        name=p.stem, model=model, rate_hz=float(sim.get('rate_hz', 500.0)), q_start=q_start,
-        T_base_goal=T_goal, duration=float(planner.get('duration', 0.0)),
-        limits={k: float(planner[k]) for k in limit_keys if k in planner},
-        start_delay=float(planner.get('start_delay', 0.0)),
-        hold_time=float(planner.get('hold_time', 0.0)), settle_time=settle,
+        name=p.stem, model=model, rate_hz=number(sim, 'rate_hz', 500.0, 'sim_node', True),
+        q_start=q_start, T_base_goal=T_goal,
+        duration=number(planner, 'duration', 0.0, 'planner_node'),
+        limits={k: number(planner, k, 0.0, 'planner_node') for k in limit_keys if k in planner},
+        start_delay=number(planner, 'start_delay', 0.0, 'planner_node'),
+        hold_time=number(planner, 'hold_time', 0.0, 'planner_node'), settle_time=settle,
         kp=ctrl.get('kp', 0.5), ko=ctrl.get('ko', 1.0),
         controller={k: v for k, v in ctrl.items() if k not in ('kp', 'ko')}, source=p)

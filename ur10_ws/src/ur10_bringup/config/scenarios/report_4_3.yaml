@@ -21,8 +21,9 @@ sim_node:
     initial_tool_position: [1.06034935, 0.53317201, 0.56651503]
     initial_tool_euler: [0.30910149216651917, -0.4955812096595764, 0.5295810699462891]
     initial_tool_euler_convention: xyz_intrinsic
-    # IK branch of the start: shoulder q1 ~ -1.24 rad, elbow q3 ~ +0.33 rad. (The other
-    # shoulder branch cannot reach Xf without passing the elbow singularity.)
+    # IK branch of the start: shoulder q1 ~ -1.24 rad, elbow q3 ~ +0.33 rad. (From the other
+    # shoulder branch, q5 < 0, every Xf solution has q5 > 0: the straight line would cross
+    # the elbow and wrist singularities; the damped controller stops at the elbow one.)
     initial_branch_reference: [-1.2, 1.2, 0.3, -0.5, 1.7, -1.5]
 
 planner_node:

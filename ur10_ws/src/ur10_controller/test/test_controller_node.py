@@ -1,0 +1,398 @@
+"""controller_node over real DDS (loopback): the installed executable and a test rclpy node.
+
+The test node plays the sim (joint_states) and the planner (desired_pose / desired_twist) and
+records what the controller publishes. Every command is checked against the eq 52 reference
+of test_control_law.py (plain numpy, np.linalg.inv).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+import os
+from pathlib import Path
+import signal
+import subprocess
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Log
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ur10_kinematics import forward_kinematics, JOINT_NAMES
+
+PKG = Path(__file__).resolve().parent.parent
+WS = PKG.parent.parent
+EXE = WS / 'install' / 'ur10_controller' / 'lib' / 'ur10_controller' / 'controller_node'
+DOMAIN = str(201 + os.getpid() % 30)  # planner test: 101-200, closed-loop test: 150-199
+Q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
+N = 40  # joint states per burst, at ~100 Hz
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def S(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def eq52_reference(q, T_des, Kp=0.5, Ko=1.0):
+    """Eq 52 with zero desired twist, from the definitions (SPEC section 5)."""
+    from ur10_kinematics import geometric_jacobian
+    T = forward_kinematics(q)
+    ne, se, ae = T[:3, :3].T
+    nd, sd, ad = T_des[:3, :3].T
+    ep = T_des[:3, 3] - T[:3, 3]
+    eo = 0.5 * (np.cross(ne, nd) + np.cross(se, sd) + np.cross(ae, ad))
+    L = -0.5 * (S(nd) @ S(ne) + S(sd) @ S(se) + S(ad) @ S(ae))
+    twist = np.concatenate((Kp * ep, np.linalg.inv(L) @ (Ko * eo)))
+    return np.linalg.inv(geometric_jacobian(q)) @ twist, ep, eo
+
+
+class Peer(Node):
+    """Stands in for sim_node and planner_node; records the controller's output."""
+
+    def __init__(self) -> None:
+        super().__init__('controller_node_test_peer')
+        self.lock = threading.Lock()
+        self.cmds: list[np.ndarray] = []
+        self.tcp: list[PoseStamped] = []
+        self.err: list[TwistStamped] = []
+        self.diags: list[tuple[int, str, dict[str, str]]] = []
+        self.logs: list[Log] = []
+        self.js_pub = self.create_publisher(JointState, 'joint_states', RELIABLE)
+        self.pose_pub = self.create_publisher(PoseStamped, 'desired_pose', RELIABLE)
+        self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist', RELIABLE)
+        self.cmd_sub = self.create_subscription(
+            Float64MultiArray, 'forward_velocity_controller/commands',
+            lambda m: self._add(self.cmds, np.array(m.data)), RELIABLE)
+        self.tcp_sub = self.create_subscription(PoseStamped, 'tcp_pose',
+                                                lambda m: self._add(self.tcp, m), RELIABLE)
+        self.err_sub = self.create_subscription(TwistStamped, 'tracking_error',
+                                                lambda m: self._add(self.err, m), RELIABLE)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.create_subscription(Log, '/rosout', lambda m: self._add(self.logs, m), 100)
+
+    def _add(self, target: list, item: object) -> None:
+        with self.lock:
+            target.append(item)
+
+    def _on_diag(self, arr: DiagnosticArray) -> None:
+        for st in arr.status:
+            if st.name.startswith('controller_node'):
+                level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+                self._add(self.diags, (level, st.message, {kv.key: kv.value
+                                                          for kv in st.values}))
+
+    def clear(self) -> None:
+        with self.lock:
+            for x in (self.cmds, self.tcp, self.err, self.diags, self.logs):
+                x.clear()
+
+    def joint_state(self, q: np.ndarray = Q, order: list[int] | None = None,
+                    extra: bool = False, drop: str | None = None) -> JointState:
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        idx = list(range(6)) if order is None else order
+        names = [JOINT_NAMES[i] for i in idx]
+        pos = [float(q[i]) for i in idx]
+        if extra:
+            names.append('gripper_finger_joint')
+            pos.append(0.02)
+        if drop is not None:
+            k = names.index(drop)
+            del names[k], pos[k]
+        msg.name, msg.position = names, pos
+        return msg
+
+    def send_desired(self, T: np.ndarray, quat: list[float] | None = None) -> None:
+        stamp = self.get_clock().now().to_msg()
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = stamp, 'base_link'
+        p, o = pose.pose.position, pose.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in T[:3, 3])
+        o.x, o.y, o.z, o.w = quat if quat is not None else \
+            Rotation.from_matrix(T[:3, :3]).as_quat().tolist()
+        twist = TwistStamped()
+        twist.header.stamp, twist.header.frame_id = stamp, 'base_link'
+        self.pose_pub.publish(pose)
+        self.twist_pub.publish(twist)
+
+
+def wait_for(cond: Callable[[], bool], timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.01)
+    return cond()
+
+
+def start_controller(*params: str) -> subprocess.Popen[str]:
+    assert EXE.is_file(), f'{EXE} missing: build the workspace (ur10_env)'
+    cmd = [str(EXE), '--ros-args']
+    for p in params:
+        cmd += ['-p', p]
+    env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env, start_new_session=True)
+
+
+def stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        out, _ = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    return proc.returncode, out
+
+
+class Harness:
+    def __init__(self, peer: Peer, proc: subprocess.Popen[str]) -> None:
+        self.peer, self.proc = peer, proc
+        self.startup_cmds: list[np.ndarray] = []
+        self.startup_sent = 0
+        self.startup_diags: list[tuple[int, str, dict[str, str]]] = []
+
+    def burst(self, msgs: list[JointState] | JointState, n: int = N,
+              settle: float = 0.25) -> list[np.ndarray]:
+        """Send n joint states at ~100 Hz; return the commands they produced."""
+        self.peer.clear()
+        for k in range(n):
+            msg = msgs if isinstance(msgs, JointState) else msgs[k]
+            msg.header.stamp = self.peer.get_clock().now().to_msg()
+            self.peer.js_pub.publish(msg)
+            time.sleep(0.01)
+        wait_for(lambda: len(self.peer.cmds) >= n, 5.0)
+        time.sleep(settle)  # anything extra would arrive now
+        with self.peer.lock:
+            return list(self.peer.cmds)
+
+    def set_desired(self, T: np.ndarray) -> None:
+        """Publish a desired pose and wait until the commands use it."""
+        ref, _, _ = eq52_reference(Q, T)
+        self.peer.send_desired(T)
+        ok = False
+        deadline = time.monotonic() + 5.0
+        while not ok and time.monotonic() < deadline:
+            cmds = self.burst(self.peer.joint_state(), n=1, settle=0.0)
+            ok = bool(cmds) and np.allclose(cmds[-1], ref, atol=1e-9, rtol=0)
+        assert ok, 'the controller never used the desired pose'
+
+
+@pytest.fixture(scope='module')
+def harness() -> Iterator[Harness]:
+    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    os.environ['ROS_DOMAIN_ID'] = DOMAIN
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    rclpy.init()
+    peer = Peer()
+    executor = SingleThreadedExecutor()
+    executor.add_node(peer)
+    stop_spin = threading.Event()
+
+    def spin() -> None:
+        while not stop_spin.is_set():
+            executor.spin_once(timeout_sec=0.02)
+
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    # Long watchdog: a zero command per pause between bursts would spoil the counts.
+    proc = start_controller('joint_state_timeout:=10.0', 'desired_timeout:=5.0')
+    try:
+        found = wait_for(lambda: (peer.js_pub.get_subscription_count() > 0
+                                  and peer.pose_pub.get_subscription_count() > 0
+                                  and peer.twist_pub.get_subscription_count() > 0
+                                  and peer.cmd_sub.get_publisher_count() > 0
+                                  and peer.tcp_sub.get_publisher_count() > 0
+                                  and peer.err_sub.get_publisher_count() > 0), 20.0)
+        if not found:
+            code, out = stop(proc)
+            pytest.fail(f'controller_node not discovered (exit {code}):\n{out}')
+        h = Harness(peer, proc)
+        # Discovery done both ways; wait until the first joint state is answered, then
+        # record a burst with no desired pose yet.
+        assert wait_for(lambda: bool(h.burst(peer.joint_state(), n=1, settle=0.05)), 10.0)
+        time.sleep(0.2)
+        h.startup_cmds = h.burst(peer.joint_state(), settle=0.6)  # one 2 Hz diagnostic
+        h.startup_sent = N
+        with peer.lock:
+            h.startup_diags = list(peer.diags)
+        yield h
+    finally:
+        if proc.poll() is None:
+            stop(proc)
+        stop_spin.set()
+        spinner.join()
+        executor.shutdown()
+        peer.destroy_node()
+        rclpy.try_shutdown()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def desired_1cm() -> np.ndarray:
+    T = forward_kinematics(Q)
+    T[:3, 3] += np.array([0.006, -0.0048, 0.006])  # |dp| = 9.8 mm
+    T[:3, :3] = Rotation.from_rotvec([0.004, -0.003, 0.005]).as_matrix() @ T[:3, :3]
+    return T
+
+
+def test_no_desired_yet_gives_zero_commands(harness: Harness) -> None:
+    cmds = harness.startup_cmds
+    assert len(cmds) == harness.startup_sent
+    for c in cmds:
+        assert c.shape == (6,)
+        np.testing.assert_array_equal(c, np.zeros(6))
+    diags = harness.startup_diags
+    assert diags, 'no /diagnostics from controller_node'
+    assert all(d[2]['status'] == 'no_desired' and d[0] == 1 for d in diags), diags
+
+
+def test_each_joint_state_produces_exactly_one_command(harness: Harness) -> None:
+    harness.set_desired(desired_1cm())
+    for _ in range(2):
+        cmds = harness.burst(harness.peer.joint_state())
+        assert len(cmds) == N, f'{len(cmds)} commands for {N} joint states'
+        with harness.peer.lock:
+            assert len(harness.peer.tcp) == N and len(harness.peer.err) == N
+
+
+def test_command_is_eq52_and_tcp_pose_is_forward_kinematics(harness: Harness) -> None:
+    T_des = desired_1cm()
+    harness.set_desired(T_des)
+    js = harness.peer.joint_state()
+    cmds = harness.burst(js, n=5)
+    ref, ep, eo = eq52_reference(Q, T_des)
+    assert np.linalg.norm(ep) == pytest.approx(0.0098, abs=1e-4)
+    assert len(cmds) == 5
+    for c in cmds:
+        np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)
+    assert np.abs(ref).max() > 1e-3  # a real command, not zero
+    T = forward_kinematics(Q)
+    with harness.peer.lock:
+        tcp, err = list(harness.peer.tcp), list(harness.peer.err)
+    assert len(tcp) == 5 and len(err) == 5
+    for m in tcp:
+        assert m.header.frame_id == 'base_link'
+        p, o = m.pose.position, m.pose.orientation
+        np.testing.assert_allclose([p.x, p.y, p.z], T[:3, 3], atol=1e-12)
+        assert o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2 == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_allclose(Rotation.from_quat([o.x, o.y, o.z, o.w]).as_matrix(),
+                                   T[:3, :3], atol=1e-9)
+    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in tcp}
+    assert len(stamps) == 5  # each carries its own joint state's stamp
+    for m in err:
+        lin, ang = m.twist.linear, m.twist.angular
+        np.testing.assert_allclose([lin.x, lin.y, lin.z], ep, atol=1e-12)
+        np.testing.assert_allclose([ang.x, ang.y, ang.z], eo, atol=1e-12)
+
+
+def test_joint_order_and_extra_joints_do_not_matter(harness: Harness) -> None:
+    T_des = desired_1cm()
+    harness.set_desired(T_des)
+    in_order = harness.burst(harness.peer.joint_state(), n=3)
+    shuffled = harness.burst(harness.peer.joint_state(order=[5, 2, 0, 4, 1, 3], extra=True),
+                             n=3)
+    ref, _, _ = eq52_reference(Q, T_des)
+    assert len(in_order) == 3 and len(shuffled) == 3
+    for a, b in zip(in_order, shuffled):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(b, ref, rtol=0, atol=1e-9)
+
+
+def test_missing_joint_gives_zero_and_an_error_status(harness: Harness) -> None:
+    harness.set_desired(desired_1cm())
+    cmds = harness.burst(harness.peer.joint_state(order=[5, 2, 0, 4, 1, 3], drop='elbow_joint'),
+                         n=10, settle=0.3)
+    assert len(cmds) == 10
+    for c in cmds:
+        np.testing.assert_array_equal(c, np.zeros(6))
+    with harness.peer.lock:
+        diags = list(harness.peer.diags)
+        n_tcp = len(harness.peer.tcp)
+    assert n_tcp == 0  # no pose to report for an invalid measurement
+    bad = [d for d in diags if d[0] >= 1 and 'elbow_joint' in d[1]]
+    assert bad, f'no WARN/ERROR status naming elbow_joint in {diags}'
+    assert bad[0][2]['status'] == 'input_invalid'
+    # Recovery: the next complete joint state is answered with eq 52 again.
+    ref, _, _ = eq52_reference(Q, desired_1cm())
+    cmds = harness.burst(harness.peer.joint_state(), n=3)
+    np.testing.assert_allclose(cmds[-1], ref, rtol=0, atol=1e-9)
+
+
+def test_nan_positions_give_zero(harness: Harness) -> None:
+    harness.set_desired(desired_1cm())
+    q = Q.copy()
+    q[3] = float('nan')
+    cmds = harness.burst(harness.peer.joint_state(q), n=10)
+    assert len(cmds) == 10
+    for c in cmds:
+        assert np.all(np.isfinite(c))
+        np.testing.assert_array_equal(c, np.zeros(6))
+
+
+@pytest.mark.parametrize('bad', ['nan_position', 'zero_quaternion', 'nan_quaternion'])
+def test_invalid_desired_pose_is_refused(harness: Harness, bad: str) -> None:
+    T_good = desired_1cm()
+    harness.set_desired(T_good)
+    T_bad = forward_kinematics(Q)
+    T_bad[:3, 3] += [0.05, 0.05, 0.0]  # would give a clearly different command
+    quat = None
+    if bad == 'nan_position':
+        T_bad[1, 3] = float('nan')
+    elif bad == 'zero_quaternion':
+        quat = [0.0, 0.0, 0.0, 0.0]
+    else:
+        quat = [0.0, float('nan'), 0.0, 1.0]
+    time.sleep(1.1)  # the node throttles its 'refused' log to one a second
+    harness.peer.clear()
+    harness.peer.send_desired(T_bad, quat)
+    refused = wait_for(lambda: any('refused desired_pose' in m.msg
+                                   for m in list(harness.peer.logs)), 5.0)
+    assert refused, 'no "refused desired_pose" log on /rosout'
+    cmds = harness.burst(harness.peer.joint_state(), n=5)
+    ref, _, _ = eq52_reference(Q, T_good)
+    assert len(cmds) == 5
+    for c in cmds:
+        np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize('param, name', [
+    ('kp:=-1.0', 'kp'), ('desired_timeout:=0.0', 'desired_timeout'), ("model:='foo'", 'model'),
+    ('sigma_threshold:=0.0', 'sigma_threshold'), ('ko:=[1.0, 2.0]', 'ko'),
+])
+def test_bad_parameters_refuse_to_start(param: str, name: str) -> None:
+    proc = start_controller(param)
+    try:
+        out, _ = proc.communicate(timeout=8.0)
+    except subprocess.TimeoutExpired:
+        code, out = stop(proc)
+        pytest.fail(f'controller_node still running with {param} (exit {code}):\n{out}')
+    assert proc.returncode == 2, out
+    lines = [ln for ln in out.splitlines() if 'refusing to start' in ln]
+    assert len(lines) == 1, out
+    assert name.lower() in lines[0].lower(), lines[0]
+    assert 'Traceback' not in out
+
+
+def test_sigint_exits_0(harness: Harness) -> None:
+    harness.set_desired(desired_1cm())
+    assert harness.proc.poll() is None
+    t0 = time.monotonic()
+    code, out = stop(harness.proc)
+    assert code == 0, out
+    assert time.monotonic() - t0 < 5.0
+    assert 'Traceback' not in out

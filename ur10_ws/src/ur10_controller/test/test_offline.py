@@ -1,0 +1,191 @@
+"""The offline closed loop (planner + eq 52 + simulator cores) on the report's section 4.3 run.
+
+Issue: "The report's experiment converges: after settling, position error < 1e-6 m and
+orientation error < 1e-6 rad; during the motion, at 500 Hz, the position error stays under
+1 mm and the orientation error under 1 mrad; joint velocities within limits and smooth (no
+chattering)".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ur10_controller.offline import simulate, SimulationResult
+from ur10_controller.scenario import load_scenario, Scenario
+from ur10_kinematics import (
+    closest_inverse_kinematics,
+    forward_kinematics,
+    inverse_kinematics,
+    orientation_error,
+    wrap_to_pi,
+)
+
+SCENARIO = (Path(__file__).resolve().parent / '../../ur10_bringup/config/scenarios/'
+            'report_4_3.yaml').resolve()
+SETTLE = 10.0  # s after the planner's hold: enough for exp(-Kp t) to pass 1e-6
+OTHER_BRANCH_REFERENCE = [2.17, -1.15, -0.33, 0.49, -1.6, -1.7]
+# Xf on the branch the report's start reaches (shoulder q1 ~ -0.27, elbow q3 ~ +0.57).
+Q_GOAL_BRANCH = [-0.265757, -0.179090, 0.568444, -0.369550, 0.280750, -1.234647]
+
+
+@pytest.fixture(scope='module')
+def scenario() -> Scenario:
+    return load_scenario(SCENARIO, settle_time=SETTLE)
+
+
+@pytest.fixture(scope='module')
+def run(scenario: Scenario) -> SimulationResult:
+    return simulate(scenario)
+
+
+def norms(res: SimulationResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    moving = (res.t >= res.motion_start) & (res.t <= res.motion_end)
+    return np.linalg.norm(res.ep, axis=1), np.linalg.norm(res.eo, axis=1), moving
+
+
+def test_scenario_is_the_report_experiment(scenario: Scenario) -> None:
+    assert scenario.rate_hz == 500.0
+    assert scenario.duration == 10.0 and scenario.start_delay == 1.0
+    assert scenario.model.name == 'report'
+    np.testing.assert_allclose(scenario.T_base_start[:3, 3],
+                               [1.06034935, 0.53317201, 0.56651503], atol=1e-9)
+    np.testing.assert_allclose(scenario.T_base_goal[:3, 3],
+                               [-0.22134912, 0.14831257, 1.37516093], atol=1e-12)
+    assert scenario.kp == [0.5, 0.5, 0.5] and scenario.ko == [1.0, 1.0, 1.0]
+    assert scenario.settle_time == SETTLE
+
+
+def test_runs_at_500_hz_for_the_whole_experiment(run: SimulationResult,
+                                                 scenario: Scenario) -> None:
+    np.testing.assert_allclose(np.diff(run.t), 0.002, rtol=0, atol=1e-12)
+    assert run.t[-1] == pytest.approx(1.0 + 10.0 + 1.0 + SETTLE)
+    assert run.motion_start == 1.0 and run.motion_end == 11.0
+    for a in (run.q, run.q_dot, run.ep, run.eo, run.p_act):
+        assert np.all(np.isfinite(a))
+    np.testing.assert_allclose(run.q[0], scenario.q_start, atol=0)
+
+
+def test_tracks_under_1mm_and_1mrad_during_the_motion(run: SimulationResult) -> None:
+    ep, eo, moving = norms(run)
+    print(f'max |ep| during motion {ep[moving].max():.3e} m, max |eo| {eo[moving].max():.3e}')
+    assert ep[moving].max() < 1e-3
+    assert eo[moving].max() < 1e-3
+    assert ep.max() < 1e-3 and eo.max() < 1e-3  # also before and after the motion
+    assert ep[moving].max() > 1e-6  # it is a real motion, not a trivial run
+
+
+def test_converges_after_settling(run: SimulationResult, scenario: Scenario) -> None:
+    ep, eo, _ = norms(run)
+    print(f'final |ep| {ep[-1]:.3e} m, |eo| {eo[-1]:.3e} rad')
+    assert ep[-1] < 1e-6
+    assert eo[-1] < 1e-6
+    # ... and the last second is monotone: settling, not wandering.
+    tail = run.t >= run.t[-1] - 1.0
+    assert np.all(np.diff(ep[tail]) <= 1e-15)
+    # The actual pose is the goal (independent check with the kinematics).
+    T = forward_kinematics(run.q[-1])
+    assert np.linalg.norm(T[:3, 3] - scenario.T_base_goal[:3, 3]) < 1.1e-6
+    assert np.linalg.norm(orientation_error(scenario.T_base_goal[:3, :3], T[:3, :3])) < 1e-6
+
+
+def test_joint_velocities_within_limits_and_no_chattering(run: SimulationResult,
+                                                          scenario: Scenario) -> None:
+    limits = scenario.model.velocity_limits
+    qd = run.q_dot
+    assert np.all(np.abs(qd) <= limits)
+    assert set(run.status) == {'ok'}  # never damped nor saturated on this branch
+    # No chattering, concretely: (1) between two 2 ms cycles the command changes by less
+    # than 0.2 % of a joint's limit (a bang-bang or oscillating law changes by a large
+    # fraction of its amplitude every cycle) ...
+    step = np.abs(np.diff(qd, axis=0)) / limits
+    print(f'largest step-to-step change / limit per joint: {step.max(axis=0)}')
+    assert step.max() < 2e-3
+    # (2) ... no sign oscillation: each joint's velocity changes sign at most 3 times over
+    # the run (ignoring values below 0.1 % of the limit), and its rate of change (the sign
+    # of the step) at most 6 times (a quintic motion plus settling has a few extrema).
+    for j in range(6):
+        x = qd[:, j][np.abs(qd[:, j]) > 1e-3 * limits[j]]
+        assert np.count_nonzero(np.diff(np.sign(x))) <= 3, f'joint {j + 1} velocity sign'
+        d = np.diff(qd[:, j])
+        d = d[np.abs(d) > 1e-6 * limits[j]]
+        assert np.count_nonzero(np.diff(np.sign(d))) <= 6, f'joint {j + 1} acceleration sign'
+
+
+def test_lands_on_the_start_branch_of_xf(run: SimulationResult) -> None:
+    np.testing.assert_allclose(run.q[-1], Q_GOAL_BRANCH, atol=1e-4)
+
+
+def test_euler_naive_mode_is_clearly_worse_in_orientation(run: SimulationResult,
+                                                          scenario: Scenario) -> None:
+    # Through the motion and the hold only (12 s): the difference shows during the motion.
+    naive = simulate(scenario, orientation_error_mode='euler_naive', total_time=12.0)
+    _, eo_right, moving = norms(run)
+    _, eo_naive, moving_n = norms(naive)
+    worst_right = eo_right[moving].max()
+    worst_naive = eo_naive[moving_n].max()
+    print(f'max |eo| during motion: siciliano {worst_right:.3e}, euler_naive {worst_naive:.3e} '
+          f'(factor {worst_naive / worst_right:.0f})')
+    assert worst_naive > 100.0 * worst_right
+    assert worst_naive > 0.1  # tenths of a radian: the report's "going crazy"
+
+
+def test_unknown_orientation_error_mode(scenario: Scenario) -> None:
+    with pytest.raises(ValueError, match='orientation_error_mode'):
+        simulate(scenario, orientation_error_mode='quaternion', total_time=0.1)
+
+
+# --- the other shoulder branch: through the elbow singularity --------------------------------
+@pytest.fixture(scope='module')
+def other_branch(scenario: Scenario) -> tuple[Scenario, SimulationResult]:
+    q0 = closest_inverse_kinematics(scenario.T_base_start, OTHER_BRANCH_REFERENCE,
+                                    scenario.model)
+    sc = dataclasses.replace(scenario, q_start=q0, settle_time=5.0)
+    return sc, simulate(sc)
+
+
+def test_other_branch_start_is_x0_on_another_branch(other_branch, scenario) -> None:
+    sc, _ = other_branch
+    np.testing.assert_allclose(forward_kinematics(sc.q_start), scenario.T_base_start,
+                               atol=1e-9)
+    assert abs(wrap_to_pi(sc.q_start[0] - scenario.q_start[0])) > 2.0  # shoulder branch
+    assert sc.q_start[2] < 0.0 < scenario.q_start[2]  # elbow branch
+
+
+def test_other_branch_stays_bounded_through_the_elbow_singularity(other_branch) -> None:
+    sc, res = other_branch
+    limits = sc.model.velocity_limits
+    for a in (res.q, res.q_dot, res.ep, res.eo, res.sigma_min):
+        assert np.all(np.isfinite(a))
+    # The path reaches the elbow singularity (q3 = 0, sigma_min of J ~ 0) ...
+    assert np.abs(res.q[:, 2]).min() < 1e-2
+    assert res.sigma_min.min() < 1e-3
+    # ... joint speeds stay within the limits (no blow-up), and the status says why.
+    assert np.all(np.abs(res.q_dot) <= limits * (1 + 1e-12))
+    assert 'damped' in res.status and 'saturated' in res.status
+    ep, eo, _ = norms(res)
+    print(f'other branch: max |ep| {ep.max():.3f} m, max |eo| {eo.max():.3f} rad, '
+          f'min sigma {res.sigma_min.min():.2e}, statuses '
+          f'{ {s: res.status.count(s) for s in set(res.status)} }')
+    assert ep.max() < 0.5 and eo.max() < 0.5  # bounded (the arm reaches about 1.4 m)
+    assert np.abs(np.diff(res.q, axis=0)).max() <= limits.max() * 0.002 * (1 + 1e-9)
+
+
+def test_other_branch_stops_at_the_elbow_singularity(other_branch) -> None:
+    # From the other shoulder branch (q5 < 0) every IK solution of Xf has q5 > 0, so the
+    # straight line cannot be followed without crossing the elbow and wrist singularities.
+    # Documented behaviour (README, scenario file): the damped controller does not reach Xf
+    # but ends stretched at the elbow singularity, bounded, saying 'damped'.
+    sc, res = other_branch
+    q_final = res.q[-1]
+    ep = np.linalg.norm(forward_kinematics(q_final)[:3, 3] - sc.T_base_goal[:3, 3])
+    assert abs(q_final[2]) < 1e-3, f'expected to stop at q3 = 0, got q3 = {q_final[2]:.3e}'
+    assert 0.05 < ep < 0.5, f'final |ep| {ep:.3f} m'
+    assert res.status[-1] == 'damped'
+    # Nearly at rest: the damped inverse keeps creeping along the singular direction slowly.
+    assert np.abs(res.q_dot[-1]).max() < 0.05
+    branches = inverse_kinematics(sc.T_base_goal, sc.model)
+    assert np.all(branches[:, 4] > 0.0) and q_final[4] < 0.0  # the wrist sign is the obstacle

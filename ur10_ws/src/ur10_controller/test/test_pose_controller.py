@@ -1,0 +1,205 @@
+"""PoseController: eq 52 with a real controller's input handling (missing, stale, invalid)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ur10_controller import (
+    ControllerConfig,
+    CycleStatus,
+    InvalidGainError,
+    pose_control_law,
+    PoseController,
+)
+from ur10_kinematics import forward_kinematics, KinematicsError, NotOrthonormalError
+
+Q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
+CONFIG = ControllerConfig.create(Kp=0.5, Ko=1.0)
+TWIST = np.array([0.02, -0.01, 0.03, 0.05, -0.02, 0.04])
+
+
+def desired_pose() -> np.ndarray:
+    T = forward_kinematics(Q)
+    T[:3, 3] += [0.01, -0.004, 0.006]
+    T[:3, :3] = Rotation.from_rotvec([0.01, 0.02, -0.015]).as_matrix() @ T[:3, :3]
+    return T
+
+
+def law(T: np.ndarray, twist: np.ndarray, q: np.ndarray = Q):
+    return pose_control_law(q, T[:3, 3], T[:3, :3], twist[:3], twist[3:], CONFIG)
+
+
+def test_no_desired_gives_zero_velocity() -> None:
+    c = PoseController(CONFIG)
+    assert not c.has_desired
+    out = c.update(0.0, Q)
+    assert out.status is CycleStatus.NO_DESIRED
+    np.testing.assert_array_equal(out.q_dot, np.zeros(6))
+
+
+def test_fresh_desired_is_eq52_with_the_twist() -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    c.set_desired(1.0, T, TWIST)
+    assert c.has_desired
+    np.testing.assert_array_equal(c.twist_des, TWIST)
+    out = c.update(1.05, Q)
+    assert out.status is CycleStatus.OK
+    np.testing.assert_array_equal(out.q_dot, law(T, TWIST).q_dot)
+    # twist_des returns a copy: mutating it does not change the controller.
+    c.twist_des[:] = 0.0
+    np.testing.assert_array_equal(c.twist_des, TWIST)
+
+
+def test_stale_desired_at_rest_holds_that_pose_with_feedback_only() -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    c.set_desired(1.0, T)  # the planner's final sample: zero twist
+    out = c.update(1.2, Q)
+    assert out.status is CycleStatus.HOLDING
+    np.testing.assert_array_equal(out.q_dot, law(T, np.zeros(6)).q_dot)
+    assert np.any(out.q_dot != 0.0)
+
+
+def test_stale_desired_holds_the_pose_carried_to_the_timeout() -> None:
+    # A stalled stream: hold the desired pose carried along its twist to desired_timeout
+    # (no further), with zero feed-forward twist: feedback only.
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    c.set_desired(1.0, T, TWIST)
+    held = law(carried(T, TWIST, 0.1), np.zeros(6)).q_dot
+    for t in (1.2, 1.5, 10.0):
+        out = c.update(t, Q)
+        assert out.status is CycleStatus.HOLDING
+        np.testing.assert_allclose(out.q_dot, held, rtol=1e-12, atol=1e-15)
+    assert not np.allclose(held, law(T, TWIST).q_dot)
+    # A new desired sample ends the hold.
+    c.set_desired(10.05, T, TWIST)
+    out = c.update(10.06, Q)
+    assert out.status is CycleStatus.OK
+    np.testing.assert_array_equal(out.q_dot, law(T, TWIST).q_dot)
+
+
+@pytest.mark.parametrize('q', [
+    [np.nan, -0.8, 1.2, -0.5, 1.0, 0.2], [0.3, np.inf, 1.2, -0.5, 1.0, 0.2],
+    [0.3, -0.8, 1.2, -0.5, 1.0], [0.3, -0.8, 1.2, -0.5, 1.0, 0.2, 0.0], [], 'q',
+    np.zeros((2, 6)),
+], ids=['nan', 'inf', 'len5', 'len7', 'empty', 'string', '2x6'])
+@pytest.mark.parametrize('with_desired', [False, True])
+def test_invalid_joint_positions_give_zero(q: object, with_desired: bool) -> None:
+    c = PoseController(CONFIG)
+    if with_desired:
+        c.set_desired(0.0, desired_pose(), TWIST)
+    out = c.update(0.01, q)
+    assert out.status is CycleStatus.INPUT_INVALID
+    assert out.message
+    np.testing.assert_array_equal(out.q_dot, np.zeros(6))
+    assert out.T_base_tool is None
+    # The controller recovers at the next valid measurement.
+    assert np.all(np.isfinite(c.update(0.02, Q).q_dot))
+
+
+def _bad_poses() -> list[tuple[str, np.ndarray, type[Exception]]]:
+    T = desired_pose()
+    nan_p = T.copy()
+    nan_p[1, 3] = np.nan
+    nan_R = T.copy()
+    nan_R[0, 0] = np.nan
+    scaled = T.copy()
+    scaled[:3, :3] *= 1.01
+    sheared = T.copy()
+    sheared[:3, 0] += 0.01 * sheared[:3, 1]
+    mirrored = T.copy()
+    mirrored[:3, 0] *= -1.0  # det = -1: orthogonal but not a rotation
+    return [('nan_position', nan_p, KinematicsError), ('nan_rotation', nan_R, KinematicsError),
+            ('scaled', scaled, NotOrthonormalError), ('sheared', sheared, NotOrthonormalError),
+            ('mirrored', mirrored, KinematicsError),
+            ('shape', T[:3, :], KinematicsError)]
+
+
+@pytest.mark.parametrize('name, bad, error', _bad_poses(), ids=[b[0] for b in _bad_poses()])
+def test_invalid_desired_pose_raises_and_keeps_the_previous(name: str, bad: np.ndarray,
+                                                          error: type[Exception]) -> None:
+    c = PoseController(CONFIG)
+    T = desired_pose()
+    c.set_desired(0.0, T, TWIST)
+    before = c.update(0.01, Q).q_dot
+    with pytest.raises(error):
+        c.set_desired(0.005, bad, np.zeros(6))
+    np.testing.assert_array_equal(c.twist_des, TWIST)
+    np.testing.assert_array_equal(c.update(0.01, Q).q_dot, before)
+
+
+@pytest.mark.parametrize('twist', [[np.nan, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, np.inf], [0.1] * 5])
+def test_invalid_desired_twist_raises_and_keeps_the_previous(twist: list[float]) -> None:
+    c = PoseController(CONFIG)
+    c.set_desired(0.0, desired_pose(), TWIST)
+    before = c.update(0.01, Q).q_dot
+    with pytest.raises(KinematicsError):
+        c.set_desired(0.005, desired_pose(), twist)
+    with pytest.raises(KinematicsError):
+        c.attach_twist(twist)
+    np.testing.assert_array_equal(c.twist_des, TWIST)
+    np.testing.assert_array_equal(c.update(0.01, Q).q_dot, before)
+
+
+def test_attach_twist_replaces_the_feed_forward() -> None:
+    c = PoseController(CONFIG)
+    T = desired_pose()
+    c.set_desired(0.0, T)
+    np.testing.assert_array_equal(c.twist_des, np.zeros(6))
+    c.attach_twist(TWIST)
+    np.testing.assert_array_equal(c.update(0.01, Q).q_dot, law(T, TWIST).q_dot)
+
+
+def carried(T: np.ndarray, twist: np.ndarray, tau: float) -> np.ndarray:
+    """The desired pose carried along its twist for tau s: p + v tau, rot(w tau) R."""
+    out = T.copy()
+    out[:3, 3] = T[:3, 3] + twist[:3] * tau
+    out[:3, :3] = Rotation.from_rotvec(twist[3:] * tau).as_matrix() @ T[:3, :3]
+    return out
+
+
+@pytest.mark.parametrize('tau', [0.001, 0.002, 0.0137, 0.06])
+def test_stamp_extrapolation_carries_the_pose_along_the_twist(tau: float) -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    twist = TWIST * 10.0  # large, so that the carried pose differs clearly
+    c.set_desired(50.0, T, twist, stamp=100.0)
+    out = c.update(50.01, Q, stamp=100.0 + tau)
+    assert out.status is CycleStatus.OK
+    ref = law(carried(T, twist, tau), twist)
+    np.testing.assert_allclose(out.q_dot, ref.q_dot, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(out.ep, ref.ep, rtol=0, atol=1e-13)
+    assert not np.allclose(out.q_dot, law(T, twist).q_dot, atol=1e-6)
+
+
+@pytest.mark.parametrize('stamp, tau', [(99.9, 0.0), (100.0, 0.0), (100.5, 0.1), (1e4, 0.1)])
+def test_stamp_extrapolation_is_clipped(stamp: float, tau: float) -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    twist = TWIST * 10.0
+    c.set_desired(50.0, T, twist, stamp=100.0)
+    out = c.update(50.01, Q, stamp=stamp)  # fresh on the reception clock
+    assert out.status is CycleStatus.OK
+    np.testing.assert_allclose(out.q_dot, law(carried(T, twist, tau), twist).q_dot,
+                               rtol=1e-12, atol=1e-14)
+
+
+def test_no_extrapolation_without_both_stamps() -> None:
+    T = desired_pose()
+    ref = law(T, TWIST).q_dot
+    c = PoseController(CONFIG)
+    c.set_desired(0.0, T, TWIST, stamp=10.0)
+    np.testing.assert_array_equal(c.update(0.01, Q).q_dot, ref)
+    c = PoseController(CONFIG)
+    c.set_desired(0.0, T, TWIST)
+    np.testing.assert_array_equal(c.update(0.01, Q, stamp=10.05).q_dot, ref)
+
+
+@pytest.mark.parametrize('timeout', [0.0, -0.1, float('nan'), float('inf')])
+def test_bad_desired_timeout(timeout: float) -> None:
+    with pytest.raises(InvalidGainError, match='desired_timeout'):
+        PoseController(CONFIG, desired_timeout=timeout)
