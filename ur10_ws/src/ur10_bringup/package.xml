@@ -11,6 +11,8 @@
   <exec_depend>ur10_planner</exec_depend>
   <exec_depend>ur10_controller</exec_depend>
   <exec_depend>ur10_analysis</exec_depend>
+  <!-- run_graph.sh reads the scenario's settle time with python3 + yaml. -->
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

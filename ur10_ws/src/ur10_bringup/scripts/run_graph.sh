@@ -89,7 +89,11 @@ executable() {  # executable <pkg> <exe>: the command line that runs it
 # The loop nodes (sim, controller, planner) get a higher CPU priority when allowed, as a real
 # ros2_control / ur_robot_driver setup would; on a busy 2-core machine this keeps every joint
 # state answered. UR10_NICE='' disables it.
+# In lockstep nothing is real time and the loop runs flat out: no priority, so that the
+# recorder keeps up.
 loop_nice="${UR10_NICE--10}"
+[ "$lockstep" = 1 ] && loop_nice=''
+
 if [ -n "$loop_nice" ] && ! nice -n "$loop_nice" true 2>/dev/null; then loop_nice=''; fi
 if [ -n "$loop_nice" ] && [ "$(nice -n "$loop_nice" nice)" -ge "$(nice)" ]; then loop_nice=''; fi
 

@@ -43,13 +43,14 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
 
 from __future__ import annotations
 
+import contextlib
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -149,13 +150,12 @@ class ControllerNode(Node):
         self._prev_js_stamp = -float('inf')  # stamp of the last joint state answered
         self._pending_js: JointState | None = None
         self._pending_since = 0.0
+        self._lock = threading.Lock() if self._lockstep else contextlib.nullcontext()
         if self._lockstep:
-            # A steady-clock timer: this node's clock is sim time, which stands still while a
-            # joint state waits here (rclpy's EventsExecutor supports neither such timers nor
-            # guard conditions, hence executor_kind).
-            self.executor_kind = 'single'
-            self.create_timer(0.05, self._lockstep_release,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            # The release of a waiting joint state runs in a thread of its own: this node's
+            # timers run on sim time, which stands still while a joint state waits here, and
+            # rclpy's EventsExecutor takes neither steady-clock timers nor guard conditions.
+            threading.Thread(target=self._lockstep_release_loop, daemon=True).start()
             self._answer_pub = self.create_publisher(Header, 'lockstep_answer', qos)
         self._cmd = Float64MultiArray()
         self._tcp_msg = PoseStamped()
@@ -178,6 +178,10 @@ class ControllerNode(Node):
 
     # --- desired input -------------------------------------------------------------------
     def _on_desired_pose(self, msg: PoseStamped) -> None:
+        with self._lock:
+            self._desired_pose(msg)
+
+    def _desired_pose(self, msg: PoseStamped) -> None:
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         stamp = stamp_to_seconds(msg.header.stamp)
         try:
@@ -195,6 +199,10 @@ class ControllerNode(Node):
         self._pending_twists.clear()
 
     def _on_desired_twist(self, msg: TwistStamped) -> None:
+        with self._lock:
+            self._desired_twist(msg)
+
+    def _desired_twist(self, msg: TwistStamped) -> None:
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         try:
             twist = twist_from_msg(msg)
@@ -215,18 +223,24 @@ class ControllerNode(Node):
             self._pending_js = None
             self._answer(pending)
 
-    def _lockstep_release(self) -> None:
+    def _lockstep_release_loop(self) -> None:
         """Answer a joint state whose desired sample did not come within lockstep_wait."""
-        pending = self._pending_js
-        if pending is None or time.monotonic() - self._pending_since < 0.9 * self._lockstep_wait:
-            return
-        self._pending_js = None
-        self.get_logger().info('lockstep: no desired sample within lockstep_wait (planner '
-                               'done?): answering with the last one')
-        self._answer(pending)
+        while self.context.ok():
+            time.sleep(min(0.05, self._lockstep_wait / 4))
+            with self._lock:
+                pending = self._pending_js
+                if pending is None or time.monotonic() - self._pending_since < self._lockstep_wait:
+                    continue
+                self._pending_js = None
+                self.get_logger().info('lockstep: no desired sample within lockstep_wait '
+                                       '(planner done?): answering with the last one')
+                self._answer(pending)
 
-    # --- measurement -> command ----------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
+        with self._lock:
+            self._joint_state(msg)
+
+    def _joint_state(self, msg: JointState) -> None:
         self._last_js_time = self._now()
         self._watchdog_fired = False
         if self._lockstep:

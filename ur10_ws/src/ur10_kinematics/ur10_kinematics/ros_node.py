@@ -10,7 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 import math
 import os
+import signal
 import sys
+import threading
 from typing import Any, TypeVar
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -22,6 +24,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from ur10_kinematics.errors import InvalidInputError, KinematicsError
@@ -262,19 +265,30 @@ def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int
     node is printed as one clear line and gives exit code 2 (the node refuses to start). A node
     may ask to stop by itself by setting ``node.finished = True`` (exit code 0) or
     ``node.exit_code``.
+
+    SIGINT and SIGTERM are handled here, not by rclpy: they only set a flag that the spin loop
+    checks between callbacks (within 0.1 s), so a signal never interrupts a callback half-way
+    (with rclpy's handlers the KeyboardInterrupt lands inside whatever callback runs, which
+    the executors log as FATAL), and the node is destroyed cleanly with exit code 0.
     """
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as err:  # rcl reports bad --ros-args (e.g. a params file) this way
         print(f'[ERROR] refusing to start: {err}', file=sys.stderr, flush=True)
         return 2
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.set()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     node: NodeT | None = None
     code = 0
     try:
         node = factory()
         executor = make_executor(getattr(node, 'executor_kind', None))
         executor.add_node(node)
-        while rclpy.ok() and not getattr(node, 'finished', False):
+        while rclpy.ok() and not stop.is_set() and not getattr(node, 'finished', False):
             executor.spin_once(timeout_sec=0.1)
         code = int(getattr(node, 'exit_code', 0))
     except (ConfigurationError, KinematicsError) as err:
@@ -286,4 +300,6 @@ def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code

@@ -52,8 +52,8 @@ Parameters (read once at start; all in config/planner_node.yaml):
 * ``path_samples`` (int, 100): poses per segment in planned_path.
 * ``reachability_samples`` (int, 50): IK checks along each new segment (0 = goal only).
 * ``lockstep`` (bool, false): deterministic mode (with ``use_sim_time`` and sim_node's
-  lockstep): no timer; one desired sample per joint state, stamped and sampled at that joint
-  state's stamp.
+  lockstep, same rate_hz): no timer; each joint state triggers the desired sample of the next
+  step (stamp + 1 / rate_hz), computed while the controller answers the current one.
 * ``wait_for_subscribers`` (int, 0): the parameter goal starts (after start_delay) only once
   desired_pose and desired_twist each have this many matched subscribers (graph scripts: the
   controller and the recorder), so that nobody misses the start of the motion.
@@ -204,6 +204,7 @@ class PlannerNode(Node):
                             'desired sample per joint state, for its stamp, instead of the '
                             'rate_hz timer', read_only=True)).value)
         self._tick_time: Time | None = None
+        self._step_ns = int(round(1e9 / self.cfg.rate_hz))
         self.create_subscription(JointState, 'joint_states', self._on_joint_states,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
                                  if self.lockstep else qos_profile_sensor_data)
@@ -222,8 +223,11 @@ class PlannerNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         if self.hold_T is not None:
             if self.lockstep:
-                # Lockstep: one desired sample per joint state, for that state's own stamp.
-                self._tick(Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type))
+                # Lockstep: one desired sample per joint state, for the NEXT step's stamp
+                # (the sim steps by exactly 1 / rate_hz), so that it is computed while the
+                # controller answers this one and waits for nobody.
+                self._tick(Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
+                           + Duration(nanoseconds=self._step_ns))
             return
         try:
             q, _ = joint_state_to_arrays(msg, JOINT_NAMES)

@@ -1,0 +1,583 @@
+"""End to end: run_graph.sh runs the report's 4.3 experiment; the bag is read back and checked.
+
+The issue: "End to end in CI: the graph script runs the report's experiment; the test reads the
+bag and asserts convergence (thresholds of the closed-loop issue), the topic list and types,
+and that the bag reads back with rosbags and with the mcap + mcap-ros2-support readers."
+
+One recorded run of the installed ``run_graph.sh --scenario report_4_3`` per module (fixture),
+then the installed ``analyze_bag``. The tracking error is computed here from the bag with
+rosbags' AnyReader (desired_pose interpolated at the joint_states stamps against forward
+kinematics of joint_states), independently of ur10_analysis, and compared with its
+metrics.json. Two more tests run the graph without recording and check that every process is
+stopped when a node dies (SIGKILL) and when the script itself gets SIGINT. Measured numbers are
+printed (``pytest -s``); timing is never asserted.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+import json
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
+from scipy.spatial.transform import Rotation, Slerp
+import yaml
+
+from ur10_kinematics import (
+    forward_kinematics,
+    get_model,
+    JOINT_NAMES,
+    rotation_from_euler_xyz_intrinsic,
+)
+
+WS = Path(__file__).resolve().parents[3]
+INSTALL = WS / 'install'
+RUN_GRAPH = INSTALL / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'run_graph.sh'
+ANALYZE_BAG = INSTALL / 'ur10_analysis' / 'lib' / 'ur10_analysis' / 'analyze_bag'
+NODE_EXES = {pkg_exe[1]: INSTALL / pkg_exe[0] / 'lib' / pkg_exe[0] / pkg_exe[1] for pkg_exe in [
+    ('ur10_kinematics', 'sim_node'), ('ur10_controller', 'controller_node'),
+    ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node')]}
+DOMAIN_BASE = 51 + (os.getpid() % 16) * 3  # 51..98, three per module: apart from other tests
+SETTLE = 15.0
+
+# SPEC section 5: X0 and Xf (position m, Euler xyz intrinsic rad: R = Rx Ry Rz).
+X0 = ([1.06034935, 0.53317201, 0.56651503],
+      [0.30910149216651917, -0.4955812096595764, 0.5295810699462891])
+XF = ([-0.22134912, 0.14831257, 1.37516093],
+      [1.218836784362793, -1.554880142211914, 1.5740549564361572])
+
+# The closed-loop issue's thresholds.
+MAX_POSITION_ERROR = 1e-3  # m, during the motion
+MAX_ORIENTATION_ERROR = 1e-3  # rad, |eo|
+FINAL_POSITION_ERROR = 1e-6  # m
+FINAL_ORIENTATION_ERROR = 1e-6  # rad
+
+EXPECTED_TOPICS = {
+    '/joint_states': 'sensor_msgs/msg/JointState',
+    '/forward_velocity_controller/commands': 'std_msgs/msg/Float64MultiArray',
+    '/desired_pose': 'geometry_msgs/msg/PoseStamped',
+    '/desired_twist': 'geometry_msgs/msg/TwistStamped',
+    '/planned_path': 'nav_msgs/msg/Path',
+    '/tcp_pose': 'geometry_msgs/msg/PoseStamped',
+    '/tracking_error': 'geometry_msgs/msg/TwistStamped',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+"""Every topic of the graph that has a publisher in report_4_3. goal_pose has none there; the
+recorder adds a topic to the bag only when a publisher is discovered (or at its first
+message), so goal_pose is not in the bag (checked below)."""
+
+
+def graph_env(domain: int) -> dict[str, str]:
+    """The environment of scripts/env.sh, made complete if pytest was started without it."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    prefixes = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for pkg in sorted(p.name for p in INSTALL.iterdir() if (p / 'share').is_dir()):
+        if str(INSTALL / pkg) not in prefixes:
+            prefixes.insert(0, str(INSTALL / pkg))
+    if sys.prefix not in prefixes:
+        prefixes.append(sys.prefix)
+    env['AMENT_PREFIX_PATH'] = os.pathsep.join(prefixes)
+    env['PATH'] = os.pathsep.join([str(Path(sys.executable).parent), env.get('PATH', '')])
+    env.setdefault('ROS_LOG_DIR', str(Path(env.get('TMPDIR', '/tmp')) / 'ur10_ros_log'))
+    return env
+
+
+def group_alive(pgid: int) -> bool:
+    """True while some process of process group ``pgid`` exists (zombies excluded)."""
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[2]) == pgid and fields[0] != 'Z':
+            return True
+    return False
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return False
+    return fields[0] != 'Z'
+
+
+def ros_processes_in_groups(pgids: set[int]) -> list[str]:
+    out = []
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+            if int(fields[2]) in pgids and fields[0] != 'Z':
+                out.append((stat.parent / 'cmdline').read_text().replace('\0', ' '))
+        except (OSError, IndexError):
+            continue
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The recorded run
+
+
+@dataclass
+class Run:
+    out: Path
+    stderr: str
+    graph_seconds: float
+    analysis_seconds: float
+    metrics: dict[str, Any]
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
+    assert RUN_GRAPH.exists(), f'{RUN_GRAPH} missing: build the workspace (ur10_env)'
+    out = tmp_path_factory.mktemp('e2e')
+    t0 = time.monotonic()
+    proc = subprocess.run([str(RUN_GRAPH), '--scenario', 'report_4_3', '--output-dir', str(out),
+                           '--settle-time', f'{SETTLE:g}', '--lockstep'],
+                          env=graph_env(DOMAIN_BASE),
+                          capture_output=True, text=True, timeout=300)
+    graph_seconds = time.monotonic() - t0
+    assert proc.returncode == 0, f'run_graph.sh failed ({proc.returncode}):\n{proc.stderr}'
+    t1 = time.monotonic()
+    ana = subprocess.run([str(ANALYZE_BAG), str(out / 'bag'), '--output-dir',
+                          str(out / 'analysis'), '--no-animation'],
+                         env=graph_env(DOMAIN_BASE), capture_output=True, text=True, timeout=300)
+    analysis_seconds = time.monotonic() - t1
+    assert ana.returncode == 0, f'analyze_bag failed:\n{ana.stdout}\n{ana.stderr}'
+    metrics = json.loads((out / 'analysis' / 'metrics.json').read_text())
+    print(f'\n[e2e] run_graph.sh {graph_seconds:.1f} s, analyze_bag {analysis_seconds:.1f} s')
+    return Run(out, proc.stderr, graph_seconds, analysis_seconds, metrics)
+
+
+@dataclass
+class BagSeries:
+    counts: Counter[str]
+    types: dict[str, str]
+    first_log_ns: int
+    last_log_ns: int
+    js_t: np.ndarray  # header stamps, s
+    js_q: np.ndarray  # (N, 6) rad, JOINT_NAMES order (mapped by name)
+    js_qd: np.ndarray
+    cmd: np.ndarray  # (M, 6) rad/s
+    des_t: np.ndarray
+    des_p: np.ndarray
+    des_quat: np.ndarray  # (x, y, z, w)
+    reader_start_ns: int
+    reader_end_ns: int
+
+
+@pytest.fixture(scope='module')
+def bag(run: Run) -> BagSeries:
+    """Every message of the bag deserialized with rosbags (Jazzy typestore)."""
+    counts: Counter[str] = Counter()
+    js_t, js_q, js_qd, cmd, des_t, des_p, des_quat = [], [], [], [], [], [], []
+    first = last = None
+    with AnyReader([run.out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        types = {c.topic: c.msgtype for c in r.connections}
+        for conn, t_log, raw in r.messages():
+            msg = r.deserialize(raw, conn.msgtype)
+            counts[conn.topic] += 1
+            first = t_log if first is None else min(first, t_log)
+            last = t_log if last is None else max(last, t_log)
+            if conn.topic == '/joint_states':
+                idx = [list(msg.name).index(n) for n in JOINT_NAMES]
+                js_t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+                js_q.append(np.asarray(msg.position)[idx])
+                js_qd.append(np.asarray(msg.velocity)[idx])
+            elif conn.topic == '/forward_velocity_controller/commands':
+                cmd.append(np.asarray(msg.data, dtype=float))
+            elif conn.topic == '/desired_pose':
+                p, o = msg.pose.position, msg.pose.orientation
+                des_t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+                des_p.append([p.x, p.y, p.z])
+                des_quat.append([o.x, o.y, o.z, o.w])
+        start, end = r.start_time, r.end_time
+    assert first is not None, 'empty bag'
+    js = np.argsort(js_t, kind='stable')
+    des = np.argsort(des_t, kind='stable')
+    return BagSeries(counts, types, first, last, np.array(js_t)[js], np.array(js_q)[js],
+                     np.array(js_qd)[js], np.array(cmd), np.array(des_t)[des],
+                     np.array(des_p)[des], np.array(des_quat)[des], start, end)
+
+
+def pose(position: list[float], euler: list[float]) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = rotation_from_euler_xyz_intrinsic(*euler)
+    T[:3, 3] = position
+    return T
+
+
+def siciliano_eo(R_des: np.ndarray, R_act: np.ndarray) -> np.ndarray:
+    """eo = 1/2 (n_e x n_d + s_e x s_d + a_e x a_d), rad, base axes; batch (N, 3, 3)."""
+    return 0.5 * sum(np.cross(R_act[..., :, k], R_des[..., :, k]) for k in range(3))
+
+
+def fk_tracking_error(b: BagSeries) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """|ep| (m) and |eo| (rad) at the joint_states stamps within the desired_pose span."""
+    inside = (b.js_t >= b.des_t[0]) & (b.js_t <= b.des_t[-1])
+    t = b.js_t[inside]
+    T_act = forward_kinematics(b.js_q[inside], 'report')
+    p_des = np.column_stack([np.interp(t, b.des_t, b.des_p[:, k]) for k in range(3)])
+    R_des = Slerp(b.des_t, Rotation.from_quat(b.des_quat))(t).as_matrix()
+    ep = np.linalg.norm(p_des - T_act[:, :3, 3], axis=1)
+    eo = np.linalg.norm(siciliano_eo(R_des, T_act[:, :3, :3]), axis=1)
+    return t, ep, eo
+
+
+def test_graph_ran_and_every_node_exited_0(run: Run) -> None:
+    graph = json.loads((run.out / 'graph.json').read_text())
+    assert graph['exit_codes'] == {'recorder_node': 0, 'sim_node': 0, 'controller_node': 0,
+                                   'planner_node': 0}
+    assert graph['scenario'].endswith('report_4_3.yaml')
+    assert float(graph['settle_time_s']) == SETTLE
+    assert graph['ros_domain_id'] == DOMAIN_BASE
+    assert 'all nodes exited cleanly' in run.stderr
+    for exe in ('recorder_node', 'sim_node', 'controller_node', 'planner_node'):
+        log = (run.out / 'logs' / f'{exe}.log').read_text()
+        assert 'Traceback' not in log, f'{exe}:\n{log}'
+
+
+def test_convergence_fk_tracking_error(run: Run, bag: BagSeries) -> None:
+    t, ep, eo = fk_tracking_error(bag)
+    assert len(t) > 1000, f'only {len(t)} joint states during the motion'
+    i_p, i_o = int(np.argmax(ep)), int(np.argmax(eo))
+    T_final = forward_kinematics(bag.js_q[-1], 'report')
+    R_des_final = Rotation.from_quat(bag.des_quat[-1]).as_matrix()
+    ep_final = float(np.linalg.norm(bag.des_p[-1] - T_final[:3, 3]))
+    eo_final = float(np.linalg.norm(siciliano_eo(R_des_final, T_final[:3, :3])))
+    fk = run.metrics['tracking_error_fk']
+    print(f'\n[e2e] FK tracking error over {len(t)} joint states ({t[-1] - t[0]:.2f} s of '
+          f'desired_pose): max |ep| {ep[i_p] * 1e3:.4f} mm at +{t[i_p] - t[0]:.2f} s, '
+          f'max |eo| {eo[i_o] * 1e3:.4f} mrad at +{t[i_o] - t[0]:.2f} s, RMS |ep| '
+          f'{np.sqrt(np.mean(ep ** 2)) * 1e3:.4f} mm')
+    print(f'[e2e] final (last joint state vs last desired pose): |ep| {ep_final:.3e} m, '
+          f'|eo| {eo_final:.3e} rad')
+    print(f'[e2e] metrics.json tracking_error_fk: max {fk["position_m"]["max"] * 1e3:.4f} mm, '
+          f'{fk["orientation_eo_rad"]["max"] * 1e3:.4f} mrad, final '
+          f'{fk["position_m"]["final"]:.3e} m, {fk["orientation_eo_rad"]["final"]:.3e} rad')
+    assert ep.max() < MAX_POSITION_ERROR, f'max |ep| {ep.max():.3e} m'
+    assert eo.max() < MAX_ORIENTATION_ERROR, f'max |eo| {eo.max():.3e} rad'
+    assert ep_final < FINAL_POSITION_ERROR
+    assert eo_final < FINAL_ORIENTATION_ERROR
+    # The analysis (its own interpolation, held after the last desired pose) agrees.
+    assert fk['samples'] >= len(t)
+    assert fk['position_m']['max'] == pytest.approx(ep.max(), rel=1e-3, abs=1e-7)
+    assert fk['orientation_eo_rad']['max'] == pytest.approx(eo.max(), rel=1e-3, abs=1e-7)
+    assert fk['position_m']['final'] == pytest.approx(ep_final, abs=1e-9)
+    assert fk['orientation_eo_rad']['final'] == pytest.approx(eo_final, abs=1e-9)
+    # The controller's own view (tracking_error topic: the latest desired pose it had against
+    # the joint state it answers, not time-aligned) is reported, not asserted: a late
+    # desired_pose on a loaded machine shows there as error.
+    te = run.metrics['tracking_error']
+    assert te['source'] == 'tracking_error topic'
+    print(f'[e2e] tracking_error topic (controller view): max {te["position_m"]["max"] * 1e3:.4f}'
+          f' mm, {te["orientation_eo_rad"]["max"] * 1e3:.4f} mrad; final '
+          f'{te["position_m"]["final"]:.3e} m')
+    assert te['position_m']['final'] < FINAL_POSITION_ERROR
+
+
+def test_measured_timing_numbers(run: Run) -> None:
+    """Print what the analysis measured (answered fraction, latencies, rates); no timing
+    assertions, only that the numbers exist and are sane; in lockstep every joint state is
+    answered exactly once."""
+    m = run.metrics
+    ans, lat = m['joint_states_answered'], m['command_latency_ms']
+    js = m['joint_states_timing']['stamp']
+    print(f'\n[e2e] joint_states {js["rate_hz"]:.1f} Hz (stamps), max interval '
+          f'{js["max_interval_ms"]:.1f} ms; answered exactly once {ans["exactly_one"]:.4f} '
+          f'({ans["missing"]} missing, {ans["more_than_one"]} more than once of '
+          f'{ans["joint_states"]}); answer latency p50 {ans["latency_ms"]["p50"]:.2f} ms, '
+          f'p99 {ans["latency_ms"]["p99"]:.2f} ms; command latency p50 {lat["p50"]:.2f} ms, '
+          f'p99 {lat["p99"]:.2f} ms, max {lat["max"]:.1f} ms')
+    print('[e2e] topic rates (Hz): ' + ', '.join(
+        f'{k} {v.get("rate_hz", float("nan")):.1f}' for k, v in sorted(m['topics'].items())))
+    # Lockstep: every joint state is answered exactly once, by construction and measurement
+    # (latencies are on sim time there, so they are printed, not judged).
+    assert ans['exactly_one'] == 1.0 and ans['missing'] == 0 and ans['more_than_one'] == 0
+    assert ans['joint_states'] > 1000
+    assert lat['count'] > 1000 and lat['p50'] <= lat['p99'] <= lat['max']
+    assert m['warnings'] == []
+
+
+def test_joint_velocities_within_limits(run: Run, bag: BagSeries) -> None:
+    vmax = get_model('report').velocity_limits
+    assert bag.js_qd.shape[1] == 6 and bag.cmd.shape[1] == 6
+    peak_js = np.max(np.abs(bag.js_qd), axis=0)
+    peak_cmd = np.max(np.abs(bag.cmd), axis=0)
+    print(f'\n[e2e] peak |q_dot| joint_states {np.round(peak_js, 4).tolist()} rad/s, commands '
+          f'{np.round(peak_cmd, 4).tolist()} rad/s, limits {np.round(vmax, 3).tolist()}')
+    assert np.all(peak_js <= vmax * (1 + 1e-12))
+    assert np.all(peak_cmd <= vmax * (1 + 1e-12))
+    assert np.all(np.isfinite(bag.cmd))
+    assert np.max(peak_js) > 0.05  # it did move
+    jv = run.metrics['joint_velocity']
+    np.testing.assert_allclose(jv['max_abs_joint_states_rad_s'], peak_js, rtol=1e-12)
+    np.testing.assert_allclose(jv['max_abs_command_rad_s'], peak_cmd, rtol=1e-12)
+
+
+def test_topic_list_and_types(run: Run, bag: BagSeries) -> None:
+    print(f'\n[e2e] topics: {dict(sorted(bag.counts.items()))}')
+    present = 'goal_pose' in ' '.join(bag.types)
+    print(f'[e2e] goal_pose in the bag: {present} (no publisher in report_4_3)')
+    assert bag.types == EXPECTED_TOPICS
+    assert all(bag.counts[t] > 0 for t in EXPECTED_TOPICS)
+    assert bag.counts['/planned_path'] == 1
+    topics = run.metrics['topics']
+    assert {v['name']: v['type'] for v in topics.values()} == EXPECTED_TOPICS
+    assert {v['name']: v['count'] for v in topics.values()} == dict(bag.counts)
+
+
+def test_metadata_yaml_matches_the_bag(run: Run, bag: BagSeries) -> None:
+    info = yaml.safe_load((run.out / 'bag' / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']
+    assert info['version'] == 9  # rosbag2 of Jazzy
+    assert info['storage_identifier'] == 'mcap'
+    assert info['relative_file_paths'] == ['bag.mcap']
+    assert (run.out / 'bag' / 'bag.mcap').stat().st_size > 0
+    per_topic = {e['topic_metadata']['name']: e for e in info['topics_with_message_count']}
+    assert {k: e['topic_metadata']['type'] for k, e in per_topic.items()} == EXPECTED_TOPICS
+    assert {k: e['message_count'] for k, e in per_topic.items()} == dict(bag.counts)
+    assert all(e['topic_metadata']['serialization_format'] == 'cdr'
+               for e in per_topic.values())
+    durability = {k: e['topic_metadata']['offered_qos_profiles'][0]['durability']
+                  for k, e in per_topic.items()}
+    assert durability['/planned_path'] == 'transient_local'
+    assert info['message_count'] == sum(bag.counts.values())
+    assert sum(f['message_count'] for f in info['files']) == info['message_count']
+    assert info['starting_time']['nanoseconds_since_epoch'] == bag.first_log_ns
+    assert info['duration']['nanoseconds'] == bag.last_log_ns - bag.first_log_ns
+    assert bag.reader_start_ns == bag.first_log_ns
+
+
+def test_bag_decodes_with_mcap_ros2_and_matches_rosbags(run: Run, bag: BagSeries) -> None:
+    counts: Counter[str] = Counter()
+    js_q: list[list[float]] = []
+    des_p: list[list[float]] = []
+    with open(run.out / 'bag' / 'bag.mcap', 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None
+        types = {ch.topic: summary.schemas[ch.schema_id].name
+                 for ch in summary.channels.values()}
+        assert types == EXPECTED_TOPICS
+        assert all(ch.message_encoding == 'cdr' for ch in summary.channels.values())
+        assert all(s.encoding == 'ros2msg' for s in summary.schemas.values())
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            counts[channel.topic] += 1
+            if channel.topic == '/joint_states':
+                idx = [list(msg.name).index(n) for n in JOINT_NAMES]
+                js_q.append([msg.position[i] for i in idx])
+            elif channel.topic == '/desired_pose':
+                p = msg.pose.position
+                des_p.append([p.x, p.y, p.z])
+        stats = summary.statistics
+    assert counts == bag.counts
+    assert stats is not None and stats.message_count == sum(bag.counts.values())
+    # Same values as rosbags decoded (bag order = log order for both; compare as sets of rows).
+    np.testing.assert_array_equal(np.sort(np.array(js_q), axis=0), np.sort(bag.js_q, axis=0))
+    np.testing.assert_array_equal(np.sort(np.array(des_p), axis=0), np.sort(bag.des_p, axis=0))
+    print(f'\n[e2e] mcap + mcap_ros2 decoded {sum(counts.values())} messages on '
+          f'{len(counts)} topics, same counts as rosbags')
+
+
+def test_bag_holds_the_whole_motion(bag: BagSeries) -> None:
+    T0, Tf = pose(*X0), pose(*XF)
+    R_first = Rotation.from_quat(bag.des_quat[0]).as_matrix()
+    R_last = Rotation.from_quat(bag.des_quat[-1]).as_matrix()
+    np.testing.assert_allclose(bag.des_p[0], T0[:3, 3], atol=1e-6)
+    np.testing.assert_allclose(R_first, T0[:3, :3], atol=1e-6)
+    np.testing.assert_allclose(bag.des_p[-1], Tf[:3, 3], atol=1e-9)
+    np.testing.assert_allclose(R_last, Tf[:3, :3], atol=1e-9)
+    # joint_states cover desired_pose from before its start to after its end.
+    assert bag.js_t[0] < bag.des_t[0] and bag.js_t[-1] > bag.des_t[-1] + 0.5 * SETTLE
+    span = bag.des_t[-1] - bag.des_t[0]
+    print(f'\n[e2e] desired_pose spans {span:.3f} s, {len(bag.des_t)} poses; joint_states '
+          f'{bag.js_t[-1] - bag.js_t[0]:.3f} s, {len(bag.js_t)} states')
+    assert span > 10.0  # start delay 1 s + motion 10 s + hold 1 s
+
+
+# ---------------------------------------------------------------------------------------------
+# Cleanup: every process the script started is stopped
+
+
+class Script:
+    """run_graph.sh in the background (own session), its stderr collected by a thread."""
+
+    START = re.compile(r'started (\w+) \(pid (\d+)\)')
+
+    def __init__(self, out: Path, domain: int) -> None:
+        self.out = out
+        self.proc = subprocess.Popen(
+            [str(RUN_GRAPH), '--scenario', 'report_4_3', '--output-dir', str(out),
+             '--no-record', '--settle-time', '30'], env=graph_env(domain),
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            start_new_session=True)
+        self.lines: list[str] = []
+        self.pids: dict[str, int] = {}
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:
+            self.lines.append(line)
+            m = self.START.search(line)
+            if m:
+                self.pids[m.group(1)] = int(m.group(2))
+
+    @property
+    def stderr(self) -> str:
+        return ''.join(self.lines)
+
+    def wait_until_moving(self, timeout: float = 60.0) -> None:
+        """Until the three nodes run and the planner has its start pose (the graph is up)."""
+        deadline = time.monotonic() + timeout
+        log = self.out / 'logs' / 'planner_node.log'
+        while time.monotonic() < deadline:
+            assert self.proc.poll() is None, f'run_graph.sh exited:\n{self.stderr}'
+            if {'sim_node', 'controller_node', 'planner_node'} <= set(self.pids) and \
+                    log.exists() and 'start pose' in log.read_text():
+                for exe, pid in self.pids.items():
+                    assert pid_alive(pid), f'{exe} (pid {pid}) is not running'
+                    cmdline = Path(f'/proc/{pid}/cmdline').read_text().split('\0')
+                    assert any(part == str(NODE_EXES[exe]) for part in cmdline), cmdline
+                return
+            time.sleep(0.1)
+        pytest.fail(f'the graph did not come up in {timeout} s:\n{self.stderr}')
+
+    def kill_everything(self) -> None:
+        """Last resort of the test's own cleanup: SIGKILL whatever is left, by group id."""
+        for pgid in [self.proc.pid, *self.pids.values()]:
+            if group_alive(pgid):
+                try:
+                    os.killpg(pgid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        if self.proc.poll() is None:
+            self.proc.wait(timeout=10)
+        self._reader.join(timeout=5)
+
+
+@pytest.fixture
+def script_factory(tmp_path: Path) -> Iterator[Callable[[int], Script]]:
+    started: list[Script] = []
+
+    def start(domain: int) -> Script:
+        s = Script(tmp_path / f'out{len(started)}', domain)
+        started.append(s)
+        return s
+
+    try:
+        yield start
+    finally:
+        for s in started:
+            s.kill_everything()
+
+
+def assert_all_gone(script: Script) -> None:
+    groups = set(script.pids.values())
+    left = ros_processes_in_groups(groups)
+    assert not left, f'processes left behind: {left}'
+    for exe, pid in script.pids.items():
+        assert not pid_alive(pid), f'{exe} (pid {pid}) still alive'
+
+
+def test_a_dying_node_stops_the_graph(script_factory: Callable[[int], Script]) -> None:
+    script = script_factory(DOMAIN_BASE + 1)
+    script.wait_until_moving()
+    controller = script.pids['controller_node']
+    os.kill(controller, signal.SIGKILL)
+    t_kill = time.monotonic()
+    try:
+        code = script.proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f'run_graph.sh still running 30 s after its controller died:\n'
+                    f'{script.stderr}')
+    elapsed = time.monotonic() - t_kill
+    script._reader.join(timeout=5)
+    print(f'\n[e2e] controller_node SIGKILLed: run_graph.sh exited {code} after '
+          f'{elapsed:.1f} s; pids {script.pids}')
+    assert code != 0, script.stderr
+    assert 'controller_node exited early' in script.stderr
+    assert_all_gone(script)
+
+
+def test_sigint_to_the_script_stops_every_node(script_factory: Callable[[int], Script]) -> None:
+    script = script_factory(DOMAIN_BASE + 2)
+    script.wait_until_moving()
+    os.kill(script.proc.pid, signal.SIGINT)
+    t_int = time.monotonic()
+    try:
+        code = script.proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f'run_graph.sh still running 30 s after SIGINT:\n{script.stderr}')
+    elapsed = time.monotonic() - t_int
+    script._reader.join(timeout=5)
+    print(f'\n[e2e] SIGINT to run_graph.sh: exit code {code} after {elapsed:.1f} s')
+    assert code == 130, script.stderr
+    assert 'interrupted: stopping every node' in script.stderr
+    assert_all_gone(script)
+    for exe in script.pids:  # each node got SIGINT and shut down by itself, no traceback
+        log = (script.out / 'logs' / f'{exe}.log').read_text()
+        assert 'Traceback' not in log, f'{exe}:\n{log}'
+
+
+def _ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def test_graph_equals_offline_simulation(run: Run, bag: BagSeries) -> None:
+    """Lockstep (issue: deterministic mode): the recorded joint trajectory equals the offline
+    closed-loop simulation of the same scenario (ur10_controller.offline) to 1e-9 rad."""
+    from ur10_controller.offline import simulate
+    from ur10_controller.scenario import load_scenario
+    path_start = last_answer = None
+    with AnyReader([run.out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        for conn, _, raw in r.messages(connections=[
+                c for c in r.connections if c.topic in ('/planned_path', '/tracking_error')]):
+            msg = r.deserialize(raw, conn.msgtype)
+            if conn.topic == '/planned_path':
+                path_start = _ns(msg.poses[0].header.stamp)  # = the plan's start time
+            else:
+                last_answer = _ns(msg.header.stamp)
+    assert path_start is not None and last_answer is not None
+    scenario = load_scenario(run.out / 'scenario.yaml')
+    dt_ns = int(round(1e9 / scenario.rate_hz))
+    stamps = np.round(bag.js_t * 1e9).astype(np.int64)
+    # Offline step k is at t = k dt with the motion from start_delay on; the graph's motion
+    # starts at the planned path's first stamp. Compare while the controller was answering.
+    offset = (stamps - path_start).astype(np.float64) / dt_ns
+    k = np.round(offset).astype(np.int64) + int(round(scenario.start_delay * scenario.rate_hz))
+    assert np.abs(offset - np.round(offset)).max() < 1e-3, 'sim time is off the step grid'
+    use = (k >= 0) & (stamps <= last_answer)
+    res = simulate(scenario, total_time=(int(k[use].max()) + 1) / scenario.rate_hz)
+    diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
+    steps = int(use.sum())
+    log = (run.out / 'logs/planner_node.log').read_text().splitlines()
+
+    def wall(line: str) -> float:  # '[INFO] [1797215767.840232207] [planner_node]: ...'
+        return float(line.split('] [', 1)[1].split(']', 1)[0])
+
+    moving = next(wall(x) for x in log if 'moving to' in x)
+    done = next(wall(x) for x in log if 'motion done' in x)
+    print(f'\n[e2e] lockstep vs offline: {steps} steps, max |q_graph - q_offline| = '
+          f'{diff:.3e} rad; the {scenario.duration:g} s motion took {done - moving:.2f} s of '
+          f'wall time ({scenario.duration / (done - moving):.2f}x real time)')
+    assert steps > (scenario.duration + scenario.hold_time) * scenario.rate_hz
+    assert diff <= 1e-9
