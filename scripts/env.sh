@@ -69,6 +69,12 @@ _ur10_build() {
 }
 
 ur10_env() {
+  if [ "${ROS_DISTRO:-}" = "jazzy" ] && [ "${UR10_USE_VENV:-0}" != "1" ] \
+     && [ -f /opt/ros/jazzy/setup.bash ] && ! printf '%s' "${AMENT_PREFIX_PATH:-}" | grep -q /opt/ros/; then
+    # ROS_DISTRO is set (e.g. by the ros:jazzy image) but the install is not sourced yet.
+    # shellcheck disable=SC1091
+    set +u; . /opt/ros/jazzy/setup.bash; set -u
+  fi
   if [ "${ROS_DISTRO:-}" != "jazzy" ] || [ "${UR10_USE_VENV:-0}" = "1" ]; then
     _ur10_setup_venv || return 1
     # shellcheck disable=SC1091

@@ -14,6 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/urdf', glob('urdf/*.urdf')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -27,6 +28,7 @@ setup(
             'fk = ur10_kinematics.cli:fk_main',
             'ik = ur10_kinematics.cli:ik_main',
             'sim_node = ur10_kinematics.sim_node:main',
+            'generate_urdf = ur10_kinematics.urdf:main',
         ],
     },
 )

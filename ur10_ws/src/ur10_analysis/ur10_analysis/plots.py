@@ -71,7 +71,7 @@ def plot_position(metrics: Metrics, path: Path) -> Path:
         ax.set_ylabel(f'{"xyz"[k]} (m)')
         ax.grid(True)
     axes[0].legend(fontsize=8)
-    axes[0].set_title('Tool position in base_link: desired vs actual')
+    axes[0].set_title('Tool position in the base frame: desired vs actual')
     axes[-1].set_xlabel('t (s)')
     return _save(fig, path)
 
@@ -179,7 +179,7 @@ def plot_path_3d(metrics: Metrics, data: BagData, path: Path) -> Path:
     ax.set_xlabel('x (m)')
     ax.set_ylabel('y (m)')
     ax.set_zlabel('z (m)')
-    ax.set_title('Tool path in base_link')
+    ax.set_title('Tool path in the base frame')
     ax.legend(fontsize=8)
     return _save(fig, path)
 

@@ -169,10 +169,15 @@ class Graph(Node):
         listed = self.call(ListParameters, f'/{node}/list_parameters', ListParameters.Request())
         names = [n for n in listed.result.names if n not in BUILTIN_PARAMETERS
                  and not n.startswith('qos_overrides.')]
-        request = GetParameters.Request()
-        request.names = names
-        values = self.call(GetParameters, f'/{node}/get_parameters', request).values
-        return {n: parameter_value_to_python(v) for n, v in zip(names, values)}
+        out: dict[str, Any] = {}
+        for name in names:
+            # One at a time: a parameter declared with a type but no value (planner_node's
+            # goal_*) makes the service answer an empty list for the whole request.
+            request = GetParameters.Request()
+            request.names = [name]
+            values = self.call(GetParameters, f'/{node}/get_parameters', request).values
+            out[name] = parameter_value_to_python(values[0]) if values else None
+        return out
 
 
 @pytest.fixture(scope='module')

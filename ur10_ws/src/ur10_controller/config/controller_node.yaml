@@ -11,4 +11,4 @@ controller_node:
     desired_timeout: 0.1     # s: older desired input -> hold the last desired pose
     joint_state_timeout: 0.1 # s: no joint_states this long -> zero command (watchdog)
     max_joint_state_age: 0.0 # s: refuse older joint_states stamps (0: off)
-    frame_id: base_link      # frame of tcp_pose and tracking_error
+    frame_id: base           # frame of tcp_pose and tracking_error (DH base = UR's base)

@@ -115,13 +115,13 @@ class Peer(Node):
     def send_desired(self, T: np.ndarray, quat: list[float] | None = None) -> None:
         stamp = self.get_clock().now().to_msg()
         pose = PoseStamped()
-        pose.header.stamp, pose.header.frame_id = stamp, 'base_link'
+        pose.header.stamp, pose.header.frame_id = stamp, 'base'
         p, o = pose.pose.position, pose.pose.orientation
         p.x, p.y, p.z = (float(v) for v in T[:3, 3])
         o.x, o.y, o.z, o.w = quat if quat is not None else \
             Rotation.from_matrix(T[:3, :3]).as_quat().tolist()
         twist = TwistStamped()
-        twist.header.stamp, twist.header.frame_id = stamp, 'base_link'
+        twist.header.stamp, twist.header.frame_id = stamp, 'base'
         self.pose_pub.publish(pose)
         self.twist_pub.publish(twist)
 
@@ -286,7 +286,7 @@ def test_command_is_eq52_and_tcp_pose_is_forward_kinematics(harness: Harness) ->
         tcp, err = list(harness.peer.tcp), list(harness.peer.err)
     assert len(tcp) == 5 and len(err) == 5
     for m in tcp:
-        assert m.header.frame_id == 'base_link'
+        assert m.header.frame_id == 'base'
         p, o = m.pose.position, m.pose.orientation
         np.testing.assert_allclose([p.x, p.y, p.z], T[:3, 3], atol=1e-12)
         assert o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2 == pytest.approx(1.0, abs=1e-12)

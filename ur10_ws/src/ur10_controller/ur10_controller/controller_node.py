@@ -32,7 +32,8 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     joint_state_timeout (double, 0.1 s, (0, 10]): watchdog period without joint states.
     max_joint_state_age (double, 0.0 s, [0, 10]): refuse joint states whose stamp is older
         than this on our clock (0 disables: clocks of two machines may differ).
-    frame_id (string, 'base_link'): frame of tcp_pose and tracking_error.
+    frame_id (string, 'base'): frame of tcp_pose and tracking_error (the DH base frame, UR's
+        ``base``).
     lockstep (bool, false): deterministic mode, with use_sim_time and sim_node's lockstep:
         every time is a message stamp, and while the planner answers every joint state a
         joint state waits (at most lockstep_wait wall seconds) for the desired sample of its
@@ -117,7 +118,7 @@ class ControllerNode(Node):
         self._max_js_age = declare(self, 'max_joint_state_age', 0.0,
                                    'refuse joint states older than this, s (0: off)', 0.0,
                                    10.0)
-        self._frame_id = declare(self, 'frame_id', 'base_link',
+        self._frame_id = declare(self, 'frame_id', 'base',
                                  'frame of tcp_pose and tracking_error')
         self._lockstep = declare(self, 'lockstep', False,
                                  'deterministic mode (with use_sim_time): times are message '

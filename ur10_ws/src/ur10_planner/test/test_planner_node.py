@@ -149,7 +149,7 @@ def test_motion_from_actual_pose_to_goal(recorder: tuple[Recorder, SingleThreade
     np.testing.assert_allclose(pose_from_msg(node.poses[-1]), T1, atol=1e-9)
     last_twist = node.twists[-1].twist
     assert [last_twist.linear.x, last_twist.angular.z] == [0.0, 0.0]
-    assert all(p.header.frame_id == 'base_link' for p in node.poses)
+    assert all(p.header.frame_id == 'base' for p in node.poses)
     # Pose and twist of a tick share the stamp; stamps increase at about rate_hz.
     pose_stamps = [(p.header.stamp.sec, p.header.stamp.nanosec) for p in node.poses]
     twist_stamps = {(t.header.stamp.sec, t.header.stamp.nanosec) for t in node.twists}
@@ -165,7 +165,7 @@ def test_motion_from_actual_pose_to_goal(recorder: tuple[Recorder, SingleThreade
     # The path: latched, from start to goal, stamped with the planned times.
     assert node.paths, 'no planned_path received'
     path = node.paths[-1]
-    assert path.header.frame_id == 'base_link' and len(path.poses) == 100
+    assert path.header.frame_id == 'base' and len(path.poses) == 100
     np.testing.assert_allclose(pose_from_msg(path.poses[0]), T0, atol=1e-9)
     np.testing.assert_allclose(pose_from_msg(path.poses[-1]), T1, atol=1e-9)
     path_t = [p.header.stamp.sec + 1e-9 * p.header.stamp.nanosec for p in path.poses]
@@ -186,7 +186,7 @@ def test_late_subscriber_gets_path_and_bad_goals_are_rejected(
         assert not node.paths  # idle: no goal yet
 
         def send(position: tuple[float, float, float], quat: tuple[float, ...],
-                 frame: str = 'base_link') -> None:
+                 frame: str = 'base') -> None:
             msg = PoseStamped()
             msg.header.frame_id = frame
             msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position
@@ -201,7 +201,7 @@ def test_late_subscriber_gets_path_and_bad_goals_are_rejected(
                (tuple(T0[:3, 3]), q_goal, 'frame')]
         for position, quat, word in bad:
             n_before = len(node.statuses())
-            send(position, quat, frame='tool0' if word == 'frame' else 'base_link')
+            send(position, quat, frame='tool0' if word == 'frame' else 'base')
             assert spin_until(ex, lambda w=word, n=n_before: any(
                 lvl == 2 and w in msg for lvl, msg, _ in node.statuses()[n:]), 10.0), \
                 f'no ERROR diagnostics for the {word} goal'
@@ -209,13 +209,15 @@ def test_late_subscriber_gets_path_and_bad_goals_are_rejected(
         assert not node.paths, 'a rejected goal produced a path'
         np.testing.assert_allclose(pose_from_msg(node.poses[-1]), T0, atol=1e-9)
         assert node.statuses()[-1][2]['state'] == 'rejected'
-        # A valid goal moves the desired pose there.
+        # A valid goal moves the desired pose there. It is given in base_link (ur_description:
+        # base turned by pi about z), which the planner converts to its frame, base.
         T1 = forward_kinematics(Q1)
+        T1_base_link = np.diag([-1.0, -1.0, 1.0, 1.0]) @ T1
         msg = PoseStamped()
         msg.header.frame_id = 'base_link'
-        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = T1[:3, 3]
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = T1_base_link[:3, 3]
         o = msg.pose.orientation
-        o.x, o.y, o.z, o.w = quaternion_from_rotation(T1[:3, :3])
+        o.x, o.y, o.z, o.w = quaternion_from_rotation(T1_base_link[:3, :3])
         node.goal_pub.publish(msg)
         assert spin_until(ex, lambda: bool(node.paths), 10.0), 'no planned_path'
         assert spin_until(ex, lambda: np.allclose(pose_from_msg(node.poses[-1]), T1,

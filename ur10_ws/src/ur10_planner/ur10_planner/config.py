@@ -42,7 +42,7 @@ class PlannerConfig:
     """Validated planner node settings (SI units, rad). See the planner_node docstring."""
 
     model: str = 'report'
-    frame_id: str = 'base_link'
+    frame_id: str = 'base'
     rate_hz: float = 500.0
     goal_T_base_tool: NDArray[np.float64] | None = field(default=None, compare=False)
     duration: float = 0.0

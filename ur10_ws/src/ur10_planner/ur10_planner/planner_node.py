@@ -33,7 +33,9 @@ desired at), ``/diagnostics`` (state idle / moving / done / rejected, on change 
 Parameters (read once at start; all in config/planner_node.yaml):
 
 * ``model`` (str, 'report'): kinematics preset, 'report' or 'ur'.
-* ``frame_id`` (str, 'base_link'): frame of every published pose and twist.
+* ``frame_id`` (str, 'base'): frame of every published pose and twist: the DH base frame,
+  UR's ``base`` (ur_description's ``base_link`` is ``base`` turned by pi about z). A goal_pose
+  may also be given in ``base_link``; it is converted with that fixed rotation.
 * ``rate_hz`` (float, 500.0, [1, 2000]): publishing rate.
 * ``goal_position`` (float[3], unset): goal [x, y, z] m in frame_id.
 * ``goal_orientation_xyzw`` (float[4], unset): goal quaternion; or
@@ -110,6 +112,9 @@ from ur10_planner.errors import InvalidPoseError, PlannerError
 from ur10_planner.plan import CartesianPlan
 
 NODE_NAME = 'planner_node'
+_BASE_FRAMES = ('base', 'base_link')
+_HALF_TURN_Z = np.diag([-1.0, -1.0, 1.0, 1.0])
+"""Pose of ``base`` in ``base_link`` (and back): a half turn about z, as in ur_description."""
 _ZERO_TWIST = np.zeros(6)
 
 
@@ -254,11 +259,15 @@ class PlannerNode(Node):
     def _on_goal_pose(self, msg: PoseStamped) -> None:
         frame = msg.header.frame_id
         try:
-            if frame and frame != self.cfg.frame_id:
+            T_goal = pose_from_msg(msg)
+            if frame in _BASE_FRAMES and self.cfg.frame_id in _BASE_FRAMES:
+                # base_link and base differ by a fixed half turn about z (ur_description).
+                if frame != self.cfg.frame_id:
+                    T_goal = _HALF_TURN_Z @ T_goal
+            elif frame and frame != self.cfg.frame_id:
                 raise InvalidPoseError(
                     f'goal_pose is in frame {frame!r}, expected {self.cfg.frame_id!r} '
-                    '(no TF lookup here)')
-            T_goal = pose_from_msg(msg)
+                    "(or 'base' / 'base_link'; no TF lookup here)")
         except (KinematicsError, PlannerError) as err:
             self._reject(f'invalid goal_pose: {err}', 'goal_pose')
             return
