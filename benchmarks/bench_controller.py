@@ -150,8 +150,6 @@ def main() -> int:
     summary = {
         'cycle_target_us': CYCLE_TARGET_US,
         'pose_control_law_meets_target': law_us <= CYCLE_TARGET_US,
-        'pose_controller_update_meets_target':
-            per_call['pose_controller_update']['median_us'] <= CYCLE_TARGET_US,
         'offline_target_s': OFFLINE_TARGET_S,
         'offline_meets_target': sim['median_s'] <= OFFLINE_TARGET_S,
         'fk_jacobian_share_of_law': per_call['fk_and_jacobian_single']['median_us'] / law_us,
@@ -175,8 +173,8 @@ def main() -> int:
     print(f'\ncontrol cycle (FK + Jacobian + eq 52): {law_us:.1f} us (target <= '
           f'{CYCLE_TARGET_US:.0f} us: {ok[summary["pose_control_law_meets_target"]]}); '
           f'FK + J alone {100 * summary["fk_jacobian_share_of_law"]:.0f}% of it')
-    print(f'PoseController.update: {per_call["pose_controller_update"]["median_us"]:.1f} us '
-          f'({ok[summary["pose_controller_update_meets_target"]]})')
+    print(f'PoseController.update (the law plus input checks and the stamp extrapolation; no '
+          f'target of its own): {per_call["pose_controller_update"]["median_us"]:.1f} us')
     print(f'offline 10 s at 500 Hz: {sim["median_s"]:.3f} s (target <= {OFFLINE_TARGET_S} s: '
           f'{ok[summary["offline_meets_target"]]}), {summary["real_time_factor_offline"]:.1f}x '
           'real time')

@@ -48,13 +48,20 @@ def analyze_main(argv: list[str] | None = None) -> int:
         print(f'analyze_bag: error: {err}', file=sys.stderr)
         return 1
     v = res.values
-    err = v.get('tracking_error') or {}
-    if err:
-        print(f"tracking error ({err['source']}): position final "
-              f"{_num(err['position_m']['final'], 1e3, ' mm')}, max "
-              f"{_num(err['position_m']['max'], 1e3, ' mm')}; orientation |eo| final "
-              f"{_num(err['orientation_eo_rad']['final'], 1e3, ' mrad')}, max "
-              f"{_num(err['orientation_eo_rad']['max'], 1e3, ' mrad')}")
+    for key in ('tracking_error_fk', 'tracking_error'):
+        err = v.get(key) or {}
+        if err:
+            print(f"tracking error ({err['source']}): position final "
+                  f"{_num(err['position_m']['final'], 1e3, ' mm')}, max "
+                  f"{_num(err['position_m']['max'], 1e3, ' mm')}; orientation |eo| final "
+                  f"{_num(err['orientation_eo_rad']['final'], 1e3, ' mrad')}, max "
+                  f"{_num(err['orientation_eo_rad']['max'], 1e3, ' mrad')}")
+    ans = v.get('joint_states_answered')
+    if ans:
+        print(f"joint_states answered by exactly one command: {ans['exactly_one'] * 100:.2f} % "
+              f"of {ans['joint_states']} ({ans['missing']} missing); answer latency p50 / p99 "
+              f"/ max {_num(ans['latency_ms']['p50'])} / {_num(ans['latency_ms']['p99'])} / "
+              f"{_num(ans['latency_ms']['max'])} ms")
     timing = (v.get('joint_states_timing') or {}).get('stamp')
     if timing:
         print(f"joint_states: {_num(timing['rate_hz'], 1, ' Hz')}, jitter std "

@@ -27,8 +27,9 @@ def summary_rows(v: dict[str, Any]) -> list[Row]:
     """The key numbers of a metrics dictionary as (label, value) rows."""
     rows: list[Row] = [('bag', str(v.get('bag'))), ('model preset', str(v.get('model'))),
                        ('duration', _fmt(v.get('duration_s'), 's'))]
-    for key, label in (('tracking_error', 'tracking error'),
-                       ('tracking_error_fk', 'error vs FK(joint_states)')):
+    for key, label in (('tracking_error_fk', 'tracking error (desired at the joint-state stamps '
+                                             'vs FK)'),
+                       ('tracking_error', "controller's view (tracking_error topic)")):
         err = v.get(key)
         if err:
             rows.append((f'{label}: source', err['source']))
@@ -62,9 +63,17 @@ def summary_rows(v: dict[str, Any]) -> list[Row]:
     if lat:
         rows.append(('command latency p50 / p99 / max',
                      f"{_fmt(lat['p50'])} / {_fmt(lat['p99'])} / {_fmt(lat['max'])} ms"))
+    ans = v.get('joint_states_answered')
     cpj = v.get('command_per_joint_state')
-    if cpj:
-        rows.append(('joint_states answered by exactly one command',
+    if ans:
+        rows.append(('joint_states answered by exactly one command (stamp-matched)',
+                     f"{_fmt(ans['exactly_one'] * 100.0, '%')} of {ans['joint_states']} "
+                     f"({ans['missing']} missing)"))
+        rows.append(('answer latency p50 / p99 / max',
+                     f"{_fmt(ans['latency_ms']['p50'])} / {_fmt(ans['latency_ms']['p99'])} / "
+                     f"{_fmt(ans['latency_ms']['max'])} ms"))
+    elif cpj:
+        rows.append(('one command per joint_states interval (log times)',
                      _fmt(cpj['exactly_one'] * 100.0, '%')))
     cmp_ = v.get('comparison')
     if cmp_:

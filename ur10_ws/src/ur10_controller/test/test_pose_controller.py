@@ -176,7 +176,8 @@ def test_stamp_extrapolation_carries_the_pose_along_the_twist(tau: float) -> Non
     assert not np.allclose(out.q_dot, law(T, twist).q_dot, atol=1e-6)
 
 
-@pytest.mark.parametrize('stamp, tau', [(99.9, 0.0), (100.0, 0.0), (100.5, 0.1), (1e4, 0.1)])
+@pytest.mark.parametrize('stamp, tau', [(99.9, -0.1), (99.97, -0.03), (100.0, 0.0), (100.5, 0.1),
+                                        (1e4, 0.1), (-1e4, -0.1)])
 def test_stamp_extrapolation_is_clipped(stamp: float, tau: float) -> None:
     c = PoseController(CONFIG, desired_timeout=0.1)
     T = desired_pose()

@@ -322,7 +322,8 @@ class PoseController:
             stamp: s, the measurement's own time stamp. When both it and the desired sample's
                 stamp are known, the desired pose is evaluated at the measurement time:
                 ``p_des + v_des tau`` and ``rot(w_des tau) R_des`` with tau = stamp difference
-                in [0, desired_timeout]. This removes the up-to-one-period lag between the
+                in [-desired_timeout, desired_timeout] (a sample newer than the measurement
+                is carried back). This removes the up-to-one-period offset between the
                 planner's and the sim's timers (0.66 mm at 0.33 m/s and 500 Hz) without
                 changing eq 52.
         """
@@ -342,7 +343,7 @@ class PoseController:
                                     self.config, status_if_ok=CycleStatus.HOLDING)
         tau = 0.0
         if stamp is not None and self._stamp_des is not None:
-            tau = min(max(stamp - self._stamp_des, 0.0), self.desired_timeout)
+            tau = min(max(stamp - self._stamp_des, -self.desired_timeout), self.desired_timeout)
         p_des, R_des = self._carried(tau)
         return pose_control_law(qa, p_des, R_des, self._twist_des[:3], self._twist_des[3:],
                                 self.config)
@@ -350,7 +351,7 @@ class PoseController:
     def _carried(self, tau: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The stored desired pose carried along the stored twist for tau seconds."""
         assert self._p_des is not None and self._R_des is not None
-        if tau <= 0.0:
+        if tau == 0.0:
             return self._p_des, self._R_des
         return (self._p_des + self._twist_des[:3] * tau,
                 _rotate(self._twist_des[3:] * tau) @ self._R_des)
