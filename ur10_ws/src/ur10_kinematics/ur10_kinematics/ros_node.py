@@ -239,17 +239,15 @@ EXECUTOR_ENV = 'UR10_EXECUTOR'
 """Environment variable choosing the executor: ``events`` (default) or ``single``."""
 
 
-def make_executor(kind: str | None = None) -> Executor:
+def make_executor() -> Executor:
     """Return the executor named by ``$UR10_EXECUTOR``: ``events`` (default) or ``single``.
 
     ``events`` is rclpy.experimental.EventsExecutor; ``single`` is SingleThreadedExecutor.
     Measured on the 500 Hz graph on a 2-core machine (README, "Executor"): the events executor
-    needs about half the CPU, answers every joint state (single: 97 %) and halves the command
-    latency, so it is the default although rclpy still calls it experimental. ``kind``
-    overrides the environment (a node that needs the single executor sets
-    ``executor_kind = 'single'``, see :func:`run_node`).
+    needs about a third less CPU, answers every joint state (single: 93-98 %) and its latency
+    is several times lower, so it is the default although rclpy still calls it experimental.
     """
-    choice = (kind or os.environ.get(EXECUTOR_ENV, 'events')).strip().lower()
+    choice = os.environ.get(EXECUTOR_ENV, 'events').strip().lower()
     if choice in ('', 'events'):
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
@@ -286,7 +284,7 @@ def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int
     code = 0
     try:
         node = factory()
-        executor = make_executor(getattr(node, 'executor_kind', None))
+        executor = make_executor()
         executor.add_node(node)
         while rclpy.ok() and not stop.is_set() and not getattr(node, 'finished', False):
             executor.spin_once(timeout_sec=0.1)
