@@ -153,10 +153,6 @@ class ControllerNode(Node):
         self._pending_since = 0.0
         self._lock = threading.Lock() if self._lockstep else contextlib.nullcontext()
         if self._lockstep:
-            # The release of a waiting joint state runs in a thread of its own: this node's
-            # timers run on sim time, which stands still while a joint state waits here, and
-            # rclpy's EventsExecutor takes neither steady-clock timers nor guard conditions.
-            threading.Thread(target=self._lockstep_release_loop, daemon=True).start()
             self._answer_pub = self.create_publisher(Header, 'lockstep_answer', qos)
         self._cmd = Float64MultiArray()
         self._tcp_msg = PoseStamped()
@@ -170,6 +166,11 @@ class ControllerNode(Node):
         self._watchdog_fired = False
         self.create_timer(min(js_timeout, 0.05), self._watchdog)
         self.create_timer(0.5, self._publish_diagnostics)
+        if self._lockstep:
+            # The release of a waiting joint state runs in a thread of its own: this node's
+            # timers run on sim time, which stands still while a joint state waits here, and
+            # rclpy's EventsExecutor takes neither steady-clock timers nor guard conditions.
+            threading.Thread(target=self._lockstep_release_loop, daemon=True).start()
         self.get_logger().info(
             f'model {config.model.name}, Kp = {np.diag(config.Kp).tolist()}, '
             f'Ko = {np.diag(config.Ko).tolist()} (diagonals), desired_timeout {desired_timeout} s')
