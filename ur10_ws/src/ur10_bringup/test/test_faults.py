@@ -541,8 +541,10 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
     i = int(after[0])
     delay_log = b.js_log[i] - t_last
     delay_stamp = b.js_t[i] - t_last
-    # From then on until the new controller's first command the arm stands still.
-    still = (b.js_log > b.js_log[i]) & (b.js_log < t_next)
+    # From then on until the new controller's first command the arm stands still. (The
+    # recorder may log the sim's answer to that command before the command itself: they come
+    # from two processes on two topics, so the window ends a scheduling margin earlier.)
+    still = (b.js_log > b.js_log[i]) & (b.js_log < t_next - SCHEDULING_MARGIN)
     bound = COMMAND_TIMEOUT + 3.0 / RATE_HZ + SCHEDULING_MARGIN
     pause = b.js_t[i] - b.js_t[i - 1]
     print(f'\n[faults] controller SIGKILL: last command at kill {t_last - t_kill:+.3f} s; first '
