@@ -152,7 +152,8 @@ if [ "$lockstep" = 1 ]; then
 fi
 
 if [ "$record" = 1 ]; then
-  start_node ur10_analysis recorder_node -p "output_dir:=$out_dir/bag" \
+  # A deep queue: in --lockstep the loop runs flat out and the recorder may lag seconds behind.
+  start_node ur10_analysis recorder_node -p "output_dir:=$out_dir/bag" -p queue_depth:=20000 \
     ${extra[@]+-p use_sim_time:=true}
   # The recorder prints 'recording' once its subscriptions exist: start nothing before.
   for i in $(seq 150); do

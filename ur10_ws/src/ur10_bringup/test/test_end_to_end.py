@@ -24,7 +24,6 @@ from pathlib import Path
 import re
 import signal
 import subprocess
-import sys
 import threading
 import time
 from typing import Any
@@ -82,22 +81,6 @@ recorder adds a topic to the bag only when a publisher is discovered (or at its 
 message), so goal_pose is not in the bag (checked below)."""
 
 
-def graph_env(domain: int) -> dict[str, str]:
-    """The environment of scripts/env.sh, made complete if pytest was started without it."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    prefixes = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    for pkg in sorted(p.name for p in INSTALL.iterdir() if (p / 'share').is_dir()):
-        if str(INSTALL / pkg) not in prefixes:
-            prefixes.insert(0, str(INSTALL / pkg))
-    if sys.prefix not in prefixes:
-        prefixes.append(sys.prefix)
-    env['AMENT_PREFIX_PATH'] = os.pathsep.join(prefixes)
-    env['PATH'] = os.pathsep.join([str(Path(sys.executable).parent), env.get('PATH', '')])
-    env.setdefault('ROS_LOG_DIR', str(Path(env.get('TMPDIR', '/tmp')) / 'ur10_ros_log'))
-    return env
-
-
 def group_alive(pgid: int) -> bool:
     """True while some process of process group ``pgid`` exists (zombies excluded)."""
     for stat in Path('/proc').glob('[0-9]*/stat'):
@@ -144,20 +127,21 @@ class Run:
 
 
 @pytest.fixture(scope='module')
-def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
+def run(tmp_path_factory: pytest.TempPathFactory,
+        ros_env: Callable[[int], dict[str, str]]) -> Run:
     assert RUN_GRAPH.exists(), f'{RUN_GRAPH} missing: build the workspace (ur10_env)'
     out = tmp_path_factory.mktemp('e2e')
     t0 = time.monotonic()
     proc = subprocess.run([str(RUN_GRAPH), '--scenario', 'report_4_3', '--output-dir', str(out),
                            '--settle-time', f'{SETTLE:g}', '--lockstep'],
-                          env=graph_env(DOMAIN_BASE),
+                          env=ros_env(DOMAIN_BASE),
                           capture_output=True, text=True, timeout=300)
     graph_seconds = time.monotonic() - t0
     assert proc.returncode == 0, f'run_graph.sh failed ({proc.returncode}):\n{proc.stderr}'
     t1 = time.monotonic()
     ana = subprocess.run([str(ANALYZE_BAG), str(out / 'bag'), '--output-dir',
                           str(out / 'analysis'), '--no-animation'],
-                         env=graph_env(DOMAIN_BASE), capture_output=True, text=True, timeout=300)
+                         env=ros_env(DOMAIN_BASE), capture_output=True, text=True, timeout=300)
     analysis_seconds = time.monotonic() - t1
     assert ana.returncode == 0, f'analyze_bag failed:\n{ana.stdout}\n{ana.stderr}'
     metrics = json.loads((out / 'analysis' / 'metrics.json').read_text())
@@ -421,11 +405,11 @@ class Script:
 
     START = re.compile(r'started (\w+) \(pid (\d+)\)')
 
-    def __init__(self, out: Path, domain: int) -> None:
+    def __init__(self, out: Path, env: dict[str, str]) -> None:
         self.out = out
         self.proc = subprocess.Popen(
             [str(RUN_GRAPH), '--scenario', 'report_4_3', '--output-dir', str(out),
-             '--no-record', '--settle-time', '30'], env=graph_env(domain),
+             '--no-record', '--settle-time', '30'], env=env,
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
             start_new_session=True)
         self.lines: list[str] = []
@@ -475,11 +459,12 @@ class Script:
 
 
 @pytest.fixture
-def script_factory(tmp_path: Path) -> Iterator[Callable[[int], Script]]:
+def script_factory(tmp_path: Path, ros_env: Callable[[int], dict[str, str]]
+                   ) -> Iterator[Callable[[int], Script]]:
     started: list[Script] = []
 
     def start(domain: int) -> Script:
-        s = Script(tmp_path / f'out{len(started)}', domain)
+        s = Script(tmp_path / f'out{len(started)}', ros_env(domain))
         started.append(s)
         return s
 

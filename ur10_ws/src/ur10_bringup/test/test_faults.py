@@ -28,7 +28,7 @@ process group, SIGKILL after a timeout), by process group id, nothing else.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 import json
 import os
@@ -36,7 +36,6 @@ from pathlib import Path
 import re
 import signal
 import subprocess
-import sys
 import threading
 import time
 from typing import Any
@@ -78,22 +77,6 @@ RECORD_BEFORE_KILL = 5.0  # the second recorder's first joint_states -> its SIGK
 
 LOG_LINE = re.compile(r'\[(\d+\.\d+)\] \[(\w+)\]: (.*)')
 TS = get_typestore(Stores.ROS2_JAZZY)
-
-
-def node_env() -> dict[str, str]:
-    """The environment of scripts/env.sh (domain DOMAIN, localhost), made complete if needed."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    prefixes = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    for pkg in sorted(p.name for p in INSTALL.iterdir() if (p / 'share').is_dir()):
-        if str(INSTALL / pkg) not in prefixes:
-            prefixes.insert(0, str(INSTALL / pkg))
-    if sys.prefix not in prefixes:
-        prefixes.append(sys.prefix)
-    env['AMENT_PREFIX_PATH'] = os.pathsep.join(prefixes)
-    env['PATH'] = os.pathsep.join([str(Path(sys.executable).parent), env.get('PATH', '')])
-    env.setdefault('ROS_LOG_DIR', str(Path(env.get('TMPDIR', '/tmp')) / 'ur10_ros_log'))
-    return env
 
 
 def _loop_priority() -> list[str]:
@@ -140,10 +123,10 @@ class Proc:
 class Graph:
     """The processes this module started, their logs, and the times of the faults."""
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, env: dict[str, str]) -> None:
         self.out = out
         (out / 'logs').mkdir(parents=True)
-        self.env = node_env()
+        self.env = env
         self.nice = _loop_priority()
         self.procs: list[Proc] = []
         self.events: dict[str, float] = {}
@@ -363,9 +346,10 @@ def read_bag(path: Path) -> Bag:
 
 
 @pytest.fixture(scope='module')
-def faults(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Faults]:
+def faults(tmp_path_factory: pytest.TempPathFactory,
+           ros_env: Callable[[int], dict[str, str]]) -> Iterator[Faults]:
     out = tmp_path_factory.mktemp('faults')
-    g = Graph(out)
+    g = Graph(out, ros_env(DOMAIN))
     ev = g.events
     t_start = time.monotonic()
     try:
