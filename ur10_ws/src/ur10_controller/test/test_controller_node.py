@@ -206,8 +206,11 @@ def harness() -> Iterator[Harness]:
 
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
-    # Long watchdog: a zero command per pause between bursts would spoil the counts.
-    proc = start_controller('joint_state_timeout:=10.0', 'desired_timeout:=5.0')
+    # Long watchdog: a zero command per pause between bursts would spoil the counts. No
+    # acceleration limit: every command is compared with eq 52 itself (the ramp is tested in
+    # test_pose_controller.py and, through the graph, in ur10_bringup's test_faults.py).
+    proc = start_controller('joint_state_timeout:=10.0', 'desired_timeout:=5.0',
+                            'max_joint_acceleration:=.inf')
     try:
         found = wait_for(lambda: (peer.js_pub.get_subscription_count() > 0
                                   and peer.pose_pub.get_subscription_count() > 0

@@ -7,6 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from ur10_controller import (
+    AccelerationLimiter,
     ControllerConfig,
     CycleStatus,
     InvalidGainError,
@@ -16,7 +17,9 @@ from ur10_controller import (
 from ur10_kinematics import forward_kinematics, KinematicsError, NotOrthonormalError
 
 Q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
-CONFIG = ControllerConfig.create(Kp=0.5, Ko=1.0)
+CONFIG = ControllerConfig.create(Kp=0.5, Ko=1.0, max_joint_acceleration=np.inf)
+"""Without the acceleration limit: these tests compare commands with eq 52 itself."""
+RAMPED = ControllerConfig.create(Kp=0.5, Ko=1.0, max_joint_acceleration=10.0)
 TWIST = np.array([0.02, -0.01, 0.03, 0.05, -0.02, 0.04])
 
 
@@ -204,3 +207,166 @@ def test_no_extrapolation_without_both_stamps() -> None:
 def test_bad_desired_timeout(timeout: float) -> None:
     with pytest.raises(InvalidGainError, match='desired_timeout'):
         PoseController(CONFIG, desired_timeout=timeout)
+
+
+# --- acceleration limit ----------------------------------------------------------------------
+def far_pose() -> np.ndarray:
+    """A desired pose 0.2 m and 0.2 rad away: eq 52 asks for a fast start."""
+    T = forward_kinematics(Q)
+    T[:3, 3] += [0.12, -0.1, 0.12]
+    T[:3, :3] = Rotation.from_rotvec([0.1, -0.1, 0.12]).as_matrix() @ T[:3, :3]
+    return T
+
+
+def test_first_command_continues_the_measured_velocity_then_ramps() -> None:
+    dt, a = 0.002, 10.0
+    c = PoseController(RAMPED, desired_timeout=10.0)
+    T = far_pose()
+    c.set_desired(0.0, T, TWIST)
+    wanted = law(T, TWIST).q_dot
+    assert np.abs(wanted).max() > 0.2  # a step of this size is what the limit prevents
+    measured = np.array([0.01, -0.02, 0.0, 0.03, 0.0, -0.01])
+    out = c.update(0.0, Q, stamp=0.0, q_dot_measured=measured)
+    np.testing.assert_array_equal(out.q_dot, measured)
+    assert out.acceleration_limited and out.status is CycleStatus.ACCELERATION_LIMITED
+    previous = out.q_dot
+    for k in range(1, 400):
+        out = c.update(k * dt, Q, stamp=k * dt, q_dot_measured=previous)
+        step = out.q_dot - previous
+        assert np.abs(step).max() <= a * dt * (1 + 1e-12)
+        # Uniform scaling: the step points at the unlimited command.
+        direction = wanted - previous
+        assert np.linalg.norm(np.cross(step[:3], direction[:3])) <= 1e-9 * np.linalg.norm(
+            direction[:3]) + 1e-15
+        previous = out.q_dot
+        if not out.acceleration_limited:
+            break
+    np.testing.assert_allclose(out.q_dot, wanted, rtol=0, atol=1e-15)
+    assert out.status is CycleStatus.OK
+    ramp_time = k * dt
+    expected = np.abs(wanted - measured).max() / a
+    assert expected - dt <= ramp_time <= expected + dt
+
+
+def test_ramp_starts_from_zero_without_a_measured_velocity_and_after_a_stop() -> None:
+    c = PoseController(RAMPED, desired_timeout=10.0)
+    T = far_pose()
+    c.set_desired(0.0, T, TWIST)
+    np.testing.assert_array_equal(c.update(0.0, Q, stamp=0.0).q_dot, np.zeros(6))
+    for k in range(1, 200):
+        out = c.update(k * 0.002, Q, stamp=k * 0.002)
+    assert not out.acceleration_limited
+    # Invalid joint states stop the arm at once (no ramp down: a stop is the safe action) ...
+    bad = c.update(0.4, [np.nan] * 6, stamp=0.4)
+    np.testing.assert_array_equal(bad.q_dot, np.zeros(6))
+    # ... and the next motion ramps up from zero.
+    out = c.update(0.402, Q, stamp=0.402, q_dot_measured=law(T, TWIST).q_dot)
+    assert out.acceleration_limited
+    np.testing.assert_allclose(np.abs(out.q_dot).max(), 10.0 * 0.002, rtol=1e-12)
+    # A watchdog stop told through stopped() does the same.
+    for k in range(202, 400):
+        c.update(k * 0.002, Q, stamp=k * 0.002)
+    c.stopped(0.8)
+    out = c.update(0.802, Q, stamp=0.802)
+    np.testing.assert_allclose(np.abs(out.q_dot).max(), 10.0 * 0.002, rtol=1e-12)
+
+
+@pytest.mark.parametrize('gap, expected', [
+    (0.005, 10.0 * 0.005),   # a late joint state: the step grows with the gap ...
+    (0.05, 10.0 * 0.01),     # ... up to RAMP_MAX_DT (the arm ran the old command meanwhile)
+    (0.2, 0.0),              # after RAMP_RESTART_GAP: restart from the measured velocity
+])
+def test_late_joint_states_never_allow_a_bigger_step(gap: float, expected: float) -> None:
+    lim = AccelerationLimiter(np.full(6, 10.0))
+    for k in range(5):  # regular 2 ms commands: the period
+        lim.limit(np.zeros(6), 1.0 + 0.002 * k)
+    out, changed = lim.limit(np.full(6, 1.0), 1.008 + gap, q_dot_measured=np.zeros(6))
+    assert changed
+    np.testing.assert_allclose(out, np.full(6, expected), rtol=1e-12, atol=1e-15)
+
+
+def test_per_joint_limits_and_unlimited_joints() -> None:
+    lim = AccelerationLimiter([1.0, 2.0, 4.0, np.inf, np.inf, np.inf])
+    lim.limit(np.zeros(6), 0.0)
+    out, changed = lim.limit(np.array([0.0, 0.0, 0.0, 5.0, 0.0, 0.0]), 0.01)
+    assert not changed  # only unlimited joints change
+    np.testing.assert_array_equal(out, [0.0, 0.0, 0.0, 5.0, 0.0, 0.0])
+    out, changed = lim.limit(np.array([0.0, 1.0, 1.0, 5.0, 0.0, 0.0]), 0.02)
+    assert changed  # joint 2 (2 rad/s^2 x 10 ms = 0.02) binds: scale 0.02
+    np.testing.assert_allclose(out, [0.0, 0.02, 0.02, 5.0, 0.0, 0.0], rtol=1e-12)
+
+
+def test_measured_velocity_beyond_the_limits_is_clipped_where_a_ramp_starts() -> None:
+    vmax = np.full(6, 2.0)
+    lim = AccelerationLimiter(np.full(6, 10.0), vmax)
+    out, _ = lim.limit(np.zeros(6), 0.0, q_dot_measured=[5.0, -5.0, 0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(out, [2.0, -2.0, 0.0, 0.0, 0.0, 0.0])
+    out, _ = lim.limit(np.zeros(6), 0.5, q_dot_measured=[np.nan] * 6)  # not trusted: zero
+    np.testing.assert_array_equal(out, np.zeros(6))
+
+
+@pytest.mark.parametrize('bad', [0.0, -1.0, np.nan, [1.0, 2.0], 'fast'])
+def test_bad_max_joint_acceleration(bad: object) -> None:
+    with pytest.raises(InvalidGainError, match='max_joint_acceleration'):
+        ControllerConfig.create(max_joint_acceleration=bad)  # type: ignore[arg-type]
+
+
+def test_raw_law_config_is_not_ramped() -> None:
+    raw = ControllerConfig.create(Kp=0.5, Ko=1.0, enforce_velocity_limits=False)
+    c = PoseController(raw)
+    T = far_pose()
+    c.set_desired(0.0, T, TWIST)
+    out = c.update(0.0, Q, stamp=0.0)
+    np.testing.assert_array_equal(
+        out.q_dot, pose_control_law(Q, T[:3, 3], T[:3, :3], TWIST[:3], TWIST[3:], raw).q_dot)
+
+
+@pytest.mark.parametrize('rate_hz', [5.0, 50.0, 125.0, 500.0])
+def test_ramp_at_low_command_rates(rate_hz: float) -> None:
+    # At any rate the ramp reaches the wanted command at a dt per period, not slower (the
+    # gap cap and the restart gap follow the command period when it is longer).
+    a, dt = 10.0, 1.0 / rate_hz
+    lim = AccelerationLimiter(np.full(6, a))
+    wanted = np.full(6, 0.5)
+    out, _ = lim.limit(wanted, 0.0, q_dot_measured=np.zeros(6))
+    np.testing.assert_array_equal(out, np.zeros(6))  # the first: where the arm is
+    steps = []
+    for k in range(1, 1000):
+        previous = out
+        out, changed = lim.limit(wanted, k * dt, q_dot_measured=previous)
+        steps.append(float(np.abs(out - previous).max()))
+        if not changed:
+            break
+    np.testing.assert_array_equal(out, wanted)
+    assert max(steps) <= a * dt * (1 + 1e-12)
+    assert len(steps) <= int(np.ceil(0.5 / (a * dt))) + 1
+
+
+def test_time_going_backwards_restarts_the_ramp() -> None:
+    lim = AccelerationLimiter(np.full(6, 10.0))
+    for k in range(10):
+        out, _ = lim.limit(np.full(6, 0.5), 5.0 + 0.002 * k)
+    # A sim restarted with a reset clock: start again from the measured velocity.
+    measured = np.full(6, 0.01)
+    out, changed = lim.limit(np.full(6, 0.5), 1.0, q_dot_measured=measured)
+    assert changed
+    np.testing.assert_array_equal(out, measured)
+
+
+def test_non_finite_law_output_becomes_a_stop() -> None:
+    from ur10_controller import limit_acceleration
+    lim = AccelerationLimiter(np.full(6, 10.0))
+    out = law(desired_pose(), TWIST)
+    bad = limit_acceleration(type(out)(**{**out.__dict__, 'q_dot': np.array(
+        [np.nan, 0, 0, 0, 0, 0])}), lim, 0.0)
+    np.testing.assert_array_equal(bad.q_dot, np.zeros(6))
+    assert bad.status is CycleStatus.INPUT_INVALID and 'non-finite' in bad.message
+    # and the next command ramps from that stop
+    nxt = limit_acceleration(out, lim, 0.002)
+    assert np.abs(nxt.q_dot).max() <= 10.0 * 0.002 * (1 + 1e-12)
+
+
+@pytest.mark.parametrize('bad', [0.0, -1.0, np.nan, [1.0, 2.0]])
+def test_limiter_refuses_bad_bounds(bad: object) -> None:
+    with pytest.raises(InvalidGainError, match='max_joint_acceleration'):
+        AccelerationLimiter(bad)  # type: ignore[arg-type]

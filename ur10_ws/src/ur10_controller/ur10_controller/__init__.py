@@ -11,11 +11,13 @@ planner core, ur10_planner) and scenario files are read by :mod:`ur10_controller
 """
 
 from ur10_controller.control_law import (
+    AccelerationLimiter,
     ControllerConfig,
     ControlOutput,
     CycleStatus,
     gain_matrix,
     invert_L,
+    limit_acceleration,
     pose_control_law,
     PoseController,
     zero_output,
@@ -23,7 +25,7 @@ from ur10_controller.control_law import (
 from ur10_controller.errors import ControllerError, InvalidGainError, InvalidScenarioError
 
 __all__ = [
-    'ControllerConfig', 'ControllerError', 'ControlOutput', 'CycleStatus', 'gain_matrix',
-    'InvalidGainError', 'InvalidScenarioError', 'invert_L', 'pose_control_law',
-    'PoseController', 'zero_output',
+    'AccelerationLimiter', 'ControllerConfig', 'ControllerError', 'ControlOutput',
+    'CycleStatus', 'gain_matrix', 'InvalidGainError', 'InvalidScenarioError', 'invert_L',
+    'limit_acceleration', 'pose_control_law', 'PoseController', 'zero_output',
 ]

@@ -11,10 +11,16 @@ J^-1 is the damped inverse of ur10_kinematics (exact away from singularities); L
 unless L is ill-conditioned (orientation error near 90 degrees), where a damped inverse keeps it
 bounded; the whole command is then scaled down uniformly (direction kept) when a joint would
 exceed its speed limit. Every cycle returns a :class:`ControlOutput` with its status.
+
+:class:`PoseController` adds what a real arm needs around the law: input checks, a hold on
+stale desired input, and an acceleration limit (:class:`AccelerationLimiter`): the command
+changes by at most ``max_joint_acceleration * dt`` per cycle, so a (re)started controller, a
+planner that stops or a twist that arrives late ramps the joints instead of stepping them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 import enum
 import math
@@ -41,11 +47,28 @@ L_CONDITION_LIMIT = 1e3
 L_DAMPING = 1e-2
 """Damping used for L^-1 when L is ill-conditioned."""
 
+DEFAULT_MAX_JOINT_ACCELERATION = 10.0
+"""rad/s^2, every joint: the default bound on how fast the command may change."""
+
+RAMP_MAX_DT = 0.01
+"""s: a gap between two commands counts as at most this long (or 1.5 command periods, if
+longer) for the acceleration limit, so a late joint state never allows a bigger step (the arm
+ran the previous command meanwhile)."""
+
+RAMP_TOLERANCE = 1e-12
+"""rad/s: a change of the command this small is no change (rounding)."""
+
+RAMP_RESTART_GAP = 0.1
+"""s: after a gap this long without a command (the sim's and the UR's command timeout; or 3
+command periods, if longer), the ramp restarts from the measured joint velocity (zero if the
+joint states carry none)."""
+
 
 class CycleStatus(enum.Enum):
     """What one control cycle did (the most severe condition wins)."""
 
     OK = 'ok'
+    ACCELERATION_LIMITED = 'acceleration_limited'  # command ramped (max_joint_acceleration)
     DAMPED = 'damped'          # near a singularity: damping on J^-1 (see sigma_min)
     SATURATED = 'saturated'    # command scaled down to respect joint speed limits
     HOLDING = 'holding'        # desired input stale: holding the last desired pose
@@ -83,6 +106,24 @@ def gain_matrix(gain: ArrayLike, name: str) -> NDArray[np.float64]:
     return g
 
 
+def acceleration_limits(value: ArrayLike) -> NDArray[np.float64]:
+    """Return the (6,) joint acceleration bounds, rad/s^2, from one value or six.
+
+    Raises:
+        InvalidGainError: not 1 or 6 numbers, NaN, or not > 0 (inf means unlimited).
+    """
+    try:
+        acc: NDArray[np.float64] = np.array(
+            np.broadcast_to(np.asarray(value, dtype=np.float64), (6,)))
+    except (TypeError, ValueError) as err:
+        raise InvalidGainError(f'max_joint_acceleration must be 1 or 6 numbers (rad/s^2), '
+                               f'got {value!r}') from err
+    if np.any(np.isnan(acc)) or np.any(acc <= 0.0):
+        raise InvalidGainError(f'max_joint_acceleration must be > 0 rad/s^2 (inf: '
+                               f'unlimited), got {acc.tolist()}')
+    return acc
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Parameters of the control law.
@@ -96,7 +137,10 @@ class ControllerConfig:
         velocity_scale: fraction (0, 1] of the model's joint speed limits the command may use.
         use_damping: False gives the plain eq 52 (J^-1 by SVD, no damping): for comparisons
             only, it blows up at singularities.
-        enforce_velocity_limits: False leaves q_dot unscaled (for comparisons only).
+        enforce_velocity_limits: False leaves q_dot unscaled and unramped, the raw law (for
+            comparisons only).
+        max_joint_acceleration: (6,) rad/s^2, bound on the change of the command per second
+            (inf: no bound); applied by :class:`PoseController` and the offline simulation.
     """
 
     Kp: NDArray[np.float64] = field(default_factory=lambda: 0.5 * np.eye(3))
@@ -107,14 +151,21 @@ class ControllerConfig:
     velocity_scale: float = 1.0
     use_damping: bool = True
     enforce_velocity_limits: bool = True
+    max_joint_acceleration: NDArray[np.float64] = field(
+        default_factory=lambda: np.full(6, DEFAULT_MAX_JOINT_ACCELERATION))
 
     @classmethod
     def create(cls, Kp: ArrayLike = 0.5, Ko: ArrayLike = 1.0, model: str | DHModel = 'report',
                sigma_threshold: float = DEFAULT_SIGMA_THRESHOLD,
                max_damping: float = DEFAULT_MAX_DAMPING, velocity_scale: float = 1.0,
                use_damping: bool = True,
-               enforce_velocity_limits: bool = True) -> ControllerConfig:
+               enforce_velocity_limits: bool = True,
+               max_joint_acceleration: ArrayLike = DEFAULT_MAX_JOINT_ACCELERATION
+               ) -> ControllerConfig:
         """Build and validate a configuration (gains as scalars, 3-vectors or 3x3).
+
+        ``max_joint_acceleration`` (rad/s^2) is one value for every joint or six values, each
+        > 0 (inf: unlimited).
 
         Raises:
             InvalidGainError: bad gains or limits.
@@ -126,10 +177,12 @@ class ControllerConfig:
             raise InvalidGainError(f'max_damping must be >= 0, got {max_damping}')
         if not (math.isfinite(velocity_scale) and 0.0 < velocity_scale <= 1.0):
             raise InvalidGainError(f'velocity_scale must be in (0, 1], got {velocity_scale}')
+        acc = acceleration_limits(max_joint_acceleration)
         return cls(Kp=gain_matrix(Kp, 'Kp'), Ko=gain_matrix(Ko, 'Ko'), model=get_model(model),
                    sigma_threshold=float(sigma_threshold), max_damping=float(max_damping),
                    velocity_scale=float(velocity_scale), use_damping=use_damping,
-                   enforce_velocity_limits=enforce_velocity_limits)
+                   enforce_velocity_limits=enforce_velocity_limits,
+                   max_joint_acceleration=acc)
 
 
 @dataclass(frozen=True)
@@ -148,6 +201,8 @@ class ControlOutput:
         scale: factor (<= 1) applied to respect speed limits.
         L_damped: True when L was ill-conditioned and inverted with damping.
         message: human-readable reason for a non-OK status.
+        acceleration_limited: True when the acceleration limit changed q_dot (the status
+            says so unless a more severe condition applies).
     """
 
     q_dot: NDArray[np.float64]
@@ -160,6 +215,7 @@ class ControlOutput:
     scale: float = 1.0
     L_damped: bool = False
     message: str = ''
+    acceleration_limited: bool = False
 
 
 def invert_L(L: NDArray[np.float64], cos_error: float) -> tuple[NDArray[np.float64], bool]:
@@ -230,6 +286,129 @@ def zero_output(status: CycleStatus, message: str) -> ControlOutput:
     return ControlOutput(q_dot=np.zeros(6), status=status, message=message)
 
 
+class AccelerationLimiter:
+    """Bounds the change of a joint velocity command: ``|q_dot_k - q_dot_prev| <= a dt``.
+
+    The change is scaled down uniformly (its direction kept) when a joint would exceed its
+    bound; a result between two commands that are within the speed limits stays within them.
+    ``dt`` is the time since the previous command, counted as at most
+    ``max(RAMP_MAX_DT, 1.5 T)``, T the shortest interval between commands seen so far (the
+    command period), so that a late joint state never allows a bigger step. The first
+    command, and the first after a gap of ``max(RAMP_RESTART_GAP, 3 T)`` or more or after
+    time went backwards, continues from the measured joint velocity (zero if none is given)
+    without any change at that instant: the ramp starts from what the arm is doing.
+    """
+
+    def __init__(self, max_acceleration: ArrayLike,
+                 velocity_limits: ArrayLike | None = None) -> None:
+        """Create a limiter.
+
+        Args:
+            max_acceleration: rad/s^2, one value or (6,), each > 0 (inf: no bound on that
+                joint).
+            velocity_limits: (6,) rad/s; a measured velocity used as the start of a ramp is
+                clipped to them (None: not clipped).
+
+        Raises:
+            InvalidGainError: max_acceleration not 1 or 6 values > 0.
+        """
+        self.max_acceleration = acceleration_limits(max_acceleration)
+        self.velocity_limits = (None if velocity_limits is None
+                                else np.asarray(velocity_limits, dtype=np.float64))
+        self._previous: NDArray[np.float64] | None = None
+        self._t_previous = -math.inf
+        self._period = math.inf  # shortest interval between two commands seen, s
+
+    def reset(self) -> None:
+        """Forget the previous command: the next one starts a new ramp."""
+        self._previous = None
+        self._t_previous = -math.inf
+
+    def stopped(self, t: float) -> None:
+        """Record that a zero command (a stop, not limited) was sent at time ``t`` (s)."""
+        self._previous = np.zeros(6)
+        self._t_previous = float(t)
+
+    def limit(self, q_dot: NDArray[np.float64], t: float,
+              q_dot_measured: ArrayLike | None = None) -> tuple[NDArray[np.float64], bool]:
+        """Limit the command ``q_dot`` sent at time ``t``.
+
+        Args:
+            q_dot: (6,) wanted joint velocities, rad/s (finite: see
+                :func:`limit_acceleration`, which stops on a non-finite one).
+            t: s, the time this command is for (the joint state's stamp).
+            q_dot_measured: (6,) measured joint velocities, rad/s, used where a ramp starts;
+                ignored unless 6 finite values.
+
+        Returns:
+            ``(q_dot_limited, changed)``: the command to send, rad/s, (6,), and whether the
+            limit changed it.
+        """
+        dt = t - self._t_previous
+        if 0.0 < dt < math.inf:
+            self._period = min(self._period, dt)
+        period = self._period if math.isfinite(self._period) else 0.0
+        if self._previous is None or not 0.0 <= dt < max(RAMP_RESTART_GAP, 3.0 * period):
+            base = np.zeros(6)
+            if q_dot_measured is not None:
+                measured = np.asarray(q_dot_measured, dtype=np.float64).ravel()
+                if measured.shape == (6,) and np.all(np.isfinite(measured)):
+                    base = measured.copy()
+                    if self.velocity_limits is not None:
+                        base = np.clip(base, -self.velocity_limits, self.velocity_limits)
+            dt = 0.0
+        else:
+            base = self._previous
+            dt = min(dt, max(RAMP_MAX_DT, 1.5 * period))
+        delta = q_dot - base
+        out = np.array(q_dot, dtype=np.float64)
+        changed = False
+        if float(np.max(np.abs(delta))) > RAMP_TOLERANCE:
+            # An unlimited joint allows any step; a change of a limited joint at dt = 0 (the
+            # start of a ramp) is allowed on no joint: the whole command stays at its start.
+            allowed = np.full(6, np.inf)
+            finite = np.isfinite(self.max_acceleration)
+            allowed[finite] = self.max_acceleration[finite] * dt
+            size = np.abs(delta)
+            with np.errstate(divide='ignore'):
+                peak = float(np.max(np.divide(size, allowed, out=np.zeros(6),
+                                              where=size > 0.0)))
+            if peak > 1.0:
+                changed = True
+                out = base + delta / peak if math.isfinite(peak) else base.copy()
+        self._previous = out
+        self._t_previous = float(t)
+        return out, changed
+
+
+def limit_acceleration(out: ControlOutput, limiter: AccelerationLimiter, t: float,
+                       q_dot_measured: ArrayLike | None = None) -> ControlOutput:
+    """Pass the command of one cycle through an acceleration limiter.
+
+    Args:
+        out: the cycle's output (its q_dot in rad/s).
+        limiter: the limiter, holding the previous command.
+        t: s, the time the command is for (the joint state's stamp).
+        q_dot_measured: (6,) measured joint velocities, rad/s (where a ramp starts).
+
+    Returns:
+        ``out`` with the limited q_dot. The status becomes ACCELERATION_LIMITED when the
+        limit changed the command and the cycle was otherwise OK (DAMPED, SATURATED and
+        HOLDING say more and are kept; the flag ``acceleration_limited`` is set in every
+        case). A non-finite command (the raw law at an exact singularity) becomes a stop:
+        zero velocity, status INPUT_INVALID.
+    """
+    if not np.all(np.isfinite(out.q_dot)):
+        limiter.stopped(t)
+        return dataclasses.replace(out, q_dot=np.zeros(6), status=CycleStatus.INPUT_INVALID,
+                                   message='the law gave a non-finite command: stopped')
+    q_dot, changed = limiter.limit(out.q_dot, t, q_dot_measured)
+    if not changed:
+        return out
+    status = CycleStatus.ACCELERATION_LIMITED if out.status is CycleStatus.OK else out.status
+    return dataclasses.replace(out, q_dot=q_dot, status=status, acceleration_limited=True)
+
+
 class PoseController:
     """Eq 52 with the input handling of a real controller: stale, missing or invalid input.
 
@@ -244,7 +423,10 @@ class PoseController:
       (status HOLDING), so the arm settles where it was told to be instead of stopping with an
       error (at rest, as after the planner's final sample, the carried pose is that pose);
     * joint positions NaN / inf / wrong length: zero velocity (INPUT_INVALID);
-    * a desired pose or twist that is invalid is refused (the previous one stays in force).
+    * a desired pose or twist that is invalid is refused (the previous one stays in force);
+    * the command ramps at most at ``config.max_joint_acceleration`` (see
+      :class:`AccelerationLimiter`; status ACCELERATION_LIMITED while it does); zero-velocity
+      stops are sent at once, and the next motion ramps up from zero.
     """
 
     def __init__(self, config: ControllerConfig, desired_timeout: float = 0.1) -> None:
@@ -267,6 +449,8 @@ class PoseController:
         self._t_des = -math.inf
         self._stamp_des: float | None = None
         self._hold: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._limiter = AccelerationLimiter(
+            config.max_joint_acceleration, config.model.velocity_limits * config.velocity_scale)
 
     @property
     def twist_des(self) -> NDArray[np.float64]:
@@ -313,12 +497,16 @@ class PoseController:
         """
         self._twist_des = np.array(as_finite_array(twist_des, 'desired twist', shape=(6,)))
 
-    def update(self, t: float, q: ArrayLike, stamp: float | None = None) -> ControlOutput:
+    def update(self, t: float, q: ArrayLike, stamp: float | None = None,
+               q_dot_measured: ArrayLike | None = None) -> ControlOutput:
         """Return the command for the joint positions ``q`` (rad) measured at time ``t`` (s).
 
         Args:
             t: s, now (on the clock of :meth:`set_desired`'s ``t``).
             q: (6,) joint positions, rad.
+            q_dot_measured: (6,) measured joint velocities, rad/s (optional): where the
+                acceleration limit starts a ramp (first command, or after a gap), it starts
+                from them.
             stamp: s, the measurement's own time stamp. When both it and the desired sample's
                 stamp are known, the desired pose is evaluated at the measurement time:
                 ``p_des + v_des tau`` and ``rot(w_des tau) R_des`` with tau = stamp difference
@@ -327,6 +515,24 @@ class PoseController:
                 planner's and the sim's timers (0.66 mm at 0.33 m/s and 500 Hz) without
                 changing eq 52.
         """
+        t_cmd = t if stamp is None else stamp
+        out = self._law(t, q, stamp)
+        if out.T_base_tool is None:  # a stop: sent at once, the next motion ramps from zero
+            self._limiter.stopped(t_cmd)
+            return out
+        if not self.config.enforce_velocity_limits:
+            return out
+        return limit_acceleration(out, self._limiter, t_cmd, q_dot_measured)
+
+    def stopped(self, t: float) -> None:
+        """Record a zero command sent at ``t`` (s) outside :meth:`update` (a watchdog).
+
+        The next motion then ramps up from zero.
+        """
+        self._limiter.stopped(t)
+
+    def _law(self, t: float, q: ArrayLike, stamp: float | None) -> ControlOutput:
+        """Eq 52 with the input handling of :meth:`update`, before the acceleration limit."""
         try:
             qa = as_finite_array(q, 'joint positions', shape=(6,))
         except KinematicsError as err:

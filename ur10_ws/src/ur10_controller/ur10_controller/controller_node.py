@@ -25,6 +25,11 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     model (string, 'report'): 'report' or 'ur' (use 'ur' with a real UR / ur_robot_driver).
     kp (double or double[3] or double[9], 0.5): position gain Kp, 1/s, >= 0.
     ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
+    max_joint_acceleration (double or double[6], 10.0 rad/s^2, > 0; .inf: none): the command
+        changes by at most this times the time since the previous command (counted as at
+        most 10 ms), scaled uniformly; a ramp starts from the measured joint velocity of
+        joint_states at start and after 0.1 s without a command, and from zero after a
+        zero-velocity stop. Status acceleration_limited while it acts.
     sigma_threshold (double, 0.04, (0, 1]): smallest singular value of J where damping starts.
     max_damping (double, 0.04, [0, 1]): damping at an exact singularity.
     velocity_scale (double, 1.0, (0, 1]): fraction of the joint speed limits allowed.
@@ -37,9 +42,12 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     lockstep (bool, false): deterministic mode, with use_sim_time and sim_node's lockstep:
         every time is a message stamp, and while the planner answers every joint state a
         joint state waits (at most lockstep_wait wall seconds) for the desired sample of its
-        own stamp, so that the run equals the offline simulation; each answer is confirmed on
-        ``lockstep_answer`` (std_msgs/Header, the joint state's stamp) right after its command.
-    lockstep_wait (double, 0.5 s): see lockstep.
+        own stamp, so that the run equals the offline simulation; so does every joint state
+        while no desired pose has been received at all (a (re)started controller does not
+        let sim time run on before it is matched with the planner). Each answer is confirmed
+        on ``lockstep_answer`` (std_msgs/Header, the joint state's stamp) right after its
+        command.
+    lockstep_wait (double, 0.5 s): see lockstep; keep it below sim_node's lockstep_timeout.
 """
 
 from __future__ import annotations
@@ -61,6 +69,7 @@ from ur10_controller.control_law import (
     ControllerConfig,
     ControlOutput,
     CycleStatus,
+    DEFAULT_MAX_JOINT_ACCELERATION,
     PoseController,
     zero_output,
 )
@@ -75,6 +84,7 @@ from ur10_kinematics.ros_node import (
     OK,
     pose_from_msg,
     pose_to_msg,
+    PUBLISHER_HISTORY_DEPTH,
     run_node,
     stamp_to_seconds,
     twist_from_msg,
@@ -82,7 +92,8 @@ from ur10_kinematics.ros_node import (
 )
 
 _SEVERITY = {
-    CycleStatus.OK: 0, CycleStatus.HOLDING: 0, CycleStatus.DAMPED: 1, CycleStatus.SATURATED: 1,
+    CycleStatus.OK: 0, CycleStatus.ACCELERATION_LIMITED: 0, CycleStatus.HOLDING: 0,
+    CycleStatus.DAMPED: 1, CycleStatus.SATURATED: 1,
     CycleStatus.NO_DESIRED: 1, CycleStatus.INPUT_STALE: 2, CycleStatus.INPUT_INVALID: 2,
 }
 _LEVEL = {0: OK, 1: WARN, 2: ERROR}
@@ -95,11 +106,15 @@ class ControllerNode(Node):
         super().__init__('controller_node')
         model = declare(self, 'model', 'report', "DH preset: 'report' or 'ur'")
         gains = {}
-        for name, default, what in (('kp', 0.5, 'position gain Kp, 1/s'),
-                                    ('ko', 1.0, 'orientation gain Ko, 1/s')):
-            desc = ParameterDescriptor(
-                name=name, read_only=True, dynamic_typing=True,
-                description=f'{what}: a scalar, 3 diagonal values or a row-major 3x3 matrix')
+        for name, default, what in (
+                ('kp', 0.5, 'position gain Kp, 1/s: a scalar, 3 diagonal values or a row-major '
+                 '3x3 matrix'),
+                ('ko', 1.0, 'orientation gain Ko, 1/s: a scalar, 3 diagonal values or a '
+                 'row-major 3x3 matrix'),
+                ('max_joint_acceleration', DEFAULT_MAX_JOINT_ACCELERATION,
+                 'rad/s^2, bound on the change of the command (1 or 6 values > 0, .inf: none)')):
+            desc = ParameterDescriptor(name=name, read_only=True, dynamic_typing=True,
+                                       description=what)
             try:
                 gains[name] = self.declare_parameter(name, default, desc).value
             except Exception as err:
@@ -129,18 +144,25 @@ class ControllerNode(Node):
                                       'desired sample (the planner may have exited)', 1e-3,
                                       60.0)
         try:
-            config = ControllerConfig.create(gains['kp'], gains['ko'], model, sigma, damping,
-                                              vscale)
+            config = ControllerConfig.create(
+                gains['kp'], gains['ko'], model, sigma, damping, vscale,
+                max_joint_acceleration=gains['max_joint_acceleration'])
             self._controller = PoseController(config, desired_timeout)
         except (ControllerError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
         self._joint_names = list(config.model.joint_names)
         self._js_timeout = js_timeout
+        # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
+        # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH). Subscribed
+        # with a shallow one: a late controller answers the newest joint states, not a
+        # backlog of stale ones.
+        pub_qos = QoSProfile(depth=PUBLISHER_HISTORY_DEPTH,
+                             reliability=ReliabilityPolicy.RELIABLE)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._cmd_pub = self.create_publisher(
-            Float64MultiArray, 'forward_velocity_controller/commands', qos)
-        self._tcp_pub = self.create_publisher(PoseStamped, 'tcp_pose', qos)
-        self._err_pub = self.create_publisher(TwistStamped, 'tracking_error', qos)
+            Float64MultiArray, 'forward_velocity_controller/commands', pub_qos)
+        self._tcp_pub = self.create_publisher(PoseStamped, 'tcp_pose', pub_qos)
+        self._err_pub = self.create_publisher(TwistStamped, 'tracking_error', pub_qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, 'joint_states', self._on_joint_state, qos)
         self.create_subscription(PoseStamped, 'desired_pose', self._on_desired_pose, qos)
@@ -235,7 +257,8 @@ class ControllerNode(Node):
                     continue
                 self._pending_js = None
                 self.get_logger().info('lockstep: no desired sample within lockstep_wait '
-                                       '(planner done?): answering with the last one')
+                                       '(planner done or not matched yet): answering with the '
+                                       'last one', throttle_duration_sec=5.0)
                 self._answer(pending)
 
     def _on_joint_state(self, msg: JointState) -> None:
@@ -247,10 +270,13 @@ class ControllerNode(Node):
         self._watchdog_fired = False
         if self._lockstep:
             stamp = stamp_to_seconds(msg.header.stamp)
-            # While the planner answers every joint state, wait for the sample of this one.
             # While the planner answers every joint state, wait for the sample of this one
-            # (at most lockstep_wait: the planner may have exited).
-            if self._prev_js_stamp <= self._pair_stamp < stamp:
+            # (at most lockstep_wait: the planner may have exited); with no desired pose at
+            # all yet (start, restart), wait for one at every joint state: sim time then
+            # stands nearly still until the planner is matched, instead of running on with
+            # the arm at rest while the planner's motion goes on.
+            if (self._prev_js_stamp <= self._pair_stamp < stamp
+                    or not self._controller.has_desired):
                 if self._pending_js is not None:
                     self._answer(self._pending_js)  # superseded: answer it as it is
                 self._pending_js = msg
@@ -264,16 +290,18 @@ class ControllerNode(Node):
         now = stamp if self._lockstep else self._now()
         self._prev_js_stamp = stamp
         try:
-            q, _ = joint_state_to_arrays(msg, self._joint_names)
+            q, q_dot = joint_state_to_arrays(msg, self._joint_names)
             age = self._now() - stamp
             if self._max_js_age > 0.0 and age > self._max_js_age:
                 out = zero_output(CycleStatus.INPUT_STALE,
                                   f'joint_states stamp is {age:.3f} s old '
                                   f'(max_joint_state_age {self._max_js_age} s)')
+                self._controller.stopped(stamp)
             else:
-                out = self._controller.update(now, q, stamp)
+                out = self._controller.update(now, q, stamp, q_dot)
         except KinematicsError as err:
             out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
+            self._controller.stopped(stamp)
         self._publish_command(out)
         if self._lockstep:
             answer = Header()
@@ -313,6 +341,8 @@ class ControllerNode(Node):
         self._watchdog_fired = True
         out = zero_output(CycleStatus.INPUT_STALE,
                           f'no joint_states for {self._js_timeout} s')
+        # On the joint states' time base (their stamps), which the ramp counts in.
+        self._controller.stopped(self._prev_js_stamp)
         self._publish_command(out)
         self._cycles -= 1  # a watchdog command answers no joint state
 

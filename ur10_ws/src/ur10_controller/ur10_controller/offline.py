@@ -15,9 +15,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ur10_controller.control_law import (
+    AccelerationLimiter,
     ControllerConfig,
     ControlOutput,
     CycleStatus,
+    limit_acceleration,
     pose_control_law,
 )
 from ur10_controller.scenario import Scenario
@@ -129,7 +131,9 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
 
     Args:
         scenario: start, goal, timing and gains (see :func:`load_scenario`).
-        config: controller configuration; default from the scenario's gains.
+        config: controller configuration; default from the scenario's gains and limits
+            (the command is ramped at its max_joint_acceleration as PoseController does,
+            unless enforce_velocity_limits is False or the mode is 'euler_naive').
         orientation_error_mode: one of ORIENTATION_ERROR_MODES.
         total_time: s; default start_delay + motion + hold_time + settle_time.
 
@@ -141,7 +145,8 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
     cfg = config or ControllerConfig.create(
         scenario.kp, scenario.ko, scenario.model,
         **{k: scenario.controller[k] for k in ('sigma_threshold', 'max_damping',
-                                               'velocity_scale') if k in scenario.controller})
+                                               'velocity_scale', 'max_joint_acceleration')
+           if k in scenario.controller})
     segment = plan_for(scenario)
     dt = 1.0 / scenario.rate_hz
     t_end = total_time if total_time is not None else (
@@ -165,9 +170,15 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
         euler = np.unwrap(np.array([euler_xyz_intrinsic_from_rotation(R) for R in R_des]),
                           axis=0)
         w_des = np.gradient(euler, dt, axis=0)  # Euler rates, not an angular velocity
+    # The naive mode replays the report's controller as it was: without a ramp.
+    ramp = cfg.enforce_velocity_limits and orientation_error_mode == 'siciliano'
+    limiter = AccelerationLimiter(cfg.max_joint_acceleration,
+                                  cfg.model.velocity_limits * cfg.velocity_scale)
     for k in range(n):
         q_log[k] = sim.q
         out = law(sim.q, p_des[k], R_des[k], v_des[k], w_des[k], cfg)
+        if ramp:  # the acceleration limit, as PoseController does
+            out = limit_acceleration(out, limiter, float(t[k]), sim.q_dot)
         assert out.T_base_tool is not None
         qd_log[k] = out.q_dot
         p_act[k] = out.T_base_tool[:3, 3]

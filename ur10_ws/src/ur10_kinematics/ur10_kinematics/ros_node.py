@@ -37,6 +37,15 @@ from ur10_kinematics.rotations import (
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
+
+PUBLISHER_HISTORY_DEPTH = 1000
+"""History (messages) of the reliable publishers of the loop topics (joint_states, commands,
+desired pose and twist, tcp_pose, tracking_error). A reliable KEEP_LAST writer drops, for a
+reader that lags behind, what its history has overwritten: with 10, a recorder 20 ms behind
+lost messages at 500 Hz (and lost them at 1 kHz under load, or in lockstep, which runs flat
+out). 1000 covers 1 s at 1 kHz; each reader's own depth still bounds what it queues. (5000
+made a SIGKILLed and restarted controller wait ~9 s instead of ~3.7 s for its joint states:
+the writers kept the dead reader's backlog.)"""
 STALE = DiagnosticStatus.STALE
 
 

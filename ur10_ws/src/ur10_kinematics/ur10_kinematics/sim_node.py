@@ -54,6 +54,7 @@ from ur10_kinematics.ros_node import (
     diagnostic_array,
     ERROR,
     OK,
+    PUBLISHER_HISTORY_DEPTH,
     require,
     run_node,
     WARN,
@@ -122,13 +123,19 @@ class SimNode(Node):
         self._dt_nominal = 1.0 / rate
         self._refused = 0
         self._accepted = 0
+        self._published = 0
         self._timeouts = 0
         self._velocity_clamps = 0
         self._position_clamps = 0
         self._last_refusal = ''
         self._was_timed_out = True
+        # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
+        # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH). Subscribed
+        # with a shallow one: a late sim applies the newest commands, not a backlog.
+        pub_qos = QoSProfile(depth=PUBLISHER_HISTORY_DEPTH,
+                             reliability=ReliabilityPolicy.RELIABLE)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self._js_pub = self.create_publisher(JointState, 'joint_states', qos)
+        self._js_pub = self.create_publisher(JointState, 'joint_states', pub_qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Float64MultiArray, 'forward_velocity_controller/commands',
                                  self._on_command, qos)
@@ -246,6 +253,7 @@ class SimNode(Node):
         js.position = self._sim.q.tolist()
         js.velocity = self._sim.q_dot.tolist()
         self._js_pub.publish(js)
+        self._published += 1
 
     def _publish_diagnostics(self) -> None:
         level, message = OK, 'running'
@@ -256,6 +264,7 @@ class SimNode(Node):
         elif self._was_timed_out:
             message = 'no recent command: holding still'
         values = {
+            'cycles': self._published,  # joint_states published
             'commands_accepted': self._accepted, 'commands_refused': self._refused,
             'command_timeouts': self._timeouts, 'velocity_clamp_steps': self._velocity_clamps,
             'position_clamp_steps': self._position_clamps, 'model': self._model.name,

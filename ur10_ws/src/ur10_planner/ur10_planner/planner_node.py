@@ -99,6 +99,7 @@ from ur10_kinematics.ros_node import (
     OK,
     pose_from_msg,
     pose_to_msg,
+    PUBLISHER_HISTORY_DEPTH,
     run_node,
     twist_to_msg,
 )
@@ -199,8 +200,6 @@ class PlannerNode(Node):
 
         path_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                               reliability=ReliabilityPolicy.RELIABLE)
-        self.pose_pub = self.create_publisher(PoseStamped, 'desired_pose', 10)
-        self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist', 10)
         self.path_pub = self.create_publisher(Path, 'planned_path', path_qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.lockstep = bool(self.declare_parameter(
@@ -208,6 +207,12 @@ class PlannerNode(Node):
                 description='deterministic mode (with use_sim_time and sim_node lockstep): one '
                             'desired sample per joint state, for its stamp, instead of the '
                             'rate_hz timer', read_only=True)).value)
+        # Reliable with a deep history: a KEEP_LAST writer drops what a lagging reader (the
+        # recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
+        self.pose_pub = self.create_publisher(PoseStamped, 'desired_pose',
+                                              PUBLISHER_HISTORY_DEPTH)
+        self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist',
+                                               PUBLISHER_HISTORY_DEPTH)
         self._tick_time: Time | None = None
         self._step_ns = int(round(1e9 / self.cfg.rate_hz))
         self.create_subscription(JointState, 'joint_states', self._on_joint_states,
