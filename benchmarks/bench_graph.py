@@ -24,10 +24,11 @@ import json
 import os
 from pathlib import Path
 import resource
-import subprocess
 import sys
 import tempfile
 import time
+
+from graph_run import run_script  # benchmarks/, the script's folder
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -47,9 +48,8 @@ def run_once(executor: str, nice: bool, settle: float, work: Path, index: int) -
     script = ROOT / 'ur10_ws/install/ur10_bringup/lib/ur10_bringup/run_graph.sh'
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([str(script), '--scenario', 'report_4_3', '--output-dir', str(out),
-                           '--settle-time', str(settle)], env=env, capture_output=True,
-                          text=True)
+    proc = run_script([str(script), '--scenario', 'report_4_3', '--output-dir', str(out),
+                       '--settle-time', str(settle)], env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:

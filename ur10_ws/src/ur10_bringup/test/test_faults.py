@@ -18,8 +18,9 @@ faults in sequence on that one graph, in real time:
 4. the recorder is stopped with SIGINT (its bag is the measurement of 1-3); a second recorder
    records the still running graph for 5 s and is SIGKILLed; salvage_bag recovers its bag.
 
-One behaviour the issue asks for is missing and is an xfail(strict=True) test: a restarted
-controller resumes with a velocity step (no soft start; see its reason).
+A restarted controller resumes without a velocity step: its acceleration limit
+(max_joint_acceleration, 10 rad/s^2 by default) ramps the joints from rest (the sim stopped
+them) to what eq 52 asks on the error accumulated meanwhile.
 
 The tests then assert on the recorded bag (rosbags AnyReader), printing the measured numbers
 (``pytest -s``). Everything the fixture started is stopped in a finally (SIGINT to the
@@ -29,36 +30,46 @@ process group, SIGKILL after a timeout), by process group id, nothing else.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass
 import json
-import os
 from pathlib import Path
-import re
 import signal
 import subprocess
-import threading
+import sys
 import time
-from typing import Any
 
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
-from rosbags.typesys import get_typestore, Stores
-from scipy.spatial.transform import Rotation, Slerp
 import yaml
 
-from ur10_controller.control_law import ControllerConfig, pose_control_law
+from ur10_controller.control_law import (
+    ControllerConfig,
+    pose_control_law,
+    RAMP_MAX_DT,
+)
+from ur10_controller.control_law import (
+    DEFAULT_MAX_JOINT_ACCELERATION as ACCELERATION,  # rad/s^2, report_4_3.yaml sets none
+)
 from ur10_kinematics import forward_kinematics, geometric_jacobian, get_model, JOINT_NAMES
 
-WS = Path(__file__).resolve().parents[3]
-INSTALL = WS / 'install'
-SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.yaml'
-EXES = {exe: INSTALL / pkg / 'lib' / pkg / exe for pkg, exe in [
-    ('ur10_kinematics', 'sim_node'), ('ur10_controller', 'controller_node'),
-    ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node'),
-    ('ur10_analysis', 'salvage_bag')]}
+sys.path.insert(0, str(Path(__file__).parent))
+from graph_harness import (  # noqa: E402
+    Bag,
+    controller_status,
+    desired_at,
+    EXES,
+    fk_tracking_error,
+    Graph,
+    JointStateProbe,
+    read_bag,
+    SCENARIO,
+    TS,
+)
+
 DOMAIN = 230
-"""This module's DDS domain (230..232 are reserved for it; the one shared graph uses 230)."""
+"""This module's DDS domain (test_lockstep_faults.py uses 231)."""
 
 RATE_HZ = 500.0
 COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3.yaml
@@ -70,210 +81,10 @@ VMAX = get_model('report').velocity_limits  # rad/s
 # Timeline (s)
 KILL_AFTER_MOVING = 3.0  # the planner's 'moving to' line -> the SIGKILL
 PLANNER_DOWN = 7.0  # the planner's SIGKILL -> its restart (the arm comes to rest)
-CONTROLLER_SETTLE = 24.0  # the controller's restart -> the sim fault
+CONTROLLER_SETTLE = 22.0  # the restarted controller's first motion -> the sim fault
 SIM_DOWN = 1.0  # the sim's exit -> its restart
 SIM_UP = 5.0  # the sim's restart -> the recorder's SIGINT
 RECORD_BEFORE_KILL = 5.0  # the second recorder's first joint_states -> its SIGKILL
-
-LOG_LINE = re.compile(r'\[(\d+\.\d+)\] \[(\w+)\]: (.*)')
-TS = get_typestore(Stores.ROS2_JAZZY)
-
-
-def _loop_priority() -> list[str]:
-    """``nice -n -10`` for the loop nodes when allowed (as run_graph.sh does), else nothing."""
-    try:
-        got = subprocess.run(['nice', '-n', '-10', 'nice'], capture_output=True, text=True,
-                             timeout=10)
-    except (OSError, subprocess.TimeoutExpired):
-        return []
-    if got.returncode != 0 or not got.stdout.strip().lstrip('-').isdigit():
-        return []
-    return ['nice', '-n', '-10'] if int(got.stdout) < os.nice(0) else []
-
-
-# ---------------------------------------------------------------------------------------------
-# Processes
-
-
-@dataclass
-class Proc:
-    """One node process, in a process group of its own, output into its log file."""
-
-    name: str
-    popen: subprocess.Popen[bytes]
-    log: Path
-    started: float  # wall time, s
-    code: int | None = None
-
-    def text(self) -> str:
-        return self.log.read_text(errors='replace') if self.log.exists() else ''
-
-    def alive(self) -> bool:
-        return self.popen.poll() is None
-
-    def line_time(self, needle: str) -> float | None:
-        """Wall time (s) of the first log line of this node whose message contains needle."""
-        for line in self.text().splitlines():
-            m = LOG_LINE.search(line)
-            if m and needle in m.group(3):
-                return float(m.group(1))
-        return None
-
-
-class Graph:
-    """The processes this module started, their logs, and the times of the faults."""
-
-    def __init__(self, out: Path, env: dict[str, str]) -> None:
-        self.out = out
-        (out / 'logs').mkdir(parents=True)
-        self.env = env
-        self.nice = _loop_priority()
-        self.procs: list[Proc] = []
-        self.events: dict[str, float] = {}
-
-    def start(self, exe: str, *ros_args: str, params: Path = SCENARIO) -> Proc:
-        assert EXES[exe].exists(), f'{EXES[exe]} missing: build the workspace (ur10_env)'
-        n = sum(p.name == exe for p in self.procs)
-        log = self.out / 'logs' / f'{exe}.{n}.log'
-        prio = self.nice if exe in ('sim_node', 'controller_node', 'planner_node') else []
-        cmd = [*prio, str(EXES[exe]), '--ros-args', '--params-file', str(params), *ros_args]
-        with open(log, 'wb') as f:
-            popen = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env,
-                                     start_new_session=True)
-        proc = Proc(exe, popen, log, time.time())
-        self.procs.append(proc)
-        return proc
-
-    def wait_log(self, proc: Proc, needle: str, timeout: float = 30.0,
-                 watch: Proc | None = None) -> float:
-        """Wait for a log line of ``watch`` (default proc) containing needle; its wall time."""
-        source = watch or proc
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            t = source.line_time(needle)
-            if t is not None:
-                return t
-            for p in (proc, source):
-                assert p.alive(), f'{p.name} exited ({p.popen.returncode}):\n{p.text()}'
-            time.sleep(0.05)
-        pytest.fail(f'no {needle!r} in the log of {source.name} within {timeout} s:\n'
-                    f'{source.text()}')
-
-    def signal(self, proc: Proc, sig: int, timeout: float = 20.0) -> float:
-        """Send sig to the process group of proc, wait for its exit; the wall time of the send."""
-        assert proc.alive(), f'{proc.name} is not running:\n{proc.text()}'
-        t = time.time()
-        os.killpg(proc.popen.pid, sig)
-        try:
-            proc.code = proc.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.popen.pid, signal.SIGKILL)
-            proc.code = proc.popen.wait(timeout=10)
-            pytest.fail(f'{proc.name} ignored {signal.Signals(sig).name} for {timeout} s')
-        return t
-
-    def cleanup(self) -> None:
-        """SIGINT every process group still running, SIGKILL what is left after 10 s."""
-        running = [p for p in self.procs if p.alive()]
-        for p in running:
-            try:
-                os.killpg(p.popen.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
-        deadline = time.monotonic() + 10.0
-        for p in running:
-            try:
-                p.code = p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                try:
-                    os.killpg(p.popen.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                p.code = p.popen.wait(timeout=10)
-
-
-class JointStateProbe:
-    """A subscriber to joint_states in this process (own rclpy context), spun by a thread."""
-
-    def __init__(self) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
-        self._rclpy = rclpy
-        self._saved = {k: os.environ.get(k)
-                       for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-        os.environ['ROS_DOMAIN_ID'] = str(DOMAIN)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN)
-        self.node = rclpy.create_node('fault_probe', context=self.context)
-        self.last: Any = None
-        self.count = 0
-        self.node.create_subscription(
-            JointState, 'joint_states', self._on_joint_state,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _on_joint_state(self, msg: Any) -> None:
-        self.last = msg
-        self.count += 1
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown races end the spin
-            pass
-
-    def wait_for_messages(self, n: int, timeout: float = 20.0) -> None:
-        deadline = time.monotonic() + timeout
-        while self.count < n and time.monotonic() < deadline:
-            time.sleep(0.02)
-        assert self.count >= n, f'probe got {self.count} joint_states in {timeout} s'
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=2.0)
-        self._thread.join(timeout=5.0)
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
-        for k, v in self._saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-# ---------------------------------------------------------------------------------------------
-# The recorded run
-
-
-@dataclass
-class Bag:
-    """The main bag, deserialized: log times (s, recorder clock = wall clock), stamps (s)."""
-
-    js_log: np.ndarray
-    js_t: np.ndarray
-    js_q: np.ndarray  # (N, 6) rad, JOINT_NAMES order (mapped by name)
-    js_qd: np.ndarray
-    cmd_log: np.ndarray
-    cmd: np.ndarray  # (M, 6) rad/s
-    des_log: np.ndarray
-    des_t: np.ndarray
-    des_p: np.ndarray
-    des_quat: np.ndarray  # (x, y, z, w)
-    tw_t: np.ndarray
-    tw: np.ndarray  # (K, 6) [v; w]
-    err_log: np.ndarray
-    err_t: np.ndarray
-    err: np.ndarray  # (K, 6) [ep; eo]
-    tcp: np.ndarray  # (K, 7) position + quaternion
-    diag: list[tuple[float, str, str, dict[str, str]]] = field(default_factory=list)
-    counts: dict[str, int] = field(default_factory=dict)
-
 
 @dataclass
 class Faults:
@@ -285,64 +96,6 @@ class Faults:
     salvage_code: int
     restart_q: np.ndarray  # rad, initial_positions of the restarted sim
     runtime: float
-
-
-def read_bag(path: Path) -> Bag:
-    cols: dict[str, list[Any]] = {k: [] for k in (
-        'js_log', 'js_t', 'js_q', 'js_qd', 'cmd_log', 'cmd', 'des_log', 'des_t', 'des_p',
-        'des_quat', 'tw_t', 'tw', 'err_log', 'err_t', 'err', 'tcp')}
-    diag: list[tuple[float, str, str, dict[str, str]]] = []
-    counts: dict[str, int] = {}
-
-    def t(stamp: Any) -> float:
-        return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
-
-    with AnyReader([path], default_typestore=TS) as r:
-        for conn, t_log, raw in r.messages():
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            if conn.topic in ('/planned_path',):
-                continue
-            msg = r.deserialize(raw, conn.msgtype)
-            log = t_log * 1e-9
-            if conn.topic == '/joint_states':
-                idx = [list(msg.name).index(n) for n in JOINT_NAMES]
-                cols['js_log'].append(log)
-                cols['js_t'].append(t(msg.header.stamp))
-                cols['js_q'].append(np.asarray(msg.position)[idx])
-                cols['js_qd'].append(np.asarray(msg.velocity)[idx])
-            elif conn.topic == '/forward_velocity_controller/commands':
-                cols['cmd_log'].append(log)
-                cols['cmd'].append(np.asarray(msg.data, dtype=float))
-            elif conn.topic == '/desired_pose':
-                p, o = msg.pose.position, msg.pose.orientation
-                cols['des_log'].append(log)
-                cols['des_t'].append(t(msg.header.stamp))
-                cols['des_p'].append([p.x, p.y, p.z])
-                cols['des_quat'].append([o.x, o.y, o.z, o.w])
-            elif conn.topic == '/desired_twist':
-                v, w = msg.twist.linear, msg.twist.angular
-                cols['tw_t'].append(t(msg.header.stamp))
-                cols['tw'].append([v.x, v.y, v.z, w.x, w.y, w.z])
-            elif conn.topic == '/tracking_error':
-                v, w = msg.twist.linear, msg.twist.angular
-                cols['err_log'].append(log)
-                cols['err_t'].append(t(msg.header.stamp))
-                cols['err'].append([v.x, v.y, v.z, w.x, w.y, w.z])
-            elif conn.topic == '/tcp_pose':
-                p, o = msg.pose.position, msg.pose.orientation
-                cols['tcp'].append([p.x, p.y, p.z, o.x, o.y, o.z, o.w])
-            elif conn.topic == '/diagnostics':
-                for s in msg.status:
-                    diag.append((log, s.name, s.message, {kv.key: kv.value for kv in s.values}))
-    arrays = {k: np.array(v, dtype=float) for k, v in cols.items()}
-    # Log order = reception order; the series that are sorted by stamp are sorted here.
-    for keys in (('js_log', 'js_t', 'js_q', 'js_qd'), ('des_log', 'des_t', 'des_p', 'des_quat')):
-        order = np.argsort(arrays[keys[1]], kind='stable')
-        for k in keys:
-            arrays[k] = arrays[k][order]
-    order = np.argsort(arrays['tw_t'], kind='stable')
-    arrays['tw_t'], arrays['tw'] = arrays['tw_t'][order], arrays['tw'][order]
-    return Bag(**arrays, diag=sorted(diag, key=lambda d: d[0]), counts=counts)
 
 
 @pytest.fixture(scope='module')
@@ -381,11 +134,23 @@ def faults(tmp_path_factory: pytest.TempPathFactory,
         controller = g.start('controller_node')
         ev['controller_restart'] = controller.started
         g.wait_log(controller, 'desired_timeout')  # constructed
-        time.sleep(max(0.0, ev['controller_restart'] + CONTROLLER_SETTLE - time.time()))
+        # Settling is counted from the restarted controller's first motion of the arm (its
+        # discovery took 0.5-5.5 s): the sim's joint states show a velocity again.
+        probe = JointStateProbe(DOMAIN)
+        try:
+            deadline = time.monotonic() + 30.0
+            while time.monotonic() < deadline and not (
+                    probe.last is not None and any(v != 0.0 for v in probe.last.velocity)):
+                assert controller.alive(), controller.text()
+                time.sleep(0.02)
+            ev['controller_moves'] = time.time()
+        finally:
+            probe.close()
+        time.sleep(max(0.0, ev['controller_moves'] + CONTROLLER_SETTLE - time.time()))
         assert g.wait_log(planner, 'motion done', timeout=1.0) > ev['moving_2']
 
         # 3. The sim stops (SIGINT) and starts again 1 s later where it was.
-        probe = JointStateProbe()
+        probe = JointStateProbe(DOMAIN)
         try:
             probe.wait_for_messages(50)
             ev['sim_stop'] = g.signal(sim, signal.SIGINT)
@@ -432,40 +197,6 @@ def faults(tmp_path_factory: pytest.TempPathFactory,
                                            for k, v in ev.items()))
     yield Faults(out, g, ev, bag, salvage.stdout + salvage.stderr, salvage.returncode,
                  restart_q, runtime)
-
-
-# ---------------------------------------------------------------------------------------------
-# Helpers on the bag
-
-
-def desired_at(b: Bag, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Desired position (m) and rotation interpolated at the stamps t (inside the span)."""
-    p = np.column_stack([np.interp(t, b.des_t, b.des_p[:, k]) for k in range(3)])
-    R = Slerp(b.des_t, Rotation.from_quat(b.des_quat))(t).as_matrix()
-    return p, R
-
-
-def siciliano_eo(R_des: np.ndarray, R_act: np.ndarray) -> np.ndarray:
-    """eo = 1/2 (n_e x n_d + s_e x s_d + a_e x a_d), rad, base axes; batch (N, 3, 3)."""
-    return 0.5 * sum(np.cross(R_act[..., :, k], R_des[..., :, k]) for k in range(3))
-
-
-def fk_tracking_error(b: Bag, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """|ep| (m), |eo| (rad) at the joint_states stamps in [t0, t1] (and in the desired span):
-    FK of joint_states against desired_pose interpolated at the stamps."""
-    inside = (b.js_t >= max(t0, b.des_t[0])) & (b.js_t <= min(t1, b.des_t[-1]))
-    t = b.js_t[inside]
-    T_act = forward_kinematics(b.js_q[inside], 'report')
-    p_des, R_des = desired_at(b, t)
-    ep = np.linalg.norm(p_des - T_act[:, :3, 3], axis=1)
-    eo = np.linalg.norm(siciliano_eo(R_des, T_act[:, :3, :3]), axis=1)
-    return t, ep, eo
-
-
-def controller_status(b: Bag, t0: float, t1: float) -> list[tuple[float, str, str]]:
-    """(log time, status, message) of controller_node's /diagnostics in [t0, t1]."""
-    return [(t, v.get('status', ''), m) for t, name, m, v in b.diag
-            if name.startswith('controller_node') and t0 <= t <= t1]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -519,7 +250,9 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
     assert later[0] - t_last > 0.3, 'commands went on after the kill'
     t_next = float(later[np.any(b.cmd[b.cmd_log > t_last] != 0.0, axis=1)][0])
     moving = np.max(np.abs(b.js_qd[(b.js_log > t_last - 0.2) & (b.js_log <= t_last)]), axis=1)
-    assert len(moving) > 10 and np.all(moving > 1e-2), 'the arm was not moving at the kill'
+    assert len(moving) > 10 and np.all(moving > 1e-2), (
+        f'the arm was not moving at the kill: {len(moving)} joint states in the 0.2 s before, '
+        f'max |q_dot| {np.round(moving, 4).tolist()} rad/s')
     after = np.flatnonzero((b.js_log > t_last) & np.all(b.js_qd == 0.0, axis=1))
     assert len(after) > 0, 'the sim never stopped'
     i = int(after[0])
@@ -564,24 +297,34 @@ class Restart:
     """The restarted controller's first answers and what eq 52 asks there (from the bag)."""
 
     t_first: float  # log time of its first command (maybe a watchdog zero), s
-    k0: int  # index (in cmd) of its first eq 52 answer (non-zero)
-    k_ff: int  # index (in cmd) of its first answer with the feed-forward twist
-    cmd: np.ndarray  # its commands until the sim fault, rad/s
-    cmd_log: np.ndarray
-    expected_ff: np.ndarray  # (M, 6) eq 52 of its first M answers, with the desired twist
+    answers: np.ndarray  # (M, 6) its first M eq 52 answers, rad/s (ramped or not)
+    stamps: np.ndarray  # (M,) stamps of the joint states they answer, s
+    expected_ff: np.ndarray  # (M, 6) eq 52 there from the bag, with the desired twist
     expected_no_ff: np.ndarray  # (M, 6) the same with zero twist
+    dt0: float  # s, stamp of the first answered joint state - that of the one before
     ep0: float  # m, accumulated position error at its first answer
     eo0: float  # rad
     qd_bound: float  # rad/s, (|v_des| + Kp |ep|, |w_des| + Ko |eo|) through J^-1
-    t_answer: float  # stamp of the first answered joint state, s
+    cmd: np.ndarray  # all its commands until the sim fault, rad/s
+    cmd_log: np.ndarray
+
+    @property
+    def t_answer(self) -> float:
+        """Stamp of the first answered joint state, s."""
+        return float(self.stamps[0])
 
 
 def restart_of(faults: Faults, m: int = 300) -> Restart:
     """The restarted controller's first m answers against eq 52 computed from the bag.
 
     Each eq 52 answer is a command followed by a tracking_error stamped with the joint state
-    it answers (zero commands of the watchdog or 'no desired pose yet' have none), so the
-    i-th non-zero command after the restart answers the i-th tracking_error's joint state.
+    it answers; zero commands of the watchdog or 'no desired pose yet' have none, and they
+    come first. The ramp of the acceleration limit starts from the last of those zeros (its
+    first answer is then a * dt, not zero) or, if that stop was 0.1 s or more before, from the
+    measured velocity: zero, the arm stood still, and that first answer is a zero command
+    with a tracking_error. So the i-th tracking_error answers either the i-th non-zero
+    command or, in the second case, the (i-1)-th: both pairings are built, and
+    :func:`classify` takes the one whose every answer is eq 52 or a ramp step.
     """
     b, ev = faults.bag, faults.events
     t_end = ev['sim_stop']
@@ -590,11 +333,15 @@ def restart_of(faults: Faults, m: int = 300) -> Restart:
     cmd, cmd_log = b.cmd[after], b.cmd_log[after]
     nonzero = np.flatnonzero(np.any(cmd != 0.0, axis=1))
     assert len(nonzero) > 1000, 'the restarted controller sent no (non-zero) commands'
-    err_t = b.err_t[b.err_log >= t_first][:m]
-    assert len(err_t) == m
+    stamps = b.err_t[b.err_log >= t_first][:m]
+    assert len(stamps) == m
+    i_js0 = int(np.searchsorted(b.js_t, stamps[0]))
+    assert np.all(b.js_qd[i_js0] == 0.0), 'the arm still moved at the first answer'
+    answers = cmd[nonzero[:m]]
+    answers_after_zero = np.vstack([np.zeros((1, 6)), cmd[nonzero[:m - 1]]])
     config = ControllerConfig.create(KP, KO, 'report')
     ff, no_ff = [], []
-    for t in err_t:
+    for t in stamps:
         i_js = int(np.searchsorted(b.js_t, t))
         assert abs(b.js_t[i_js] - t) < 1e-9, 'tracking_error stamp is no joint_states stamp'
         p_des, R_des = desired_at(b, np.array([t]))
@@ -609,84 +356,92 @@ def restart_of(faults: Faults, m: int = 300) -> Restart:
         ff.append(out.q_dot)
         no_ff.append(pose_control_law(b.js_q[i_js], p_des[0], R_des[0], np.zeros(3),
                                       np.zeros(3), config).q_dot)
-    expected_ff, expected_no_ff = np.array(ff), np.array(no_ff)
-    answers = cmd[nonzero[:m]]
-    with_ff = np.all(np.abs(answers - expected_ff) <= 0.05 * np.abs(expected_ff) + 2e-3, axis=1)
-    assert with_ff.any(), 'no answer equals eq 52 with the feed-forward twist'
-    k_ff = int(nonzero[int(np.argmax(with_ff))])
-    return Restart(t_first, int(nonzero[0]), k_ff, cmd, cmd_log, expected_ff, expected_no_ff,
-                   ep0, eo0, qd_bound, float(err_t[0]))
+    r = Restart(t_first, answers, stamps, np.array(ff), np.array(no_ff),
+                float(stamps[0] - b.js_t[i_js0 - 1]), ep0, eo0, qd_bound, cmd, cmd_log)
+    if not np.all(np.any(classify(r)[:3], axis=0)):
+        r = dataclasses.replace(r, answers=answers_after_zero, dt0=0.0)
+    return r
+
+
+def classify(r: Restart) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per answer: (is eq 52 with twist, is eq 52 without, is a ramp step, step, its bound).
+
+    A ramp step is a change of exactly the acceleration bound ``a * min(dt, 10 ms)`` (dt from
+    the stamps of the answered joint states); eq 52 is matched within 5 % + 2e-3 rad/s (the
+    desired pose between planner samples is interpolated here).
+    """
+    tol_ff = 0.05 * np.abs(r.expected_ff) + 2e-3
+    tol_no = 0.05 * np.abs(r.expected_no_ff) + 2e-3
+    is_ff = np.all(np.abs(r.answers - r.expected_ff) <= tol_ff, axis=1)
+    is_no_ff = np.all(np.abs(r.answers - r.expected_no_ff) <= tol_no, axis=1)
+    # The first answer ramps from the zero commands before it (dt0 = 0: it is that zero).
+    step = np.abs(np.diff(np.vstack([np.zeros((1, 6)), r.answers]), axis=0)).max(axis=1)
+    dt = np.minimum(np.r_[r.dt0, np.diff(r.stamps)], RAMP_MAX_DT)
+    bound = ACCELERATION * dt
+    is_ramp = np.isclose(step, bound, rtol=1e-6, atol=1e-12)
+    return is_ff, is_no_ff, is_ramp, step, bound
 
 
 def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     b, ev = faults.bag, faults.events
     r = restart_of(faults)
-    m = len(r.expected_ff)
-    answers = r.cmd[np.any(r.cmd != 0.0, axis=1)][:m]
-    tol_ff = 0.05 * np.abs(r.expected_ff) + 2e-3
-    tol_no = 0.05 * np.abs(r.expected_no_ff) + 2e-3
-    is_ff = np.all(np.abs(answers - r.expected_ff) <= tol_ff, axis=1)
-    is_no_ff = np.all(np.abs(answers - r.expected_no_ff) <= tol_no, axis=1)
-    n_no_ff = int(np.argmax(is_ff))  # answers before the first one with the twist
-    first = r.cmd[r.k_ff]
+    is_ff, is_no_ff, is_ramp, step, bound = classify(r)
+    ramping = np.flatnonzero(is_ramp)
+    k_ff = int(ramping[-1]) + 1  # eq 52 with the twist from here on
     peak = np.abs(r.cmd).max(axis=0)
-    # Step-to-step change between consecutive answers from the first one with the twist on
-    # (< 20 ms apart, both non-zero: a DDS stall of the sim makes the watchdog send a zero,
-    # which is not the law's doing).
-    regular = (np.diff(r.cmd_log[r.k_ff:]) < 0.02) & np.any(r.cmd[r.k_ff + 1:] != 0.0, axis=1)
-    steps = np.abs(np.diff(r.cmd[r.k_ff:], axis=0)).max(axis=1)[regular]
     t, ep, eo = fk_tracking_error(b, r.t_answer, ev['sim_stop'])
     above = np.flatnonzero(ep >= 1e-4)
     t_conv = t[above[-1] + 1] - t[0] if len(above) and above[-1] + 1 < len(t) else float('nan')
-    # The law's own envelope: |ep| decays like exp(-Kp t) (feed-forward cancels the motion).
-    envelope = 1.2 * r.ep0 * np.exp(-0.9 * KP * (t - t[0])) + 1e-3
-    t_law = r.cmd_log[r.k0]
+    # The law's own envelope: |ep| decays like exp(-Kp t) (feed-forward cancels the motion),
+    # after the ramp (while the joints ramp up, the planner's motion goes on: the error
+    # grows by at most |v_des| x the ramp time).
+    t_ramp = float(r.stamps[k_ff] - r.stamps[0])
+    v_des = float(np.abs(np.linalg.norm(b.tw[:, :3], axis=1)).max())
+    envelope = (1.2 * (r.ep0 + v_des * t_ramp) * np.exp(-0.9 * KP * np.maximum(
+        t - t[0] - t_ramp, 0.0)) + 1e-3)
     print(f'\n[faults] controller restart: first command {r.t_first - ev["controller_kill"]:.2f} s'
-          f' after the kill, first eq 52 answer {t_law - ev["controller_kill"]:.2f} s after it; '
-          f'{r.k0} zero commands (watchdog, no desired pose yet) first, then {n_no_ff} answers '
-          f'without the feed-forward twist (desired_twist not matched yet); accumulated error '
-          f'|ep| {r.ep0 * 1e3:.1f} mm, |eo| {r.eo0 * 1e3:.1f} mrad')
-    print(f'[faults] first answer with the twist {np.round(first, 4).tolist()} rad/s; eq 52 from '
-          f'the bag {np.round(r.expected_ff[n_no_ff], 4).tolist()}; max |q_dot| after restart '
-          f'{peak.max():.4f} rad/s = {peak.max() / VMAX.min() * 100:.1f} % of the smallest limit '
-          f'(bound {r.qd_bound:.3f}); largest step-to-step change from then on '
-          f'{steps.max():.5f} rad/s ({int((~regular).sum())} irregular steps skipped)')
+          f' after the kill, first eq 52 answer {r.t_answer - ev["controller_kill"]:.2f} s after '
+          f'it (stamp); accumulated error |ep| {r.ep0 * 1e3:.1f} mm, |eo| {r.eo0 * 1e3:.1f} mrad; '
+          f'{int(is_ramp.sum())} ramp answers ({t_ramp * 1e3:.0f} ms) up to eq 52 '
+          f'{np.round(r.expected_ff[k_ff], 3).tolist()} rad/s, '
+          f'{int((~is_ramp & is_no_ff & ~is_ff).sum())} answers without the feed-forward '
+          f'twist (desired_twist not matched yet)')
+    print(f'[faults] max |q_dot| after restart {peak.max():.4f} rad/s = '
+          f'{peak.max() / VMAX.min() * 100:.1f} % of the smallest limit (bound {r.qd_bound:.3f}); '
+          f'largest step-to-step change {step.max():.4f} rad/s (its bound a min(dt, 10 ms): '
+          f'{bound[np.argmax(step)]:.4f})')
     print(f'[faults] FK tracking error after restart: start {ep[0] * 1e3:.2f} mm, max '
           f'{ep.max() * 1e3:.2f} mm, final {ep[-1]:.2e} m / {eo[-1]:.2e} rad after '
           f'{t[-1] - t[0]:.1f} s; below 1e-4 m for good after {t_conv:.1f} s')
     assert np.all(np.isfinite(r.cmd))
-    # Every answer is eq 52 on the accumulated error: without the feed-forward twist until
-    # the twist stream is matched, with it from then on.
-    assert np.all(is_no_ff[:n_no_ff]), 'an answer before the twist is neither form of eq 52'
-    assert np.all(is_ff[n_no_ff:]), 'an answer is not eq 52 with the desired twist'
+    # Every answer is eq 52 on the accumulated error (with the feed-forward twist, or without
+    # it until the twist stream is matched) or a step of the acceleration ramp towards it;
+    # after the last ramp step, eq 52 with the twist.
+    assert np.all(is_ff | is_no_ff | is_ramp), 'an answer is neither eq 52 nor a ramp step'
+    assert np.all(is_ff[k_ff:]), 'an answer after the ramp is not eq 52 with the desired twist'
+    assert np.all(step <= bound * (1 + 1e-6) + 1e-12), 'a step above the acceleration bound'
+    # The ramp takes about what the acceleration limit needs (slack: the target moves, and a
+    # late joint state counts as at most 10 ms).
+    need = float(np.abs(r.expected_ff[k_ff]).max()) / ACCELERATION
+    assert t_ramp <= 4.0 * need + 0.2, f'ramp {t_ramp:.3f} s for a {need:.3f} s change'
     assert np.max(np.linalg.norm(r.cmd, axis=1)) <= r.qd_bound * 1.05
     assert np.all(peak <= VMAX)  # never saturated
-    assert len(steps) > 1000 and steps.max() <= 0.01 * VMAX.min(), f'{steps.max():.4f} rad/s'
     assert np.all(ep <= envelope), 'the error did not decay like exp(-Kp t)'
     assert ep[-1] < 1e-4 and eo[-1] < 1e-4
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'no soft start: a restarted controller_node answers its first joint state with eq 52 on '
-    'the whole error accumulated while it was down (the planner kept moving the desired pose: '
-    '0.31-0.77 m in the 1.6-3.6 s restart), so its command steps from 0 to 0.44-0.71 rad/s '
-    '(21-34 % of the shoulder limit) in one 2 ms cycle (PoseController.update, '
-    'control_law.py:347-348; controller_node.py:274). When desired_pose is matched before '
-    'desired_twist, its first answers use a zero feed-forward twist (controller_node.py '
-    '_desired_pose keeps the previous twist, zero after a start) and the command steps again '
-    '(0.27 rad/s seen) when the twist arrives. The issue asks that it resume "without a jump"; '
-    'a ramp / acceleration limit on q_dot, or a planner that re-plans from the actual pose, '
-    'is needed.'))
 def test_restarted_controller_starts_without_a_velocity_step(faults: Faults) -> None:
+    # The arm stood still (the sim's command timeout) until the restarted controller's
+    # first answer; it ramps from zero at max_joint_acceleration (10 rad/s^2, 2 ms cycles:
+    # 0.02 rad/s a cycle), also when desired_twist is matched after desired_pose.
     r = restart_of(faults)
-    # The arm stood still (the sim's command timeout) until its first answer: that is a step;
-    # so is the change at the first answer with the twist.
-    step = float(np.abs(r.cmd[r.k0]).max())
-    step_ff = float(np.abs(r.cmd[r.k_ff] - r.cmd[r.k_ff - 1]).max()) if r.k_ff > r.k0 else 0.0
-    print(f'\n[faults] velocity step of the restarted controller at its first command: '
-          f'{step:.3f} rad/s ({step / VMAX.min() * 100:.1f} % of the smallest limit); when the '
-          f'twist came in: {step_ff:.3f} rad/s')
-    assert max(step, step_ff) <= 0.05 * VMAX.min()
+    _, _, is_ramp, step, _ = classify(r)
+    wanted = float(np.abs(r.expected_ff[int(np.flatnonzero(is_ramp)[-1]) + 1]).max())
+    print(f'\n[faults] restarted controller: eq 52 asked {wanted:.3f} rad/s at once; largest '
+          f'change from one command to the next {step.max():.4f} rad/s '
+          f'({step.max() / VMAX.min() * 100:.2f} % of the smallest limit)')
+    assert wanted > 0.2  # what a step would have been
+    assert step.max() <= 0.05 * VMAX.min()
 
 
 def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:

@@ -1,0 +1,389 @@
+"""The real-time graph at 1 kHz with a busy process on one core: what must hold under load.
+
+The issue: "1 kHz rates; a second process busy on one core while the graph runs: report the
+degradation (latency, missed cycles, tracking error) instead of hiding it."
+
+One module fixture runs the installed ``run_graph.sh`` with scenario report_4_3_1khz (sim and
+planner at 1000 Hz) in REAL TIME (not lockstep), ROS_DOMAIN_ID 224, settle time 12 s, while a
+``python3 -c 'while True: pass'`` started here (pinned to core 0 with taskset when it exists)
+keeps one core busy; that process is killed by its PID in a finally. The bag is then read back
+(rosbags AnyReader for the exact stamps, ur10_analysis for the metrics) and the tests assert
+what must hold however late the processes are (safety, not timing):
+
+* every command is finite and within the joint speed limits;
+* the sim never moved on invalid or stale data: every velocity it reports is a recorded
+  command, it moved exactly by its reported velocity times the elapsed time, it stood still
+  while reporting zero velocity, and it never held one command longer than its
+  command_timeout (a run of joint states showing one command starts after the sim received
+  it, so its length is a lower bound of the command's age at the sim);
+* the arm converges after the motion (final FK tracking error);
+* the bag is complete: the recorder wrote what it says, no answered joint state and no
+  command of the controller's / sim's / planner's own counts is missing.
+
+The degradation (answer latency p50 / p99, missed cycles, sim cycles run vs expected, the
+largest tracking error during the motion, ...) is printed (``pytest -s``) and written to
+``load_test.json`` in the pytest tmp dir (benchmarks/bench_load.py measures it properly,
+side by side and repeated). There is no
+assertion on latency or on missed cycles: the machine is shared.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+import json
+import math
+import os
+from pathlib import Path
+import re
+import shutil
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
+
+from ur10_analysis.bag_reader import read_bag
+from ur10_analysis.metrics import compute_metrics
+from ur10_kinematics import get_model, JOINT_NAMES
+
+WS = Path(__file__).resolve().parents[3]
+INSTALL = WS / 'install'
+RUN_GRAPH = INSTALL / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'run_graph.sh'
+SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3_1khz.yaml'
+DOMAIN = 224
+RATE_HZ = 1000.0  # sim_node and planner_node in report_4_3_1khz.yaml
+COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3_1khz.yaml
+SETTLE = 12.0  # s after the planner's hold: |ep| ~ exp(-Kp t), 0.1 m -> < 0.3 mm
+VMAX = get_model('report').velocity_limits  # rad/s
+FINAL_POSITION_ERROR = 2e-3  # m, |ep| at the end (about 0.05 mm on an idle machine)
+FINAL_ORIENTATION_ERROR = 5e-3  # rad, |eo| at the end
+KINEMATIC_TOLERANCE = 1e-12  # rad: q_i - q_(i-1) = qd_i * dt_i up to float rounding
+COUNTER_TOLERANCE = 20  # messages: a counter is read at its /diagnostics, others in flight
+TS = get_typestore(Stores.ROS2_JAZZY)
+WRITTEN = re.compile(r'^\s+(/\S+): (\d+)$')
+
+
+@dataclass
+class Bag:
+    """What the checks use, read exactly (integer ns stamps) from the bag."""
+
+    js_ns: np.ndarray  # joint_states header stamps, ns, sorted
+    q: np.ndarray  # (N, 6) rad, JOINT_NAMES order
+    qd: np.ndarray  # (N, 6) rad/s
+    cmd: np.ndarray  # (M, 6) rad/s, in log order
+    cmd_log_ns: np.ndarray  # recorder receive times, ns
+    te_ns: np.ndarray  # tracking_error stamps (= the joint states answered), ns
+    log_ns: dict[str, np.ndarray]  # topic -> receive times, ns
+    diagnostics: dict[str, list[tuple[int, dict[str, str]]]]  # status -> [(log ns, values)]
+    malformed_commands: int
+
+
+@dataclass
+class Run:
+    out: Path
+    stderr: str
+    wall_s: float
+    busy_cpu_s: float
+    busy_alive_at_end: bool
+    bag: Bag
+    metrics: dict[str, Any]
+    degradation: dict[str, Any]
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a running process, s (from /proc)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def read_exact(bag: Path) -> Bag:
+    """Read the topics the checks need, stamps as integer ns."""
+    js: list[tuple[int, list[float], list[float]]] = []
+    cmd: list[list[float]] = []
+    cmd_log: list[int] = []
+    te: list[int] = []
+    log: dict[str, list[int]] = {}
+    diag: dict[str, list[tuple[int, dict[str, str]]]] = {}
+    malformed = 0
+    with AnyReader([bag], default_typestore=TS) as reader:
+        for conn, t_ns, raw in reader.messages():
+            log.setdefault(conn.topic, []).append(t_ns)
+            if conn.topic not in ('/joint_states', '/forward_velocity_controller/commands',
+                                  '/tracking_error', '/diagnostics'):
+                continue
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == '/joint_states':
+                index = {name: i for i, name in enumerate(msg.name)}
+                order = [index[name] for name in JOINT_NAMES]
+                js.append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                           [msg.position[i] for i in order], [msg.velocity[i] for i in order]))
+            elif conn.topic == '/tracking_error':
+                te.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+            elif conn.topic == '/diagnostics':
+                for st in msg.status:
+                    diag.setdefault(st.name, []).append(
+                        (t_ns, {kv.key: kv.value for kv in st.values}))
+            elif len(msg.data) == 6:
+                cmd.append(list(msg.data))
+                cmd_log.append(t_ns)
+            else:
+                malformed += 1
+    js.sort(key=lambda row: row[0])
+    return Bag(np.array([r[0] for r in js], dtype=np.int64),
+               np.array([r[1] for r in js], dtype=np.float64).reshape(-1, 6),
+               np.array([r[2] for r in js], dtype=np.float64).reshape(-1, 6),
+               np.array(cmd, dtype=np.float64).reshape(-1, 6), np.array(cmd_log, dtype=np.int64),
+               np.array(sorted(te), dtype=np.int64),
+               {k: np.array(v, dtype=np.int64) for k, v in log.items()}, diag, malformed)
+
+
+def status_rows(bag: Bag, prefix: str) -> list[tuple[int, dict[str, str]]]:
+    """The /diagnostics statuses whose name starts with ``prefix``."""
+    return next((rows for name, rows in bag.diagnostics.items() if name.startswith(prefix)), [])
+
+
+def missing_against(rows: list[tuple[int, dict[str, str]]], key: str, log_ns: np.ndarray
+                    ) -> int | None:
+    """Messages a node counted (counter ``key`` of its /diagnostics) that the bag lacks.
+
+    Counted between the node's first status after the bag's first message of the topic
+    (what was sent before the recorder discovered the publisher is not a drop) and its last
+    status; messages in flight at either status make it off by a few.
+    """
+    rows = [(t, int(v[key])) for t, v in rows if key in v]
+    if len(log_ns) == 0:
+        return rows[-1][1] if rows else None
+    rows = [(t, n) for t, n in rows if t > log_ns.min()]
+    if len(rows) < 2:
+        return None
+    (t0, n0), (t1, n1) = rows[0], rows[-1]
+    return (n1 - n0) - int(np.sum((log_ns > t0) & (log_ns <= t1)))
+
+
+def command_runs(bag: Bag) -> list[tuple[float, int]]:
+    """Runs of consecutive joint states with one same non-zero velocity: (length s, copies of
+    that velocity among the recorded commands)."""
+    copies = Counter(row.tobytes() for row in bag.cmd)
+    out, i, n = [], 0, len(bag.qd)
+    while i < n:
+        j = i
+        while j + 1 < n and np.array_equal(bag.qd[j + 1], bag.qd[i]):
+            j += 1
+        if np.any(bag.qd[i] != 0.0):
+            out.append(((bag.js_ns[j] - bag.js_ns[i]) * 1e-9, copies[bag.qd[i].tobytes()]))
+        i = j + 1
+    return out
+
+
+def motion_window(desired_t: np.ndarray, desired_p: np.ndarray) -> tuple[float, float]:
+    """First and last stamp (s since the bag's t0) at which the desired position changes."""
+    idx = np.flatnonzero(np.linalg.norm(np.diff(desired_p, axis=0), axis=1) > 0.0)
+    assert len(idx), 'the desired pose never moved'
+    return float(desired_t[idx[0]]), float(desired_t[idx[-1] + 1])
+
+
+def degradation_numbers(bag: Bag, data: Any, metrics: Any, wall_s: float, busy_cpu_s: float
+                        ) -> dict[str, Any]:
+    """The numbers this module reports (no assertion on them)."""
+    v = metrics.values
+    js, te = data.joint_states, data.tracking_error
+    recorder_lag_ms = (js.t_log - js.t_stamp) * 1e3
+    js_log = dict(zip(np.round(js.t_stamp * 1e9).astype(np.int64).tolist(), js.t_log.tolist()))
+    net_ms = np.array([(t_log - js_log[k]) * 1e3 for k, t_log in zip(
+        np.round(te.t_stamp * 1e9).astype(np.int64).tolist(), te.t_log.tolist()) if k in js_log])
+    ans = v['joint_states_answered']
+    err = metrics.error_fk
+    assert err is not None and metrics.desired is not None
+    t0, t1 = motion_window(metrics.desired.t, metrics.desired.p)
+    during = (err.t >= t0) & (err.t <= t1)
+    stamps = np.unique(np.concatenate([bag.js_ns, bag.te_ns]))
+    span = (stamps[-1] - stamps[0]) * 1e-9
+    runs = command_runs(bag)
+    return {
+        'latency_p50_ms': ans['latency_ms']['p50'], 'latency_p99_ms': ans['latency_ms']['p99'],
+        'latency_max_ms': ans['latency_ms']['max'],
+        'latency_definition': 'tracking_error receive time (recorder) - stamp of the joint '
+                              'state it answers; includes the recorder lag',
+        'recorder_lag_p99_ms': float(np.percentile(recorder_lag_ms, 99)),
+        'net_latency_p99_ms': float(np.percentile(net_ms, 99)),
+        'net_latency_definition': 'tracking_error receive time - receive time of the joint '
+                                  'state it answers (both by the recorder)',
+        'answered_exactly_one': ans['exactly_one'], 'missed_cycles': ans['missing'],
+        'answered_window_joint_states': ans['joint_states'],
+        'sim_cycles': int(len(stamps)), 'sim_cycles_expected': int(round(RATE_HZ * span)) + 1,
+        'js_max_interval_ms': float(np.max(np.diff(bag.js_ns))) * 1e-6,
+        'max_ep_motion_mm': float(np.max(err.position_norm[during])) * 1e3,
+        'max_eo_motion_mrad': float(np.max(err.orientation_norm[during])) * 1e3,
+        'final_ep_mm': float(err.position_norm[-1]) * 1e3,
+        'final_eo_mrad': float(err.orientation_norm[-1]) * 1e3,
+        'max_command_hold_ms': max((d for d, c in runs if c == 1), default=0.0) * 1e3,
+        'wall_s': wall_s, 'busy_cpu_s': busy_cpu_s, 'load_average': os.getloadavg(),
+    }
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory: pytest.TempPathFactory,
+        ros_env: Callable[[int], dict[str, str]]) -> Iterator[Run]:
+    assert RUN_GRAPH.exists(), f'{RUN_GRAPH} missing: build the workspace (ur10_env)'
+    out = tmp_path_factory.mktemp('load')
+    busy_cmd = [sys.executable, '-c', 'while True: pass']
+    pinned = shutil.which('taskset') is not None
+    if pinned:
+        busy_cmd = ['taskset', '-c', '0', *busy_cmd]
+    busy = subprocess.Popen(busy_cmd, stdin=subprocess.DEVNULL)
+    graph: subprocess.Popen[str] | None = None
+    try:
+        time.sleep(0.5)
+        t0 = time.monotonic()
+        graph = subprocess.Popen([str(RUN_GRAPH), '--scenario', str(SCENARIO), '--output-dir',
+                                  str(out / 'graph'), '--settle-time', f'{SETTLE:g}',
+                                  '--timeout', '120'], env=ros_env(DOMAIN),
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            _, stderr = graph.communicate(timeout=200)
+        except subprocess.TimeoutExpired:
+            graph.terminate()  # its trap stops every node it started
+            _, stderr = graph.communicate(timeout=60)
+        wall_s = time.monotonic() - t0
+        alive = busy.poll() is None
+        busy_cpu_s = cpu_seconds(busy.pid) if alive else float('nan')
+    finally:
+        if graph is not None and graph.poll() is None:
+            graph.terminate()
+            graph.wait(timeout=60)
+        if busy.poll() is None:
+            busy.kill()
+        busy.wait(timeout=10)
+    assert graph.returncode == 0, f'run_graph.sh failed ({graph.returncode}):\n{stderr}'
+    bag_dir = out / 'graph' / 'bag'
+    bag = read_exact(bag_dir)
+    data = read_bag(bag_dir)
+    m = compute_metrics(data, 'report')
+    assert data.joint_states is not None and data.tracking_error is not None
+    numbers = degradation_numbers(bag, data, m, wall_s, busy_cpu_s)
+    numbers['condition'] = ('1000 Hz, real time, busy process '
+                            + ('pinned to core 0' if pinned else 'not pinned (no taskset)'))
+    numbers['drops_joint_states'] = int(np.sum(~np.isin(bag.te_ns, bag.js_ns)))
+    numbers['drops_commands_vs_controller'] = missing_against(
+        status_rows(bag, 'controller_node'), 'cycles', bag.cmd_log_ns)
+    print('\n[load] ' + json.dumps(numbers, indent=1))
+    (out / 'load_test.json').write_text(json.dumps(numbers, indent=2))
+    yield Run(out / 'graph', stderr, wall_s, busy_cpu_s, alive, bag, m.values, numbers)
+
+
+def test_graph_ran_with_the_busy_process(run: Run) -> None:
+    assert run.busy_alive_at_end, 'the busy process died during the run'
+    assert run.busy_cpu_s > 0.0
+    graph = json.loads((run.out / 'graph.json').read_text())
+    assert set(graph['exit_codes'].values()) == {0}, graph
+    assert graph['ros_domain_id'] == DOMAIN
+    print(f'\n[load] busy process: {run.busy_cpu_s:.1f} CPU s during {run.wall_s:.1f} s')
+
+
+def test_commands_finite_and_within_speed_limits(run: Run) -> None:
+    b = run.bag
+    assert b.malformed_commands == 0
+    assert len(b.cmd) > 1000
+    assert np.all(np.isfinite(b.cmd))
+    ratio = np.max(np.abs(b.cmd) / VMAX, axis=0)
+    print(f'\n[load] largest |command| / limit per joint: {np.round(ratio, 4).tolist()}')
+    assert np.all(ratio <= 1.0), f'commands above the joint speed limits: {ratio}'
+    assert np.all(np.abs(b.qd) <= VMAX), 'the sim reported a speed above the limits'
+    sim = status_rows(b, 'sim_node')
+    assert sim, 'no sim_node diagnostics in the bag'
+    assert sim[-1][1]['commands_refused'] == '0'
+
+
+def test_sim_moves_only_on_fresh_recorded_commands(run: Run) -> None:
+    b = run.bag
+    # 1. Every velocity the sim reports is a command the controller sent (or zero). A command
+    #    the bag lacks (a recorder drop, counted in test_bag_is_complete) explains one at most.
+    recorded = {row.tobytes() for row in b.cmd}
+    moving = np.any(b.qd != 0.0, axis=1)
+    unexplained = {row.tobytes() for row in b.qd[moving]} - recorded
+    dropped = max(0, run.degradation['drops_commands_vs_controller'] or 0)
+    # 2. Kinematics: between consecutive cycles (dt <= 1.5 periods) the sim moved exactly by
+    #    its reported velocity times dt, and not at all while it reported zero in both.
+    dt = np.diff(b.js_ns) * 1e-9
+    dq = np.diff(b.q, axis=0)
+    close = dt <= 1.5 / RATE_HZ
+    moved = np.any(b.qd[1:] != 0.0, axis=1)
+    mismatch = np.max(np.abs(dq - b.qd[1:] * dt[:, None]), axis=1)
+    bad_motion = close & moved & (mismatch > KINEMATIC_TOLERANCE)
+    still = close & ~moved & np.all(b.qd[:-1] == 0.0, axis=1)
+    moved_while_still = still & np.any(dq != 0.0, axis=1)
+    # 3. Staleness: a command sent once is shown for at most command_timeout; one sent k
+    #    times (the zero-error start) for at most k command_timeouts.
+    runs = command_runs(b)
+    once = [d for d, c in runs if c == 1]
+    repeated_bad = [(d, c) for d, c in runs if c > 1 and d > c * COMMAND_TIMEOUT]
+    longest = max(once, default=0.0)
+    print(f'\n[load] {int(np.sum(close & moved))} moving and {int(np.sum(still))} standing '
+          f'cycle pairs checked; largest |dq - qd dt| {np.max(mismatch[close & moved]):.2e} '
+          f'rad; longest hold of one command {longest * 1e3:.1f} ms (timeout '
+          f'{COMMAND_TIMEOUT * 1e3:.0f} ms); {len(unexplained)} velocities no recorded command '
+          f'explains ({dropped} commands dropped)')
+    assert len(unexplained) <= dropped, 'the sim moved with a velocity nobody commanded'
+    assert int(np.sum(bad_motion)) <= run.degradation['drops_joint_states'], (
+        f'the sim moved other than by its velocity: {np.flatnonzero(bad_motion)[:5]}')
+    assert not moved_while_still.any(), 'the sim moved while reporting zero velocity'
+    assert longest <= COMMAND_TIMEOUT + 1e-9, (
+        f'the sim kept moving {longest:.3f} s on one command (timeout {COMMAND_TIMEOUT} s)')
+    assert not repeated_bad, f'repeated command held too long: {repeated_bad[:3]}'
+
+
+def test_arm_converges_after_the_motion(run: Run) -> None:
+    n = run.degradation
+    print(f'\n[load] max |ep| during the motion {n["max_ep_motion_mm"]:.3f} mm, final '
+          f'{n["final_ep_mm"]:.4f} mm; max |eo| {n["max_eo_motion_mrad"]:.3f} mrad, final '
+          f'{n["final_eo_mrad"]:.4f} mrad')
+    assert n['final_ep_mm'] * 1e-3 <= FINAL_POSITION_ERROR
+    assert n['final_eo_mrad'] * 1e-3 <= FINAL_ORIENTATION_ERROR
+    assert n['final_ep_mm'] < n['max_ep_motion_mm']
+    te = run.metrics['tracking_error']  # the controller's own view
+    assert te['position_m']['final'] <= FINAL_POSITION_ERROR
+
+
+def test_bag_is_complete(run: Run) -> None:
+    b = run.bag
+    text = (run.out / 'logs' / 'recorder_node.log').read_text(errors='replace')
+    written = {m.group(1): int(m.group(2)) for m in map(WRITTEN.match, text.splitlines()) if m}
+    in_bag = {topic: len(t) for topic, t in b.log_ns.items()}
+    assert written == in_bag, f'recorder wrote {written}, the bag holds {in_bag}'
+    missing = {
+        'joint_states answered but not in the bag': run.degradation['drops_joint_states'],
+        'commands vs controller cycles': run.degradation['drops_commands_vs_controller'],
+        'commands vs sim accepted': missing_against(status_rows(b, 'sim_node'),
+                                                    'commands_accepted', b.cmd_log_ns),
+        'desired_pose vs planner published': missing_against(
+            status_rows(b, 'planner_node'), 'published', b.log_ns.get('/desired_pose',
+                                                                     np.zeros(0, np.int64))),
+    }
+    assert 'cycles' in status_rows(b, 'sim_node')[-1][1], 'sim_node reports no cycle count'
+    missing['joint_states vs sim cycles'] = missing_against(
+        status_rows(b, 'sim_node'), 'cycles', b.log_ns['/joint_states'])
+    n = run.degradation
+    print(f'\n[load] missing from the bag: {missing}; joint_states {len(b.js_ns)}, sim cycles '
+          f'seen {n["sim_cycles"]} of {n["sim_cycles_expected"]} expected (rate x span)')
+    assert len(np.unique(b.js_ns)) == len(b.js_ns), 'duplicate joint_states stamps'
+    assert missing['joint_states answered but not in the bag'] == 0, missing
+    for what, count in missing.items():
+        assert count is not None, f'{what}: no counter in /diagnostics'
+        assert abs(count) <= COUNTER_TOLERANCE, f'{what}: {count} messages ({missing})'
+
+
+def test_degradation_is_reported(run: Run) -> None:
+    n = run.degradation
+    for key in ('latency_p50_ms', 'latency_p99_ms', 'missed_cycles', 'max_ep_motion_mm',
+                'sim_cycles', 'sim_cycles_expected'):
+        assert n[key] is not None and math.isfinite(n[key]), (key, n[key])
+    assert 0 < n['sim_cycles'] <= n['sim_cycles_expected'] + 1
+    assert 0.0 < n['answered_exactly_one'] <= 1.0
+    saved = json.loads((run.out.parent / 'load_test.json').read_text())
+    assert saved['missed_cycles'] == n['missed_cycles']
