@@ -27,9 +27,10 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
     max_joint_acceleration (double or double[6], 10.0 rad/s^2, > 0; .inf: none): the command
         changes by at most this times the time since the previous command (counted as at
-        most 10 ms), scaled uniformly; a ramp starts from the measured joint velocity of
-        joint_states at start and after 0.1 s without a command, and from zero after a
-        zero-velocity stop. Status acceleration_limited while it acts.
+        most max(10 ms, 1.5 command periods)), scaled uniformly; a ramp starts from the
+        measured joint velocity of joint_states at start and after max(0.1 s, 3 periods)
+        without a command, and from zero after a zero-velocity stop. Status
+        acceleration_limited while it acts.
     sigma_threshold (double, 0.04, (0, 1]): smallest singular value of J where damping starts.
     max_damping (double, 0.04, [0, 1]): damping at an exact singularity.
     velocity_scale (double, 1.0, (0, 1]): fraction of the joint speed limits allowed.
