@@ -38,7 +38,7 @@ LOG_LINE = re.compile(r'\[(\d+\.\d+)\] \[(\w+)\]: (.*)')
 TS = get_typestore(Stores.ROS2_JAZZY)
 
 
-def _loop_priority() -> list[str]:
+def loop_priority() -> list[str]:
     """``nice -n -10`` for the loop nodes when allowed (as run_graph.sh does), else nothing."""
     try:
         got = subprocess.run(['nice', '-n', '-10', 'nice'], capture_output=True, text=True,
@@ -86,7 +86,7 @@ class Graph:
         self.out = out
         (out / 'logs').mkdir(parents=True)
         self.env = env
-        self.nice = _loop_priority()
+        self.nice = loop_priority()
         self.procs: list[Proc] = []
         self.events: dict[str, float] = {}
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import re
 import signal
 import subprocess
+import sys
 import threading
 import time
 from typing import Any
@@ -34,7 +35,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 import yaml
 
 from ur10_kinematics import (
@@ -43,6 +44,10 @@ from ur10_kinematics import (
     JOINT_NAMES,
     rotation_from_euler_xyz_intrinsic,
 )
+
+sys.path.insert(0, str(Path(__file__).parent))
+from graph_harness import fk_tracking_error as fk_tracking_error_in  # noqa: E402
+from graph_harness import siciliano_eo
 
 WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'
@@ -207,23 +212,9 @@ def pose(position: list[float], euler: list[float]) -> np.ndarray:
     return T
 
 
-def siciliano_eo(R_des: np.ndarray, R_act: np.ndarray) -> np.ndarray:
-    """eo = 1/2 (n_e x n_d + s_e x s_d + a_e x a_d), rad, base axes; batch (N, 3, 3)."""
-    return 0.5 * sum(np.cross(R_act[..., :, k], R_des[..., :, k]) for k in range(3))
-
-
 def fk_tracking_error(b: BagSeries) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """|ep| (m) and |eo| (rad) at the joint_states stamps within the desired_pose span."""
-    inside = (b.js_t >= b.des_t[0]) & (b.js_t <= b.des_t[-1])
-    t = b.js_t[inside]
-    T_act = forward_kinematics(b.js_q[inside], 'report')
-    p_des = np.column_stack([np.interp(t, b.des_t, b.des_p[:, k]) for k in range(3)])
-    R_des = Slerp(b.des_t, Rotation.from_quat(b.des_quat))(t).as_matrix()
-    ep = np.linalg.norm(p_des - T_act[:, :3, 3], axis=1)
-    eo = np.linalg.norm(siciliano_eo(R_des, T_act[:, :3, :3]), axis=1)
-    return t, ep, eo
-
-
+    return fk_tracking_error_in(b, -np.inf, np.inf)
 def test_graph_ran_and_every_node_exited_0(run: Run) -> None:
     graph = json.loads((run.out / 'graph.json').read_text())
     assert graph['exit_codes'] == {'recorder_node': 0, 'sim_node': 0, 'controller_node': 0,

@@ -53,6 +53,7 @@ from pathlib import Path
 import re
 import signal
 import subprocess
+import sys
 import time
 from typing import Any
 
@@ -76,6 +77,9 @@ from ur10_kinematics import (
     JOINT_NAMES,
     rotation_from_quaternion,
 )
+
+sys.path.insert(0, str(Path(__file__).parent))
+from graph_harness import siciliano_eo  # noqa: E402
 
 WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'
@@ -169,11 +173,6 @@ def sigma_min(q: np.ndarray) -> np.ndarray:
     """Smallest singular value of the geometric Jacobian at each configuration (N,)."""
     _, J = forward_kinematics_and_jacobian(q, MODEL)
     return np.linalg.svd(J, compute_uv=False)[:, -1]
-
-
-def siciliano_eo(R_des: np.ndarray, R_act: np.ndarray) -> np.ndarray:
-    """eo = 1/2 (n_e x n_d + s_e x s_d + a_e x a_d), rad, base axes; batch (N, 3, 3)."""
-    return 0.5 * sum(np.cross(R_act[..., :, k], R_des[..., :, k]) for k in range(3))
 
 
 # ---------------------------------------------------------------------------------------------

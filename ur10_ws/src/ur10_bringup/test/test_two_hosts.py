@@ -87,7 +87,12 @@ from ur10_kinematics import (
 )
 
 sys.path.insert(0, str(Path(__file__).parent))
-from graph_harness import fk_tracking_error, siciliano_eo, stop_process_groups  # noqa: E402
+from graph_harness import (  # noqa: E402
+    fk_tracking_error,
+    loop_priority,
+    siciliano_eo,
+    stop_process_groups,
+)
 
 WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'
@@ -324,18 +329,6 @@ class Namespaces:
 # Processes
 
 
-def _loop_priority() -> list[str]:
-    """``nice -n -10`` for the loop nodes in real time when allowed (as run_graph.sh does)."""
-    try:
-        got = subprocess.run(['nice', '-n', '-10', 'nice'], capture_output=True, text=True,
-                             timeout=10)
-    except (OSError, subprocess.TimeoutExpired):
-        return []
-    if got.returncode != 0 or not got.stdout.strip().lstrip('-').isdigit():
-        return []
-    return ['nice', '-n', '-10'] if int(got.stdout) < os.nice(0) else []
-
-
 @dataclass
 class Proc:
     """One process in a process group of its own (``ip netns exec`` execs the node: the PID
@@ -513,7 +506,7 @@ def run_graph(nets: Namespaces, out: Path, base_env: dict[str, str], mode: str,
     launcher = Launcher(nets, out)
     lockstep = mode == 'lockstep'
     extra = ['-p', 'use_sim_time:=true', '-p', 'lockstep:=true'] if lockstep else []
-    nice = [] if lockstep else _loop_priority()
+    nice = [] if lockstep else loop_priority()
     env = node_env(base_env)
     codes: dict[str, int] = {}
     phases: dict[str, float] = {}
