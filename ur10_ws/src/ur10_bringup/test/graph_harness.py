@@ -236,7 +236,8 @@ class Bag:
     err_t: np.ndarray
     err: np.ndarray  # (K, 6) [ep; eo]
     tcp: np.ndarray  # (K, 7) position + quaternion
-    diag: list[tuple[float, str, str, dict[str, str]]] = field(default_factory=list)
+    # (log time, name, message, values, stamp: the publisher's clock at publishing), s
+    diag: list[tuple[float, str, str, dict[str, str], float]] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
 
 
@@ -244,7 +245,7 @@ def read_bag(path: Path) -> Bag:
     cols: dict[str, list[Any]] = {k: [] for k in (
         'js_log', 'js_t', 'js_q', 'js_qd', 'cmd_log', 'cmd', 'des_log', 'des_t', 'des_p',
         'des_quat', 'tw_t', 'tw', 'err_log', 'err_t', 'err', 'tcp')}
-    diag: list[tuple[float, str, str, dict[str, str]]] = []
+    diag: list[tuple[float, str, str, dict[str, str], float]] = []
     counts: dict[str, int] = {}
 
     def t(stamp: Any) -> float:
@@ -286,7 +287,8 @@ def read_bag(path: Path) -> Bag:
                 cols['tcp'].append([p.x, p.y, p.z, o.x, o.y, o.z, o.w])
             elif conn.topic == '/diagnostics':
                 for s in msg.status:
-                    diag.append((log, s.name, s.message, {kv.key: kv.value for kv in s.values}))
+                    diag.append((log, s.name, s.message, {kv.key: kv.value for kv in s.values},
+                                 t(msg.header.stamp)))
     arrays = {k: np.array(v, dtype=float) for k, v in cols.items()}
     # Log order = reception order; the series that are sorted by stamp are sorted here.
     for keys in (('js_log', 'js_t', 'js_q', 'js_qd'), ('des_log', 'des_t', 'des_p', 'des_quat')):
@@ -326,7 +328,13 @@ def fk_tracking_error(b: Bag, t0: float, t1: float) -> tuple[np.ndarray, np.ndar
     return t, ep, eo
 
 
-def controller_status(b: Bag, t0: float, t1: float) -> list[tuple[float, str, str]]:
-    """(log time, status, message) of controller_node's /diagnostics in [t0, t1]."""
-    return [(t, v.get('status', ''), m) for t, name, m, v in b.diag
-            if name.startswith('controller_node') and t0 <= t <= t1]
+def controller_status(b: Bag, t0: float, t1: float,
+                      by_stamp: bool = False) -> list[tuple[float, str, str]]:
+    """(time, status, message) of controller_node's /diagnostics with a time in [t0, t1], s.
+
+    The time is the recorder's log time, or with ``by_stamp`` the message's stamp (the
+    controller's clock when it published: free of the recorder's lag).
+    """
+    return [(stamp if by_stamp else t, v.get('status', ''), m)
+            for t, name, m, v, stamp in b.diag
+            if name.startswith('controller_node') and t0 <= (stamp if by_stamp else t) <= t1]

@@ -74,6 +74,7 @@ DOMAIN = 230
 RATE_HZ = 500.0
 COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3.yaml
 DESIRED_TIMEOUT = 0.1  # s, controller_node in report_4_3.yaml
+JS_TIMEOUT = 0.1  # s, controller_node's joint_state_timeout (its default)
 KP, KO = 0.5, 1.0  # 1/s, controller_node in report_4_3.yaml
 SCHEDULING_MARGIN = 0.05  # s
 VMAX = get_model('report').velocity_limits  # rad/s
@@ -131,7 +132,10 @@ def faults(tmp_path_factory: pytest.TempPathFactory,
         # 2. The controller dies mid-motion and is started again at once.
         time.sleep(max(0.0, ev['moving_2'] + KILL_AFTER_MOVING - time.time()))
         ev['controller_kill'] = g.signal(controller, signal.SIGKILL)
-        controller = g.start('controller_node')
+        # It moves nothing before the recorder is matched (sim_node + recorder = 2): a new
+        # process can be heard by one peer seconds before another, and the bag must hold its
+        # first commands and tracking errors.
+        controller = g.start('controller_node', '-p', 'controller_node:wait_for_subscribers:=2')
         ev['controller_restart'] = controller.started
         g.wait_log(controller, 'desired_timeout')  # constructed
         # Settling is counted from the restarted controller's first motion of the arm (its
@@ -146,6 +150,7 @@ def faults(tmp_path_factory: pytest.TempPathFactory,
             ev['controller_moves'] = time.time()
         finally:
             probe.close()
+        ev['controller_subscribers'] = g.wait_log(controller, ': controlling', timeout=1.0)
         time.sleep(max(0.0, ev['controller_moves'] + CONTROLLER_SETTLE - time.time()))
         assert g.wait_log(planner, 'motion done', timeout=1.0) > ev['moving_2']
 
@@ -232,7 +237,7 @@ def test_no_nan_anywhere(faults: Faults) -> None:
     for name in ('js_q', 'js_qd', 'cmd', 'des_p', 'des_quat', 'tw', 'err', 'tcp'):
         arr = getattr(b, name)
         assert arr.size > 0 and np.all(np.isfinite(arr)), name
-    for _, name, _, values in b.diag:
+    for _, name, _, values, _ in b.diag:
         for key in ('position_error_m', 'orientation_error'):
             if key in values:
                 assert values[key] not in ('nan', 'inf', '-inf'), (name, values)
@@ -248,7 +253,6 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
     t_last = float(b.cmd_log[b.cmd_log <= t_kill + 0.1].max())
     later = b.cmd_log[b.cmd_log > t_last]
     assert later[0] - t_last > 0.3, 'commands went on after the kill'
-    t_next = float(later[np.any(b.cmd[b.cmd_log > t_last] != 0.0, axis=1)][0])
     moving = np.max(np.abs(b.js_qd[(b.js_log > t_last - 0.2) & (b.js_log <= t_last)]), axis=1)
     assert len(moving) > 10 and np.all(moving > 1e-2), (
         f'the arm was not moving at the kill: {len(moving)} joint states in the 0.2 s before, '
@@ -258,20 +262,30 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
     i = int(after[0])
     delay_log = b.js_log[i] - t_last
     delay_stamp = b.js_t[i] - t_last
-    # From then on until the new controller's first command the arm stands still. (The
-    # recorder may log the sim's answer to that command before the command itself: they come
-    # from two processes on two topics, so the window ends a scheduling margin earlier.)
-    still = (b.js_log > b.js_log[i]) & (b.js_log < t_next - SCHEDULING_MARGIN)
+    # From then on the arm stands still until the restarted controller's first eq 52 answer:
+    # on the sim's own clock (stamps), every joint state up to the one it answers first (the
+    # stamp of its first tracking_error; wait_for_subscribers makes the bag hold it) has zero
+    # velocity, and the first one that moves comes after it, at the ramp's first step.
+    t_answer = float(b.err_t[b.err_t > ev['controller_restart']].min())
+    moves = np.flatnonzero((b.js_t > b.js_t[i]) & np.any(b.js_qd != 0.0, axis=1))
+    assert len(moves), 'the arm never moved again'
+    j = int(moves[0])
+    still = (b.js_t > b.js_t[i]) & (b.js_t <= t_answer)
     bound = COMMAND_TIMEOUT + 3.0 / RATE_HZ + SCHEDULING_MARGIN
     pause = b.js_t[i] - b.js_t[i - 1]
+    first_step = float(np.abs(b.js_qd[j]).max())
     print(f'\n[faults] controller SIGKILL: last command at kill {t_last - t_kill:+.3f} s; first '
           f'joint_states with all velocities 0 after it: stamp +{delay_stamp * 1e3:.1f} ms, '
           f'received +{delay_log * 1e3:.1f} ms (command_timeout {COMMAND_TIMEOUT * 1e3:.0f} ms, '
           f'bound {bound * 1e3:.0f} ms); last moving state +'
-          f'{(b.js_t[i - 1] - t_last) * 1e3:.1f} ms; standing still for {t_next - b.js_log[i]:.2f}'
-          f' s ({int(still.sum())} states) until the restarted controller moves it')
-    assert np.all(b.js_qd[still] == 0.0)
+          f'{(b.js_t[i - 1] - t_last) * 1e3:.1f} ms; standing still for '
+          f'{b.js_t[j] - b.js_t[i]:.2f} s ({int(still.sum())} states) until the restarted '
+          f'controller moves it ({b.js_t[j] - t_answer:+.4f} s after the stamp of its first '
+          f'answer, max |q_dot| {first_step:.4f} rad/s); it waited '
+          f'{ev["controller_subscribers"] - ev["controller_restart"]:.2f} s for its subscribers')
+    assert np.all(b.js_qd[still] == 0.0), 'the arm moved before the restarted controller answered'
     assert int(still.sum()) > 50
+    assert first_step <= ACCELERATION * RAMP_MAX_DT * (1 + 1e-9), 'no soft start'
     if b.js_t[i - 1] - t_last < COMMAND_TIMEOUT - SCHEDULING_MARGIN and pause > bound:
         # The sim published nothing for a while right after the kill (its publisher blocked,
         # seen once: 1 s): then the positions tell when it stopped. It moves on the last
@@ -296,8 +310,8 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
 class Restart:
     """The restarted controller's first answers and what eq 52 asks there (from the bag)."""
 
-    t_first: float  # log time of its first command (maybe a watchdog zero), s
-    answers: np.ndarray  # (M, 6) its first M eq 52 answers, rad/s (ramped or not)
+    t_first: float  # log time of its first recorded command (maybe a zero), s
+    answers: np.ndarray  # (M, 6) the first M eq 52 answers of the run, rad/s (ramped or not)
     stamps: np.ndarray  # (M,) stamps of the joint states they answer, s
     expected_ff: np.ndarray  # (M, 6) eq 52 there from the bag, with the desired twist
     expected_no_ff: np.ndarray  # (M, 6) the same with zero twist
@@ -307,6 +321,8 @@ class Restart:
     qd_bound: float  # rad/s, (|v_des| + Kp |ep|, |w_des| + Ko |eo|) through J^-1
     cmd: np.ndarray  # all its commands until the sim fault, rad/s
     cmd_log: np.ndarray
+    t_run_end: float  # stamp of the last joint state answered before a stop (or the sim fault)
+    runs: int  # runs of >= MIN_RUN non-zero commands (> 1: a stop came in between)
 
     @property
     def t_answer(self) -> float:
@@ -314,29 +330,50 @@ class Restart:
         return float(self.stamps[0])
 
 
+MIN_RUN = 150
+"""Non-zero commands (0.3 s) that the restart analysis needs without a stop."""
+
+
 def restart_of(faults: Faults, m: int = 300) -> Restart:
-    """The restarted controller's first m answers against eq 52 computed from the bag.
+    """The restarted controller's first run of answers against eq 52 computed from the bag.
 
     Each eq 52 answer is a command followed by a tracking_error stamped with the joint state
-    it answers; zero commands of the watchdog or 'no desired pose yet' have none, and they
-    come first. The ramp of the acceleration limit starts from the last of those zeros (its
-    first answer is then a * dt, not zero) or, if that stop was 0.1 s or more before, from the
-    measured velocity: zero, the arm stood still, and that first answer is a zero command
-    with a tracking_error. So the i-th tracking_error answers either the i-th non-zero
-    command or, in the second case, the (i-1)-th: both pairings are built, and
-    :func:`classify` takes the one whose every answer is eq 52 or a ramp step.
+    it answers; zero commands of the watchdog, 'no desired pose yet' or 'waiting for
+    subscribers' have none. The analysis takes the first run of at least MIN_RUN non-zero
+    commands (up to m of them). Its ramp starts from the zero command before it (its first
+    answer is then at most a * dt, not zero) or, if that stop was 0.1 s or more before, from
+    the measured velocity: zero, the arm stood still, and that first answer is a zero
+    command with a tracking_error. So the i-th tracking_error answers either the i-th
+    non-zero command or, in the second case, the (i-1)-th: both pairings are built, and the
+    one whose answers after the ramp match eq 52 better is taken (a wrong pairing is off by
+    one 2 ms cycle).
     """
     b, ev = faults.bag, faults.events
     t_end = ev['sim_stop']
     t_first = float(b.cmd_log[b.cmd_log > ev['controller_kill'] + 0.1].min())
     after = (b.cmd_log >= t_first) & (b.cmd_log < t_end)
     cmd, cmd_log = b.cmd[after], b.cmd_log[after]
-    nonzero = np.flatnonzero(np.any(cmd != 0.0, axis=1))
-    assert len(nonzero) > 1000, 'the restarted controller sent no (non-zero) commands'
-    stamps = b.err_t[b.err_log >= t_first][:m]
-    assert len(stamps) == m
+    moving = np.any(cmd != 0.0, axis=1)
+    assert moving.sum() > 1000, 'the restarted controller sent no (non-zero) commands'
+    # The analysis takes its first run of at least MIN_RUN non-zero commands. A run ends at a
+    # stop: a zero command of the watchdog after joint_states paused (seen: 0.33 s, 1-3 s after
+    # a SIGKILL, see RELIABILITY.md), after which the controller ramps from rest again. Its
+    # answers are the tracking_errors received between the run's start and its end (a run
+    # that ramps from the measured velocity, zero, starts with a zero command + error).
+    edges = np.flatnonzero(np.diff(np.r_[0, moving.astype(int), 0]))
+    runs = [(int(lo), int(hi)) for lo, hi in zip(edges[::2], edges[1::2]) if hi - lo >= MIN_RUN]
+    assert runs, f'no run of {MIN_RUN} non-zero commands after the restart'
+    lo, hi = runs[0]
+    m = min(m, hi - lo)
+    t_run0 = cmd_log[lo - 1] if lo > 0 else t_first  # the zero command before the run
+    t_run1 = cmd_log[hi] if hi < len(cmd) else t_end
+    in_run = (b.err_log > t_run0 - 0.02) & (b.err_log < t_run1)
+    stamps = b.err_t[in_run][:m]
+    t_run_end = float(b.err_t[in_run].max())
+    assert len(stamps) == m, (len(stamps), m)
     i_js0 = int(np.searchsorted(b.js_t, stamps[0]))
     assert np.all(b.js_qd[i_js0] == 0.0), 'the arm still moved at the first answer'
+    nonzero = np.arange(lo, hi)
     answers = cmd[nonzero[:m]]
     answers_after_zero = np.vstack([np.zeros((1, 6)), cmd[nonzero[:m - 1]]])
     config = ControllerConfig.create(KP, KO, 'report')
@@ -357,28 +394,51 @@ def restart_of(faults: Faults, m: int = 300) -> Restart:
         no_ff.append(pose_control_law(b.js_q[i_js], p_des[0], R_des[0], np.zeros(3),
                                       np.zeros(3), config).q_dot)
     r = Restart(t_first, answers, stamps, np.array(ff), np.array(no_ff),
-                float(stamps[0] - b.js_t[i_js0 - 1]), ep0, eo0, qd_bound, cmd, cmd_log)
-    if not np.all(np.any(classify(r)[:3], axis=0)):
-        r = dataclasses.replace(r, answers=answers_after_zero, dt0=0.0)
-    return r
+                float(stamps[0] - b.js_t[i_js0 - 1]), ep0, eo0, qd_bound, cmd, cmd_log,
+                t_run_end, len(runs))
+    r_zero = dataclasses.replace(r, answers=answers_after_zero, dt0=0.0)
+    tail = slice(2 * m // 3, m)  # after the ramp (it takes ~30-60 answers)
+
+    def residual(x: Restart) -> float:
+        return float(np.median(np.abs(x.answers[tail] - x.expected_ff[tail]).max(axis=1)))
+
+    res, res_zero = residual(r), residual(r_zero)
+    print(f'\n[faults] restart pairing: median |answer - eq 52| after the ramp {res:.2e} rad/s '
+          f'(i-th error = i-th non-zero command), {res_zero:.2e} (= the (i-1)-th): '
+          f'{"the second" if res_zero < res else "the first"}')
+    return r_zero if res_zero < res else r
 
 
 def classify(r: Restart) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per answer: (is eq 52 with twist, is eq 52 without, is a ramp step, step, its bound).
 
-    A ramp step is a change of exactly the acceleration bound ``a * min(dt, 10 ms)`` (dt from
-    the stamps of the answered joint states); eq 52 is matched within 5 % + 2e-3 rad/s (the
-    desired pose between planner samples is interpolated here).
+    A ramp step (not eq 52 yet) changes the previous answer towards eq 52 (with or without
+    the twist: the direction within 2 degrees) by at most the acceleration bound
+    ``a * min(dt, 10 ms)``, dt
+    from the stamps of the answered joint states (the controller also counts dt as at most
+    the time between its sends, so a step may be shorter, never longer); eq 52 is matched
+    within 5 % + 2e-3 rad/s (the desired pose between planner samples is interpolated here).
     """
     tol_ff = 0.05 * np.abs(r.expected_ff) + 2e-3
     tol_no = 0.05 * np.abs(r.expected_no_ff) + 2e-3
     is_ff = np.all(np.abs(r.answers - r.expected_ff) <= tol_ff, axis=1)
     is_no_ff = np.all(np.abs(r.answers - r.expected_no_ff) <= tol_no, axis=1)
     # The first answer ramps from the zero commands before it (dt0 = 0: it is that zero).
-    step = np.abs(np.diff(np.vstack([np.zeros((1, 6)), r.answers]), axis=0)).max(axis=1)
+    previous = np.vstack([np.zeros((1, 6)), r.answers[:-1]])
+    delta = r.answers - previous
+    step = np.abs(delta).max(axis=1)
     dt = np.minimum(np.r_[r.dt0, np.diff(r.stamps)], RAMP_MAX_DT)
     bound = ACCELERATION * dt
-    is_ramp = np.isclose(step, bound, rtol=1e-6, atol=1e-12)
+    towards = np.zeros(len(step), dtype=bool)
+    for wanted in (r.expected_ff, r.expected_no_ff):
+        aim = wanted - previous
+        cos = np.einsum('ij,ij->i', delta, aim) / np.maximum(
+            np.linalg.norm(delta, axis=1) * np.linalg.norm(aim, axis=1), 1e-300)
+        towards |= cos >= np.cos(np.radians(2.0))
+    # (An answer that already matches eq 52 counts as eq 52: the last ramp step is the last
+    # one that does not.)
+    is_ramp = ((step <= bound * (1 + 1e-6) + 1e-12) & (towards | (step == 0.0))
+               & ~is_ff & ~is_no_ff)
     return is_ff, is_no_ff, is_ramp, step, bound
 
 
@@ -412,7 +472,8 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
           f'{bound[np.argmax(step)]:.4f})')
     print(f'[faults] FK tracking error after restart: start {ep[0] * 1e3:.2f} mm, max '
           f'{ep.max() * 1e3:.2f} mm, final {ep[-1]:.2e} m / {eo[-1]:.2e} rad after '
-          f'{t[-1] - t[0]:.1f} s; below 1e-4 m for good after {t_conv:.1f} s')
+          f'{t[-1] - t[0]:.1f} s; below 1e-4 m for good after {t_conv:.1f} s; analysed run '
+          f'{r.t_run_end - r.t_answer:.1f} s long (runs of >= {MIN_RUN} commands: {r.runs})')
     assert np.all(np.isfinite(r.cmd))
     # Every answer is eq 52 on the accumulated error (with the feed-forward twist, or without
     # it until the twist stream is matched) or a step of the acceleration ramp towards it;
@@ -426,7 +487,10 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     assert t_ramp <= 4.0 * need + 0.2, f'ramp {t_ramp:.3f} s for a {need:.3f} s change'
     assert np.max(np.linalg.norm(r.cmd, axis=1)) <= r.qd_bound * 1.05
     assert np.all(peak <= VMAX)  # never saturated
-    assert np.all(ep <= envelope), 'the error did not decay like exp(-Kp t)'
+    # (Until a stop: a pause of joint_states makes the watchdog stop the arm, and the error
+    # grows meanwhile; it converges after that all the same.)
+    within = t <= r.t_run_end
+    assert np.all(ep[within] <= envelope[within]), 'the error did not decay like exp(-Kp t)'
     assert ep[-1] < 1e-4 and eo[-1] < 1e-4
 
 
@@ -437,11 +501,16 @@ def test_restarted_controller_starts_without_a_velocity_step(faults: Faults) -> 
     r = restart_of(faults)
     _, _, is_ramp, step, _ = classify(r)
     wanted = float(np.abs(r.expected_ff[int(np.flatnonzero(is_ramp)[-1]) + 1]).max())
+    # The same on the arm: the sim's joint velocities from one joint state to the next.
+    run = (faults.bag.js_t >= r.t_answer) & (faults.bag.js_t <= r.t_run_end)
+    arm_step = float(np.abs(np.diff(faults.bag.js_qd[run], axis=0)).max())
     print(f'\n[faults] restarted controller: eq 52 asked {wanted:.3f} rad/s at once; largest '
           f'change from one command to the next {step.max():.4f} rad/s '
-          f'({step.max() / VMAX.min() * 100:.2f} % of the smallest limit)')
+          f'({step.max() / VMAX.min() * 100:.2f} % of the smallest limit); of the joint '
+          f'velocities of sim_node from one joint state to the next {arm_step:.4f} rad/s')
     assert wanted > 0.2  # what a step would have been
     assert step.max() <= 0.05 * VMAX.min()
+    assert arm_step <= 0.05 * VMAX.min()
 
 
 def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
@@ -456,8 +525,17 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     assert b.des_t[last] - b.tw_t[i_tw] < 0.01, 'no desired_twist near the last pose'
     v_last = b.tw[i_tw, :3]
     p_hold = p_last + v_last * DESIRED_TIMEOUT
-    status = controller_status(b, t_kill, t_back)
+    # On the controller's clock (the stamps of its reports): the recorder may lag. Holding
+    # shows within desired_timeout + one 2 Hz report + a margin, plus any pause of the loop
+    # (joint states not published, or not answered: seen after a SIGKILL, RELIABILITY.md);
+    # a pause longer than joint_state_timeout makes the watchdog report input_stale.
+    status = controller_status(b, t_kill, t_back, by_stamp=True)
     holding = [t for t, s, _ in status if s == 'holding']
+    pause = max(float(np.diff(b.js_t[(b.js_t > t_kill - 0.1) & (b.js_t < t_kill + 3.0)]).max()),
+                float(np.diff(b.err_t[(b.err_t > t_kill - 0.1) & (b.err_t < t_kill + 3.0)]).max()))
+    allowed = {'holding', 'ok', 'damped', 'saturated', 'acceleration_limited'}
+    if pause > JS_TIMEOUT - 10.0 / RATE_HZ - SCHEDULING_MARGIN:  # the watchdog counts on
+        allowed.add('input_stale')                              # reception, not stamps
     # The arm comes to rest before the planner restarts.
     window = (b.js_log > t_kill) & (b.js_log < t_back)
     qd = np.abs(b.js_qd[window]).max(axis=1)
@@ -475,15 +553,16 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     jump = float(np.linalg.norm(b.des_p[first2]
                                 - forward_kinematics(b.js_q[i_js], 'report')[:3, 3]))
     print(f'\n[faults] planner SIGKILL: controller status holding at +'
-          f'{holding[0] - t_kill if holding else float("nan"):.2f} s; |v_last| '
+          f'{holding[0] - t_kill if holding else float("nan"):.2f} s (its clock; longest pause '
+          f'of joint states or answers {pause:.3f} s); |v_last| '
           f'{np.linalg.norm(v_last):.4f} m/s; arm at rest (all |q_dot| < 1e-3 rad/s) '
           f'{t_rest - t_kill:.2f} s after the kill; final pose {d_last * 1e3:.2f} mm from the '
           f'last desired pose (bound {(np.linalg.norm(v_last) * DESIRED_TIMEOUT + 1e-3) * 1e3:.2f}'
           f' mm), {d_hold * 1e3:.3f} mm from it carried {DESIRED_TIMEOUT} s along its twist')
     print(f'[faults] restarted planner: first desired pose {jump * 1e3:.3f} mm from the arm')
     assert holding, f'no holding status after the planner died: {status}'
-    assert holding[0] - t_kill < 2.0
-    assert all(s in ('holding', 'ok', 'damped', 'saturated') for _, s, _ in status), status
+    assert holding[0] - t_kill < DESIRED_TIMEOUT + 0.5 + pause + 0.5
+    assert all(s in allowed for _, s, _ in status), status
     assert t_rest - t_kill < 6.0
     assert d_last <= np.linalg.norm(v_last) * DESIRED_TIMEOUT + 1e-3
     assert d_hold <= 1e-3, 'the arm did not settle at the carried pose'

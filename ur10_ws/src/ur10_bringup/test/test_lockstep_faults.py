@@ -158,7 +158,7 @@ def _ns(t: np.ndarray) -> np.ndarray:
 
 def sim_diagnostics(b: Bag, key: str) -> list[tuple[float, float]]:
     """(log time, value) of one value of sim_node's /diagnostics."""
-    return [(t, float(v[key])) for t, name, _, v in b.diag
+    return [(t, float(v[key])) for t, name, _, v, _ in b.diag
             if name.startswith('sim_node') and key in v]
 
 

@@ -285,6 +285,37 @@ def test_late_joint_states_never_allow_a_bigger_step(gap: float, expected: float
     np.testing.assert_allclose(out, np.full(6, expected), rtol=1e-12, atol=1e-15)
 
 
+def test_a_burst_of_late_answers_is_limited_by_the_time_between_sends() -> None:
+    # A controller that catches up answers joint states stamped 2 ms apart within 0.1 ms:
+    # the arm follows the newest command, so the ramp must follow the send times.
+    a, stamp_dt, send_dt = 10.0, 0.002, 0.0001
+    c = PoseController(RAMPED, desired_timeout=10.0)
+    T = far_pose()
+    c.set_desired(0.0, T, TWIST)
+    previous = c.update(0.0, Q, stamp=0.0).q_dot  # the first: from rest
+    for k in range(1, 11):  # the burst, 50 ms after the first answer
+        out = c.update(0.05 + k * send_dt, Q, stamp=k * stamp_dt)
+        expected = a * (stamp_dt if k == 1 else send_dt)
+        assert np.abs(out.q_dot - previous).max() == pytest.approx(expected, rel=1e-9)
+        previous = out.q_dot
+    # 2 ms + 9 x 0.1 ms of ramp, not 10 x 2 ms
+    assert np.abs(previous).max() == pytest.approx(a * (stamp_dt + 9 * send_dt), rel=1e-9)
+    # Caught up: sends 2 ms apart again, steps of a * 2 ms.
+    for k in range(11, 14):
+        out = c.update(0.05 + 10 * send_dt + (k - 10) * stamp_dt, Q, stamp=k * stamp_dt)
+        assert np.abs(out.q_dot - previous).max() == pytest.approx(a * stamp_dt, rel=1e-9)
+        previous = out.q_dot
+    # Without send times (stamp = t) the stamps alone count, as before.
+    lim = AccelerationLimiter(np.full(6, a))
+    lim.limit(np.zeros(6), 0.0)
+    out, _ = lim.limit(np.ones(6), stamp_dt)
+    np.testing.assert_allclose(out, np.full(6, a * stamp_dt), rtol=1e-12)
+    out, _ = lim.limit(np.ones(6), 2 * stamp_dt, t_sent=5.0)  # no previous send time: stamps
+    np.testing.assert_allclose(out, np.full(6, 2 * a * stamp_dt), rtol=1e-12)
+    out, _ = lim.limit(np.ones(6), 3 * stamp_dt, t_sent=5.0)  # sent at the same instant
+    np.testing.assert_allclose(out, np.full(6, 2 * a * stamp_dt), rtol=1e-12)
+
+
 def test_per_joint_limits_and_unlimited_joints() -> None:
     lim = AccelerationLimiter([1.0, 2.0, 4.0, np.inf, np.inf, np.inf])
     lim.limit(np.zeros(6), 0.0)

@@ -293,7 +293,12 @@ class AccelerationLimiter:
     bound; a result between two commands that are within the speed limits stays within them.
     ``dt`` is the time since the previous command, counted as at most
     ``max(RAMP_MAX_DT, 1.5 T)``, T the shortest interval between commands seen so far (the
-    command period), so that a late joint state never allows a bigger step. The first
+    command period), so that a late joint state never allows a bigger step; and, when the
+    caller gives the times the commands are sent (``t_sent``, its own clock), as at most the
+    time since the previous one was sent: joint states answered late and in a burst (a
+    controller catching up) then change the command by what that short time allows, not by
+    what their stamps span, and the arm, which follows the newest command, never sees the
+    ramp's steps bunched into one. The first
     command, and the first after a gap of ``max(RAMP_RESTART_GAP, 3 T)`` or more or after
     time went backwards, continues from the measured joint velocity (zero if none is given)
     without any change at that instant: the ramp starts from what the arm is doing.
@@ -317,21 +322,28 @@ class AccelerationLimiter:
                                 else np.asarray(velocity_limits, dtype=np.float64))
         self._previous: NDArray[np.float64] | None = None
         self._t_previous = -math.inf
+        self._t_sent_previous = -math.inf
         self._period = math.inf  # shortest interval between two commands seen, s
 
     def reset(self) -> None:
         """Forget the previous command: the next one starts a new ramp."""
         self._previous = None
         self._t_previous = -math.inf
+        self._t_sent_previous = -math.inf
 
-    def stopped(self, t: float) -> None:
-        """Record that a zero command (a stop, not limited) was sent at time ``t`` (s)."""
+    def stopped(self, t: float, t_sent: float | None = None) -> None:
+        """Record that a zero command (a stop, not limited) was sent for the time ``t`` (s).
+
+        ``t_sent``: s, when it was sent, on the sender's clock (None: unknown).
+        """
         self._previous = np.zeros(6)
         self._t_previous = float(t)
+        self._t_sent_previous = -math.inf if t_sent is None else float(t_sent)
 
     def limit(self, q_dot: NDArray[np.float64], t: float,
-              q_dot_measured: ArrayLike | None = None) -> tuple[NDArray[np.float64], bool]:
-        """Limit the command ``q_dot`` sent at time ``t``.
+              q_dot_measured: ArrayLike | None = None,
+              t_sent: float | None = None) -> tuple[NDArray[np.float64], bool]:
+        """Limit the command ``q_dot`` for the time ``t`` (sent at ``t_sent``).
 
         Args:
             q_dot: (6,) wanted joint velocities, rad/s (finite: see
@@ -339,6 +351,8 @@ class AccelerationLimiter:
             t: s, the time this command is for (the joint state's stamp).
             q_dot_measured: (6,) measured joint velocities, rad/s, used where a ramp starts;
                 ignored unless 6 finite values.
+            t_sent: s, when the command is sent, on the sender's clock (None: not known; the
+                stamps alone then set dt). dt is at most the time since the previous send.
 
         Returns:
             ``(q_dot_limited, changed)``: the command to send, rad/s, (6,), and whether the
@@ -360,6 +374,8 @@ class AccelerationLimiter:
         else:
             base = self._previous
             dt = min(dt, max(RAMP_MAX_DT, 1.5 * period))
+            if t_sent is not None and math.isfinite(self._t_sent_previous):
+                dt = min(dt, max(0.0, t_sent - self._t_sent_previous))
         delta = q_dot - base
         out = np.array(q_dot, dtype=np.float64)
         changed = False
@@ -378,11 +394,13 @@ class AccelerationLimiter:
                 out = base + delta / peak if math.isfinite(peak) else base.copy()
         self._previous = out
         self._t_previous = float(t)
+        self._t_sent_previous = -math.inf if t_sent is None else float(t_sent)
         return out, changed
 
 
 def limit_acceleration(out: ControlOutput, limiter: AccelerationLimiter, t: float,
-                       q_dot_measured: ArrayLike | None = None) -> ControlOutput:
+                       q_dot_measured: ArrayLike | None = None,
+                       t_sent: float | None = None) -> ControlOutput:
     """Pass the command of one cycle through an acceleration limiter.
 
     Args:
@@ -390,6 +408,8 @@ def limit_acceleration(out: ControlOutput, limiter: AccelerationLimiter, t: floa
         limiter: the limiter, holding the previous command.
         t: s, the time the command is for (the joint state's stamp).
         q_dot_measured: (6,) measured joint velocities, rad/s (where a ramp starts).
+        t_sent: s, when the command is sent (sender's clock), see
+            :meth:`AccelerationLimiter.limit`; None: stamps only.
 
     Returns:
         ``out`` with the limited q_dot. The status becomes ACCELERATION_LIMITED when the
@@ -399,10 +419,10 @@ def limit_acceleration(out: ControlOutput, limiter: AccelerationLimiter, t: floa
         zero velocity, status INPUT_INVALID.
     """
     if not np.all(np.isfinite(out.q_dot)):
-        limiter.stopped(t)
+        limiter.stopped(t, t_sent)
         return dataclasses.replace(out, q_dot=np.zeros(6), status=CycleStatus.INPUT_INVALID,
                                    message='the law gave a non-finite command: stopped')
-    q_dot, changed = limiter.limit(out.q_dot, t, q_dot_measured)
+    q_dot, changed = limiter.limit(out.q_dot, t, q_dot_measured, t_sent)
     if not changed:
         return out
     status = CycleStatus.ACCELERATION_LIMITED if out.status is CycleStatus.OK else out.status
@@ -513,23 +533,27 @@ class PoseController:
                 in [-desired_timeout, desired_timeout] (a sample newer than the measurement
                 is carried back). This removes the up-to-one-period offset between the
                 planner's and the sim's timers (0.66 mm at 0.33 m/s and 500 Hz) without
-                changing eq 52.
+                changing eq 52. The acceleration limit then counts dt on the stamps, and
+                at most as the time ``t`` since the previous update (answers to late joint
+                states that come in a burst are limited by the short time between them).
         """
         t_cmd = t if stamp is None else stamp
+        t_sent = None if stamp is None else t
         out = self._law(t, q, stamp)
         if out.T_base_tool is None:  # a stop: sent at once, the next motion ramps from zero
-            self._limiter.stopped(t_cmd)
+            self._limiter.stopped(t_cmd, t_sent)
             return out
         if not self.config.enforce_velocity_limits:
             return out
-        return limit_acceleration(out, self._limiter, t_cmd, q_dot_measured)
+        return limit_acceleration(out, self._limiter, t_cmd, q_dot_measured, t_sent)
 
-    def stopped(self, t: float) -> None:
-        """Record a zero command sent at ``t`` (s) outside :meth:`update` (a watchdog).
+    def stopped(self, t: float, t_sent: float | None = None) -> None:
+        """Record a zero command sent outside :meth:`update` (a watchdog) for the time ``t``.
 
-        The next motion then ramps up from zero.
+        ``t``: s, on the stamps' clock; ``t_sent``: s, when it was sent, on the clock of
+        :meth:`update`'s ``t`` (None: unknown). The next motion then ramps up from zero.
         """
-        self._limiter.stopped(t)
+        self._limiter.stopped(t, t_sent)
 
     def _law(self, t: float, q: ArrayLike, stamp: float | None) -> ControlOutput:
         """Eq 52 with the input handling of :meth:`update`, before the acceleration limit."""

@@ -26,8 +26,9 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     kp (double or double[3] or double[9], 0.5): position gain Kp, 1/s, >= 0.
     ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
     max_joint_acceleration (double or double[6], 10.0 rad/s^2, > 0; .inf: none): the command
-        changes by at most this times the time since the previous command (counted as at
-        most max(10 ms, 1.5 command periods)), scaled uniformly; a ramp starts from the
+        changes by at most this times the time since the previous command (on the joint
+        states' stamps, counted as at most max(10 ms, 1.5 command periods), and as at most
+        the time since the previous command was sent), scaled uniformly; a ramp starts from the
         measured joint velocity of joint_states at start and after max(0.1 s, 3 periods)
         without a command, and from zero after a zero-velocity stop. Status
         acceleration_limited while it acts.
@@ -49,6 +50,14 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
         on ``lockstep_answer`` (std_msgs/Header, the joint state's stamp) right after its
         command.
     lockstep_wait (double, 0.5 s): see lockstep; keep it below sim_node's lockstep_timeout.
+    wait_for_subscribers (int, 0): answer every joint state with zero velocity (status
+        no_desired, 'waiting for subscribers') until forward_velocity_controller/commands has
+        this many matched subscriptions and tcp_pose and tracking_error have this many minus
+        one (N counts the arm or sim_node, which reads commands only, and the recorders);
+        checked until it is met once. With 2 (sim_node + a recorder), a (re)started
+        controller moves nothing that the recorder does not see from its first command:
+        DDS discovery of a new process can take seconds, and one peer may hear it long
+        before another.
 """
 
 from __future__ import annotations
@@ -144,6 +153,11 @@ class ControllerNode(Node):
                                       'lockstep: wall seconds a joint state waits for its '
                                       'desired sample (the planner may have exited)', 1e-3,
                                       60.0)
+        self._wait_for_subscribers = declare(
+            self, 'wait_for_subscribers', 0,
+            'zero velocity until commands has this many subscribers and tcp_pose and '
+            'tracking_error this many minus one (0: do not wait)', 0, 100)
+        self._outputs_ready = self._wait_for_subscribers == 0
         try:
             config = ControllerConfig.create(
                 gains['kp'], gains['ko'], model, sigma, damping, vscale,
@@ -293,16 +307,19 @@ class ControllerNode(Node):
         try:
             q, q_dot = joint_state_to_arrays(msg, self._joint_names)
             age = self._now() - stamp
-            if self._max_js_age > 0.0 and age > self._max_js_age:
+            if not self._outputs_ready and not self._subscribers_ready():
+                out = zero_output(CycleStatus.NO_DESIRED, self._waiting_message())
+                self._controller.stopped(stamp, now)
+            elif self._max_js_age > 0.0 and age > self._max_js_age:
                 out = zero_output(CycleStatus.INPUT_STALE,
                                   f'joint_states stamp is {age:.3f} s old '
                                   f'(max_joint_state_age {self._max_js_age} s)')
-                self._controller.stopped(stamp)
+                self._controller.stopped(stamp, now)
             else:
                 out = self._controller.update(now, q, stamp, q_dot)
         except KinematicsError as err:
             out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
-            self._controller.stopped(stamp)
+            self._controller.stopped(stamp, now)
         self._publish_command(out)
         if self._lockstep:
             answer = Header()
@@ -318,6 +335,26 @@ class ControllerNode(Node):
             lin.x, lin.y, lin.z = out.ep.tolist()
             ang.x, ang.y, ang.z = out.eo.tolist()
             self._err_pub.publish(err_msg)
+
+    def _subscriber_counts(self) -> tuple[int, int, int]:
+        return (self._cmd_pub.get_subscription_count(), self._tcp_pub.get_subscription_count(),
+                self._err_pub.get_subscription_count())
+
+    def _subscribers_ready(self) -> bool:
+        """True (and latched) once the outputs have wait_for_subscribers subscribers."""
+        need = self._wait_for_subscribers
+        n_cmd, n_tcp, n_err = self._subscriber_counts()
+        if n_cmd >= need and min(n_tcp, n_err) >= need - 1:
+            self._outputs_ready = True
+            self.get_logger().info(f'{n_cmd} subscribers of commands, {n_tcp} of tcp_pose, '
+                                   f'{n_err} of tracking_error: controlling')
+        return self._outputs_ready
+
+    def _waiting_message(self) -> str:
+        need = self._wait_for_subscribers
+        n_cmd, n_tcp, n_err = self._subscriber_counts()
+        return (f'waiting for subscribers (wait_for_subscribers {need}): commands {n_cmd}/'
+                f'{need}, tcp_pose {n_tcp}/{need - 1}, tracking_error {n_err}/{need - 1}')
 
     def _publish_command(self, out: ControlOutput) -> None:
         self._cmd.data = out.q_dot.tolist()
@@ -342,8 +379,9 @@ class ControllerNode(Node):
         self._watchdog_fired = True
         out = zero_output(CycleStatus.INPUT_STALE,
                           f'no joint_states for {self._js_timeout} s')
-        # On the joint states' time base (their stamps), which the ramp counts in.
-        self._controller.stopped(self._prev_js_stamp)
+        # On the joint states' time base (their stamps), which the ramp counts in; the send
+        # time on our clock (in lockstep, the clock is /clock and sends are counted on stamps).
+        self._controller.stopped(self._prev_js_stamp, None if self._lockstep else self._now())
         self._publish_command(out)
         self._cycles -= 1  # a watchdog command answers no joint state
 
