@@ -10,5 +10,5 @@ controller_node:
     velocity_scale: 1.0      # fraction of the joint speed limits the command may use
     desired_timeout: 0.1     # s: older desired input -> hold the last desired pose
     joint_state_timeout: 0.1 # s: no joint_states this long -> zero command (watchdog)
-    max_joint_state_age: 0.0 # s: refuse older joint_states stamps (0: off)
+    max_joint_state_age: 0.5 # s: refuse older joint_states stamps (0: off; unsynchronized clocks)
     frame_id: base           # frame of tcp_pose and tracking_error (DH base = UR's base)

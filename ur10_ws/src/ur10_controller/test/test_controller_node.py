@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from rcl_interfaces.msg import Log
 import rclpy
+import rclpy.duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -345,6 +346,31 @@ def test_nan_positions_give_zero(harness: Harness) -> None:
     for c in cmds:
         assert np.all(np.isfinite(c))
         np.testing.assert_array_equal(c, np.zeros(6))
+
+
+def test_old_joint_states_are_refused(harness: Harness) -> None:
+    # max_joint_state_age (0.5 s by default): a joint state stamped 1 s ago gives zero velocity
+    # and the reason; a fresh one right after it is answered with eq 52 again.
+    T_des = desired_1cm()
+    harness.set_desired(T_des)
+    ref, _, _ = eq52_reference(Q, T_des)
+    time.sleep(1.1)  # the node throttles its warnings to one a second
+    peer = harness.peer
+    peer.clear()
+    old = peer.joint_state()
+    old.header.stamp = (peer.get_clock().now() - rclpy.duration.Duration(seconds=1.0)).to_msg()
+    peer.js_pub.publish(old)
+    assert wait_for(lambda: len(peer.cmds) >= 1, 5.0)
+    with peer.lock:
+        refused, n_err = peer.cmds[0], len(peer.err)
+    np.testing.assert_array_equal(refused, np.zeros(6))
+    assert n_err == 0, 'a tracking_error for a refused joint state'
+    assert wait_for(lambda: any('max_joint_state_age 0.5 s' in m.msg and 'old' in m.msg
+                                for m in list(peer.logs)), 5.0), [m.msg for m in peer.logs]
+    cmds = harness.burst(peer.joint_state(), n=5)
+    assert len(cmds) == 5
+    for c in cmds:
+        np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize('bad', ['nan_position', 'zero_quaternion', 'nan_quaternion'])

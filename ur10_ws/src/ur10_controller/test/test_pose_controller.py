@@ -316,6 +316,34 @@ def test_a_burst_of_late_answers_is_limited_by_the_time_between_sends() -> None:
     np.testing.assert_allclose(out, np.full(6, 2 * a * stamp_dt), rtol=1e-12)
 
 
+def test_a_single_long_interval_is_no_command_period() -> None:
+    # Seen on a restarted controller under load: its first command, then a 0.7 s stall.
+    # Taken for the period of a slow command rate, that interval allowed a step of
+    # a x 0.7 s = 7 rad/s (eq 52 jumped to 0.52 rad/s at once). It is a gap: the ramp
+    # restarts from the measured velocity.
+    a = 10.0
+    lim = AccelerationLimiter(np.full(6, a))
+    lim.limit(np.zeros(6), 0.0)
+    out, changed = lim.limit(np.full(6, 0.5), 0.7, q_dot_measured=np.zeros(6))
+    assert changed
+    np.testing.assert_array_equal(out, np.zeros(6))
+    out, _ = lim.limit(np.full(6, 0.5), 0.702, q_dot_measured=np.zeros(6))
+    np.testing.assert_allclose(out, np.full(6, a * 0.002), rtol=1e-9)
+    # Zero stops count as commands: stops every 2 ms make the period 2 ms.
+    lim = AccelerationLimiter(np.full(6, a))
+    for k in range(5):
+        lim.stopped(0.002 * k)
+    out, _ = lim.limit(np.full(6, 0.5), 0.3, q_dot_measured=np.zeros(6))
+    np.testing.assert_array_equal(out, np.zeros(6))  # 0.3 s after a stop: a restart
+    # A slow rate confirmed by two intervals is a period (5 Hz: steps of a x 0.2 s).
+    lim = AccelerationLimiter(np.full(6, a))
+    lim.limit(np.zeros(6), 0.0)
+    lim.limit(np.zeros(6), 0.2, q_dot_measured=np.zeros(6))
+    lim.limit(np.zeros(6), 0.4, q_dot_measured=np.zeros(6))
+    out, _ = lim.limit(np.full(6, 5.0), 0.6, q_dot_measured=np.zeros(6))
+    np.testing.assert_allclose(out, np.full(6, a * 0.2), rtol=1e-9)
+
+
 def test_per_joint_limits_and_unlimited_joints() -> None:
     lim = AccelerationLimiter([1.0, 2.0, 4.0, np.inf, np.inf, np.inf])
     lim.limit(np.zeros(6), 0.0)

@@ -292,8 +292,9 @@ class AccelerationLimiter:
     The change is scaled down uniformly (its direction kept) when a joint would exceed its
     bound; a result between two commands that are within the speed limits stays within them.
     ``dt`` is the time since the previous command, counted as at most
-    ``max(RAMP_MAX_DT, 1.5 T)``, T the shortest interval between commands seen so far (the
-    command period), so that a late joint state never allows a bigger step; and, when the
+    ``max(RAMP_MAX_DT, 1.5 T)``, T the command period (the shortest interval between
+    commands, zero stops included, that the interval before it confirms), so that a late
+    joint state never allows a bigger step; and, when the
     caller gives the times the commands are sent (``t_sent``, its own clock), as at most the
     time since the previous one was sent: joint states answered late and in a burst (a
     controller catching up) then change the command by what that short time allows, not by
@@ -323,7 +324,8 @@ class AccelerationLimiter:
         self._previous: NDArray[np.float64] | None = None
         self._t_previous = -math.inf
         self._t_sent_previous = -math.inf
-        self._period = math.inf  # shortest interval between two commands seen, s
+        self._period = math.inf  # the command period, s (see _count_interval)
+        self._last_interval = math.inf
 
     def reset(self) -> None:
         """Forget the previous command: the next one starts a new ramp."""
@@ -336,9 +338,24 @@ class AccelerationLimiter:
 
         ``t_sent``: s, when it was sent, on the sender's clock (None: unknown).
         """
+        self._count_interval(float(t) - self._t_previous)
         self._previous = np.zeros(6)
         self._t_previous = float(t)
         self._t_sent_previous = -math.inf if t_sent is None else float(t_sent)
+
+    def _count_interval(self, interval: float) -> None:
+        """Update the command period with the interval (s) since the previous command.
+
+        The period is the shortest interval confirmed by the one before it (the two within a
+        factor 1.5): a single long gap, e.g. the first interval after a stall, is never taken
+        for the period of a slow command rate (it would allow a step of a times the gap).
+        """
+        if not 0.0 < interval < math.inf:
+            return
+        last = self._last_interval
+        if math.isfinite(last) and max(interval, last) <= 1.5 * min(interval, last):
+            self._period = min(self._period, max(interval, last))
+        self._last_interval = interval
 
     def limit(self, q_dot: NDArray[np.float64], t: float,
               q_dot_measured: ArrayLike | None = None,
@@ -359,8 +376,7 @@ class AccelerationLimiter:
             limit changed it.
         """
         dt = t - self._t_previous
-        if 0.0 < dt < math.inf:
-            self._period = min(self._period, dt)
+        self._count_interval(dt)
         period = self._period if math.isfinite(self._period) else 0.0
         if self._previous is None or not 0.0 <= dt < max(RAMP_RESTART_GAP, 3.0 * period):
             base = np.zeros(6)

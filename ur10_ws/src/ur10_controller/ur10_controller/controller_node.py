@@ -27,8 +27,9 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
     max_joint_acceleration (double or double[6], 10.0 rad/s^2, > 0; .inf: none): the command
         changes by at most this times the time since the previous command (on the joint
-        states' stamps, counted as at most max(10 ms, 1.5 command periods), and as at most
-        the time since the previous command was sent), scaled uniformly; a ramp starts from the
+        states' stamps, counted as at most max(10 ms, 1.5 command periods; the period is an
+        interval confirmed by the one before it), and as at most the time since the previous
+        command was sent), scaled uniformly; a ramp starts from the
         measured joint velocity of joint_states at start and after max(0.1 s, 3 periods)
         without a command, and from zero after a zero-velocity stop. Status
         acceleration_limited while it acts.
@@ -37,8 +38,11 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     velocity_scale (double, 1.0, (0, 1]): fraction of the joint speed limits allowed.
     desired_timeout (double, 0.1 s, (0, 10]): desired input older than this is stale.
     joint_state_timeout (double, 0.1 s, (0, 10]): watchdog period without joint states.
-    max_joint_state_age (double, 0.0 s, [0, 10]): refuse joint states whose stamp is older
-        than this on our clock (0 disables: clocks of two machines may differ).
+    max_joint_state_age (double, 0.5 s, [0, 10]): refuse joint states whose stamp is older
+        than this on our clock (zero velocity, status input_stale): a (re)started controller
+        can be handed a burst of seconds-old ones that DDS resends from the writer's history.
+        0 disables it; do that if the joint states come from a machine whose clock is not
+        synchronized with this one's.
     frame_id (string, 'base'): frame of tcp_pose and tracking_error (the DH base frame, UR's
         ``base``).
     lockstep (bool, false): deterministic mode, with use_sim_time and sim_node's lockstep:
@@ -140,7 +144,7 @@ class ControllerNode(Node):
         js_timeout = declare(self, 'joint_state_timeout', 0.1,
                              'watchdog: zero command after this long without joint states, s',
                              1e-3, 10.0)
-        self._max_js_age = declare(self, 'max_joint_state_age', 0.0,
+        self._max_js_age = declare(self, 'max_joint_state_age', 0.5,
                                    'refuse joint states older than this, s (0: off)', 0.0,
                                    10.0)
         self._frame_id = declare(self, 'frame_id', 'base',
