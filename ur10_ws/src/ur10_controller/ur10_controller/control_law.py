@@ -292,9 +292,10 @@ class AccelerationLimiter:
     The change is scaled down uniformly (its direction kept) when a joint would exceed its
     bound; a result between two commands that are within the speed limits stays within them.
     ``dt`` is the time since the previous command, counted as at most
-    ``max(RAMP_MAX_DT, 1.5 T)``, T the command period (the shortest interval between
-    commands, zero stops included, that the interval before it confirms), so that a late
-    joint state never allows a bigger step; and, when the
+    ``max(RAMP_MAX_DT, 1.5 T)``, T the command period (over pairs of consecutive intervals
+    between commands, zero stops included, that agree within a factor 1.5: the smallest
+    larger one of a pair), so that a late joint state never allows a bigger step; and, when
+    the
     caller gives the times the commands are sent (``t_sent``, its own clock), as at most the
     time since the previous one was sent: joint states answered late and in a burst (a
     controller catching up) then change the command by what that short time allows, not by
@@ -346,9 +347,10 @@ class AccelerationLimiter:
     def _count_interval(self, interval: float) -> None:
         """Update the command period with the interval (s) since the previous command.
 
-        The period is the shortest interval confirmed by the one before it (the two within a
-        factor 1.5): a single long gap, e.g. the first interval after a stall, is never taken
-        for the period of a slow command rate (it would allow a step of a times the gap).
+        The period is, over pairs of consecutive intervals within a factor 1.5 of each other,
+        the smallest larger one of a pair: a single long gap, e.g. the first interval after a
+        stall, is never taken for the period of a slow command rate (it would allow a step of
+        a times 1.5 gaps).
         """
         if not 0.0 < interval < math.inf:
             return
@@ -534,7 +536,8 @@ class PoseController:
         self._twist_des = np.array(as_finite_array(twist_des, 'desired twist', shape=(6,)))
 
     def update(self, t: float, q: ArrayLike, stamp: float | None = None,
-               q_dot_measured: ArrayLike | None = None) -> ControlOutput:
+               q_dot_measured: ArrayLike | None = None,
+               t_sent: float | None = None) -> ControlOutput:
         """Return the command for the joint positions ``q`` (rad) measured at time ``t`` (s).
 
         Args:
@@ -550,11 +553,15 @@ class PoseController:
                 is carried back). This removes the up-to-one-period offset between the
                 planner's and the sim's timers (0.66 mm at 0.33 m/s and 500 Hz) without
                 changing eq 52. The acceleration limit then counts dt on the stamps, and
-                at most as the time ``t`` since the previous update (answers to late joint
-                states that come in a burst are limited by the short time between them).
+                at most as the time since the previous update was sent (answers to late
+                joint states that come in a burst are limited by the short time between them).
+            t_sent: s, when this command is sent, on a clock of the caller's (a monotonic
+                wall clock; None: ``t`` when a stamp is given). See
+                :meth:`AccelerationLimiter.limit`.
         """
         t_cmd = t if stamp is None else stamp
-        t_sent = None if stamp is None else t
+        if t_sent is None and stamp is not None:
+            t_sent = t
         out = self._law(t, q, stamp)
         if out.T_base_tool is None:  # a stop: sent at once, the next motion ramps from zero
             self._limiter.stopped(t_cmd, t_sent)
@@ -567,7 +574,7 @@ class PoseController:
         """Record a zero command sent outside :meth:`update` (a watchdog) for the time ``t``.
 
         ``t``: s, on the stamps' clock; ``t_sent``: s, when it was sent, on the clock of
-        :meth:`update`'s ``t`` (None: unknown). The next motion then ramps up from zero.
+        :meth:`update`'s send times (None: unknown). The next motion then ramps up from zero.
         """
         self._limiter.stopped(t, t_sent)
 

@@ -42,7 +42,8 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
         than this on our clock (zero velocity, status input_stale): a (re)started controller
         can be handed a burst of seconds-old ones that DDS resends from the writer's history.
         0 disables it; do that if the joint states come from a machine whose clock is not
-        synchronized with this one's.
+        synchronized with this one's. Not checked in lockstep (the handshake rules out late
+        joint states, and time is the stamps').
     frame_id (string, 'base'): frame of tcp_pose and tracking_error (the DH base frame, UR's
         ``base``).
     lockstep (bool, false): deterministic mode, with use_sim_time and sim_node's lockstep:
@@ -307,23 +308,26 @@ class ControllerNode(Node):
         """Compute and publish the command (and tcp_pose, tracking_error) for one joint state."""
         stamp = stamp_to_seconds(msg.header.stamp)
         now = stamp if self._lockstep else self._now()
+        # When the command goes out, on the wall's monotonic clock (the arm takes the newest
+        # command when it arrives, whatever the ROS clock says); lockstep: on the stamps.
+        sent = None if self._lockstep else time.monotonic()
         self._prev_js_stamp = stamp
         try:
             q, q_dot = joint_state_to_arrays(msg, self._joint_names)
             age = self._now() - stamp
             if not self._outputs_ready and not self._subscribers_ready():
                 out = zero_output(CycleStatus.NO_DESIRED, self._waiting_message())
-                self._controller.stopped(stamp, now)
-            elif self._max_js_age > 0.0 and age > self._max_js_age:
+                self._controller.stopped(stamp, sent)
+            elif not self._lockstep and self._max_js_age > 0.0 and age > self._max_js_age:
                 out = zero_output(CycleStatus.INPUT_STALE,
                                   f'joint_states stamp is {age:.3f} s old '
                                   f'(max_joint_state_age {self._max_js_age} s)')
-                self._controller.stopped(stamp, now)
+                self._controller.stopped(stamp, sent)
             else:
-                out = self._controller.update(now, q, stamp, q_dot)
+                out = self._controller.update(now, q, stamp, q_dot, t_sent=sent)
         except KinematicsError as err:
             out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
-            self._controller.stopped(stamp, now)
+            self._controller.stopped(stamp, sent)
         self._publish_command(out)
         if self._lockstep:
             answer = Header()
@@ -384,8 +388,9 @@ class ControllerNode(Node):
         out = zero_output(CycleStatus.INPUT_STALE,
                           f'no joint_states for {self._js_timeout} s')
         # On the joint states' time base (their stamps), which the ramp counts in; the send
-        # time on our clock (in lockstep, the clock is /clock and sends are counted on stamps).
-        self._controller.stopped(self._prev_js_stamp, None if self._lockstep else self._now())
+        # time on the monotonic clock (in lockstep sends are counted on the stamps).
+        self._controller.stopped(self._prev_js_stamp,
+                                 None if self._lockstep else time.monotonic())
         self._publish_command(out)
         self._cycles -= 1  # a watchdog command answers no joint state
 
