@@ -26,7 +26,7 @@ import time
 ROOT = Path(__file__).resolve().parents[1]
 MODULE = ROOT / 'ur10_ws' / 'src' / 'ur10_bringup' / 'test' / 'test_faults.py'
 RESULTS = ROOT / 'benchmarks' / 'results'
-SUMMARY = re.compile(r'=+ (.*(?:passed|failed|error).*) in [\d.]+s')
+SUMMARY = re.compile(r'^=*\s*(\d+ (?:passed|failed|error)[^\n]*?) in [\d.]+s', re.M)
 
 
 def main() -> int:
