@@ -295,15 +295,14 @@ class AccelerationLimiter:
     ``max(RAMP_MAX_DT, 1.5 T)``, T the command period (over pairs of consecutive intervals
     between commands, zero stops included, that agree within a factor 1.5: the smallest
     larger one of a pair), so that a late joint state never allows a bigger step; and, when
-    the
-    caller gives the times the commands are sent (``t_sent``, its own clock), as at most the
-    time since the previous one was sent: joint states answered late and in a burst (a
+    the caller gives the times the commands are sent (``t_sent``, its own clock), as at most
+    the time since the previous one was sent: joint states answered late and in a burst (a
     controller catching up) then change the command by what that short time allows, not by
     what their stamps span, and the arm, which follows the newest command, never sees the
-    ramp's steps bunched into one. The first
-    command, and the first after a gap of ``max(RAMP_RESTART_GAP, 3 T)`` or more or after
-    time went backwards, continues from the measured joint velocity (zero if none is given)
-    without any change at that instant: the ramp starts from what the arm is doing.
+    ramp's steps bunched into one. The first command, and the first after a gap of
+    ``max(RAMP_RESTART_GAP, 3 T)`` or more or after time went backwards, continues from the
+    measured joint velocity (zero if none is given) without any change at that instant: the
+    ramp starts from what the arm is doing.
     """
 
     def __init__(self, max_acceleration: ArrayLike,
