@@ -428,7 +428,9 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
           f'{ {k: v for k, v in last.items() if k.startswith("cycles_")} }')
 
     # --- tracking error: FK of the recorded states against the desired sample of their stamp
-    des_ns = np.array(sorted(bag.des))
+    # (Over the span of complete pose + twist pairs: before planner_node waited for its last
+    # samples to be acknowledged at exit, a bag once lacked the final twist.)
+    des_ns = np.array(sorted(set(bag.des) & set(bag.twist)))
     moving = (bag.js_ns >= des_ns[0]) & (bag.js_ns <= des_ns[-1])
     s_ns = bag.js_ns[moving]
     p_des, R_des, v_des, w_des = desired_at(bag, s_ns)

@@ -366,8 +366,22 @@ class PlannerNode(Node):
         if (self.cfg.exit_when_done and self.state == 'done' and self.done_at is not None
                 and self.param_goal_at is None and not self.pending
                 and (now - self.done_at).nanoseconds * 1e-9 >= self.cfg.hold_time):
+            self._wait_until_delivered()
             self.get_logger().info('exit_when_done: exiting')
             self.finished = True
+
+    def _wait_until_delivered(self, timeout_s: float = 1.0) -> None:
+        """Before exiting: wait until the desired poses and twists sent so far are delivered.
+
+        Waits at most ``timeout_s`` (s) for every reliable subscriber to acknowledge them;
+        without it the last pose / twist pair can die with the process before a recorder
+        has it (seen once: a bag with the final desired_pose but not its twist).
+        """
+        timeout = Duration(seconds=timeout_s)
+        for pub in (self.pose_pub, self.twist_pub):
+            if not pub.wait_for_all_acked(timeout):
+                self.get_logger().warning(f'{pub.topic_name}: not every subscriber acknowledged '
+                                          f'the last samples within {timeout_s} s')
 
     def _subscribers_ready(self) -> bool:
         """True when desired_pose and desired_twist have wait_for_subscribers subscribers.
