@@ -19,8 +19,9 @@ Behaviour:
   the straight path) are rejected with an error log naming the problem and an ERROR status on
   ``/diagnostics``; the node never moves toward them.
 * After the motion it keeps publishing the final pose with zero twist (the controller keeps
-  converging); with exit_when_done it exits (code 0) hold_time s after the motion ends, or
-  with code 1 when its parameter goal is rejected.
+  converging); with exit_when_done it exits (code 0) hold_time s after the motion ends (once
+  every reliable subscriber has acknowledged its last samples, or 1 s later), or with code 1
+  when its parameter goal is rejected.
 * Times and stamps come from the node clock (``use_sim_time`` works); ``desired_pose`` and
   ``desired_twist`` of one tick carry the same stamp.
 
