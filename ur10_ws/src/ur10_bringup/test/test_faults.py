@@ -76,7 +76,6 @@ RATE_HZ = 500.0
 COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3.yaml
 DESIRED_TIMEOUT = 0.1  # s, controller_node in report_4_3.yaml
 JS_TIMEOUT = 0.1  # s, controller_node's joint_state_timeout (its default)
-MAX_JS_AGE = 0.5  # s, the restarted controller's max_joint_state_age
 KP, KO = 0.5, 1.0  # 1/s, controller_node in report_4_3.yaml
 SCHEDULING_MARGIN = 0.05  # s
 VMAX = get_model('report').velocity_limits  # rad/s
@@ -137,11 +136,10 @@ def faults(tmp_path_factory: pytest.TempPathFactory,
         # It moves nothing before the recorder is matched (sim_node + recorder = 2): a new
         # process can be heard by one peer seconds before another, and the bag must hold its
         # first commands and tracking errors. It refuses joint states stamped more than
-        # MAX_JS_AGE ago (one machine, one clock): its first ones can be a burst of 1-2 s old
-        # ones (seen under load: sim_node's reliable writer resends its history to a reader
-        # that it matched before the data reached it).
-        controller = g.start('controller_node', '-p', 'controller_node:wait_for_subscribers:=2',
-                             '-p', f'controller_node:max_joint_state_age:={MAX_JS_AGE}')
+        # max_joint_state_age (0.5 s, its default) ago: its first ones can be a burst of 1-2 s
+        # old ones (seen under load: sim_node's reliable writer resends its history to a
+        # reader that it matched before the data reached it).
+        controller = g.start('controller_node', '-p', 'controller_node:wait_for_subscribers:=2')
         ev['controller_restart'] = controller.started
         g.wait_log(controller, 'desired_timeout')  # constructed
         # Settling is counted from the restarted controller's first motion of the arm (its

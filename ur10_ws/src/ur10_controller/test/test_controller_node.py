@@ -8,6 +8,7 @@ of test_control_law.py (plain numpy, np.linalg.inv).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+import contextlib
 import os
 from pathlib import Path
 import signal
@@ -190,8 +191,13 @@ class Harness:
         assert ok, 'the controller never used the desired pose'
 
 
-@pytest.fixture(scope='module')
-def harness() -> Iterator[Harness]:
+@contextlib.contextmanager
+def controller_with_peer(*params: str) -> Iterator[tuple[Peer, subprocess.Popen[str]]]:
+    """controller_node started with ``params`` and a Peer spinning in a thread, on DOMAIN.
+
+    Yields once both have discovered each other (the test fails otherwise); on exit stops the
+    controller if it still runs, then the peer, and restores the environment.
+    """
     saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     os.environ['ROS_DOMAIN_ID'] = DOMAIN
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -207,11 +213,7 @@ def harness() -> Iterator[Harness]:
 
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
-    # Long watchdog: a zero command per pause between bursts would spoil the counts. No
-    # acceleration limit: every command is compared with eq 52 itself (the ramp is tested in
-    # test_pose_controller.py and, through the graph, in ur10_bringup's test_faults.py).
-    proc = start_controller('joint_state_timeout:=10.0', 'desired_timeout:=5.0',
-                            'max_joint_acceleration:=.inf')
+    proc = start_controller(*params)
     try:
         found = wait_for(lambda: (peer.js_pub.get_subscription_count() > 0
                                   and peer.pose_pub.get_subscription_count() > 0
@@ -222,16 +224,7 @@ def harness() -> Iterator[Harness]:
         if not found:
             code, out = stop(proc)
             pytest.fail(f'controller_node not discovered (exit {code}):\n{out}')
-        h = Harness(peer, proc)
-        # Discovery done both ways; wait until the first joint state is answered, then
-        # record a burst with no desired pose yet.
-        assert wait_for(lambda: bool(h.burst(peer.joint_state(), n=1, settle=0.05)), 10.0)
-        time.sleep(0.2)
-        h.startup_cmds = h.burst(peer.joint_state(), settle=0.6)  # one 2 Hz diagnostic
-        h.startup_sent = N
-        with peer.lock:
-            h.startup_diags = list(peer.diags)
-        yield h
+        yield peer, proc
     finally:
         if proc.poll() is None:
             stop(proc)
@@ -245,6 +238,25 @@ def harness() -> Iterator[Harness]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+@pytest.fixture(scope='module')
+def harness() -> Iterator[Harness]:
+    # Long watchdog: a zero command per pause between bursts would spoil the counts. No
+    # acceleration limit: every command is compared with eq 52 itself (the ramp is tested in
+    # test_pose_controller.py and, through the graph, in ur10_bringup's test_faults.py).
+    with controller_with_peer('joint_state_timeout:=10.0', 'desired_timeout:=5.0',
+                              'max_joint_acceleration:=.inf') as (peer, proc):
+        h = Harness(peer, proc)
+        # Discovery done both ways; wait until the first joint state is answered, then
+        # record a burst with no desired pose yet.
+        assert wait_for(lambda: bool(h.burst(peer.joint_state(), n=1, settle=0.05)), 10.0)
+        time.sleep(0.2)
+        h.startup_cmds = h.burst(peer.joint_state(), settle=0.6)  # one 2 Hz diagnostic
+        h.startup_sent = N
+        with peer.lock:
+            h.startup_diags = list(peer.diags)
+        yield h
 
 
 def desired_1cm() -> np.ndarray:

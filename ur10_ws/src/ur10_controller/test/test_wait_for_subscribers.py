@@ -11,29 +11,23 @@ test_controller_node.py), and it keeps doing so when that subscription goes away
 from __future__ import annotations
 
 from collections.abc import Iterator
-import os
 from pathlib import Path
 import sys
-import threading
 import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics import forward_kinematics
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_controller_node import (  # noqa: E402
-    DOMAIN,
+    controller_with_peer,
     eq52_reference,
     Harness,
-    Peer,
     Q,
     RELIABLE,
-    start_controller,
     stop,
     wait_for,
 )
@@ -42,47 +36,12 @@ from test_controller_node import (  # noqa: E402
 @pytest.fixture()
 def waiting() -> Iterator[Harness]:
     # test_controller_node.py's module fixture (same domain) has stopped its controller.
-    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = DOMAIN
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    rclpy.init()
-    peer = Peer()
-    executor = SingleThreadedExecutor()
-    executor.add_node(peer)
-    stop_spin = threading.Event()
-
-    def spin() -> None:
-        while not stop_spin.is_set():
-            executor.spin_once(timeout_sec=0.02)
-
-    spinner = threading.Thread(target=spin, daemon=True)
-    spinner.start()
-    proc = start_controller('joint_state_timeout:=10.0', 'desired_timeout:=5.0',
-                            'max_joint_acceleration:=.inf', 'wait_for_subscribers:=2')
-    try:
-        found = wait_for(lambda: (peer.js_pub.get_subscription_count() > 0
-                                  and peer.pose_pub.get_subscription_count() > 0
-                                  and peer.twist_pub.get_subscription_count() > 0
-                                  and peer.cmd_sub.get_publisher_count() > 0
-                                  and peer.tcp_sub.get_publisher_count() > 0
-                                  and peer.err_sub.get_publisher_count() > 0), 20.0)
-        if not found:
-            code, out = stop(proc)
-            pytest.fail(f'controller_node not discovered (exit {code}):\n{out}')
+    with controller_with_peer('joint_state_timeout:=10.0', 'desired_timeout:=5.0',
+                              'max_joint_acceleration:=.inf', 'wait_for_subscribers:=2'
+                              ) as (peer, proc):
         yield Harness(peer, proc)
-    finally:
         code, out = stop(proc)
-        stop_spin.set()
-        spinner.join()
-        executor.shutdown()
-        peer.destroy_node()
-        rclpy.try_shutdown()
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-        assert code == 0, out
+    assert code == 0, out
 
 
 def test_zero_velocity_until_the_recorder_subscribes(waiting: Harness) -> None:
