@@ -20,7 +20,12 @@ setup(
     zip_safe=True,
     maintainer='UR10 workspace maintainers',
     maintainer_email='maintainers@ur10-ws.dev',
-    description='Scenario files and launch-free graph scripts of the UR10 workspace.',
+    description='Scenario files, the composed loop and graph scripts of the UR10 workspace.',
     license='Apache-2.0',
     tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'loop_container = ur10_bringup.loop_container:main',
+        ],
+    },
 )

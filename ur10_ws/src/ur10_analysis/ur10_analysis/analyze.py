@@ -8,6 +8,7 @@ reference CSV, the animation and the report; the ``analyze_bag`` command is a th
 from __future__ import annotations
 
 from collections.abc import Callable
+import dataclasses
 from dataclasses import dataclass, field
 import json
 import math
@@ -21,6 +22,7 @@ from ur10_analysis.compare import compare_series, read_csv, TimeSeries, write_cs
 from ur10_analysis.metrics import compute_metrics, Metrics
 from ur10_analysis.plots import make_all_plots
 from ur10_analysis.report import write_report
+from ur10_analysis.verdict import verdict_lines, verdicts
 
 
 @dataclass
@@ -107,8 +109,11 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str = 'report',
         anim_path = write_animation(data.joint_states.t_stamp, data.joint_states.q,
                                     out / 'animation.gif', model, metrics.desired,
                                     max_frames=max_frames, use_mp4=mp4)
+    metrics.values['verdict'] = [dataclasses.asdict(j) for j in verdicts(metrics.values)]
     metrics_json = out / 'metrics.json'
     metrics_json.write_text(json.dumps(_json_safe(metrics.values), indent=2), encoding='utf-8')
+    (out / 'verdict.txt').write_text('\n'.join(verdict_lines(metrics.values)) + '\n',
+                                     encoding='utf-8')
     say('writing report')
     md, page = write_report(metrics.values, figures, out, anim_path)
     return AnalysisResult(metrics.values, metrics_json, md, page, csv_path, figures, anim_path,

@@ -110,12 +110,13 @@ class PlannedPath:
 
 @dataclass(frozen=True)
 class DiagnosticRecord:
-    """One status of a /diagnostics message."""
+    """One status of a /diagnostics message (``values``: its key-value pairs)."""
 
     t_log: float
     name: str
     level: int
     message: str
+    values: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -304,6 +305,7 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
             for st in msg.status:
                 level = st.level if isinstance(st.level, int) else int.from_bytes(st.level,
                                                                                   'little')
-                data.diagnostics.append(DiagnosticRecord((t - t0) * 1e-9, st.name, int(level),
-                                                         st.message))
+                data.diagnostics.append(DiagnosticRecord(
+                    (t - t0) * 1e-9, st.name, int(level), st.message,
+                    {kv.key: kv.value for kv in st.values}))
     return data

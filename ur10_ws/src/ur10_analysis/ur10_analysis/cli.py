@@ -79,6 +79,9 @@ def analyze_main(argv: list[str] | None = None) -> int:
     print(f'wrote {res.metrics_json}, {res.report_md}, {res.report_html}, '
           f'{len(res.figures)} figures'
           + (f', {res.animation}' if res.animation else '') + f' ({res.seconds:.1f} s)')
+    from ur10_analysis.verdict import verdict_lines
+    print('criteria:')
+    print('\n'.join(verdict_lines(v)))
     return 0
 
 

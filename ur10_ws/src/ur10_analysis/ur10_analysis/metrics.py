@@ -159,6 +159,7 @@ def compute_metrics(data: BagData, model: str = 'report') -> Metrics:
     Returns:
         A :class:`Metrics`; ``values`` holds, when the topics are there: ``tracking_error``
         (final / max / RMS position m and orientation rad), ``tracking_error_fk``,
+        ``motion`` and ``tracking_error_fk_motion`` (the same while the desired pose moves),
         ``tcp_pose_vs_fk``, ``joint_velocity``, ``saturation``, ``sigma_min``,
         ``joint_states_timing``, ``command_latency_ms``, ``command_per_joint_state`` and
         ``topics`` (count, rate, largest gap vs median interval).
@@ -213,10 +214,51 @@ def compute_metrics(data: BagData, model: str = 'report') -> Metrics:
         v['tracking_error_computed'] = _error_values(m.extra['computed_error'])
     v['tracking_error'] = _error_values(m.error)
     v['tracking_error_fk'] = _error_values(m.error_fk)
+    span = motion_span(data)
+    if span is not None:
+        v['motion'] = {'start_s': span[0], 'end_s': span[1],
+                       'definition': 'first to last desired_twist sample that is not zero'}
+        if m.error_fk is not None:
+            e = m.error_fk
+            sel = (e.t >= span[0]) & (e.t <= span[1])
+            if np.any(sel):
+                v['tracking_error_fk_motion'] = _error_values(ErrorSeries(
+                    e.t[sel], e.ep[sel], e.eo[sel], e.angle[sel], f'{e.source}, during motion'))
     _joint_speed_metrics(data, dh.velocity_limits, v)
+    _diagnostic_metrics(data, v)
     m.latency = _latency_metrics(data, v)
     v['topics'] = _topic_metrics(data)
     return m
+
+
+def _diagnostic_metrics(data: BagData, v: dict[str, Any]) -> None:
+    """From /diagnostics: lockstep or not, and the controller's own answer latency."""
+    v['lockstep'] = any('lockstep_sim_time_s' in d.values for d in data.diagnostics
+                        if d.name.startswith('sim_node'))
+    for d in reversed(data.diagnostics):
+        if d.name.startswith('controller_node') and 'answer_latency_p99_ms' in d.values:
+            try:
+                v['controller_latency_ms'] = {
+                    'definition': "controller_node's own: joint-state stamp to command sent, "
+                                  'over the whole run (its last /diagnostics)',
+                    'p50': float(d.values['answer_latency_p50_ms']),
+                    'p99': float(d.values['answer_latency_p99_ms']),
+                    'max': float(d.values['answer_latency_max_ms'])}
+            except (KeyError, ValueError):
+                pass
+            break
+
+
+def motion_span(data: BagData) -> tuple[float, float] | None:
+    """Stamps (s) of the first and the last desired_twist that is not zero: the motion."""
+    tw = data.desired_twist
+    if tw is None or len(tw.t_stamp) == 0:
+        return None
+    moving = (np.linalg.norm(tw.linear, axis=1) + np.linalg.norm(tw.angular, axis=1)) > 1e-12
+    if not np.any(moving):
+        return None
+    t = tw.t_stamp[moving]
+    return float(np.min(t)), float(np.max(t))
 
 
 def _joint_speed_metrics(data: BagData, qd_max: Array, v: dict[str, Any]) -> None:

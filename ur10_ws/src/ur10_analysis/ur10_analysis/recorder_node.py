@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from datetime import datetime
 import importlib
 import sys
+import time
 from typing import Any
 
 from rclpy.node import Node
@@ -71,6 +72,7 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__('recorder_node')
+        self._system_clock = not self.get_parameter('use_sim_time').value
         self.config = self._read_parameters()
         self.close_failed = False
         self.bag = BagRecorder(self.config.output_dir)  # raises BagWriteError if not empty
@@ -141,7 +143,8 @@ class RecorderNode(Node):
         topic.resolved = topic.subscription.topic_name
 
     def _on_message(self, topic: _Topic, data: bytes) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+        # Without sim time the ROS clock is the system clock: read it directly (cheaper).
+        now_ns = time.time_ns() if self._system_clock else self.get_clock().now().nanoseconds
         if not self.bag.is_open:
             return
         if not self.bag.has_topic(topic.resolved):

@@ -12,6 +12,8 @@ import html
 from pathlib import Path
 from typing import Any
 
+from ur10_analysis.verdict import behind_note, overall, verdicts
+
 Row = tuple[str, str]
 
 
@@ -113,7 +115,10 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
     topics = topic_rows(values)
     header = ('topic', 'type', 'messages', 'rate', 'largest gap', 'gap / median')
     rel = {k: p.name for k, p in figures.items()}
-    md = ['# UR10 run report', '', f"Bag: `{values.get('bag')}`", '', '## Summary', '',
+    judged = verdicts(values)
+    note = behind_note(values)
+    md = ['# UR10 run report', '', f"Bag: `{values.get('bag')}`", '',
+          f'Verdict (details at the end): {overall(judged)}', '', '## Summary', '',
           '| metric | value |', '|---|---|']
     def cell(text: str) -> str:
         return text.replace('|', '\\|')  # a bare pipe would split the Markdown cell
@@ -132,6 +137,12 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
     md += ['Definitions: see `metrics.json` and the ur10_analysis.metrics module docstring '
            '(latency = command log time - header stamp of the latest joint_states logged '
            'before it; Euler angles: R = Rz(yaw) Ry(pitch) Rx(roll)).', '']
+    md += ['## Verdict', '', '| criterion | result | measured | bound |', '|---|---|---|---|']
+    md += [f'| {cell(j.criterion)} | **{j.word}** | {cell(j.measured)} | {cell(j.bound)} |'
+           for j in judged]
+    if note:
+        md += ['', f'> {note}']
+    md.append('')
     md_path = out_dir / 'report.md'
     md_path.write_text('\n'.join(md), encoding='utf-8')
 
@@ -150,13 +161,17 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
             imgs += f'<h3>animation</h3><img src="{animation.name}">'
     warn = ''.join(f'<p><b>warning:</b> {html.escape(w)}</p>'
                    for w in values.get('warnings', []))
+    verdict_rows = [(j.criterion, j.word, j.measured, j.bound) for j in judged]
+    note_html = f'<p><b>{html.escape(note)}</b></p>' if note else ''
     page = ('<!DOCTYPE html><html><head><meta charset="utf-8"><title>UR10 run report</title>'
             '<style>body{font-family:sans-serif;max-width:900px;margin:auto}'
             'table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}'
             'img{max-width:100%}</style></head><body><h1>UR10 run report</h1>'
+            f'<p>Verdict (details at the end): {html.escape(overall(judged))}</p>'
             f'<h2>Summary</h2>{table(("metric", "value"), rows)}'
             f'<h2>Topics</h2>{table(header, topics)}{warn}<h2>Figures</h2>{imgs}'
-            '</body></html>')
+            f'<h2>Verdict</h2>{table(("criterion", "result", "measured", "bound"), verdict_rows)}'
+            f'{note_html}</body></html>')
     html_path = out_dir / 'report.html'
     html_path.write_text(page, encoding='utf-8')
     return md_path, html_path

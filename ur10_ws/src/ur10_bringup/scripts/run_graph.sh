@@ -2,17 +2,22 @@
 # run_graph.sh: start the UR10 node graph for one scenario, without launch.
 #
 #   run_graph.sh --scenario NAME|FILE --output-dir DIR [--settle-time S] [--no-record]
-#                [--timeout S] [--lockstep]
+#                [--timeout S] [--lockstep] [--separate]
 #
-# Starts recorder_node (unless --no-record), sim_node, controller_node and planner_node as
-# processes, each with the scenario's parameter file, waits until the planner has finished its
-# motion (it runs with exit_when_done), lets the controller settle for --settle-time seconds
-# (default: the scenario's ur10_scenario settle_time), stops every node with SIGINT, and checks
-# every exit code. Whatever happens (a node dies, Ctrl-C, a timeout), every process it started
-# is stopped before it returns: a trap signals each node's own process group.
+# Starts recorder_node (unless --no-record) and the loop: by default sim_node, controller_node
+# and planner_node composed in one process (ur10_bringup loop_container: one executor, the
+# loop's hops by direct calls, every topic still published); with --separate each of them as
+# a process of its own, talking over DDS only. Every node gets the scenario's parameter file.
+# It waits until the planner has finished its motion (it runs with exit_when_done), lets the
+# controller settle for --settle-time seconds (default: the scenario's ur10_scenario
+# settle_time; in --lockstep simulated seconds: the planner holds its goal that much longer),
+# stops every node with SIGINT, and checks every exit code. Whatever happens (a node dies,
+# Ctrl-C, a timeout), every process it started is stopped before it returns: a trap signals
+# each node's own process group.
 #
 # Output: DIR/bag (rosbag2, MCAP), DIR/logs/<node>.log, DIR/scenario.yaml (the file used),
-# DIR/graph.json (exit codes, timing). Exit status 0 only if every node exited 0.
+# DIR/graph_overrides.yaml (the parameters this script adds), DIR/graph.json (exit codes, CPU
+# seconds per process, timing). Exit status 0 only if every node exited 0.
 #
 # It runs `ros2 run <pkg> <exe>` when `ros2` is on PATH and the installed executable
 # (<prefix>/lib/<pkg>/<exe>, which is what `ros2 run` runs) otherwise. The environment must be
@@ -27,7 +32,7 @@ die() { log "error: $*"; exit 2; }
 start_ns=$(date +%s%N)
 elapsed() { local ms=$(( ($(date +%s%N) - start_ns) / 1000000 )); printf '%d.%d' $((ms / 1000)) $((ms % 1000 / 100)); }
 
-scenario='' out_dir='' settle='' record=1 timeout=300 lockstep=0
+scenario='' out_dir='' settle='' record=1 timeout=300 lockstep=0 composed=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --scenario) scenario="${2:?--scenario needs a value}"; shift 2 ;;
@@ -36,7 +41,8 @@ while [ $# -gt 0 ]; do
     --no-record) record=0; shift ;;
     --timeout) timeout="${2:?--timeout needs a value}"; shift 2 ;;
     --lockstep) lockstep=1; shift ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    --separate) composed=0; shift ;;
+    -h|--help) sed -n '2,30p' "$0"; exit 0 ;;
     *) die "unknown argument $1 (see --help)" ;;
   esac
 done
@@ -86,9 +92,9 @@ executable() {  # executable <pkg> <exe>: the command line that runs it
   return 1
 }
 
-# The loop nodes (sim, controller, planner) get a higher CPU priority when allowed, as a real
-# ros2_control / ur_robot_driver setup would; on a busy 2-core machine this keeps every joint
-# state answered. UR10_NICE='' disables it.
+# The loop nodes (sim, controller, planner, or their container) get a higher CPU priority when
+# allowed, as a real ros2_control / ur_robot_driver setup would; on a busy 2-core machine this
+# keeps every joint state answered. UR10_NICE='' disables it.
 # In lockstep nothing is real time and the loop runs flat out: no priority, so that the
 # recorder keeps up.
 loop_nice="${UR10_NICE--10}"
@@ -102,9 +108,9 @@ start_node() {  # start_node <pkg> <exe> [extra ros args...]
   local -a cmd prio=()
   mapfile -t cmd < <(executable "$pkg" "$exe") || true
   [ ${#cmd[@]} -gt 0 ] || die "executable $pkg/$exe not found (is the workspace built and sourced?)"
-  case "$exe" in sim_node|controller_node|planner_node) [ -n "$loop_nice" ] && prio=(nice -n "$loop_nice") ;; esac
-  ${prio[@]+"${prio[@]}"} "${cmd[@]}" --ros-args --params-file "$scenario_file" "$@" \
-    >"$out_dir/logs/$exe.log" 2>&1 &
+  case "$exe" in sim_node|controller_node|planner_node|loop_container) [ -n "$loop_nice" ] && prio=(nice -n "$loop_nice") ;; esac
+  ${prio[@]+"${prio[@]}"} "${cmd[@]}" --ros-args --params-file "$scenario_file" \
+    --params-file "$overrides" "$@" >"$out_dir/logs/$exe.log" 2>&1 &
   pid_of[$exe]=$!
   order+=("$exe")
   log "started $exe (pid ${pid_of[$exe]})"
@@ -125,7 +131,23 @@ stop_node() {  # stop_node <exe>: SIGINT to its group, SIGTERM after 10 s, SIGKI
   kill -KILL -- "-$pid" 2>/dev/null
 }
 
-declare -A code_of=()
+cpu_of_group() {  # cpu_of_group <pgid>: CPU seconds (user + system) of its live processes
+  python3 - "$1" <<'PY'
+import os, sys
+pgid, ticks, total = int(sys.argv[1]), os.sysconf('SC_CLK_TCK'), 0
+for pid in os.listdir('/proc'):
+    if pid.isdigit():
+        try:
+            f = open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(f[2]) == pgid:
+            total += int(f[11]) + int(f[12])
+print(f'{total / ticks:.2f}')
+PY
+}
+
+declare -A code_of=() cpu_of=()
 reap() {  # reap <exe>: wait for it and store its exit code
   local exe="$1"
   [ -n "${code_of[$exe]:-}" ] && return 0
@@ -145,16 +167,37 @@ trap cleanup EXIT
 # --lockstep: sim_node publishes /clock and steps only when the command answering its last
 # joint state has arrived; every other node runs on that clock and answers in order, so a run
 # is reproducible and equals the offline simulation (and goes as fast as the CPU allows).
-extra=() sim_extra=()
-if [ "$lockstep" = 1 ]; then
-  extra=(-p use_sim_time:=true -p lockstep:=true)
-  sim_extra=(-p lockstep:=true)
-fi
+# The settle time is then simulated time: the planner holds its goal that much longer (its
+# hold_time counts on the sim clock) and the nodes are stopped as soon as it exits.
+hold=$(python3 -c '
+import sys, yaml
+doc = yaml.safe_load(open(sys.argv[1])) or {}
+sect = {}
+for key in ("/**", "planner_node", "/planner_node"):
+    sect.update(((doc.get(key) or {}).get("ros__parameters") or {}))
+print(float(sect.get("hold_time", 1.0)))' "$scenario_file") || die "cannot read $scenario_file"
+overrides="$out_dir/graph_overrides.yaml"
+# The planner starts moving once its subscribers are there: the recorder, and with separate
+# processes the controller (composed, the controller takes the samples by direct calls).
+subscribers=$(( record + 1 - composed ))
+{
+  echo '# Written by run_graph.sh: parameters it adds to the scenario file (applied after it).'
+  printf '%s\n' 'planner_node:' '  ros__parameters:' '    exit_when_done: true' \
+    "    wait_for_subscribers: $subscribers"
+  if [ "$lockstep" = 1 ]; then
+    printf '%s\n' "    hold_time: $(python3 -c "print($hold + $settle)")" \
+      '    use_sim_time: true' '    lockstep: true' \
+      'controller_node:' '  ros__parameters:' '    use_sim_time: true' '    lockstep: true' \
+      'sim_node:' '  ros__parameters:' '    lockstep: true'
+  fi
+} > "$overrides"
+extra=()
+[ "$lockstep" = 1 ] && extra=(-p use_sim_time:=true)
 
 if [ "$record" = 1 ]; then
   # A deep queue: in --lockstep the loop runs flat out and the recorder may lag seconds behind.
   start_node ur10_analysis recorder_node -p "output_dir:=$out_dir/bag" -p queue_depth:=20000 \
-    ${extra[@]+-p use_sim_time:=true}
+    ${extra[@]+"${extra[@]}"}
   # The recorder prints 'recording' once its subscriptions exist: start nothing before.
   for i in $(seq 150); do
     grep -q 'recording' "$out_dir/logs/recorder_node.log" 2>/dev/null && break
@@ -173,19 +216,33 @@ wait_recorded() {  # wait_recorded <topic>: until the recorder has its first mes
 }
 
 # DDS discovery among processes started together can take seconds: make sure the recorder
-# hears the sim and the controller before the planner starts, and let the planner wait for
+# hears the sim (and the controller) before the planner starts, and let the planner wait for
 # its subscribers (the controller, and the recorder) before it moves.
-start_node ur10_kinematics sim_node ${sim_extra[@]+"${sim_extra[@]}"}
-wait_recorded joint_states
-start_node ur10_controller controller_node ${extra[@]+"${extra[@]}"}
-wait_recorded commands
-start_node ur10_planner planner_node -p exit_when_done:=true \
-  -p wait_for_subscribers:=$(( 1 + record )) ${extra[@]+"${extra[@]}"}
+if [ "$composed" = 1 ]; then
+  start_node ur10_bringup loop_container
+  planner=loop_container
+  wait_recorded joint_states
+else
+  start_node ur10_kinematics sim_node
+  wait_recorded joint_states
+  start_node ur10_controller controller_node
+  wait_recorded commands
+  start_node ur10_planner planner_node
+  planner=planner_node
+fi
+# The planner is done when its process exits, or (composed) when its node is destroyed.
+planner_done() {
+  if [ "$composed" = 1 ]; then
+    grep -q '\[planner_node\]: finished' "$out_dir/logs/loop_container.log" 2>/dev/null
+  else
+    ! alive "${pid_of[planner_node]}"
+  fi
+}
 
 # Wait for the planner to finish, watching every node.
 deadline=$(( $(date +%s) + timeout ))
 last_report=0
-while alive "${pid_of[planner_node]}"; do
+while ! planner_done; do
   for exe in "${order[@]}"; do
     if [ "$exe" != planner_node ] && ! alive "${pid_of[$exe]}"; then
       reap "$exe"
@@ -200,14 +257,25 @@ while alive "${pid_of[planner_node]}"; do
   now=$(date +%s)
   if [ $(( now - last_report )) -ge 2 ]; then
     last_report=$now
-    line=$(grep -v '^\s*$' "$out_dir/logs/planner_node.log" 2>/dev/null | tail -n 1 | cut -c1-110)
+    line=$(grep '\[planner_node\]' "$out_dir/logs/$planner.log" 2>/dev/null | tail -n 1 | cut -c1-110)
     log "planner running: ${line:-starting}"
   fi
   sleep 0.2
 done
-reap planner_node
-log "planner_node finished (code ${code_of[planner_node]}); settling for ${settle} s"
-settle_end=$(( $(date +%s%N) + ${settle%.*} * 1000000000 ))
+if [ "$composed" = 0 ]; then
+  reap planner_node
+  log "planner_node finished (code ${code_of[planner_node]})"
+else
+  log 'planner_node finished'
+fi
+wall_settle=$settle
+if [ "$lockstep" = 1 ]; then
+  log "settled for ${settle} s of sim time (the planner's hold)"
+  wall_settle=0
+else
+  log "settling for ${settle} s"
+fi
+settle_end=$(( $(date +%s%N) + ${wall_settle%.*} * 1000000000 ))
 while [ "$(date +%s%N)" -lt "$settle_end" ]; do
   for exe in "${order[@]}"; do
     [ "$exe" = planner_node ] && continue
@@ -217,21 +285,26 @@ while [ "$(date +%s%N)" -lt "$settle_end" ]; do
 done
 
 # Stop: the controller first (the sim then stops on its command timeout), the recorder last.
-for exe in controller_node sim_node recorder_node; do
+# Each process's CPU time is read just before it is stopped.
+for exe in controller_node sim_node loop_container recorder_node; do
   [ -n "${pid_of[$exe]:-}" ] || continue
+  cpu_of[$exe]=$(cpu_of_group "${pid_of[$exe]}")
   stop_node "$exe"; reap "$exe"
-  log "stopped $exe (exit code ${code_of[$exe]})"
+  log "stopped $exe (exit code ${code_of[$exe]}, ${cpu_of[$exe]} s of CPU)"
 done
 trap - EXIT INT TERM
 
 status=0
-json='{'
+json='{' cpu='{'
 for exe in "${order[@]}"; do
   [ "${code_of[$exe]}" = 0 ] || { status=1; log "error: $exe exited with code ${code_of[$exe]}"; }
   json+="\"$exe\": ${code_of[$exe]}, "
+  [ -n "${cpu_of[$exe]:-}" ] && cpu+="\"$exe\": ${cpu_of[$exe]}, "
 done
-json="${json%, }}"
-printf '{"exit_codes": %s, "scenario": "%s", "settle_time_s": %s, "ros_domain_id": %s, "elapsed_s": %s}\n' \
-  "$json" "$scenario_file" "$settle" "$ROS_DOMAIN_ID" "$(elapsed)" > "$out_dir/graph.json"
+json="${json%, }}" cpu="${cpu%, }}"
+mode=$([ "$composed" = 1 ] && echo composed || echo separate)
+printf '{"exit_codes": %s, "cpu_s": %s, "mode": "%s", "lockstep": %s, "scenario": "%s", "settle_time_s": %s, "ros_domain_id": %s, "elapsed_s": %s}\n' \
+  "$json" "$cpu" "$mode" "$([ "$lockstep" = 1 ] && echo true || echo false)" "$scenario_file" \
+  "$settle" "$ROS_DOMAIN_ID" "$(elapsed)" > "$out_dir/graph.json"
 [ "$status" = 0 ] && log "all nodes exited cleanly; output in $out_dir"
 exit "$status"

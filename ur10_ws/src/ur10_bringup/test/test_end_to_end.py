@@ -55,7 +55,8 @@ RUN_GRAPH = INSTALL / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'run_graph.sh'
 ANALYZE_BAG = INSTALL / 'ur10_analysis' / 'lib' / 'ur10_analysis' / 'analyze_bag'
 NODE_EXES = {pkg_exe[1]: INSTALL / pkg_exe[0] / 'lib' / pkg_exe[0] / pkg_exe[1] for pkg_exe in [
     ('ur10_kinematics', 'sim_node'), ('ur10_controller', 'controller_node'),
-    ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node')]}
+    ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node'),
+    ('ur10_bringup', 'loop_container')]}
 DOMAIN_BASE = 51 + (os.getpid() % 16) * 3  # 51..98, three per module: apart from other tests
 SETTLE = 15.0
 
@@ -217,15 +218,22 @@ def fk_tracking_error(b: BagSeries) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return fk_tracking_error_in(b, -np.inf, np.inf)
 def test_graph_ran_and_every_node_exited_0(run: Run) -> None:
     graph = json.loads((run.out / 'graph.json').read_text())
-    assert graph['exit_codes'] == {'recorder_node': 0, 'sim_node': 0, 'controller_node': 0,
-                                   'planner_node': 0}
+    # The default: the loop's three nodes composed in one process.
+    assert graph['exit_codes'] == {'recorder_node': 0, 'loop_container': 0}
+    assert graph['mode'] == 'composed' and graph['lockstep'] is True
+    assert set(graph['cpu_s']) == {'recorder_node', 'loop_container'}
+    assert all(cpu > 0.0 for cpu in graph['cpu_s'].values())
     assert graph['scenario'].endswith('report_4_3.yaml')
     assert float(graph['settle_time_s']) == SETTLE
     assert graph['ros_domain_id'] == DOMAIN_BASE
     assert 'all nodes exited cleanly' in run.stderr
-    for exe in ('recorder_node', 'sim_node', 'controller_node', 'planner_node'):
+    for exe in ('recorder_node', 'loop_container'):
         log = (run.out / 'logs' / f'{exe}.log').read_text()
         assert 'Traceback' not in log, f'{exe}:\n{log}'
+    log = (run.out / 'logs' / 'loop_container.log').read_text()
+    for node in ('sim_node', 'controller_node', 'planner_node'):
+        assert f'[{node}]' in log, f'{node} did not run in the container:\n{log}'
+    assert '[planner_node]: finished; the other nodes of this process go on' in log
 
 
 def test_convergence_fk_tracking_error(run: Run, bag: BagSeries) -> None:
@@ -379,12 +387,15 @@ def test_bag_holds_the_whole_motion(bag: BagSeries) -> None:
     np.testing.assert_allclose(R_first, T0[:3, :3], atol=1e-6)
     np.testing.assert_allclose(bag.des_p[-1], Tf[:3, 3], atol=1e-9)
     np.testing.assert_allclose(R_last, Tf[:3, :3], atol=1e-9)
-    # joint_states cover desired_pose from before its start to after its end.
-    assert bag.js_t[0] < bag.des_t[0] and bag.js_t[-1] > bag.des_t[-1] + 0.5 * SETTLE
+    # joint_states cover desired_pose from before its start to its end; in lockstep the
+    # settle time is simulated time: the planner holds the goal through it.
+    assert bag.js_t[0] <= bag.des_t[0] and bag.js_t[-1] >= bag.des_t[-1] - 0.05
     span = bag.des_t[-1] - bag.des_t[0]
     print(f'\n[e2e] desired_pose spans {span:.3f} s, {len(bag.des_t)} poses; joint_states '
           f'{bag.js_t[-1] - bag.js_t[0]:.3f} s, {len(bag.js_t)} states')
-    assert span > 10.0  # start delay 1 s + motion 10 s + hold 1 s
+    # motion 10 s + hold 1 s + settle, in sim time (the start delay may be cut by the
+    # recorder's first sample)
+    assert span >= 10.0 + 1.0 + SETTLE - 0.05, span
 
 
 # ---------------------------------------------------------------------------------------------
@@ -396,11 +407,15 @@ class Script:
 
     START = re.compile(r'started (\w+) \(pid (\d+)\)')
 
-    def __init__(self, out: Path, env: dict[str, str]) -> None:
+    def __init__(self, out: Path, env: dict[str, str], separate: bool = False) -> None:
         self.out = out
+        self.separate = separate
+        self.loop_nodes = (('sim_node', 'controller_node', 'planner_node') if separate
+                           else ('loop_container',))
         self.proc = subprocess.Popen(
             [str(RUN_GRAPH), '--scenario', 'report_4_3', '--output-dir', str(out),
-             '--no-record', '--settle-time', '30'], env=env,
+             '--no-record', '--settle-time', '30', *(['--separate'] if separate else [])],
+            env=env,
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
             start_new_session=True)
         self.lines: list[str] = []
@@ -421,12 +436,12 @@ class Script:
         return ''.join(self.lines)
 
     def wait_until_moving(self, timeout: float = 60.0) -> None:
-        """Until the three nodes run and the planner has its start pose (the graph is up)."""
+        """Until the nodes run and the planner has its start pose (the graph is up)."""
         deadline = time.monotonic() + timeout
-        log = self.out / 'logs' / 'planner_node.log'
+        log = self.out / 'logs' / ('planner_node.log' if self.separate else 'loop_container.log')
         while time.monotonic() < deadline:
             assert self.proc.poll() is None, f'run_graph.sh exited:\n{self.stderr}'
-            if {'sim_node', 'controller_node', 'planner_node'} <= set(self.pids) and \
+            if set(self.loop_nodes) <= set(self.pids) and \
                     log.exists() and 'start pose' in log.read_text():
                 for exe, pid in self.pids.items():
                     assert pid_alive(pid), f'{exe} (pid {pid}) is not running'
@@ -451,11 +466,11 @@ class Script:
 
 @pytest.fixture
 def script_factory(tmp_path: Path, ros_env: Callable[[int], dict[str, str]]
-                   ) -> Iterator[Callable[[int], Script]]:
+                   ) -> Iterator[Callable[..., Script]]:
     started: list[Script] = []
 
-    def start(domain: int) -> Script:
-        s = Script(tmp_path / f'out{len(started)}', ros_env(domain))
+    def start(domain: int, separate: bool = False) -> Script:
+        s = Script(tmp_path / f'out{len(started)}', ros_env(domain), separate)
         started.append(s)
         return s
 
@@ -474,28 +489,32 @@ def assert_all_gone(script: Script) -> None:
         assert not pid_alive(pid), f'{exe} (pid {pid}) still alive'
 
 
-def test_a_dying_node_stops_the_graph(script_factory: Callable[[int], Script]) -> None:
-    script = script_factory(DOMAIN_BASE + 1)
+@pytest.mark.parametrize('separate', [False, True], ids=['composed', 'separate'])
+def test_a_dying_node_stops_the_graph(script_factory: Callable[..., Script],
+                                      separate: bool) -> None:
+    script = script_factory(DOMAIN_BASE + 1, separate)
     script.wait_until_moving()
-    controller = script.pids['controller_node']
-    os.kill(controller, signal.SIGKILL)
+    victim = 'controller_node' if separate else 'loop_container'
+    os.kill(script.pids[victim], signal.SIGKILL)
     t_kill = time.monotonic()
     try:
         code = script.proc.wait(timeout=30)
     except subprocess.TimeoutExpired:
-        pytest.fail(f'run_graph.sh still running 30 s after its controller died:\n'
+        pytest.fail(f'run_graph.sh still running 30 s after its {victim} died:\n'
                     f'{script.stderr}')
     elapsed = time.monotonic() - t_kill
     script._reader.join(timeout=5)
-    print(f'\n[e2e] controller_node SIGKILLed: run_graph.sh exited {code} after '
+    print(f'\n[e2e] {victim} SIGKILLed: run_graph.sh exited {code} after '
           f'{elapsed:.1f} s; pids {script.pids}')
     assert code != 0, script.stderr
-    assert 'controller_node exited early' in script.stderr
+    assert f'{victim} exited early' in script.stderr
     assert_all_gone(script)
 
 
-def test_sigint_to_the_script_stops_every_node(script_factory: Callable[[int], Script]) -> None:
-    script = script_factory(DOMAIN_BASE + 2)
+@pytest.mark.parametrize('separate', [False, True], ids=['composed', 'separate'])
+def test_sigint_to_the_script_stops_every_node(script_factory: Callable[..., Script],
+                                               separate: bool) -> None:
+    script = script_factory(DOMAIN_BASE + 2, separate)
     script.wait_until_moving()
     os.kill(script.proc.pid, signal.SIGINT)
     t_int = time.monotonic()
@@ -521,7 +540,7 @@ def _ns(stamp: Any) -> int:
 def test_graph_equals_offline_simulation(run: Run, bag: BagSeries) -> None:
     """Lockstep (issue: deterministic mode): the recorded joint trajectory equals the offline
     closed-loop simulation of the same scenario (ur10_controller.offline) to 1e-9 rad."""
-    from ur10_controller.offline import simulate
+    from ur10_controller.offline import motion_start, simulate
     from ur10_controller.scenario import load_scenario
     path_start = last_answer = None
     with AnyReader([run.out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
@@ -539,13 +558,13 @@ def test_graph_equals_offline_simulation(run: Run, bag: BagSeries) -> None:
     # Offline step k is at t = k dt with the motion from start_delay on; the graph's motion
     # starts at the planned path's first stamp. Compare while the controller was answering.
     offset = (stamps - path_start).astype(np.float64) / dt_ns
-    k = np.round(offset).astype(np.int64) + int(round(scenario.start_delay * scenario.rate_hz))
+    k = np.round(offset).astype(np.int64) + int(round(motion_start(scenario) * scenario.rate_hz))
     assert np.abs(offset - np.round(offset)).max() < 1e-3, 'sim time is off the step grid'
     use = (k >= 0) & (stamps <= last_answer)
     res = simulate(scenario, total_time=(int(k[use].max()) + 1) / scenario.rate_hz)
     diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
     steps = int(use.sum())
-    log = (run.out / 'logs/planner_node.log').read_text().splitlines()
+    log = (run.out / 'logs/loop_container.log').read_text().splitlines()
 
     def wall(line: str) -> float:  # '[INFO] [1797215767.840232207] [planner_node]: ...'
         return float(line.split('] [', 1)[1].split(']', 1)[0])

@@ -475,7 +475,8 @@ def classify(r: Restart) -> tuple[np.ndarray, ...]:
     previous = np.vstack([r.prev0, r.answers[:-1]])
     delta = r.answers - previous
     step = np.abs(delta).max(axis=1)
-    dt = np.minimum(np.r_[r.dt0, np.diff(r.stamps)], RAMP_MAX_DT)
+    # (Stamps as float seconds since the epoch resolve 2.4e-7 s: dt gets 1e-6 s of slack.)
+    dt = np.minimum(np.r_[r.dt0, np.diff(r.stamps)], RAMP_MAX_DT) + 1e-6
     bound = ACCELERATION * dt
     towards = np.zeros(len(step), dtype=bool)
     for wanted in (r.expected_ff, r.expected_no_ff):
@@ -532,7 +533,10 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     print(f'[faults] after that, {int((~is_ff[k_ff:]).sum())} of {len(is_ff) - k_ff} answers '
           f'are not eq 52 with the twist (ramp steps: the planner late); in the last third '
           f'{int(later.sum())} of {len(later)} are')
-    assert np.all(step <= bound * (1 + 1e-6) + 1e-12), 'a step above the acceleration bound'
+    over = np.flatnonzero(step > bound * (1 + 1e-6) + 1e-12)
+    assert not len(over), (f'steps above the acceleration bound at answers {over.tolist()}: '
+                           f'{step[over].tolist()} > {bound[over].tolist()} (stamps '
+                           f'{[round(float(x), 4) for x in r.stamps[over]]})')
     assert np.all(is_ff | is_no_ff | is_ramp)  # (the same, given the bound: eq 52 or bounded)
     assert towards.sum() >= 0.5 * is_ramp.sum(), 'most ramp steps do not point at eq 52'
     assert later.mean() >= 0.9, 'the answers after the ramp are not eq 52 with the twist'

@@ -38,7 +38,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from ur10_controller.control_law import DEFAULT_MAX_JOINT_ACCELERATION, RAMP_MAX_DT
-from ur10_controller.offline import simulate
+from ur10_controller.offline import motion_start, simulate
 from ur10_controller.scenario import load_scenario
 from ur10_kinematics import forward_kinematics, get_model
 
@@ -215,7 +215,7 @@ def test_run_equals_offline_until_the_first_fault(run: Run) -> None:
     # starts at the first plan's first stamp. Compare up to the last sample of that planner
     # (the next joint state already waited for a sample that never came).
     stamps = _ns(b.js_t)
-    k = (stamps - path_start) // DT_NS + int(round(scenario.start_delay * RATE_HZ))
+    k = (stamps - path_start) // DT_NS + int(round(motion_start(scenario) * RATE_HZ))
     assert np.all((stamps - path_start) % DT_NS == 0), 'sim time is off the step grid'
     use = (k >= 0) & (stamps <= last_sample)
     res = simulate(scenario, total_time=(int(k[use].max()) + 1) / RATE_HZ)

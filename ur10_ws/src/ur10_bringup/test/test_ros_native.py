@@ -56,7 +56,7 @@ EXECUTABLES = {
     'ur10_planner': {'planner_node', 'plan_report_test'},
     'ur10_controller': {'controller_node', 'offline_experiment'},
     'ur10_analysis': {'recorder_node', 'salvage_bag', 'analyze_bag'},
-    'ur10_bringup': {'run_graph.sh'},
+    'ur10_bringup': {'run_graph.sh', 'loop_container'},
 }
 # Declared by rclpy itself, not by our nodes.
 BUILTIN_PARAMETERS = {'use_sim_time', 'start_type_description_service'}

@@ -61,13 +61,14 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
+from scipy.spatial.transform import Rotation
 
 from ur10_controller.control_law import (
     ControllerConfig,
     DEFAULT_MAX_JOINT_ACCELERATION,
     pose_control_law,
 )
-from ur10_controller.offline import simulate
+from ur10_controller.offline import motion_start, simulate
 from ur10_controller.scenario import load_scenario, Scenario
 from ur10_kinematics import (
     DEFAULT_SIGMA_THRESHOLD,
@@ -348,8 +349,7 @@ def get_recorded(name: str, runs: dict[str, Run], cache: dict[str, Recorded]) ->
         assert run.returncode == 0, (f'run_graph.sh ({name}) exited {run.returncode} after '
                                      f'{run.wall_s:.0f} s:\n{run.stderr[-3000:]}')
         graph = json.loads((run.out / 'graph.json').read_text())
-        assert graph['exit_codes'] == {'recorder_node': 0, 'sim_node': 0,
-                                       'controller_node': 0, 'planner_node': 0}
+        assert graph['exit_codes'] == {'recorder_node': 0, 'loop_container': 0}
         assert graph['ros_domain_id'] == run.case.domain
         assert graph['scenario'].endswith(f'singular_{name}.yaml')
         for log in (run.out / 'logs').glob('*.log'):
@@ -359,16 +359,33 @@ def get_recorded(name: str, runs: dict[str, Run], cache: dict[str, Recorded]) ->
     return cache[name]
 
 
-def desired_at(bag: Bag, stamps_ns: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The desired sample of each stamp: (p (N,3), R (N,3,3), v (N,3), w (N,3)). In lockstep
-    the planner publishes one sample per sim step, and the controller answers the joint state
-    of stamp t with the sample of stamp t (no carrying); stamps without one are an error."""
-    missing = [s for s in stamps_ns if s not in bag.des or s not in bag.twist]
-    assert not missing, f'{len(missing)} joint states without a desired sample of their stamp'
-    p = np.array([bag.des[s][0] for s in stamps_ns])
-    R = np.array([rotation_from_quaternion(bag.des[s][1]) for s in stamps_ns])
-    tw = np.array([bag.twist[s] for s in stamps_ns])
-    return p, R, tw[:, :3], tw[:, 3:]
+def desired_at(bag: Bag, stamps_ns: np.ndarray, timeout: float = 0.1
+               ) -> tuple[np.ndarray, ...]:
+    """The desired pose and twist the controller uses at each stamp, from the definitions:
+    (p (N,3), R (N,3,3), v (N,3), w (N,3)). In lockstep the planner's samples (100 Hz) are
+    all there before the joint states they serve; each joint state takes the newest sample
+    stamped at or before it and carries it tau = stamp difference on (second order: the
+    twist's rate from the sample before, when that one is at most desired_timeout older)."""
+    grid = np.array(sorted(set(bag.des) & set(bag.twist)), dtype=np.int64)
+    k = np.searchsorted(grid, stamps_ns, side='right') - 1
+    assert np.all(k >= 0), 'joint states before the first desired sample'
+    p, R, v, w = [], [], [], []
+    for s, i in zip(stamps_ns, k):
+        g = int(grid[i])
+        tw = bag.twist[g]
+        accel = np.zeros(6)
+        if i > 0:
+            gap = g * 1e-9 - int(grid[i - 1]) * 1e-9
+            if 0.0 < gap <= timeout:
+                accel = (tw - bag.twist[int(grid[i - 1])]) / gap
+        tau = min(max(int(s) * 1e-9 - g * 1e-9, -timeout), timeout)
+        moved = tw * tau + 0.5 * tau * tau * accel
+        p.append(bag.des[g][0] + moved[:3])
+        R.append(Rotation.from_rotvec(moved[3:]).as_matrix()
+                 @ rotation_from_quaternion(bag.des[g][1]))
+        v.append(tw[:3] + accel[:3] * tau)
+        w.append(tw[3:] + accel[3:] * tau)
+    return np.array(p), np.array(R), np.array(v), np.array(w)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -427,11 +444,14 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
     print(f'{tag} last report: cycles {last["cycles"]}, damped {damped_cycles}, counts '
           f'{ {k: v for k, v in last.items() if k.startswith("cycles_")} }')
 
-    # --- tracking error: FK of the recorded states against the desired sample of their stamp
+    # --- tracking error: FK of the recorded states against the desired pose the controller
+    # uses at their stamp
     # (Over the span of complete pose + twist pairs: before planner_node waited for its last
     # samples to be acknowledged at exit, a bag once lacked the final twist.)
     des_ns = np.array(sorted(set(bag.des) & set(bag.twist)))
-    moving = (bag.js_ns >= des_ns[0]) & (bag.js_ns <= des_ns[-1])
+    # (Up to the last answer: the planner sends its samples two periods ahead, and the
+    # graph is stopped with a joint state or two unanswered.)
+    moving = (bag.js_ns >= des_ns[0]) & (bag.js_ns <= min(des_ns[-1], bag.te_ns.max()))
     s_ns = bag.js_ns[moving]
     p_des, R_des, v_des, w_des = desired_at(bag, s_ns)
     T_act = forward_kinematics(bag.js_q[moving], MODEL)
@@ -447,7 +467,7 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
     te = bag.te[[te_index[int(s_ns[i])] for i in both]]
     te_diff = max(np.abs(te[:, :3] - ep[both]).max(), np.abs(te[:, 3:] - eo[both]).max())
     # Recovery: at the end of the planner's hold (its last sample) and at the last state.
-    hold_end = int(np.searchsorted(s_ns, des_ns[-1]))
+    hold_end = min(int(np.searchsorted(s_ns, des_ns[-1])), len(s_ns) - 1)
     p_last, q_last = bag.des[int(des_ns[-1])]
     T_final = forward_kinematics(bag.js_q[-1], MODEL)
     R_last = rotation_from_quaternion(q_last)
@@ -534,7 +554,7 @@ def test_lockstep_graph_equals_offline_simulation(name: str, runs: dict[str, Run
     dt_ns = int(round(1e9 / sc.rate_hz))
     offset = (bag.js_ns - bag.path_start_ns).astype(np.float64) / dt_ns
     assert np.abs(offset - np.round(offset)).max() < 1e-3, 'sim time is off the step grid'
-    k = np.round(offset).astype(np.int64) + int(round(sc.start_delay * sc.rate_hz))
+    k = np.round(offset).astype(np.int64) + int(round(motion_start(sc) * sc.rate_hz))
     use = (k >= 0) & (bag.js_ns <= bag.te_ns[-1])  # while the controller answered
     res = simulate(sc, total_time=(int(k[use].max()) + 1) / sc.rate_hz)
     diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())

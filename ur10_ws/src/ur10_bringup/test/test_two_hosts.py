@@ -77,7 +77,7 @@ from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation
 import yaml
 
-from ur10_controller.offline import simulate
+from ur10_controller.offline import motion_start, simulate
 from ur10_controller.scenario import load_scenario
 from ur10_kinematics import (
     forward_kinematics,
@@ -839,7 +839,7 @@ def test_lockstep_across_the_link_equals_offline_simulation(two_hosts: TwoHosts)
     # Offline step k is at t = k dt with the motion from start_delay on; the graph's motion
     # starts at the planned path's first stamp. Compared while the controller answered.
     offset = (stamps - bag.path_start_ns).astype(np.float64) / dt_ns
-    k = np.round(offset).astype(np.int64) + int(round(scenario.start_delay * scenario.rate_hz))
+    k = np.round(offset).astype(np.int64) + int(round(motion_start(scenario) * scenario.rate_hz))
     assert np.abs(offset - np.round(offset)).max() < 1e-3, 'sim time is off the step grid'
     use = (k >= 0) & (stamps <= bag.last_answer_ns)
     t0 = time.monotonic()

@@ -1,1 +1,1 @@
-"""ur10_bringup: scenario files and launch-free graph scripts (no Python API)."""
+"""ur10_bringup: scenario files, the composed loop (loop_container), graph scripts."""

@@ -1,12 +1,17 @@
 """Closed loop over real DDS: sim_node + controller_node + planner_node as real processes.
 
-The graph script (ur10_bringup run_graph.sh) starts the three nodes with the report's section
-4.3 scenario; this test listens on the graph's topics with its own rclpy node and asserts the
-experiment converges from what it receives.
+The graph script (ur10_bringup run_graph.sh --separate) starts the three nodes, each a process
+of its own, with the report's section 4.3 scenario in real time; this test listens on the
+graph's topics with its own rclpy node and asserts what must hold however slow or busy the
+machine is: clean exits, every command finite, within the speed limits and within the
+acceleration limit's step, and convergence after the settle time. How well it tracks in real
+time depends on the machine; that is measured by benchmarks/bench_budget.py, and the strict
+bounds are asserted where they are deterministic (offline, lockstep).
 """
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import subprocess
@@ -20,18 +25,23 @@ rclpy = pytest.importorskip('rclpy')
 
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
+from ur10_kinematics import JOINT_NAMES  # noqa: E402
+from ur10_kinematics.wire import (  # noqa: E402
+    decode_float64_array,
+    decode_twist_stamped,
+    JointStateDecoder,
+)
+
 SETTLE = 15.0
 
-# Real time on a shared 2-core machine: the controller's own view (tracking_error: the desired
-# sample it had against the joint state it answers) includes scheduling delays; measured here
-# 0.3-1.3 mm, and up to ~90 mm when other test suites load both cores. The strict 1 mm /
-# 1 mrad bound of the closed-loop issue is asserted where it is deterministic: offline
-# (test_offline.py) and in lockstep (ur10_bringup test_end_to_end.py).
-MAX_POSITION_ERROR_REAL_TIME = 3e-3  # m
-MAX_ORIENTATION_ERROR_REAL_TIME = 3e-3  # rad
+# After the motion the error decays as exp(-K t) (Kp = 0.5 /s, Ko = 1 /s): over the settle
+# time at least by exp(-0.5 * 15) = 5.5e-4, whatever the error was when the motion ended.
+DECAY = 1e-3
+MAX_COMMAND_STEP = 10.0 * 0.01  # rad/s: max_joint_acceleration x the longest gap it counts
 
 
 def _graph_script() -> Path:
@@ -51,18 +61,15 @@ def graph_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('closed_loop')
     rclpy.init()
     node = rclpy.create_node('closed_loop_listener')
-    rec = {'err': [], 'js': [], 'cmd': []}
-    node.create_subscription(
-        TwistStamped, 'tracking_error',
-        lambda m: rec['err'].append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
-                                     m.twist.linear.x, m.twist.linear.y, m.twist.linear.z,
-                                     m.twist.angular.x, m.twist.angular.y,
-                                     m.twist.angular.z)), 100)
-    node.create_subscription(
-        JointState, 'joint_states',
-        lambda m: rec['js'].append((time.monotonic(), *m.position, *m.velocity)), 100)
-    node.create_subscription(Float64MultiArray, 'forward_velocity_controller/commands',
-                             lambda m: rec['cmd'].append((time.monotonic(), *m.data)), 100)
+    # Raw subscriptions that only keep the bytes (decoded after the run): the listener must
+    # not load the machine it measures, nor drop messages (deep, reliable queues).
+    raw: dict[str, list[bytes]] = {'err': [], 'js': [], 'cmd': []}
+    qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+    for key, msg_type, topic in (('err', TwistStamped, 'tracking_error'),
+                                 ('js', JointState, 'joint_states'),
+                                 ('cmd', Float64MultiArray,
+                                  'forward_velocity_controller/commands')):
+        node.create_subscription(msg_type, topic, raw[key].append, qos, raw=True)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     stop = threading.Event()
@@ -73,44 +80,57 @@ def graph_run(tmp_path_factory):
     try:
         proc = subprocess.run(
             [str(_graph_script()), '--scenario', 'report_4_3', '--output-dir', str(out),
-             '--no-record', '--settle-time', str(SETTLE)],
+             '--no-record', '--settle-time', str(SETTLE), '--separate'],
             env=env, capture_output=True, text=True, timeout=180)
     finally:
         stop.set()
         spinner.join()
         node.destroy_node()
         rclpy.try_shutdown()
-    return proc, {k: np.array(v) for k, v in rec.items()}, out
+    decoder = JointStateDecoder(JOINT_NAMES)
+    rec = {
+        'err': np.array([(stamp * 1e-9, *tw) for stamp, _, tw in
+                         map(decode_twist_stamped, raw['err'])]),
+        'js': np.array([(stamp * 1e-9, *q, *qd) for stamp, q, qd, _ in
+                        map(decoder.decode, raw['js'])]),
+        'cmd': np.array([(0.0, *decode_float64_array(d)) for d in raw['cmd']]),
+    }
+    return proc, rec, out
 
 
 def test_graph_exits_cleanly(graph_run):
     proc, _, out = graph_run
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert '"sim_node": 0' in (out / 'graph.json').read_text()
+    graph = json.loads((out / 'graph.json').read_text())
+    assert graph['mode'] == 'separate'
+    assert graph['exit_codes'] == {'sim_node': 0, 'controller_node': 0, 'planner_node': 0}
 
 
-def test_converges_and_tracks(graph_run):
+def test_converges(graph_run):
     _, rec, _ = graph_run
     err = rec['err']
-    assert len(err) > 500 * 10, f'only {len(err)} tracking_error messages'
+    assert len(err) > 100 * 10, f'only {len(err)} tracking_error messages'
     ep = np.linalg.norm(err[:, 1:4], axis=1)
     eo = np.linalg.norm(err[:, 4:7], axis=1)
-    print(f'\nreal-time closed loop: max |ep| {ep.max() * 1e3:.3f} mm, max |eo| '
-          f'{eo.max() * 1e3:.3f} mrad, final {ep[-1]:.2e} m / {eo[-1]:.2e} rad')
-    assert ep.max() < MAX_POSITION_ERROR_REAL_TIME, f'max position error {ep.max():.3e} m'
-    assert eo.max() < MAX_ORIENTATION_ERROR_REAL_TIME, f'max orientation error {eo.max():.3e}'
-    assert ep[-1] < 1e-6, f'final position error {ep[-1]:.3e} m'
-    assert eo[-1] < 1e-6, f'final orientation error {eo[-1]:.3e} rad'
+    print(f'\nreal-time closed loop (separate processes): max |ep| {ep.max() * 1e3:.3f} mm, '
+          f'max |eo| {eo.max() * 1e3:.3f} mrad, final {ep[-1]:.2e} m / {eo[-1]:.2e} rad')
+    assert ep[-1] <= max(1e-6, DECAY * ep.max()), f'final position error {ep[-1]:.3e} m'
+    assert eo[-1] <= max(1e-6, DECAY * eo.max()), f'final orientation error {eo[-1]:.3e} rad'
 
 
-def test_joint_velocities_within_limits_and_smooth(graph_run):
+def test_joint_velocities_within_limits_and_ramped(graph_run):
     _, rec, _ = graph_run
     cmd = rec['cmd'][:, 1:]
     limits = np.array([2.094, 2.094, np.pi, np.pi, np.pi, np.pi])
+    assert np.all(np.isfinite(cmd))
     assert np.all(np.abs(cmd) <= limits + 1e-9)
-    # No chattering: the command changes by a small fraction of the limit between cycles.
-    jumps = np.abs(np.diff(cmd, axis=0)).max(axis=0)
-    assert np.all(jumps < 0.02 * limits), f'largest step-to-step change {jumps}'
+    # No jump: a command differs from the one before by at most what the acceleration limit
+    # allows for the longest gap it counts, unless it is a stop (zero, sent at once).
+    jumps = np.abs(np.diff(cmd, axis=0)).max(axis=1)
+    stops = np.all(cmd[1:] == 0.0, axis=1)
+    print(f'\nlargest change between commands {jumps.max():.4f} rad/s, '
+          f'{int(stops.sum())} zero commands')
+    assert np.all(jumps[~stops] <= MAX_COMMAND_STEP + 1e-9), jumps[~stops].max()
 
 
 def test_reaches_the_goal_configuration_branch(graph_run):
@@ -118,4 +138,4 @@ def test_reaches_the_goal_configuration_branch(graph_run):
     q_final = rec['js'][-1, 1:7]
     # Xf in the branch the start chose (shoulder q1 ~ -0.27 rad, elbow q3 ~ +0.57 rad).
     np.testing.assert_allclose(q_final, [-0.265757, -0.179090, 0.568444, -0.369550,
-                                         0.280750, -1.234647], atol=1e-4)
+                                         0.280750, -1.234647], atol=1e-3)

@@ -245,8 +245,10 @@ def harness() -> Iterator[Harness]:
     # Long watchdog: a zero command per pause between bursts would spoil the counts. No
     # acceleration limit: every command is compared with eq 52 itself (the ramp is tested in
     # test_pose_controller.py and, through the graph, in ur10_bringup's test_faults.py).
+    # tcp_pose with every answer (its own rate is tested below).
     with controller_with_peer('joint_state_timeout:=10.0', 'desired_timeout:=5.0',
-                              'max_joint_acceleration:=.inf') as (peer, proc):
+                              'max_joint_acceleration:=.inf',
+                              'state_publish_rate:=10000.0') as (peer, proc):
         h = Harness(peer, proc)
         # Discovery done both ways; wait until the first joint state is answered, then
         # record a burst with no desired pose yet.

@@ -106,11 +106,14 @@ def test_joint_velocities_within_limits_and_no_chattering(run: SimulationResult,
     assert step.max() < 2e-3
     # (2) ... no sign oscillation: each joint's velocity changes sign at most 3 times over
     # the run (ignoring values below 0.1 % of the limit), and its rate of change (the sign
-    # of the step) at most 6 times (a quintic motion plus settling has a few extrema).
+    # of the change over one period of the desired samples, which is how often the
+    # reference gets new information) at most 6 times (a quintic motion plus settling has
+    # a few extrema).
+    per_sample = int(round(scenario.rate_hz / scenario.desired_rate_hz))
     for j in range(6):
         x = qd[:, j][np.abs(qd[:, j]) > 1e-3 * limits[j]]
         assert np.count_nonzero(np.diff(np.sign(x))) <= 3, f'joint {j + 1} velocity sign'
-        d = np.diff(qd[:, j])
+        d = np.diff(qd[::per_sample, j])
         d = d[np.abs(d) > 1e-6 * limits[j]]
         assert np.count_nonzero(np.diff(np.sign(d))) <= 6, f'joint {j + 1} acceleration sign'
 

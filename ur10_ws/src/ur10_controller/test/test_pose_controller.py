@@ -203,6 +203,81 @@ def test_no_extrapolation_without_both_stamps() -> None:
     np.testing.assert_array_equal(c.update(0.01, Q, stamp=10.05).q_dot, ref)
 
 
+def carried_2nd(T: np.ndarray, twist: np.ndarray, accel: np.ndarray, tau: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Second-order hold, from the definitions: pose and twist tau s after the sample."""
+    moved = twist * tau + 0.5 * accel * tau * tau
+    out = T.copy()
+    out[:3, 3] = T[:3, 3] + moved[:3]
+    out[:3, :3] = Rotation.from_rotvec(moved[3:]).as_matrix() @ T[:3, :3]
+    return out, twist + accel * tau
+
+
+def test_second_order_hold_uses_the_twist_rate_of_the_last_two_samples() -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T0, T1 = desired_pose(), desired_pose()
+    T1[:3, 3] += [0.001, 0.0, -0.002]
+    tw0, tw1 = TWIST, TWIST * 1.5
+    c.set_desired(10.0, T0, tw0, stamp=10.0)
+    c.set_desired(10.01, T1, tw1, stamp=10.01)
+    accel = (tw1 - tw0) / 0.01
+    for tau in (0.0, 0.002, 0.0099):
+        out = c.update(10.01 + tau, Q, stamp=10.01 + tau)
+        T_ref, tw_ref = carried_2nd(T1, tw1, accel, tau)
+        np.testing.assert_allclose(out.q_dot, law(T_ref, tw_ref).q_dot, rtol=1e-10,
+                                   atol=1e-13)
+    # With a gap above desired_timeout between them, no rate is estimated (a new stream).
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    c.set_desired(10.0, T0, tw0, stamp=10.0)
+    c.set_desired(10.5, T1, tw1, stamp=10.5)
+    out = c.update(10.505, Q, stamp=10.505)
+    np.testing.assert_allclose(out.q_dot, law(carried(T1, tw1, 0.005), tw1).q_dot,
+                               rtol=1e-10, atol=1e-13)
+
+
+def test_each_measurement_takes_the_newest_sample_stamped_before_it() -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    poses = {}
+    for k in range(4):  # samples at 1.00, 1.01, 1.02, 1.03 s, all received at once
+        T = desired_pose()
+        T[:3, 3] += [0.002 * k, 0.0, 0.0]
+        poses[k] = T
+        c.set_desired(1.0, T, np.zeros(6), stamp=1.0 + 0.01 * k)
+    # A measurement at 1.015 s: sample 1.01 (the newer ones are not due yet), at rest.
+    np.testing.assert_allclose(c.update(1.0, Q, stamp=1.015).q_dot,
+                               law(poses[1], np.zeros(6)).q_dot, rtol=1e-12, atol=1e-14)
+    # Earlier than every sample: the oldest kept one, carried back (at rest: itself).
+    np.testing.assert_allclose(c.update(1.0, Q, stamp=1.012).q_dot,
+                               law(poses[1], np.zeros(6)).q_dot, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(c.update(1.0, Q, stamp=1.05).q_dot,
+                               law(poses[3], np.zeros(6)).q_dot, rtol=1e-12, atol=1e-14)
+    assert c.newest_desired_stamp == pytest.approx(1.03)
+
+
+def test_a_sample_arriving_out_of_order_or_twice_is_kept_in_stamp_order() -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    A, B = desired_pose(), desired_pose()
+    B[:3, 3] += [0.003, 0.0, 0.0]
+    c.set_desired(0.0, B, np.zeros(6), stamp=2.0)
+    c.set_desired(0.0, A, np.zeros(6), stamp=1.0)  # older, arrives late
+    assert c.newest_desired_stamp == 2.0
+    np.testing.assert_allclose(c.update(0.0, Q, stamp=1.5).q_dot, law(A, np.zeros(6)).q_dot,
+                               rtol=1e-12, atol=1e-14)
+    c.set_desired(0.0, A, np.zeros(6), stamp=2.0)  # the same stamp again replaces it
+    np.testing.assert_allclose(c.update(0.0, Q, stamp=2.5).q_dot, law(A, np.zeros(6)).q_dot,
+                               rtol=1e-12, atol=1e-14)
+
+
+def test_a_twist_attaches_to_the_pose_of_its_stamp() -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    c.set_desired(0.0, T, np.zeros(6), stamp=5.0)
+    c.set_desired(0.0, T, np.zeros(6), stamp=5.01)
+    c.attach_twist(TWIST, stamp=5.0)  # the older pose's twist, after the newer pose
+    out = c.update(0.0, Q, stamp=5.0)
+    np.testing.assert_allclose(out.q_dot, law(T, TWIST).q_dot, rtol=1e-12, atol=1e-14)
+
+
 @pytest.mark.parametrize('timeout', [0.0, -0.1, float('nan'), float('inf')])
 def test_bad_desired_timeout(timeout: float) -> None:
     with pytest.raises(InvalidGainError, match='desired_timeout'):

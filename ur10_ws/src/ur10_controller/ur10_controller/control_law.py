@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 import enum
+import functools
 import math
 
 import numpy as np
@@ -154,6 +155,17 @@ class ControllerConfig:
     max_joint_acceleration: NDArray[np.float64] = field(
         default_factory=lambda: np.full(6, DEFAULT_MAX_JOINT_ACCELERATION))
 
+    @functools.cached_property
+    def gain_lists(self) -> tuple[list[list[float]], list[list[float]]]:
+        """Kp and Ko as nested lists of floats, for the per-cycle arithmetic."""
+        return self.Kp.tolist(), self.Ko.tolist()
+
+    @functools.cached_property
+    def inverse_speed_limits(self) -> list[float]:
+        """1 / (velocity_scale x the model's speed limit) per joint, s/rad."""
+        inverse: list[float] = (1.0 / (self.model.velocity_limits * self.velocity_scale)).tolist()
+        return inverse
+
     @classmethod
     def create(cls, Kp: ArrayLike = 0.5, Ko: ArrayLike = 1.0, model: str | DHModel = 'report',
                sigma_threshold: float = DEFAULT_SIGMA_THRESHOLD,
@@ -203,6 +215,8 @@ class ControlOutput:
         message: human-readable reason for a non-OK status.
         acceleration_limited: True when the acceleration limit changed q_dot (the status
             says so unless a more severe condition applies).
+        p_des: (3,) the desired position the law used, m, base frame (None on a stop).
+        R_des: (3, 3) the desired orientation the law used (None on a stop).
     """
 
     q_dot: NDArray[np.float64]
@@ -216,6 +230,8 @@ class ControlOutput:
     L_damped: bool = False
     message: str = ''
     acceleration_limited: bool = False
+    p_des: NDArray[np.float64] | None = None
+    R_des: NDArray[np.float64] | None = None
 
 
 def invert_L(L: NDArray[np.float64], cos_error: float) -> tuple[NDArray[np.float64], bool]:
@@ -252,23 +268,40 @@ def pose_control_law(q: NDArray[np.float64], p_des: NDArray[np.float64],
         The :class:`ControlOutput` (q_dot bounded by the speed limits).
     """
     T_base_tool, J_base = forward_kinematics_and_jacobian(q, config.model)
-    R_act = T_base_tool[:3, :3]
-    ep = p_des - T_base_tool[:3, 3]
+    # 3 x 3 algebra in plain floats: at this size numpy's per-call overhead is most of the
+    # cost, and the loop runs it at 500 Hz.
+    p_act = T_base_tool[:3, 3].tolist()
+    pd = p_des.tolist()
+    ep = [pd[0] - p_act[0], pd[1] - p_act[1], pd[2] - p_act[2]]
     # eo and L from M = R_des R_act^T (see ur10_kinematics.rotations): one 3x3 product.
-    M = R_des @ R_act.T
-    eo = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
-    trace = float(M[0, 0] + M[1, 1] + M[2, 2])
-    L = 0.5 * (trace * np.eye(3) - M.T)
-    Linv, L_damped = invert_L(L, 0.5 * (trace - 1.0))
-    twist = np.empty(6)
-    twist[:3] = v_des + config.Kp @ ep
-    twist[3:] = Linv @ (L.T @ w_des + config.Ko @ eo)
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = (R_des @ T_base_tool[:3, :3].T).tolist()
+    eo = [0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)]
+    trace = m00 + m11 + m22
+    # L = (trace I - M^T) / 2, and the right-hand side L^T w_des + Ko eo.
+    L = ((0.5 * (trace - m00), -0.5 * m10, -0.5 * m20),
+         (-0.5 * m01, 0.5 * (trace - m11), -0.5 * m21),
+         (-0.5 * m02, -0.5 * m12, 0.5 * (trace - m22)))
+    w = w_des.tolist()
+    Ko = config.gain_lists[1]
+    rhs = [L[0][i] * w[0] + L[1][i] * w[1] + L[2][i] * w[2]
+           + Ko[i][0] * eo[0] + Ko[i][1] * eo[1] + Ko[i][2] * eo[2] for i in range(3)]
+    cos_error = 0.5 * (trace - 1.0)
+    L_damped = abs(cos_error) * L_CONDITION_LIMIT <= 1.0
+    if L_damped:
+        Linv = invert_L(np.array(L), cos_error)[0].tolist()
+    else:
+        Linv = _inverse_3x3(L)
+    v = v_des.tolist()
+    Kp = config.gain_lists[0]
+    twist = np.array([v[i] + Kp[i][0] * ep[0] + Kp[i][1] * ep[1] + Kp[i][2] * ep[2]
+                      for i in range(3)]
+                     + [Linv[i][0] * rhs[0] + Linv[i][1] * rhs[1] + Linv[i][2] * rhs[2]
+                        for i in range(3)])
     if config.use_damping:
         q_dot, s, lam = damped_solve(J_base, twist, config.sigma_threshold, config.max_damping)
     else:
         q_dot, s, lam = damped_solve(J_base, twist, 1e-300, 0.0)
-    limits = config.model.velocity_limits * config.velocity_scale
-    peak = float(np.max(np.abs(q_dot) / limits))
+    peak = max(abs(x) * k for x, k in zip(q_dot.tolist(), config.inverse_speed_limits))
     scale = 1.0 if peak <= 1.0 or not config.enforce_velocity_limits else 1.0 / peak
     if scale < 1.0:
         q_dot = q_dot * scale  # uniform scaling keeps the direction of the twist
@@ -277,8 +310,19 @@ def pose_control_law(q: NDArray[np.float64], p_des: NDArray[np.float64],
         status = CycleStatus.DAMPED
     else:
         status = status_if_ok
-    return ControlOutput(q_dot=q_dot, status=status, T_base_tool=T_base_tool, ep=ep, eo=eo,
-                         sigma_min=float(s[-1]), damping=lam, scale=scale, L_damped=L_damped)
+    return ControlOutput(q_dot=q_dot, status=status, T_base_tool=T_base_tool, ep=np.array(ep),
+                         eo=np.array(eo), sigma_min=float(s[-1]), damping=lam, scale=scale,
+                         L_damped=L_damped, p_des=p_des, R_des=R_des)
+
+
+def _inverse_3x3(A: tuple[tuple[float, float, float], ...]) -> list[list[float]]:
+    """The inverse of a well-conditioned 3x3 matrix (rows of floats), by its adjugate."""
+    (a, b, c), (d, e, f), (g, h, i) = A
+    co00, co01, co02 = e * i - f * h, f * g - d * i, d * h - e * g
+    inv_det = 1.0 / (a * co00 + b * co01 + c * co02)
+    return [[co00 * inv_det, (c * h - b * i) * inv_det, (b * f - c * e) * inv_det],
+            [co01 * inv_det, (a * i - c * g) * inv_det, (c * d - a * f) * inv_det],
+            [co02 * inv_det, (b * g - a * h) * inv_det, (a * e - b * d) * inv_det]]
 
 
 def zero_output(status: CycleStatus, message: str) -> ControlOutput:
@@ -319,6 +363,7 @@ class AccelerationLimiter:
             InvalidGainError: max_acceleration not 1 or 6 values > 0.
         """
         self.max_acceleration = acceleration_limits(max_acceleration)
+        self._acceleration_list = self.max_acceleration.tolist()
         self.velocity_limits = (None if velocity_limits is None
                                 else np.asarray(velocity_limits, dtype=np.float64))
         self._previous: NDArray[np.float64] | None = None
@@ -393,22 +438,22 @@ class AccelerationLimiter:
             dt = min(dt, max(RAMP_MAX_DT, 1.5 * period))
             if t_sent is not None and math.isfinite(self._t_sent_previous):
                 dt = min(dt, max(0.0, t_sent - self._t_sent_previous))
-        delta = q_dot - base
-        out = np.array(q_dot, dtype=np.float64)
+        # Per joint in plain floats (six values: numpy's per-call overhead would dominate).
+        wanted = q_dot.tolist()
+        delta = [x - y for x, y in zip(wanted, base.tolist())]
+        out = np.array(wanted)
         changed = False
-        if float(np.max(np.abs(delta))) > RAMP_TOLERANCE:
+        if max(map(abs, delta)) > RAMP_TOLERANCE:
             # An unlimited joint allows any step; a change of a limited joint at dt = 0 (the
             # start of a ramp) is allowed on no joint: the whole command stays at its start.
-            allowed = np.full(6, np.inf)
-            finite = np.isfinite(self.max_acceleration)
-            allowed[finite] = self.max_acceleration[finite] * dt
-            size = np.abs(delta)
-            with np.errstate(divide='ignore'):
-                peak = float(np.max(np.divide(size, allowed, out=np.zeros(6),
-                                              where=size > 0.0)))
+            peak = 0.0
+            for d, a in zip(delta, self._acceleration_list):
+                if d != 0.0 and a != math.inf:
+                    allowed = a * dt
+                    peak = max(peak, abs(d) / allowed if allowed > 0.0 else math.inf)
             if peak > 1.0:
                 changed = True
-                out = base + delta / peak if math.isfinite(peak) else base.copy()
+                out = (base + np.array(delta) / peak) if math.isfinite(peak) else base.copy()
         self._previous = out
         self._t_previous = float(t)
         self._t_sent_previous = -math.inf if t_sent is None else float(t_sent)
@@ -435,7 +480,7 @@ def limit_acceleration(out: ControlOutput, limiter: AccelerationLimiter, t: floa
         case). A non-finite command (the raw law at an exact singularity) becomes a stop:
         zero velocity, status INPUT_INVALID.
     """
-    if not np.all(np.isfinite(out.q_dot)):
+    if not math.isfinite(sum(out.q_dot.tolist())) and not np.all(np.isfinite(out.q_dot)):
         limiter.stopped(t, t_sent)
         return dataclasses.replace(out, q_dot=np.zeros(6), status=CycleStatus.INPUT_INVALID,
                                    message='the law gave a non-finite command: stopped')
@@ -446,11 +491,39 @@ def limit_acceleration(out: ControlOutput, limiter: AccelerationLimiter, t: floa
     return dataclasses.replace(out, q_dot=q_dot, status=status, acceleration_limited=True)
 
 
+DESIRED_BUFFER = 8
+"""Desired samples kept by :class:`PoseController`: a measurement takes the newest one stamped
+at or before it, so samples that arrive a little ahead of the joint states are kept until
+their time comes (a few are enough: they arrive at the planner's rate, in order)."""
+
+
+@dataclass
+class _DesiredSample:
+    """One desired sample of :class:`PoseController`.
+
+    Reception time and stamp (s), pose (m, base frame), twist (m/s, rad/s) and the twist's
+    rate of change estimated from the previous sample (m/s^2, rad/s^2).
+    """
+
+    t_received: float
+    stamp: float | None
+    p: NDArray[np.float64]
+    R: NDArray[np.float64]
+    twist: NDArray[np.float64]
+    accel: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
+
+
 class PoseController:
     """Eq 52 with the input handling of a real controller: stale, missing or invalid input.
 
-    Feed it the desired state as it arrives (:meth:`set_desired`) and call :meth:`update` for
-    every joint-state measurement; times are seconds on one clock (wall or sim time).
+    Feed it the desired samples as they arrive (:meth:`set_desired`) and call :meth:`update`
+    for every joint-state measurement; times are seconds on one clock (wall or sim time).
+    The desired stream may be slower than the measurements: each measurement takes the newest
+    sample stamped at or before it and carries it to the measurement's stamp, the pose along
+    its twist and the twist along its rate of change (estimated from the previous sample's
+    twist): a second-order hold. Holding the twist alone would not do: with Kp = 0.5 / s, a
+    feed-forward that lags by half a 10 ms period costs 0.6 mm on the report's experiment;
+    carried, it costs under a micrometre.
 
     Safe behaviour, by input condition:
 
@@ -480,36 +553,40 @@ class PoseController:
             raise InvalidGainError(f'desired_timeout must be > 0 s, got {desired_timeout}')
         self.config = config
         self.desired_timeout = float(desired_timeout)
-        self._p_des: NDArray[np.float64] | None = None
-        self._R_des: NDArray[np.float64] | None = None
-        self._twist_des: NDArray[np.float64] = np.zeros(6)
-        self._t_des = -math.inf
-        self._stamp_des: float | None = None
+        self._samples: list[_DesiredSample] = []  # by stamp, oldest first
         self._hold: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self._limiter = AccelerationLimiter(
             config.max_joint_acceleration, config.model.velocity_limits * config.velocity_scale)
 
     @property
     def twist_des(self) -> NDArray[np.float64]:
-        """The feed-forward twist in force, ``[v; w]`` (m/s, rad/s, base axes)."""
-        return np.array(self._twist_des, dtype=np.float64)
+        """The newest sample's feed-forward twist, ``[v; w]`` (m/s, rad/s, base axes)."""
+        if not self._samples:
+            return np.zeros(6)
+        return np.array(self._samples[-1].twist, dtype=np.float64)
 
     @property
     def has_desired(self) -> bool:
         """True once a valid desired pose has been received."""
-        return self._p_des is not None
+        return bool(self._samples)
+
+    @property
+    def newest_desired_stamp(self) -> float | None:
+        """s: stamp of the newest desired sample (None: none, or it had no stamp)."""
+        return self._samples[-1].stamp if self._samples else None
 
     def set_desired(self, t: float, T_base_des: ArrayLike,
                     twist_des: ArrayLike | None = None, stamp: float | None = None) -> None:
-        """Store the desired tool pose and twist received at time ``t`` (s).
+        """Store a desired tool pose and twist received at time ``t`` (s).
 
         Args:
             t: s, reception time (on the clock passed to :meth:`update`).
             T_base_des: (4, 4) desired tool pose in the base frame.
             twist_des: (6,) desired ``[v; w]`` (m/s, rad/s, base axes); None = zero.
-            stamp: s, the time the desired sample is for (its header stamp); with the
-                measurement's stamp in :meth:`update`, the desired pose is carried forward
-                along the twist to the measurement time (see :meth:`update`).
+            stamp: s, the time the desired sample is for (its header stamp). With stamps,
+                samples are kept (the newest DESIRED_BUFFER) and each measurement takes the
+                newest one stamped at or before it (see :meth:`update`); a sample with the
+                stamp of one already kept replaces it. None: this sample replaces them all.
 
         Raises:
             InvalidInputError: shape or NaN problems; NotOrthonormalError for a bad rotation.
@@ -519,20 +596,59 @@ class PoseController:
         R = validate_rotation(T[:3, :3], 'desired orientation', tolerance=1e-6)
         tw = np.zeros(6) if twist_des is None else as_finite_array(
             twist_des, 'desired twist', shape=(6,))
-        self._p_des = T[:3, 3].copy()
-        self._R_des = R.copy()
-        self._twist_des = tw.copy()
-        self._t_des = float(t)
-        self._stamp_des = None if stamp is None else float(stamp)
+        sample = _DesiredSample(float(t), None if stamp is None else float(stamp),
+                                T[:3, 3].copy(), R.copy(), tw.copy())
         self._hold = None
+        samples = self._samples
+        if sample.stamp is None or not samples or samples[-1].stamp is None:
+            samples[:] = [sample]
+            return
+        k = len(samples)
+        while k > 0 and float(samples[k - 1].stamp) > sample.stamp:  # type: ignore[arg-type]
+            k -= 1
+        if k > 0 and samples[k - 1].stamp == sample.stamp:
+            k -= 1
+            samples[k] = sample
+        else:
+            samples.insert(k, sample)
+        self._estimate_accel(k)
+        self._estimate_accel(k + 1)
+        del samples[:-DESIRED_BUFFER]
 
-    def attach_twist(self, twist_des: ArrayLike) -> None:
-        """Set the feed-forward twist (m/s, rad/s) of the desired pose already stored.
+    def attach_twist(self, twist_des: ArrayLike, stamp: float | None = None) -> None:
+        """Set the feed-forward twist (m/s, rad/s) of a desired pose already stored.
+
+        Args:
+            twist_des: (6,) ``[v; w]``.
+            stamp: s, the stamp of the pose it belongs to; None (or no pose with that
+                stamp): the newest pose.
 
         Raises:
             InvalidInputError: not 6 finite values (the stored twist stays).
         """
-        self._twist_des = np.array(as_finite_array(twist_des, 'desired twist', shape=(6,)))
+        tw = np.array(as_finite_array(twist_des, 'desired twist', shape=(6,)))
+        if not self._samples:
+            return
+        k = len(self._samples) - 1
+        if stamp is not None:
+            k = next((i for i, s in enumerate(self._samples) if s.stamp == stamp), k)
+        self._samples[k].twist = tw
+        self._estimate_accel(k)
+        self._estimate_accel(k + 1)
+        self._hold = None
+
+    def _estimate_accel(self, k: int) -> None:
+        """Set sample k's twist rate from sample k - 1 (zero without a close predecessor)."""
+        samples = self._samples
+        if not 0 <= k < len(samples):
+            return
+        sample = samples[k]
+        sample.accel = np.zeros(6)
+        if k == 0 or sample.stamp is None or samples[k - 1].stamp is None:
+            return
+        gap = sample.stamp - float(samples[k - 1].stamp)  # type: ignore[arg-type]
+        if 0.0 < gap <= self.desired_timeout:
+            sample.accel = (sample.twist - samples[k - 1].twist) / gap
 
     def update(self, t: float, q: ArrayLike, stamp: float | None = None,
                q_dot_measured: ArrayLike | None = None,
@@ -545,15 +661,17 @@ class PoseController:
             q_dot_measured: (6,) measured joint velocities, rad/s (optional): where the
                 acceleration limit starts a ramp (first command, or after a gap), it starts
                 from them.
-            stamp: s, the measurement's own time stamp. When both it and the desired sample's
-                stamp are known, the desired pose is evaluated at the measurement time:
-                ``p_des + v_des tau`` and ``rot(w_des tau) R_des`` with tau = stamp difference
-                in [-desired_timeout, desired_timeout] (a sample newer than the measurement
-                is carried back). This removes the up-to-one-period offset between the
-                planner's and the sim's timers (0.66 mm at 0.33 m/s and 500 Hz) without
-                changing eq 52. The acceleration limit then counts dt on the stamps, and
-                at most as the time since the previous update was sent (answers to late
-                joint states that come in a burst are limited by the short time between them).
+            stamp: s, the measurement's own time stamp. When both it and the desired
+                samples' stamps are known, the newest sample stamped at or before it is used
+                (the oldest kept one if all are newer) and its pose is evaluated at the
+                measurement time: ``p_des + v_des tau`` and ``rot(w_des tau) R_des`` with tau
+                = stamp difference, clipped to [-desired_timeout, desired_timeout]. This
+                removes the offset between the planner's and the sim's clocks (0.66 mm at
+                0.33 m/s for one 2 ms period) and lets the desired stream run slower than
+                the loop, without changing eq 52. The acceleration limit then counts dt on
+                the stamps, and at most as the time since the previous update was sent
+                (answers to late joint states that come in a burst are limited by the short
+                time between them).
             t_sent: s, when this command is sent, on a clock of the caller's (a monotonic
                 wall clock; None: ``t`` when a stamp is given). See
                 :meth:`AccelerationLimiter.limit`.
@@ -577,44 +695,75 @@ class PoseController:
         """
         self._limiter.stopped(t, t_sent)
 
+    def _sample_for(self, stamp: float | None) -> _DesiredSample:
+        """The newest sample stamped at or before ``stamp`` (older ones are dropped)."""
+        samples = self._samples
+        if stamp is None or samples[-1].stamp is None:
+            return samples[-1]
+        k = len(samples) - 1
+        while k > 0 and float(samples[k].stamp) > stamp:  # type: ignore[arg-type]
+            k -= 1
+        if k:
+            del samples[:k]
+        return samples[0]
+
     def _law(self, t: float, q: ArrayLike, stamp: float | None) -> ControlOutput:
         """Eq 52 with the input handling of :meth:`update`, before the acceleration limit."""
         try:
-            qa = as_finite_array(q, 'joint positions', shape=(6,))
+            if (type(q) is np.ndarray and q.shape == (6,) and q.dtype == np.float64
+                    and math.isfinite(sum(q.tolist()))):
+                qa = q  # the common case, checked without numpy's per-call overhead
+            else:
+                qa = as_finite_array(q, 'joint positions', shape=(6,))
         except KinematicsError as err:
             return zero_output(CycleStatus.INPUT_INVALID, str(err))
-        if self._p_des is None or self._R_des is None:
+        if not self._samples:
             return zero_output(CycleStatus.NO_DESIRED, 'no desired pose received yet')
-        if t - self._t_des > self.desired_timeout:
+        newest = self._samples[-1]
+        if t - newest.t_received > self.desired_timeout:
             if self._hold is None:
                 # The desired stream stopped (planner stalled or gone): hold the desired pose
                 # carried along its twist to the timeout, so a stall shorter than the timeout
                 # is bridged smoothly and a longer one never pulls the arm back.
-                self._hold = self._carried(self.desired_timeout)
+                p_hold, R_hold, _ = _carried(newest, self.desired_timeout)
+                self._hold = (p_hold, R_hold)
             return pose_control_law(qa, self._hold[0], self._hold[1], np.zeros(3), np.zeros(3),
                                     self.config, status_if_ok=CycleStatus.HOLDING)
+        sample = self._sample_for(stamp)
         tau = 0.0
-        if stamp is not None and self._stamp_des is not None:
-            tau = min(max(stamp - self._stamp_des, -self.desired_timeout), self.desired_timeout)
-        p_des, R_des = self._carried(tau)
-        return pose_control_law(qa, p_des, R_des, self._twist_des[:3], self._twist_des[3:],
-                                self.config)
+        if stamp is not None and sample.stamp is not None:
+            tau = min(max(stamp - sample.stamp, -self.desired_timeout), self.desired_timeout)
+        p_des, R_des, twist = _carried(sample, tau)
+        return pose_control_law(qa, p_des, R_des, twist[:3], twist[3:], self.config)
 
-    def _carried(self, tau: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The stored desired pose carried along the stored twist for tau seconds."""
-        assert self._p_des is not None and self._R_des is not None
-        if tau == 0.0:
-            return self._p_des, self._R_des
-        return (self._p_des + self._twist_des[:3] * tau,
-                _rotate(self._twist_des[3:] * tau) @ self._R_des)
+
+def _carried(sample: _DesiredSample, tau: float
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """A desired sample carried tau seconds on: pose (m, rotation) and twist (m/s, rad/s).
+
+    Second order: ``p + v tau + a tau^2 / 2``, ``rot(w tau + alpha tau^2 / 2) R`` and
+    ``[v + a tau; w + alpha tau]``, with ``[a; alpha]`` the sample's estimated twist rate.
+    """
+    if tau == 0.0:
+        return sample.p, sample.R, sample.twist
+    moved = sample.twist * tau + (0.5 * tau * tau) * sample.accel
+    return (sample.p + moved[:3], _rotate(moved[3:]) @ sample.R,
+            sample.twist + sample.accel * tau)
 
 
 def _rotate(rotation_vector: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rodrigues' rotation matrix of a rotation vector (rad), unchecked, for the hot path."""
-    angle = math.sqrt(float(rotation_vector @ rotation_vector))
+    """Rodrigues' rotation matrix of a rotation vector (rad), unchecked, for the hot path.
+
+    ``R = cos(a) I + (1 - cos(a)) k k^T + sin(a) [k]x`` with angle a and unit axis k, written
+    out in floats.
+    """
+    x, y, z = rotation_vector.tolist()
+    angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-15:
         return np.eye(3)
-    x, y, z = rotation_vector / angle
-    S = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    R: NDArray[np.float64] = np.eye(3) + math.sin(angle) * S + (1.0 - math.cos(angle)) * (S @ S)
-    return R
+    x, y, z = x / angle, y / angle, z / angle
+    c, s = math.cos(angle), math.sin(angle)
+    C = 1.0 - c
+    return np.array([[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+                     [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+                     [z * x * C - y * s, z * y * C + x * s, c + z * z * C]])

@@ -1,14 +1,21 @@
 """controller_node: the eq 52 pose controller between the planner and the arm (or sim_node).
 
-Data flow: every ``joint_states`` message (sensor_msgs/JointState, joints mapped by name)
-produces exactly one command on ``forward_velocity_controller/commands``
+Data flow: every ``joint_states`` message it takes (sensor_msgs/JointState, joints mapped by
+name) produces exactly one command on ``forward_velocity_controller/commands``
 (std_msgs/Float64MultiArray: six joint velocities, rad/s, in the order shoulder_pan_joint ...
 wrist_3_joint, what ur_robot_driver's forward_velocity_controller accepts), computed from the
-latest ``desired_pose`` (PoseStamped) and ``desired_twist`` (TwistStamped, base axes). It also
-publishes ``tcp_pose`` (PoseStamped, the actual tool pose from forward kinematics),
+``desired_pose`` (PoseStamped) and ``desired_twist`` (TwistStamped, base axes) samples, and a
 ``tracking_error`` (TwistStamped: linear = ep in m, angular = eo, base axes; stamped with the
-joint state's stamp) and a status on ``/diagnostics`` (twice a second, and at once when the
-status becomes worse).
+joint state it answers: the receipt of each answer). It also publishes ``tcp_pose``
+(PoseStamped, the actual tool pose from forward kinematics) at ``state_publish_rate`` and a
+status on ``/diagnostics`` (twice a second, and at once when the status becomes worse).
+
+The loop's budget: the joint-state subscription keeps only the newest message (a controller
+that fell behind answers the newest state, never a backlog), and the loop's messages are
+taken and published as CDR bytes (:mod:`ur10_kinematics.wire`). The desired stream may be
+slower than the joint states (planner_node: 100 Hz): each joint state takes the newest
+desired sample stamped at or before it and carries it to its stamp (second-order hold, see
+:class:`ur10_controller.control_law.PoseController`).
 
 Input failures (see :class:`ur10_controller.control_law.PoseController`):
     no desired pose yet -> zero velocity; desired input older than ``desired_timeout`` ->
@@ -17,9 +24,9 @@ Input failures (see :class:`ur10_controller.control_law.PoseController`):
     reason; no joint states for ``joint_state_timeout`` -> a zero command is sent by a watchdog.
     A desired pose or twist with NaN / bad quaternion is refused; the previous one stays.
     desired_twist is paired with the desired_pose of the same stamp (planner_node publishes
-    them in pairs); until a pose's twist arrives the previous twist is kept. The desired pose
-    is carried forward along the twist from its stamp to the joint state's stamp (at most
-    desired_timeout), so the planner's timer phase adds no lag.
+    them in pairs); until a pose's twist arrives the previous twist is kept. The desired
+    sample is carried from its stamp to the joint state's stamp (at most desired_timeout),
+    so neither the planner's rate nor its timer phase adds lag.
 
 Parameters (read once at start; invalid values refuse to start with exit code 2):
     model (string, 'report'): 'report' or 'ur' (use 'ur' with a real UR / ur_robot_driver).
@@ -37,7 +44,8 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     max_damping (double, 0.04, [0, 1]): damping at an exact singularity.
     velocity_scale (double, 1.0, (0, 1]): fraction of the joint speed limits allowed.
     desired_timeout (double, 0.1 s, (0, 10]): desired input older than this is stale.
-    joint_state_timeout (double, 0.1 s, (0, 10]): watchdog period without joint states.
+    joint_state_timeout (double, 0.1 s, (0, 10]): watchdog period without joint states (not
+        in lockstep, where the sim waits for every answer).
     max_joint_state_age (double, 0.5 s, [0, 10]): refuse joint states whose stamp is older
         than this on our clock (zero velocity, status input_stale): a (re)started controller
         can be handed a burst of seconds-old ones that DDS resends from the writer's history.
@@ -46,14 +54,18 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
         joint states, and time is the stamps').
     frame_id (string, 'base'): frame of tcp_pose and tracking_error (the DH base frame, UR's
         ``base``).
+    state_publish_rate (double, 50.0 Hz, [0, 10000]): highest rate of tcp_pose, on the joint
+        states' stamps (0: never; at or above the joint-state rate: with every answer).
     lockstep (bool, false): deterministic mode, with use_sim_time and sim_node's lockstep:
-        every time is a message stamp, and while the planner answers every joint state a
-        joint state waits (at most lockstep_wait wall seconds) for the desired sample of its
-        own stamp, so that the run equals the offline simulation; so does every joint state
-        while no desired pose has been received at all (a (re)started controller does not
-        let sim time run on before it is matched with the planner). Each answer is confirmed
-        on ``lockstep_answer`` (std_msgs/Header, the joint state's stamp) right after its
-        command.
+        every time is a message stamp. planner_node (lockstep) publishes each desired sample
+        at least one step before it is due; a joint state is answered once a sample stamped
+        after it has arrived (so the one in force is surely there), waiting at most
+        lockstep_wait wall seconds (the planner may have exited: after one such wait it no
+        longer waits, until a new sample comes); and while no desired pose has been received
+        at all, every joint state waits (a (re)started controller does not let sim time run
+        on before it is matched with the planner). The run then equals the offline
+        simulation. Each answer is confirmed on ``lockstep_answer`` (std_msgs/Header, the
+        joint state's stamp) right after its command.
     lockstep_wait (double, 0.5 s): see lockstep; keep it below sim_node's lockstep_timeout.
     wait_for_subscribers (int, 0): answer every joint state with zero velocity (status
         no_desired, 'waiting for subscribers') until forward_velocity_controller/commands has
@@ -67,7 +79,8 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
 
 from __future__ import annotations
 
-import contextlib
+from collections.abc import Callable
+import math
 import threading
 import time
 
@@ -95,15 +108,24 @@ from ur10_kinematics.ros_node import (
     declare,
     diagnostic_array,
     ERROR,
-    joint_state_to_arrays,
     OK,
-    pose_from_msg,
-    pose_to_msg,
     PUBLISHER_HISTORY_DEPTH,
     run_node,
-    stamp_to_seconds,
-    twist_from_msg,
     WARN,
+)
+from ur10_kinematics.rotations import (
+    quaternion_from_rotation_unchecked,
+    rotation_from_quaternion,
+)
+from ur10_kinematics.wire import (
+    decode_pose_stamped,
+    decode_twist_stamped,
+    encode_float64_array,
+    encode_header,
+    encode_pose_stamped,
+    JointStateDecoder,
+    peek_stamp,
+    TwistStampedEncoder,
 )
 
 _SEVERITY = {
@@ -112,13 +134,51 @@ _SEVERITY = {
     CycleStatus.NO_DESIRED: 1, CycleStatus.INPUT_STALE: 2, CycleStatus.INPUT_INVALID: 2,
 }
 _LEVEL = {0: OK, 1: WARN, 2: ERROR}
+_NS = 1_000_000_000
+
+
+class LatencyHistogram:
+    """Answer latencies (s) in 0.1 ms bins up to 1 s: p50 / p99 / max without storing them."""
+
+    BIN_S = 1e-4
+    BINS = 10_000
+
+    def __init__(self) -> None:
+        """Start empty."""
+        self.counts = np.zeros(self.BINS + 1, dtype=np.int64)
+        self.total = 0
+        self.max_s = 0.0
+
+    def add(self, latency_s: float) -> None:
+        """Count one latency, s (negative ones, clock skew, count as 0)."""
+        self.counts[min(max(int(latency_s / self.BIN_S), 0), self.BINS)] += 1
+        self.total += 1
+        self.max_s = max(self.max_s, latency_s)
+
+    def percentile(self, fraction: float) -> float:
+        """The latency (s, upper edge of its bin) below which ``fraction`` of them lie."""
+        if not self.total:
+            return math.nan
+        k = int(np.searchsorted(np.cumsum(self.counts), fraction * self.total))
+        return (k + 1) * self.BIN_S
 
 
 class ControllerNode(Node):
     """Event-driven eq 52 controller (see the module docstring)."""
 
-    def __init__(self) -> None:
+    def __init__(self, local_inputs: bool = False) -> None:
+        """Declare the parameters, build the controller, create the topics.
+
+        Args:
+            local_inputs: True in a composed process: joint states and desired samples come
+                by direct calls (:meth:`on_joint_state_bytes`, :meth:`on_desired_bytes`),
+                not by subscriptions.
+
+        Raises:
+            ConfigurationError: a parameter is invalid (the node refuses to start).
+        """
         super().__init__('controller_node')
+        self._system_clock = not self.get_parameter('use_sim_time').value
         model = declare(self, 'model', 'report', "DH preset: 'report' or 'ur'")
         gains = {}
         for name, default, what in (
@@ -150,10 +210,13 @@ class ControllerNode(Node):
                                    10.0)
         self._frame_id = declare(self, 'frame_id', 'base',
                                  'frame of tcp_pose and tracking_error')
+        state_rate = declare(self, 'state_publish_rate', 50.0,
+                             'highest tcp_pose rate, Hz, on the joint-state stamps (0: never)',
+                             0.0, 10000.0)
         self._lockstep = declare(self, 'lockstep', False,
                                  'deterministic mode (with use_sim_time): times are message '
-                                 'stamps, and a joint state waits for the desired sample of '
-                                 'its own stamp while the planner is publishing')
+                                 'stamps, and a joint state waits until the planner has sent a '
+                                 'desired sample stamped after it')
         self._lockstep_wait = declare(self, 'lockstep_wait', 0.5,
                                       'lockstep: wall seconds a joint state waits for its '
                                       'desired sample (the planner may have exited)', 1e-3,
@@ -170,38 +233,52 @@ class ControllerNode(Node):
             self._controller = PoseController(config, desired_timeout)
         except (ControllerError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
-        self._joint_names = list(config.model.joint_names)
+        self._decoder = JointStateDecoder(config.model.joint_names)
+        self._err_encoder = TwistStampedEncoder(self._frame_id)
         self._js_timeout = js_timeout
+        self._state_period_ns = int(round(_NS / state_rate)) if state_rate > 0.0 else -1
+        self._last_state_ns = -(2 ** 62)
+        self.command_sinks: list[Callable[[bytes], None]] = []
+        """Called with each command's bytes right after it is published (composition)."""
+        self.answer_sinks: list[Callable[[int], None]] = []
+        """Lockstep: called with the stamp (ns) of each answered joint state (composition)."""
         # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
-        # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH). Subscribed
-        # with a shallow one: a late controller answers the newest joint states, not a
-        # backlog of stale ones.
+        # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
         pub_qos = QoSProfile(depth=PUBLISHER_HISTORY_DEPTH,
                              reliability=ReliabilityPolicy.RELIABLE)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._cmd_pub = self.create_publisher(
             Float64MultiArray, 'forward_velocity_controller/commands', pub_qos)
         self._tcp_pub = self.create_publisher(PoseStamped, 'tcp_pose', pub_qos)
         self._err_pub = self.create_publisher(TwistStamped, 'tracking_error', pub_qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_state, qos)
-        self.create_subscription(PoseStamped, 'desired_pose', self._on_desired_pose, qos)
-        self.create_subscription(TwistStamped, 'desired_twist', self._on_desired_twist, qos)
-        self._pending_twists: dict[tuple[int, int], np.ndarray] = {}
-        self._last_pose_stamp: tuple[int, int] | None = None
-        self._pair_stamp = -float('inf')     # stamp of the last complete pose + twist pair
-        self._prev_js_stamp = -float('inf')  # stamp of the last joint state answered
-        self._pending_js: JointState | None = None
+        if not local_inputs:
+            # Depth 1: a controller that fell behind answers the newest joint state. In
+            # lockstep every joint state is answered in order (the sim waits for it).
+            js_depth = 10 if self._lockstep else 1
+            self.create_subscription(
+                JointState, 'joint_states', self.on_joint_state_bytes,
+                QoSProfile(depth=js_depth, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+            desired_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+            self.create_subscription(PoseStamped, 'desired_pose', self._on_pose_bytes,
+                                     desired_qos, raw=True)
+            self.create_subscription(TwistStamped, 'desired_twist', self._on_twist_bytes,
+                                     desired_qos, raw=True)
+        self._pending_twists: dict[int, np.ndarray] = {}
+        self._last_pose_stamp: int | None = None
+        self._planner_alive = True       # lockstep: the planner has been sending samples
+        self._prev_js_stamp = 0           # ns, stamp of the last joint state answered
+        self._epoch_ns: int | None = None  # see _seconds
+        self._pending_js: bytes | None = None
+        self._pending_stamp = 0
         self._pending_since = 0.0
-        self._lock = threading.Lock() if self._lockstep else contextlib.nullcontext()
+        self._lock = threading.RLock()
         if self._lockstep:
-            self._answer_pub = self.create_publisher(Header, 'lockstep_answer', qos)
-        self._cmd = Float64MultiArray()
-        self._tcp_msg = PoseStamped()
-        self._err_msg = TwistStamped()
-        self._err_msg.header.frame_id = self._frame_id
+            self._answer_pub = self.create_publisher(
+                Header, 'lockstep_answer',
+                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self._counts = {s: 0 for s in CycleStatus}
         self._cycles = 0
+        self._latency = LatencyHistogram()
         self._last: ControlOutput = zero_output(CycleStatus.NO_DESIRED, 'no joint states yet')
         self._last_reported_severity = 0
         self._last_js_time = self._now()
@@ -217,54 +294,84 @@ class ControllerNode(Node):
             f'model {config.model.name}, Kp = {np.diag(config.Kp).tolist()}, '
             f'Ko = {np.diag(config.Ko).tolist()} (diagonals), desired_timeout {desired_timeout} s')
 
+    def _seconds(self, stamp_ns: int) -> float:
+        """A stamp (ns) as s since this node's epoch (the whole second before the first stamp).
+
+        Float seconds since 1970 resolve only 2.4e-7 s; the controller's stamp arithmetic
+        (which sample is in force, how far to carry it, the ramp's dt) needs better.
+        """
+        if self._epoch_ns is None:
+            self._epoch_ns = stamp_ns - stamp_ns % _NS
+        return (stamp_ns - self._epoch_ns) * 1e-9
+
     def _now(self) -> float:
+        """s, on the node's clock (sim time with use_sim_time, else the system clock)."""
+        if self._system_clock:
+            return time.time()  # what the ROS clock reads without sim time, 20x cheaper
         return self.get_clock().now().nanoseconds * 1e-9
 
     # --- desired input -------------------------------------------------------------------
-    def _on_desired_pose(self, msg: PoseStamped) -> None:
-        with self._lock:
-            self._desired_pose(msg)
 
-    def _desired_pose(self, msg: PoseStamped) -> None:
-        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        stamp = stamp_to_seconds(msg.header.stamp)
+    def _on_pose_bytes(self, data: bytes) -> None:
         try:
-            T = pose_from_msg(msg)
-            twist = self._pending_twists.pop(key, None)
+            stamp, _, position, quat = decode_pose_stamped(data)
+            T = np.eye(4)
+            T[:3, :3] = rotation_from_quaternion(quat)
+            if not np.all(np.isfinite(position)):
+                raise KinematicsError(f'pose position is not finite: {position.tolist()}')
+            T[:3, 3] = position
+        except KinematicsError as err:
+            self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
+            return
+        with self._lock:
+            self._desired_pose(stamp, T)
+
+    def _on_twist_bytes(self, data: bytes) -> None:
+        try:
+            stamp, _, twist = decode_twist_stamped(data)
+            if not np.all(np.isfinite(twist)):
+                raise KinematicsError(f'twist is not finite: {twist.tolist()}')
+        except KinematicsError as err:
+            self.get_logger().error(f'refused desired_twist: {err}', throttle_duration_sec=1.0)
+            return
+        with self._lock:
+            self._desired_twist(stamp, twist)
+
+    def on_desired_bytes(self, pose: bytes, twist: bytes) -> None:
+        """Take one desired sample (serialized PoseStamped and TwistStamped of one stamp).
+
+        The direct path of a composed process: the same checks as the subscriptions.
+        """
+        self._on_pose_bytes(pose)
+        self._on_twist_bytes(twist)
+
+    def _desired_pose(self, stamp_ns: int, T: np.ndarray) -> None:
+        stamp = self._seconds(stamp_ns)
+        try:
+            twist = self._pending_twists.pop(stamp_ns, None)
             # Until this pose's twist arrives, keep the previous one (it changes smoothly).
             self._controller.set_desired(stamp if self._lockstep else self._now(), T,
                                          twist if twist is not None
                                          else self._controller.twist_des, stamp=stamp)
-            self._last_pose_stamp = key
+            self._last_pose_stamp = stamp_ns
             if twist is not None:
-                self._pair_complete(stamp)
+                self._pair_complete(stamp_ns)
         except KinematicsError as err:
             self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
         self._pending_twists.clear()
 
-    def _on_desired_twist(self, msg: TwistStamped) -> None:
-        with self._lock:
-            self._desired_twist(msg)
-
-    def _desired_twist(self, msg: TwistStamped) -> None:
-        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        try:
-            twist = twist_from_msg(msg)
-        except KinematicsError as err:
-            self.get_logger().error(f'refused desired_twist: {err}', throttle_duration_sec=1.0)
-            return
-        if key == self._last_pose_stamp:
+    def _desired_twist(self, stamp_ns: int, twist: np.ndarray) -> None:
+        if stamp_ns == self._last_pose_stamp:
             # The pose of this pair arrived first: attach the twist to it.
-            self._controller.attach_twist(twist)
-            self._pair_complete(stamp_to_seconds(msg.header.stamp))
+            self._controller.attach_twist(twist, self._seconds(stamp_ns))
+            self._pair_complete(stamp_ns)
         else:
-            self._pending_twists[key] = twist
+            self._pending_twists[stamp_ns] = twist
 
-    def _pair_complete(self, stamp: float) -> None:
-        self._pair_stamp = stamp
-        pending = self._pending_js
-        if pending is not None and stamp >= stamp_to_seconds(pending.header.stamp):
-            self._pending_js = None
+    def _pair_complete(self, stamp_ns: int) -> None:
+        self._planner_alive = True
+        if self._pending_js is not None and stamp_ns > self._pending_stamp:
+            pending, self._pending_js = self._pending_js, None
             self._answer(pending)
 
     def _lockstep_release_loop(self) -> None:
@@ -276,45 +383,53 @@ class ControllerNode(Node):
                 if pending is None or time.monotonic() - self._pending_since < self._lockstep_wait:
                     continue
                 self._pending_js = None
+                if self._controller.has_desired:
+                    self._planner_alive = False  # do not wait again before a new sample
                 self.get_logger().info('lockstep: no desired sample within lockstep_wait '
                                        '(planner done or not matched yet): answering with the '
                                        'last one', throttle_duration_sec=5.0)
                 self._answer(pending)
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    # --- joint states ----------------------------------------------------------------------
+
+    def on_joint_state_bytes(self, data: bytes) -> None:
+        """Answer one serialized sensor_msgs/JointState with a command (thread-safe).
+
+        The subscription's callback, and the direct path of a composed process.
+        """
         with self._lock:
-            self._joint_state(msg)
+            self._last_js_time = self._now()
+            self._watchdog_fired = False
+            if self._lockstep:
+                stamp = peek_stamp(data)
+                newest = self._controller.newest_desired_stamp
+                # Wait for a sample stamped after this joint state (the planner sends each
+                # one at least a step early), unless the planner seems gone; with no desired
+                # pose at all yet (start, restart), wait at every joint state: sim time then
+                # stands nearly still until the planner is matched.
+                if (not self._controller.has_desired
+                        or (self._planner_alive and newest is not None
+                            and newest <= self._seconds(stamp))):
+                    if self._pending_js is not None:
+                        self._answer(self._pending_js)  # superseded: answer it as it is
+                    self._pending_js = data
+                    self._pending_stamp = stamp
+                    self._pending_since = time.monotonic()
+                    return
+            self._answer(data)
 
-    def _joint_state(self, msg: JointState) -> None:
-        self._last_js_time = self._now()
-        self._watchdog_fired = False
-        if self._lockstep:
-            stamp = stamp_to_seconds(msg.header.stamp)
-            # While the planner answers every joint state, wait for the sample of this one
-            # (at most lockstep_wait: the planner may have exited); with no desired pose at
-            # all yet (start, restart), wait for one at every joint state: sim time then
-            # stands nearly still until the planner is matched, instead of running on with
-            # the arm at rest while the planner's motion goes on.
-            if (self._prev_js_stamp <= self._pair_stamp < stamp
-                    or not self._controller.has_desired):
-                if self._pending_js is not None:
-                    self._answer(self._pending_js)  # superseded: answer it as it is
-                self._pending_js = msg
-                self._pending_since = time.monotonic()
-                return
-        self._answer(msg)
-
-    def _answer(self, msg: JointState) -> None:
+    def _answer(self, data: bytes) -> None:
         """Compute and publish the command (and tcp_pose, tracking_error) for one joint state."""
-        stamp = stamp_to_seconds(msg.header.stamp)
+        stamp_ns = peek_stamp(data)
+        stamp = self._seconds(stamp_ns)
         now = stamp if self._lockstep else self._now()
         # When the command goes out, on the wall's monotonic clock (the arm takes the newest
         # command when it arrives, whatever the ROS clock says); lockstep: on the stamps.
         sent = None if self._lockstep else time.monotonic()
-        self._prev_js_stamp = stamp
+        self._prev_js_stamp = stamp_ns
         try:
-            q, q_dot = joint_state_to_arrays(msg, self._joint_names)
-            age = self._now() - stamp
+            _, q, q_dot, _ = self._decoder.decode(data)
+            age = now - stamp_ns * 1e-9
             if not self._outputs_ready and not self._subscribers_ready():
                 out = zero_output(CycleStatus.NO_DESIRED, self._waiting_message())
                 self._controller.stopped(stamp, sent)
@@ -330,19 +445,22 @@ class ControllerNode(Node):
             self._controller.stopped(stamp, sent)
         self._publish_command(out)
         if self._lockstep:
-            answer = Header()
-            answer.stamp = msg.header.stamp
-            self._answer_pub.publish(answer)  # after the command: sim_node may step now
+            self._answer_pub.publish(encode_header(stamp_ns))  # after the command
+            for answered in self.answer_sinks:
+                answered(stamp_ns)
+        else:
+            self._latency.add(time.time() - stamp_ns * 1e-9)
         if out.T_base_tool is not None:
-            # Filled in place: allocating messages every cycle costs more than the law itself.
-            self._tcp_pub.publish(pose_to_msg(out.T_base_tool, msg.header.stamp, self._frame_id,
-                                              self._tcp_msg, trusted=True))
-            err_msg = self._err_msg
-            err_msg.header.stamp = msg.header.stamp
-            lin, ang = err_msg.twist.linear, err_msg.twist.angular
-            lin.x, lin.y, lin.z = out.ep.tolist()
-            ang.x, ang.y, ang.z = out.eo.tolist()
-            self._err_pub.publish(err_msg)
+            # The receipt of this answer, stamped with the joint state it answers.
+            self._err_pub.publish(self._err_encoder.encode(stamp_ns, out.ep.tolist(),
+                                                           out.eo.tolist()))
+            if (self._state_period_ns > 0
+                    and not 0 <= stamp_ns - self._last_state_ns < self._state_period_ns):
+                self._last_state_ns = stamp_ns
+                T = out.T_base_tool
+                self._tcp_pub.publish(encode_pose_stamped(
+                    stamp_ns, self._frame_id, T[:3, 3],
+                    quaternion_from_rotation_unchecked(T[:3, :3])))
 
     def _subscriber_counts(self) -> tuple[int, int, int]:
         return (self._cmd_pub.get_subscription_count(), self._tcp_pub.get_subscription_count(),
@@ -365,8 +483,10 @@ class ControllerNode(Node):
                 f'{need}, tcp_pose {n_tcp}/{need - 1}, tracking_error {n_err}/{need - 1}')
 
     def _publish_command(self, out: ControlOutput) -> None:
-        self._cmd.data = out.q_dot.tolist()
-        self._cmd_pub.publish(self._cmd)
+        data = encode_float64_array(out.q_dot)
+        self._cmd_pub.publish(data)
+        for sink in self.command_sinks:
+            sink(data)
         self._cycles += 1
         self._counts[out.status] += 1
         previous = self._last
@@ -382,17 +502,24 @@ class ControllerNode(Node):
             self._publish_diagnostics()
 
     def _watchdog(self) -> None:
-        if self._watchdog_fired or self._now() - self._last_js_time <= self._js_timeout:
+        if self._lockstep:
+            # The lockstep sim waits for every answer (and steps on its own timeout with
+            # zero velocity after command_timeout of sim time): no arm runs on an old
+            # command. And this node's clock (/clock) may lag the stamps it answers.
             return
-        self._watchdog_fired = True
-        out = zero_output(CycleStatus.INPUT_STALE,
-                          f'no joint_states for {self._js_timeout} s')
-        # On the joint states' time base (their stamps), which the ramp counts in; the send
-        # time on the monotonic clock (in lockstep sends are counted on the stamps).
-        self._controller.stopped(self._prev_js_stamp,
-                                 None if self._lockstep else time.monotonic())
-        self._publish_command(out)
-        self._cycles -= 1  # a watchdog command answers no joint state
+        with self._lock:
+            if self._watchdog_fired or self._now() - self._last_js_time <= self._js_timeout:
+                return
+            self._watchdog_fired = True
+            out = zero_output(CycleStatus.INPUT_STALE,
+                              f'no joint_states for {self._js_timeout} s')
+            # On the joint states' time base (their stamps), which the ramp counts in; the
+            # send time on the monotonic clock (in lockstep sends are counted on the stamps).
+            self._controller.stopped(self._seconds(self._prev_js_stamp)
+                                     if self._epoch_ns is not None else -math.inf,
+                                     None if self._lockstep else time.monotonic())
+            self._publish_command(out)
+            self._cycles -= 1  # a watchdog command answers no joint state
 
     def _publish_diagnostics(self) -> None:
         out = self._last
@@ -404,6 +531,11 @@ class ControllerNode(Node):
                   'sigma_min': out.sigma_min, 'damping': out.damping,
                   'velocity_scale_applied': out.scale}
         values.update({f'cycles_{s.value}': n for s, n in self._counts.items() if n})
+        if self._latency.total:
+            # Joint-state stamp to command sent, on this machine's clock (real time only).
+            values['answer_latency_p50_ms'] = self._latency.percentile(0.5) * 1e3
+            values['answer_latency_p99_ms'] = self._latency.percentile(0.99) * 1e3
+            values['answer_latency_max_ms'] = self._latency.max_s * 1e3
         message = out.message or out.status.value
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
                                                 'controller_node: eq 52 pose control',

@@ -1,9 +1,13 @@
 """Offline closed-loop simulation: planner core + eq 52 controller core + simulator core.
 
-No ROS: the three cores are stepped at the sim rate exactly as the node graph runs them. At
-step k the simulator's joint positions q_k are measured, the controller computes the command
-from the desired sample at t_k, and the simulator holds that command for dt (zero-order hold,
-like a velocity-controlled UR). This is the reference a graph run is compared with.
+No ROS: the three cores are stepped exactly as the node graph runs them. The planner's
+desired samples come at its own rate (``planner_node`` ``rate_hz``, on a grid from the first
+joint state, the motion starting at the first grid point after ``start_delay``); at step k
+of the sim rate the simulator's joint positions q_k are measured, the controller
+(:class:`PoseController`, as controller_node runs it) takes the newest desired sample stamped
+at or before t_k, carries it along its twist to t_k and computes the command, and the
+simulator holds that command for dt (zero-order hold, like a velocity-controlled UR). This is
+the reference a graph run is compared with (a lockstep run equals it).
 """
 
 from __future__ import annotations
@@ -15,12 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ur10_controller.control_law import (
-    AccelerationLimiter,
     ControllerConfig,
     ControlOutput,
     CycleStatus,
-    limit_acceleration,
-    pose_control_law,
+    PoseController,
 )
 from ur10_controller.scenario import Scenario
 from ur10_kinematics import (
@@ -29,7 +31,7 @@ from ur10_kinematics import (
     KinematicSimulator,
 )
 from ur10_kinematics.differential import damped_solve
-from ur10_planner import CartesianSegment
+from ur10_planner import CartesianPlan, CartesianSegment
 
 ORIENTATION_ERROR_MODES = ('siciliano', 'euler_naive')
 """``siciliano``: eq 52 as specified. ``euler_naive``: the likely mistake of the report: the
@@ -112,7 +114,7 @@ def _naive_euler_law(q: NDArray[np.float64], p_des: NDArray[np.float64],
     M = R_des @ T[:3, :3].T
     eo = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
     return ControlOutput(q_dot=q_dot, status=CycleStatus.OK, T_base_tool=T, ep=ep, eo=eo,
-                         sigma_min=float(s[-1]), damping=lam)
+                         sigma_min=float(s[-1]), damping=lam, p_des=p_des, R_des=R_des)
 
 
 def plan_for(scenario: Scenario) -> CartesianSegment:
@@ -124,6 +126,16 @@ def plan_for(scenario: Scenario) -> CartesianSegment:
                                         **scenario.limits)
 
 
+def motion_start(scenario: Scenario) -> float:
+    """Return when the planner starts the motion, s after the first joint state.
+
+    That is its first desired sample at or after ``start_delay``: the samples lie on a grid
+    of 1 / its rate_hz from the first joint state.
+    """
+    period_ns = int(round(1e9 / scenario.desired_rate_hz))
+    return float(-(-int(round(scenario.start_delay * 1e9)) // period_ns) * period_ns) * 1e-9
+
+
 def simulate(scenario: Scenario, config: ControllerConfig | None = None,
              orientation_error_mode: str = 'siciliano',
              total_time: float | None = None) -> SimulationResult:
@@ -133,12 +145,14 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
         scenario: start, goal, timing and gains (see :func:`load_scenario`).
         config: controller configuration; default from the scenario's gains and limits
             (the command is ramped at its max_joint_acceleration as PoseController does,
-            unless enforce_velocity_limits is False or the mode is 'euler_naive').
-        orientation_error_mode: one of ORIENTATION_ERROR_MODES.
+            unless enforce_velocity_limits is False).
+        orientation_error_mode: one of ORIENTATION_ERROR_MODES ('euler_naive' replays the
+            report's mistake: desired sampled at every step, no ramp).
         total_time: s; default start_delay + motion + hold_time + settle_time.
 
     Returns:
-        The :class:`SimulationResult`.
+        The :class:`SimulationResult` (p_des / R_des: the desired pose the controller used
+        at each step, carried to t_k).
     """
     if orientation_error_mode not in ORIENTATION_ERROR_MODES:
         raise ValueError(f'orientation_error_mode must be one of {ORIENTATION_ERROR_MODES}')
@@ -148,49 +162,97 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
                                                'velocity_scale', 'max_joint_acceleration')
            if k in scenario.controller})
     segment = plan_for(scenario)
-    dt = 1.0 / scenario.rate_hz
+    dt_ns = int(round(1e9 / scenario.rate_hz))
+    dt = dt_ns * 1e-9
+    period_ns = int(round(1e9 / scenario.desired_rate_hz))
+    start_ns = int(round(motion_start(scenario) * 1e9))
     t_end = total_time if total_time is not None else (
-        scenario.start_delay + segment.duration + scenario.hold_time + scenario.settle_time)
+        start_ns * 1e-9 + segment.duration + scenario.hold_time + scenario.settle_time)
     n = int(round(t_end / dt)) + 1
-    t: NDArray[np.float64] = np.arange(n, dtype=np.float64) * dt
-    desired = segment.sample(np.clip(t - scenario.start_delay, 0.0, segment.duration))
+    # Times from integer nanoseconds, as the graph's stamps: a joint state and a desired
+    # sample of the same instant then compare equal (which sample is in force must not
+    # depend on rounding).
+    t: NDArray[np.float64] = np.asarray(np.arange(n, dtype=np.int64) * dt_ns * 1e-9,
+                                        dtype=np.float64)
     sim = KinematicSimulator.from_joint_positions(scenario.q_start, scenario.model)
-    law = pose_control_law if orientation_error_mode == 'siciliano' else _naive_euler_law
-    q_log = np.empty((n, 6))
-    qd_log = np.empty((n, 6))
-    p_act = np.empty((n, 3))
-    R_act = np.empty((n, 3, 3))
-    ep = np.empty((n, 3))
-    eo = np.empty((n, 3))
-    sig = np.empty(n)
-    status: list[str] = []
-    p_des, R_des = desired.position, desired.rotation
-    v_des, w_des = desired.linear_velocity, desired.angular_velocity
+    log = _Log(n)
     if orientation_error_mode == 'euler_naive':
-        euler = np.unwrap(np.array([euler_xyz_intrinsic_from_rotation(R) for R in R_des]),
-                          axis=0)
-        w_des = np.gradient(euler, dt, axis=0)  # Euler rates, not an angular velocity
-    # The naive mode replays the report's controller as it was: without a ramp.
-    ramp = cfg.enforce_velocity_limits and orientation_error_mode == 'siciliano'
-    limiter = AccelerationLimiter(cfg.max_joint_acceleration,
-                                  cfg.model.velocity_limits * cfg.velocity_scale)
-    for k in range(n):
-        q_log[k] = sim.q
-        out = law(sim.q, p_des[k], R_des[k], v_des[k], w_des[k], cfg)
-        if ramp:  # the acceleration limit, as PoseController does
-            out = limit_acceleration(out, limiter, float(t[k]), sim.q_dot)
+        _simulate_naive(scenario, cfg, segment, sim, t, log)
+    else:
+        plan = CartesianPlan(scenario.T_base_start, [segment.T_goal],
+                             durations=[segment.duration])
+        controller = PoseController(cfg, float(scenario.controller.get('desired_timeout',
+                                                                       0.1)))
+        T_hold = scenario.T_base_start
+        next_ns = 0
+        for k in range(n):
+            t_ns = k * dt_ns
+            while next_ns <= t_ns:  # the planner's samples published by now
+                if next_ns < start_ns:
+                    controller.set_desired(next_ns * 1e-9, T_hold, None, stamp=next_ns * 1e-9)
+                else:
+                    tp = (next_ns - start_ns) * 1e-9
+                    if tp <= plan.duration:
+                        s = plan.sample(tp)
+                        controller.set_desired(next_ns * 1e-9, s.T_base_tool, s.twist,
+                                               stamp=next_ns * 1e-9)
+                    else:  # after the motion the planner holds its goal
+                        controller.set_desired(next_ns * 1e-9, plan.T_goal, None,
+                                               stamp=next_ns * 1e-9)
+                next_ns += period_ns
+            out = controller.update(float(t[k]), sim.q, stamp=float(t[k]),
+                                    q_dot_measured=sim.q_dot)
+            log.record(k, sim.q, out)
+            sim.set_command(out.q_dot, t[k])
+            sim.step(t[k], dt)
+    return SimulationResult(t=t, motion_start=start_ns * 1e-9,
+                            motion_end=start_ns * 1e-9 + segment.duration, q=log.q,
+                            q_dot=log.q_dot, p_des=log.p_des, R_des=log.R_des,
+                            p_act=log.p_act, R_act=log.R_act, ep=log.ep, eo=log.eo,
+                            sigma_min=log.sigma, status=log.status)
+
+
+class _Log:
+    """Per-step arrays of a run (see :class:`SimulationResult`)."""
+
+    def __init__(self, n: int) -> None:
+        self.q = np.empty((n, 6))
+        self.q_dot = np.empty((n, 6))
+        self.p_des = np.empty((n, 3))
+        self.R_des = np.empty((n, 3, 3))
+        self.p_act = np.empty((n, 3))
+        self.R_act = np.empty((n, 3, 3))
+        self.ep = np.empty((n, 3))
+        self.eo = np.empty((n, 3))
+        self.sigma = np.empty(n)
+        self.status: list[str] = []
+
+    def record(self, k: int, q: NDArray[np.float64], out: ControlOutput) -> None:
         assert out.T_base_tool is not None
-        qd_log[k] = out.q_dot
-        p_act[k] = out.T_base_tool[:3, 3]
-        R_act[k] = out.T_base_tool[:3, :3]
-        ep[k] = out.ep
-        eo[k] = out.eo
-        sig[k] = out.sigma_min
-        status.append(out.status.value)
+        self.q[k] = q
+        self.q_dot[k] = out.q_dot
+        self.p_act[k] = out.T_base_tool[:3, 3]
+        self.R_act[k] = out.T_base_tool[:3, :3]
+        self.ep[k] = out.ep
+        self.eo[k] = out.eo
+        assert out.p_des is not None and out.R_des is not None
+        self.p_des[k] = out.p_des
+        self.R_des[k] = out.R_des
+        self.sigma[k] = out.sigma_min
+        self.status.append(out.status.value)
+
+
+def _simulate_naive(scenario: Scenario, cfg: ControllerConfig, segment: CartesianSegment,
+                    sim: KinematicSimulator, t: NDArray[np.float64], log: _Log) -> None:
+    """The report's controller as it was: Euler-angle error and rates, every step, no ramp."""
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0 / scenario.rate_hz
+    desired = segment.sample(np.clip(t - scenario.start_delay, 0.0, segment.duration))
+    euler = np.unwrap(np.array([euler_xyz_intrinsic_from_rotation(R)
+                                for R in desired.rotation]), axis=0)
+    w_des = np.gradient(euler, dt, axis=0)  # Euler rates, not an angular velocity
+    for k in range(len(t)):
+        out = _naive_euler_law(sim.q, desired.position[k], desired.rotation[k],
+                               desired.linear_velocity[k], w_des[k], cfg)
+        log.record(k, sim.q, out)
         sim.set_command(out.q_dot, t[k])
         sim.step(t[k], dt)
-    return SimulationResult(t=t, motion_start=scenario.start_delay,
-                            motion_end=scenario.start_delay + segment.duration, q=q_log,
-                            q_dot=qd_log, p_des=np.array(p_des), R_des=np.array(R_des),
-                            p_act=p_act, R_act=R_act, ep=ep, eo=eo, sigma_min=sig,
-                            status=status)

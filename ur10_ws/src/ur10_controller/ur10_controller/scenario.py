@@ -27,6 +27,10 @@ from ur10_kinematics import (
     rotation_from_euler,
     rotation_from_quaternion,
 )
+from ur10_planner.config import PlannerConfig
+
+DEFAULT_PLANNER_RATE_HZ = PlannerConfig().rate_hz
+"""Hz: planner_node's rate_hz when a scenario does not set it."""
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,7 @@ class Scenario:
         name: file stem.
         model: kinematic model of every node.
         rate_hz: sim (and controller) rate, Hz.
+        desired_rate_hz: the planner's rate (desired samples), Hz.
         q_start: initial joint positions, rad.
         T_base_goal: (4, 4) goal tool pose.
         duration: s, motion time (0: from the planner's speed limits).
@@ -53,6 +58,7 @@ class Scenario:
     name: str
     model: DHModel
     rate_hz: float
+    desired_rate_hz: float
     q_start: NDArray[np.float64]
     T_base_goal: NDArray[np.float64]
     duration: float
@@ -166,6 +172,7 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
               else number({'settle_time': settle_time}, 'settle_time', 0.0, 'override'))
     return Scenario(
         name=p.stem, model=model, rate_hz=number(sim, 'rate_hz', 500.0, 'sim_node', True),
+        desired_rate_hz=number(planner, 'rate_hz', DEFAULT_PLANNER_RATE_HZ, 'planner_node', True),
         q_start=q_start, T_base_goal=T_goal,
         duration=number(planner, 'duration', 0.0, 'planner_node'),
         limits={k: number(planner, k, 0.0, 'planner_node') for k in limit_keys if k in planner},

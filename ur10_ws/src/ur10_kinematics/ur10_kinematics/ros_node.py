@@ -278,6 +278,17 @@ def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int
     (with rclpy's handlers the KeyboardInterrupt lands inside whatever callback runs, which
     the executors log as FATAL), and the node is destroyed cleanly with exit code 0.
     """
+    return run_nodes(lambda: [factory()], args)
+
+
+def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = None) -> int:
+    """Run several nodes in one process and one executor (composition); return the exit code.
+
+    As :func:`run_node`, for the nodes ``factory`` returns (built after ``rclpy.init``). The
+    process ends on SIGINT / SIGTERM, or when a node sets ``finished``: with its
+    ``exit_code`` if that is not 0 or the node does not set ``finish_keeps_process`` (then
+    the others go on and only that node is destroyed). Nodes are destroyed in reverse order.
+    """
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as err:  # rcl reports bad --ros-args (e.g. a params file) this way
@@ -289,22 +300,34 @@ def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int
         stop.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    node: NodeT | None = None
+    nodes: list[Node] = []
     code = 0
     try:
-        node = factory()
+        nodes = list(factory())
         executor = make_executor()
-        executor.add_node(node)
-        while rclpy.ok() and not stop.is_set() and not getattr(node, 'finished', False):
+        for node in nodes:
+            executor.add_node(node)
+        running = list(nodes)
+        while rclpy.ok() and not stop.is_set() and running:
             executor.spin_once(timeout_sec=0.1)
-        code = int(getattr(node, 'exit_code', 0))
+            done = [n for n in running if getattr(n, 'finished', False)]
+            for node in done:
+                code = int(getattr(node, 'exit_code', 0))
+                if code != 0 or not getattr(node, 'finish_keeps_process', False):
+                    running = []
+                    break
+                running.remove(node)
+                executor.remove_node(node)
+                node.get_logger().info('finished; the other nodes of this process go on')
+                node.destroy_node()
+                nodes.remove(node)
     except (ConfigurationError, KinematicsError) as err:
         print(f'[ERROR] refusing to start: {err}', file=sys.stderr, flush=True)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():

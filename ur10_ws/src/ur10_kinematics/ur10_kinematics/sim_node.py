@@ -6,6 +6,13 @@ forward_velocity_controller), integrates them with :class:`KinematicSimulator` a
 ``joint_states`` (sensor_msgs/JointState: names, positions, velocities, stamp) at ``rate_hz``.
 Status on ``/diagnostics`` once a second.
 
+The loop runs in a thread of its own that sleeps to absolute deadlines on the monotonic
+clock, so the rate does not depend on the executor (an rclpy timer skips a period whenever a
+callback starts late); ticks missed in a stall of up to 5 periods are caught up, a longer
+stall restarts the grid and is counted (``late_ticks`` on /diagnostics). Messages are
+published and taken as CDR bytes (:mod:`ur10_kinematics.wire`); the command subscription
+keeps only the newest command, as a velocity interface does.
+
 Parameters (all read once at start):
     model (string, 'report'): DH preset, 'report' or 'ur' (the joint angles it publishes).
     rate_hz (double, 500.0, [1, 5000]): joint_states rate and integration rate, Hz.
@@ -19,21 +26,29 @@ Parameters (all read once at start):
         closest to this configuration (the branch: shoulder, elbow, wrist).
     frame_id (string, ''): header frame of joint_states (empty, as ur_robot_driver).
     lockstep (bool, false): deterministic mode. The node publishes ``/clock`` (sim time,
-        starting at 1 s, one period per step) and advances one step only when the command
-        answering the latest joint_states has arrived (controller_node in lockstep mode
-        confirms each answer on ``lockstep_answer``, std_msgs/Header stamped with the joint
-        state it answers), or after ``lockstep_timeout`` wall seconds without one. The other
-        nodes run with ``use_sim_time:=true``; the graph then runs as fast as it can compute.
+        starting at 1 s, every 10 ms of sim time) and advances one step only when the
+        command answering the latest joint_states has arrived (controller_node in lockstep
+        mode confirms each answer on ``lockstep_answer``, std_msgs/Header stamped with the
+        joint state it answers), or after ``lockstep_timeout`` wall seconds without one. The
+        other nodes run with ``use_sim_time:=true``; the graph then runs as fast as it can.
     lockstep_timeout (double, 5.0 s): see lockstep (long: a step taken on this timeout
         breaks the exact equality with the offline simulation).
 
-Refused commands (not 6 values, NaN or inf) are logged (throttled), counted on /diagnostics,
-and stop the arm (the velocity becomes zero): a sender that emits garbage is not trusted.
+Refused commands (not 6 values, NaN or inf, bytes that are no Float64MultiArray) are logged
+(throttled), counted on /diagnostics, and stop the arm (the velocity becomes zero): a sender
+that emits garbage is not trusted.
+
+In a composed process (``ur10_bringup`` loop_container) the controller's commands and answers
+come by direct calls (:meth:`SimNode.on_command_bytes`, :meth:`SimNode.on_lockstep_answer`)
+instead of subscriptions, and every joint state is handed to ``joint_state_sinks`` right after
+it is published, in the loop thread.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import math
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -61,15 +76,38 @@ from ur10_kinematics.ros_node import (
 )
 from ur10_kinematics.rotations import rotation_from_euler, rotation_from_quaternion
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
+from ur10_kinematics.wire import decode_float64_array, decode_header, JointStateEncoder
 
 DEFAULT_INITIAL_POSITIONS = [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]
 """rad, report convention: an elbow-bent pose well away from singularities."""
 
 
+CLOCK_PERIOD_NS = 10_000_000
+"""ns of sim time between two /clock messages in lockstep: the nodes' timers and the
+recorder's log times need no finer clock, and each /clock costs every node a callback."""
+
+
+CATCH_UP_PERIODS = 5
+"""A tick late by up to this many periods is caught up (the ticks missed run back to back, as
+a driver delivers the robot's packets after a stall, so the rate holds); later than that the
+loop starts again from now and counts a late tick."""
+
+
 class SimNode(Node):
     """Kinematic simulator node (see the module docstring)."""
 
-    def __init__(self) -> None:
+    def __init__(self, local_commands: bool = False, start: bool = True) -> None:
+        """Declare the parameters, build the simulator and start the loop thread.
+
+        Args:
+            local_commands: True in a composed process: commands and lockstep answers come
+                by direct calls, not by subscriptions.
+            start: start the loop thread now; False leaves it to :meth:`start` (a composed
+                process connects the sinks first).
+
+        Raises:
+            ConfigurationError: a parameter is invalid (the node refuses to start).
+        """
         super().__init__('sim_node')
         model_name = declare(self, 'model', 'report', "DH preset: 'report' or 'ur'")
         rate = declare(self, 'rate_hz', 500.0, 'joint_states and integration rate, Hz', 1.0,
@@ -120,119 +158,199 @@ class SimNode(Node):
         except KinematicsError as err:
             raise ConfigurationError(str(err)) from err
         self._model = model
-        self._dt_nominal = 1.0 / rate
+        self._period_ns = int(round(1e9 / rate))
+        self._encoder = JointStateEncoder(model.joint_names, self._frame_id)
+        self.joint_state_sinks: list[Callable[[bytes], None]] = []
+        """Called with each joint state's bytes right after it is published (composition)."""
         self._refused = 0
         self._accepted = 0
         self._published = 0
         self._timeouts = 0
         self._velocity_clamps = 0
         self._position_clamps = 0
+        self._late_ticks = 0
         self._last_refusal = ''
         self._was_timed_out = True
+        # The loop thread steps the simulator; command callbacks (executor thread or direct
+        # calls) only store the command. Both hold this lock.
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
         # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
-        # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH). Subscribed
-        # with a shallow one: a late sim applies the newest commands, not a backlog.
+        # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH). Commands are
+        # taken newest first: a late sim applies the newest command, never a backlog.
         pub_qos = QoSProfile(depth=PUBLISHER_HISTORY_DEPTH,
                              reliability=ReliabilityPolicy.RELIABLE)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._js_pub = self.create_publisher(JointState, 'joint_states', pub_qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Float64MultiArray, 'forward_velocity_controller/commands',
-                                 self._on_command, qos)
-        self._js = JointState()
-        self._js.name = list(model.joint_names)
-        self._last_step = self.get_clock().now()
+        if not local_commands:
+            self.create_subscription(
+                Float64MultiArray, 'forward_velocity_controller/commands',
+                self.on_command_bytes,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.create_timer(1.0, self._publish_diagnostics)
         if self._lockstep:
             # Sim time starts at 1 s (0 means 'unset' to some ROS tools) and advances by
             # exactly one period per step, in integer nanoseconds.
             self._clock_pub = self.create_publisher(Clock, '/clock', 10)
-            # controller_node (lockstep) stamps each answer here with the joint state it
-            # answers: only the answer to the latest joint state advances the sim.
-            self.create_subscription(Header, 'lockstep_answer', self._on_answer, qos)
+            if not local_commands:
+                # controller_node (lockstep) stamps each answer here with the joint state it
+                # answers: only the answer to the latest joint state advances the sim.
+                self.create_subscription(Header, 'lockstep_answer', self._on_answer_bytes,
+                                         QoSProfile(depth=10,
+                                                    reliability=ReliabilityPolicy.RELIABLE),
+                                         raw=True)
             self._answered_ns = -1
             self._command_since_step = False
-            self._dt_ns = int(round(1e9 / rate))
             self._sim_ns = 1_000_000_000
             self._lockstep_timeouts = 0
-            self._waiting_since = time.monotonic()
-            self.create_timer(0.05, self._lockstep_watchdog)
+            target = self._run_lockstep
         else:
-            self.create_timer(self._dt_nominal, self._on_timer)
+            target = self._run_real_time
         mode = ' lockstep (publishes /clock)' if self._lockstep else ''
         self.get_logger().info(
             f'model {model.name}, {rate:g} Hz{mode}, start q = '
             f'{np.round(self._sim.q, 6).tolist()} rad')
-        self._publish_joint_states(self._now_time())
+        self._thread = threading.Thread(target=self._run, args=(target,), name='sim_loop',
+                                        daemon=True)
+        if start:
+            self._thread.start()
 
-    def _now_time(self) -> Time:
-        """Sim time in lockstep mode, else the node clock."""
-        if self._lockstep:
-            return Time(nanoseconds=self._sim_ns, clock_type=ClockType.ROS_TIME)
-        return self.get_clock().now()
+    def start(self) -> None:
+        """Start the loop thread (once; the constructor does it unless told not to)."""
+        if not self._thread.is_alive():
+            self._thread.start()
 
-    def _lockstep_advance(self) -> None:
-        """Integrate one period with the command in force, then publish /clock and joint_states."""
-        t = self._sim_ns * 1e-9
-        self._record(self._sim.step(t, self._dt_ns * 1e-9))
-        self._sim_ns += self._dt_ns
-        clock = Clock()
-        clock.clock = self._now_time().to_msg()
-        self._clock_pub.publish(clock)
-        self._command_since_step = False
-        self._publish_joint_states(self._now_time())
-        self._waiting_since = time.monotonic()
+    # --- the loop thread --------------------------------------------------------------------
 
-    def _lockstep_watchdog(self) -> None:
-        waited = time.monotonic() - self._waiting_since
-        if not self._accepted and waited >= 0.2:
-            # Nobody is commanding yet: offer the same state again, time stands still.
-            self._publish_joint_states(self._now_time())
-            self._waiting_since = time.monotonic()
-            return
-        if waited < self._lockstep_timeout:
-            return
-        if self._accepted:
-            self._lockstep_timeouts += 1
-            self.get_logger().warning(
-                f'lockstep: no command for {self._lockstep_timeout} s; stepping without one',
-                throttle_duration_sec=5.0)
-            self._lockstep_advance()
-
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        now = self._now_time().nanoseconds * 1e-9
+    def _run(self, target: Callable[[], None]) -> None:
         try:
-            self._sim.set_command(msg.data, now)
-            self._accepted += 1
+            target()
+        except Exception as err:  # noqa: BLE001 - reported, and the node stops
+            if self.context.ok() and not self._stop.is_set():
+                self.get_logger().fatal(f'simulation loop failed: {err!r}')
+                self.exit_code = 1
+                self.finished = True
+
+    def _run_real_time(self) -> None:
+        """Step at rate_hz on absolute deadlines (monotonic clock) until the node stops."""
+        period = self._period_ns * 1e-9
+        self._last_ns = self._now_ns()
+        self._publish_joint_states(self._last_ns)
+        deadline = time.monotonic()
+        while not self._stop.is_set():
+            deadline += period
+            delay = deadline - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)
+            elif delay < -CATCH_UP_PERIODS * period:
+                # Too far behind to catch up: start again from now (the integration below
+                # covers the whole elapsed time anyway).
+                self._late_ticks += 1
+                deadline = time.monotonic()
+            now_ns = self._now_ns()
+            with self._cond:
+                dt = (now_ns - self._last_ns) * 1e-9
+                if dt <= 0.0:
+                    continue
+                # The whole elapsed time is integrated, as a real arm keeps moving while this
+                # process is delayed; the command timeout still stops it (the core splits the
+                # step there).
+                self._record(self._sim.step(self._last_ns * 1e-9, dt))
+                self._last_ns = now_ns
+            self._publish_joint_states(now_ns)
+
+    def _run_lockstep(self) -> None:
+        """Publish, wait for the answer (or lockstep_timeout), step one period; repeat."""
+        self._publish_joint_states(self._sim_ns)
+        self._publish_clock()
+        while not self._stop.is_set():
+            with self._cond:
+                answered = self._cond.wait_for(
+                    lambda: self._stop.is_set() or (self._command_since_step
+                                                    and self._answered_ns == self._sim_ns),
+                    timeout=0.2 if not self._accepted else self._lockstep_timeout)
+                if self._stop.is_set():
+                    return
+                if not answered and not self._accepted:
+                    # Nobody is commanding yet: offer the same state again, time stands still.
+                    pass
+                else:
+                    if not answered:
+                        self._lockstep_timeouts += 1
+                        self.get_logger().warning(
+                            f'lockstep: no command for {self._lockstep_timeout} s; stepping '
+                            'without one', throttle_duration_sec=5.0)
+                    self._record(self._sim.step(self._sim_ns * 1e-9, self._period_ns * 1e-9))
+                    previous = self._sim_ns
+                    self._sim_ns += self._period_ns
+                    self._command_since_step = False
+                    if self._sim_ns // CLOCK_PERIOD_NS != previous // CLOCK_PERIOD_NS:
+                        self._publish_clock()
+                stamp = self._sim_ns
+            self._publish_joint_states(stamp)
+
+    def _now_ns(self) -> int:
+        return int(self.get_clock().now().nanoseconds)
+
+    def _publish_clock(self) -> None:
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = divmod(self._sim_ns, 1_000_000_000)
+        self._clock_pub.publish(clock)
+
+    def _publish_joint_states(self, stamp_ns: int) -> None:
+        with self._cond:
+            data = self._encoder.encode(stamp_ns, self._sim.q.tolist(),
+                                        self._sim.q_dot.tolist())
+        self._js_pub.publish(data)
+        self._published += 1
+        for sink in self.joint_state_sinks:
+            sink(data)
+
+    # --- inputs -------------------------------------------------------------------------------
+
+    def on_command_bytes(self, data: bytes) -> None:
+        """Take a serialized Float64MultiArray: the velocity command, rad/s, model order.
+
+        A command that is not 6 finite values is refused, counted and logged, and stops the
+        arm. Thread-safe (executor thread or a composed controller's loop).
+        """
+        try:
+            values = decode_float64_array(data)
         except KinematicsError as err:
-            self._refused += 1
-            self._last_refusal = str(err)
-            self._sim.set_command(np.zeros(6), now)
-            self.get_logger().error(f'refused command (arm stopped): {err}',
+            values, error = None, err
+        with self._cond:
+            now = self._sim_ns * 1e-9 if self._lockstep else self._now_ns() * 1e-9
+            try:
+                if values is None:
+                    raise error
+                self._sim.set_command(values, now)
+                self._accepted += 1
+            except KinematicsError as err:
+                self._refused += 1
+                self._last_refusal = str(err)
+                self._sim.set_command(np.zeros(6), now)
+                self.get_logger().error(f'refused command (arm stopped): {err}',
+                                        throttle_duration_sec=1.0)
+            if self._lockstep:
+                self._command_since_step = True
+                self._cond.notify_all()
+
+    def on_lockstep_answer(self, stamp_ns: int) -> None:
+        """Lockstep: the controller answered the joint state of ``stamp_ns`` (ns)."""
+        with self._cond:
+            self._answered_ns = int(stamp_ns)
+            self._cond.notify_all()
+
+    def _on_answer_bytes(self, data: bytes) -> None:
+        try:
+            stamp_ns, _ = decode_header(data)
+        except KinematicsError as err:
+            self.get_logger().error(f'ignoring lockstep_answer: {err}',
                                     throttle_duration_sec=1.0)
-        if self._lockstep:
-            self._command_since_step = True
-            self._maybe_advance()
-
-    def _on_answer(self, msg: Header) -> None:
-        self._answered_ns = msg.stamp.sec * 1_000_000_000 + msg.stamp.nanosec
-        self._maybe_advance()
-
-    def _maybe_advance(self) -> None:
-        """Lockstep: step once the command answering the latest joint state is in."""
-        if self._command_since_step and self._answered_ns == self._sim_ns:
-            self._lockstep_advance()
-
-    def _on_timer(self) -> None:
-        now = self.get_clock().now()
-        dt = (now - self._last_step).nanoseconds * 1e-9
-        self._last_step = now
-        if dt <= 0.0:
             return
-        # The whole elapsed time is integrated, as a real arm keeps moving while this process
-        # is delayed; the command timeout still stops it (the core splits the step there).
-        self._record(self._sim.step(now.nanoseconds * 1e-9 - dt, dt))
-        self._publish_joint_states(now)
+        self.on_lockstep_answer(stamp_ns)
+
+    # --- status -------------------------------------------------------------------------------
 
     def _record(self, report: StepReport) -> None:
         """Count and log what the step reports."""
@@ -246,15 +364,6 @@ class SimNode(Node):
             self._position_clamps += 1
             self.get_logger().warning('joint position limit reached', throttle_duration_sec=1.0)
 
-    def _publish_joint_states(self, now: Time) -> None:
-        js = self._js
-        js.header.stamp = now.to_msg()
-        js.header.frame_id = self._frame_id
-        js.position = self._sim.q.tolist()
-        js.velocity = self._sim.q_dot.tolist()
-        self._js_pub.publish(js)
-        self._published += 1
-
     def _publish_diagnostics(self) -> None:
         level, message = OK, 'running'
         if self._refused:
@@ -263,18 +372,35 @@ class SimNode(Node):
             level, message = WARN, 'limits reached (see values)'
         elif self._was_timed_out:
             message = 'no recent command: holding still'
+        with self._cond:
+            q = np.round(self._sim.q, 6).tolist()
+            sim_ns = self._sim_ns if self._lockstep else 0
         values = {
             'cycles': self._published,  # joint_states published
             'commands_accepted': self._accepted, 'commands_refused': self._refused,
             'command_timeouts': self._timeouts, 'velocity_clamp_steps': self._velocity_clamps,
             'position_clamp_steps': self._position_clamps, 'model': self._model.name,
-            'q': np.round(self._sim.q, 6).tolist(),
+            'q': q,
         }
         if self._lockstep:
-            values['lockstep_sim_time_s'] = self._sim_ns * 1e-9
+            values['lockstep_sim_time_s'] = sim_ns * 1e-9
             values['lockstep_timeouts'] = self._lockstep_timeouts
-        self._diag_pub.publish(diagnostic_array(self._now_time().to_msg(),
-                                                'sim_node: simulator', level, message, values))
+        else:
+            values['late_ticks'] = self._late_ticks
+        stamp = (Time(nanoseconds=sim_ns, clock_type=ClockType.ROS_TIME).to_msg()
+                 if self._lockstep else self.get_clock().now().to_msg())
+        self._diag_pub.publish(diagnostic_array(stamp, 'sim_node: simulator', level, message,
+                                                values))
+
+    def destroy_node(self) -> None:
+        """Stop the loop thread, then destroy the node."""
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            # The loop may be waiting for this executor's thread: give it the join time.
+            self._thread.join(timeout=2.0)
+        super().destroy_node()
 
 
 def _given(values: list[float]) -> bool:

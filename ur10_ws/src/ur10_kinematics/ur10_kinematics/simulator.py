@@ -142,20 +142,23 @@ class KinematicSimulator:
         else:
             active = min(dt, max(0.0, self._command_time + self.command_timeout - t))
         timed_out = active < dt
-        vmax = self.model.velocity_limits
-        cmd = self._command
-        v_clamped = np.abs(cmd) > vmax
-        q_dot = np.clip(cmd, -vmax, vmax) if active > 0.0 else np.zeros(6)
-        q_new = self.q + q_dot * active
-        lo, hi = self.model.lower_limits, self.model.upper_limits
-        p_clamped = (q_new < lo) | (q_new > hi)
-        if p_clamped.any():
-            q_new = np.clip(q_new, lo, hi)
-            q_dot = np.where(p_clamped, 0.0, q_dot)  # stopped at the limit
-        if timed_out:
-            q_dot = np.zeros(6)
-        self.q = q_new
-        self.q_dot = q_dot
-        return StepReport(q=q_new.copy(), q_dot=q_dot.copy(),
-                          velocity_clamped=v_clamped if active > 0.0 else np.zeros(6, bool),
-                          position_clamped=p_clamped, timed_out=bool(timed_out))
+        m = self.model
+        # Six joints in plain floats: numpy's per-call overhead would cost more than the
+        # arithmetic, and this runs at the sim rate.
+        q_new, q_dot, v_clamped, p_clamped = [], [], [], []
+        for q_i, c_i, v_max, lo, hi in zip(self.q.tolist(), self._command.tolist(),
+                                           m.qd_max, m.q_min, m.q_max):
+            v_clamped.append(abs(c_i) > v_max and active > 0.0)
+            v = min(max(c_i, -v_max), v_max) if active > 0.0 else 0.0
+            x = q_i + v * active
+            stop = x < lo or x > hi
+            if stop:  # stopped at the limit
+                x, v = min(max(x, lo), hi), 0.0
+            p_clamped.append(stop)
+            q_new.append(x)
+            q_dot.append(0.0 if timed_out else v)
+        self.q = np.array(q_new)
+        self.q_dot = np.array(q_dot)
+        return StepReport(q=self.q.copy(), q_dot=self.q_dot.copy(),
+                          velocity_clamped=np.array(v_clamped),
+                          position_clamped=np.array(p_clamped), timed_out=bool(timed_out))

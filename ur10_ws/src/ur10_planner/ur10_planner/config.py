@@ -43,7 +43,7 @@ class PlannerConfig:
 
     model: str = 'report'
     frame_id: str = 'base'
-    rate_hz: float = 500.0
+    rate_hz: float = 100.0
     goal_T_base_tool: NDArray[np.float64] | None = field(default=None, compare=False)
     duration: float = 0.0
     max_linear_speed: float = 0.25

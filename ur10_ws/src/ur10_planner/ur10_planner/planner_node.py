@@ -25,7 +25,8 @@ Behaviour:
 * Times and stamps come from the node clock (``use_sim_time`` works); ``desired_pose`` and
   ``desired_twist`` of one tick carry the same stamp.
 
-Topics: subscribes ``joint_states`` (sensor_msgs/JointState, sensor-data QoS), ``goal_pose``
+Topics: subscribes ``joint_states`` (sensor_msgs/JointState, until the start pose is known;
+in lockstep all of them), ``goal_pose``
 (geometry_msgs/PoseStamped); publishes ``desired_pose`` (geometry_msgs/PoseStamped),
 ``desired_twist`` (geometry_msgs/TwistStamped, base axes), ``planned_path`` (nav_msgs/Path,
 transient-local, reliable, depth 1: the whole queued plan, each pose stamped with the time it is
@@ -37,7 +38,10 @@ Parameters (read once at start; all in config/planner_node.yaml):
 * ``frame_id`` (str, 'base'): frame of every published pose and twist: the DH base frame,
   UR's ``base`` (ur_description's ``base_link`` is ``base`` turned by pi about z). A goal_pose
   may also be given in ``base_link``; it is converted with that fixed rotation.
-* ``rate_hz`` (float, 500.0, [1, 2000]): publishing rate.
+* ``rate_hz`` (float, 100.0, [1, 2000]): publishing rate of desired_pose / desired_twist.
+  The controller carries each sample to the joint-state stamps (second-order hold), so the
+  desired stream need not run at the loop rate: at 100 Hz it costs the report's experiment
+  under a micrometre, and a fifth of the messages of 500 Hz.
 * ``goal_position`` (float[3], unset): goal [x, y, z] m in frame_id.
 * ``goal_orientation_xyzw`` (float[4], unset): goal quaternion; or
 * ``goal_euler`` (float[3], unset): goal Euler angles in rad, with
@@ -55,8 +59,10 @@ Parameters (read once at start; all in config/planner_node.yaml):
 * ``path_samples`` (int, 100): poses per segment in planned_path.
 * ``reachability_samples`` (int, 50): IK checks along each new segment (0 = goal only).
 * ``lockstep`` (bool, false): deterministic mode (with ``use_sim_time`` and sim_node's
-  lockstep, same rate_hz): no timer; each joint state triggers the desired sample of the next
-  step (stamp + 1 / rate_hz), computed while the controller answers the current one.
+  lockstep): no timer; the samples lie on a grid of 1 / rate_hz from the first joint state's
+  stamp, and each joint state triggers those up to two periods (of the grid or of the joint
+  states, whichever is longer) after its stamp, so that the controller always has the sample
+  in force and the one after it before it answers (it waits for that one).
 * ``wait_for_subscribers`` (int, 0): the parameter goal starts (after start_delay) only once
   desired_pose and desired_twist each have this many matched subscribers (graph scripts: the
   controller and the recorder), so that nobody misses the start of the motion.
@@ -69,9 +75,11 @@ Example::
 
 from __future__ import annotations
 
+from collections.abc import Callable
+import threading
+import time
 from typing import Any
 
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
@@ -83,7 +91,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
-    qos_profile_sensor_data,
     QoSProfile,
     ReliabilityPolicy,
 )
@@ -96,13 +103,18 @@ from ur10_kinematics.ros_node import (
     declare,
     diagnostic_array,
     ERROR,
-    joint_state_to_arrays,
     OK,
     pose_from_msg,
     pose_to_msg,
     PUBLISHER_HISTORY_DEPTH,
     run_node,
-    twist_to_msg,
+)
+from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
+from ur10_kinematics.wire import (
+    encode_pose_stamped,
+    encode_twist_stamped,
+    JointStateDecoder,
+    peek_stamp,
 )
 from ur10_planner.config import (
     build_config,
@@ -177,7 +189,17 @@ def declare_parameters(node: Node) -> dict[str, Any]:
 class PlannerNode(Node):
     """ROS shell around :class:`CartesianPlan`: joint_states in, desired pose / twist out."""
 
-    def __init__(self) -> None:
+    def __init__(self, local_joint_states: bool = False) -> None:
+        """Declare the parameters and create the topics.
+
+        Args:
+            local_joint_states: True in a composed process: joint states come by direct
+                calls (:meth:`on_joint_state_bytes`), and each desired sample is also handed
+                to ``desired_sinks``.
+
+        Raises:
+            ConfigurationError: a parameter is invalid (the node refuses to start).
+        """
         super().__init__(NODE_NAME)
         try:
             self.cfg = build_config(declare_parameters(self))
@@ -198,6 +220,12 @@ class PlannerNode(Node):
         self.param_goal_at: Time | None = None
         self.done_at: Time | None = None
         self.ticks = 0
+        self.desired_sinks: list[Callable[[bytes, bytes], None]] = []
+        """Called with each desired sample (pose bytes, twist bytes) after it is published."""
+        # Joint states may come from a composed sim's loop thread while timers run on the
+        # executor's: one lock around the planner's state.
+        self._lock = threading.RLock()
+        self._exiting = False
 
         path_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                               reliability=ReliabilityPolicy.RELIABLE)
@@ -205,9 +233,10 @@ class PlannerNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.lockstep = bool(self.declare_parameter(
             'lockstep', False, ParameterDescriptor(
-                description='deterministic mode (with use_sim_time and sim_node lockstep): one '
-                            'desired sample per joint state, for its stamp, instead of the '
-                            'rate_hz timer', read_only=True)).value)
+                description='deterministic mode (with use_sim_time and sim_node lockstep): '
+                            'samples on a grid of 1 / rate_hz, each published two periods '
+                            'ahead when a joint state comes, instead of the rate_hz timer',
+                            read_only=True)).value)
         # Reliable with a deep history: a KEEP_LAST writer drops what a lagging reader (the
         # recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
         self.pose_pub = self.create_publisher(PoseStamped, 'desired_pose',
@@ -215,10 +244,17 @@ class PlannerNode(Node):
         self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist',
                                                PUBLISHER_HISTORY_DEPTH)
         self._tick_time: Time | None = None
-        self._step_ns = int(round(1e9 / self.cfg.rate_hz))
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-                                 if self.lockstep else qos_profile_sensor_data)
+        self._period_ns = int(round(1e9 / self.cfg.rate_hz))
+        self._next_grid_ns: int | None = None  # lockstep: the next sample's stamp
+        self._js_period_ns = 0                  # lockstep: the joint states' period
+        self._last_js_ns: int | None = None
+        self._decoder = JointStateDecoder(JOINT_NAMES)
+        self._js_sub = None
+        if not local_joint_states:
+            self._js_sub = self.create_subscription(
+                JointState, 'joint_states', self.on_joint_state_bytes,
+                QoSProfile(depth=100 if self.lockstep else 1,
+                           reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, 10)
         self.timer = (None if self.lockstep
                       else self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer))
@@ -231,26 +267,35 @@ class PlannerNode(Node):
 
     # -- inputs -------------------------------------------------------------------------------
 
-    def _on_joint_states(self, msg: JointState) -> None:
+    def on_joint_state_bytes(self, data: bytes) -> None:
+        """Take a serialized joint state: the start pose, and in lockstep the clock of the plan.
+
+        The subscription's callback, and the direct path of a composed process.
+        """
+        if self.hold_T is not None and not self.lockstep:
+            return  # outside lockstep only the first joint state matters (no lock: no wait)
+        with self._lock:
+            self._take_joint_state(data)
+        self._finish_if_exiting()
+
+    def _take_joint_state(self, data: bytes) -> None:
+        """The start pose from the first joint state; in lockstep, the samples each one needs."""
         if self.hold_T is not None:
-            if self.lockstep:
-                # Lockstep: one desired sample per joint state, for the NEXT step's stamp
-                # (the sim steps by exactly 1 / rate_hz), so that it is computed while the
-                # controller answers this one and waits for nobody.
-                self._tick(Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
-                           + Duration(nanoseconds=self._step_ns))
+            self._lockstep_ticks(data)
             return
         try:
-            q, _ = joint_state_to_arrays(msg, JOINT_NAMES)
+            stamp_ns, q, _, _ = self._decoder.decode(data)
             T = forward_kinematics(q, self.cfg.model)
         except KinematicsError as err:
-            self.get_logger().warn(f'ignoring joint_states: {err}', throttle_duration_sec=2.0)
+            self.get_logger().warning(f'ignoring joint_states: {err}',
+                                      throttle_duration_sec=2.0)
             return
         self.hold_T = T
         self.q_ref = q
         if self.lockstep:
-            self._tick_time = Time.from_msg(msg.header.stamp,
-                                            clock_type=self.get_clock().clock_type)
+            self._tick_time = Time(nanoseconds=stamp_ns,
+                                   clock_type=self.get_clock().clock_type)
+            self._next_grid_ns = stamp_ns
         now = self._now()
         self.detail = 'holding the start pose'
         self.get_logger().info(
@@ -261,8 +306,27 @@ class PlannerNode(Node):
         for T_goal, source in pending:
             self._add_goal(T_goal, source)
         self._publish_diagnostics()
+        if self.lockstep:
+            self._lockstep_ticks(data)
+
+    def _lockstep_ticks(self, data: bytes) -> None:
+        """Lockstep: publish the grid samples up to two periods after this joint state."""
+        stamp_ns = peek_stamp(data)
+        if self._last_js_ns is not None and stamp_ns > self._last_js_ns:
+            self._js_period_ns = stamp_ns - self._last_js_ns
+        self._last_js_ns = stamp_ns
+        assert self._next_grid_ns is not None
+        horizon = stamp_ns + 2 * max(self._period_ns, self._js_period_ns)
+        clock_type = self.get_clock().clock_type
+        while self._next_grid_ns <= horizon and not self._exiting:
+            self._tick(Time(nanoseconds=self._next_grid_ns, clock_type=clock_type))
+            self._next_grid_ns += self._period_ns
 
     def _on_goal_pose(self, msg: PoseStamped) -> None:
+        with self._lock:
+            self._goal_pose(msg)
+
+    def _goal_pose(self, msg: PoseStamped) -> None:
         frame = msg.header.frame_id
         try:
             T_goal = pose_from_msg(msg)
@@ -331,9 +395,16 @@ class PlannerNode(Node):
     # -- outputs ------------------------------------------------------------------------------
 
     def _on_timer(self) -> None:
-        if self.hold_T is None:
-            return
-        self._tick(self.get_clock().now())
+        with self._lock:
+            if self.hold_T is None or self._exiting:
+                return
+            if self._js_sub is not None:
+                # Outside lockstep only the start pose is needed: stop taking joint states
+                # (here, not in the subscription's own callback).
+                self.destroy_subscription(self._js_sub)
+                self._js_sub = None
+            self._tick(self.get_clock().now())
+        self._finish_if_exiting()
 
     def _now(self) -> Time:
         """The time of the current tick in lockstep mode, else the node clock."""
@@ -349,11 +420,11 @@ class PlannerNode(Node):
             self.param_goal_at = None
             assert self.cfg.goal_T_base_tool is not None
             self._add_goal(self.cfg.goal_T_base_tool, 'parameter')
-        stamp = now.to_msg()
+        stamp = now.nanoseconds
         if self.plan is not None and self.plan_start is not None:
             t = (now - self.plan_start).nanoseconds * 1e-9
             s = self.plan.sample(t)
-            self._publish_pose(s.T_base_tool, s.twist, stamp)
+            self._publish_pose(s.T_base_tool, s.twist, stamp, s.quaternion_xyzw)
             if t >= self.plan.duration:
                 self.hold_T = self.plan.T_goal
                 self.plan = None
@@ -367,22 +438,35 @@ class PlannerNode(Node):
         if (self.cfg.exit_when_done and self.state == 'done' and self.done_at is not None
                 and self.param_goal_at is None and not self.pending
                 and (now - self.done_at).nanoseconds * 1e-9 >= self.cfg.hold_time):
+            self._exiting = True  # the caller finishes, outside the lock (it may wait 1 s)
+
+    def _finish_if_exiting(self) -> None:
+        """After a tick that ended the hold of exit_when_done: deliver, then finish."""
+        if self._exiting and not self.finished:
             self._wait_until_delivered()
             self.get_logger().info('exit_when_done: exiting')
             self.finished = True
 
     def _wait_until_delivered(self, timeout_s: float = 1.0) -> None:
-        """Before exiting: wait until the desired poses and twists sent so far are delivered.
+        """Before exiting: give the desired poses and twists sent so far time to be delivered.
 
         Waits at most ``timeout_s`` (s) for every reliable subscriber to acknowledge them;
         without it the last pose / twist pair can die with the process before a recorder
-        has it (seen once: a bag with the final desired_pose but not its twist).
+        has it. Fast DDS confirms deliveries at its writers' heartbeats (every 3 s), so the
+        wait often ends at the timeout with the data long delivered: that is logged, not
+        warned. It polls in 1 ms waits: rclpy holds the GIL while it waits, and in a
+        composed process the sim's loop thread must go on meanwhile.
         """
-        timeout = Duration(seconds=timeout_s)
+        deadline = time.monotonic() + timeout_s
+        poll = Duration(nanoseconds=1_000_000)
         for pub in (self.pose_pub, self.twist_pub):
-            if not pub.wait_for_all_acked(timeout):
-                self.get_logger().warning(f'{pub.topic_name}: not every subscriber acknowledged '
-                                          f'the last samples within {timeout_s} s')
+            while not pub.wait_for_all_acked(poll):
+                if time.monotonic() >= deadline:
+                    self.get_logger().info(f'{pub.topic_name}: delivery of the last samples not '
+                                           f'confirmed within {timeout_s} s (DDS confirms at '
+                                           'its heartbeats)')
+                    return
+                time.sleep(0.01)
 
     def _subscribers_ready(self) -> bool:
         """True when desired_pose and desired_twist have wait_for_subscribers subscribers.
@@ -400,9 +484,17 @@ class PlannerNode(Node):
         return False
 
     def _publish_pose(self, T_base_tool: NDArray[np.float64], twist: NDArray[np.float64],
-                      stamp: TimeMsg) -> None:
-        self.pose_pub.publish(pose_to_msg(T_base_tool, stamp, self.cfg.frame_id))
-        self.twist_pub.publish(twist_to_msg(twist, stamp, self.cfg.frame_id))
+                      stamp_ns: int, quaternion_xyzw: NDArray[np.float64] | None = None) -> None:
+        """Publish one desired sample (the planner's own poses: exact rotations, no check)."""
+        if quaternion_xyzw is None:
+            quaternion_xyzw = quaternion_from_rotation_unchecked(T_base_tool[:3, :3])
+        pose = encode_pose_stamped(stamp_ns, self.cfg.frame_id, T_base_tool[:3, 3],
+                                   quaternion_xyzw)
+        twist_bytes = encode_twist_stamped(stamp_ns, self.cfg.frame_id, twist)
+        self.pose_pub.publish(pose)
+        self.twist_pub.publish(twist_bytes)
+        for sink in self.desired_sinks:
+            sink(pose, twist_bytes)
         self.ticks += 1
 
     def _publish_path(self) -> None:

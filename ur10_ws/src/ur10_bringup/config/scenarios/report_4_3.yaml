@@ -28,7 +28,7 @@ sim_node:
 
 planner_node:
   ros__parameters:
-    rate_hz: 500.0
+    rate_hz: 100.0  # desired samples; the controller carries them to the joint-state stamps
     goal_position: [-0.22134912, 0.14831257, 1.37516093]
     goal_euler: [1.218836784362793, -1.554880142211914, 1.5740549564361572]
     goal_euler_convention: xyz_intrinsic

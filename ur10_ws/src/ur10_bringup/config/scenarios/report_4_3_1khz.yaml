@@ -1,7 +1,8 @@
 # report_4_3 at 1 kHz: the same experiment as report_4_3.yaml with sim_node (joint_states and
-# integration) and planner_node (desired_pose / desired_twist) at rate_hz 1000 instead of 500;
-# everything else is identical. Used by benchmarks/bench_load.py and
-# ur10_bringup/test/test_load.py (1 kHz rates, with and without a busy process on one core).
+# integration, so the controller's answers too) at rate_hz 1000 instead of 500; everything
+# else is identical (the planner's desired samples stay at 100 Hz). Used by
+# benchmarks/bench_load.py and ur10_bringup/test/test_load.py (1 kHz, with and without a busy
+# process on one core).
 #
 # The report's section 4.3 experiment (SPEC section 5), through the whole node graph.
 # Start: X0, goal: Xf, both given as position (m) + Euler angles (rad) as CoppeliaSim reports
@@ -33,7 +34,7 @@ sim_node:
 
 planner_node:
   ros__parameters:
-    rate_hz: 1000.0  # 1 kHz (report_4_3.yaml: 500)
+    rate_hz: 100.0  # desired samples, as in report_4_3.yaml
     goal_position: [-0.22134912, 0.14831257, 1.37516093]
     goal_euler: [1.218836784362793, -1.554880142211914, 1.5740549564361572]
     goal_euler_convention: xyz_intrinsic

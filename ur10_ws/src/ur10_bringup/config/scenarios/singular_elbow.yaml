@@ -32,7 +32,7 @@ sim_node:
 
 planner_node:
   ros__parameters:
-    rate_hz: 500.0
+    rate_hz: 100.0
     goal_position: [-0.19184081665227, 0.282580355134721, 1.309000823787321]
     goal_euler: [1.858854665066808, 1.02069984550123, -3.054416107492385]
     goal_euler_convention: xyz_intrinsic

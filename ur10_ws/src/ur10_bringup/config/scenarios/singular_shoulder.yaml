@@ -32,7 +32,7 @@ sim_node:
 
 planner_node:
   ros__parameters:
-    rate_hz: 500.0
+    rate_hz: 100.0
     goal_position: [-0.150700922906724, -0.196159334404358, 1.133852251257328]
     goal_euler: [1.167979333961144, 0.181037442438766, -2.901815598550753]
     goal_euler_convention: xyz_intrinsic

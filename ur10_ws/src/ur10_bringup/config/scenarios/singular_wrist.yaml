@@ -29,7 +29,7 @@ sim_node:
 
 planner_node:
   ros__parameters:
-    rate_hz: 500.0
+    rate_hz: 100.0
     goal_position: [-0.253274725281722, 0.978831794573101, 0.587829278226387]
     goal_euler: [-2.970796326794897, -1.320796326794896, 0.0]
     goal_euler_convention: xyz_intrinsic

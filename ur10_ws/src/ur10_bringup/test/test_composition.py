@@ -1,0 +1,196 @@
+"""The composed loop (loop_container) over real DDS: one process, the same graph from outside.
+
+The installed ``loop_container`` runs sim_node, controller_node and planner_node in one
+process with the report's 4.3 scenario (real time, motion shortened); a probe node in this
+process (its own rclpy context, raw subscriptions) records the graph's topics. The tests
+assert what composition promises: the three nodes and all their topics are visible from
+outside as with separate processes; every joint state is answered by exactly one command
+before the next one is due (the direct path: the sim's next joint state already carries the
+answer's velocity); the planner's finish leaves the loop holding; SIGINT exits 0. Each node
+keeps its own parameters: a params file section per node name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+import os
+from pathlib import Path
+import signal
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from ur10_kinematics import get_model, JOINT_NAMES  # noqa: E402
+from ur10_kinematics.wire import (  # noqa: E402
+    decode_float64_array,
+    decode_pose_stamped,
+    decode_twist_stamped,
+    JointStateDecoder,
+)
+
+WS = Path(__file__).resolve().parents[3]
+EXE = WS / 'install' / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'loop_container'
+SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.yaml'
+DOMAIN = 41 + os.getpid() % 9  # 41..49
+VMAX = get_model('report').velocity_limits
+TOPICS = {
+    'joint_states': JointState, 'forward_velocity_controller/commands': Float64MultiArray,
+    'tracking_error': TwistStamped, 'tcp_pose': PoseStamped, 'desired_pose': PoseStamped,
+    'desired_twist': TwistStamped,
+}
+
+
+class Probe:
+    """Raw subscriptions to the graph's topics in a context of its own, spun by a thread."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN)
+        self.node = rclpy.create_node('composition_probe', context=self.context)
+        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        self.raw: dict[str, list[bytes]] = {t: [] for t in TOPICS}
+        self.subs = {t: self.node.create_subscription(m, t, self.raw[t].append, qos, raw=True)
+                     for t, m in TOPICS.items()}
+        self.diag_names: set[str] = set()
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda a: self.diag_names.update(s.name for s in a.status), 100)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def wait_for(cond, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.05)
+    return cond()
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
+    assert EXE.is_file(), f'{EXE} missing: build the workspace (ur10_env)'
+    out = tmp_path_factory.mktemp('composition')
+    overrides = out / 'overrides.yaml'
+    # A 3 s motion, and the planner exits 0.5 s after it (the loop holds on).
+    overrides.write_text('planner_node:\n  ros__parameters:\n    duration: 3.0\n'
+                         '    start_delay: 0.5\n    exit_when_done: true\n'
+                         '    hold_time: 0.5\n    wait_for_subscribers: 1\n')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    probe = Probe()
+    log = out / 'loop_container.log'
+    with open(log, 'wb') as f:
+        proc = subprocess.Popen([str(EXE), '--ros-args', '--params-file', str(SCENARIO),
+                                 '--params-file', str(overrides)], stdout=f,
+                                stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    nodes = {'sim_node', 'controller_node', 'planner_node'}
+    try:
+        wait_for(lambda: nodes <= set(probe.node.get_node_names()), 30.0)
+        node_names = set(probe.node.get_node_names())
+        finished = wait_for(lambda: 'finished; the other nodes' in log.read_text(), 60.0)
+        time.sleep(1.0)  # the loop goes on holding
+        alive_after_planner = proc.poll() is None
+        names_after = set(probe.node.get_node_names())
+        os.killpg(proc.pid, signal.SIGINT)
+        code = proc.wait(timeout=20)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        probe.close()
+    yield {'finished': finished, 'alive_after_planner': alive_after_planner, 'code': code,
+           'log': log.read_text(), 'raw': probe.raw, 'nodes': node_names,
+           'nodes_after': names_after, 'diag_names': probe.diag_names}
+
+
+def test_the_three_nodes_and_their_topics_are_visible_from_outside(run: dict) -> None:
+    assert {'sim_node', 'controller_node', 'planner_node'} <= run['nodes'], run['nodes']
+    for topic, data in run['raw'].items():
+        assert data, f'nothing received on {topic}'
+    assert {'sim_node: simulator', 'controller_node: eq 52 pose control',
+            'planner_node: state'} <= run['diag_names'], run['diag_names']
+
+
+def test_planner_finishes_the_loop_holds_and_sigint_exits_0(run: dict) -> None:
+    assert run['finished'], run['log'][-3000:]
+    assert run['alive_after_planner'], 'the process ended with its planner'
+    assert {'sim_node', 'controller_node'} <= run['nodes_after']
+    assert run['code'] == 0, run['log'][-3000:]
+    assert 'Traceback' not in run['log']
+
+
+def test_every_joint_state_is_answered_once_before_the_next_is_due(run: dict) -> None:
+    decoder = JointStateDecoder(JOINT_NAMES)
+    js = [decoder.decode(d) for d in run['raw']['joint_states']]
+    stamps = np.array([s for s, _, _, _ in js])
+    qd = np.array([v for _, _, v, _ in js])
+    answered = np.array([decode_twist_stamped(d)[0]
+                         for d in run['raw']['tracking_error']])
+    cmds = np.array([decode_float64_array(d) for d in run['raw']['forward_velocity_controller/'
+                                                               'commands']])
+    assert np.all(np.isfinite(cmds)) and np.all(np.abs(cmds) <= VMAX)
+    # Once the controller has a desired pose, each joint state's stamp is in tracking_error
+    # exactly once (before: zero commands without a receipt).
+    window = (stamps >= answered.min()) & (stamps <= answered.max())
+    values, counts = np.unique(answered, return_counts=True)
+    assert np.all(counts == 1), 'a joint state answered twice'
+    missing = np.setdiff1d(stamps[window], values)
+    print(f'\n[composition] {int(window.sum())} joint states while controlling, '
+          f'{len(missing)} without an answer; {len(cmds)} commands')
+    assert len(missing) == 0
+    # The direct path: the command answering joint state k is in force during step k -> k+1,
+    # so joint state k + 1 reports exactly the velocity of the answer to k (the whole motion,
+    # well inside the speed limits). Over DDS between processes it would often still be the
+    # one before.
+    moving = np.flatnonzero(np.abs(qd).max(axis=1) > 1e-3)
+    assert len(moving) > 500
+    commands_seen = {tuple(c) for c in cmds}
+    applied = [tuple(qd[k]) in commands_seen for k in moving]
+    assert all(applied), 'a joint state reports a velocity that is no command'
+    # Each moving joint state's velocity is the answer to the one just before it: the
+    # commands (in order) equal the velocities of the following joint states.
+    pos = {c: i for i, c in enumerate(map(tuple, cmds))}
+    order = np.array([pos[tuple(qd[k])] for k in moving])
+    assert np.all(np.diff(order) == 1), 'a joint state missed the answer to its predecessor'
+
+
+def test_desired_samples_at_the_planner_rate_and_tcp_pose_at_its_own(run: dict) -> None:
+    poses = np.array([decode_pose_stamped(d)[0] for d in run['raw']['desired_pose']])
+    twists = np.array([decode_twist_stamped(d)[0] for d in run['raw']['desired_twist']])
+    tcp = np.array([decode_pose_stamped(d)[0] for d in run['raw']['tcp_pose']])
+    js = len(run['raw']['joint_states'])
+    assert np.array_equal(np.sort(poses), np.sort(twists))  # in pairs, one stamp each
+    period = np.median(np.diff(np.sort(poses))) * 1e-9
+    print(f'\n[composition] desired every {period * 1e3:.2f} ms, {len(tcp)} tcp_pose for '
+          f'{js} joint states')
+    assert period == pytest.approx(0.01, rel=0.05)  # planner_node rate_hz 100
+    assert np.all(np.diff(np.sort(tcp)) >= 0.02e9 - 1e3)  # state_publish_rate 50 Hz
+    assert len(tcp) < js / 5

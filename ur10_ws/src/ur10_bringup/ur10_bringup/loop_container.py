@@ -1,0 +1,73 @@
+"""loop_container: sim_node, controller_node and planner_node in one process (composition).
+
+The loop's nodes spun by one executor, as a ROS 2 component container runs them, with the
+loop's two hops delivered by direct calls besides DDS: each joint state the sim publishes is
+handed to the planner and the controller in the sim's loop thread, each command straight back
+to the sim, and each desired sample from the planner to the controller (rclcpp calls this
+intra-process communication; rclpy has none). Every message still goes out on its topic, so a
+recorder, ``ros2 topic echo`` or RViz see the same graph as with separate processes; what
+changes is that no joint state waits for a scheduler: it is answered before the next one is
+due, on two slow cores as on fast ones, and the whole loop costs one process.
+
+The nodes keep their names, parameters and topics (a params file's ``sim_node`` /
+``controller_node`` / ``planner_node`` sections apply as usual). In this process the sim takes
+commands only from its controller, and the controller joint states only from its sim; fault
+isolation needs separate processes (``ros2 run`` each node), which is also how the controller
+drives a real arm through ur_robot_driver.
+
+When the planner finishes (``exit_when_done``) with code 0, it is destroyed and the loop goes
+on holding the last desired pose; with any other code the process exits with it.
+
+Usage::
+
+    ros2 run ur10_bringup loop_container --ros-args --params-file SCENARIO.yaml
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+
+from ur10_controller.controller_node import ControllerNode
+from ur10_kinematics.ros_node import run_nodes
+from ur10_kinematics.sim_node import SimNode
+from ur10_planner.planner_node import PlannerNode
+
+
+def compose() -> list[Node]:
+    """Create the three nodes and connect the loop's direct paths; return them in order.
+
+    Raises:
+        ConfigurationError: a node's parameters are invalid (the nodes built so far are
+            destroyed).
+    """
+    built: list[Node] = []
+    try:
+        controller = ControllerNode(local_inputs=True)
+        built.append(controller)
+        planner = PlannerNode(local_joint_states=True)
+        built.append(planner)
+        planner.finish_keeps_process = True
+        planner.desired_sinks.append(controller.on_desired_bytes)
+        # The sim starts its loop thread when it is built: connect it last, fully wired.
+        sim = SimNode(local_commands=True, start=False)
+        built.append(sim)
+    except Exception:
+        for node in reversed(built):
+            node.destroy_node()
+        raise
+    controller.command_sinks.append(sim.on_command_bytes)
+    controller.answer_sinks.append(sim.on_lockstep_answer)
+    # The planner first: in lockstep it sends the samples this joint state needs before the
+    # controller answers it.
+    sim.joint_state_sinks.extend([planner.on_joint_state_bytes, controller.on_joint_state_bytes])
+    sim.start()
+    return [sim, controller, planner]
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the composed loop until SIGINT / SIGTERM; return the exit code."""
+    return run_nodes(compose, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
