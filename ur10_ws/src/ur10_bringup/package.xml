@@ -3,10 +3,12 @@
 <package format="3">
   <name>ur10_bringup</name>
   <version>0.1.0</version>
-  <description>Scenario parameter files and launch-free graph scripts that start sim_node, planner_node, controller_node and recorder_node together for the UR10 experiments.</description>
+  <description>Scenario parameter files, the composed loop (loop_container: sim_node, controller_node and planner_node in one process) and launch-free graph scripts that start the UR10 experiments.</description>
   <maintainer email="maintainers@ur10-ws.dev">UR10 workspace maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- loop_container composes the loop's nodes in one rclpy process. -->
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>ur10_kinematics</exec_depend>
   <exec_depend>ur10_planner</exec_depend>
   <exec_depend>ur10_controller</exec_depend>

@@ -15,5 +15,5 @@
       - /diagnostics
     flush_period: 0.5              # s between forced writes to disk (data lost on SIGKILL)
     storage: mcap
-    queue_depth: 1000              # subscription depth per topic
+    queue_depth: 10000             # subscription depth per topic: 20 s at 500 Hz of lag
     discovery_period: 0.2          # s between checks for new publishers

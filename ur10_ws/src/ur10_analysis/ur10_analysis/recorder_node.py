@@ -104,7 +104,7 @@ class RecorderNode(Node):
                                'seconds between forced writes of the pending data to disk '
                                '(bounds the loss on SIGKILL)', 0.01, 60.0)
         storage = declare(self, 'storage', 'mcap', "bag storage plugin: only 'mcap'")
-        queue_depth = declare(self, 'queue_depth', 1000,
+        queue_depth = declare(self, 'queue_depth', 10000,
                               'subscription history depth (messages) per topic', 1, 100000)
         discovery_period = declare(self, 'discovery_period', 0.2,
                                    'seconds between checks for new publishers (offered QoS)',
