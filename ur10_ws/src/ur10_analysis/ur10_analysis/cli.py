@@ -57,19 +57,27 @@ def analyze_main(argv: list[str] | None = None) -> int:
                   f"{_num(err['orientation_eo_rad']['final'], 1e3, ' mrad')}, max "
                   f"{_num(err['orientation_eo_rad']['max'], 1e3, ' mrad')}")
     ans = v.get('joint_states_answered')
+    lockstep = bool(v.get('lockstep'))
     if ans:
+        latency = ('' if lockstep else
+                   f"; answer latency p50 / p99 / max {_num(ans['latency_ms']['p50'])} / "
+                   f"{_num(ans['latency_ms']['p99'])} / {_num(ans['latency_ms']['max'])} ms")
         print(f"joint_states answered by exactly one command: {ans['exactly_one'] * 100:.2f} % "
-              f"of {ans['joint_states']} ({ans['missing']} missing); answer latency p50 / p99 "
-              f"/ max {_num(ans['latency_ms']['p50'])} / {_num(ans['latency_ms']['p99'])} / "
-              f"{_num(ans['latency_ms']['max'])} ms")
+              f"of {ans['joint_states']} ({ans['missing']} missing){latency}")
+    own = v.get('controller_latency_ms')
+    if own and not lockstep:
+        print(f"controller's own answer latency (stamp to command sent) p50 / p99 / max: "
+              f"{_num(own['p50'])} / {_num(own['p99'])} / {_num(own['max'])} ms")
     timing = (v.get('joint_states_timing') or {}).get('stamp')
     if timing:
         print(f"joint_states: {_num(timing['rate_hz'], 1, ' Hz')}, jitter std "
               f"{_num(timing['jitter_std_ms'], 1, ' ms')}")
     lat = v.get('command_latency_ms')
-    if lat:
+    if lat and not lockstep:
         print(f"command latency p50 / p99 / max: {_num(lat['p50'])} / {_num(lat['p99'])} / "
               f"{_num(lat['max'])} ms")
+    if lockstep:
+        print('lockstep run: latencies are in sim time and not shown')
     if v.get('comparison'):
         c = v['comparison']
         print(f"vs reference: position max {_num(c['position_m']['max'], 1e3, ' mm')}, "

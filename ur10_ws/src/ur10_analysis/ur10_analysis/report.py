@@ -61,6 +61,10 @@ def summary_rows(v: dict[str, Any]) -> list[Row]:
         rows.append(('joint_states jitter (std / p99)',
                      f"{_fmt(timing['jitter_std_ms'], 'ms')} / "
                      f"{_fmt(timing['jitter_p99_ms'], 'ms')}"))
+    own = v.get('controller_latency_ms')
+    if own:
+        rows.append(("controller's own answer latency p50 / p99 / max (stamp to command sent)",
+                     f"{_fmt(own['p50'])} / {_fmt(own['p99'])} / {_fmt(own['max'])} ms"))
     lat = v.get('command_latency_ms')
     if lat:
         rows.append(('command latency p50 / p99 / max',

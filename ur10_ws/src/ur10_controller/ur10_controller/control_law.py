@@ -615,27 +615,34 @@ class PoseController:
         self._estimate_accel(k + 1)
         del samples[:-DESIRED_BUFFER]
 
-    def attach_twist(self, twist_des: ArrayLike, stamp: float | None = None) -> None:
+    def attach_twist(self, twist_des: ArrayLike, stamp: float | None = None) -> bool:
         """Set the feed-forward twist (m/s, rad/s) of a desired pose already stored.
 
         Args:
             twist_des: (6,) ``[v; w]``.
-            stamp: s, the stamp of the pose it belongs to; None (or no pose with that
-                stamp): the newest pose.
+            stamp: s, the stamp of the pose it belongs to; None: the newest pose.
+
+        Returns:
+            True when it was attached; False when no kept pose has that stamp (nothing
+            changes: the caller may keep the twist until its pose comes).
 
         Raises:
             InvalidInputError: not 6 finite values (the stored twist stays).
         """
         tw = np.array(as_finite_array(twist_des, 'desired twist', shape=(6,)))
         if not self._samples:
-            return
+            return False
         k = len(self._samples) - 1
         if stamp is not None:
-            k = next((i for i, s in enumerate(self._samples) if s.stamp == stamp), k)
+            found = [i for i, s in enumerate(self._samples) if s.stamp == stamp]
+            if not found:
+                return False
+            k = found[0]
         self._samples[k].twist = tw
         self._estimate_accel(k)
         self._estimate_accel(k + 1)
         self._hold = None
+        return True
 
     def _estimate_accel(self, k: int) -> None:
         """Set sample k's twist rate from sample k - 1 (zero without a close predecessor)."""

@@ -24,7 +24,8 @@ Input failures (see :class:`ur10_controller.control_law.PoseController`):
     reason; no joint states for ``joint_state_timeout`` -> a zero command is sent by a watchdog.
     A desired pose or twist with NaN / bad quaternion is refused; the previous one stays.
     desired_twist is paired with the desired_pose of the same stamp (planner_node publishes
-    them in pairs); until a pose's twist arrives the previous twist is kept. The desired
+    them in pairs, on two topics: either may come first); until a pose's twist arrives the
+    newest twist is kept. The desired
     sample is carried from its stamp to the joint state's stamp (at most desired_timeout),
     so neither the planner's rate nor its timer phase adds lag.
 
@@ -263,8 +264,7 @@ class ControllerNode(Node):
                                      desired_qos, raw=True)
             self.create_subscription(TwistStamped, 'desired_twist', self._on_twist_bytes,
                                      desired_qos, raw=True)
-        self._pending_twists: dict[int, np.ndarray] = {}
-        self._last_pose_stamp: int | None = None
+        self._pending_twists: dict[int, np.ndarray] = {}  # stamp ns -> twist before its pose
         self._planner_alive = True       # lockstep: the planner has been sending samples
         self._prev_js_stamp = 0           # ns, stamp of the last joint state answered
         self._epoch_ns: int | None = None  # see _seconds
@@ -347,26 +347,30 @@ class ControllerNode(Node):
 
     def _desired_pose(self, stamp_ns: int, T: np.ndarray) -> None:
         stamp = self._seconds(stamp_ns)
+        twist = self._pending_twists.pop(stamp_ns, None)
         try:
-            twist = self._pending_twists.pop(stamp_ns, None)
-            # Until this pose's twist arrives, keep the previous one (it changes smoothly).
+            # Until this pose's twist arrives, keep the newest one (it changes smoothly).
             self._controller.set_desired(stamp if self._lockstep else self._now(), T,
                                          twist if twist is not None
                                          else self._controller.twist_des, stamp=stamp)
-            self._last_pose_stamp = stamp_ns
-            if twist is not None:
-                self._pair_complete(stamp_ns)
         except KinematicsError as err:
             self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
-        self._pending_twists.clear()
+            return
+        if twist is not None:
+            self._pair_complete(stamp_ns)
+        # Poses come in order: a twist still waiting for an older pose will not get it.
+        for old in [k for k in self._pending_twists if k < stamp_ns]:
+            del self._pending_twists[old]
 
     def _desired_twist(self, stamp_ns: int, twist: np.ndarray) -> None:
-        if stamp_ns == self._last_pose_stamp:
-            # The pose of this pair arrived first: attach the twist to it.
-            self._controller.attach_twist(twist, self._seconds(stamp_ns))
+        # Pose and twist are two topics: either may come first, and a twist may come after
+        # the next pose; it belongs to the pose of its stamp.
+        if self._controller.attach_twist(twist, self._seconds(stamp_ns)):
             self._pair_complete(stamp_ns)
         else:
             self._pending_twists[stamp_ns] = twist
+            while len(self._pending_twists) > 32:  # twists whose poses were refused or lost
+                del self._pending_twists[min(self._pending_twists)]
 
     def _pair_complete(self, stamp_ns: int) -> None:
         self._planner_alive = True

@@ -19,7 +19,7 @@ EXE_DIR = WS / 'install' / 'ur10_kinematics' / 'lib' / 'ur10_kinematics'
 X0 = (1.06034935, 0.53317201, 0.56651503,
       0.30910149216651917, -0.4955812096595764, 0.5295810699462891)
 CORE_MODULES = ('errors', 'validation', 'model', 'rotations', 'forward', 'inverse',
-                'differential', 'simulator', 'cli')
+                'differential', 'simulator', 'wire', 'cli')
 
 
 def run(exe: str, *args: str) -> subprocess.CompletedProcess[str]:

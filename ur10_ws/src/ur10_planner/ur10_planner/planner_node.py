@@ -272,7 +272,7 @@ class PlannerNode(Node):
 
         The subscription's callback, and the direct path of a composed process.
         """
-        if self.hold_T is not None and not self.lockstep:
+        if self.finished or (self.hold_T is not None and not self.lockstep):
             return  # outside lockstep only the first joint state matters (no lock: no wait)
         with self._lock:
             self._take_joint_state(data)
