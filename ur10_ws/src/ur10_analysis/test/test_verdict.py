@@ -70,6 +70,16 @@ def test_a_loop_that_fell_behind_fails_and_says_by_how_much_and_what_to_do():
     assert overall(verdicts(run)).startswith('FAIL: 3 of 7')
 
 
+def test_the_rate_is_judged_against_the_sims_configured_rate():
+    run = good_run()
+    run['joint_states_timing']['stamp'].update(rate_hz=400.0, median_interval_ms=2.5)
+    # Steadily slow: its own median interval would call 400 Hz nominal.
+    assert by_name(run)['loop health: joint_states rate'] is True
+    run['sim_rate_hz'] = 500.0
+    assert by_name(run)['loop health: joint_states rate'] is False
+    assert 'of 500' in behind_note(run)
+
+
 def test_the_recorder_latency_is_used_without_the_controllers_own():
     run = good_run()
     del run['controller_latency_ms']

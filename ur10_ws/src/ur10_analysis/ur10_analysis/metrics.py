@@ -232,9 +232,15 @@ def compute_metrics(data: BagData, model: str = 'report') -> Metrics:
 
 
 def _diagnostic_metrics(data: BagData, v: dict[str, Any]) -> None:
-    """From /diagnostics: lockstep or not, and the controller's own answer latency."""
-    v['lockstep'] = any('lockstep_sim_time_s' in d.values for d in data.diagnostics
-                        if d.name.startswith('sim_node'))
+    """From /diagnostics: lockstep or not, the sim's rate, the controller's own latency."""
+    sim = [d for d in data.diagnostics if d.name.startswith('sim_node')]
+    v['lockstep'] = any('lockstep_sim_time_s' in d.values for d in sim)
+    rates = [d.values['rate_hz'] for d in sim if 'rate_hz' in d.values]
+    if rates:
+        try:
+            v['sim_rate_hz'] = float(rates[-1])
+        except ValueError:
+            pass
     for d in reversed(data.diagnostics):
         if d.name.startswith('controller_node') and 'answer_latency_p99_ms' in d.values:
             try:

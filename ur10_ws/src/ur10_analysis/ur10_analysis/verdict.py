@@ -23,7 +23,8 @@ FINAL_ERROR_M = 1e-6
 FINAL_ERROR_RAD = 1e-6
 """Orientation error |eo| at the end of the run, rad."""
 MIN_RATE_FRACTION = 0.99
-"""joint_states rate, as a fraction of the sim's own (its median interval)."""
+"""joint_states rate, as a fraction of the sim's configured rate (its /diagnostics; without
+them, of the rate its median interval gives)."""
 MIN_ANSWERED = 0.999
 """Share of the joint states answered by exactly one command."""
 MAX_LATENCY_P99_MS = 2.0
@@ -65,8 +66,11 @@ def loop_health(values: dict[str, Any]) -> dict[str, float | None]:
     /diagnostics) when the bag has it, else the recorder's view (receipt of the answer).
     """
     timing = _get(values, 'joint_states_timing', 'stamp') or {}
-    median = timing.get('median_interval_ms')
-    nominal = 1e3 / median if median else None
+    # The sim's configured rate (its /diagnostics), else the joint states' median interval.
+    nominal = values.get('sim_rate_hz')
+    if nominal is None:
+        median = timing.get('median_interval_ms')
+        nominal = 1e3 / median if median else None
     latency = _get(values, 'controller_latency_ms', 'p99')
     if latency is None:
         latency = _get(values, 'joint_states_answered', 'latency_ms', 'p99')

@@ -246,12 +246,37 @@ def test_each_measurement_takes_the_newest_sample_stamped_before_it() -> None:
     # A measurement at 1.015 s: sample 1.01 (the newer ones are not due yet), at rest.
     np.testing.assert_allclose(c.update(1.0, Q, stamp=1.015).q_dot,
                                law(poses[1], np.zeros(6)).q_dot, rtol=1e-12, atol=1e-14)
-    # Earlier than every sample: the oldest kept one, carried back (at rest: itself).
-    np.testing.assert_allclose(c.update(1.0, Q, stamp=1.012).q_dot,
-                               law(poses[1], np.zeros(6)).q_dot, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(c.update(1.0, Q, stamp=1.05).q_dot,
                                law(poses[3], np.zeros(6)).q_dot, rtol=1e-12, atol=1e-14)
     assert c.newest_desired_stamp == pytest.approx(1.03)
+
+
+def test_a_measurement_before_every_sample_takes_the_oldest_carried_back() -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    twist = TWIST * 10.0
+    c.set_desired(1.0, T, twist, stamp=1.01)
+    c.set_desired(1.0, T, twist, stamp=1.02)
+    out = c.update(1.0, Q, stamp=1.004)
+    np.testing.assert_allclose(out.q_dot, law(carried(T, twist, -0.006), twist).q_dot,
+                               rtol=1e-10, atol=1e-13)
+
+
+def test_a_late_twist_still_gets_the_rate_from_the_sample_before() -> None:
+    # Pose and twist are two topics: the twist of the sample in force may come after a joint
+    # state has already used that sample (and dropped the samples before the previous one).
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    tw0, tw1 = TWIST, TWIST * 1.5
+    c.set_desired(2.0, T, np.zeros(6), stamp=1.99)
+    c.set_desired(2.0, T, tw0, stamp=2.0)
+    c.set_desired(2.01, T, tw0, stamp=2.01)  # its twist (tw1) not in yet: a placeholder
+    c.update(2.012, Q, stamp=2.012)
+    assert c.attach_twist(tw1, stamp=2.01)
+    assert not c.attach_twist(tw1, stamp=2.5)  # no pose of that stamp
+    out = c.update(2.015, Q, stamp=2.015)
+    T_ref, tw_ref = carried_2nd(T, tw1, (tw1 - tw0) / 0.01, 0.005)
+    np.testing.assert_allclose(out.q_dot, law(T_ref, tw_ref).q_dot, rtol=1e-9, atol=1e-12)
 
 
 def test_a_sample_arriving_out_of_order_or_twice_is_kept_in_stamp_order() -> None:

@@ -77,6 +77,9 @@ CASES = {
     'text_settle_time': (edited(ur10_scenario={'settle_time': 'soon'}), 'settle_time'),
     'zero_rate_hz': (edited(sim_node={'rate_hz': 0.0}), 'rate_hz'),
     'text_rate_hz': (edited(sim_node={'rate_hz': 'fast'}), 'rate_hz'),
+    # Desired samples 0.1 s apart would go stale at the controller's desired_timeout.
+    'planner_too_slow': (edited(planner_node={'rate_hz': 10.0}), 'desired_timeout'),
+    'timeout_too_short': (edited(controller_node={'desired_timeout': 0.01}), 'rate_hz'),
     'list_yaml': ('- 1\n- 2\n', 'not a YAML mapping'),
     'scalar_yaml': ('just text\n', 'not a YAML mapping'),
     'empty_yaml': ('', 'not a YAML mapping'),

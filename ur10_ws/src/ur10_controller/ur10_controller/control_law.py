@@ -703,16 +703,21 @@ class PoseController:
         self._limiter.stopped(t, t_sent)
 
     def _sample_for(self, stamp: float | None) -> _DesiredSample:
-        """The newest sample stamped at or before ``stamp`` (older ones are dropped)."""
+        """The newest sample stamped at or before ``stamp``.
+
+        Older ones are dropped but for the one before it, which its twist rate needs when its
+        twist comes late.
+        """
         samples = self._samples
         if stamp is None or samples[-1].stamp is None:
             return samples[-1]
         k = len(samples) - 1
         while k > 0 and float(samples[k].stamp) > stamp:  # type: ignore[arg-type]
             k -= 1
-        if k:
-            del samples[:k]
-        return samples[0]
+        if k > 1:
+            del samples[:k - 1]
+            k = 1
+        return samples[k]
 
     def _law(self, t: float, q: ArrayLike, stamp: float | None) -> ControlOutput:
         """Eq 52 with the input handling of :meth:`update`, before the acceleration limit."""

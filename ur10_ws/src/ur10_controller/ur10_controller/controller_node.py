@@ -59,14 +59,17 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
         states' stamps (0: never; at or above the joint-state rate: with every answer).
     lockstep (bool, false): deterministic mode, with use_sim_time and sim_node's lockstep:
         every time is a message stamp. planner_node (lockstep) publishes each desired sample
-        at least one step before it is due; a joint state is answered once a sample stamped
-        after it has arrived (so the one in force is surely there), waiting at most
-        lockstep_wait wall seconds (the planner may have exited: after one such wait it no
-        longer waits, until a new sample comes); and while no desired pose has been received
-        at all, every joint state waits (a (re)started controller does not let sim time run
-        on before it is matched with the planner). The run then equals the offline
-        simulation. Each answer is confirmed on ``lockstep_answer`` (std_msgs/Header, the
-        joint state's stamp) right after its command.
+        at least one step before it is due; a joint state is answered once a complete pose +
+        twist pair stamped after it has arrived (pairs complete in stamp order, so the one in
+        force is complete too), waiting at most lockstep_wait wall seconds (the planner may
+        have finished: after one such wait it no longer waits, until a new sample comes; each
+        such release is logged and counted, ``lockstep_releases``, since the run then depends
+        on timing); and while no desired pose has been received at all, every joint state
+        waits (a (re)started controller lets sim time advance by at most one step per
+        lockstep_wait until it is matched with the planner). The run then equals the offline
+        simulation. Each answer is also sent on ``lockstep_answer`` (sensor_msgs/JointState:
+        the joint state's stamp, velocity = the command) right after the command: sim_node
+        steps with it, so the order in which the two topics arrive does not matter.
     lockstep_wait (double, 0.5 s): see lockstep; keep it below sim_node's lockstep_timeout.
     wait_for_subscribers (int, 0): answer every joint state with zero velocity (status
         no_desired, 'waiting for subscribers') until forward_velocity_controller/commands has
@@ -92,7 +95,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, Header
+from std_msgs.msg import Float64MultiArray
 
 from ur10_controller.control_law import (
     ControllerConfig,
@@ -122,7 +125,7 @@ from ur10_kinematics.wire import (
     decode_pose_stamped,
     decode_twist_stamped,
     encode_float64_array,
-    encode_header,
+    encode_joint_state,
     encode_pose_stamped,
     JointStateDecoder,
     peek_stamp,
@@ -234,15 +237,17 @@ class ControllerNode(Node):
             self._controller = PoseController(config, desired_timeout)
         except (ControllerError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
-        self._decoder = JointStateDecoder(config.model.joint_names)
+        self._joint_names = tuple(config.model.joint_names)
+        self._decoder = JointStateDecoder(self._joint_names)
         self._err_encoder = TwistStampedEncoder(self._frame_id)
         self._js_timeout = js_timeout
         self._state_period_ns = int(round(_NS / state_rate)) if state_rate > 0.0 else -1
         self._last_state_ns = -(2 ** 62)
         self.command_sinks: list[Callable[[bytes], None]] = []
         """Called with each command's bytes right after it is published (composition)."""
-        self.answer_sinks: list[Callable[[int], None]] = []
-        """Lockstep: called with the stamp (ns) of each answered joint state (composition)."""
+        self.answer_sinks: list[Callable[[int, np.ndarray], None]] = []
+        """Lockstep: called with the stamp (ns) of each answered joint state and its command
+        (rad/s), after the command (composition)."""
         # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
         # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
         pub_qos = QoSProfile(depth=PUBLISHER_HISTORY_DEPTH,
@@ -266,6 +271,8 @@ class ControllerNode(Node):
                                      desired_qos, raw=True)
         self._pending_twists: dict[int, np.ndarray] = {}  # stamp ns -> twist before its pose
         self._planner_alive = True       # lockstep: the planner has been sending samples
+        self._newest_pair_ns = -1        # stamp of the newest complete pose + twist pair
+        self._lockstep_releases = 0      # lockstep: joint states answered on lockstep_wait
         self._prev_js_stamp = 0           # ns, stamp of the last joint state answered
         self._epoch_ns: int | None = None  # see _seconds
         self._pending_js: bytes | None = None
@@ -274,7 +281,7 @@ class ControllerNode(Node):
         self._lock = threading.RLock()
         if self._lockstep:
             self._answer_pub = self.create_publisher(
-                Header, 'lockstep_answer',
+                JointState, 'lockstep_answer',
                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self._counts = {s: 0 for s in CycleStatus}
         self._cycles = 0
@@ -312,38 +319,55 @@ class ControllerNode(Node):
 
     # --- desired input -------------------------------------------------------------------
 
-    def _on_pose_bytes(self, data: bytes) -> None:
+    def _decode_pose(self, data: bytes) -> tuple[int, np.ndarray] | None:
+        """(stamp ns, (4, 4) pose) of a serialized desired_pose; None (logged) if invalid."""
         try:
             stamp, _, position, quat = decode_pose_stamped(data)
-            T = np.eye(4)
-            T[:3, :3] = rotation_from_quaternion(quat)
             if not np.all(np.isfinite(position)):
                 raise KinematicsError(f'pose position is not finite: {position.tolist()}')
+            T = np.eye(4)
+            T[:3, :3] = rotation_from_quaternion(quat)
             T[:3, 3] = position
         except KinematicsError as err:
             self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
-            return
-        with self._lock:
-            self._desired_pose(stamp, T)
+            return None
+        return stamp, T
 
-    def _on_twist_bytes(self, data: bytes) -> None:
+    def _decode_twist(self, data: bytes) -> tuple[int, np.ndarray] | None:
+        """(stamp ns, [v; w]) of a serialized desired_twist; None (logged) if invalid."""
         try:
             stamp, _, twist = decode_twist_stamped(data)
             if not np.all(np.isfinite(twist)):
                 raise KinematicsError(f'twist is not finite: {twist.tolist()}')
         except KinematicsError as err:
             self.get_logger().error(f'refused desired_twist: {err}', throttle_duration_sec=1.0)
-            return
-        with self._lock:
-            self._desired_twist(stamp, twist)
+            return None
+        return stamp, twist
+
+    def _on_pose_bytes(self, data: bytes) -> None:
+        pose = self._decode_pose(data)
+        if pose is not None:
+            with self._lock:
+                self._desired_pose(*pose)
+
+    def _on_twist_bytes(self, data: bytes) -> None:
+        twist = self._decode_twist(data)
+        if twist is not None:
+            with self._lock:
+                self._desired_twist(*twist)
 
     def on_desired_bytes(self, pose: bytes, twist: bytes) -> None:
         """Take one desired sample (serialized PoseStamped and TwistStamped of one stamp).
 
-        The direct path of a composed process: the same checks as the subscriptions.
+        The direct path of a composed process: the same checks as the subscriptions, and
+        both halves under one lock (no joint state is answered between them).
         """
-        self._on_pose_bytes(pose)
-        self._on_twist_bytes(twist)
+        pose_in, twist_in = self._decode_pose(pose), self._decode_twist(twist)
+        with self._lock:
+            if pose_in is not None:
+                self._desired_pose(*pose_in)
+            if twist_in is not None:
+                self._desired_twist(*twist_in)
 
     def _desired_pose(self, stamp_ns: int, T: np.ndarray) -> None:
         stamp = self._seconds(stamp_ns)
@@ -373,6 +397,9 @@ class ControllerNode(Node):
                 del self._pending_twists[min(self._pending_twists)]
 
     def _pair_complete(self, stamp_ns: int) -> None:
+        # Pairs complete in stamp order (each topic is delivered in order): every sample up
+        # to this one has its pose and its twist.
+        self._newest_pair_ns = max(self._newest_pair_ns, stamp_ns)
         self._planner_alive = True
         if self._pending_js is not None and stamp_ns > self._pending_stamp:
             pending, self._pending_js = self._pending_js, None
@@ -387,11 +414,15 @@ class ControllerNode(Node):
                 if pending is None or time.monotonic() - self._pending_since < self._lockstep_wait:
                     continue
                 self._pending_js = None
+                self._lockstep_releases += 1
                 if self._controller.has_desired:
                     self._planner_alive = False  # do not wait again before a new sample
-                self.get_logger().info('lockstep: no desired sample within lockstep_wait '
-                                       '(planner done or not matched yet): answering with the '
-                                       'last one', throttle_duration_sec=5.0)
+                # The run is then no longer the offline simulation's (unless the planner
+                # has finished and holds its goal): say so.
+                self.get_logger().warning('lockstep: no desired sample within lockstep_wait '
+                                          '(planner done, stalled or not matched yet): '
+                                          'answering with the last one',
+                                          throttle_duration_sec=5.0)
                 self._answer(pending)
 
     # --- joint states ----------------------------------------------------------------------
@@ -406,14 +437,14 @@ class ControllerNode(Node):
             self._watchdog_fired = False
             if self._lockstep:
                 stamp = peek_stamp(data)
-                newest = self._controller.newest_desired_stamp
-                # Wait for a sample stamped after this joint state (the planner sends each
-                # one at least a step early), unless the planner seems gone; with no desired
-                # pose at all yet (start, restart), wait at every joint state: sim time then
-                # stands nearly still until the planner is matched.
+                # Wait for a complete sample stamped after this joint state (the planner
+                # sends each one at least a step early, and pairs complete in order: the one
+                # in force is then complete too), unless the planner seems gone; with no
+                # desired pose at all yet (start, restart), wait at every joint state: sim
+                # time then advances by at most a step per lockstep_wait until the planner
+                # is matched.
                 if (not self._controller.has_desired
-                        or (self._planner_alive and newest is not None
-                            and newest <= self._seconds(stamp))):
+                        or (self._planner_alive and self._newest_pair_ns <= stamp)):
                     if self._pending_js is not None:
                         self._answer(self._pending_js)  # superseded: answer it as it is
                     self._pending_js = data
@@ -424,15 +455,23 @@ class ControllerNode(Node):
 
     def _answer(self, data: bytes) -> None:
         """Compute and publish the command (and tcp_pose, tracking_error) for one joint state."""
-        stamp_ns = peek_stamp(data)
-        stamp = self._seconds(stamp_ns)
-        now = stamp if self._lockstep else self._now()
         # When the command goes out, on the wall's monotonic clock (the arm takes the newest
         # command when it arrives, whatever the ROS clock says); lockstep: on the stamps.
         sent = None if self._lockstep else time.monotonic()
-        self._prev_js_stamp = stamp_ns
+        valid = False
         try:
-            _, q, q_dot, _ = self._decoder.decode(data)
+            stamp_ns, q, q_dot, _ = self._decoder.decode(data)
+            valid = True
+        except KinematicsError as err:
+            # No stamp to trust: the stop counts at the last valid joint state's time.
+            stamp_ns = peek_stamp(data)
+            out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
+            self._controller.stopped(self._seconds(self._prev_js_stamp)
+                                     if self._epoch_ns is not None else -math.inf, sent)
+        else:
+            self._prev_js_stamp = stamp_ns
+            stamp = self._seconds(stamp_ns)
+            now = stamp if self._lockstep else self._now()
             age = now - stamp_ns * 1e-9
             if not self._outputs_ready and not self._subscribers_ready():
                 out = zero_output(CycleStatus.NO_DESIRED, self._waiting_message())
@@ -444,15 +483,14 @@ class ControllerNode(Node):
                 self._controller.stopped(stamp, sent)
             else:
                 out = self._controller.update(now, q, stamp, q_dot, t_sent=sent)
-        except KinematicsError as err:
-            out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
-            self._controller.stopped(stamp, sent)
         self._publish_command(out)
         if self._lockstep:
-            self._answer_pub.publish(encode_header(stamp_ns))  # after the command
+            # After the command; the answer carries it (the sim steps with it).
+            self._answer_pub.publish(encode_joint_state(stamp_ns, self._joint_names, (),
+                                                        out.q_dot))
             for answered in self.answer_sinks:
-                answered(stamp_ns)
-        else:
+                answered(stamp_ns, out.q_dot)
+        elif valid:
             self._latency.add(time.time() - stamp_ns * 1e-9)
         if out.T_base_tool is not None:
             # The receipt of this answer, stamped with the joint state it answers.
@@ -535,6 +573,8 @@ class ControllerNode(Node):
                   'sigma_min': out.sigma_min, 'damping': out.damping,
                   'velocity_scale_applied': out.scale}
         values.update({f'cycles_{s.value}': n for s, n in self._counts.items() if n})
+        if self._lockstep:
+            values['lockstep_releases'] = self._lockstep_releases
         if self._latency.total:
             # Joint-state stamp to command sent, on this machine's clock (real time only).
             values['answer_latency_p50_ms'] = self._latency.percentile(0.5) * 1e3

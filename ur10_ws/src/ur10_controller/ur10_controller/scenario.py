@@ -170,9 +170,16 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
 
     settle = (number(meta, 'settle_time', 10.0, 'ur10_scenario') if settle_time is None
               else number({'settle_time': settle_time}, 'settle_time', 0.0, 'override'))
+    desired_rate = number(planner, 'rate_hz', DEFAULT_PLANNER_RATE_HZ, 'planner_node', True)
+    desired_timeout = number(ctrl, 'desired_timeout', 0.1, 'controller_node', True)
+    if desired_rate * desired_timeout < 2.0:
+        # Samples further apart than half the timeout would go stale between them.
+        raise InvalidScenarioError(
+            f'{p}: planner_node rate_hz {desired_rate:g} Hz is too slow for controller_node '
+            f'desired_timeout {desired_timeout:g} s: keep rate_hz >= 2 / desired_timeout')
     return Scenario(
         name=p.stem, model=model, rate_hz=number(sim, 'rate_hz', 500.0, 'sim_node', True),
-        desired_rate_hz=number(planner, 'rate_hz', DEFAULT_PLANNER_RATE_HZ, 'planner_node', True),
+        desired_rate_hz=desired_rate,
         q_start=q_start, T_base_goal=T_goal,
         duration=number(planner, 'duration', 0.0, 'planner_node'),
         limits={k: number(planner, k, 0.0, 'planner_node') for k in limit_keys if k in planner},

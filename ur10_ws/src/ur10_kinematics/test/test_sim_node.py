@@ -461,6 +461,33 @@ def test_bad_parameters_refuse_to_start(params: list[str], needle: str) -> None:
     print(f'\n[sim_node] {params}: {lines[0]}')
 
 
+def test_lockstep_steps_with_the_answers_command(harness: Harness,
+                                               sim_factory: Callable[..., subprocess.Popen[str]]
+                                               ) -> None:
+    """Lockstep: one 2 ms step per answer, with the answer's own command, whatever the
+    commands topic says meanwhile (the two topics may arrive in either order)."""
+    from ur10_kinematics.wire import encode_joint_state
+    answer_pub = harness.probe.create_publisher(JointState, 'lockstep_answer',
+                                                QoSProfile(depth=10,
+                                                           reliability=ReliabilityPolicy.RELIABLE))
+    sim_factory('lockstep:=true', f'initial_positions:={list_param(Q0)}')
+    assert harness.spin_until(lambda: answer_pub.get_subscription_count() > 0, 30.0)
+    wanted = np.array([0.1, -0.2, 0.3, -0.1, 0.05, 0.2])
+    for k in range(5):
+        last = harness.probe.samples[-1]
+        stamp_ns = int(round(last.t * 1e9))
+        # A different command on the commands topic, sent after the answer: not applied.
+        answer_pub.publish(encode_joint_state(stamp_ns, JOINT_NAMES, (), wanted * (k + 1)))
+        harness.probe.send(np.full(6, 0.7))
+        n = len(harness.probe.samples)
+        assert harness.spin_until(lambda: len(harness.probe.samples) > n and
+                                  harness.probe.samples[-1].t > last.t + 1e-4, 10.0)
+        nxt = harness.probe.samples[-1]
+        assert round((nxt.t - last.t) * 1e9) == 2_000_000, 'not one 2 ms step of sim time'
+        np.testing.assert_array_equal(nxt.qd, wanted * (k + 1))
+        np.testing.assert_allclose(nxt.q - last.q, wanted * (k + 1) * 0.002, atol=1e-15)
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_signal_exits_cleanly(harness: Harness,
                               sim_factory: Callable[..., subprocess.Popen[str]],

@@ -154,6 +154,39 @@ def test_big_endian_payload_decodes():
     stamp, frame = 123_000_000_456, 'base'
     payload = struct.pack('>iI', 123, 456) + struct.pack('>I', 5) + b'base\x00'
     assert decode_header(b'\x00\x00\x00\x00' + payload) == (stamp, frame)
+    assert peek_stamp(b'\x00\x00\x00\x00' + payload) == stamp
+    # A whole JointState, big endian, built field by field: decoded, also by the decoder
+    # (which only caches little-endian layouts).
+    names = ['b', 'a']
+    be = struct.pack('>iI', 1, 2) + struct.pack('>I', 1) + b'\x00' + b'\x00' * 3
+    be += struct.pack('>I', 2) + struct.pack('>I', 2) + b'b\x00' + b'\x00' * 2
+    be += struct.pack('>I', 2) + b'a\x00' + b'\x00' * 2
+    be += struct.pack('>I', 2) + struct.pack('>2d', 0.25, -0.5)  # doubles at offset 40
+    be += struct.pack('>I', 0) + struct.pack('>I', 0)
+    msg = decode_joint_state(b'\x00\x00\x00\x00' + be)
+    assert msg.stamp_ns == 1_000_000_002 and list(msg.name) == names
+    np.testing.assert_array_equal(msg.position, [0.25, -0.5])
+    dec = JointStateDecoder(['a', 'b'])
+    for _ in range(2):
+        _, q, qd, _ = dec.decode(b'\x00\x00\x00\x00' + be)
+        np.testing.assert_array_equal(q, [-0.5, 0.25])
+        assert qd is None
+    assert peek_stamp(b'\x07\x01\x00\x00' + be) == 0  # no CDR: no stamp
+
+
+def test_the_cached_layout_still_checks_every_length():
+    dec = JointStateDecoder(JOINT_NAMES)
+    good = encode_joint_state(1, JOINT_NAMES, np.zeros(6), np.zeros(6))
+    no_vel = encode_joint_state(1, JOINT_NAMES, np.zeros(6))
+    dec.decode(good)  # learn the layout
+    for data, field in ((good[:-4], 'effort count'), (no_vel[:-4], 'effort count'),
+                        (good[:-30], 'velocity')):
+        with pytest.raises(WireFormatError, match=field):
+            dec.decode(data)
+    with_effort = encode_joint_state(1, JOINT_NAMES, np.zeros(6), np.zeros(6), np.ones(6))
+    dec.decode(with_effort)
+    with pytest.raises(WireFormatError, match='effort'):
+        dec.decode(with_effort[:-8])
 
 
 @pytest.mark.parametrize('n', [0, 1, 6, 7])

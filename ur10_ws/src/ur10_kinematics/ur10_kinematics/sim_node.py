@@ -8,8 +8,9 @@ Status on ``/diagnostics`` once a second.
 
 The loop runs in a thread of its own that sleeps to absolute deadlines on the monotonic
 clock, so the rate does not depend on the executor (an rclpy timer skips a period whenever a
-callback starts late); ticks missed in a stall of up to 5 periods are caught up, a longer
-stall restarts the grid and is counted (``late_ticks`` on /diagnostics). Messages are
+callback starts late). When the process was stalled for whole periods, it publishes the
+state of now once and skips the periods it missed (counted as ``missed_ticks`` on
+/diagnostics): never a burst of stale states. Messages are
 published and taken as CDR bytes (:mod:`ur10_kinematics.wire`); the command subscription
 keeps only the newest command, as a velocity interface does.
 
@@ -27,10 +28,12 @@ Parameters (all read once at start):
     frame_id (string, ''): header frame of joint_states (empty, as ur_robot_driver).
     lockstep (bool, false): deterministic mode. The node publishes ``/clock`` (sim time,
         starting at 1 s, every 10 ms of sim time) and advances one step only when the
-        command answering the latest joint_states has arrived (controller_node in lockstep
-        mode confirms each answer on ``lockstep_answer``, std_msgs/Header stamped with the
-        joint state it answers), or after ``lockstep_timeout`` wall seconds without one. The
-        other nodes run with ``use_sim_time:=true``; the graph then runs as fast as it can.
+        answer to the latest joint_states has arrived (controller_node in lockstep mode
+        sends each answer on ``lockstep_answer`` too: a sensor_msgs/JointState stamped with
+        the joint state it answers whose velocity is the command; the step runs with that
+        command, whatever order the two topics arrive in), or after ``lockstep_timeout``
+        wall seconds without one. The other nodes run with ``use_sim_time:=true``; the graph
+        then runs as fast as it can.
     lockstep_timeout (double, 5.0 s): see lockstep (long: a step taken on this timeout
         breaks the exact equality with the offline simulation).
 
@@ -59,7 +62,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, Header
+from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.model import get_model
@@ -76,7 +79,7 @@ from ur10_kinematics.ros_node import (
 )
 from ur10_kinematics.rotations import rotation_from_euler, rotation_from_quaternion
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
-from ur10_kinematics.wire import decode_float64_array, decode_header, JointStateEncoder
+from ur10_kinematics.wire import decode_float64_array, decode_joint_state, JointStateEncoder
 
 DEFAULT_INITIAL_POSITIONS = [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]
 """rad, report convention: an elbow-bent pose well away from singularities."""
@@ -85,12 +88,6 @@ DEFAULT_INITIAL_POSITIONS = [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]
 CLOCK_PERIOD_NS = 10_000_000
 """ns of sim time between two /clock messages in lockstep: the nodes' timers and the
 recorder's log times need no finer clock, and each /clock costs every node a callback."""
-
-
-CATCH_UP_PERIODS = 5
-"""A tick late by up to this many periods is caught up (the ticks missed run back to back, as
-a driver delivers the robot's packets after a stall, so the rate holds); later than that the
-loop starts again from now and counts a late tick."""
 
 
 class SimNode(Node):
@@ -168,7 +165,7 @@ class SimNode(Node):
         self._timeouts = 0
         self._velocity_clamps = 0
         self._position_clamps = 0
-        self._late_ticks = 0
+        self._missed_ticks = 0
         self._last_refusal = ''
         self._was_timed_out = True
         # The loop thread steps the simulator; command callbacks (executor thread or direct
@@ -193,14 +190,14 @@ class SimNode(Node):
             # exactly one period per step, in integer nanoseconds.
             self._clock_pub = self.create_publisher(Clock, '/clock', 10)
             if not local_commands:
-                # controller_node (lockstep) stamps each answer here with the joint state it
-                # answers: only the answer to the latest joint state advances the sim.
-                self.create_subscription(Header, 'lockstep_answer', self._on_answer_bytes,
+                # controller_node (lockstep) sends each answer here, stamped with the joint
+                # state it answers: only the answer to the latest joint state advances the sim.
+                self.create_subscription(JointState, 'lockstep_answer', self._on_answer_bytes,
                                          QoSProfile(depth=10,
                                                     reliability=ReliabilityPolicy.RELIABLE),
                                          raw=True)
             self._answered_ns = -1
-            self._command_since_step = False
+            self._answer_command: np.ndarray | None = None
             self._sim_ns = 1_000_000_000
             self._lockstep_timeouts = 0
             target = self._run_lockstep
@@ -242,20 +239,22 @@ class SimNode(Node):
             delay = deadline - time.monotonic()
             if delay > 0.0:
                 time.sleep(delay)
-            elif delay < -CATCH_UP_PERIODS * period:
-                # Too far behind to catch up: start again from now (the integration below
-                # covers the whole elapsed time anyway).
-                self._late_ticks += 1
-                deadline = time.monotonic()
+            elif delay < -period:
+                # Whole periods missed (the process was stalled): skip them, publish the
+                # state of now once, and keep the grid. A burst of stale states would only
+                # cost the loop more work when it is already late.
+                missed = int(-delay // period)
+                self._missed_ticks += missed
+                deadline += missed * period
             now_ns = self._now_ns()
             with self._cond:
                 dt = (now_ns - self._last_ns) * 1e-9
-                if dt <= 0.0:
-                    continue
-                # The whole elapsed time is integrated, as a real arm keeps moving while this
-                # process is delayed; the command timeout still stops it (the core splits the
-                # step there).
-                self._record(self._sim.step(self._last_ns * 1e-9, dt))
+                if dt > 0.0:
+                    # The whole elapsed time is integrated, as a real arm keeps moving while
+                    # this process is delayed; the command timeout still stops it (the core
+                    # splits the step there).
+                    self._record(self._sim.step(self._last_ns * 1e-9, dt))
+                # (A system clock that stepped back: no integration, the stamps follow it.)
                 self._last_ns = now_ns
             self._publish_joint_states(now_ns)
 
@@ -266,8 +265,7 @@ class SimNode(Node):
         while not self._stop.is_set():
             with self._cond:
                 answered = self._cond.wait_for(
-                    lambda: self._stop.is_set() or (self._command_since_step
-                                                    and self._answered_ns == self._sim_ns),
+                    lambda: self._stop.is_set() or self._answered_ns == self._sim_ns,
                     timeout=0.2 if not self._accepted else self._lockstep_timeout)
                 if self._stop.is_set():
                     return
@@ -280,10 +278,14 @@ class SimNode(Node):
                         self.get_logger().warning(
                             f'lockstep: no command for {self._lockstep_timeout} s; stepping '
                             'without one', throttle_duration_sec=5.0)
+                    elif self._answer_command is not None:
+                        # The step runs with the answer's own command (the commands topic
+                        # may deliver it before or after the answer).
+                        self._sim.set_command(self._answer_command, self._sim_ns * 1e-9)
+                    self._answer_command = None
                     self._record(self._sim.step(self._sim_ns * 1e-9, self._period_ns * 1e-9))
                     previous = self._sim_ns
                     self._sim_ns += self._period_ns
-                    self._command_since_step = False
                     if self._sim_ns // CLOCK_PERIOD_NS != previous // CLOCK_PERIOD_NS:
                         self._publish_clock()
                 stamp = self._sim_ns
@@ -331,24 +333,37 @@ class SimNode(Node):
                 self._sim.set_command(np.zeros(6), now)
                 self.get_logger().error(f'refused command (arm stopped): {err}',
                                         throttle_duration_sec=1.0)
-            if self._lockstep:
-                self._command_since_step = True
-                self._cond.notify_all()
 
-    def on_lockstep_answer(self, stamp_ns: int) -> None:
-        """Lockstep: the controller answered the joint state of ``stamp_ns`` (ns)."""
+    def on_lockstep_answer(self, stamp_ns: int, command: np.ndarray | None = None) -> None:
+        """Lockstep: the controller answered the joint state of ``stamp_ns`` (ns).
+
+        ``command`` (rad/s, model order) is the answer's command: the step runs with it.
+        None: with the command in force (the newest one received).
+
+        Raises:
+            InvalidInputError: the command is not 6 finite values (the answer is ignored).
+        """
+        checked = None if command is None else self._sim.validate_command(command).copy()
         with self._cond:
             self._answered_ns = int(stamp_ns)
+            self._answer_command = checked
             self._cond.notify_all()
 
     def _on_answer_bytes(self, data: bytes) -> None:
         try:
-            stamp_ns, _ = decode_header(data)
+            # The answer's stamp and its command (velocity, by joint name; no positions).
+            msg = decode_joint_state(data)
+            index = {n: i for i, n in enumerate(msg.name)}
+            if len(msg.velocity) != len(msg.name) or not all(
+                    n in index for n in self._model.joint_names):
+                raise KinematicsError(f'an answer needs a velocity for each joint of '
+                                      f'{list(self._model.joint_names)}, got {list(msg.name)} '
+                                      f'with {len(msg.velocity)} velocities')
+            command = msg.velocity[[index[n] for n in self._model.joint_names]]
+            self.on_lockstep_answer(msg.stamp_ns, command)
         except KinematicsError as err:
             self.get_logger().error(f'ignoring lockstep_answer: {err}',
                                     throttle_duration_sec=1.0)
-            return
-        self.on_lockstep_answer(stamp_ns)
 
     # --- status -------------------------------------------------------------------------------
 
@@ -377,6 +392,7 @@ class SimNode(Node):
             sim_ns = self._sim_ns if self._lockstep else 0
         values = {
             'cycles': self._published,  # joint_states published
+            'rate_hz': 1e9 / self._period_ns,
             'commands_accepted': self._accepted, 'commands_refused': self._refused,
             'command_timeouts': self._timeouts, 'velocity_clamp_steps': self._velocity_clamps,
             'position_clamp_steps': self._position_clamps, 'model': self._model.name,
@@ -386,7 +402,7 @@ class SimNode(Node):
             values['lockstep_sim_time_s'] = sim_ns * 1e-9
             values['lockstep_timeouts'] = self._lockstep_timeouts
         else:
-            values['late_ticks'] = self._late_ticks
+            values['missed_ticks'] = self._missed_ticks
         stamp = (Time(nanoseconds=sim_ns, clock_type=ClockType.ROS_TIME).to_msg()
                  if self._lockstep else self.get_clock().now().to_msg())
         self._diag_pub.publish(diagnostic_array(stamp, 'sim_node: simulator', level, message,

@@ -50,9 +50,10 @@ def peek_stamp(data: bytes | bytearray | memoryview) -> int:
     """Return the header stamp (ns) of a serialized stamped message without decoding it.
 
     Every message with a std_msgs/Header first (JointState, PoseStamped, ...) starts with it.
-    Returns 0 when the bytes are too short to hold one (the full decode then says why).
+    Returns 0 when the bytes are too short to hold one or are no CDR (the full decode then
+    says why).
     """
-    if len(data) < 12:
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
         return 0
     sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
     return int(sec) * _NS + int(nanosec)
@@ -338,8 +339,17 @@ class JointStateDecoder:
                 if len(raw) < at + 8 * n:
                     raise WireFormatError('joint_states: truncated in velocity')
                 velocity = self._values.unpack_from(raw, at)
+                at += 8 * n
             elif vcount != 0:
                 raise InvalidInputError(f'joint_states has {n} names but {vcount} velocities')
+            else:
+                at += 4
+            # The effort sequence (not used) must be there and fit.
+            if len(raw) < at + 4:
+                raise WireFormatError('joint_states: truncated in effort count')
+            (ecount,) = struct.unpack_from('<I', raw, at)
+            if ecount and len(raw) < at + 4 + (-at % 8) + 8 * ecount:
+                raise WireFormatError('joint_states: truncated in effort')
             return self._finish(stamp, position, velocity, self._frame_id)
         msg = decode_joint_state(raw)
         self._learn(raw, msg)

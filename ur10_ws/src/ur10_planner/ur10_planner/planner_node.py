@@ -41,7 +41,9 @@ Parameters (read once at start; all in config/planner_node.yaml):
 * ``rate_hz`` (float, 100.0, [1, 2000]): publishing rate of desired_pose / desired_twist.
   The controller carries each sample to the joint-state stamps (second-order hold), so the
   desired stream need not run at the loop rate: at 100 Hz it costs the report's experiment
-  under a micrometre, and a fifth of the messages of 500 Hz.
+  under a micrometre, and a fifth of the messages of 500 Hz. Keep it well above
+  1 / the controller's desired_timeout (10 Hz by default): samples further apart than that
+  are stale there (the controller holds) and give no twist rate.
 * ``goal_position`` (float[3], unset): goal [x, y, z] m in frame_id.
 * ``goal_orientation_xyzw`` (float[4], unset): goal quaternion; or
 * ``goal_euler`` (float[3], unset): goal Euler angles in rad, with
@@ -139,7 +141,9 @@ def declare_parameters(node: Node) -> dict[str, Any]:
     values = {
         'model': declare(node, 'model', d.model, "kinematics preset: 'report' or 'ur'"),
         'frame_id': declare(node, 'frame_id', d.frame_id, 'frame of the published poses'),
-        'rate_hz': declare(node, 'rate_hz', d.rate_hz, 'publishing rate (Hz)', 1.0, 2000.0),
+        'rate_hz': declare(node, 'rate_hz', d.rate_hz,
+                           'publishing rate (Hz) of desired_pose / desired_twist; keep it well '
+                           "above 1 / the controller's desired_timeout", 1.0, 2000.0),
         'goal_position': declare(node, 'goal_position', dbl_array,
                                  'goal [x, y, z] (m) in frame_id; unset = wait for goal_pose'),
         'goal_orientation_xyzw': declare(node, 'goal_orientation_xyzw', dbl_array,
@@ -258,7 +262,7 @@ class PlannerNode(Node):
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, 10)
         self.timer = (None if self.lockstep
                       else self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer))
-        self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self.diag_timer = self.create_timer(1.0, self._on_diag_timer)
         goal = 'none (waiting for goal_pose)' if self.cfg.goal_T_base_tool is None else (
             f'{np.round(self.cfg.goal_T_base_tool[:3, 3], 4).tolist()} m')
         self.get_logger().info(
@@ -510,6 +514,10 @@ class PlannerNode(Node):
             stamp = (self.plan_start + Duration(nanoseconds=int(round(t * 1e9)))).to_msg()
             path.poses.append(pose_to_msg(T, stamp, self.cfg.frame_id))
         self.path_pub.publish(path)
+
+    def _on_diag_timer(self) -> None:
+        with self._lock:  # a composed sim's thread may be ticking the plan meanwhile
+            self._publish_diagnostics()
 
     def _publish_diagnostics(self, level: int | None = None, message: str | None = None) -> None:
         if level is None:
