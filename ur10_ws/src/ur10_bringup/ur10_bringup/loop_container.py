@@ -34,7 +34,7 @@ from ur10_planner.planner_node import PlannerNode
 
 
 def compose() -> list[Node]:
-    """Create the three nodes and connect the loop's direct paths; return them in order.
+    """Create the three nodes and connect the loop's direct paths; return them.
 
     Raises:
         ConfigurationError: a node's parameters are invalid (the nodes built so far are
@@ -61,7 +61,8 @@ def compose() -> list[Node]:
     # controller answers it.
     sim.joint_state_sinks.extend([planner.on_joint_state_bytes, controller.on_joint_state_bytes])
     sim.start()
-    return [sim, controller, planner]
+    # Destroyed in reverse order: the sim (and its loop thread, which calls the others) first.
+    return [controller, planner, sim]
 
 
 def main(args: list[str] | None = None) -> int:
