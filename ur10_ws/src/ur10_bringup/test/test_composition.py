@@ -144,7 +144,7 @@ def test_planner_finishes_the_loop_holds_and_sigint_exits_0(run: dict) -> None:
     assert run['alive_after_planner'], 'the process ended with its planner'
     assert {'sim_node', 'controller_node'} <= run['nodes_after']
     assert run['code'] == 0, run['log'][-3000:]
-    assert 'Traceback' not in run['log']
+    assert 'Traceback' not in run['log'] and '[FATAL]' not in run['log'], run['log'][-3000:]
 
 
 def test_every_joint_state_is_answered_once_before_the_next_is_due(run: dict) -> None:
