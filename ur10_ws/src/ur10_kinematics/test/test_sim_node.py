@@ -480,8 +480,8 @@ def test_lockstep_steps_with_the_answers_command(harness: Harness,
         answer_pub.publish(encode_joint_state(stamp_ns, JOINT_NAMES, (), wanted * (k + 1)))
         harness.probe.send(np.full(6, 0.7))
         n = len(harness.probe.samples)
-        assert harness.spin_until(lambda: len(harness.probe.samples) > n and
-                                  harness.probe.samples[-1].t > last.t + 1e-4, 10.0)
+        assert harness.spin_until(lambda n=n, t_last=last.t: len(harness.probe.samples) > n and
+                                  harness.probe.samples[-1].t > t_last + 1e-4, 10.0)
         nxt = harness.probe.samples[-1]
         assert round((nxt.t - last.t) * 1e9) == 2_000_000, 'not one 2 ms step of sim time'
         np.testing.assert_array_equal(nxt.qd, wanted * (k + 1))
