@@ -88,6 +88,7 @@ import math
 import threading
 import time
 
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import numpy as np
@@ -112,8 +113,8 @@ from ur10_kinematics.ros_node import (
     declare,
     diagnostic_array,
     ERROR,
+    loop_publisher_qos,
     OK,
-    PUBLISHER_HISTORY_DEPTH,
     run_node,
     WARN,
 )
@@ -250,8 +251,7 @@ class ControllerNode(Node):
         (rad/s), after the command (composition)."""
         # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
         # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
-        pub_qos = QoSProfile(depth=PUBLISHER_HISTORY_DEPTH,
-                             reliability=ReliabilityPolicy.RELIABLE)
+        pub_qos = loop_publisher_qos(self._lockstep)
         self._cmd_pub = self.create_publisher(
             Float64MultiArray, 'forward_velocity_controller/commands', pub_qos)
         self._tcp_pub = self.create_publisher(PoseStamped, 'tcp_pose', pub_qos)
@@ -581,7 +581,13 @@ class ControllerNode(Node):
             values['answer_latency_p99_ms'] = self._latency.percentile(0.99) * 1e3
             values['answer_latency_max_ms'] = self._latency.max_s * 1e3
         message = out.message or out.status.value
-        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
+        if self._lockstep and self._epoch_ns is not None:
+            # The stamp of the last joint state answered: this node's clock (/clock) may lag
+            # the stamps in lockstep, which runs as fast as the loop can.
+            stamp = TimeMsg(sec=self._prev_js_stamp // _NS, nanosec=self._prev_js_stamp % _NS)
+        else:
+            stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(diagnostic_array(stamp,
                                                 'controller_node: eq 52 pose control',
                                                 _LEVEL[severity], message, values))
 

@@ -24,6 +24,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
@@ -46,7 +47,23 @@ lost messages at 500 Hz (and lost them at 1 kHz under load, or in lockstep, whic
 out). 1000 covers 1 s at 1 kHz; each reader's own depth still bounds what it queues. (5000
 made a SIGKILLed and restarted controller wait ~9 s instead of ~3.7 s for its joint states:
 the writers kept the dead reader's backlog.)"""
+LOCKSTEP_PUBLISHER_HISTORY_DEPTH = 10000
+"""History of the same publishers in lockstep: the loop runs as fast as it can there, so a
+recorder in another process falls further behind on a loaded machine (1000 lost a message with
+three lockstep graphs on one free core); time stands still while a node is down, so no dead
+reader's backlog grows with it."""
 STALE = DiagnosticStatus.STALE
+
+
+def loop_publisher_qos(lockstep: bool) -> QoSProfile:
+    """Reliable QoS for a loop topic's publisher, with the history depth of the mode.
+
+    Args:
+        lockstep: the node runs in lockstep mode (LOCKSTEP_PUBLISHER_HISTORY_DEPTH), else
+            real time (PUBLISHER_HISTORY_DEPTH).
+    """
+    depth = LOCKSTEP_PUBLISHER_HISTORY_DEPTH if lockstep else PUBLISHER_HISTORY_DEPTH
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class ConfigurationError(ValueError):
@@ -317,6 +334,8 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
                     running = []
                     break
                 running.remove(node)
+                for timer in list(node.timers):
+                    timer.cancel()
                 executor.remove_node(node)
                 node.get_logger().info('finished; the other nodes of this process go on')
                 node.destroy_node()

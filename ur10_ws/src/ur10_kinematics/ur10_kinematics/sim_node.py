@@ -71,8 +71,8 @@ from ur10_kinematics.ros_node import (
     declare,
     diagnostic_array,
     ERROR,
+    loop_publisher_qos,
     OK,
-    PUBLISHER_HISTORY_DEPTH,
     require,
     run_node,
     WARN,
@@ -175,8 +175,7 @@ class SimNode(Node):
         # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
         # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH). Commands are
         # taken newest first: a late sim applies the newest command, never a backlog.
-        pub_qos = QoSProfile(depth=PUBLISHER_HISTORY_DEPTH,
-                             reliability=ReliabilityPolicy.RELIABLE)
+        pub_qos = loop_publisher_qos(self._lockstep)
         self._js_pub = self.create_publisher(JointState, 'joint_states', pub_qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         if not local_commands:

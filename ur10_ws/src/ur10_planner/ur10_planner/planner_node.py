@@ -105,10 +105,10 @@ from ur10_kinematics.ros_node import (
     declare,
     diagnostic_array,
     ERROR,
+    loop_publisher_qos,
     OK,
     pose_from_msg,
     pose_to_msg,
-    PUBLISHER_HISTORY_DEPTH,
     run_node,
 )
 from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
@@ -243,10 +243,9 @@ class PlannerNode(Node):
                             read_only=True)).value)
         # Reliable with a deep history: a KEEP_LAST writer drops what a lagging reader (the
         # recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
-        self.pose_pub = self.create_publisher(PoseStamped, 'desired_pose',
-                                              PUBLISHER_HISTORY_DEPTH)
-        self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist',
-                                               PUBLISHER_HISTORY_DEPTH)
+        pub_qos = loop_publisher_qos(self.lockstep)
+        self.pose_pub = self.create_publisher(PoseStamped, 'desired_pose', pub_qos)
+        self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist', pub_qos)
         self._tick_time: Time | None = None
         self._period_ns = int(round(1e9 / self.cfg.rate_hz))
         self._next_grid_ns: int | None = None  # lockstep: the next sample's stamp
@@ -328,7 +327,8 @@ class PlannerNode(Node):
 
     def _on_goal_pose(self, msg: PoseStamped) -> None:
         with self._lock:
-            self._goal_pose(msg)
+            if not self.finished:
+                self._goal_pose(msg)
 
     def _goal_pose(self, msg: PoseStamped) -> None:
         frame = msg.header.frame_id
@@ -400,7 +400,7 @@ class PlannerNode(Node):
 
     def _on_timer(self) -> None:
         with self._lock:
-            if self.hold_T is None or self._exiting:
+            if self.hold_T is None or self._exiting or self.finished:
                 return
             if self._js_sub is not None:
                 # Outside lockstep only the start pose is needed: stop taking joint states
@@ -516,8 +516,11 @@ class PlannerNode(Node):
         self.path_pub.publish(path)
 
     def _on_diag_timer(self) -> None:
+        # A finished node is being destroyed; an executor may still deliver an event it had
+        # queued for it (its publishers are gone).
         with self._lock:  # a composed sim's thread may be ticking the plan meanwhile
-            self._publish_diagnostics()
+            if not self.finished:
+                self._publish_diagnostics()
 
     def _publish_diagnostics(self, level: int | None = None, message: str | None = None) -> None:
         if level is None:
