@@ -7,6 +7,9 @@ cd "$(dirname "$0")"
 # shellcheck source=scripts/env.sh
 . scripts/env.sh
 ur10_env
+# Tests that start ROS processes pick domains of their own; anything else runs on one of this
+# run's (101..200 by PID), never on a domain a user's graph may be using.
+export ROS_DOMAIN_ID="${UR10_TEST_DOMAIN_ID:-$(( 101 + $$ % 100 ))}"
 
 echo '== ruff'
 ruff check ur10_ws/src scripts

@@ -148,12 +148,14 @@ def controller_latency(bag: Path) -> dict[str, float]:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import get_typestore, Stores
 
+    from ur10_analysis.topics import status_node_name
+
     last: dict[str, float] = {}
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         conns = [c for c in reader.connections if c.topic == '/diagnostics']
         for conn, _, raw in reader.messages(connections=conns):
             for status in reader.deserialize(raw, conn.msgtype).status:
-                if status.name.startswith('controller_node'):
+                if status_node_name(status.name) == 'controller_node':
                     values = {kv.key: kv.value for kv in status.values}
                     if 'answer_latency_p99_ms' in values:
                         last = {k: float(values[k]) for k in (

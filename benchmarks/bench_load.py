@@ -181,6 +181,7 @@ def analyse(out: Path, rate_hz: float) -> dict[str, Any]:
     """
     from ur10_analysis.bag_reader import read_bag
     from ur10_analysis.metrics import compute_metrics
+    from ur10_analysis.topics import status_node_name
     from ur10_kinematics import get_model
 
     data = read_bag(out / 'bag')
@@ -230,13 +231,14 @@ def analyse(out: Path, rate_hz: float) -> dict[str, Any]:
                   'motion_window_s': [t0, t1]})
     # Completeness of the bag.
     diag = _diagnostics(out / 'bag')
-    sim = next((rows for name, rows in diag.items() if name.startswith('sim_node')), [])
-    ctl = next((rows for name, rows in diag.items() if name.startswith('controller_node')), [])
+    by_node = {status_node_name(name): rows for name, rows in diag.items()}
+    sim = by_node.get('sim_node', [])
+    ctl = by_node.get('controller_node', [])
     cmd_log_ns = np.round(cmd.t_log * 1e9).astype(np.int64) + data.t0_ns
     missing_js = int(np.sum(~np.isin(te_ns, js_ns)))
     missing_cmd_ctl = _missing_against(ctl, 'cycles', cmd_log_ns)
     missing_cmd_sim = _missing_against(sim, 'commands_accepted', cmd_log_ns)
-    planner = next((rows for name, rows in diag.items() if name.startswith('planner_node')), [])
+    planner = by_node.get('planner_node', [])
     pose = data.topics.get('desired_pose')
     pose_log_ns = (np.round(pose.t_log * 1e9).astype(np.int64) + data.t0_ns if pose is not None
                    else np.zeros(0, np.int64))

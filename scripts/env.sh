@@ -84,9 +84,9 @@ ur10_env() {
   fi
   export HOME="${HOME:-$UR10_REPO_ROOT}"
   export ROS_LOG_DIR="${ROS_LOG_DIR:-${TMPDIR:-/tmp}/ur10_ros_log}"
+  # Discovery stays on this machine unless the user chose otherwise. ROS_DOMAIN_ID is left
+  # as it is (unset: ROS's default domain 0), so that another terminal sees the same graph.
   export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-  # A domain of our own per shell (101..200 by PID) unless the user chose one.
-  export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 101 + $$ % 100 ))}"
   export PYTHONUNBUFFERED=1
   _ur10_build || return 1
   # Make the install space visible without sourcing colcon's setup scripts (which vary with

@@ -19,9 +19,12 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- Not rosdep-resolvable, install with pip (requirements.txt): rosbags (bag writing and
        reading, Stores.ROS2_JAZZY typestore); optional: mcap, mcap-ros2-support (tests read the
-       bags back with them too), pillow (GIF animation; matplotlib depends on it). -->
+       bags back with them too), pillow (GIF animation; matplotlib depends on it); lz4 and
+       backports.zstd (before Python 3.14) for the salvage of compressed chunks (rosbags needs
+       them too). -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-yaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -17,6 +17,16 @@
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <test_depend>python3-scipy</test_depend>
+  <test_depend>ament_index_python</test_depend>
+  <test_depend>rcl_interfaces</test_depend>
+  <test_depend>std_msgs</test_depend>
+  <test_depend>sensor_msgs</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>
+  <!-- The tests read the bags with rosbags and mcap + mcap-ros2-support too: these have no
+       rosdep key; requirements.txt installs them with pip. -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -195,7 +196,8 @@ def test_recorder_complete_on_signal(ros, tmp_path, sig):
             proc.wait()
         talker.destroy_node()
     text = log.read_text()
-    assert 'closed: ' in text, text
+    # The summary goes through the node's logger (console, log file and /rosout).
+    assert re.search(r'\[INFO\] \[[0-9.]+\] \[recorder_node\]: bag .* closed: ', text), text
     check_complete(bag, n)
 
 

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from ur10_analysis.bag_reader import BagData, PoseSeries
 from ur10_analysis.so3 import interpolate_poses, relative_angle, siciliano_error
+from ur10_analysis.topics import status_node_name
 from ur10_kinematics import forward_kinematics_and_jacobian, get_model
 
 Array = NDArray[np.float64]
@@ -233,7 +234,7 @@ def compute_metrics(data: BagData, model: str = 'report') -> Metrics:
 
 def _diagnostic_metrics(data: BagData, v: dict[str, Any]) -> None:
     """From /diagnostics: lockstep or not, the sim's rate, the controller's own latency."""
-    sim = [d for d in data.diagnostics if d.name.startswith('sim_node')]
+    sim = [d for d in data.diagnostics if status_node_name(d.name) == 'sim_node']
     v['lockstep'] = any('lockstep_sim_time_s' in d.values for d in sim)
     rates = [d.values['rate_hz'] for d in sim if 'rate_hz' in d.values]
     if rates:
@@ -242,7 +243,7 @@ def _diagnostic_metrics(data: BagData, v: dict[str, Any]) -> None:
         except ValueError:
             pass
     for d in reversed(data.diagnostics):
-        if d.name.startswith('controller_node') and 'answer_latency_p99_ms' in d.values:
+        if status_node_name(d.name) == 'controller_node' and 'answer_latency_p99_ms' in d.values:
             try:
                 v['controller_latency_ms'] = {
                     'definition': "controller_node's own: joint-state stamp to command sent, "

@@ -204,15 +204,14 @@ class RecorderNode(Node):
             counts = self.bag.close()
         except BagWriteError as err:
             self.close_failed = True
-            print(f'[ERROR] recorder_node: {err}; run salvage_bag on it', file=sys.stderr,
-                  flush=True)
+            self.get_logger().error(f'{err}; run salvage_bag on it')
             return
         total = sum(counts.values())
         lines = [f'  {name}: {count}' for name, count in sorted(counts.items())]
         missing = [t.resolved for t in self._topics if t.resolved not in counts]
         text = (f'bag {self.bag.path} closed: {total} messages written\n' + '\n'.join(lines)
                 + (f'\n  never published: {", ".join(missing)}' if missing else ''))
-        print(f'[INFO] recorder_node: {text}', file=sys.stderr, flush=True)
+        self.get_logger().info(text)
 
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node."""

@@ -77,3 +77,12 @@ def relative_name(resolved: str, namespace: str = '') -> str:
     if ns and resolved.startswith(ns + '/'):
         return resolved[len(ns) + 1:]
     return resolved.lstrip('/')
+
+
+def status_node_name(status_name: str) -> str:
+    """The node name (without namespace) of a /diagnostics status of this workspace's nodes.
+
+    Their statuses are named ``'<fully qualified node name>: <what>'``, e.g.
+    ``'/arm1/controller_node: eq 52 pose control'`` gives ``'controller_node'``.
+    """
+    return status_name.split(':', 1)[0].rsplit('/', 1)[-1]

@@ -22,9 +22,10 @@
 # It runs `ros2 run <pkg> <exe>` when `ros2` is on PATH and the installed executable
 # (<prefix>/lib/<pkg>/<exe>, which is what `ros2 run` runs) otherwise. The environment must be
 # set up (scripts/env.sh of the repository, or a sourced ROS 2 Jazzy install + workspace).
-# DDS discovery stays on this machine unless the caller sets otherwise:
+# The caller's ROS_DOMAIN_ID and discovery range when set; else ROS's default domain (0), with
+# discovery on this machine only:
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 101 + $$ % 100 ))}"
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-0}"
 set -uo pipefail
 
 log() { printf '[run_graph %6ss] %s\n' "$(elapsed)" "$*" >&2; }
@@ -193,6 +194,9 @@ subscribers=$(( record + 1 - composed ))
 } > "$overrides"
 extra=()
 [ "$lockstep" = 1 ] && extra=(-p use_sim_time:=true)
+log "ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery $ROS_AUTOMATIC_DISCOVERY_RANGE; to watch from another" \
+    "terminal: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE" \
+    "ros2 topic echo /joint_states"
 
 if [ "$record" = 1 ]; then
   # A deep queue: in --lockstep the loop runs flat out and the recorder may lag seconds behind.

@@ -24,6 +24,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation, Slerp
 
+from ur10_analysis.topics import status_node_name
 from ur10_kinematics import forward_kinematics, JOINT_NAMES
 
 WS = Path(__file__).resolve().parents[3]
@@ -337,4 +338,5 @@ def controller_status(b: Bag, t0: float, t1: float,
     """
     return [(stamp if by_stamp else t, v.get('status', ''), m)
             for t, name, m, v, stamp in b.diag
-            if name.startswith('controller_node') and t0 <= (stamp if by_stamp else t) <= t1]
+            if status_node_name(name) == 'controller_node'
+            and t0 <= (stamp if by_stamp else t) <= t1]

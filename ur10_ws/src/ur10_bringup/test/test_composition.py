@@ -135,8 +135,8 @@ def test_the_three_nodes_and_their_topics_are_visible_from_outside(run: dict) ->
     assert {'sim_node', 'controller_node', 'planner_node'} <= run['nodes'], run['nodes']
     for topic, data in run['raw'].items():
         assert data, f'nothing received on {topic}'
-    assert {'sim_node: simulator', 'controller_node: eq 52 pose control',
-            'planner_node: state'} <= run['diag_names'], run['diag_names']
+    assert {'/sim_node: simulator', '/controller_node: eq 52 pose control',
+            '/planner_node: state'} <= run['diag_names'], run['diag_names']
 
 
 def test_planner_finishes_the_loop_holds_and_sigint_exits_0(run: dict) -> None:

@@ -45,6 +45,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 import yaml
 
+from ur10_analysis.topics import status_node_name
 from ur10_controller.control_law import (
     ControllerConfig,
     pose_control_law,
@@ -280,7 +281,7 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
     first_step = float(np.abs(b.js_qd[j]).max())
     # Its own counters, in its last report before the sim fault: joint states it refused as
     # older than max_joint_state_age (with the watchdog's zeros).
-    reports = [v for _, name, _, v, stamp in b.diag if name.startswith('controller_node')
+    reports = [v for _, name, _, v, stamp in b.diag if status_node_name(name) == 'controller_node'
                and ev['controller_restart'] < stamp < ev['sim_stop']]
     refused = reports[-1].get('cycles_input_stale', '0') if reports else '?'
     print(f'\n[faults] controller SIGKILL: last command at kill {t_last - t_kill:+.3f} s; first '

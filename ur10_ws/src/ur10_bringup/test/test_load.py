@@ -50,6 +50,7 @@ from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.bag_reader import read_bag
 from ur10_analysis.metrics import compute_metrics
+from ur10_analysis.topics import status_node_name
 from ur10_kinematics import get_model, JOINT_NAMES
 
 WS = Path(__file__).resolve().parents[3]
@@ -143,9 +144,10 @@ def read_exact(bag: Path) -> Bag:
                {k: np.array(v, dtype=np.int64) for k, v in log.items()}, diag, malformed)
 
 
-def status_rows(bag: Bag, prefix: str) -> list[tuple[int, dict[str, str]]]:
-    """The /diagnostics statuses whose name starts with ``prefix``."""
-    return next((rows for name, rows in bag.diagnostics.items() if name.startswith(prefix)), [])
+def status_rows(bag: Bag, node: str) -> list[tuple[int, dict[str, str]]]:
+    """The /diagnostics statuses of the node named ``node`` (any namespace)."""
+    return next((rows for name, rows in bag.diagnostics.items()
+                 if status_node_name(name) == node), [])
 
 
 def missing_against(rows: list[tuple[int, dict[str, str]]], key: str, log_ns: np.ndarray

@@ -37,6 +37,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from ur10_analysis.topics import status_node_name
 from ur10_controller.control_law import DEFAULT_MAX_JOINT_ACCELERATION, RAMP_MAX_DT
 from ur10_controller.offline import motion_start, simulate
 from ur10_controller.scenario import load_scenario
@@ -159,7 +160,7 @@ def _ns(t: np.ndarray) -> np.ndarray:
 def sim_diagnostics(b: Bag, key: str) -> list[tuple[float, float]]:
     """(log time, value) of one value of sim_node's /diagnostics."""
     return [(t, float(v[key])) for t, name, _, v, _ in b.diag
-            if name.startswith('sim_node') and key in v]
+            if status_node_name(name) == 'sim_node' and key in v]
 
 
 def killed_controller_last_answer(r: Run) -> float:

@@ -63,6 +63,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation
 
+from ur10_analysis.topics import status_node_name
 from ur10_controller.control_law import (
     ControllerConfig,
     DEFAULT_MAX_JOINT_ACCELERATION,
@@ -314,7 +315,7 @@ def read_bag(out: Path) -> Bag:
                 te.append([v.x, v.y, v.z, w.x, w.y, w.z])
             elif conn.topic == '/diagnostics':
                 for status in msg.status:
-                    if status.name.startswith('controller_node'):
+                    if status_node_name(status.name) == 'controller_node':
                         diag.append((_ns(msg.header.stamp),
                                      {kv.key: kv.value for kv in status.values}))
             elif conn.topic == '/planned_path' and path_start is None:

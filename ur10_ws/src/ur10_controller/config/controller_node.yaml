@@ -12,4 +12,5 @@ controller_node:
     joint_state_timeout: 0.1 # s: no joint_states this long -> zero command (watchdog)
     max_joint_state_age: 0.5 # s: refuse older joint_states stamps (0: off; unsynchronized clocks)
     frame_id: base           # frame of tcp_pose and tracking_error (DH base = UR's base)
+    hardware_id: ur10        # hardware_id of the /diagnostics status
     state_publish_rate: 50.0 # Hz: highest rate of tcp_pose (tracking_error: every answer)

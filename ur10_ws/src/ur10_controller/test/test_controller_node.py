@@ -11,6 +11,7 @@ from collections.abc import Callable, Iterator
 import contextlib
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import threading
@@ -88,7 +89,7 @@ class Peer(Node):
 
     def _on_diag(self, arr: DiagnosticArray) -> None:
         for st in arr.status:
-            if st.name.startswith('controller_node'):
+            if st.name.split(':')[0].endswith('/controller_node'):  # any namespace
                 level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
                 self._add(self.diags, (level, st.message, {kv.key: kv.value
                                                           for kv in st.values}))
@@ -428,6 +429,9 @@ def test_bad_parameters_refuse_to_start(param: str, name: str) -> None:
     lines = [ln for ln in out.splitlines() if 'refusing to start' in ln]
     assert len(lines) == 1, out
     assert name.lower() in lines[0].lower(), lines[0]
+    # Through the logger named after the executable, in the ROS console format.
+    assert re.match(r'\[ERROR\] \[[0-9.]+\] \[controller_node\]: refusing to start: ',
+                    lines[0]), lines[0]
     assert 'Traceback' not in out
 
 

@@ -372,6 +372,22 @@ class AccelerationLimiter:
         self._period = math.inf  # the command period, s (see _count_interval)
         self._last_interval = math.inf
 
+    def set_limits(self, max_acceleration: ArrayLike,
+                   velocity_limits: ArrayLike | None = None) -> None:
+        """Change the bounds (as in the constructor) and keep the ramp's state.
+
+        The next command ramps from the previous one at the new rate: a change of limits made
+        while the arm moves does not step the command.
+
+        Raises:
+            InvalidGainError: max_acceleration not 1 or 6 values > 0.
+        """
+        acceleration = acceleration_limits(max_acceleration)
+        self.max_acceleration = acceleration
+        self._acceleration_list = acceleration.tolist()
+        self.velocity_limits = (None if velocity_limits is None
+                                else np.asarray(velocity_limits, dtype=np.float64))
+
     def reset(self) -> None:
         """Forget the previous command: the next one starts a new ramp."""
         self._previous = None
@@ -557,6 +573,23 @@ class PoseController:
         self._hold: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self._limiter = AccelerationLimiter(
             config.max_joint_acceleration, config.model.velocity_limits * config.velocity_scale)
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Use new law parameters from the next cycle on (live tuning).
+
+        The desired samples and the acceleration ramp are kept, so the command moves to what
+        the new gains ask for at most at the (new) acceleration limit.
+
+        Raises:
+            InvalidGainError: ``config`` is for another model (the joint states would be read
+                in another convention).
+        """
+        if config.model != self.config.model:
+            raise InvalidGainError(f'the model cannot change while running '
+                                   f'({self.config.model.name} -> {config.model.name})')
+        self.config = config
+        self._limiter.set_limits(config.max_joint_acceleration,
+                                 config.model.velocity_limits * config.velocity_scale)
 
     @property
     def twist_des(self) -> NDArray[np.float64]:

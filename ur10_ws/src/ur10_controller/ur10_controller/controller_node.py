@@ -29,7 +29,10 @@ Input failures (see :class:`ur10_controller.control_law.PoseController`):
     sample is carried from its stamp to the joint state's stamp (at most desired_timeout),
     so neither the planner's rate nor its timer phase adds lag.
 
-Parameters (read once at start; invalid values refuse to start with exit code 2):
+Parameters (invalid values refuse to start with exit code 2; read once at start except the
+live ones, kp, ko, max_joint_acceleration, sigma_threshold, max_damping and velocity_scale,
+which ``ros2 param set`` changes while running, validated the same way: a refused request
+changes nothing and says why):
     model (string, 'report'): 'report' or 'ur' (use 'ur' with a real UR / ur_robot_driver).
     kp (double or double[3] or double[9], 0.5): position gain Kp, 1/s, >= 0.
     ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
@@ -44,6 +47,8 @@ Parameters (read once at start; invalid values refuse to start with exit code 2)
     sigma_threshold (double, 0.04, (0, 1]): smallest singular value of J where damping starts.
     max_damping (double, 0.04, [0, 1]): damping at an exact singularity.
     velocity_scale (double, 1.0, (0, 1]): fraction of the joint speed limits allowed.
+    hardware_id (string, 'ur10'): hardware_id of the /diagnostics status, which is named
+        '<fully qualified node name>: eq 52 pose control'.
     desired_timeout (double, 0.1 s, (0, 10]): desired input older than this is stale.
     joint_state_timeout (double, 0.1 s, (0, 10]): watchdog period without joint states (not
         in lockstep, where the sim waits for every answer).
@@ -87,13 +92,15 @@ from collections.abc import Callable
 import math
 import threading
 import time
+from typing import Any
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -107,7 +114,7 @@ from ur10_controller.control_law import (
     zero_output,
 )
 from ur10_controller.errors import ControllerError
-from ur10_kinematics import KinematicsError
+from ur10_kinematics import DHModel, KinematicsError
 from ur10_kinematics.ros_node import (
     ConfigurationError,
     declare,
@@ -193,18 +200,20 @@ class ControllerNode(Node):
                  'row-major 3x3 matrix'),
                 ('max_joint_acceleration', DEFAULT_MAX_JOINT_ACCELERATION,
                  'rad/s^2, bound on the change of the command (1 or 6 values > 0, .inf: none)')):
-            desc = ParameterDescriptor(name=name, read_only=True, dynamic_typing=True,
-                                       description=what)
+            desc = ParameterDescriptor(name=name, read_only=False, dynamic_typing=True,
+                                       description=what + ' (live)')
             try:
                 gains[name] = self.declare_parameter(name, default, desc).value
             except Exception as err:
                 raise ConfigurationError(f'parameter {name!r}: {err}') from err
         sigma = declare(self, 'sigma_threshold', 0.04,
-                        'smallest singular value of J where damping starts', 1e-6, 1.0)
-        damping = declare(self, 'max_damping', 0.04, 'damping at an exact singularity', 0.0,
-                          1.0)
-        vscale = declare(self, 'velocity_scale', 1.0, 'fraction of the joint speed limits',
-                         1e-3, 1.0)
+                        'smallest singular value of J where damping starts (live)', 1e-6, 1.0,
+                        read_only=False)
+        damping = declare(self, 'max_damping', 0.04, 'damping at an exact singularity (live)',
+                          0.0, 1.0, read_only=False)
+        vscale = declare(self, 'velocity_scale', 1.0,
+                         'fraction of the joint speed limits (live)', 1e-3, 1.0,
+                         read_only=False)
         desired_timeout = declare(self, 'desired_timeout', 0.1,
                                   'desired input older than this (s) is stale', 1e-3, 10.0)
         js_timeout = declare(self, 'joint_state_timeout', 0.1,
@@ -213,6 +222,9 @@ class ControllerNode(Node):
         self._max_js_age = declare(self, 'max_joint_state_age', 0.5,
                                    'refuse joint states older than this, s (0: off)', 0.0,
                                    10.0)
+        self._hardware_id = declare(self, 'hardware_id', 'ur10',
+                                    'hardware_id of the /diagnostics status (the arm controlled)')
+        self._diag_name = f'{self.get_fully_qualified_name()}: eq 52 pose control'
         self._frame_id = declare(self, 'frame_id', 'base',
                                  'frame of tcp_pose and tracking_error')
         state_rate = declare(self, 'state_publish_rate', 50.0,
@@ -231,10 +243,12 @@ class ControllerNode(Node):
             'zero velocity until commands has this many subscribers and tcp_pose and '
             'tracking_error this many minus one (0: do not wait)', 0, 100)
         self._outputs_ready = self._wait_for_subscribers == 0
+        # The parameters that may change while running, by name: their values in force.
+        self._live = {'kp': gains['kp'], 'ko': gains['ko'], 'sigma_threshold': sigma,
+                      'max_damping': damping, 'velocity_scale': vscale,
+                      'max_joint_acceleration': gains['max_joint_acceleration']}
         try:
-            config = ControllerConfig.create(
-                gains['kp'], gains['ko'], model, sigma, damping, vscale,
-                max_joint_acceleration=gains['max_joint_acceleration'])
+            config = self._config_from(self._live, model)
             self._controller = PoseController(config, desired_timeout)
         except (ControllerError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
@@ -300,6 +314,45 @@ class ControllerNode(Node):
         self.get_logger().info(
             f'model {config.model.name}, Kp = {np.diag(config.Kp).tolist()}, '
             f'Ko = {np.diag(config.Ko).tolist()} (diagonals), desired_timeout {desired_timeout} s')
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    @staticmethod
+    def _config_from(values: dict[str, Any], model: str | DHModel) -> ControllerConfig:
+        """The law's configuration from the live parameters' values (validated).
+
+        Raises:
+            ControllerError, KinematicsError: a value is invalid.
+        """
+        return ControllerConfig.create(
+            values['kp'], values['ko'], model, values['sigma_threshold'],
+            values['max_damping'], values['velocity_scale'],
+            max_joint_acceleration=values['max_joint_acceleration'])
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Apply live changes of the law's parameters, all or none, validated as at start.
+
+        An invalid value is refused with the reason (``ros2 param set`` prints it) and the
+        values in force stay. Every other parameter is read-only (rclpy refuses it first).
+        """
+        values = dict(self._live)
+        for param in params:
+            if param.name in values:
+                values[param.name] = param.value
+        changed = {k: v for k, v in values.items() if k not in self._live
+                   or not np.array_equal(np.asarray(v), np.asarray(self._live[k]))}
+        if not changed:
+            return SetParametersResult(successful=True)
+        with self._lock:
+            try:
+                config = self._config_from(values, self._controller.config.model)
+                self._controller.reconfigure(config)
+            except (ControllerError, KinematicsError, TypeError, ValueError) as err:
+                self.get_logger().warning(f'parameter change refused: {err}')
+                return SetParametersResult(successful=False, reason=str(err))
+            self._live = values
+        self.get_logger().info('parameters changed: ' + ', '.join(
+            f'{k} = {np.asarray(v).tolist()}' for k, v in changed.items()))
+        return SetParametersResult(successful=True)
 
     def _seconds(self, stamp_ns: int) -> float:
         """A stamp (ns) as s since this node's epoch (the whole second before the first stamp).
@@ -588,8 +641,9 @@ class ControllerNode(Node):
         else:
             stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostic_array(stamp,
-                                                'controller_node: eq 52 pose control',
-                                                _LEVEL[severity], message, values))
+                                                self._diag_name,
+                                                _LEVEL[severity], message, values,
+                                                hardware_id=self._hardware_id))
 
 
 def main(args: list[str] | None = None) -> int:

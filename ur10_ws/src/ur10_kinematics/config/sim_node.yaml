@@ -15,5 +15,6 @@ sim_node:
     # initial_branch_reference: [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]  # IK branch
     initial_tool_euler_convention: xyz_intrinsic   # 'xyz_intrinsic' (Rx Ry Rz) or 'rpy'
     frame_id: ''                   # header frame_id of joint_states (empty, as ur_robot_driver)
+    hardware_id: ur10              # hardware_id of the /diagnostics status
     lockstep: false                # deterministic mode: publish /clock, step on each answer
     lockstep_timeout: 5.0          # s, [0.001, 60]: lockstep wait before stepping anyway

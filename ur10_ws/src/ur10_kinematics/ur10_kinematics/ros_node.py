@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 import math
 import os
+from pathlib import Path
 import signal
 import sys
 import threading
@@ -23,6 +24,7 @@ from numpy.typing import NDArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -282,6 +284,19 @@ def make_executor() -> Executor:
     return SingleThreadedExecutor()
 
 
+def _log_refusal(err: Exception) -> None:
+    """Log why the process refuses to start, as an ERROR of the logger named after it.
+
+    There is no node yet (its constructor raised), so the line goes to the console and the
+    ROS log file, not to /rosout.
+    """
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else 'ur10'
+    try:
+        rclpy.logging.get_logger(name).error(f'refusing to start: {err}')
+    except Exception:  # logging itself unavailable: still say it
+        print(f'[ERROR] [{name}]: refusing to start: {err}', file=sys.stderr, flush=True)
+
+
 def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int:
     """Run a node until SIGINT / SIGTERM, the Jazzy way; return the process exit code.
 
@@ -309,7 +324,7 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as err:  # rcl reports bad --ros-args (e.g. a params file) this way
-        print(f'[ERROR] refusing to start: {err}', file=sys.stderr, flush=True)
+        _log_refusal(err)
         return 2
     stop = threading.Event()
 
@@ -341,7 +356,7 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
                 node.destroy_node()
                 nodes.remove(node)
     except (ConfigurationError, KinematicsError) as err:
-        print(f'[ERROR] refusing to start: {err}', file=sys.stderr, flush=True)
+        _log_refusal(err)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

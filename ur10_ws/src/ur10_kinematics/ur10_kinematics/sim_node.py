@@ -26,6 +26,8 @@ Parameters (all read once at start):
     initial_branch_reference (double[6], = initial_positions): ... choosing the IK solution
         closest to this configuration (the branch: shoulder, elbow, wrist).
     frame_id (string, ''): header frame of joint_states (empty, as ur_robot_driver).
+    hardware_id (string, 'ur10'): hardware_id of the /diagnostics status, which is named
+        '<fully qualified node name>: simulator'.
     lockstep (bool, false): deterministic mode. The node publishes ``/clock`` (sim time,
         starting at 1 s, every 10 ms of sim time) and advances one step only when the
         answer to the latest joint_states has arrived (controller_node in lockstep mode
@@ -126,6 +128,9 @@ class SimNode(Node):
                          'IK branch: the solution closest to this configuration (rad, 6 '
                          'values); [nan] = initial_positions')
         self._frame_id = declare(self, 'frame_id', '', 'header frame_id of joint_states')
+        self._hardware_id = declare(self, 'hardware_id', 'ur10',
+                                    'hardware_id of the /diagnostics status (the arm simulated)')
+        self._diag_name = f'{self.get_fully_qualified_name()}: simulator'
         self._lockstep = declare(self, 'lockstep', False,
                                  'deterministic mode: publish /clock and step only when the '
                                  'command answering the last joint_states has arrived')
@@ -404,8 +409,8 @@ class SimNode(Node):
             values['missed_ticks'] = self._missed_ticks
         stamp = (Time(nanoseconds=sim_ns, clock_type=ClockType.ROS_TIME).to_msg()
                  if self._lockstep else self.get_clock().now().to_msg())
-        self._diag_pub.publish(diagnostic_array(stamp, 'sim_node: simulator', level, message,
-                                                values))
+        self._diag_pub.publish(diagnostic_array(stamp, self._diag_name, level, message,
+                                                values, hardware_id=self._hardware_id))
 
     def destroy_node(self) -> None:
         """Stop the loop thread, then destroy the node."""

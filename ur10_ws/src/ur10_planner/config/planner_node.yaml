@@ -6,6 +6,7 @@ planner_node:
   ros__parameters:
     model: report               # 'report' (SPEC section 1, zero pose upright) or 'ur'
     frame_id: base              # the DH base frame = UR's 'base' (not base_link)
+    hardware_id: ur10           # hardware_id of the /diagnostics status
     rate_hz: 100.0              # Hz
     # No goal here: the node waits for goal_pose messages. A scenario sets, e.g.:
     # goal_position: [0.5, 0.3, 0.8]                  # m, in frame_id

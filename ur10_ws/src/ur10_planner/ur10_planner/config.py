@@ -43,6 +43,7 @@ class PlannerConfig:
 
     model: str = 'report'
     frame_id: str = 'base'
+    hardware_id: str = 'ur10'
     rate_hz: float = 100.0
     goal_T_base_tool: NDArray[np.float64] | None = field(default=None, compare=False)
     duration: float = 0.0
@@ -161,6 +162,7 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
     frame_id = str(params.get('frame_id', d.frame_id))
     if not frame_id:
         raise InvalidConfigError('frame_id must not be empty')
+    hardware_id = str(params.get('hardware_id', d.hardware_id))
     position = _floats(params, 'goal_position')
     quat = _floats(params, 'goal_orientation_xyzw')
     euler = _floats(params, 'goal_euler')
@@ -190,7 +192,7 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
     if not isinstance(exit_when_done, bool):
         raise InvalidConfigError(f'exit_when_done must be true or false, got {exit_when_done!r}')
     cfg = PlannerConfig(
-        model=model, frame_id=frame_id,
+        model=model, frame_id=frame_id, hardware_id=hardware_id,
         rate_hz=_number(params, 'rate_hz', d.rate_hz, 1.0, 2000.0),
         goal_T_base_tool=goal,
         duration=_number(params, 'duration', d.duration, 0.0, 3600.0),

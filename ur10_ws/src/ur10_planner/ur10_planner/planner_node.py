@@ -38,6 +38,8 @@ Parameters (read once at start; all in config/planner_node.yaml):
 * ``frame_id`` (str, 'base'): frame of every published pose and twist: the DH base frame,
   UR's ``base`` (ur_description's ``base_link`` is ``base`` turned by pi about z). A goal_pose
   may also be given in ``base_link``; it is converted with that fixed rotation.
+* ``hardware_id`` (str, 'ur10'): hardware_id of the /diagnostics status, which is named
+  '<fully qualified node name>: state'.
 * ``rate_hz`` (float, 100.0, [1, 2000]): publishing rate of desired_pose / desired_twist.
   The controller carries each sample to the joint-state stamps (second-order hold), so the
   desired stream need not run at the loop rate: at 100 Hz it costs the report's experiment
@@ -141,6 +143,8 @@ def declare_parameters(node: Node) -> dict[str, Any]:
     values = {
         'model': declare(node, 'model', d.model, "kinematics preset: 'report' or 'ur'"),
         'frame_id': declare(node, 'frame_id', d.frame_id, 'frame of the published poses'),
+        'hardware_id': declare(node, 'hardware_id', d.hardware_id,
+                               'hardware_id of the /diagnostics status (the arm planned for)'),
         'rate_hz': declare(node, 'rate_hz', d.rate_hz,
                            'publishing rate (Hz) of desired_pose / desired_twist; keep it well '
                            "above 1 / the controller's desired_timeout", 1.0, 2000.0),
@@ -209,6 +213,7 @@ class PlannerNode(Node):
             self.cfg = build_config(declare_parameters(self))
         except PlannerError as err:
             raise ConfigurationError(str(err)) from err
+        self._diag_name = f'{self.get_fully_qualified_name()}: state'
         self.finished = False
         self.exit_code = 0
         self.state = 'idle'
@@ -538,7 +543,8 @@ class PlannerNode(Node):
             values['last_rejection'] = self.last_rejection
         text = message or f'{self.state}: {self.detail}'
         self.diag_pub.publish(diagnostic_array(self._now().to_msg(),
-                                               f'{NODE_NAME}: state', level, text, values))
+                                               self._diag_name, level, text, values,
+                                               hardware_id=self.cfg.hardware_id))
 
 
 def main(args: list[str] | None = None) -> int:
