@@ -203,7 +203,7 @@ def run_once(design: str, load: str, args: argparse.Namespace, work: Path,
                           else 'planner_node.log')
     window = motion_window(planner_log)
     data = read_bag(out / 'bag')
-    m = compute_metrics(data, 'report').values
+    m = compute_metrics(data).values
     js = data.joint_states
     assert js is not None
     cycles = len(js.t_stamp)

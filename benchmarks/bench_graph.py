@@ -54,7 +54,7 @@ def run_once(executor: str, nice: bool, settle: float, work: Path, index: int) -
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         return {'error': proc.stderr[-2000:]}
-    m = compute_metrics(read_bag(out / 'bag'), 'report').values
+    m = compute_metrics(read_bag(out / 'bag')).values
     ans = m.get('joint_states_answered', {})
     fk = m.get('tracking_error_fk', {})
     return {

@@ -185,7 +185,7 @@ def analyse(out: Path, rate_hz: float) -> dict[str, Any]:
     from ur10_kinematics import get_model
 
     data = read_bag(out / 'bag')
-    m = compute_metrics(data, 'report')
+    m = compute_metrics(data)
     v = m.values
     js, te, cmd = data.joint_states, data.tracking_error, data.commands
     assert js is not None and te is not None and cmd is not None, 'topics missing in the bag'

@@ -81,6 +81,7 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_err
     PathMsg = ts.types['nav_msgs/msg/Path']
     DiagArray = ts.types['diagnostic_msgs/msg/DiagnosticArray']
     DiagStatus = ts.types['diagnostic_msgs/msg/DiagnosticStatus']
+    KeyValue = ts.types['diagnostic_msgs/msg/KeyValue']
     dh = get_model(model)
     T_act = forward_kinematics(sc.q, model)
     n = len(sc.t)
@@ -152,8 +153,9 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_err
     add(0.0, 'planned_path', 'nav_msgs/msg/Path', path_msg)
     for k in range(int(sc.t[-1])):
         d = DiagArray(header=Header(stamp=_stamp(ts, float(k)), frame_id=''),
-                      status=[DiagStatus(level=0, name='sim: state', message='ok',
-                                         hardware_id='ur10', values=[])])
+                      status=[DiagStatus(level=0, name='/sim_node: simulator', message='ok',
+                                         hardware_id='ur10',
+                                         values=[KeyValue(key='model', value='report')])])
         add(float(k) + 0.0001, '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', d)
     msgs.sort(key=lambda m: m[0])
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)

@@ -44,7 +44,7 @@ def test_read_bag_maps_joints_by_name(scenario_bag):
         np.full(len(sc.t), 0.001), abs=1e-9)
     assert data.topics['joint_states'].count == len(sc.t)
     assert data.planned_path is not None and len(data.planned_path.p) == len(sc.t[::50])
-    assert data.diagnostics[0].name == 'sim: state'
+    assert data.diagnostics[0].name == '/sim_node: simulator'
 
 
 def test_errors_equal_injected(scenario_bag):
@@ -191,6 +191,21 @@ def test_analyze_pipeline_writes_everything(scenario_bag, tmp_path):
     assert 'Rz(yaw) Ry(pitch) Rx(roll)' in report
     assert '<img src="path_3d.png">' in (out / 'report.html').read_text()
     assert read_csv(out / 'series.csv').q == pytest.approx(sc.q, abs=1e-8)
+
+
+def test_joint_convention_from_the_bag_and_a_disagreement_is_reported(scenario_bag, tmp_path):
+    _, bag = scenario_bag
+    # The synthetic sim reported model 'report': without a model the analysis reads the joint
+    # angles in that convention and has nothing to warn about.
+    auto = analyze(bag, tmp_path / 'auto', animation=False)
+    assert auto.values['model'] == 'report'
+    assert auto.values['reported_models'] == {'sim_node': 'report'}
+    assert not [w for w in auto.values['warnings'] if 'convention' in w]
+    # Told another convention, it says that the sim disagrees (and the poses are then wrong).
+    forced = analyze(bag, tmp_path / 'forced', model='ur', animation=False)
+    warnings = [w for w in forced.values['warnings'] if 'convention' in w]
+    assert len(warnings) == 1 and "sim_node reported 'report'" in warnings[0], warnings
+    assert warnings[0] in (tmp_path / 'forced' / 'report.md').read_text()
 
 
 def test_analyze_bag_cli_with_reference(scenario_bag, tmp_path):

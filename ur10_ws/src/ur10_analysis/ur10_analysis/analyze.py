@@ -19,7 +19,7 @@ from typing import Any
 from ur10_analysis.animation import write_animation
 from ur10_analysis.bag_reader import BagData, read_bag
 from ur10_analysis.compare import compare_series, read_csv, TimeSeries, write_csv
-from ur10_analysis.metrics import compute_metrics, Metrics
+from ur10_analysis.metrics import compute_metrics, Metrics, reported_models
 from ur10_analysis.plots import make_all_plots
 from ur10_analysis.report import write_report
 from ur10_analysis.verdict import verdict_lines, verdicts
@@ -56,7 +56,7 @@ def _json_safe(x: Any) -> Any:
     return x
 
 
-def analyze(bag_dir: str | Path, out_dir: str | Path, model: str = 'report',
+def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
             animation: bool = True, reference_csv: str | Path | None = None,
             namespace: str = '', progress: Callable[[str], None] | None = None,
             max_frames: int = 100, mp4: bool = False) -> AnalysisResult:
@@ -65,7 +65,8 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str = 'report',
     Args:
         bag_dir: rosbag2 bag folder.
         out_dir: output folder.
-        model: kinematic preset of the bag's joint angles.
+        model: kinematic preset of the bag's joint angles; None: the one sim_node reported
+            in the bag's /diagnostics, else ``'ur'`` (what a real UR driver publishes).
         animation: render the stick-figure animation.
         reference_csv: a CSV of :data:`ur10_analysis.compare.CSV_COLUMNS` to compare with.
         namespace: namespace of the graph in the bag ('' = any).
@@ -86,6 +87,11 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str = 'report',
     out.mkdir(parents=True, exist_ok=True)
     say(f'reading {bag_dir}')
     data = read_bag(bag_dir, namespace)
+    if model is None:
+        models = reported_models(data)
+        model = models.get('sim_node', 'ur')
+        say(f"joint angles in the '{model}' convention ("
+            f"{'as sim_node reported' if 'sim_node' in models else 'no sim_node in the bag'})")
     say('computing metrics')
     metrics = compute_metrics(data, model)
     series = bag_time_series(data, metrics)

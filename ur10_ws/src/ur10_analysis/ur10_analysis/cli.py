@@ -29,8 +29,9 @@ def analyze_main(argv: list[str] | None = None) -> int:
         prog='analyze_bag', description='Analyze a UR10 bag: metrics, plots, report.')
     parser.add_argument('bag', help='rosbag2 bag folder')
     parser.add_argument('--output-dir', '-o', required=True, help='folder for the outputs')
-    parser.add_argument('--model', choices=('report', 'ur'), default='report',
-                        help='kinematic preset of the joint angles in the bag')
+    parser.add_argument('--model', choices=('report', 'ur'), default=None,
+                        help='kinematic preset of the joint angles in the bag (default: the '
+                        "one sim_node reported in the bag's /diagnostics, else ur)")
     parser.add_argument('--no-animation', action='store_true', help='skip the animation')
     parser.add_argument('--mp4', action='store_true',
                         help='animation as MP4 when ffmpeg is on PATH (default GIF)')

@@ -150,12 +150,30 @@ def _pose_track(series: PoseSeries, source: str) -> PoseTrack:
     return PoseTrack(series.t_stamp[order], series.p[order], series.R[order], source)
 
 
-def compute_metrics(data: BagData, model: str = 'report') -> Metrics:
+def reported_models(data: BagData) -> dict[str, str]:
+    """The model preset (joint convention) each node reported in the bag's /diagnostics.
+
+    Returns:
+        Node name (``'sim_node'``, ``'controller_node'``, ``'planner_node'``) -> the last
+        ``model`` value it reported; nodes that reported none are left out.
+    """
+    models: dict[str, str] = {}
+    for status in data.diagnostics:
+        value = status.values.get('model')
+        if value:
+            models[status_node_name(status.name)] = str(value).strip("'")
+    return models
+
+
+def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
     """Compute every metric of a recorded run.
 
     Args:
         data: the bag's series.
-        model: kinematic preset of the joint angles in the bag (``'report'`` or ``'ur'``).
+        model: kinematic preset of the joint angles in the bag (``'report'`` or ``'ur'``);
+            None: the one sim_node reported in the bag's /diagnostics, else ``'ur'`` (what a
+            real UR driver publishes). A node that reported another one is named in
+            ``warnings``: poses computed from the angles are then wrong.
 
     Returns:
         A :class:`Metrics`; ``values`` holds, when the topics are there: ``tracking_error``
@@ -168,9 +186,16 @@ def compute_metrics(data: BagData, model: str = 'report') -> Metrics:
     Raises:
         UnknownModelError: unknown preset.
     """
-    dh = get_model(model)
-    v: dict[str, Any] = {'bag': str(data.path), 'model': dh.name,
+    models = reported_models(data)
+    dh = get_model(models.get('sim_node', 'ur') if model is None else model)
+    v: dict[str, Any] = {'bag': str(data.path), 'model': dh.name, 'reported_models': models,
                          'duration_s': data.duration, 'warnings': list(data.warnings)}
+    disagree = {node: m for node, m in models.items() if m != dh.name}
+    if disagree:
+        v['warnings'].append(
+            f"the joint angles are read in the '{dh.name}' convention, but "
+            + ', '.join(f"{node} reported '{m}'" for node, m in sorted(disagree.items()))
+            + ': poses computed from them are wrong; give every node the same model')
     m = Metrics(values=v)
     js = data.joint_states
     if js is not None and len(js.t_log):

@@ -25,11 +25,14 @@ from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation, Slerp
 
 from ur10_analysis.topics import status_node_name
+from ur10_controller.scenario import load_scenario
 from ur10_kinematics import forward_kinematics, JOINT_NAMES
 
 WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'
 SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.yaml'
+SCENARIO_MODEL = str(load_scenario(SCENARIO).model.name)
+"""Joint convention of the scenario's joint states (its nodes' ``model``)."""
 EXES = {exe: INSTALL / pkg / 'lib' / pkg / exe for pkg, exe in [
     ('ur10_kinematics', 'sim_node'), ('ur10_controller', 'controller_node'),
     ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node'),
@@ -322,7 +325,7 @@ def fk_tracking_error(b: Bag, t0: float, t1: float) -> tuple[np.ndarray, np.ndar
     FK of joint_states against desired_pose interpolated at the stamps."""
     inside = (b.js_t >= max(t0, b.des_t[0])) & (b.js_t <= min(t1, b.des_t[-1]))
     t = b.js_t[inside]
-    T_act = forward_kinematics(b.js_q[inside], 'report')
+    T_act = forward_kinematics(b.js_q[inside], SCENARIO_MODEL)
     p_des, R_des = desired_at(b, t)
     ep = np.linalg.norm(p_des - T_act[:, :3, 3], axis=1)
     eo = np.linalg.norm(siciliano_eo(R_des, T_act[:, :3, :3]), axis=1)

@@ -199,3 +199,19 @@ def test_desired_samples_at_the_planner_rate_and_tcp_pose_at_its_own(run: dict) 
     assert period == pytest.approx(0.01, rel=0.05)  # planner_node rate_hz 100
     assert np.all(np.diff(np.sort(tcp)) >= 0.02e9 - 1e3)  # state_publish_rate 50 Hz
     assert len(tcp) < js / 5
+
+
+def test_nodes_that_disagree_on_the_joint_convention_refuse_to_start() -> None:
+    # joint_states cannot show which convention they are in: the container compares its nodes'
+    # model parameters and refuses to start rather than move the arm to wrong poses.
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = subprocess.run([str(EXE), '--ros-args', '--params-file', str(SCENARIO),
+                           '-p', 'controller_node:model:=report'],
+                          capture_output=True, text=True, env=env, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    lines = [ln for ln in out.splitlines() if 'refusing to start' in ln]
+    assert len(lines) == 1, out
+    assert "sim_node 'ur'" in lines[0] and "controller_node 'report'" in lines[0], lines[0]
+    assert "planner_node 'ur'" in lines[0] and 'Traceback' not in out, out
+    print(f'\n[composition] {lines[0]}')

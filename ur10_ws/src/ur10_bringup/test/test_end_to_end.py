@@ -47,7 +47,7 @@ from ur10_kinematics import (
 
 sys.path.insert(0, str(Path(__file__).parent))
 from graph_harness import fk_tracking_error as fk_tracking_error_in  # noqa: E402
-from graph_harness import siciliano_eo
+from graph_harness import SCENARIO_MODEL, siciliano_eo
 
 WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'
@@ -168,6 +168,10 @@ class BagSeries:
     des_t: np.ndarray
     des_p: np.ndarray
     des_quat: np.ndarray  # (x, y, z, w)
+    tcp_ns: np.ndarray  # tcp_pose header stamps, ns
+    tcp_p: np.ndarray  # (K, 3) m
+    tcp_quat: np.ndarray  # (K, 4) (x, y, z, w)
+    js_ns: np.ndarray  # joint_states header stamps, ns (js_t's order)
     reader_start_ns: int
     reader_end_ns: int
 
@@ -177,6 +181,7 @@ def bag(run: Run) -> BagSeries:
     """Every message of the bag deserialized with rosbags (Jazzy typestore)."""
     counts: Counter[str] = Counter()
     js_t, js_q, js_qd, cmd, des_t, des_p, des_quat = [], [], [], [], [], [], []
+    js_ns, tcp_ns, tcp_p, tcp_quat = [], [], [], []
     first = last = None
     with AnyReader([run.out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
         types = {c.topic: c.msgtype for c in r.connections}
@@ -188,6 +193,7 @@ def bag(run: Run) -> BagSeries:
             if conn.topic == '/joint_states':
                 idx = [list(msg.name).index(n) for n in JOINT_NAMES]
                 js_t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+                js_ns.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
                 js_q.append(np.asarray(msg.position)[idx])
                 js_qd.append(np.asarray(msg.velocity)[idx])
             elif conn.topic == '/forward_velocity_controller/commands':
@@ -197,13 +203,19 @@ def bag(run: Run) -> BagSeries:
                 des_t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
                 des_p.append([p.x, p.y, p.z])
                 des_quat.append([o.x, o.y, o.z, o.w])
+            elif conn.topic == '/tcp_pose':
+                p, o = msg.pose.position, msg.pose.orientation
+                tcp_ns.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+                tcp_p.append([p.x, p.y, p.z])
+                tcp_quat.append([o.x, o.y, o.z, o.w])
         start, end = r.start_time, r.end_time
     assert first is not None, 'empty bag'
     js = np.argsort(js_t, kind='stable')
     des = np.argsort(des_t, kind='stable')
     return BagSeries(counts, types, first, last, np.array(js_t)[js], np.array(js_q)[js],
                      np.array(js_qd)[js], np.array(cmd), np.array(des_t)[des],
-                     np.array(des_p)[des], np.array(des_quat)[des], start, end)
+                     np.array(des_p)[des], np.array(des_quat)[des], np.array(tcp_ns),
+                     np.array(tcp_p), np.array(tcp_quat), np.array(js_ns)[js], start, end)
 
 
 def pose(position: list[float], euler: list[float]) -> np.ndarray:
@@ -240,7 +252,7 @@ def test_convergence_fk_tracking_error(run: Run, bag: BagSeries) -> None:
     t, ep, eo = fk_tracking_error(bag)
     assert len(t) > 1000, f'only {len(t)} joint states during the motion'
     i_p, i_o = int(np.argmax(ep)), int(np.argmax(eo))
-    T_final = forward_kinematics(bag.js_q[-1], 'report')
+    T_final = forward_kinematics(bag.js_q[-1], SCENARIO_MODEL)
     R_des_final = Rotation.from_quat(bag.des_quat[-1]).as_matrix()
     ep_final = float(np.linalg.norm(bag.des_p[-1] - T_final[:3, 3]))
     eo_final = float(np.linalg.norm(siciliano_eo(R_des_final, T_final[:3, :3])))
@@ -296,6 +308,30 @@ def test_measured_timing_numbers(run: Run) -> None:
     assert ans['joint_states'] > 1000
     assert lat['count'] > 1000 and lat['p50'] <= lat['p99'] <= lat['max']
     assert m['warnings'] == []
+
+
+def test_joint_states_are_in_ur_convention_and_give_tcp_pose(run: Run, bag: BagSeries) -> None:
+    """The main job's joint_states are UR's joint angles: what ur10.urdf (and ur_description)
+    takes. FK in UR's convention of each recorded joint state equals the controller's tcp_pose
+    of its stamp (test_urdf.py shows ur10.urdf's base -> tool0 equals that FK, with a parser
+    of its own), and the sim reported model 'ur'."""
+    assert SCENARIO_MODEL == 'ur'
+    by_stamp = {int(s): i for i, s in enumerate(bag.js_ns)}
+    pairs = [(by_stamp[int(s)], k) for k, s in enumerate(bag.tcp_ns) if int(s) in by_stamp]
+    assert len(pairs) > 100, f'{len(pairs)} tcp_pose with their joint state in the bag'
+    js_i, tcp_i = (np.array(x) for x in zip(*pairs))
+    T = forward_kinematics(bag.js_q[js_i], 'ur')
+    dp = np.abs(T[:, :3, 3] - bag.tcp_p[tcp_i]).max()
+    dR = np.abs(T[:, :3, :3] - Rotation.from_quat(bag.tcp_quat[tcp_i]).as_matrix()).max()
+    print(f'\n[e2e] tcp_pose vs FK(joint_states, ur) over {len(pairs)} stamps: {dp:.1e} m, '
+          f'{dR:.1e} (rotation entries)')
+    assert dp < 1e-12 and dR < 1e-9
+    # The same angles read in the report's convention give another pose: the check can fail.
+    T_report = forward_kinematics(bag.js_q[js_i[:1]], 'report')
+    assert np.abs(T_report[0, :3, 3] - bag.tcp_p[tcp_i[0]]).max() > 0.1
+    models = run.metrics['reported_models']
+    assert run.metrics['model'] == 'ur'  # the analysis read them as the sim reported
+    assert models.get('sim_node') == 'ur' and models.get('controller_node') == 'ur', models
 
 
 def test_joint_velocities_within_limits(run: Run, bag: BagSeries) -> None:

@@ -67,6 +67,7 @@ from graph_harness import (  # noqa: E402
     JointStateProbe,
     read_bag,
     SCENARIO,
+    SCENARIO_MODEL,
     TS,
 )
 
@@ -416,7 +417,7 @@ def restart_of(faults: Faults, m: int = 300) -> Restart:
     assert len(stamps) == m, (len(stamps), m)
     i_js0 = int(np.searchsorted(b.js_t, stamps[0]))
     run_cmd = np.vstack([np.zeros((1, 6)), cmd[lo:hi]])  # the zero before the run, the run
-    config = ControllerConfig.create(KP, KO, 'report')
+    config = ControllerConfig.create(KP, KO, SCENARIO_MODEL)
     ff, no_ff = [], []
     for t in stamps:
         i_js = int(np.searchsorted(b.js_t, t))
@@ -614,7 +615,7 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     assert len(moving) < len(qd), 'the arm did not come to rest'
     t_rest = b.js_log[window][moving[-1] + 1] if len(moving) else b.js_log[window][0]
     i_final = int(np.flatnonzero(window)[-1])
-    p_final = forward_kinematics(b.js_q[i_final], 'report')[:3, 3]
+    p_final = forward_kinematics(b.js_q[i_final], SCENARIO_MODEL)[:3, 3]
     d_last = float(np.linalg.norm(p_final - p_last))
     d_hold = float(np.linalg.norm(p_final - p_hold))
     # The restarted planner starts from the actual pose: its first desired pose is where the
@@ -622,7 +623,7 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     first2 = int(np.flatnonzero(b.des_log > t_back)[0])
     i_js = min(int(np.searchsorted(b.js_t, b.des_t[first2])), len(b.js_t) - 1)
     jump = float(np.linalg.norm(b.des_p[first2]
-                                - forward_kinematics(b.js_q[i_js], 'report')[:3, 3]))
+                                - forward_kinematics(b.js_q[i_js], SCENARIO_MODEL)[:3, 3]))
     print(f'\n[faults] planner SIGKILL: controller status holding at +'
           f'{holding[0] - t_kill if holding else float("nan"):.2f} s (its clock; longest pause '
           f'of joint states or answers {pause:.3f} s); |v_last| '

@@ -266,7 +266,7 @@ def run(tmp_path_factory: pytest.TempPathFactory,
     bag_dir = out / 'graph' / 'bag'
     bag = read_exact(bag_dir)
     data = read_bag(bag_dir)
-    m = compute_metrics(data, 'report')
+    m = compute_metrics(data)
     assert data.joint_states is not None and data.tracking_error is not None
     numbers = degradation_numbers(bag, data, m, wall_s, busy_cpu_s)
     numbers['condition'] = ('1000 Hz, real time, busy process '

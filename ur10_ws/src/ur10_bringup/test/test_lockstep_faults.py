@@ -53,6 +53,7 @@ from graph_harness import (  # noqa: E402
     Proc,
     read_bag,
     SCENARIO,
+    SCENARIO_MODEL,
     TS,
 )
 
@@ -241,7 +242,7 @@ def test_planner_kill_controller_holds_without_lockstep_timeouts(run: Run) -> No
     axis = (p1 - p0) / np.linalg.norm(p1 - p0)
     s_back = float(b.des_t[~first_planner].min())  # the restarted planner's first sample
     window = (b.js_t > s_last) & (b.js_t < s_back)
-    p = forward_kinematics(b.js_q[window], 'report')[:, :3, 3]
+    p = forward_kinematics(b.js_q[window], SCENARIO_MODEL)[:, :3, 3]
     off_line = np.linalg.norm(np.cross(p - p0, axis), axis=1)
     along = (p - p0) @ axis
     qd = np.abs(b.js_qd[window]).max(axis=1)

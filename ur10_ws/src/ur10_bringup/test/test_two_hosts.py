@@ -90,6 +90,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from graph_harness import (  # noqa: E402
     fk_tracking_error,
     loop_priority,
+    SCENARIO_MODEL,
     siciliano_eo,
     stop_process_groups,
 )
@@ -792,8 +793,8 @@ def test_graph_converges_across_the_link(two_hosts: TwoHosts, mode: str) -> None
         assert 'Traceback' not in log, f'{exe}:\n{log}'
     bag = read_bag(run.out / 'bag')
     t, ep, eo = tracking_error(bag)
-    T_first = forward_kinematics(bag.js_q[0], 'report')
-    T_final = forward_kinematics(bag.js_q[-1], 'report')
+    T_first = forward_kinematics(bag.js_q[0], SCENARIO_MODEL)
+    T_final = forward_kinematics(bag.js_q[-1], SCENARIO_MODEL)
     R_last = Rotation.from_quat(bag.des_quat[-1]).as_matrix()
     ep_final = float(np.linalg.norm(bag.des_p[-1] - T_final[:3, 3]))
     eo_final = float(np.linalg.norm(siciliano_eo(R_last, T_final[:3, :3])))

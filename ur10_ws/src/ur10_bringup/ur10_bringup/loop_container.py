@@ -28,7 +28,7 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from ur10_controller.controller_node import ControllerNode
-from ur10_kinematics.ros_node import run_nodes
+from ur10_kinematics.ros_node import ConfigurationError, run_nodes
 from ur10_kinematics.sim_node import SimNode
 from ur10_planner.planner_node import PlannerNode
 
@@ -37,8 +37,8 @@ def compose() -> list[Node]:
     """Create the three nodes and connect the loop's direct paths; return them.
 
     Raises:
-        ConfigurationError: a node's parameters are invalid (the nodes built so far are
-            destroyed).
+        ConfigurationError: a node's parameters are invalid, or the nodes' ``model`` (joint
+            convention) differ (the nodes built so far are destroyed).
     """
     built: list[Node] = []
     try:
@@ -51,6 +51,13 @@ def compose() -> list[Node]:
         # The sim starts its loop thread when it is built: connect it last, fully wired.
         sim = SimNode(local_commands=True, start=False)
         built.append(sim)
+        models = {'sim_node': sim.model_name, 'controller_node': controller.model_name,
+                  'planner_node': planner.cfg.model}
+        if len(set(models.values())) > 1:
+            # joint_states cannot show the convention: the arm would move to wrong poses.
+            raise ConfigurationError(
+                'the nodes disagree on the joint convention (parameter model): '
+                + ', '.join(f"{node} '{m}'" for node, m in models.items()))
     except Exception:
         for node in reversed(built):
             node.destroy_node()

@@ -2,7 +2,7 @@
 #   --params-file <this file>). Values are the defaults; see README.md for units and ranges.
 controller_node:
   ros__parameters:
-    model: report            # 'report' (modified DH, zero pose upright) or 'ur' (real UR)
+    model: ur                # 'ur' (UR's convention, a real UR) or 'report' (the report's)
     kp: [0.5, 0.5, 0.5]      # position gain Kp, 1/s (scalar, 3 diagonal values or 3x3)
     ko: [1.0, 1.0, 1.0]      # orientation gain Ko, 1/s
     sigma_threshold: 0.04    # smallest singular value of J where damping starts

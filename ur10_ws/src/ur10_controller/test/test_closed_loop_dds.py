@@ -29,7 +29,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from ur10_kinematics import JOINT_NAMES  # noqa: E402
+from ur10_kinematics import convert_joint_positions, JOINT_NAMES  # noqa: E402
 from ur10_kinematics.wire import (  # noqa: E402
     decode_float64_array,
     decode_twist_stamped,
@@ -136,6 +136,8 @@ def test_joint_velocities_within_limits_and_ramped(graph_run):
 def test_reaches_the_goal_configuration_branch(graph_run):
     _, rec, _ = graph_run
     q_final = rec['js'][-1, 1:7]
-    # Xf in the branch the start chose (shoulder q1 ~ -0.27 rad, elbow q3 ~ +0.57 rad).
-    np.testing.assert_allclose(q_final, [-0.265757, -0.179090, 0.568444, -0.369550,
-                                         0.280750, -1.234647], atol=1e-3)
+    # Xf in the branch the start chose (report convention: shoulder q1 ~ -0.27 rad, elbow
+    # q3 ~ +0.57 rad), in UR's, which the scenario's nodes use.
+    q_goal_report = [-0.265757, -0.179090, 0.568444, -0.369550, 0.280750, -1.234647]
+    np.testing.assert_allclose(q_final, convert_joint_positions(q_goal_report, 'report', 'ur'),
+                               atol=1e-3)

@@ -140,7 +140,9 @@ def wait_for(cond: Callable[[], bool], timeout: float) -> bool:
 
 def start_controller(*params: str) -> subprocess.Popen[str]:
     assert EXE.is_file(), f'{EXE} missing: build the workspace (ur10_env)'
-    cmd = [str(EXE), '--ros-args']
+    # The test's joint states and references are in the report's convention (the library's
+    # default), not the node's default 'ur'.
+    cmd = [str(EXE), '--ros-args', '-p', 'model:=report']
     for p in params:
         cmd += ['-p', p]
     env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')

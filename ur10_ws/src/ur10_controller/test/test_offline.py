@@ -18,6 +18,7 @@ from ur10_controller.offline import simulate, SimulationResult
 from ur10_controller.scenario import load_scenario, Scenario
 from ur10_kinematics import (
     closest_inverse_kinematics,
+    convert_joint_positions,
     forward_kinematics,
     inverse_kinematics,
     orientation_error,
@@ -27,6 +28,7 @@ from ur10_kinematics import (
 SCENARIO = (Path(__file__).resolve().parent / '../../ur10_bringup/config/scenarios/'
             'report_4_3.yaml').resolve()
 SETTLE = 10.0  # s after the planner's hold: enough for exp(-Kp t) to pass 1e-6
+# Joint values in the report's convention (converted to the scenario's where used).
 OTHER_BRANCH_REFERENCE = [2.17, -1.15, -0.33, 0.49, -1.6, -1.7]
 # Xf on the branch the report's start reaches (shoulder q1 ~ -0.27, elbow q3 ~ +0.57).
 Q_GOAL_BRANCH = [-0.265757, -0.179090, 0.568444, -0.369550, 0.280750, -1.234647]
@@ -50,7 +52,7 @@ def norms(res: SimulationResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def test_scenario_is_the_report_experiment(scenario: Scenario) -> None:
     assert scenario.rate_hz == 500.0
     assert scenario.duration == 10.0 and scenario.start_delay == 1.0
-    assert scenario.model.name == 'report'
+    assert scenario.model.name == 'ur'  # UR's joint convention, as a real arm's
     np.testing.assert_allclose(scenario.T_base_start[:3, 3],
                                [1.06034935, 0.53317201, 0.56651503], atol=1e-9)
     np.testing.assert_allclose(scenario.T_base_goal[:3, 3],
@@ -87,7 +89,7 @@ def test_converges_after_settling(run: SimulationResult, scenario: Scenario) -> 
     tail = run.t >= run.t[-1] - 1.0
     assert np.all(np.diff(ep[tail]) <= 1e-15)
     # The actual pose is the goal (independent check with the kinematics).
-    T = forward_kinematics(run.q[-1])
+    T = forward_kinematics(run.q[-1], scenario.model)
     assert np.linalg.norm(T[:3, 3] - scenario.T_base_goal[:3, 3]) < 1.1e-6
     assert np.linalg.norm(orientation_error(scenario.T_base_goal[:3, :3], T[:3, :3])) < 1e-6
 
@@ -118,8 +120,9 @@ def test_joint_velocities_within_limits_and_no_chattering(run: SimulationResult,
         assert np.count_nonzero(np.diff(np.sign(d))) <= 6, f'joint {j + 1} acceleration sign'
 
 
-def test_lands_on_the_start_branch_of_xf(run: SimulationResult) -> None:
-    np.testing.assert_allclose(run.q[-1], Q_GOAL_BRANCH, atol=1e-4)
+def test_lands_on_the_start_branch_of_xf(run: SimulationResult, scenario: Scenario) -> None:
+    np.testing.assert_allclose(
+        run.q[-1], convert_joint_positions(Q_GOAL_BRANCH, 'report', scenario.model), atol=1e-4)
 
 
 def test_euler_naive_mode_is_clearly_worse_in_orientation(run: SimulationResult,
@@ -144,7 +147,8 @@ def test_unknown_orientation_error_mode(scenario: Scenario) -> None:
 # --- the other shoulder branch: through the elbow singularity --------------------------------
 @pytest.fixture(scope='module')
 def other_branch(scenario: Scenario) -> tuple[Scenario, SimulationResult]:
-    q0 = closest_inverse_kinematics(scenario.T_base_start, OTHER_BRANCH_REFERENCE,
+    reference = convert_joint_positions(OTHER_BRANCH_REFERENCE, 'report', scenario.model)
+    q0 = closest_inverse_kinematics(scenario.T_base_start, reference,
                                     scenario.model)
     sc = dataclasses.replace(scenario, q_start=q0, settle_time=5.0)
     return sc, simulate(sc)
@@ -152,7 +156,7 @@ def other_branch(scenario: Scenario) -> tuple[Scenario, SimulationResult]:
 
 def test_other_branch_start_is_x0_on_another_branch(other_branch, scenario) -> None:
     sc, _ = other_branch
-    np.testing.assert_allclose(forward_kinematics(sc.q_start), scenario.T_base_start,
+    np.testing.assert_allclose(forward_kinematics(sc.q_start, sc.model), scenario.T_base_start,
                                atol=1e-9)
     assert abs(wrap_to_pi(sc.q_start[0] - scenario.q_start[0])) > 2.0  # shoulder branch
     assert sc.q_start[2] < 0.0 < scenario.q_start[2]  # elbow branch
@@ -184,7 +188,7 @@ def test_other_branch_stops_at_the_elbow_singularity(other_branch) -> None:
     # but ends stretched at the elbow singularity, bounded, saying 'damped'.
     sc, res = other_branch
     q_final = res.q[-1]
-    ep = np.linalg.norm(forward_kinematics(q_final)[:3, 3] - sc.T_base_goal[:3, 3])
+    ep = np.linalg.norm(forward_kinematics(q_final, sc.model)[:3, 3] - sc.T_base_goal[:3, 3])
     assert abs(q_final[2]) < 1e-3, f'expected to stop at q3 = 0, got q3 = {q_final[2]:.3e}'
     assert 0.05 < ep < 0.5, f'final |ep| {ep:.3f} m'
     assert res.status[-1] == 'damped'

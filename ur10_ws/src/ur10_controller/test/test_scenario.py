@@ -42,7 +42,7 @@ def test_report_scenario_loads(tmp_path: Path) -> None:
     sc = load_scenario(write(tmp_path, BASE))
     assert sc.name == 'scenario' and sc.settle_time == 15.0
     assert sc.controller['desired_timeout'] == 0.1 and sc.kp == [0.5, 0.5, 0.5]
-    np.testing.assert_allclose(forward_kinematics(sc.q_start)[:3, 3],
+    np.testing.assert_allclose(forward_kinematics(sc.q_start, sc.model)[:3, 3],
                                [1.06034935, 0.53317201, 0.56651503], atol=1e-9)
     assert load_scenario(SCENARIO, settle_time=0.0).settle_time == 0.0
 

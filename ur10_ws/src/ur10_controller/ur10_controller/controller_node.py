@@ -33,7 +33,8 @@ Parameters (invalid values refuse to start with exit code 2; read once at start 
 live ones, kp, ko, max_joint_acceleration, sigma_threshold, max_damping and velocity_scale,
 which ``ros2 param set`` changes while running, validated the same way: a refused request
 changes nothing and says why):
-    model (string, 'report'): 'report' or 'ur' (use 'ur' with a real UR / ur_robot_driver).
+    model (string, 'ur'): joint convention of joint_states, 'ur' (Universal Robots', as
+        ur_robot_driver publishes) or 'report' (the report's; every node of a graph must agree).
     kp (double or double[3] or double[9], 0.5): position gain Kp, 1/s, >= 0.
     ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
     max_joint_acceleration (double or double[6], 10.0 rad/s^2, > 0; .inf: none): the command
@@ -191,7 +192,9 @@ class ControllerNode(Node):
         """
         super().__init__('controller_node')
         self._system_clock = not self.get_parameter('use_sim_time').value
-        model = declare(self, 'model', 'report', "DH preset: 'report' or 'ur'")
+        model = declare(self, 'model', 'ur',
+                        "joint convention (DH preset) of joint_states: 'ur' (UR's, as "
+                        "ur_robot_driver) or 'report'")
         gains = {}
         for name, default, what in (
                 ('kp', 0.5, 'position gain Kp, 1/s: a scalar, 3 diagonal values or a row-major '
@@ -253,6 +256,8 @@ class ControllerNode(Node):
         except (ControllerError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
         self._joint_names = tuple(config.model.joint_names)
+        self.model_name = config.model.name
+        """The joint convention (DH preset) it reads joint_states in."""
         self._decoder = JointStateDecoder(self._joint_names)
         self._err_encoder = TwistStampedEncoder(self._frame_id)
         self._js_timeout = js_timeout
@@ -620,7 +625,8 @@ class ControllerNode(Node):
         out = self._last
         severity = _SEVERITY[out.status]
         self._last_reported_severity = severity
-        values = {'status': out.status.value, 'cycles': self._cycles,
+        values = {'status': out.status.value, 'model': self._controller.config.model.name,
+                  'cycles': self._cycles,
                   'position_error_m': float(np.linalg.norm(out.ep)),
                   'orientation_error': float(np.linalg.norm(out.eo)),
                   'sigma_min': out.sigma_min, 'damping': out.damping,

@@ -135,7 +135,7 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
     ctrl = _section(doc, 'controller_node')
     meta = _section(doc, 'ur10_scenario')
     try:
-        model = get_model(str(sim.get('model', 'report')))
+        model = get_model(str(sim.get('model', 'ur')))  # the nodes' default
     except KinematicsError as err:
         raise InvalidScenarioError(f'{p}: {err}') from err
     T_start = _pose(sim, 'initial_tool', f'{p} sim_node')

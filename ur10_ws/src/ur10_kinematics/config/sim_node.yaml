@@ -3,11 +3,12 @@
 # typed: floats must be written with a decimal point (1.0, not 1), also inside arrays.
 sim_node:
   ros__parameters:
-    model: report                  # 'report' (modified DH, zero pose upright) or 'ur' (UR's
-                                   # convention): the joint angles published on joint_states
+    model: ur                      # 'ur' (UR's convention, as ur_robot_driver) or 'report'
+                                   # (modified DH, zero pose upright): joint_states' angles
     rate_hz: 500.0                 # Hz, [1, 5000]: integration and joint_states rate
     command_timeout: 0.1           # s, [0.001, 10]: no command this long -> the arm stops
-    initial_positions: [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]  # rad, model convention
+    # rad, model convention (the default: report [0, 0.5, 1.2, -0.3, pi/2, 0] in UR's)
+    initial_positions: [-1.5707963267948966, -1.0707963267948966, 1.2, -1.8707963267948966, 1.5707963267948966, 0.0]
     # Start from a tool pose instead (inverse kinematics), e.g. the report's X0:
     # initial_tool_position: [1.06034935, 0.53317201, 0.56651503]       # m, base frame
     # initial_tool_orientation_xyzw: [0.0, 0.0, 0.0, 1.0]               # or:

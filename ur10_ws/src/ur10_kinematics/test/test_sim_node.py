@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+import math
 import os
 from pathlib import Path
 import signal
@@ -39,7 +40,8 @@ from ur10_kinematics import (
 WS = Path(__file__).resolve().parents[3]
 EXE = WS / 'install' / 'ur10_kinematics' / 'lib' / 'ur10_kinematics' / 'sim_node'
 DOMAIN = str(1 + os.getpid() % 50)  # 1..50: apart from the other test modules' domains
-DEFAULT_Q0 = [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]  # sim_node's default
+# sim_node's default: the report pose [0, 0.5, 1.2, -0.3, pi/2, 0] in UR's convention (model ur)
+DEFAULT_Q0 = [-math.pi / 2, 0.5 - math.pi / 2, 1.2, -0.3 - math.pi / 2, math.pi / 2, 0.0]
 Q0 = [0.3, 0.6, 1.0, -0.4, 1.4, 0.2]
 VMAX = get_model('report').velocity_limits
 
@@ -261,7 +263,7 @@ def test_joint_states_names_positions_stamps_and_rate(
     assert harness.spin_until(lambda: len(harness.probe.statuses()) > 0, 5.0)
     level, message, values = harness.probe.statuses()[-1]
     assert level == 0, message
-    assert values['commands_refused'] == '0' and values['model'] == 'report'
+    assert values['commands_refused'] == '0' and values['model'] == 'ur'
 
 
 def test_default_initial_positions(harness: Harness,
@@ -405,7 +407,9 @@ def test_initial_tool_pose_starts_at_the_closest_ik_solution(
         harness: Harness, sim_factory: Callable[..., subprocess.Popen[str]], convention: str,
         R_fn: Callable[..., np.ndarray], euler: list[float], reference: list[float]) -> None:
     position = X0_POSITION if convention == 'xyz_intrinsic' else [0.7, -0.3, 0.6]
-    sim_factory('rate_hz:=100.0', f'initial_tool_position:={list_param(position)}',
+    # The references are in the report's convention.
+    sim_factory('model:=report', 'rate_hz:=100.0',
+                f'initial_tool_position:={list_param(position)}',
                 f'initial_tool_euler:={list_param(euler)}',
                 f'initial_tool_euler_convention:={convention}',
                 f'initial_branch_reference:={list_param(reference)}')

@@ -15,10 +15,12 @@ published and taken as CDR bytes (:mod:`ur10_kinematics.wire`); the command subs
 keeps only the newest command, as a velocity interface does.
 
 Parameters (all read once at start):
-    model (string, 'report'): DH preset, 'report' or 'ur' (the joint angles it publishes).
+    model (string, 'ur'): joint convention (DH preset) of the angles it publishes: 'ur'
+        (Universal Robots', as ur_robot_driver) or 'report' (the report's, for its numbers).
     rate_hz (double, 500.0, [1, 5000]): joint_states rate and integration rate, Hz.
     command_timeout (double, 0.1, (0, 10] s): after this without a command the arm stops.
-    initial_positions (double[6], see below): start configuration, rad, model convention.
+    initial_positions (double[6], DEFAULT_INITIAL_POSITIONS in the model's convention): start
+        configuration, rad, model convention.
     initial_tool_position (double[3], empty): start from this tool position (m, base
         frame) instead, through inverse kinematics ...
     initial_tool_orientation_xyzw (double[4], empty) / initial_tool_euler (double[3], empty)
@@ -67,7 +69,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics.errors import KinematicsError
-from ur10_kinematics.model import get_model
+from ur10_kinematics.model import convert_joint_positions, get_model
 from ur10_kinematics.ros_node import (
     ConfigurationError,
     declare,
@@ -84,7 +86,8 @@ from ur10_kinematics.simulator import KinematicSimulator, StepReport
 from ur10_kinematics.wire import decode_float64_array, decode_joint_state, JointStateEncoder
 
 DEFAULT_INITIAL_POSITIONS = [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]
-"""rad, report convention: an elbow-bent pose well away from singularities."""
+"""rad, report convention: an elbow-bent pose well away from singularities. The default of
+initial_positions is this pose in the node's model convention (the same arm pose in both)."""
 
 
 CLOCK_PERIOD_NS = 10_000_000
@@ -108,12 +111,18 @@ class SimNode(Node):
             ConfigurationError: a parameter is invalid (the node refuses to start).
         """
         super().__init__('sim_node')
-        model_name = declare(self, 'model', 'report', "DH preset: 'report' or 'ur'")
+        model_name = declare(self, 'model', 'ur',
+                             "joint convention (DH preset): 'ur' (UR's, as ur_robot_driver) or "
+                             "'report'")
+        try:
+            default_q0 = convert_joint_positions(DEFAULT_INITIAL_POSITIONS, 'report', model_name)
+        except KinematicsError as err:
+            raise ConfigurationError(f"parameter 'model': {err}") from err
         rate = declare(self, 'rate_hz', 500.0, 'joint_states and integration rate, Hz', 1.0,
                        5000.0)
         timeout = declare(self, 'command_timeout', 0.1,
                           'seconds without a command after which the arm stops', 1e-3, 10.0)
-        q0 = declare(self, 'initial_positions', list(DEFAULT_INITIAL_POSITIONS),
+        q0 = declare(self, 'initial_positions', default_q0.tolist(),
                      'initial joint positions, rad, model convention (6 values)')
         position = declare(self, 'initial_tool_position', [float('nan')],
                            'start at this tool position (m, base frame) via IK; [nan] = unused')
@@ -160,6 +169,8 @@ class SimNode(Node):
         except KinematicsError as err:
             raise ConfigurationError(str(err)) from err
         self._model = model
+        self.model_name = model.name
+        """The joint convention (DH preset) of the published angles."""
         self._period_ns = int(round(1e9 / rate))
         self._encoder = JointStateEncoder(model.joint_names, self._frame_id)
         self.joint_state_sinks: list[Callable[[bytes], None]] = []

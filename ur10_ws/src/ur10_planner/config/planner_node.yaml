@@ -4,7 +4,7 @@
 # decimal point (1.0, not 1): the parameters are typed.
 planner_node:
   ros__parameters:
-    model: report               # 'report' (SPEC section 1, zero pose upright) or 'ur'
+    model: ur                   # 'ur' (UR's joint convention) or 'report' (SPEC section 1)
     frame_id: base              # the DH base frame = UR's 'base' (not base_link)
     hardware_id: ur10           # hardware_id of the /diagnostics status
     rate_hz: 100.0              # Hz

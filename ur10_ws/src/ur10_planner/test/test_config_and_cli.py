@@ -23,7 +23,7 @@ def yaml_params() -> dict:
 
 def test_yaml_builds_config() -> None:
     cfg = build_config(yaml_params())
-    assert cfg.rate_hz == 100.0 and cfg.frame_id == 'base' and cfg.model == 'report'
+    assert cfg.rate_hz == 100.0 and cfg.frame_id == 'base' and cfg.model == 'ur'
     assert cfg.goal_T_base_tool is None and cfg.duration == 0.0
     T0 = np.eye(4)
     T0[:3, 3] = (0.5, 0.2, 0.6)

@@ -105,7 +105,9 @@ def spin_until(ex: SingleThreadedExecutor, cond: Callable[[], bool], timeout: fl
 
 def start_planner(*params: str) -> subprocess.Popen[str]:
     assert EXE.exists(), f'{EXE} missing: build the workspace (ur10_env)'
-    cmd = [str(EXE), '--ros-args', '--params-file', str(PARAMS), '-p', f'rate_hz:={RATE}']
+    # model report: the test's joint states and poses are in the library's default convention.
+    cmd = [str(EXE), '--ros-args', '--params-file', str(PARAMS), '-p', f'rate_hz:={RATE}',
+           '-p', 'model:=report']
     for p in params:
         cmd += ['-p', p]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

@@ -41,7 +41,7 @@ MODELS = ('report', 'ur')
 class PlannerConfig:
     """Validated planner node settings (SI units, rad). See the planner_node docstring."""
 
-    model: str = 'report'
+    model: str = 'ur'
     frame_id: str = 'base'
     hardware_id: str = 'ur10'
     rate_hz: float = 100.0

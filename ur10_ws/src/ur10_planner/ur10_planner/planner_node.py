@@ -34,7 +34,7 @@ desired at), ``/diagnostics`` (state idle / moving / done / rejected, on change 
 
 Parameters (read once at start; all in config/planner_node.yaml):
 
-* ``model`` (str, 'report'): kinematics preset, 'report' or 'ur'.
+* ``model`` (str, 'ur'): joint convention of joint_states (DH preset), 'ur' or 'report'.
 * ``frame_id`` (str, 'base'): frame of every published pose and twist: the DH base frame,
   UR's ``base`` (ur_description's ``base_link`` is ``base`` turned by pi about z). A goal_pose
   may also be given in ``base_link``; it is converted with that fixed rotation.

@@ -12,7 +12,10 @@ ur10_scenario:
 
 /**:
   ros__parameters:
-    model: report
+    # UR's joint convention, as a real arm publishes it: X0 and Xf are Cartesian, so the
+    # results are those of 'report' (the report's joint numbers: q_report = q_ur + [pi/2,
+    # pi/2, 0, pi/2, 0, 0]).
+    model: ur
 
 sim_node:
   ros__parameters:
@@ -21,10 +24,11 @@ sim_node:
     initial_tool_position: [1.06034935, 0.53317201, 0.56651503]
     initial_tool_euler: [0.30910149216651917, -0.4955812096595764, 0.5295810699462891]
     initial_tool_euler_convention: xyz_intrinsic
-    # IK branch of the start: shoulder q1 ~ -1.24 rad, elbow q3 ~ +0.33 rad. (From the other
-    # shoulder branch, q5 < 0, every Xf solution has q5 > 0: the straight line would cross
-    # the elbow and wrist singularities; the damped controller stops at the elbow one.)
-    initial_branch_reference: [-1.2, 1.2, 0.3, -0.5, 1.7, -1.5]
+    # IK branch of the start (UR convention): shoulder q1 ~ -2.81 rad (report: -1.24), elbow
+    # q3 ~ +0.33 rad. (From the other shoulder branch, q5 < 0, every Xf solution has q5 > 0:
+    # the straight line would cross the elbow and wrist singularities; the damped controller
+    # stops at the elbow one.)
+    initial_branch_reference: [-2.7707963267948966, -0.3707963267948966, 0.3, -2.0707963267948966, 1.7, -1.5]
 
 planner_node:
   ros__parameters:

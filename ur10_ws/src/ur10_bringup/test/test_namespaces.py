@@ -1,0 +1,232 @@
+"""Two graphs in two namespaces on one ROS domain: no cross-talk, both converge, statuses apart.
+
+Two installed ``loop_container`` processes (sim + controller + planner each, real time) run
+at once with ``--ros-args -r __ns:=/arm1`` and ``-r __ns:=/arm2`` on the same domain, from the
+report's 4.3 scenario with a 3 s motion; arm2's goal is 7 cm away from arm1's, and the gains are
+2 /s. A probe node
+in this process checks, over DDS:
+
+* every loop topic exists under each namespace, published by that namespace's nodes only, and
+  nothing is published on the un-namespaced names;
+* each arm converges to its own goal (the last tcp_pose of each within 1 mm of its goal, and
+  7 cm from the other's): had one controller taken the other graph's desired poses, it would
+  have gone to the wrong goal;
+* /diagnostics carries six statuses told apart by name (``/arm1/controller_node: ...``) and by
+  hardware_id (``ur10_arm1``, ``ur10_arm2``, set per graph by the parameter);
+* both processes exit 0 on SIGINT.
+
+The scenario's sections are keyed by node name (``sim_node:``), which a params file applies to
+the node of that name in the root namespace only; the test writes each graph's file with the
+fully qualified names (``/arm1/sim_node:``), as a user running namespaced graphs does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+import os
+from pathlib import Path
+import signal
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+rclpy = pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+
+WS = Path(__file__).resolve().parents[3]
+EXE = WS / 'install' / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'loop_container'
+SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.yaml'
+DOMAIN = 232
+ARMS = ('arm1', 'arm2')
+GOAL_SHIFT = np.array([0.04, 0.04, -0.04])  # m, arm2's goal from arm1's (6.9 cm)
+UNKNOWN = '_NODE_NAMESPACE_UNKNOWN_'  # rmw's namespace of a node not discovered yet
+LOOP_TOPICS = ('joint_states', 'forward_velocity_controller/commands', 'desired_pose',
+               'desired_twist', 'tcp_pose', 'tracking_error')
+
+
+def params_file(arm: str, goal: np.ndarray, out: Path) -> Path:
+    """The scenario's node sections re-keyed to /<arm>/<node>, with a short motion to goal."""
+    doc = yaml.safe_load(SCENARIO.read_text())
+    sections = {}
+    for key, section in doc.items():
+        if key == 'ur10_scenario':
+            continue  # read by the graph scripts, not by a node
+        sections[key if key.startswith('/') else f'/{arm}/{key}'] = section
+    planner = sections[f'/{arm}/planner_node']['ros__parameters']
+    planner.update({'goal_position': [float(v) for v in goal], 'duration': 3.0,
+                    'start_delay': 0.5, 'exit_when_done': True, 'hold_time': 0.5})
+    # Gains of 2 /s: the error left by the short motion decays within the test's seconds.
+    sections[f'/{arm}/controller_node']['ros__parameters'].update(
+        {'kp': [2.0, 2.0, 2.0], 'ko': [2.0, 2.0, 2.0]})
+    sections.setdefault('/**', {'ros__parameters': {}})['ros__parameters']['hardware_id'] = \
+        f'ur10_{arm}'
+    path = out / f'{arm}.yaml'
+    path.write_text(yaml.safe_dump(sections))
+    return path
+
+
+class Probe:
+    """tcp_pose of both arms and /diagnostics, in a context of its own, spun by a thread."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN)
+        self.node = rclpy.create_node('namespaces_probe', context=self.context)
+        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        self.lock = threading.Lock()
+        self.tcp: dict[str, list[np.ndarray]] = {a: [] for a in ARMS}
+        for arm in ARMS:
+            self.node.create_subscription(
+                PoseStamped, f'/{arm}/tcp_pose',
+                lambda m, arm=arm: self._add(arm, m), qos)
+        self.statuses: dict[str, set[str]] = {}  # status name -> hardware_ids
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _add(self, arm: str, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        with self.lock:
+            self.tcp[arm].append(np.array([p.x, p.y, p.z]))
+
+    def _on_diag(self, arr: DiagnosticArray) -> None:
+        with self.lock:
+            for st in arr.status:
+                self.statuses.setdefault(st.name, set()).add(st.hardware_id)
+
+    def _spin(self) -> None:
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def endpoints(self, topic: str) -> tuple[list[str], list[str]]:
+        """Namespaces of the publishers and of the subscribers of ``topic`` (this probe's
+        own subscriptions excluded)."""
+        pubs = [i.node_namespace for i in self.node.get_publishers_info_by_topic(topic)]
+        subs = [i.node_namespace for i in self.node.get_subscriptions_info_by_topic(topic)
+                if i.node_name != 'namespaces_probe']
+        return pubs, subs
+
+    def discovered(self, topic: str) -> bool:
+        """True once ``topic`` has publishers whose nodes are known (rmw names a node's
+        namespace only after its graph information has arrived)."""
+        pubs, subs = self.endpoints(topic)
+        return bool(pubs) and UNKNOWN not in pubs + subs
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def wait_for(cond, timeout: float) -> bool:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.05)
+    return bool(cond())
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
+    assert EXE.is_file(), f'{EXE} missing: build the workspace (ur10_env)'
+    out = tmp_path_factory.mktemp('namespaces')
+    goal1 = np.array(yaml.safe_load(SCENARIO.read_text())['planner_node']['ros__parameters']
+                     ['goal_position'])
+    goals = {'arm1': goal1, 'arm2': goal1 + GOAL_SHIFT}
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    probe = Probe()
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    logs = {arm: out / f'{arm}.log' for arm in ARMS}
+    result: dict = {'goals': goals, 'logs': logs}
+    try:
+        for arm in ARMS:
+            with open(logs[arm], 'wb') as f:
+                procs[arm] = subprocess.Popen(
+                    [str(EXE), '--ros-args', '-r', f'__ns:=/{arm}', '--params-file',
+                     str(params_file(arm, goals[arm], out))],
+                    stdout=f, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        # The graph while both arms move (the planners are gone once they finish).
+        result['moving'] = wait_for(lambda: all(
+            'moving to parameter goal' in logs[a].read_text() for a in ARMS), 60.0)
+        wait_for(lambda: all(probe.discovered(f'/{a}/{t}') for a in ARMS
+                             for t in LOOP_TOPICS), 10.0)
+        result['endpoints'] = {t: {ns: probe.endpoints(f'{ns}/{t}') for ns in ('', '/arm1',
+                                                                               '/arm2')}
+                               for t in LOOP_TOPICS}
+        result['finished'] = wait_for(lambda: all(
+            'finished; the other nodes' in logs[a].read_text() for a in ARMS), 90.0)
+        # The loops go on holding the last desired pose: let them settle a little.
+        time.sleep(2.0)
+        result['alive'] = {a: procs[a].poll() is None for a in ARMS}
+        for arm in ARMS:
+            if procs[arm].poll() is None:
+                os.killpg(procs[arm].pid, signal.SIGINT)
+        result['codes'] = {a: procs[a].wait(timeout=20) for a in ARMS}
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=10)
+        probe.close()
+    with probe.lock:
+        result['tcp'] = {a: list(v) for a, v in probe.tcp.items()}
+        result['statuses'] = dict(probe.statuses)
+    result['log_text'] = {a: logs[a].read_text() for a in ARMS}
+    yield result
+
+
+def test_both_graphs_ran_and_exit_0(run: dict) -> None:
+    assert run['finished'], {a: t[-2000:] for a, t in run['log_text'].items()}
+    assert all(run['alive'].values()), run['log_text']
+    assert run['codes'] == {'arm1': 0, 'arm2': 0}, run['log_text']
+    for text in run['log_text'].values():
+        assert 'Traceback' not in text and '[FATAL]' not in text, text[-3000:]
+
+
+def test_no_cross_talk_on_the_loop_topics(run: dict) -> None:
+    assert run['moving'], {a: t[-2000:] for a, t in run['log_text'].items()}
+    for topic, by_ns in run['endpoints'].items():
+        assert by_ns[''] == ([], []), f'/{topic} is in use: {by_ns[""]}'
+        for ns in ('/arm1', '/arm2'):
+            pubs, subs = by_ns[ns]
+            assert pubs, f'{ns}/{topic} has no publisher'
+            assert set(pubs) == {ns}, f'{ns}/{topic} published from {pubs}'
+            assert set(subs) <= {ns}, f'{ns}/{topic} taken by {subs}'
+    print('\n[namespaces] publishers per loop topic: ' + ', '.join(
+        f'{t}: {len(v["/arm1"][0])} + {len(v["/arm2"][0])}' for t, v in run['endpoints'].items()))
+
+
+def test_each_arm_converges_to_its_own_goal(run: dict) -> None:
+    goals = run['goals']
+    for arm, other in (('arm1', 'arm2'), ('arm2', 'arm1')):
+        assert len(run['tcp'][arm]) > 100, f'few tcp_pose from {arm}'
+        last = run['tcp'][arm][-1]
+        own = float(np.linalg.norm(last - goals[arm]))
+        far = float(np.linalg.norm(last - goals[other]))
+        print(f'\n[namespaces] {arm}: last tcp_pose {own * 1e3:.4f} mm from its goal, '
+              f"{far * 1e3:.1f} mm from the other arm's")
+        assert own < 1e-3
+        assert far > 0.05
+
+
+def test_statuses_are_told_apart_by_name_and_hardware_id(run: dict) -> None:
+    statuses = run['statuses']
+    for arm in ARMS:
+        for name in (f'/{arm}/sim_node: simulator', f'/{arm}/controller_node: eq 52 pose control',
+                     f'/{arm}/planner_node: state'):
+            assert statuses.get(name) == {f'ur10_{arm}'}, (name, sorted(statuses.items()))
