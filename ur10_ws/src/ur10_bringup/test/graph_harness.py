@@ -161,6 +161,42 @@ def stop_process_groups(procs: Iterable[Any], grace: float = 10.0) -> None:
             p.code = p.popen.wait(timeout=10)
 
 
+class ContextNode:
+    """An rclpy node in a context of its own on ``domain`` (localhost discovery by the
+    environment), spun by a thread once :meth:`start` is called (after its subscriptions are
+    made): a test's probe that leaves the global context alone."""
+
+    def __init__(self, name: str, domain: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        self._rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+
+    def start(self) -> None:
+        """Start spinning the node in its thread."""
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        """Stop the thread, destroy the node, shut the context down."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
 class JointStateProbe:
     """A subscriber to joint_states in this process (own rclpy context), spun by a thread."""
 

@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 import signal
 import subprocess
-import threading
+import sys
 import time
 
 import numpy as np
@@ -27,8 +27,6 @@ rclpy = pytest.importorskip('rclpy')
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
@@ -40,6 +38,9 @@ from ur10_kinematics.wire import (  # noqa: E402
     decode_twist_stamped,
     JointStateDecoder,
 )
+
+sys.path.insert(0, str(Path(__file__).parent))
+from graph_harness import ContextNode  # noqa: E402
 
 WS = Path(__file__).resolve().parents[3]
 EXE = WS / 'install' / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'loop_container'
@@ -57,9 +58,8 @@ class Probe:
     """Raw subscriptions to the graph's topics in a context of its own, spun by a thread."""
 
     def __init__(self) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN)
-        self.node = rclpy.create_node('composition_probe', context=self.context)
+        self.ros = ContextNode('composition_probe', DOMAIN)
+        self.node = self.ros.node
         qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
         self.raw: dict[str, list[bytes]] = {t: [] for t in TOPICS}
         self.subs = {t: self.node.create_subscription(m, t, self.raw[t].append, qos, raw=True)
@@ -68,22 +68,10 @@ class Probe:
         self.node.create_subscription(
             DiagnosticArray, '/diagnostics',
             lambda a: self.diag_names.update(s.name for s in a.status), 100)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self.stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
+        self.ros.start()
 
     def close(self) -> None:
-        self.stop.set()
-        self.thread.join(timeout=5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self.ros.close()
 
 
 def wait_for(cond, timeout: float) -> bool:

@@ -27,6 +27,7 @@ import os
 from pathlib import Path
 import signal
 import subprocess
+import sys
 import threading
 import time
 
@@ -38,9 +39,10 @@ rclpy = pytest.importorskip('rclpy')
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parent))
+from graph_harness import ContextNode  # noqa: E402
 
 WS = Path(__file__).resolve().parents[3]
 EXE = WS / 'install' / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'loop_container'
@@ -78,9 +80,8 @@ class Probe:
     """tcp_pose of both arms and /diagnostics, in a context of its own, spun by a thread."""
 
     def __init__(self) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN)
-        self.node = rclpy.create_node('namespaces_probe', context=self.context)
+        self.ros = ContextNode('namespaces_probe', DOMAIN)
+        self.node = self.ros.node
         qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
         self.lock = threading.Lock()
         self.tcp: dict[str, list[np.ndarray]] = {a: [] for a in ARMS}
@@ -90,11 +91,7 @@ class Probe:
                 lambda m, arm=arm: self._add(arm, m), qos)
         self.statuses: dict[str, set[str]] = {}  # status name -> hardware_ids
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        self.ros.start()
 
     def _add(self, arm: str, msg: PoseStamped) -> None:
         p = msg.pose.position
@@ -105,10 +102,6 @@ class Probe:
         with self.lock:
             for st in arr.status:
                 self.statuses.setdefault(st.name, set()).add(st.hardware_id)
-
-    def _spin(self) -> None:
-        while not self.stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
 
     def endpoints(self, topic: str) -> tuple[list[str], list[str]]:
         """Namespaces of the publishers and of the subscribers of ``topic`` (this probe's
@@ -125,11 +118,7 @@ class Probe:
         return bool(pubs) and UNKNOWN not in pubs + subs
 
     def close(self) -> None:
-        self.stop.set()
-        self.thread.join(timeout=5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self.ros.close()
 
 
 def wait_for(cond, timeout: float) -> bool:  # type: ignore[no-untyped-def]
