@@ -19,7 +19,7 @@ from typing import Any
 from ur10_analysis.animation import write_animation
 from ur10_analysis.bag_reader import BagData, read_bag
 from ur10_analysis.compare import compare_series, read_csv, TimeSeries, write_csv
-from ur10_analysis.metrics import compute_metrics, Metrics, reported_models
+from ur10_analysis.metrics import compute_metrics, Metrics
 from ur10_analysis.plots import make_all_plots
 from ur10_analysis.report import write_report
 from ur10_analysis.verdict import verdict_lines, verdicts
@@ -87,13 +87,10 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
     out.mkdir(parents=True, exist_ok=True)
     say(f'reading {bag_dir}')
     data = read_bag(bag_dir, namespace)
-    if model is None:
-        models = reported_models(data)
-        model = models.get('sim_node', 'ur')
-        say(f"joint angles in the '{model}' convention ("
-            f"{'as sim_node reported' if 'sim_node' in models else 'no sim_node in the bag'})")
     say('computing metrics')
     metrics = compute_metrics(data, model)
+    model = str(metrics.values['model'])
+    say(f"joint angles read in the '{model}' convention")
     series = bag_time_series(data, metrics)
     csv_path = None
     if series is not None:

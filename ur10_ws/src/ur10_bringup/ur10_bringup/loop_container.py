@@ -25,22 +25,20 @@ Usage::
 
 from __future__ import annotations
 
-from rclpy.node import Node
-
 from ur10_controller.controller_node import ControllerNode
 from ur10_kinematics.ros_node import ConfigurationError, run_nodes
 from ur10_kinematics.sim_node import SimNode
 from ur10_planner.planner_node import PlannerNode
 
 
-def compose() -> list[Node]:
+def compose() -> list[ControllerNode | PlannerNode | SimNode]:
     """Create the three nodes and connect the loop's direct paths; return them.
 
     Raises:
         ConfigurationError: a node's parameters are invalid, or the nodes' ``model`` (joint
             convention) differ (the nodes built so far are destroyed).
     """
-    built: list[Node] = []
+    built: list[ControllerNode | PlannerNode | SimNode] = []
     try:
         controller = ControllerNode(local_inputs=True)
         built.append(controller)

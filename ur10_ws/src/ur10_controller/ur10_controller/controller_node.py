@@ -150,6 +150,11 @@ _LEVEL = {0: OK, 1: WARN, 2: ERROR}
 _NS = 1_000_000_000
 
 
+LIVE_PARAMETERS = ('kp', 'ko', 'sigma_threshold', 'max_damping', 'velocity_scale',
+                   'max_joint_acceleration')
+"""The parameters ``ros2 param set`` may change while the controller runs."""
+
+
 class LatencyHistogram:
     """Answer latencies (s) in 0.1 ms bins up to 1 s: p50 / p99 / max without storing them."""
 
@@ -246,18 +251,15 @@ class ControllerNode(Node):
             'zero velocity until commands has this many subscribers and tcp_pose and '
             'tracking_error this many minus one (0: do not wait)', 0, 100)
         self._outputs_ready = self._wait_for_subscribers == 0
-        # The parameters that may change while running, by name: their values in force.
-        self._live = {'kp': gains['kp'], 'ko': gains['ko'], 'sigma_threshold': sigma,
-                      'max_damping': damping, 'velocity_scale': vscale,
-                      'max_joint_acceleration': gains['max_joint_acceleration']}
         try:
-            config = self._config_from(self._live, model)
+            config = self._config_from(
+                {'kp': gains['kp'], 'ko': gains['ko'], 'sigma_threshold': sigma,
+                 'max_damping': damping, 'velocity_scale': vscale,
+                 'max_joint_acceleration': gains['max_joint_acceleration']}, model)
             self._controller = PoseController(config, desired_timeout)
         except (ControllerError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
         self._joint_names = tuple(config.model.joint_names)
-        self.model_name = config.model.name
-        """The joint convention (DH preset) it reads joint_states in."""
         self._decoder = JointStateDecoder(self._joint_names)
         self._err_encoder = TwistStampedEncoder(self._frame_id)
         self._js_timeout = js_timeout
@@ -321,6 +323,11 @@ class ControllerNode(Node):
             f'Ko = {np.diag(config.Ko).tolist()} (diagonals), desired_timeout {desired_timeout} s')
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+    @property
+    def model_name(self) -> str:
+        """The joint convention (DH preset) it reads joint_states in."""
+        return self._controller.config.model.name
+
     @staticmethod
     def _config_from(values: dict[str, Any], model: str | DHModel) -> ControllerConfig:
         """The law's configuration from the live parameters' values (validated).
@@ -339,12 +346,11 @@ class ControllerNode(Node):
         An invalid value is refused with the reason (``ros2 param set`` prints it) and the
         values in force stay. Every other parameter is read-only (rclpy refuses it first).
         """
-        values = dict(self._live)
-        for param in params:
-            if param.name in values:
-                values[param.name] = param.value
-        changed = {k: v for k, v in values.items() if k not in self._live
-                   or not np.array_equal(np.asarray(v), np.asarray(self._live[k]))}
+        in_force = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
+        values = dict(in_force)
+        values.update((p.name, p.value) for p in params if p.name in in_force)
+        changed = {k: v for k, v in values.items()
+                   if not np.array_equal(np.asarray(v), np.asarray(in_force[k]))}
         if not changed:
             return SetParametersResult(successful=True)
         with self._lock:
@@ -354,7 +360,6 @@ class ControllerNode(Node):
             except (ControllerError, KinematicsError, TypeError, ValueError) as err:
                 self.get_logger().warning(f'parameter change refused: {err}')
                 return SetParametersResult(successful=False, reason=str(err))
-            self._live = values
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{k} = {np.asarray(v).tolist()}' for k, v in changed.items()))
         return SetParametersResult(successful=True)

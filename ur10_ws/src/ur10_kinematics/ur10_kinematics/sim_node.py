@@ -169,8 +169,6 @@ class SimNode(Node):
         except KinematicsError as err:
             raise ConfigurationError(str(err)) from err
         self._model = model
-        self.model_name = model.name
-        """The joint convention (DH preset) of the published angles."""
         self._period_ns = int(round(1e9 / rate))
         self._encoder = JointStateEncoder(model.joint_names, self._frame_id)
         self.joint_state_sinks: list[Callable[[bytes], None]] = []
@@ -322,6 +320,11 @@ class SimNode(Node):
         self._published += 1
         for sink in self.joint_state_sinks:
             sink(data)
+
+    @property
+    def model_name(self) -> str:
+        """The joint convention (DH preset) of the published angles."""
+        return self._model.name
 
     # --- inputs -------------------------------------------------------------------------------
 
