@@ -51,9 +51,9 @@ made a SIGKILLed and restarted controller wait ~9 s instead of ~3.7 s for its jo
 the writers kept the dead reader's backlog.)"""
 LOCKSTEP_PUBLISHER_HISTORY_DEPTH = 10000
 """History of the same publishers in lockstep: the loop runs as fast as it can there, so a
-recorder in another process falls further behind on a loaded machine (1000 lost a message with
-three lockstep graphs on one free core); time stands still while a node is down, so no dead
-reader's backlog grows with it."""
+recorder in another process on a loaded machine can fall more than PUBLISHER_HISTORY_DEPTH
+messages behind; time stands still while a node is down, so no dead reader's backlog grows
+with it."""
 STALE = DiagnosticStatus.STALE
 
 
