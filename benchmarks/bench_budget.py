@@ -148,7 +148,7 @@ def controller_latency(bag: Path) -> dict[str, float]:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import get_typestore, Stores
 
-    from ur10_analysis.topics import status_node_name
+    from ur10_ros.topics import status_node_name
 
     last: dict[str, float] = {}
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:

@@ -181,8 +181,8 @@ def analyse(out: Path, rate_hz: float) -> dict[str, Any]:
     """
     from ur10_analysis.bag_reader import read_bag
     from ur10_analysis.metrics import compute_metrics
-    from ur10_analysis.topics import status_node_name
     from ur10_kinematics import get_model
+    from ur10_ros.topics import status_node_name
 
     data = read_bag(out / 'bag')
     m = compute_metrics(data)

@@ -36,7 +36,7 @@ COPY docker/entrypoint.sh /usr/local/bin/ur10-entrypoint
 RUN source /opt/ros/jazzy/setup.bash \
     && source scripts/env.sh \
     && ur10_env \
-    && test -x ur10_ws/install/ur10_kinematics/lib/ur10_kinematics/sim_node
+    && test -x ur10_ws/install/ur10_sim/lib/ur10_sim/sim_node
 
 ENV UR10_OUTPUT_ROOT=/out
 VOLUME ["/out"]

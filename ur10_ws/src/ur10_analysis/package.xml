@@ -15,6 +15,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>ur10_kinematics</exec_depend>
+  <exec_depend>ur10_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- Not rosdep-resolvable, install with pip (requirements.txt): rosbags (bag writing and

@@ -10,6 +10,8 @@
   <!-- loop_container composes the loop's nodes in one rclpy process. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ur10_kinematics</exec_depend>
+  <exec_depend>ur10_ros</exec_depend>
+  <exec_depend>ur10_sim</exec_depend>
   <exec_depend>ur10_planner</exec_depend>
   <exec_depend>ur10_controller</exec_depend>
   <exec_depend>ur10_analysis</exec_depend>

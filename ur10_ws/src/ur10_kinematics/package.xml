@@ -3,18 +3,10 @@
 <package format="3">
   <name>ur10_kinematics</name>
   <version>0.1.0</version>
-  <description>UR10 kinematic model (modified and standard DH presets), forward and inverse kinematics, geometric Jacobian, damped inverse differential kinematics, rotation utilities, and a kinematic simulator node standing in for ur_robot_driver.</description>
+  <description>UR10 kinematic model (modified and standard DH presets), forward and inverse kinematics, geometric Jacobian, damped inverse differential kinematics and rotation utilities, in numpy only (no ROS dependency).</description>
   <maintainer email="maintainers@ur10-ws.dev">UR10 workspace maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

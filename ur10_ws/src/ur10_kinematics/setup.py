@@ -13,21 +13,19 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/urdf', glob('urdf/*.urdf')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='UR10 workspace maintainers',
     maintainer_email='maintainers@ur10-ws.dev',
-    description='UR10 kinematics core (numpy) and the kinematic simulator node.',
+    description='UR10 kinematics core (numpy only): model, FK, IK, Jacobian, rotations, URDF.',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'fk = ur10_kinematics.cli:fk_main',
             'ik = ur10_kinematics.cli:ik_main',
-            'sim_node = ur10_kinematics.sim_node:main',
             'generate_urdf = ur10_kinematics.urdf:main',
         ],
     },

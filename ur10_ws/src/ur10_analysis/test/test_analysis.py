@@ -232,7 +232,7 @@ def test_core_does_not_import_rclpy():
             'import ur10_analysis, ur10_analysis.bag_reader, ur10_analysis.metrics, '
             'ur10_analysis.compare, ur10_analysis.plots, ur10_analysis.animation, '
             'ur10_analysis.report, ur10_analysis.analyze, ur10_analysis.salvage, '
-            'ur10_analysis.bag_writer, ur10_analysis.topics, ur10_analysis.cli, '
+            'ur10_analysis.bag_writer, ur10_ros.topics, ur10_analysis.cli, '
             'ur10_analysis.verdict\n'
             "assert 'rclpy' not in sys.modules, 'rclpy imported'\n")
     res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)

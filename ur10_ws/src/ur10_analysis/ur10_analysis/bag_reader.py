@@ -20,7 +20,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.errors import BagReadError
-from ur10_analysis.topics import (
+from ur10_kinematics import JOINT_NAMES
+from ur10_ros.topics import (
     COMMANDS,
     DEFAULT_TOPIC_TYPES,
     DESIRED_POSE,
@@ -33,7 +34,6 @@ from ur10_analysis.topics import (
     TCP_POSE,
     TRACKING_ERROR,
 )
-from ur10_kinematics import JOINT_NAMES
 
 Array = NDArray[np.float64]
 

@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 
 from ur10_analysis.bag_reader import BagData, PoseSeries
 from ur10_analysis.so3 import interpolate_poses, relative_angle, siciliano_error
-from ur10_analysis.topics import status_node_name
 from ur10_kinematics import forward_kinematics_and_jacobian, get_model
+from ur10_ros.topics import status_node_name
 
 Array = NDArray[np.float64]
 

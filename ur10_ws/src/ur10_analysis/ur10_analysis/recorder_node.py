@@ -25,8 +25,8 @@ from rclpy.subscription import Subscription
 
 from ur10_analysis.bag_writer import BagRecorder, make_qos
 from ur10_analysis.errors import BagWriteError
-from ur10_analysis.topics import DEFAULT_TOPIC_TYPES, parse_topic_spec, TRANSIENT_LOCAL_TOPICS
-from ur10_kinematics.ros_node import ConfigurationError, declare, require, run_node
+from ur10_ros.node import ConfigurationError, declare, require, run_node
+from ur10_ros.topics import DEFAULT_TOPIC_TYPES, parse_topic_spec, TRANSIENT_LOCAL_TOPICS
 
 
 @dataclass(frozen=True)

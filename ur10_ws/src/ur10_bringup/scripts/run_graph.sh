@@ -227,7 +227,7 @@ if [ "$composed" = 1 ]; then
   planner=loop_container
   wait_recorded joint_states
 else
-  start_node ur10_kinematics sim_node
+  start_node ur10_sim sim_node
   wait_recorded joint_states
   start_node ur10_controller controller_node
   wait_recorded commands

@@ -24,9 +24,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation, Slerp
 
-from ur10_analysis.topics import status_node_name
 from ur10_controller.scenario import load_scenario
 from ur10_kinematics import forward_kinematics, JOINT_NAMES
+from ur10_ros.topics import status_node_name
 
 WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'
@@ -34,7 +34,7 @@ SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.ya
 SCENARIO_MODEL = str(load_scenario(SCENARIO).model.name)
 """Joint convention of the scenario's joint states (its nodes' ``model``)."""
 EXES = {exe: INSTALL / pkg / 'lib' / pkg / exe for pkg, exe in [
-    ('ur10_kinematics', 'sim_node'), ('ur10_controller', 'controller_node'),
+    ('ur10_sim', 'sim_node'), ('ur10_controller', 'controller_node'),
     ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node'),
     ('ur10_analysis', 'salvage_bag')]}
 

@@ -54,7 +54,7 @@ INSTALL = WS / 'install'
 RUN_GRAPH = INSTALL / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'run_graph.sh'
 ANALYZE_BAG = INSTALL / 'ur10_analysis' / 'lib' / 'ur10_analysis' / 'analyze_bag'
 NODE_EXES = {pkg_exe[1]: INSTALL / pkg_exe[0] / 'lib' / pkg_exe[0] / pkg_exe[1] for pkg_exe in [
-    ('ur10_kinematics', 'sim_node'), ('ur10_controller', 'controller_node'),
+    ('ur10_sim', 'sim_node'), ('ur10_controller', 'controller_node'),
     ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node'),
     ('ur10_bringup', 'loop_container')]}
 DOMAIN_BASE = 51 + (os.getpid() % 16) * 3  # 51..98, three per module: apart from other tests

@@ -45,7 +45,6 @@ import pytest
 from rosbags.highlevel import AnyReader
 import yaml
 
-from ur10_analysis.topics import status_node_name
 from ur10_controller.control_law import (
     ControllerConfig,
     pose_control_law,
@@ -55,6 +54,7 @@ from ur10_controller.control_law import (
     DEFAULT_MAX_JOINT_ACCELERATION as ACCELERATION,  # rad/s^2, report_4_3.yaml sets none
 )
 from ur10_kinematics import forward_kinematics, geometric_jacobian, get_model, JOINT_NAMES
+from ur10_ros.topics import status_node_name
 
 sys.path.insert(0, str(Path(__file__).parent))
 from graph_harness import (  # noqa: E402

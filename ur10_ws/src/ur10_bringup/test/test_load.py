@@ -50,8 +50,8 @@ from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.bag_reader import read_bag
 from ur10_analysis.metrics import compute_metrics
-from ur10_analysis.topics import status_node_name
 from ur10_kinematics import get_model, JOINT_NAMES
+from ur10_ros.topics import status_node_name
 
 WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'

@@ -37,11 +37,11 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from ur10_analysis.topics import status_node_name
 from ur10_controller.control_law import DEFAULT_MAX_JOINT_ACCELERATION, RAMP_MAX_DT
 from ur10_controller.offline import motion_start, simulate
 from ur10_controller.scenario import load_scenario
 from ur10_kinematics import forward_kinematics, get_model
+from ur10_ros.topics import status_node_name
 
 sys.path.insert(0, str(Path(__file__).parent))
 from graph_harness import (  # noqa: E402

@@ -43,16 +43,18 @@ README = WS.parent / 'README.md'
 INSTALL = WS / 'install'
 # Domains of the other test modules: 1-50, 51-98, 101-230; 99-100 are free.
 DOMAIN = str(99 + os.getpid() % 2)
-PACKAGES = ('ur10_kinematics', 'ur10_planner', 'ur10_controller', 'ur10_analysis',
-            'ur10_bringup')
+PACKAGES = ('ur10_kinematics', 'ur10_ros', 'ur10_sim', 'ur10_planner', 'ur10_controller',
+            'ur10_analysis', 'ur10_bringup')
 NODES = {  # executable -> package; the node's default name is the executable's name
-    'sim_node': 'ur10_kinematics',
+    'sim_node': 'ur10_sim',
     'planner_node': 'ur10_planner',
     'controller_node': 'ur10_controller',
     'recorder_node': 'ur10_analysis',
 }
 EXECUTABLES = {
-    'ur10_kinematics': {'sim_node', 'fk', 'ik', 'generate_urdf'},
+    'ur10_kinematics': {'fk', 'ik', 'generate_urdf'},
+    'ur10_ros': set(),
+    'ur10_sim': {'sim_node'},
     'ur10_planner': {'planner_node', 'plan_report_test'},
     'ur10_controller': {'controller_node', 'offline_experiment'},
     'ur10_analysis': {'recorder_node', 'salvage_bag', 'analyze_bag'},

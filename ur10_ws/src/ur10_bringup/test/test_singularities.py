@@ -63,7 +63,6 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation
 
-from ur10_analysis.topics import status_node_name
 from ur10_controller.control_law import (
     ControllerConfig,
     DEFAULT_MAX_JOINT_ACCELERATION,
@@ -79,6 +78,7 @@ from ur10_kinematics import (
     JOINT_NAMES,
     rotation_from_quaternion,
 )
+from ur10_ros.topics import status_node_name
 
 sys.path.insert(0, str(Path(__file__).parent))
 from graph_harness import siciliano_eo  # noqa: E402

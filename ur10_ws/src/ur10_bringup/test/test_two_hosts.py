@@ -99,7 +99,7 @@ WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'
 SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.yaml'
 EXES = {exe: INSTALL / pkg / 'lib' / pkg / exe for pkg, exe in [
-    ('ur10_kinematics', 'sim_node'), ('ur10_controller', 'controller_node'),
+    ('ur10_sim', 'sim_node'), ('ur10_controller', 'controller_node'),
     ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node')]}
 DOMAIN = 229
 """This module's DDS domain (its port range is 7400 + 250 * 229 = 64650 ... 64899)."""

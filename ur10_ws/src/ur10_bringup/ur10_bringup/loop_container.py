@@ -26,9 +26,9 @@ Usage::
 from __future__ import annotations
 
 from ur10_controller.controller_node import ControllerNode
-from ur10_kinematics.ros_node import ConfigurationError, run_nodes
-from ur10_kinematics.sim_node import SimNode
 from ur10_planner.planner_node import PlannerNode
+from ur10_ros.node import ConfigurationError, run_nodes
+from ur10_sim.sim_node import SimNode
 
 
 def compose() -> list[ControllerNode | PlannerNode | SimNode]:

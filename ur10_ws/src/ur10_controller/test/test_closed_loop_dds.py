@@ -30,7 +30,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from ur10_kinematics import convert_joint_positions, JOINT_NAMES  # noqa: E402
-from ur10_kinematics.wire import (  # noqa: E402
+from ur10_ros.wire import (  # noqa: E402
     decode_float64_array,
     decode_twist_stamped,
     JointStateDecoder,

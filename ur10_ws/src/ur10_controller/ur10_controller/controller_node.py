@@ -12,7 +12,7 @@ status on ``/diagnostics`` (twice a second, and at once when the status becomes 
 
 The loop's budget: the joint-state subscription keeps only the newest message (a controller
 that fell behind answers the newest state, never a backlog), and the loop's messages are
-taken and published as CDR bytes (:mod:`ur10_kinematics.wire`). The desired stream may be
+taken and published as CDR bytes (:mod:`ur10_ros.wire`). The desired stream may be
 slower than the joint states (planner_node: 100 Hz): each joint state takes the newest
 desired sample stamped at or before it and carries it to its stamp (second-order hold, see
 :class:`ur10_controller.control_law.PoseController`).
@@ -116,7 +116,11 @@ from ur10_controller.control_law import (
 )
 from ur10_controller.errors import ControllerError
 from ur10_kinematics import DHModel, KinematicsError
-from ur10_kinematics.ros_node import (
+from ur10_kinematics.rotations import (
+    quaternion_from_rotation_unchecked,
+    rotation_from_quaternion,
+)
+from ur10_ros.node import (
     ConfigurationError,
     declare,
     diagnostic_array,
@@ -126,11 +130,7 @@ from ur10_kinematics.ros_node import (
     run_node,
     WARN,
 )
-from ur10_kinematics.rotations import (
-    quaternion_from_rotation_unchecked,
-    rotation_from_quaternion,
-)
-from ur10_kinematics.wire import (
+from ur10_ros.wire import (
     decode_pose_stamped,
     decode_twist_stamped,
     encode_float64_array,

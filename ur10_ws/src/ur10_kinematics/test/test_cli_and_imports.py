@@ -18,8 +18,9 @@ WS = Path(__file__).resolve().parents[3]
 EXE_DIR = WS / 'install' / 'ur10_kinematics' / 'lib' / 'ur10_kinematics'
 X0 = (1.06034935, 0.53317201, 0.56651503,
       0.30910149216651917, -0.4955812096595764, 0.5295810699462891)
-CORE_MODULES = ('errors', 'validation', 'model', 'rotations', 'forward', 'inverse',
-                'differential', 'simulator', 'wire', 'cli')
+# Every module of the package: ur10_kinematics depends on numpy only (package.xml).
+CORE_MODULES = tuple(sorted(p.stem for p in (Path(__file__).resolve().parents[1]
+                                             / 'ur10_kinematics').glob('[a-z]*.py')))
 
 
 def run(exe: str, *args: str) -> subprocess.CompletedProcess[str]:
@@ -112,7 +113,9 @@ def test_cores_do_not_import_rclpy() -> None:
         'import sys',
         'import ur10_kinematics',
         *[f'import ur10_kinematics.{name}' for name in CORE_MODULES],
-        "assert 'rclpy' not in sys.modules, [m for m in sys.modules if 'rclpy' in m]",
+        "ros = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py')",
+        "       or m.split('.')[0].endswith('_msgs')]",
+        'assert not ros, ros',
         "print('ok', ur10_kinematics.__file__)",
     ])
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

@@ -102,7 +102,16 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
 from ur10_kinematics import forward_kinematics, JOINT_NAMES, KinematicsError
-from ur10_kinematics.ros_node import (
+from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
+from ur10_planner.config import (
+    build_config,
+    check_reachable,
+    PlannerConfig,
+    time_segment,
+)
+from ur10_planner.errors import InvalidPoseError, PlannerError
+from ur10_planner.plan import CartesianPlan
+from ur10_ros.node import (
     ConfigurationError,
     declare,
     diagnostic_array,
@@ -113,21 +122,12 @@ from ur10_kinematics.ros_node import (
     pose_to_msg,
     run_node,
 )
-from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
-from ur10_kinematics.wire import (
+from ur10_ros.wire import (
     encode_pose_stamped,
     encode_twist_stamped,
     JointStateDecoder,
     peek_stamp,
 )
-from ur10_planner.config import (
-    build_config,
-    check_reachable,
-    PlannerConfig,
-    time_segment,
-)
-from ur10_planner.errors import InvalidPoseError, PlannerError
-from ur10_planner.plan import CartesianPlan
 
 NODE_NAME = 'planner_node'
 _BASE_FRAMES = ('base', 'base_link')

@@ -1,4 +1,4 @@
-# sim_node parameters (ros2 run ur10_kinematics sim_node --ros-args --params-file <this file>).
+# sim_node parameters (ros2 run ur10_sim sim_node --ros-args --params-file <this file>).
 # Values are the defaults; see README.md ("sim_node") for units and ranges. Parameters are
 # typed: floats must be written with a decimal point (1.0, not 1), also inside arrays.
 sim_node:

@@ -38,7 +38,7 @@ from ur10_kinematics import (
 )
 
 WS = Path(__file__).resolve().parents[3]
-EXE = WS / 'install' / 'ur10_kinematics' / 'lib' / 'ur10_kinematics' / 'sim_node'
+EXE = WS / 'install' / 'ur10_sim' / 'lib' / 'ur10_sim' / 'sim_node'
 DOMAIN = str(1 + os.getpid() % 50)  # 1..50: apart from the other test modules' domains
 # sim_node's default: the report pose [0, 0.5, 1.2, -0.3, pi/2, 0] in UR's convention (model ur)
 DEFAULT_Q0 = [-math.pi / 2, 0.5 - math.pi / 2, 1.2, -0.3 - math.pi / 2, math.pi / 2, 0.0]
@@ -470,7 +470,7 @@ def test_lockstep_steps_with_the_answers_command(harness: Harness,
                                                ) -> None:
     """Lockstep: one 2 ms step per answer, with the answer's own command, whatever the
     commands topic says meanwhile (the two topics may arrive in either order)."""
-    from ur10_kinematics.wire import encode_joint_state
+    from ur10_ros.wire import encode_joint_state
     answer_pub = harness.probe.create_publisher(JointState, 'lockstep_answer',
                                                 QoSProfile(depth=10,
                                                            reliability=ReliabilityPolicy.RELIABLE))

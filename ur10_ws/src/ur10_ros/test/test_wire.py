@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ur10_kinematics import InvalidInputError, JOINT_NAMES
-from ur10_kinematics.wire import (
+from ur10_ros.wire import (
     decode_float64_array,
     decode_header,
     decode_joint_state,

@@ -1,8 +1,7 @@
 """Shared plumbing of the ROS 2 node modules: parameters, message conversions, diagnostics.
 
 The node modules of every package (sim_node, planner_node, controller_node, recorder_node) use
-these helpers so that they stay thin shells around the numpy cores. Nothing here is used by a
-core module; this is the only module of ur10_kinematics besides sim_node that imports rclpy.
+these helpers so that they stay thin shells around the numpy cores. No core module uses it.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ clock, so the rate does not depend on the executor (an rclpy timer skips a perio
 callback starts late). When the process was stalled for whole periods, it publishes the
 state of now once and skips the periods it missed (counted as ``missed_ticks`` on
 /diagnostics): never a burst of stale states. Messages are
-published and taken as CDR bytes (:mod:`ur10_kinematics.wire`); the command subscription
+published and taken as CDR bytes (:mod:`ur10_ros.wire`); the command subscription
 keeps only the newest command, as a velocity interface does.
 
 Parameters (all read once at start):
@@ -70,7 +70,9 @@ from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.model import convert_joint_positions, get_model
-from ur10_kinematics.ros_node import (
+from ur10_kinematics.rotations import rotation_from_euler, rotation_from_quaternion
+from ur10_kinematics.simulator import KinematicSimulator, StepReport
+from ur10_ros.node import (
     ConfigurationError,
     declare,
     diagnostic_array,
@@ -81,9 +83,7 @@ from ur10_kinematics.ros_node import (
     run_node,
     WARN,
 )
-from ur10_kinematics.rotations import rotation_from_euler, rotation_from_quaternion
-from ur10_kinematics.simulator import KinematicSimulator, StepReport
-from ur10_kinematics.wire import decode_float64_array, decode_joint_state, JointStateEncoder
+from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
 
 DEFAULT_INITIAL_POSITIONS = [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]
 """rad, report convention: an elbow-bent pose well away from singularities. The default of
