@@ -1,9 +1,9 @@
 """Settings of the planner node as a frozen dataclass, validated without ROS.
 
-The node (:mod:`ur10_planner.planner_node`) declares one ROS parameter per field of
-:class:`PlannerConfig`, collects their values in a dict and calls :func:`build_config`; a unit
-test builds the same config from ``config/planner_node.yaml``. Also here: turning a goal given
-as position + quaternion or position + Euler angles into a pose, timing a segment by the
+:data:`PLANNER_PARAMETERS` describes every parameter once; the node
+(:mod:`ur10_planner.planner_node`) declares them from it and calls :func:`build_config` on
+their values, as the scenario loader and the unit tests do on plain mappings. Also here:
+turning a goal given as position + quaternion or position + Euler angles into a pose, timing a segment by the
 configured duration or limits, and checking that a path is reachable (inverse kinematics).
 """
 
@@ -29,6 +29,7 @@ from ur10_kinematics import (
 from ur10_planner.errors import InvalidConfigError, PlannerError, UnreachableGoalError
 from ur10_planner.plan import CartesianPlan
 from ur10_planner.segment import as_pose, CartesianSegment
+from ur10_ros.params import Param, ParameterError, ParameterSchema
 
 EULER_CONVENTIONS = ('xyz_intrinsic', 'rpy')
 """``xyz_intrinsic``: R = Rx(a) Ry(b) Rz(g) (CoppeliaSim, the report's X0 / Xf);
@@ -37,27 +38,79 @@ EULER_CONVENTIONS = ('xyz_intrinsic', 'rpy')
 MODELS = ('report', 'ur')
 
 
+PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
+    Param('model', 'ur', '', "joint convention (DH preset) of joint_states: 'ur' (UR's, as "
+          "ur_robot_driver) or 'report'", choices=MODELS),
+    Param('frame_id', 'base', '', 'frame of the published poses and of goal_position (the DH '
+          "base frame, UR's 'base'; goal_pose may also use 'base_link')"),
+    Param('hardware_id', 'ur10', '', 'hardware_id of the /diagnostics status (the arm planned '
+          'for)'),
+    Param('rate_hz', 100.0, 'Hz', 'publishing rate of desired_pose / desired_twist; keep it '
+          "well above 1 / the controller's desired_timeout", low=1.0, high=2000.0),
+    Param('goal_position', (), 'm', 'goal [x, y, z] in frame_id; unset: wait for goal_pose '
+          'messages', kind='float[]', lengths=(0, 3)),
+    Param('goal_orientation_xyzw', (), '', 'goal orientation as a unit quaternion [x, y, z, w] '
+          '(or give goal_euler)', kind='float[]', lengths=(0, 4)),
+    Param('goal_euler', (), 'rad', 'goal orientation as three Euler angles in '
+          'goal_euler_convention (or give goal_orientation_xyzw)', kind='float[]',
+          lengths=(0, 3)),
+    Param('goal_euler_convention', 'xyz_intrinsic', '', "'xyz_intrinsic': R = Rx Ry Rz "
+          "(CoppeliaSim, the report's X0 / Xf); 'rpy': R = Rz(yaw) Ry(pitch) Rx(roll)",
+          choices=EULER_CONVENTIONS),
+    Param('duration', 0.0, 's', 'duration of each move; 0: the shortest within the limits',
+          low=0.0, high=3600.0),
+    Param('max_linear_speed', 0.25, 'm/s', 'peak tool speed of a limit-timed move (0: none)',
+          low=0.0, high=10.0),
+    Param('max_angular_speed', 0.5, 'rad/s', 'peak tool angular speed (0: none)', low=0.0,
+          high=20.0),
+    Param('max_linear_acceleration', 0.5, 'm/s^2', 'peak tool acceleration (0: none)',
+          low=0.0, high=100.0),
+    Param('max_angular_acceleration', 1.0, 'rad/s^2', 'peak tool angular acceleration '
+          '(0: none)', low=0.0, high=200.0),
+    Param('min_duration', 0.5, 's', 'shortest limit-timed move', low=0.0, high=3600.0),
+    Param('start_delay', 0.0, 's', 'wait after the first joint_states before the parameter '
+          'goal starts', low=0.0, high=3600.0),
+    Param('exit_when_done', False, '', 'exit when the motion is done (after hold_time)'),
+    Param('hold_time', 1.0, 's', 'final pose held this long before exit_when_done exits',
+          low=0.0, high=3600.0),
+    Param('path_samples', 100, '', 'poses per segment in planned_path', low=2, high=100000),
+    Param('reachability_samples', 50, '', 'IK checks along each new segment (0: the goal '
+          'only)', low=0, high=100000),
+    Param('wait_for_subscribers', 0, '', 'the parameter goal starts only when desired_pose and '
+          'desired_twist have this many subscribers (0: do not wait)', low=0, high=100),
+    Param('lockstep', False, '', 'deterministic mode (with use_sim_time and sim_node '
+          'lockstep): samples on a grid of 1 / rate_hz from the first joint state, published '
+          'up to two periods ahead of each joint state, instead of the rate_hz timer'),
+])
+"""Every planner_node parameter: the node declares these, :func:`build_config` parses them."""
+_DEFAULTS = PLANNER_PARAMETERS.defaults()
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Validated planner node settings (SI units, rad). See the planner_node docstring."""
+    """Validated planner node settings (SI units, rad).
 
-    model: str = 'ur'
-    frame_id: str = 'base'
-    hardware_id: str = 'ur10'
-    rate_hz: float = 100.0
+    Defaults and meanings: :data:`PLANNER_PARAMETERS`.
+    """
+
+    model: str = _DEFAULTS['model']
+    frame_id: str = _DEFAULTS['frame_id']
+    hardware_id: str = _DEFAULTS['hardware_id']
+    rate_hz: float = _DEFAULTS['rate_hz']
     goal_T_base_tool: NDArray[np.float64] | None = field(default=None, compare=False)
-    duration: float = 0.0
-    max_linear_speed: float = 0.25
-    max_angular_speed: float = 0.5
-    max_linear_acceleration: float = 0.5
-    max_angular_acceleration: float = 1.0
-    min_duration: float = 0.5
-    start_delay: float = 0.0
-    exit_when_done: bool = False
-    hold_time: float = 1.0
-    path_samples: int = 100
-    reachability_samples: int = 50
-    wait_for_subscribers: int = 0
+    duration: float = _DEFAULTS['duration']
+    max_linear_speed: float = _DEFAULTS['max_linear_speed']
+    max_angular_speed: float = _DEFAULTS['max_angular_speed']
+    max_linear_acceleration: float = _DEFAULTS['max_linear_acceleration']
+    max_angular_acceleration: float = _DEFAULTS['max_angular_acceleration']
+    min_duration: float = _DEFAULTS['min_duration']
+    start_delay: float = _DEFAULTS['start_delay']
+    exit_when_done: bool = _DEFAULTS['exit_when_done']
+    hold_time: float = _DEFAULTS['hold_time']
+    path_samples: int = _DEFAULTS['path_samples']
+    reachability_samples: int = _DEFAULTS['reachability_samples']
+    wait_for_subscribers: int = _DEFAULTS['wait_for_subscribers']
+    lockstep: bool = _DEFAULTS['lockstep']
 
     def limits(self) -> dict[str, float | None]:
         """Return the limits as keyword arguments of CartesianSegment.with_limits (0 -> None)."""
@@ -119,96 +172,34 @@ def goal_pose_from_values(position: Sequence[float], orientation_xyzw: Sequence[
     return T
 
 
-def _number(params: Mapping[str, Any], name: str, default: float, low: float,
-            high: float) -> float:
-    value = params.get(name, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InvalidConfigError(f'{name} must be a number, got {value!r}')
-    v = float(value)
-    if not (math.isfinite(v) and low <= v <= high):
-        raise InvalidConfigError(f'{name} = {value!r} is outside [{low:g}, {high:g}]')
-    return v
-
-
-def _floats(params: Mapping[str, Any], name: str) -> list[float]:
-    value = params.get(name)
-    if value is None:
-        return []
-    try:
-        return [float(v) for v in value]
-    except (TypeError, ValueError) as err:
-        raise InvalidConfigError(f'{name} must be a list of numbers, got {value!r}') from err
-
-
 def build_config(params: Mapping[str, Any]) -> PlannerConfig:
     """Return the validated :class:`PlannerConfig` of a parameter-name -> value mapping.
 
-    Missing names take the defaults; list-valued goal parameters may be missing, None or empty
-    (no goal: the node waits for goal_pose messages).
+    Values are checked by :data:`PLANNER_PARAMETERS` (missing names take their defaults; an
+    unset goal means the node waits for goal_pose messages), then for consistency.
 
     Raises:
         InvalidConfigError: an unknown name, a value of the wrong type or out of range, an
             inconsistent goal, or a goal no joint configuration of the model reaches.
     """
-    d = PlannerConfig()
-    known = set(PlannerConfig.__dataclass_fields__) - {'goal_T_base_tool'} | {
-        'goal_position', 'goal_orientation_xyzw', 'goal_euler', 'goal_euler_convention'}
-    unknown = set(params) - known - {'use_sim_time'}
-    if unknown:
-        raise InvalidConfigError(f'unknown planner parameter(s) {sorted(unknown)}')
-    model = str(params.get('model', d.model))
-    if model not in MODELS:
-        raise InvalidConfigError(f'model must be one of {MODELS}, got {model!r}')
-    frame_id = str(params.get('frame_id', d.frame_id))
-    if not frame_id:
+    try:
+        v = PLANNER_PARAMETERS.parse({k: val for k, val in params.items() if val is not None})
+    except ParameterError as err:
+        raise InvalidConfigError(str(err)) from err
+    if not v['frame_id']:
         raise InvalidConfigError('frame_id must not be empty')
-    hardware_id = str(params.get('hardware_id', d.hardware_id))
-    position = _floats(params, 'goal_position')
-    quat = _floats(params, 'goal_orientation_xyzw')
-    euler = _floats(params, 'goal_euler')
-    convention = str(params.get('goal_euler_convention', 'xyz_intrinsic'))
-    if convention not in EULER_CONVENTIONS:
-        raise InvalidConfigError(
-            f'goal_euler_convention must be one of {EULER_CONVENTIONS}, got {convention!r}')
+    position, quat, euler = v['goal_position'], v['goal_orientation_xyzw'], v['goal_euler']
     goal: NDArray[np.float64] | None = None
     if position:
-        goal = goal_pose_from_values(position, quat, euler, convention)
+        goal = goal_pose_from_values(position, quat, euler, v['goal_euler_convention'])
         try:
-            closest_inverse_kinematics(goal, np.zeros(6), get_model(model))
+            closest_inverse_kinematics(goal, np.zeros(6), get_model(v['model']))
         except UnreachablePoseError as err:
             raise InvalidConfigError(f'goal is unreachable: {err}') from err
     elif quat or euler:
         raise InvalidConfigError('goal orientation is set but goal_position is not')
-    path_samples = params.get('path_samples', d.path_samples)
-    reach = params.get('reachability_samples', d.reachability_samples)
-    wait_subs = params.get('wait_for_subscribers', d.wait_for_subscribers)
-    for name, value, low in (('path_samples', path_samples, 2),
-                             ('reachability_samples', reach, 0),
-                             ('wait_for_subscribers', wait_subs, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 100000:
-            raise InvalidConfigError(f'{name} must be an integer in [{low}, 100000], got '
-                                     f'{value!r}')
-    exit_when_done = params.get('exit_when_done', d.exit_when_done)
-    if not isinstance(exit_when_done, bool):
-        raise InvalidConfigError(f'exit_when_done must be true or false, got {exit_when_done!r}')
-    cfg = PlannerConfig(
-        model=model, frame_id=frame_id, hardware_id=hardware_id,
-        rate_hz=_number(params, 'rate_hz', d.rate_hz, 1.0, 2000.0),
-        goal_T_base_tool=goal,
-        duration=_number(params, 'duration', d.duration, 0.0, 3600.0),
-        max_linear_speed=_number(params, 'max_linear_speed', d.max_linear_speed, 0.0, 10.0),
-        max_angular_speed=_number(params, 'max_angular_speed', d.max_angular_speed, 0.0,
-                                  20.0),
-        max_linear_acceleration=_number(params, 'max_linear_acceleration',
-                                        d.max_linear_acceleration, 0.0, 100.0),
-        max_angular_acceleration=_number(params, 'max_angular_acceleration',
-                                         d.max_angular_acceleration, 0.0, 200.0),
-        min_duration=_number(params, 'min_duration', d.min_duration, 0.0, 3600.0),
-        start_delay=_number(params, 'start_delay', d.start_delay, 0.0, 3600.0),
-        exit_when_done=exit_when_done,
-        hold_time=_number(params, 'hold_time', d.hold_time, 0.0, 3600.0),
-        path_samples=path_samples, reachability_samples=reach,
-        wait_for_subscribers=wait_subs)
+    fields = set(PlannerConfig.__dataclass_fields__)
+    cfg = PlannerConfig(goal_T_base_tool=goal, **{k: val for k, val in v.items() if k in fields})
     linear_limited = bool(cfg.max_linear_speed or cfg.max_linear_acceleration)
     angular_limited = bool(cfg.max_angular_speed or cfg.max_angular_acceleration)
     if cfg.duration == 0.0 and not (linear_limited and angular_limited):

@@ -32,44 +32,13 @@ in lockstep all of them), ``goal_pose``
 transient-local, reliable, depth 1: the whole queued plan, each pose stamped with the time it is
 desired at), ``/diagnostics`` (state idle / moving / done / rejected, on change and at 1 Hz).
 
-Parameters (read once at start; all in config/planner_node.yaml):
-
-* ``model`` (str, 'ur'): joint convention of joint_states (DH preset), 'ur' or 'report'.
-* ``frame_id`` (str, 'base'): frame of every published pose and twist: the DH base frame,
-  UR's ``base`` (ur_description's ``base_link`` is ``base`` turned by pi about z). A goal_pose
-  may also be given in ``base_link``; it is converted with that fixed rotation.
-* ``hardware_id`` (str, 'ur10'): hardware_id of the /diagnostics status, which is named
-  '<fully qualified node name>: state'.
-* ``rate_hz`` (float, 100.0, [1, 2000]): publishing rate of desired_pose / desired_twist.
-  The controller carries each sample to the joint-state stamps (second-order hold), so the
-  desired stream need not run at the loop rate: at 100 Hz it costs the report's experiment
-  under a micrometre, and a fifth of the messages of 500 Hz. Keep it well above
-  1 / the controller's desired_timeout (10 Hz by default): samples further apart than that
-  are stale there (the controller holds) and give no twist rate.
-* ``goal_position`` (float[3], unset): goal [x, y, z] m in frame_id.
-* ``goal_orientation_xyzw`` (float[4], unset): goal quaternion; or
-* ``goal_euler`` (float[3], unset): goal Euler angles in rad, with
-* ``goal_euler_convention`` (str, 'xyz_intrinsic'): 'xyz_intrinsic' = Rx Ry Rz (CoppeliaSim,
-  the report) or 'rpy' = Rz(yaw) Ry(pitch) Rx(roll) with [roll, pitch, yaw].
-* ``duration`` (float, 0.0 s, [0, 3600]): duration of every move; 0 = shortest duration
-  meeting the limits below.
-* ``max_linear_speed`` (0.25 m/s), ``max_angular_speed`` (0.5 rad/s),
-  ``max_linear_acceleration`` (0.5 m/s^2), ``max_angular_acceleration`` (1.0 rad/s^2):
-  limits used when duration = 0 (0 = no limit; one linear and one angular must be > 0).
-* ``min_duration`` (float, 0.5 s): floor on a limit-timed move (and duration of a null move).
-* ``start_delay`` (float, 0.0 s): wait after the first joint_states before the parameter goal.
-* ``exit_when_done`` (bool, false): exit when the motion is done (for scripts).
-* ``hold_time`` (float, 1.0 s): with exit_when_done, keep publishing the final pose this long.
-* ``path_samples`` (int, 100): poses per segment in planned_path.
-* ``reachability_samples`` (int, 50): IK checks along each new segment (0 = goal only).
-* ``lockstep`` (bool, false): deterministic mode (with ``use_sim_time`` and sim_node's
-  lockstep): no timer; the samples lie on a grid of 1 / rate_hz from the first joint state's
-  stamp, and each joint state triggers those up to two periods (of the grid or of the joint
-  states, whichever is longer) after its stamp, so that the controller always has the sample
-  in force and the one after it before it answers (it waits for that one).
-* ``wait_for_subscribers`` (int, 0): the parameter goal starts (after start_delay) only once
-  desired_pose and desired_twist each have this many matched subscribers (graph scripts: the
-  controller and the recorder), so that nobody misses the start of the motion.
+Parameters: :data:`ur10_planner.config.PLANNER_PARAMETERS` (types, defaults, units, ranges;
+generated reference in docs/parameters.md, defaults in config/planner_node.yaml). The desired
+stream need not run at the loop rate: the controller carries each sample to the joint-state
+stamps (second-order hold). In lockstep the samples lie on a grid of 1 / rate_hz from the first
+joint state's stamp, and each joint state triggers those up to two periods (of the grid or of
+the joint states, whichever is longer) after its stamp, so that the controller has the sample
+in force and the one after it before it answers.
 
 Example::
 
@@ -89,10 +58,8 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 import numpy as np
 from numpy.typing import NDArray
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
     QoSProfile,
@@ -106,14 +73,14 @@ from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
 from ur10_planner.config import (
     build_config,
     check_reachable,
-    PlannerConfig,
+    PLANNER_PARAMETERS,
     time_segment,
 )
 from ur10_planner.errors import InvalidPoseError, PlannerError
 from ur10_planner.plan import CartesianPlan
 from ur10_ros.node import (
     ConfigurationError,
-    declare,
+    declare_schema,
     diagnostic_array,
     ERROR,
     loop_publisher_qos,
@@ -136,64 +103,6 @@ _HALF_TURN_Z = np.diag([-1.0, -1.0, 1.0, 1.0])
 _ZERO_TWIST = np.zeros(6)
 
 
-def declare_parameters(node: Node) -> dict[str, Any]:
-    """Declare every planner parameter (with description and range) and return the values."""
-    d = PlannerConfig()
-    dbl_array = Parameter.Type.DOUBLE_ARRAY
-    values = {
-        'model': declare(node, 'model', d.model, "kinematics preset: 'report' or 'ur'"),
-        'frame_id': declare(node, 'frame_id', d.frame_id, 'frame of the published poses'),
-        'hardware_id': declare(node, 'hardware_id', d.hardware_id,
-                               'hardware_id of the /diagnostics status (the arm planned for)'),
-        'rate_hz': declare(node, 'rate_hz', d.rate_hz,
-                           'publishing rate (Hz) of desired_pose / desired_twist; keep it well '
-                           "above 1 / the controller's desired_timeout", 1.0, 2000.0),
-        'goal_position': declare(node, 'goal_position', dbl_array,
-                                 'goal [x, y, z] (m) in frame_id; unset = wait for goal_pose'),
-        'goal_orientation_xyzw': declare(node, 'goal_orientation_xyzw', dbl_array,
-                                         'goal quaternion [x, y, z, w]'),
-        'goal_euler': declare(node, 'goal_euler', dbl_array,
-                              'goal Euler angles (rad), convention goal_euler_convention'),
-        'goal_euler_convention': declare(
-            node, 'goal_euler_convention', 'xyz_intrinsic',
-            "'xyz_intrinsic' = Rx Ry Rz (CoppeliaSim) or 'rpy' = Rz(yaw) Ry(pitch) Rx(roll)"),
-        'duration': declare(node, 'duration', d.duration,
-                            'duration of each move (s); 0 = shortest within the limits',
-                            0.0, 3600.0),
-        'max_linear_speed': declare(node, 'max_linear_speed', d.max_linear_speed,
-                                    'peak tool speed (m/s) when duration = 0; 0 = none',
-                                    0.0, 10.0),
-        'max_angular_speed': declare(node, 'max_angular_speed', d.max_angular_speed,
-                                     'peak tool angular speed (rad/s); 0 = none', 0.0, 20.0),
-        'max_linear_acceleration': declare(node, 'max_linear_acceleration',
-                                           d.max_linear_acceleration,
-                                           'peak tool acceleration (m/s^2); 0 = none',
-                                           0.0, 100.0),
-        'max_angular_acceleration': declare(node, 'max_angular_acceleration',
-                                            d.max_angular_acceleration,
-                                            'peak angular acceleration (rad/s^2); 0 = none',
-                                            0.0, 200.0),
-        'min_duration': declare(node, 'min_duration', d.min_duration,
-                                'shortest limit-timed move (s)', 0.0, 3600.0),
-        'start_delay': declare(node, 'start_delay', d.start_delay,
-                               'wait after the first joint_states before the goal (s)',
-                               0.0, 3600.0),
-        'exit_when_done': declare(node, 'exit_when_done', d.exit_when_done,
-                                  'exit when the motion is done'),
-        'hold_time': declare(node, 'hold_time', d.hold_time,
-                             'final pose held this long before exit_when_done exits (s)',
-                             0.0, 3600.0),
-        'path_samples': declare(node, 'path_samples', d.path_samples,
-                                'poses per segment in planned_path', 2, 100000),
-        'reachability_samples': declare(node, 'reachability_samples', d.reachability_samples,
-                                        'IK checks along each new segment', 0, 100000),
-        'wait_for_subscribers': declare(node, 'wait_for_subscribers', d.wait_for_subscribers,
-                                        'the parameter goal starts only when desired_pose and '
-                                        'desired_twist have this many subscribers', 0, 100),
-    }
-    return values
-
-
 class PlannerNode(Node):
     """ROS shell around :class:`CartesianPlan`: joint_states in, desired pose / twist out."""
 
@@ -210,7 +119,7 @@ class PlannerNode(Node):
         """
         super().__init__(NODE_NAME)
         try:
-            self.cfg = build_config(declare_parameters(self))
+            self.cfg = build_config(declare_schema(self, PLANNER_PARAMETERS))
         except PlannerError as err:
             raise ConfigurationError(str(err)) from err
         self._diag_name = f'{self.get_fully_qualified_name()}: state'
@@ -240,12 +149,7 @@ class PlannerNode(Node):
                               reliability=ReliabilityPolicy.RELIABLE)
         self.path_pub = self.create_publisher(Path, 'planned_path', path_qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.lockstep = bool(self.declare_parameter(
-            'lockstep', False, ParameterDescriptor(
-                description='deterministic mode (with use_sim_time and sim_node lockstep): '
-                            'samples on a grid of 1 / rate_hz, each published two periods '
-                            'ahead when a joint state comes, instead of the rate_hz timer',
-                            read_only=True)).value)
+        self.lockstep = self.cfg.lockstep
         # Reliable with a deep history: a KEEP_LAST writer drops what a lagging reader (the
         # recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
         pub_qos = loop_publisher_qos(self.lockstep)

@@ -25,11 +25,13 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from ur10_kinematics.errors import InvalidInputError, KinematicsError
+from ur10_ros.params import ParameterError, ParameterSchema
 from ur10_kinematics.rotations import (
     quaternion_from_rotation,
     quaternion_from_rotation_unchecked,
@@ -107,6 +109,49 @@ def declare(node: Node, name: str, default: Any, description: str,
         rng = f' (allowed range [{low}, {high}])' if low is not None else ''
         raise ConfigurationError(f'parameter {name!r}: {err}{rng}') from err
     return value
+
+
+_ROS_TYPES = {'bool': Parameter.Type.BOOL, 'int': Parameter.Type.INTEGER,
+              'float': Parameter.Type.DOUBLE, 'str': Parameter.Type.STRING,
+              'float[]': Parameter.Type.DOUBLE_ARRAY, 'str[]': Parameter.Type.STRING_ARRAY}
+
+
+def declare_schema(node: Node, schema: ParameterSchema) -> dict[str, Any]:
+    """Declare every parameter of ``schema`` on ``node`` and return the values in force, parsed.
+
+    Each descriptor carries the schema's description, unit, range and read-only flag (live
+    parameters are writable); ``float|float[]`` parameters are dynamically typed.
+
+    Raises:
+        ConfigurationError: an override of the wrong type or out of range (the node refuses
+            to start).
+    """
+    values: dict[str, Any] = {}
+    for p in schema.params:
+        desc = ParameterDescriptor(name=p.name, description=p.ros_description(),
+                                   read_only=not p.live,
+                                   dynamic_typing=p.kind == 'float|float[]')
+        if p.kind == 'int' and p.low is not None and p.high is not None:
+            desc.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high),
+                                               step=0)]
+        elif p.kind == 'float' and p.low is not None and p.high is not None:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(p.low), to_value=float(p.high), step=0.0)]
+        default: Any = list(p.default) if isinstance(p.default, tuple) else p.default
+        if isinstance(default, list) and not default:
+            default = _ROS_TYPES[p.kind]  # an empty list has no type of its own
+        try:
+            value = node.declare_parameter(p.name, default, desc).value
+        except Exception as err:  # rclpy raises several exception types for bad overrides
+            raise ConfigurationError(f'parameter {p.name!r}: {err} (accepts '
+                                     f'{p.accepted() or p.kind})') from err
+        if value is not None:
+            values[p.name] = list(value) if p.kind.endswith('[]') and not isinstance(
+                value, (int, float)) else value
+    try:
+        return schema.parse(values)
+    except ParameterError as err:
+        raise ConfigurationError(str(err)) from err
 
 
 def require(condition: bool, message: str) -> None:
