@@ -1,19 +1,16 @@
-# recorder_node parameters: `recorder_node --ros-args --params-file recorder_node.yaml`
-# (override output_dir per run: `-p output_dir:=bags/run1`).
-/**:
+# recorder_node: every parameter at its default, generated from its schema (python -m ur10_bringup.param_docs --write).
+# ros2 run ur10_analysis recorder_node --ros-args --params-file <this file>
+recorder_node:
   ros__parameters:
-    output_dir: ''                 # '' = ./ur10_bag_<date-time>; must not exist or be empty
-    topics:                        # relative names; 'name:pkg/msg/Type' for extra topics
-      - joint_states
-      - forward_velocity_controller/commands
-      - desired_pose
-      - desired_twist
-      - planned_path
-      - goal_pose
-      - tcp_pose
-      - tracking_error
-      - /diagnostics
-    flush_period: 0.5              # s between forced writes to disk (data lost on SIGKILL)
-    storage: mcap
-    queue_depth: 10000             # subscription depth per topic: 20 s at 500 Hz of lag
-    discovery_period: 0.2          # s between checks for new publishers
+    # bag folder to create (must not exist or be empty); '': ./ur10_bag_<date-time>
+    output_dir: ''
+    # topics to record, relative names resolved in the node's namespace; 'name' for the graph's topics, 'name:pkg/msg/Type' for others
+    topics: ['joint_states', 'forward_velocity_controller/commands', 'desired_pose', 'desired_twist', 'planned_path', 'goal_pose', 'tcp_pose', 'tracking_error', '/diagnostics']
+    # time between forced writes of the pending data to disk (bounds the loss on SIGKILL) [s]
+    flush_period: 0.5
+    # bag storage plugin
+    storage: 'mcap'
+    # subscription history depth (messages) per topic
+    queue_depth: 10000
+    # time between checks for new publishers (offered QoS) [s]
+    discovery_period: 0.2

@@ -25,8 +25,9 @@ from rclpy.subscription import Subscription
 
 from ur10_analysis.bag_writer import BagRecorder, make_qos
 from ur10_analysis.errors import BagWriteError
-from ur10_ros.node import ConfigurationError, declare, require, run_node
-from ur10_ros.topics import DEFAULT_TOPIC_TYPES, parse_topic_spec, TRANSIENT_LOCAL_TOPICS
+from ur10_analysis.recorder_params import RECORDER_PARAMETERS
+from ur10_ros.node import ConfigurationError, declare_schema, require, run_node
+from ur10_ros.topics import parse_topic_spec, TRANSIENT_LOCAL_TOPICS
 
 
 @dataclass(frozen=True)
@@ -94,21 +95,10 @@ class RecorderNode(Node):
 
     def _read_parameters(self) -> RecorderConfig:
         stamp = datetime.now().strftime('%Y_%m_%d-%H_%M_%S')
-        output_dir = declare(self, 'output_dir', '',
-                             'bag folder to create (must not exist or be empty); '
-                             "'' = ./ur10_bag_<date-time>")
-        topics = declare(self, 'topics', list(DEFAULT_TOPIC_TYPES),
-                         "topics to record, relative names resolved in the node's namespace; "
-                         "'name' for the graph's topics, 'name:pkg/msg/Type' for others")
-        flush_period = declare(self, 'flush_period', 0.5,
-                               'seconds between forced writes of the pending data to disk '
-                               '(bounds the loss on SIGKILL)', 0.01, 60.0)
-        storage = declare(self, 'storage', 'mcap', "bag storage plugin: only 'mcap'")
-        queue_depth = declare(self, 'queue_depth', 10000,
-                              'subscription history depth (messages) per topic', 1, 100000)
-        discovery_period = declare(self, 'discovery_period', 0.2,
-                                   'seconds between checks for new publishers (offered QoS)',
-                                   0.01, 60.0)
+        v = declare_schema(self, RECORDER_PARAMETERS)
+        output_dir, topics, flush_period = v['output_dir'], list(v['topics']), v['flush_period']
+        storage, queue_depth, discovery_period = (v['storage'], v['queue_depth'],
+                                                  v['discovery_period'])
         require(storage == 'mcap', f"storage must be 'mcap', got {storage!r}")
         require(isinstance(topics, list) and len(topics) > 0 and topics != [''],
                 'topics must be a non-empty string array')

@@ -3,7 +3,7 @@
 The issue: "colcon build followed by ros2 run <package> <executable> works for every node
 (each node's default name equals its executable's name ...; each exits 0 on SIGINT)", and "a
 parameter YAML per node under config/ that --ros-args --params-file accepts", documented in
-README.md.
+docs/parameters.md (generated from the nodes' schemas).
 
 ``ros2 run`` resolves ``<ament prefix of package>/lib/<package>/<executable>`` (ros2pkg's
 get_executable_path); these tests resolve the same path through ament_index_python and run
@@ -40,6 +40,7 @@ import yaml
 
 WS = Path(__file__).resolve().parents[3]
 README = WS.parent / 'README.md'
+PARAMETER_DOCS = WS.parent / 'docs' / 'parameters.md'
 INSTALL = WS / 'install'
 # Domains of the other test modules: 1-50, 51-98, 101-230; 99-100 are free.
 DOMAIN = str(99 + os.getpid() % 2)
@@ -274,7 +275,8 @@ def test_node_accepts_its_params_file(exe: str, graph: Graph, tmp_path: Path) ->
 
 
 @pytest.mark.parametrize('exe', sorted(NODES))
-def test_readme_documents_every_parameter(exe: str, graph: Graph, tmp_path: Path) -> None:
+def test_parameter_reference_lists_exactly_what_the_node_declares(exe: str, graph: Graph,
+                                                                  tmp_path: Path) -> None:
     if exe not in DECLARED:  # run alone: ask a node started with its defaults
         proc = start(exe, [], tmp_path)
         try:
@@ -282,11 +284,9 @@ def test_readme_documents_every_parameter(exe: str, graph: Graph, tmp_path: Path
             DECLARED[exe] = graph.parameters(exe)
         finally:
             stop(proc)
-    section = re.search(rf'^### {exe} \({NODES[exe]}\)\n(.*?)(?=^##)',
-                        README.read_text(encoding='utf-8'), flags=re.S | re.M)
-    assert section is not None, f'README.md has no "### {exe} ({NODES[exe]})" section'
-    documented = set()
-    for row in re.findall(r'^\|([^|\n]*)\|', section.group(1), flags=re.M):
-        documented.update(re.findall(r'`([a-z_0-9]+)`', row))
-    missing = sorted(set(DECLARED[exe]) - documented)
-    assert not missing, f'README.md, section {exe}: parameters missing in the table: {missing}'
+    heading = f'## {exe} (`ros2 run {NODES[exe]} {exe}`)'
+    section = re.search(rf'^{re.escape(heading)}\n(.*?)(?=^## |\Z)',
+                        PARAMETER_DOCS.read_text(encoding='utf-8'), flags=re.S | re.M)
+    assert section is not None, f'{PARAMETER_DOCS} has no "{heading}" section'
+    documented = set(re.findall(r'^\| `([a-z_0-9]+)` \|', section.group(1), flags=re.M))
+    assert documented == set(DECLARED[exe]) - BUILTIN_PARAMETERS, exe

@@ -1,16 +1,36 @@
-# controller_node parameters (ros2 run ur10_controller controller_node --ros-args
-#   --params-file <this file>). Values are the defaults; see README.md for units and ranges.
+# controller_node: every parameter at its default, generated from its schema (python -m ur10_bringup.param_docs --write).
+# ros2 run ur10_controller controller_node --ros-args --params-file <this file>
 controller_node:
   ros__parameters:
-    model: ur                # 'ur' (UR's convention, a real UR) or 'report' (the report's)
-    kp: [0.5, 0.5, 0.5]      # position gain Kp, 1/s (scalar, 3 diagonal values or 3x3)
-    ko: [1.0, 1.0, 1.0]      # orientation gain Ko, 1/s
-    sigma_threshold: 0.04    # smallest singular value of J where damping starts
-    max_damping: 0.04        # damping at an exact singularity
-    velocity_scale: 1.0      # fraction of the joint speed limits the command may use
-    desired_timeout: 0.1     # s: older desired input -> hold the last desired pose
-    joint_state_timeout: 0.1 # s: no joint_states this long -> zero command (watchdog)
-    max_joint_state_age: 0.5 # s: refuse older joint_states stamps (0: off; unsynchronized clocks)
-    frame_id: base           # frame of tcp_pose and tracking_error (DH base = UR's base)
-    hardware_id: ur10        # hardware_id of the /diagnostics status
-    state_publish_rate: 50.0 # Hz: highest rate of tcp_pose (tracking_error: every answer)
+    # joint convention (DH preset) of joint_states: 'ur' (UR's, as ur_robot_driver) or 'report'; every node of a graph must agree
+    model: 'ur'
+    # position gain Kp: a scalar, 3 diagonal values or a row-major 3x3 matrix, positive (semi-)definite [1/s]
+    kp: 0.5
+    # orientation gain Ko: a scalar, 3 diagonal values or a row-major 3x3 matrix, positive (semi-)definite [1/s]
+    ko: 1.0
+    # bound on the change of the command per second, 1 or 6 values > 0 (.inf: none) [rad/s^2]
+    max_joint_acceleration: 10.0
+    # smallest singular value of J where damping starts
+    sigma_threshold: 0.04
+    # damping at an exact singularity
+    max_damping: 0.04
+    # fraction of the joint speed limits the command may use
+    velocity_scale: 1.0
+    # desired input older than this is stale (the last desired pose is held, feedback only) [s]
+    desired_timeout: 0.1
+    # watchdog: a zero command after this long without joint states (not in lockstep) [s]
+    joint_state_timeout: 0.1
+    # refuse joint states stamped longer ago than this on our clock (0: off, for unsynchronized clocks; not in lockstep) [s]
+    max_joint_state_age: 0.5
+    # hardware_id of the /diagnostics status (the arm controlled)
+    hardware_id: 'ur10'
+    # frame of tcp_pose and tracking_error (the DH base frame, UR's base)
+    frame_id: 'base'
+    # highest rate of tcp_pose, on the joint-state stamps (0: never) [Hz]
+    state_publish_rate: 50.0
+    # deterministic mode (with use_sim_time and sim_node lockstep): times are message stamps, and a joint state is answered once a complete desired pose + twist pair stamped after it has arrived
+    lockstep: false
+    # lockstep: wall seconds a joint state waits for its desired sample (the planner may have exited); keep it below sim_node's lockstep_timeout [s]
+    lockstep_wait: 0.5
+    # zero velocity until commands has this many subscribers and tcp_pose and tracking_error this many minus one (0: do not wait)
+    wait_for_subscribers: 0

@@ -93,13 +93,12 @@ from collections.abc import Callable
 import math
 import threading
 import time
-from typing import Any
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -107,22 +106,25 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ur10_controller.control_law import (
-    ControllerConfig,
     ControlOutput,
     CycleStatus,
-    DEFAULT_MAX_JOINT_ACCELERATION,
     PoseController,
     zero_output,
 )
 from ur10_controller.errors import ControllerError
-from ur10_kinematics import DHModel, KinematicsError
+from ur10_controller.parameters import (
+    build_controller_settings,
+    CONTROLLER_PARAMETERS,
+    law_config,
+)
+from ur10_kinematics import KinematicsError
 from ur10_kinematics.rotations import (
     quaternion_from_rotation_unchecked,
     rotation_from_quaternion,
 )
 from ur10_ros.node import (
     ConfigurationError,
-    declare,
+    declare_schema,
     diagnostic_array,
     ERROR,
     loop_publisher_qos,
@@ -148,11 +150,6 @@ _SEVERITY = {
 }
 _LEVEL = {0: OK, 1: WARN, 2: ERROR}
 _NS = 1_000_000_000
-
-
-LIVE_PARAMETERS = ('kp', 'ko', 'sigma_threshold', 'max_damping', 'velocity_scale',
-                   'max_joint_acceleration')
-"""The parameters ``ros2 param set`` may change while the controller runs."""
 
 
 class LatencyHistogram:
@@ -197,68 +194,20 @@ class ControllerNode(Node):
         """
         super().__init__('controller_node')
         self._system_clock = not self.get_parameter('use_sim_time').value
-        model = declare(self, 'model', 'ur',
-                        "joint convention (DH preset) of joint_states: 'ur' (UR's, as "
-                        "ur_robot_driver) or 'report'")
-        gains = {}
-        for name, default, what in (
-                ('kp', 0.5, 'position gain Kp, 1/s: a scalar, 3 diagonal values or a row-major '
-                 '3x3 matrix'),
-                ('ko', 1.0, 'orientation gain Ko, 1/s: a scalar, 3 diagonal values or a '
-                 'row-major 3x3 matrix'),
-                ('max_joint_acceleration', DEFAULT_MAX_JOINT_ACCELERATION,
-                 'rad/s^2, bound on the change of the command (1 or 6 values > 0, .inf: none)')):
-            desc = ParameterDescriptor(name=name, read_only=False, dynamic_typing=True,
-                                       description=what + ' (live)')
-            try:
-                gains[name] = self.declare_parameter(name, default, desc).value
-            except Exception as err:
-                raise ConfigurationError(f'parameter {name!r}: {err}') from err
-        sigma = declare(self, 'sigma_threshold', 0.04,
-                        'smallest singular value of J where damping starts (live)', 1e-6, 1.0,
-                        read_only=False)
-        damping = declare(self, 'max_damping', 0.04, 'damping at an exact singularity (live)',
-                          0.0, 1.0, read_only=False)
-        vscale = declare(self, 'velocity_scale', 1.0,
-                         'fraction of the joint speed limits (live)', 1e-3, 1.0,
-                         read_only=False)
-        desired_timeout = declare(self, 'desired_timeout', 0.1,
-                                  'desired input older than this (s) is stale', 1e-3, 10.0)
-        js_timeout = declare(self, 'joint_state_timeout', 0.1,
-                             'watchdog: zero command after this long without joint states, s',
-                             1e-3, 10.0)
-        self._max_js_age = declare(self, 'max_joint_state_age', 0.5,
-                                   'refuse joint states older than this, s (0: off)', 0.0,
-                                   10.0)
-        self._hardware_id = declare(self, 'hardware_id', 'ur10',
-                                    'hardware_id of the /diagnostics status (the arm controlled)')
-        self._diag_name = f'{self.get_fully_qualified_name()}: eq 52 pose control'
-        self._frame_id = declare(self, 'frame_id', 'base',
-                                 'frame of tcp_pose and tracking_error')
-        state_rate = declare(self, 'state_publish_rate', 50.0,
-                             'highest tcp_pose rate, Hz, on the joint-state stamps (0: never)',
-                             0.0, 10000.0)
-        self._lockstep = declare(self, 'lockstep', False,
-                                 'deterministic mode (with use_sim_time): times are message '
-                                 'stamps, and a joint state waits until the planner has sent a '
-                                 'desired sample stamped after it')
-        self._lockstep_wait = declare(self, 'lockstep_wait', 0.5,
-                                      'lockstep: wall seconds a joint state waits for its '
-                                      'desired sample (the planner may have exited)', 1e-3,
-                                      60.0)
-        self._wait_for_subscribers = declare(
-            self, 'wait_for_subscribers', 0,
-            'zero velocity until commands has this many subscribers and tcp_pose and '
-            'tracking_error this many minus one (0: do not wait)', 0, 100)
-        self._outputs_ready = self._wait_for_subscribers == 0
         try:
-            config = self._config_from(
-                {'kp': gains['kp'], 'ko': gains['ko'], 'sigma_threshold': sigma,
-                 'max_damping': damping, 'velocity_scale': vscale,
-                 'max_joint_acceleration': gains['max_joint_acceleration']}, model)
-            self._controller = PoseController(config, desired_timeout)
-        except (ControllerError, KinematicsError) as err:
+            settings = build_controller_settings(declare_schema(self, CONTROLLER_PARAMETERS))
+        except ValueError as err:
             raise ConfigurationError(str(err)) from err
+        config, desired_timeout = settings.law, settings.desired_timeout
+        js_timeout = settings.joint_state_timeout
+        self._max_js_age = settings.max_joint_state_age
+        self._hardware_id, self._frame_id = settings.hardware_id, settings.frame_id
+        self._diag_name = f'{self.get_fully_qualified_name()}: eq 52 pose control'
+        state_rate = settings.state_publish_rate
+        self._lockstep, self._lockstep_wait = settings.lockstep, settings.lockstep_wait
+        self._wait_for_subscribers = settings.wait_for_subscribers
+        self._outputs_ready = self._wait_for_subscribers == 0
+        self._controller = PoseController(config, desired_timeout)
         self._joint_names = tuple(config.model.joint_names)
         self._decoder = JointStateDecoder(self._joint_names)
         self._err_encoder = TwistStampedEncoder(self._frame_id)
@@ -328,25 +277,14 @@ class ControllerNode(Node):
         """The joint convention (DH preset) it reads joint_states in."""
         return self._controller.config.model.name
 
-    @staticmethod
-    def _config_from(values: dict[str, Any], model: str | DHModel) -> ControllerConfig:
-        """The law's configuration from the live parameters' values (validated).
-
-        Raises:
-            ControllerError, KinematicsError: a value is invalid.
-        """
-        return ControllerConfig.create(
-            values['kp'], values['ko'], model, values['sigma_threshold'],
-            values['max_damping'], values['velocity_scale'],
-            max_joint_acceleration=values['max_joint_acceleration'])
-
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Apply live changes of the law's parameters, all or none, validated as at start.
 
         An invalid value is refused with the reason (``ros2 param set`` prints it) and the
         values in force stay. Every other parameter is read-only (rclpy refuses it first).
         """
-        in_force = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
+        live = CONTROLLER_PARAMETERS.live_names
+        in_force = {name: self.get_parameter(name).value for name in live}
         values = dict(in_force)
         values.update((p.name, p.value) for p in params if p.name in in_force)
         changed = {k: v for k, v in values.items()
@@ -355,7 +293,10 @@ class ControllerNode(Node):
             return SetParametersResult(successful=True)
         with self._lock:
             try:
-                config = self._config_from(values, self._controller.config.model)
+                parsed = {k: CONTROLLER_PARAMETERS[k].parse(
+                    list(v) if k in changed and not isinstance(v, (int, float)) else v)
+                    for k, v in values.items()}
+                config = law_config(parsed, self._controller.config.model)
                 self._controller.reconfigure(config)
             except (ControllerError, KinematicsError, TypeError, ValueError) as err:
                 self.get_logger().warning(f'parameter change refused: {err}')

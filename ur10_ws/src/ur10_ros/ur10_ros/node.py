@@ -31,12 +31,12 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from ur10_kinematics.errors import InvalidInputError, KinematicsError
-from ur10_ros.params import ParameterError, ParameterSchema
 from ur10_kinematics.rotations import (
     quaternion_from_rotation,
     quaternion_from_rotation_unchecked,
     rotation_from_quaternion,
 )
+from ur10_ros.params import ParameterError, ParameterSchema
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN

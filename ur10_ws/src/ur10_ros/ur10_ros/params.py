@@ -71,8 +71,7 @@ class Param:
         object.__setattr__(self, 'default', self.parse(self.default))
 
     def parse(self, value: Any) -> Any:
-        """Return ``value`` checked and normalised: ints of a float kind as floats, arrays
-        as tuples.
+        """Return ``value`` checked; ints of a float kind become floats, arrays tuples.
 
         Raises:
             ParameterError: naming the parameter, what was given and what is accepted.

@@ -14,32 +14,16 @@ state of now once and skips the periods it missed (counted as ``missed_ticks`` o
 published and taken as CDR bytes (:mod:`ur10_ros.wire`); the command subscription
 keeps only the newest command, as a velocity interface does.
 
-Parameters (all read once at start):
-    model (string, 'ur'): joint convention (DH preset) of the angles it publishes: 'ur'
-        (Universal Robots', as ur_robot_driver) or 'report' (the report's, for its numbers).
-    rate_hz (double, 500.0, [1, 5000]): joint_states rate and integration rate, Hz.
-    command_timeout (double, 0.1, (0, 10] s): after this without a command the arm stops.
-    initial_positions (double[6], DEFAULT_INITIAL_POSITIONS in the model's convention): start
-        configuration, rad, model convention.
-    initial_tool_position (double[3], empty): start from this tool position (m, base
-        frame) instead, through inverse kinematics ...
-    initial_tool_orientation_xyzw (double[4], empty) / initial_tool_euler (double[3], empty)
-        + initial_tool_euler_convention ('xyz_intrinsic' or 'rpy'): ... with this orientation,
-    initial_branch_reference (double[6], = initial_positions): ... choosing the IK solution
-        closest to this configuration (the branch: shoulder, elbow, wrist).
-    frame_id (string, ''): header frame of joint_states (empty, as ur_robot_driver).
-    hardware_id (string, 'ur10'): hardware_id of the /diagnostics status, which is named
-        '<fully qualified node name>: simulator'.
-    lockstep (bool, false): deterministic mode. The node publishes ``/clock`` (sim time,
-        starting at 1 s, every 10 ms of sim time) and advances one step only when the
-        answer to the latest joint_states has arrived (controller_node in lockstep mode
-        sends each answer on ``lockstep_answer`` too: a sensor_msgs/JointState stamped with
-        the joint state it answers whose velocity is the command; the step runs with that
-        command, whatever order the two topics arrive in), or after ``lockstep_timeout``
-        wall seconds without one. The other nodes run with ``use_sim_time:=true``; the graph
-        then runs as fast as it can.
-    lockstep_timeout (double, 5.0 s): see lockstep (long: a step taken on this timeout
-        breaks the exact equality with the offline simulation).
+Parameters: :data:`ur10_sim.config.SIM_PARAMETERS` (types, defaults, units, ranges; generated
+reference in docs/parameters.md, defaults in config/sim_node.yaml), all read once at start.
+In lockstep the node publishes ``/clock`` (sim time, starting at 1 s, every 10 ms of sim time)
+and advances one step only when the answer to the latest joint_states has arrived
+(controller_node in lockstep sends each answer on ``lockstep_answer``: a
+sensor_msgs/JointState stamped with the joint state it answers whose velocity is the command;
+the step runs with that command, whatever order the two topics arrive in), or after
+``lockstep_timeout`` wall seconds without one (which breaks the exact equality with the
+offline simulation). The other nodes run with ``use_sim_time:=true``; the graph then runs as
+fast as it can.
 
 Refused commands (not 6 values, NaN or inf, bytes that are no Float64MultiArray) are logged
 (throttled), counted on /diagnostics, and stop the arm (the velocity becomes zero): a sender
@@ -54,7 +38,6 @@ it is published, in the loop thread.
 from __future__ import annotations
 
 from collections.abc import Callable
-import math
 import threading
 import time
 
@@ -69,26 +52,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics.errors import KinematicsError
-from ur10_kinematics.model import convert_joint_positions, get_model
-from ur10_kinematics.rotations import rotation_from_euler, rotation_from_quaternion
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
 from ur10_ros.node import (
     ConfigurationError,
-    declare,
+    declare_schema,
     diagnostic_array,
     ERROR,
     loop_publisher_qos,
     OK,
-    require,
     run_node,
     WARN,
 )
 from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
-
-DEFAULT_INITIAL_POSITIONS = [0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0]
-"""rad, report convention: an elbow-bent pose well away from singularities. The default of
-initial_positions is this pose in the node's model convention (the same arm pose in both)."""
-
+from ur10_sim.config import build_sim_config, SIM_PARAMETERS
 
 CLOCK_PERIOD_NS = 10_000_000
 """ns of sim time between two /clock messages in lockstep: the nodes' timers and the
@@ -111,63 +87,16 @@ class SimNode(Node):
             ConfigurationError: a parameter is invalid (the node refuses to start).
         """
         super().__init__('sim_node')
-        model_name = declare(self, 'model', 'ur',
-                             "joint convention (DH preset): 'ur' (UR's, as ur_robot_driver) or "
-                             "'report'")
         try:
-            default_q0 = convert_joint_positions(DEFAULT_INITIAL_POSITIONS, 'report', model_name)
-        except KinematicsError as err:
-            raise ConfigurationError(f"parameter 'model': {err}") from err
-        rate = declare(self, 'rate_hz', 500.0, 'joint_states and integration rate, Hz', 1.0,
-                       5000.0)
-        timeout = declare(self, 'command_timeout', 0.1,
-                          'seconds without a command after which the arm stops', 1e-3, 10.0)
-        q0 = declare(self, 'initial_positions', default_q0.tolist(),
-                     'initial joint positions, rad, model convention (6 values)')
-        position = declare(self, 'initial_tool_position', [float('nan')],
-                           'start at this tool position (m, base frame) via IK; [nan] = unused')
-        quat = declare(self, 'initial_tool_orientation_xyzw', [float('nan')],
-                       'orientation (x, y, z, w) of the initial tool pose; [nan] = unused')
-        euler = declare(self, 'initial_tool_euler', [float('nan')],
-                        'orientation of the initial tool pose as Euler angles, rad')
-        convention = declare(self, 'initial_tool_euler_convention', 'xyz_intrinsic',
-                             "convention of initial_tool_euler: 'xyz_intrinsic' (Rx Ry Rz) or "
-                             "'rpy' (Rz Ry Rx)")
-        branch = declare(self, 'initial_branch_reference', [float('nan')],
-                         'IK branch: the solution closest to this configuration (rad, 6 '
-                         'values); [nan] = initial_positions')
-        self._frame_id = declare(self, 'frame_id', '', 'header frame_id of joint_states')
-        self._hardware_id = declare(self, 'hardware_id', 'ur10',
-                                    'hardware_id of the /diagnostics status (the arm simulated)')
-        self._diag_name = f'{self.get_fully_qualified_name()}: simulator'
-        self._lockstep = declare(self, 'lockstep', False,
-                                 'deterministic mode: publish /clock and step only when the '
-                                 'command answering the last joint_states has arrived')
-        self._lockstep_timeout = declare(self, 'lockstep_timeout', 5.0,
-                                         'lockstep: wall seconds to wait for a command before '
-                                         'stepping without one', 1e-3, 60.0)
-        try:
-            model = get_model(model_name)
-            require(len(q0) == 6, f'initial_positions needs 6 values, got {len(q0)}')
-            if _given(position):
-                require(len(position) == 3,
-                        f'initial_tool_position needs 3 values, got {len(position)}')
-                T = np.eye(4)
-                T[:3, 3] = position
-                if _given(quat):
-                    T[:3, :3] = rotation_from_quaternion(quat)
-                elif _given(euler):
-                    T[:3, :3] = rotation_from_euler(euler, convention)
-                else:
-                    raise ConfigurationError('initial_tool_position needs '
-                                             'initial_tool_orientation_xyzw or initial_tool_euler')
-                ref = branch if _given(branch) else q0
-                require(len(ref) == 6, 'initial_branch_reference needs 6 values')
-                self._sim = KinematicSimulator.from_tool_pose(T, ref, model, timeout)
-            else:
-                self._sim = KinematicSimulator.from_joint_positions(q0, model, timeout)
-        except KinematicsError as err:
+            cfg = build_sim_config(declare_schema(self, SIM_PARAMETERS))
+            self._sim = KinematicSimulator.from_joint_positions(cfg.q_start, cfg.model,
+                                                                cfg.command_timeout)
+        except (ValueError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
+        model, rate = cfg.model, cfg.rate_hz
+        self._frame_id, self._hardware_id = cfg.frame_id, cfg.hardware_id
+        self._diag_name = f'{self.get_fully_qualified_name()}: simulator'
+        self._lockstep, self._lockstep_timeout = cfg.lockstep, cfg.lockstep_timeout
         self._model = model
         self._period_ns = int(round(1e9 / rate))
         self._encoder = JointStateEncoder(model.joint_names, self._frame_id)
@@ -435,10 +364,6 @@ class SimNode(Node):
             # The loop may be waiting for this executor's thread: give it the join time.
             self._thread.join(timeout=2.0)
         super().destroy_node()
-
-
-def _given(values: list[float]) -> bool:
-    return len(values) > 0 and not all(math.isnan(v) for v in values)
 
 
 def main(args: list[str] | None = None) -> int:

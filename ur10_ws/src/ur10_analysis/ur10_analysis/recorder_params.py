@@ -1,0 +1,22 @@
+"""recorder_node's parameters, described once (no rclpy: the docs generator reads them)."""
+
+from __future__ import annotations
+
+from ur10_ros.params import Param, ParameterSchema
+from ur10_ros.topics import DEFAULT_TOPIC_TYPES
+
+RECORDER_PARAMETERS = ParameterSchema('recorder_node', 'ur10_analysis', [
+    Param('output_dir', '', '', "bag folder to create (must not exist or be empty); '': "
+          './ur10_bag_<date-time>'),
+    Param('topics', tuple(DEFAULT_TOPIC_TYPES), '', "topics to record, relative names resolved "
+          "in the node's namespace; 'name' for the graph's topics, 'name:pkg/msg/Type' for "
+          'others', kind='str[]'),
+    Param('flush_period', 0.5, 's', 'time between forced writes of the pending data to disk '
+          '(bounds the loss on SIGKILL)', low=0.01, high=60.0),
+    Param('storage', 'mcap', '', 'bag storage plugin', choices=('mcap',)),
+    Param('queue_depth', 10000, '', 'subscription history depth (messages) per topic', low=1,
+          high=100000),
+    Param('discovery_period', 0.2, 's', 'time between checks for new publishers (offered QoS)',
+          low=0.01, high=60.0),
+])
+"""Every recorder_node parameter, declared by the node."""
