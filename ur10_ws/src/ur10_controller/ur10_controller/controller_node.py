@@ -17,80 +17,29 @@ slower than the joint states (planner_node: 100 Hz): each joint state takes the 
 desired sample stamped at or before it and carries it to its stamp (second-order hold, see
 :class:`ur10_controller.control_law.PoseController`).
 
-Input failures (see :class:`ur10_controller.control_law.PoseController`):
-    no desired pose yet -> zero velocity; desired input older than ``desired_timeout`` ->
-    hold the last desired pose, feedback only; joint states invalid (NaN, missing joint,
-    inconsistent arrays) or older than ``max_joint_state_age`` -> zero velocity and a logged
-    reason; no joint states for ``joint_state_timeout`` -> a zero command is sent by a watchdog.
-    A desired pose or twist with NaN / bad quaternion is refused; the previous one stays.
-    desired_twist is paired with the desired_pose of the same stamp (planner_node publishes
-    them in pairs, on two topics: either may come first); until a pose's twist arrives the
-    newest twist is kept. The desired
-    sample is carried from its stamp to the joint state's stamp (at most desired_timeout),
-    so neither the planner's rate nor its timer phase adds lag.
+Every decision (pairing, gates, lockstep wait, watchdog, severities, diagnostics values) is
+:class:`ur10_controller.runtime.ControllerRuntime`'s; this module declares the parameters,
+decodes the messages, calls the runtime under one lock and publishes what it returns.
 
-Parameters (invalid values refuse to start with exit code 2; read once at start except the
-live ones, kp, ko, max_joint_acceleration, sigma_threshold, max_damping and velocity_scale,
-which ``ros2 param set`` changes while running, validated the same way: a refused request
-changes nothing and says why):
-    model (string, 'ur'): joint convention of joint_states, 'ur' (Universal Robots', as
-        ur_robot_driver publishes) or 'report' (the report's; every node of a graph must agree).
-    kp (double or double[3] or double[9], 0.5): position gain Kp, 1/s, >= 0.
-    ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
-    max_joint_acceleration (double or double[6], 10.0 rad/s^2, > 0; .inf: none): the command
-        changes by at most this times the time since the previous command (on the joint
-        states' stamps, counted as at most max(10 ms, 1.5 command periods; the period is an
-        interval confirmed by the one before it), and as at most the time since the previous
-        command was sent), scaled uniformly; a ramp starts from the
-        measured joint velocity of joint_states at start and after max(0.1 s, 3 periods)
-        without a command, and from zero after a zero-velocity stop. Status
-        acceleration_limited while it acts.
-    sigma_threshold (double, 0.04, (0, 1]): smallest singular value of J where damping starts.
-    max_damping (double, 0.04, [0, 1]): damping at an exact singularity.
-    velocity_scale (double, 1.0, (0, 1]): fraction of the joint speed limits allowed.
-    hardware_id (string, 'ur10'): hardware_id of the /diagnostics status, which is named
-        '<fully qualified node name>: eq 52 pose control'.
-    desired_timeout (double, 0.1 s, (0, 10]): desired input older than this is stale.
-    joint_state_timeout (double, 0.1 s, (0, 10]): watchdog period without joint states (not
-        in lockstep, where the sim waits for every answer).
-    max_joint_state_age (double, 0.5 s, [0, 10]): refuse joint states whose stamp is older
-        than this on our clock (zero velocity, status input_stale): a (re)started controller
-        can be handed a burst of seconds-old ones that DDS resends from the writer's history.
-        0 disables it; do that if the joint states come from a machine whose clock is not
-        synchronized with this one's. Not checked in lockstep (the handshake rules out late
-        joint states, and time is the stamps').
-    frame_id (string, 'base'): frame of tcp_pose and tracking_error (the DH base frame, UR's
-        ``base``).
-    state_publish_rate (double, 50.0 Hz, [0, 10000]): highest rate of tcp_pose, on the joint
-        states' stamps (0: never; at or above the joint-state rate: with every answer).
-    lockstep (bool, false): deterministic mode, with use_sim_time and sim_node's lockstep:
-        every time is a message stamp. planner_node (lockstep) publishes each desired sample
-        at least one step before it is due; a joint state is answered once a complete pose +
-        twist pair stamped after it has arrived (pairs complete in stamp order, so the one in
-        force is complete too), waiting at most lockstep_wait wall seconds (the planner may
-        have finished: after one such wait it no longer waits, until a new sample comes; each
-        such release is logged and counted, ``lockstep_releases``, since the run then depends
-        on timing); and while no desired pose has been received at all, every joint state
-        waits (a (re)started controller lets sim time advance by at most one step per
-        lockstep_wait until it is matched with the planner). The run then equals the offline
-        simulation. Each answer is also sent on ``lockstep_answer`` (sensor_msgs/JointState:
-        the joint state's stamp, velocity = the command) right after the command: sim_node
-        steps with it, so the order in which the two topics arrive does not matter.
-    lockstep_wait (double, 0.5 s): see lockstep; keep it below sim_node's lockstep_timeout.
-    wait_for_subscribers (int, 0): answer every joint state with zero velocity (status
-        no_desired, 'waiting for subscribers') until forward_velocity_controller/commands has
-        this many matched subscriptions and tcp_pose and tracking_error have this many minus
-        one (N counts the arm or sim_node, which reads commands only, and the recorders);
-        checked until it is met once. With 2 (sim_node + a recorder), a (re)started
-        controller moves nothing that the recorder does not see from its first command:
-        DDS discovery of a new process can take seconds, and one peer may hear it long
-        before another.
+Input failures: no desired pose yet -> zero velocity; desired input older than
+``desired_timeout`` -> hold the last desired pose, feedback only; joint states invalid (NaN,
+missing joint, inconsistent arrays) or older than ``max_joint_state_age`` -> zero velocity and
+a logged reason; no joint states for ``joint_state_timeout`` -> a zero command from the
+watchdog. A desired pose or twist with NaN or a bad quaternion is refused; the previous one
+stays.
+
+Parameters: :data:`ur10_controller.parameters.CONTROLLER_PARAMETERS` (generated reference in
+docs/parameters.md, defaults in config/controller_node.yaml). Invalid values refuse to start
+with exit code 2. The live ones (kp, ko, max_joint_acceleration, sigma_threshold, max_damping,
+velocity_scale) can be changed with ``ros2 param set`` while running, validated the same way:
+a refused request changes nothing and says why. In lockstep each answer is also sent on
+``lockstep_answer`` (sensor_msgs/JointState: the joint state's stamp, velocity = the command)
+right after the command, and sim_node steps with it (docs/design.md, the lockstep protocol).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-import math
 import threading
 import time
 
@@ -105,18 +54,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ur10_controller.control_law import (
-    ControlOutput,
-    CycleStatus,
-    PoseController,
-    zero_output,
-)
 from ur10_controller.errors import ControllerError
 from ur10_controller.parameters import (
     build_controller_settings,
     CONTROLLER_PARAMETERS,
     law_config,
 )
+from ur10_controller.runtime import Answer, ControllerRuntime, NS
 from ur10_kinematics import KinematicsError
 from ur10_kinematics.rotations import (
     quaternion_from_rotation_unchecked,
@@ -143,39 +87,7 @@ from ur10_ros.wire import (
     TwistStampedEncoder,
 )
 
-_SEVERITY = {
-    CycleStatus.OK: 0, CycleStatus.ACCELERATION_LIMITED: 0, CycleStatus.HOLDING: 0,
-    CycleStatus.DAMPED: 1, CycleStatus.SATURATED: 1,
-    CycleStatus.NO_DESIRED: 1, CycleStatus.INPUT_STALE: 2, CycleStatus.INPUT_INVALID: 2,
-}
 _LEVEL = {0: OK, 1: WARN, 2: ERROR}
-_NS = 1_000_000_000
-
-
-class LatencyHistogram:
-    """Answer latencies (s) in 0.1 ms bins up to 1 s: p50 / p99 / max without storing them."""
-
-    BIN_S = 1e-4
-    BINS = 10_000
-
-    def __init__(self) -> None:
-        """Start empty."""
-        self.counts = np.zeros(self.BINS + 1, dtype=np.int64)
-        self.total = 0
-        self.max_s = 0.0
-
-    def add(self, latency_s: float) -> None:
-        """Count one latency, s (negative ones, clock skew, count as 0)."""
-        self.counts[min(max(int(latency_s / self.BIN_S), 0), self.BINS)] += 1
-        self.total += 1
-        self.max_s = max(self.max_s, latency_s)
-
-    def percentile(self, fraction: float) -> float:
-        """The latency (s, upper edge of its bin) below which ``fraction`` of them lie."""
-        if not self.total:
-            return math.nan
-        k = int(np.searchsorted(np.cumsum(self.counts), fraction * self.total))
-        return (k + 1) * self.BIN_S
 
 
 class ControllerNode(Node):
@@ -198,22 +110,12 @@ class ControllerNode(Node):
             settings = build_controller_settings(declare_schema(self, CONTROLLER_PARAMETERS))
         except ValueError as err:
             raise ConfigurationError(str(err)) from err
-        config, desired_timeout = settings.law, settings.desired_timeout
-        js_timeout = settings.joint_state_timeout
-        self._max_js_age = settings.max_joint_state_age
+        self._lockstep = settings.lockstep
         self._hardware_id, self._frame_id = settings.hardware_id, settings.frame_id
         self._diag_name = f'{self.get_fully_qualified_name()}: eq 52 pose control'
-        state_rate = settings.state_publish_rate
-        self._lockstep, self._lockstep_wait = settings.lockstep, settings.lockstep_wait
-        self._wait_for_subscribers = settings.wait_for_subscribers
-        self._outputs_ready = self._wait_for_subscribers == 0
-        self._controller = PoseController(config, desired_timeout)
-        self._joint_names = tuple(config.model.joint_names)
+        self._joint_names = tuple(settings.law.model.joint_names)
         self._decoder = JointStateDecoder(self._joint_names)
         self._err_encoder = TwistStampedEncoder(self._frame_id)
-        self._js_timeout = js_timeout
-        self._state_period_ns = int(round(_NS / state_rate)) if state_rate > 0.0 else -1
-        self._last_state_ns = -(2 ** 62)
         self.command_sinks: list[Callable[[bytes], None]] = []
         """Called with each command's bytes right after it is published (composition)."""
         self.answer_sinks: list[Callable[[int, np.ndarray], None]] = []
@@ -239,43 +141,32 @@ class ControllerNode(Node):
                                      desired_qos, raw=True)
             self.create_subscription(TwistStamped, 'desired_twist', self._on_twist_bytes,
                                      desired_qos, raw=True)
-        self._pending_twists: dict[int, np.ndarray] = {}  # stamp ns -> twist before its pose
-        self._planner_alive = True       # lockstep: the planner has been sending samples
-        self._newest_pair_ns = -1        # stamp of the newest complete pose + twist pair
-        self._lockstep_releases = 0      # lockstep: joint states answered on lockstep_wait
-        self._prev_js_stamp = 0           # ns, stamp of the last joint state answered
-        self._epoch_ns: int | None = None  # see _seconds
-        self._pending_js: bytes | None = None
-        self._pending_stamp = 0
-        self._pending_since = 0.0
         self._lock = threading.RLock()
         if self._lockstep:
             self._answer_pub = self.create_publisher(
                 JointState, 'lockstep_answer',
                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self._counts = {s: 0 for s in CycleStatus}
-        self._cycles = 0
-        self._latency = LatencyHistogram()
-        self._last: ControlOutput = zero_output(CycleStatus.NO_DESIRED, 'no joint states yet')
-        self._last_reported_severity = 0
-        self._last_js_time = self._now()
-        self._watchdog_fired = False
-        self.create_timer(min(js_timeout, 0.05), self._watchdog)
+        self.runtime = ControllerRuntime(settings, self._subscriber_counts, self._log,
+                                         self._now())
+        """Every decision of the node (:class:`ControllerRuntime`); call it under the lock."""
+        self.create_timer(min(settings.joint_state_timeout, 0.05), self._watchdog)
         self.create_timer(0.5, self._publish_diagnostics)
         if self._lockstep:
             # The release of a waiting joint state runs in a thread of its own: this node's
             # timers run on sim time, which stands still while a joint state waits here, and
             # rclpy's EventsExecutor takes neither steady-clock timers nor guard conditions.
             threading.Thread(target=self._lockstep_release_loop, daemon=True).start()
+        law = settings.law
         self.get_logger().info(
-            f'model {config.model.name}, Kp = {np.diag(config.Kp).tolist()}, '
-            f'Ko = {np.diag(config.Ko).tolist()} (diagonals), desired_timeout {desired_timeout} s')
+            f'model {law.model.name}, Kp = {np.diag(law.Kp).tolist()}, '
+            f'Ko = {np.diag(law.Ko).tolist()} (diagonals), desired_timeout '
+            f'{settings.desired_timeout} s')
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     @property
     def model_name(self) -> str:
         """The joint convention (DH preset) it reads joint_states in."""
-        return self._controller.config.model.name
+        return self.runtime.controller.config.model.name
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Apply live changes of the law's parameters, all or none, validated as at start.
@@ -294,26 +185,14 @@ class ControllerNode(Node):
         with self._lock:
             try:
                 parsed = {k: CONTROLLER_PARAMETERS[k].parse(
-                    list(v) if k in changed and not isinstance(v, (int, float)) else v)
-                    for k, v in values.items()}
-                config = law_config(parsed, self._controller.config.model)
-                self._controller.reconfigure(config)
+                    v if isinstance(v, (int, float)) else list(v)) for k, v in values.items()}
+                self.runtime.reconfigure(law_config(parsed, self.model_name))
             except (ControllerError, KinematicsError, TypeError, ValueError) as err:
                 self.get_logger().warning(f'parameter change refused: {err}')
                 return SetParametersResult(successful=False, reason=str(err))
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{k} = {np.asarray(v).tolist()}' for k, v in changed.items()))
         return SetParametersResult(successful=True)
-
-    def _seconds(self, stamp_ns: int) -> float:
-        """A stamp (ns) as s since this node's epoch (the whole second before the first stamp).
-
-        Float seconds since 1970 resolve only 2.4e-7 s; the controller's stamp arithmetic
-        (which sample is in force, how far to carry it, the ramp's dt) needs better.
-        """
-        if self._epoch_ns is None:
-            self._epoch_ns = stamp_ns - stamp_ns % _NS
-        return (stamp_ns - self._epoch_ns) * 1e-9
 
     def _now(self) -> float:
         """s, on the node's clock (sim time with use_sim_time, else the system clock)."""
@@ -348,17 +227,26 @@ class ControllerNode(Node):
             return None
         return stamp, twist
 
+    def _log(self, severity: int, text: str) -> None:
+        """The runtime's log lines; one call site per severity (rclpy's throttling needs it)."""
+        if severity >= 2:
+            self.get_logger().error(text, throttle_duration_sec=1.0)
+        elif severity == 1:
+            self.get_logger().warning(text, throttle_duration_sec=1.0)
+        else:
+            self.get_logger().info(text)
+
     def _on_pose_bytes(self, data: bytes) -> None:
         pose = self._decode_pose(data)
         if pose is not None:
             with self._lock:
-                self._desired_pose(*pose)
+                self._publish(self.runtime.on_desired_pose(*pose, self._now()))
 
     def _on_twist_bytes(self, data: bytes) -> None:
         twist = self._decode_twist(data)
         if twist is not None:
             with self._lock:
-                self._desired_twist(*twist)
+                self._publish(self.runtime.on_desired_twist(*twist))
 
     def on_desired_bytes(self, pose: bytes, twist: bytes) -> None:
         """Take one desired sample (serialized PoseStamped and TwistStamped of one stamp).
@@ -369,65 +257,22 @@ class ControllerNode(Node):
         pose_in, twist_in = self._decode_pose(pose), self._decode_twist(twist)
         with self._lock:
             if pose_in is not None:
-                self._desired_pose(*pose_in)
+                self._publish(self.runtime.on_desired_pose(*pose_in, self._now()))
             if twist_in is not None:
-                self._desired_twist(*twist_in)
-
-    def _desired_pose(self, stamp_ns: int, T: np.ndarray) -> None:
-        stamp = self._seconds(stamp_ns)
-        twist = self._pending_twists.pop(stamp_ns, None)
-        try:
-            # Until this pose's twist arrives, keep the newest one (it changes smoothly).
-            self._controller.set_desired(stamp if self._lockstep else self._now(), T,
-                                         twist if twist is not None
-                                         else self._controller.twist_des, stamp=stamp)
-        except KinematicsError as err:
-            self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
-            return
-        if twist is not None:
-            self._pair_complete(stamp_ns)
-        # Poses come in order: a twist still waiting for an older pose will not get it.
-        for old in [k for k in self._pending_twists if k < stamp_ns]:
-            del self._pending_twists[old]
-
-    def _desired_twist(self, stamp_ns: int, twist: np.ndarray) -> None:
-        # Pose and twist are two topics: either may come first, and a twist may come after
-        # the next pose; it belongs to the pose of its stamp.
-        if self._controller.attach_twist(twist, self._seconds(stamp_ns)):
-            self._pair_complete(stamp_ns)
-        else:
-            self._pending_twists[stamp_ns] = twist
-            while len(self._pending_twists) > 32:  # twists whose poses were refused or lost
-                del self._pending_twists[min(self._pending_twists)]
-
-    def _pair_complete(self, stamp_ns: int) -> None:
-        # Pairs complete in stamp order (each topic is delivered in order): every sample up
-        # to this one has its pose and its twist.
-        self._newest_pair_ns = max(self._newest_pair_ns, stamp_ns)
-        self._planner_alive = True
-        if self._pending_js is not None and stamp_ns > self._pending_stamp:
-            pending, self._pending_js = self._pending_js, None
-            self._answer(pending)
+                self._publish(self.runtime.on_desired_twist(*twist_in))
 
     def _lockstep_release_loop(self) -> None:
-        """Answer a joint state whose desired sample did not come within lockstep_wait."""
+        """Answer a joint state whose desired sample did not come within lockstep_wait.
+
+        A thread of its own: this node's timers run on sim time, which stands still while a
+        joint state waits here, and rclpy's EventsExecutor takes neither steady-clock timers
+        nor guard conditions.
+        """
+        period = min(0.05, self.runtime.settings.lockstep_wait / 4)
         while self.context.ok():
-            time.sleep(min(0.05, self._lockstep_wait / 4))
+            time.sleep(period)
             with self._lock:
-                pending = self._pending_js
-                if pending is None or time.monotonic() - self._pending_since < self._lockstep_wait:
-                    continue
-                self._pending_js = None
-                self._lockstep_releases += 1
-                if self._controller.has_desired:
-                    self._planner_alive = False  # do not wait again before a new sample
-                # The run is then no longer the offline simulation's (unless the planner
-                # has finished and holds its goal): say so.
-                self.get_logger().warning('lockstep: no desired sample within lockstep_wait '
-                                          '(planner done, stalled or not matched yet): '
-                                          'answering with the last one',
-                                          throttle_duration_sec=5.0)
-                self._answer(pending)
+                self._publish(self.runtime.release_if_waited(time.monotonic()))
 
     # --- joint states ----------------------------------------------------------------------
 
@@ -436,165 +281,71 @@ class ControllerNode(Node):
 
         The subscription's callback, and the direct path of a composed process.
         """
-        with self._lock:
-            self._last_js_time = self._now()
-            self._watchdog_fired = False
-            if self._lockstep:
-                stamp = peek_stamp(data)
-                # Wait for a complete sample stamped after this joint state (the planner
-                # sends each one at least a step early, and pairs complete in order: the one
-                # in force is then complete too), unless the planner seems gone; with no
-                # desired pose at all yet (start, restart), wait at every joint state: sim
-                # time then advances by at most a step per lockstep_wait until the planner
-                # is matched.
-                if (not self._controller.has_desired
-                        or (self._planner_alive and self._newest_pair_ns <= stamp)):
-                    if self._pending_js is not None:
-                        self._answer(self._pending_js)  # superseded: answer it as it is
-                    self._pending_js = data
-                    self._pending_stamp = stamp
-                    self._pending_since = time.monotonic()
-                    return
-            self._answer(data)
-
-    def _answer(self, data: bytes) -> None:
-        """Compute and publish the command (and tcp_pose, tracking_error) for one joint state."""
-        # When the command goes out, on the wall's monotonic clock (the arm takes the newest
-        # command when it arrives, whatever the ROS clock says); lockstep: on the stamps.
-        sent = None if self._lockstep else time.monotonic()
-        valid = False
         try:
             stamp_ns, q, q_dot, _ = self._decoder.decode(data)
-            valid = True
+            error = ''
         except KinematicsError as err:
-            # No stamp to trust: the stop counts at the last valid joint state's time.
-            stamp_ns = peek_stamp(data)
-            out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {err}')
-            self._controller.stopped(self._seconds(self._prev_js_stamp)
-                                     if self._epoch_ns is not None else -math.inf, sent)
-        else:
-            self._prev_js_stamp = stamp_ns
-            stamp = self._seconds(stamp_ns)
-            now = stamp if self._lockstep else self._now()
-            age = now - stamp_ns * 1e-9
-            if not self._outputs_ready and not self._subscribers_ready():
-                out = zero_output(CycleStatus.NO_DESIRED, self._waiting_message())
-                self._controller.stopped(stamp, sent)
-            elif not self._lockstep and self._max_js_age > 0.0 and age > self._max_js_age:
-                out = zero_output(CycleStatus.INPUT_STALE,
-                                  f'joint_states stamp is {age:.3f} s old '
-                                  f'(max_joint_state_age {self._max_js_age} s)')
-                self._controller.stopped(stamp, sent)
-            else:
-                out = self._controller.update(now, q, stamp, q_dot, t_sent=sent)
-        self._publish_command(out)
-        if self._lockstep:
-            # After the command; the answer carries it (the sim steps with it).
-            self._answer_pub.publish(encode_joint_state(stamp_ns, self._joint_names, (),
-                                                        out.q_dot))
-            for answered in self.answer_sinks:
-                answered(stamp_ns, out.q_dot)
-        elif valid:
-            self._latency.add(time.time() - stamp_ns * 1e-9)
-        if out.T_base_tool is not None:
-            # The receipt of this answer, stamped with the joint state it answers.
-            self._err_pub.publish(self._err_encoder.encode(stamp_ns, out.ep.tolist(),
-                                                           out.eo.tolist()))
-            if (self._state_period_ns > 0
-                    and not 0 <= stamp_ns - self._last_state_ns < self._state_period_ns):
-                self._last_state_ns = stamp_ns
-                T = out.T_base_tool
-                self._tcp_pub.publish(encode_pose_stamped(
-                    stamp_ns, self._frame_id, T[:3, 3],
-                    quaternion_from_rotation_unchecked(T[:3, :3])))
+            stamp_ns, q, q_dot, error = peek_stamp(data), None, None, str(err)
+        with self._lock:
+            # When the command goes out, on the wall's monotonic clock (the arm takes the
+            # newest command when it arrives, whatever the ROS clock says); lockstep: stamps.
+            monotonic = time.monotonic()
+            self._publish(self.runtime.on_joint_state(
+                stamp_ns, q, q_dot, self._now(), None if self._lockstep else monotonic,
+                monotonic, error))
+
+    def _publish(self, answers: list[Answer]) -> None:
+        """Publish the command (and lockstep answer, tracking_error, tcp_pose) of each answer."""
+        for answer in answers:
+            out, stamp_ns = answer.output, answer.stamp_ns
+            data = encode_float64_array(out.q_dot)
+            self._cmd_pub.publish(data)
+            for sink in self.command_sinks:
+                sink(data)
+            if answer.report_now:
+                self._publish_diagnostics()
+            if not answer.answers_joint_state:
+                continue
+            if self._lockstep:
+                # After the command; the answer carries it (the sim steps with it).
+                self._answer_pub.publish(encode_joint_state(stamp_ns, self._joint_names, (),
+                                                            out.q_dot))
+                for answered in self.answer_sinks:
+                    answered(stamp_ns, out.q_dot)
+            elif answer.decoded:
+                self.runtime.latency.add(time.time() - stamp_ns * 1e-9)
+            if out.T_base_tool is not None:
+                # The receipt of this answer, stamped with the joint state it answers.
+                self._err_pub.publish(self._err_encoder.encode(stamp_ns, out.ep.tolist(),
+                                                               out.eo.tolist()))
+                if answer.publish_tcp_pose:
+                    T = out.T_base_tool
+                    self._tcp_pub.publish(encode_pose_stamped(
+                        stamp_ns, self._frame_id, T[:3, 3],
+                        quaternion_from_rotation_unchecked(T[:3, :3])))
 
     def _subscriber_counts(self) -> tuple[int, int, int]:
         return (self._cmd_pub.get_subscription_count(), self._tcp_pub.get_subscription_count(),
                 self._err_pub.get_subscription_count())
 
-    def _subscribers_ready(self) -> bool:
-        """True (and latched) once the outputs have wait_for_subscribers subscribers."""
-        need = self._wait_for_subscribers
-        n_cmd, n_tcp, n_err = self._subscriber_counts()
-        if n_cmd >= need and min(n_tcp, n_err) >= need - 1:
-            self._outputs_ready = True
-            self.get_logger().info(f'{n_cmd} subscribers of commands, {n_tcp} of tcp_pose, '
-                                   f'{n_err} of tracking_error: controlling')
-        return self._outputs_ready
-
-    def _waiting_message(self) -> str:
-        need = self._wait_for_subscribers
-        n_cmd, n_tcp, n_err = self._subscriber_counts()
-        return (f'waiting for subscribers (wait_for_subscribers {need}): commands {n_cmd}/'
-                f'{need}, tcp_pose {n_tcp}/{need - 1}, tracking_error {n_err}/{need - 1}')
-
-    def _publish_command(self, out: ControlOutput) -> None:
-        data = encode_float64_array(out.q_dot)
-        self._cmd_pub.publish(data)
-        for sink in self.command_sinks:
-            sink(data)
-        self._cycles += 1
-        self._counts[out.status] += 1
-        previous = self._last
-        self._last = out
-        if out.message and out.message != previous.message:
-            # One call site per severity: rclpy's throttling refuses a changing severity.
-            text = f'{out.status.value}: {out.message} -> zero velocity'
-            if _SEVERITY[out.status] >= 2:
-                self.get_logger().error(text, throttle_duration_sec=1.0)
-            else:
-                self.get_logger().warning(text, throttle_duration_sec=1.0)
-        if _SEVERITY[out.status] > self._last_reported_severity:
-            self._publish_diagnostics()
-
     def _watchdog(self) -> None:
-        if self._lockstep:
-            # The lockstep sim waits for every answer (and steps on its own timeout with
-            # zero velocity after command_timeout of sim time): no arm runs on an old
-            # command. And this node's clock (/clock) may lag the stamps it answers.
-            return
         with self._lock:
-            if self._watchdog_fired or self._now() - self._last_js_time <= self._js_timeout:
-                return
-            self._watchdog_fired = True
-            out = zero_output(CycleStatus.INPUT_STALE,
-                              f'no joint_states for {self._js_timeout} s')
-            # On the joint states' time base (their stamps), which the ramp counts in; the
-            # send time on the monotonic clock (in lockstep sends are counted on the stamps).
-            self._controller.stopped(self._seconds(self._prev_js_stamp)
-                                     if self._epoch_ns is not None else -math.inf,
-                                     None if self._lockstep else time.monotonic())
-            self._publish_command(out)
-            self._cycles -= 1  # a watchdog command answers no joint state
+            answer = self.runtime.on_watchdog(self._now(), time.monotonic())
+            if answer is not None:
+                self._publish([answer])
 
     def _publish_diagnostics(self) -> None:
-        out = self._last
-        severity = _SEVERITY[out.status]
-        self._last_reported_severity = severity
-        values = {'status': out.status.value, 'model': self._controller.config.model.name,
-                  'cycles': self._cycles,
-                  'position_error_m': float(np.linalg.norm(out.ep)),
-                  'orientation_error': float(np.linalg.norm(out.eo)),
-                  'sigma_min': out.sigma_min, 'damping': out.damping,
-                  'velocity_scale_applied': out.scale}
-        values.update({f'cycles_{s.value}': n for s, n in self._counts.items() if n})
-        if self._lockstep:
-            values['lockstep_releases'] = self._lockstep_releases
-        if self._latency.total:
-            # Joint-state stamp to command sent, on this machine's clock (real time only).
-            values['answer_latency_p50_ms'] = self._latency.percentile(0.5) * 1e3
-            values['answer_latency_p99_ms'] = self._latency.percentile(0.99) * 1e3
-            values['answer_latency_max_ms'] = self._latency.max_s * 1e3
-        message = out.message or out.status.value
-        if self._lockstep and self._epoch_ns is not None:
+        with self._lock:
+            severity, message, values = self.runtime.status()
+            last_ns = self.runtime.prev_js_stamp_ns
+        if self._lockstep and last_ns:
             # The stamp of the last joint state answered: this node's clock (/clock) may lag
             # the stamps in lockstep, which runs as fast as the loop can.
-            stamp = TimeMsg(sec=self._prev_js_stamp // _NS, nanosec=self._prev_js_stamp % _NS)
+            stamp = TimeMsg(sec=last_ns // NS, nanosec=last_ns % NS)
         else:
             stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(diagnostic_array(stamp,
-                                                self._diag_name,
-                                                _LEVEL[severity], message, values,
+        self._diag_pub.publish(diagnostic_array(stamp, self._diag_name, _LEVEL[severity],
+                                                message, values,
                                                 hardware_id=self._hardware_id))
 
 

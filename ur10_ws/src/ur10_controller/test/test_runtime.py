@@ -1,0 +1,232 @@
+"""ControllerRuntime without rclpy: pairing, gates, lockstep wait, watchdog, status.
+
+Every rule controller_node applies is driven here on stamps and arrays; the node tests over
+DDS check only that the node wires these answers to its topics.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ur10_controller.control_law import CycleStatus, PoseController
+from ur10_controller.parameters import build_controller_settings
+from ur10_controller.runtime import Answer, ControllerRuntime
+from ur10_kinematics import forward_kinematics, get_model
+
+MODEL = get_model('ur')
+Q0 = np.array([-1.5707963267948966, -1.0707963267948966, 1.2, -1.8707963267948966,
+               1.5707963267948966, 0.0])
+T0 = forward_kinematics(Q0, MODEL)
+NS = 1_000_000_000
+START = 1_700_000_000 * NS  # a wall-clock-like stamp, ns
+PERIOD = 2_000_000  # 500 Hz joint states
+
+
+class Log:
+    def __init__(self) -> None:
+        self.lines: list[tuple[int, str]] = []
+
+    def __call__(self, severity: int, text: str) -> None:
+        self.lines.append((severity, text))
+
+
+def runtime(counts: tuple[int, int, int] = (1, 1, 1), **params: Any
+            ) -> tuple[ControllerRuntime, Log]:
+    log = Log()
+    return ControllerRuntime(build_controller_settings(params), lambda: counts, log,
+                             START / NS), log
+
+
+def goal(offset_m: float) -> np.ndarray:
+    T = T0.copy()
+    T[0, 3] += offset_m
+    return T
+
+
+def js(rt: ControllerRuntime, stamp_ns: int, q: np.ndarray = Q0, **kw: Any) -> list[Answer]:
+    now = kw.pop('now', stamp_ns / NS)
+    return rt.on_joint_state(stamp_ns, q, None, now, kw.pop('sent', now), kw.pop('mono', 0.0),
+                             **kw)
+
+
+def test_each_joint_state_gets_one_answer_equal_to_the_pose_controller() -> None:
+    rt, _ = runtime(kp=2.0)
+    twist = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.02])
+    assert rt.on_desired_pose(START, goal(0.01), START / NS) == []
+    assert rt.on_desired_twist(START, twist) == []
+    ref = PoseController(build_controller_settings({'kp': 2.0}).law, 0.1)
+    ref.set_desired(START / NS, goal(0.01), twist, stamp=0.0)
+    for k in range(1, 5):
+        stamp = START + k * PERIOD
+        (answer,) = js(rt, stamp)
+        expected = ref.update(stamp / NS, Q0, k * PERIOD / NS, None, t_sent=stamp / NS)
+        assert answer.stamp_ns == stamp and answer.answers_joint_state
+        np.testing.assert_allclose(answer.output.q_dot, expected.q_dot, atol=1e-12)
+    assert rt.cycles == 4
+
+
+def test_a_twist_is_paired_with_the_pose_of_its_stamp_whichever_comes_first() -> None:
+    twist_a = np.array([0.0, 0.02, 0.0, 0.0, 0.0, 0.0])
+    twist_b = np.array([0.0, 0.0, 0.03, 0.0, 0.0, 0.0])
+    rt, _ = runtime()
+    rt.on_desired_twist(START, twist_a)                 # twist before its pose
+    rt.on_desired_pose(START, goal(0.0), START / NS)
+    np.testing.assert_array_equal(rt.controller.twist_des, twist_a)
+    rt.on_desired_pose(START + 10 * PERIOD, goal(0.0), START / NS)
+    rt.on_desired_twist(START, twist_b)                 # late twist of the older pose
+    # The newer pose keeps the newest twist until its own comes; the old one got twist_b.
+    np.testing.assert_array_equal(rt.controller.twist_des, twist_a)
+    assert rt.on_desired_twist(START + 10 * PERIOD, twist_b) == []
+    np.testing.assert_array_equal(rt.controller.twist_des, twist_b)
+
+
+def test_invalid_and_stale_joint_states_give_zero_velocity() -> None:
+    rt, log = runtime(max_joint_state_age=0.5)
+    rt.on_desired_pose(START, goal(0.05), START / NS)
+    rt.on_desired_twist(START, np.zeros(6))
+    (bad,) = rt.on_joint_state(START + PERIOD, None, None, START / NS, 0.0, 0.0,
+                               'joint wrist_3_joint missing')
+    assert bad.output.status is CycleStatus.INPUT_INVALID and not bad.decoded
+    assert not bad.output.q_dot.any() and bad.report_now
+    assert log.lines[-1] == (2, 'input_invalid: invalid joint_states: joint wrist_3_joint '
+                                'missing -> zero velocity')
+    (old,) = js(rt, START + 2 * PERIOD, now=START / NS + 0.9)
+    assert old.output.status is CycleStatus.INPUT_STALE and not old.output.q_dot.any()
+    assert 'joint_states stamp is 0.896 s old (max_joint_state_age 0.5 s)' in (
+        old.output.message)
+    (fresh,) = js(rt, START + 3 * PERIOD, sent=START / NS + 0.902)
+    assert fresh.output.status not in (CycleStatus.INPUT_STALE, CycleStatus.INPUT_INVALID)
+    # The ramp restarts from zero after the stop, then moves.
+    (moving,) = js(rt, START + 4 * PERIOD, sent=START / NS + 0.904)
+    assert np.abs(moving.output.q_dot).max() > 0.0
+
+
+def test_zero_velocity_until_the_outputs_have_their_subscribers() -> None:
+    counts = [0, 0, 0]
+    log = Log()
+    rt = ControllerRuntime(build_controller_settings({'wait_for_subscribers': 2}),
+                           lambda: (counts[0], counts[1], counts[2]), log, START / NS)
+    rt.on_desired_pose(START, goal(0.05), START / NS)
+    rt.on_desired_twist(START, np.zeros(6))
+    (wait,) = js(rt, START + PERIOD)
+    assert wait.output.status is CycleStatus.NO_DESIRED and not wait.output.q_dot.any()
+    assert wait.output.message == ('waiting for subscribers (wait_for_subscribers 2): '
+                                   'commands 0/2, tcp_pose 0/1, tracking_error 0/1')
+    counts[:] = [2, 1, 0]
+    assert js(rt, START + 2 * PERIOD)[0].output.status is CycleStatus.NO_DESIRED
+    counts[:] = [2, 1, 1]
+    assert np.abs(js(rt, START + 3 * PERIOD)[0].output.q_dot).max() > 0.0
+    counts[:] = [0, 0, 0]  # met once: latched
+    assert np.abs(js(rt, START + 4 * PERIOD)[0].output.q_dot).max() > 0.0
+    assert (0, '2 subscribers of commands, 1 of tcp_pose, 1 of tracking_error: '
+               'controlling') in log.lines
+
+
+def test_tcp_pose_is_due_at_state_publish_rate_on_the_stamps() -> None:
+    rt, _ = runtime(state_publish_rate=50.0)
+    rt.on_desired_pose(START, goal(0.0), START / NS)
+    due = [js(rt, START + k * PERIOD)[0].publish_tcp_pose for k in range(1, 21)]
+    assert due == [k % 10 == 1 for k in range(1, 21)]
+    rt_never, _ = runtime(state_publish_rate=0.0)
+    rt_never.on_desired_pose(START, goal(0.0), START / NS)
+    assert not any(js(rt_never, START + k * PERIOD)[0].publish_tcp_pose for k in range(5))
+
+
+def test_watchdog_sends_one_zero_command_per_gap_and_none_in_lockstep() -> None:
+    rt, _ = runtime(joint_state_timeout=0.1)
+    t0 = START / NS
+    assert rt.on_watchdog(t0 + 0.05, 0.0) is None
+    stop = rt.on_watchdog(t0 + 0.15, 0.0)
+    assert stop is not None and not stop.answers_joint_state
+    assert stop.output.status is CycleStatus.INPUT_STALE
+    assert stop.output.message == 'no joint_states for 0.1 s'
+    assert rt.on_watchdog(t0 + 0.3, 0.0) is None  # once per gap
+    js(rt, START + PERIOD, now=t0 + 0.31)
+    assert rt.on_watchdog(t0 + 0.35, 0.0) is None
+    assert rt.on_watchdog(t0 + 0.45, 0.0) is not None
+    assert rt.cycles == 1  # watchdog commands answer no joint state
+    rt_lockstep, _ = runtime(lockstep=True, joint_state_timeout=0.1)
+    assert rt_lockstep.on_watchdog(t0 + 10.0, 0.0) is None
+
+
+def lockstep_runtime(**params: Any) -> tuple[ControllerRuntime, Log]:
+    return runtime(lockstep=True, lockstep_wait=0.5, **params)
+
+
+def sample(rt: ControllerRuntime, stamp_ns: int, twist_first: bool = False) -> list[Answer]:
+    if twist_first:
+        out = rt.on_desired_twist(stamp_ns, np.zeros(6))
+        return out + rt.on_desired_pose(stamp_ns, goal(0.01), 0.0)
+    out = rt.on_desired_pose(stamp_ns, goal(0.01), 0.0)
+    return out + rt.on_desired_twist(stamp_ns, np.zeros(6))
+
+
+def test_lockstep_joint_state_waits_for_a_complete_pair_stamped_after_it() -> None:
+    rt, _ = lockstep_runtime()
+    assert js(rt, START) == []                      # no desired pose at all: waits
+    assert sample(rt, START) == []                  # stamped at, not after, the joint state
+    released = sample(rt, START + 10 * PERIOD, twist_first=True)
+    assert [a.stamp_ns for a in released] == [START]
+    # The pair is ahead of the next joint states: they are answered at once.
+    assert [a.stamp_ns for a in js(rt, START + PERIOD)] == [START + PERIOD]
+    # A pose alone does not release a joint state at or after the newest pair.
+    assert js(rt, START + 10 * PERIOD) == []
+    assert rt.on_desired_pose(START + 20 * PERIOD, goal(0.01), 0.0) == []
+    (answer,) = rt.on_desired_twist(START + 20 * PERIOD, np.zeros(6))
+    assert answer.stamp_ns == START + 10 * PERIOD
+    assert rt.lockstep_releases == 0
+
+
+def test_lockstep_superseded_joint_state_is_answered_as_it_is() -> None:
+    rt, _ = lockstep_runtime()
+    assert js(rt, START) == []
+    assert [a.stamp_ns for a in js(rt, START + PERIOD)] == [START]  # then START+PERIOD waits
+    assert [a.stamp_ns for a in sample(rt, START + 5 * PERIOD)] == [START + PERIOD]
+
+
+def test_lockstep_release_after_lockstep_wait_is_counted_and_logged() -> None:
+    rt, log = lockstep_runtime()
+    sample(rt, START + PERIOD)
+    assert js(rt, START + PERIOD, mono=10.0) == []
+    assert rt.release_if_waited(10.4) == []
+    (released,) = rt.release_if_waited(10.5)
+    assert released.stamp_ns == START + PERIOD and rt.lockstep_releases == 1
+    assert log.lines[-1][0] == 1 and 'no desired sample within lockstep_wait' in log.lines[-1][1]
+    # The planner seems gone: the next joint states no longer wait, until a new sample.
+    assert len(js(rt, START + 2 * PERIOD, mono=11.0)) == 1
+    sample(rt, START + 10 * PERIOD)
+    assert len(js(rt, START + 3 * PERIOD)) == 1     # the sample is ahead of it
+    assert js(rt, START + 10 * PERIOD) == []        # waits again
+    assert rt.status()[2]['lockstep_releases'] == 1
+
+
+def test_status_reports_the_worst_news_at_once_and_the_counts() -> None:
+    rt, _ = runtime()
+    rt.on_desired_pose(START, goal(0.01), START / NS)
+    rt.on_desired_twist(START, np.zeros(6))
+    first = js(rt, START + PERIOD)[0]
+    assert not first.report_now
+    severity, message, values = rt.status()
+    assert severity == 0 and values['cycles'] == 1 and values['model'] == 'ur'
+    bad = rt.on_joint_state(START + 2 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')[0]
+    assert bad.report_now
+    severity, message, values = rt.status()
+    assert severity == 2 and message == 'invalid joint_states: NaN'
+    assert values['cycles_input_invalid'] == 1 and values['cycles'] == 2
+    again = rt.on_joint_state(START + 3 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')[0]
+    assert not again.report_now  # reported already
+
+
+@pytest.mark.parametrize('params, message', [
+    ({'kp': -1.0}, 'Kp must be positive (semi-)definite'),
+    ({'velocity_scale': 2.0}, "'velocity_scale' must be values in [0.001, 1]"),
+    ({'kp': [1.0, 2.0]}, "'kp' must be 1 or 3 or 9 values"),
+    ({'gain': 1.0}, "unknown parameter(s) ['gain']"),
+])
+def test_settings_refuse_bad_parameters(params: dict[str, Any], message: str) -> None:
+    with pytest.raises(ValueError) as err:
+        build_controller_settings(params)
+    assert message in str(err.value)

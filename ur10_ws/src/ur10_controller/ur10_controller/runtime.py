@@ -1,0 +1,360 @@
+"""The controller's decisions without ROS: what to answer to each joint state, and when.
+
+:class:`ControllerRuntime` holds everything controller_node decides: pairing each desired
+twist with the pose of its stamp, which gates a joint state passes (outputs subscribed, stamp
+not too old), the lockstep wait for the desired sample after a joint state, the watchdog's
+zero command, the severity of each cycle and the /diagnostics values. Its methods take stamps
+(int ns) and arrays and return :class:`Answer` objects: the node only decodes, calls and
+publishes, so unit tests drive every rule here without rclpy.
+
+Time bases: joint-state and desired stamps are integer nanoseconds (the messages' header
+stamps); the law sees them as float seconds since an epoch, the whole second before the
+first stamp (float seconds since 1970 resolve only 2.4e-7 s). ``now`` is the node's clock in
+s (the system clock, or sim time); ``sent`` and ``monotonic`` are a monotonic wall clock in s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ur10_controller.control_law import (
+    ControllerConfig,
+    ControlOutput,
+    CycleStatus,
+    PoseController,
+    zero_output,
+)
+from ur10_controller.parameters import ControllerSettings
+from ur10_kinematics import KinematicsError
+
+SEVERITY = {
+    CycleStatus.OK: 0, CycleStatus.ACCELERATION_LIMITED: 0, CycleStatus.HOLDING: 0,
+    CycleStatus.DAMPED: 1, CycleStatus.SATURATED: 1,
+    CycleStatus.NO_DESIRED: 1, CycleStatus.INPUT_STALE: 2, CycleStatus.INPUT_INVALID: 2,
+}
+"""Severity of each cycle status on /diagnostics: 0 OK, 1 WARN, 2 ERROR."""
+
+NS = 1_000_000_000
+PENDING_TWISTS = 32
+"""Twists kept while waiting for the pose of their stamp (older ones: poses refused or lost)."""
+
+Log = Callable[[int, str], None]
+"""Called with (severity 0 / 1 / 2, text) for each event worth a log line."""
+SubscriberCounts = Callable[[], tuple[int, int, int]]
+"""Matched subscriptions of (commands, tcp_pose, tracking_error)."""
+
+
+class LatencyHistogram:
+    """Answer latencies (s) in 0.1 ms bins up to 1 s: p50 / p99 / max without storing them."""
+
+    BIN_S = 1e-4
+    BINS = 10_000
+
+    def __init__(self) -> None:
+        """Start empty."""
+        self.counts = np.zeros(self.BINS + 1, dtype=np.int64)
+        self.total = 0
+        self.max_s = 0.0
+
+    def add(self, latency_s: float) -> None:
+        """Count one latency, s (negative ones, clock skew, count as 0)."""
+        self.counts[min(max(int(latency_s / self.BIN_S), 0), self.BINS)] += 1
+        self.total += 1
+        self.max_s = max(self.max_s, latency_s)
+
+    def percentile(self, fraction: float) -> float:
+        """The latency (s, upper edge of its bin) below which ``fraction`` of them lie."""
+        if not self.total:
+            return math.nan
+        k = int(np.searchsorted(np.cumsum(self.counts), fraction * self.total))
+        return (k + 1) * self.BIN_S
+
+
+@dataclass(frozen=True)
+class Answer:
+    """What to publish for one cycle.
+
+    Attributes:
+        stamp_ns: the stamp of the joint state it answers (ns); the watchdog's: the last one.
+        output: the law's output; ``output.q_dot`` is the command (rad/s, model order).
+        answers_joint_state: False for the watchdog's command (it answers no joint state).
+        decoded: the joint state was valid (its stamp can be trusted for a latency).
+        publish_tcp_pose: tcp_pose is due at this stamp (state_publish_rate).
+        report_now: the status became worse than the last one reported: publish
+            /diagnostics now.
+    """
+
+    stamp_ns: int
+    output: ControlOutput
+    answers_joint_state: bool = True
+    decoded: bool = True
+    publish_tcp_pose: bool = False
+    report_now: bool = False
+
+
+@dataclass
+class _JointState:
+    stamp_ns: int
+    q: NDArray[np.float64] | None  # None: invalid, ``error`` says why
+    q_dot: NDArray[np.float64] | None
+    error: str
+
+
+class ControllerRuntime:
+    """Every decision of controller_node, on stamps and arrays (see the module docstring).
+
+    Args:
+        settings: the validated node settings.
+        subscriber_counts: the outputs' matched subscriptions (read until
+            ``wait_for_subscribers`` is met once).
+        log: receives the log lines (severity, text).
+        now: s, the node's clock at start.
+    """
+
+    def __init__(self, settings: ControllerSettings, subscriber_counts: SubscriberCounts,
+                 log: Log, now: float) -> None:
+        """Build the pose controller; the watchdog's first gap counts from ``now`` (s)."""
+        self.settings = settings
+        self.controller = PoseController(settings.law, settings.desired_timeout)
+        self._subscriber_counts = subscriber_counts
+        self._log = log
+        self._outputs_ready = settings.wait_for_subscribers == 0
+        self._state_period_ns = (int(round(NS / settings.state_publish_rate))
+                                 if settings.state_publish_rate > 0.0 else -1)
+        self._last_state_ns = -(2 ** 62)
+        self._epoch_ns: int | None = None
+        self._pending_twists: dict[int, NDArray[np.float64]] = {}
+        self._planner_alive = True       # lockstep: the planner has been sending samples
+        self._newest_pair_ns = -1        # stamp of the newest complete pose + twist pair
+        self._pending: _JointState | None = None  # lockstep: waiting for its sample
+        self._pending_since = 0.0
+        self.lockstep_releases = 0
+        """Lockstep: joint states answered after lockstep_wait without their sample."""
+        self.prev_js_stamp_ns = 0
+        """Stamp (ns) of the last valid joint state answered."""
+        self._last_js_time = now
+        self._watchdog_fired = False
+        self.counts = {s: 0 for s in CycleStatus}
+        """Cycles per status."""
+        self.cycles = 0
+        """Joint states answered."""
+        self.latency = LatencyHistogram()
+        """Joint-state stamp to command sent, s (the node adds them: real time only)."""
+        self.last: ControlOutput = zero_output(CycleStatus.NO_DESIRED, 'no joint states yet')
+        self._last_reported_severity = 0
+
+    @property
+    def lockstep(self) -> bool:
+        """Deterministic mode: times are the stamps, joint states wait for their sample."""
+        return self.settings.lockstep
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Use the law's new gains and limits from the next joint state (the ramp is kept)."""
+        self.controller.reconfigure(config)
+
+    def seconds(self, stamp_ns: int) -> float:
+        """A stamp (ns) as s since the epoch (the whole second before the first stamp)."""
+        if self._epoch_ns is None:
+            self._epoch_ns = stamp_ns - stamp_ns % NS
+        return (stamp_ns - self._epoch_ns) * 1e-9
+
+    # --- desired input ---------------------------------------------------------------------
+
+    def on_desired_pose(self, stamp_ns: int, T_base_des: NDArray[np.float64],
+                        now: float) -> list[Answer]:
+        """Take a desired pose (base frame); returns the answers it releases (lockstep).
+
+        Until the twist of its stamp arrives, the newest twist is kept with it (the desired
+        twist changes smoothly); a twist that came first is attached at once.
+        """
+        stamp = self.seconds(stamp_ns)
+        twist = self._pending_twists.pop(stamp_ns, None)
+        try:
+            self.controller.set_desired(stamp if self.lockstep else now, T_base_des,
+                                        twist if twist is not None
+                                        else self.controller.twist_des, stamp=stamp)
+        except KinematicsError as err:
+            self._log(2, f'refused desired_pose: {err}')
+            return []
+        # Poses come in order: a twist still waiting for an older pose will not get it.
+        for old in [k for k in self._pending_twists if k < stamp_ns]:
+            del self._pending_twists[old]
+        return self._pair_complete(stamp_ns) if twist is not None else []
+
+    def on_desired_twist(self, stamp_ns: int, twist: NDArray[np.float64]) -> list[Answer]:
+        """Take a desired twist [v; w] (m/s, rad/s, base axes); returns released answers.
+
+        It belongs to the pose of its stamp, wherever that is in the buffer: pose and twist
+        are two topics, so either may come first and a twist may come after the next pose.
+        """
+        if self.controller.attach_twist(twist, self.seconds(stamp_ns)):
+            return self._pair_complete(stamp_ns)
+        self._pending_twists[stamp_ns] = twist
+        while len(self._pending_twists) > PENDING_TWISTS:
+            del self._pending_twists[min(self._pending_twists)]
+        return []
+
+    def _pair_complete(self, stamp_ns: int) -> list[Answer]:
+        # Pairs complete in stamp order (each topic is delivered in order): every sample up
+        # to this one has its pose and its twist.
+        self._newest_pair_ns = max(self._newest_pair_ns, stamp_ns)
+        self._planner_alive = True
+        if self._pending is not None and stamp_ns > self._pending.stamp_ns:
+            pending, self._pending = self._pending, None
+            return [self._answer(pending, None, None)]
+        return []
+
+    # --- joint states ----------------------------------------------------------------------
+
+    def on_joint_state(self, stamp_ns: int, q: NDArray[np.float64] | None,
+                       q_dot: NDArray[np.float64] | None, now: float, sent: float | None,
+                       monotonic: float, error: str = '') -> list[Answer]:
+        """Answer one joint state, or (lockstep) hold it until its desired sample comes.
+
+        Args:
+            stamp_ns: its header stamp, ns.
+            q: (6,) joint positions, rad, model order; None when it was invalid.
+            q_dot: (6,) measured joint velocities, rad/s (None: not given).
+            now: s, the node's clock.
+            sent: s, monotonic wall time the command goes out (None in lockstep).
+            monotonic: s, monotonic wall time now (the lockstep wait counts on it).
+            error: why it was invalid (when ``q`` is None).
+
+        Returns:
+            The answers to publish, in order: none while it waits (lockstep), one, or two
+            (a superseded waiting joint state is answered as it is, then this one waits).
+        """
+        self._last_js_time = now
+        self._watchdog_fired = False
+        js = _JointState(stamp_ns, q, q_dot, error)
+        if self.lockstep and (not self.controller.has_desired
+                              or (self._planner_alive and self._newest_pair_ns <= stamp_ns)):
+            # Wait for a complete sample stamped after this joint state (the planner sends
+            # each one at least a step early, and pairs complete in order: the one in force
+            # is then complete too), unless the planner seems gone; with no desired pose at
+            # all yet (start, restart), wait at every joint state: sim time then advances by
+            # at most a step per lockstep_wait until the planner is matched.
+            answers = [self._answer(self._pending, None, None)] if self._pending else []
+            self._pending, self._pending_since = js, monotonic
+            return answers
+        return [self._answer(js, now, sent)]
+
+    def release_if_waited(self, monotonic: float) -> list[Answer]:
+        """Lockstep: answer a joint state that waited lockstep_wait for its sample.
+
+        The planner may have finished, stalled or not be matched yet; the run then depends on
+        timing, so each release is counted and logged, and (once a desired pose exists) the
+        next joint states no longer wait until a new sample comes.
+        """
+        pending = self._pending
+        if pending is None or monotonic - self._pending_since < self.settings.lockstep_wait:
+            return []
+        self._pending = None
+        self.lockstep_releases += 1
+        if self.controller.has_desired:
+            self._planner_alive = False
+        self._log(1, 'lockstep: no desired sample within lockstep_wait (planner done, stalled '
+                     'or not matched yet): answering with the last one')
+        return [self._answer(pending, None, None)]
+
+    def _answer(self, js: _JointState, now: float | None, sent: float | None) -> Answer:
+        """The command for one joint state (lockstep: ``now`` is its stamp, nothing sent)."""
+        if js.q is None:
+            # No stamp to trust: the stop counts at the last valid joint state's time.
+            out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {js.error}')
+            self.controller.stopped(self._last_valid_time(), sent)
+            return self._finish(Answer(js.stamp_ns, out, decoded=False))
+        self.prev_js_stamp_ns = js.stamp_ns
+        stamp = self.seconds(js.stamp_ns)
+        if self.lockstep or now is None:
+            now = stamp
+        age = now - js.stamp_ns * 1e-9
+        max_age = self.settings.max_joint_state_age
+        if not self._outputs_ready and not self._subscribers_ready():
+            out = zero_output(CycleStatus.NO_DESIRED, self._waiting_message())
+            self.controller.stopped(stamp, sent)
+        elif not self.lockstep and max_age > 0.0 and age > max_age:
+            out = zero_output(CycleStatus.INPUT_STALE, f'joint_states stamp is {age:.3f} s old '
+                                                       f'(max_joint_state_age {max_age} s)')
+            self.controller.stopped(stamp, sent)
+        else:
+            out = self.controller.update(now, js.q, stamp, js.q_dot, t_sent=sent)
+        tcp_due = False
+        if out.T_base_tool is not None and self._state_period_ns > 0 and not (
+                0 <= js.stamp_ns - self._last_state_ns < self._state_period_ns):
+            self._last_state_ns = js.stamp_ns
+            tcp_due = True
+        return self._finish(Answer(js.stamp_ns, out, publish_tcp_pose=tcp_due))
+
+    def _last_valid_time(self) -> float:
+        return self.seconds(self.prev_js_stamp_ns) if self._epoch_ns is not None else -math.inf
+
+    def _subscribers_ready(self) -> bool:
+        """True (and latched) once the outputs have wait_for_subscribers subscribers."""
+        need = self.settings.wait_for_subscribers
+        n_cmd, n_tcp, n_err = self._subscriber_counts()
+        if n_cmd >= need and min(n_tcp, n_err) >= need - 1:
+            self._outputs_ready = True
+            self._log(0, f'{n_cmd} subscribers of commands, {n_tcp} of tcp_pose, {n_err} of '
+                         'tracking_error: controlling')
+        return self._outputs_ready
+
+    def _waiting_message(self) -> str:
+        need = self.settings.wait_for_subscribers
+        n_cmd, n_tcp, n_err = self._subscriber_counts()
+        return (f'waiting for subscribers (wait_for_subscribers {need}): commands {n_cmd}/'
+                f'{need}, tcp_pose {n_tcp}/{need - 1}, tracking_error {n_err}/{need - 1}')
+
+    def on_watchdog(self, now: float, sent: float) -> Answer | None:
+        """A zero command when no joint state came for joint_state_timeout (once per gap).
+
+        Not in lockstep: the lockstep sim waits for every answer and stops on its own after
+        command_timeout of sim time, so no arm runs on an old command there.
+        """
+        timeout = self.settings.joint_state_timeout
+        if self.lockstep or self._watchdog_fired or now - self._last_js_time <= timeout:
+            return None
+        self._watchdog_fired = True
+        out = zero_output(CycleStatus.INPUT_STALE, f'no joint_states for {timeout} s')
+        self.controller.stopped(self._last_valid_time(), sent)
+        return self._finish(Answer(self.prev_js_stamp_ns, out, answers_joint_state=False))
+
+    def _finish(self, answer: Answer) -> Answer:
+        out = answer.output
+        if answer.answers_joint_state:
+            self.cycles += 1
+        self.counts[out.status] += 1
+        previous, self.last = self.last, out
+        if out.message and out.message != previous.message:
+            self._log(min(SEVERITY[out.status], 2) or 1,
+                      f'{out.status.value}: {out.message} -> zero velocity')
+        if SEVERITY[out.status] > self._last_reported_severity:
+            answer = Answer(answer.stamp_ns, out, answer.answers_joint_state, answer.decoded,
+                            answer.publish_tcp_pose, report_now=True)
+        return answer
+
+    # --- status ----------------------------------------------------------------------------
+
+    def status(self) -> tuple[int, str, dict[str, object]]:
+        """(severity 0 / 1 / 2, message, values) of the /diagnostics status, now reported."""
+        out = self.last
+        severity = SEVERITY[out.status]
+        self._last_reported_severity = severity
+        values: dict[str, object] = {
+            'status': out.status.value, 'model': self.controller.config.model.name,
+            'cycles': self.cycles, 'position_error_m': float(np.linalg.norm(out.ep)),
+            'orientation_error': float(np.linalg.norm(out.eo)), 'sigma_min': out.sigma_min,
+            'damping': out.damping, 'velocity_scale_applied': out.scale}
+        values.update({f'cycles_{s.value}': n for s, n in self.counts.items() if n})
+        if self.lockstep:
+            values['lockstep_releases'] = self.lockstep_releases
+        if self.latency.total:
+            values['answer_latency_p50_ms'] = self.latency.percentile(0.5) * 1e3
+            values['answer_latency_p99_ms'] = self.latency.percentile(0.99) * 1e3
+            values['answer_latency_max_ms'] = self.latency.max_s * 1e3
+        return severity, out.message or out.status.value, values
