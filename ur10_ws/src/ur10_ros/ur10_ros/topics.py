@@ -15,6 +15,8 @@ PLANNED_PATH = 'planned_path'
 GOAL_POSE = 'goal_pose'
 TCP_POSE = 'tcp_pose'
 TRACKING_ERROR = 'tracking_error'
+LOCKSTEP_ANSWER = 'lockstep_answer'
+CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 
 DEFAULT_TOPIC_TYPES: dict[str, str] = {

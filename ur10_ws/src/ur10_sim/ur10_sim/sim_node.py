@@ -52,7 +52,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics.errors import KinematicsError
-from ur10_kinematics.simulator import KinematicSimulator, StepReport
 from ur10_ros.node import (
     ConfigurationError,
     declare_schema,
@@ -63,12 +62,10 @@ from ur10_ros.node import (
     run_node,
     WARN,
 )
+from ur10_ros.topics import COMMANDS, DIAGNOSTICS, JOINT_STATES, LOCKSTEP_ANSWER
 from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
 from ur10_sim.config import build_sim_config, SIM_PARAMETERS
-
-CLOCK_PERIOD_NS = 10_000_000
-"""ns of sim time between two /clock messages in lockstep: the nodes' timers and the
-recorder's log times need no finer clock, and each /clock costs every node a callback."""
+from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 
 
 class SimNode(Node):
@@ -89,28 +86,16 @@ class SimNode(Node):
         super().__init__('sim_node')
         try:
             cfg = build_sim_config(declare_schema(self, SIM_PARAMETERS))
-            self._sim = KinematicSimulator.from_joint_positions(cfg.q_start, cfg.model,
-                                                                cfg.command_timeout)
+            self.runtime = SimRuntime(cfg, self._log)
+            """Every decision of the node (:class:`SimRuntime`); call it under ``_cond``."""
         except (ValueError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
-        model, rate = cfg.model, cfg.rate_hz
-        self._frame_id, self._hardware_id = cfg.frame_id, cfg.hardware_id
+        self._lockstep = cfg.lockstep
+        self._hardware_id = cfg.hardware_id
         self._diag_name = f'{self.get_fully_qualified_name()}: simulator'
-        self._lockstep, self._lockstep_timeout = cfg.lockstep, cfg.lockstep_timeout
-        self._model = model
-        self._period_ns = int(round(1e9 / rate))
-        self._encoder = JointStateEncoder(model.joint_names, self._frame_id)
+        self._encoder = JointStateEncoder(cfg.model.joint_names, cfg.frame_id)
         self.joint_state_sinks: list[Callable[[bytes], None]] = []
         """Called with each joint state's bytes right after it is published (composition)."""
-        self._refused = 0
-        self._accepted = 0
-        self._published = 0
-        self._timeouts = 0
-        self._velocity_clamps = 0
-        self._position_clamps = 0
-        self._missed_ticks = 0
-        self._last_refusal = ''
-        self._was_timed_out = True
         # The loop thread steps the simulator; command callbacks (executor thread or direct
         # calls) only store the command. Both hold this lock.
         self._cond = threading.Condition()
@@ -119,36 +104,29 @@ class SimNode(Node):
         # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH). Commands are
         # taken newest first: a late sim applies the newest command, never a backlog.
         pub_qos = loop_publisher_qos(self._lockstep)
-        self._js_pub = self.create_publisher(JointState, 'joint_states', pub_qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._js_pub = self.create_publisher(JointState, JOINT_STATES, pub_qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         if not local_commands:
             self.create_subscription(
-                Float64MultiArray, 'forward_velocity_controller/commands',
-                self.on_command_bytes,
+                Float64MultiArray, COMMANDS, self.on_command_bytes,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.create_timer(1.0, self._publish_diagnostics)
         if self._lockstep:
-            # Sim time starts at 1 s (0 means 'unset' to some ROS tools) and advances by
-            # exactly one period per step, in integer nanoseconds.
             self._clock_pub = self.create_publisher(Clock, '/clock', 10)
             if not local_commands:
                 # controller_node (lockstep) sends each answer here, stamped with the joint
                 # state it answers: only the answer to the latest joint state advances the sim.
-                self.create_subscription(JointState, 'lockstep_answer', self._on_answer_bytes,
+                self.create_subscription(JointState, LOCKSTEP_ANSWER, self._on_answer_bytes,
                                          QoSProfile(depth=10,
                                                     reliability=ReliabilityPolicy.RELIABLE),
                                          raw=True)
-            self._answered_ns = -1
-            self._answer_command: np.ndarray | None = None
-            self._sim_ns = 1_000_000_000
-            self._lockstep_timeouts = 0
             target = self._run_lockstep
         else:
             target = self._run_real_time
         mode = ' lockstep (publishes /clock)' if self._lockstep else ''
         self.get_logger().info(
-            f'model {model.name}, {rate:g} Hz{mode}, start q = '
-            f'{np.round(self._sim.q, 6).tolist()} rad')
+            f'model {cfg.model.name}, {cfg.rate_hz:g} Hz{mode}, start q = '
+            f'{np.round(self.runtime.sim.q, 6).tolist()} rad')
         self._thread = threading.Thread(target=self._run, args=(target,), name='sim_loop',
                                         daemon=True)
         if start:
@@ -158,6 +136,15 @@ class SimNode(Node):
         """Start the loop thread (once; the constructor does it unless told not to)."""
         if not self._thread.is_alive():
             self._thread.start()
+
+    def _log(self, severity: int, text: str) -> None:
+        """The runtime's log lines; one call site per severity (rclpy's throttling needs it)."""
+        if severity >= 2:
+            self.get_logger().error(text, throttle_duration_sec=1.0)
+        elif severity == 1:
+            self.get_logger().warning(text, throttle_duration_sec=1.0)
+        else:
+            self.get_logger().info(text)
 
     # --- the loop thread --------------------------------------------------------------------
 
@@ -172,88 +159,55 @@ class SimNode(Node):
 
     def _run_real_time(self) -> None:
         """Step at rate_hz on absolute deadlines (monotonic clock) until the node stops."""
-        period = self._period_ns * 1e-9
-        self._last_ns = self._now_ns()
-        self._publish_joint_states(self._last_ns)
+        period = self.runtime.period_ns * 1e-9
+        with self._cond:
+            sample = self.runtime.real_time_step(self._now_ns())
+        self._publish_joint_states(sample)
         deadline = time.monotonic()
         while not self._stop.is_set():
-            deadline += period
-            delay = deadline - time.monotonic()
+            delay, deadline, missed = next_deadline(deadline, time.monotonic(), period)
             if delay > 0.0:
                 time.sleep(delay)
-            elif delay < -period:
-                # Whole periods missed (the process was stalled): skip them, publish the
-                # state of now once, and keep the grid. A burst of stale states would only
-                # cost the loop more work when it is already late.
-                missed = int(-delay // period)
-                self._missed_ticks += missed
-                deadline += missed * period
-            now_ns = self._now_ns()
             with self._cond:
-                dt = (now_ns - self._last_ns) * 1e-9
-                if dt > 0.0:
-                    # The whole elapsed time is integrated, as a real arm keeps moving while
-                    # this process is delayed; the command timeout still stops it (the core
-                    # splits the step there).
-                    self._record(self._sim.step(self._last_ns * 1e-9, dt))
-                # (A system clock that stepped back: no integration, the stamps follow it.)
-                self._last_ns = now_ns
-            self._publish_joint_states(now_ns)
+                self.runtime.missed_ticks += missed
+                sample = self.runtime.real_time_step(self._now_ns())
+            self._publish_joint_states(sample)
 
     def _run_lockstep(self) -> None:
         """Publish, wait for the answer (or lockstep_timeout), step one period; repeat."""
-        self._publish_joint_states(self._sim_ns)
-        self._publish_clock()
+        with self._cond:
+            sample = self.runtime.joint_state(self.runtime.sim_ns)
+        self._publish_joint_states(sample)
+        self._publish_clock(sample.stamp_ns)
         while not self._stop.is_set():
             with self._cond:
-                answered = self._cond.wait_for(
-                    lambda: self._stop.is_set() or self._answered_ns == self._sim_ns,
-                    timeout=0.2 if not self._accepted else self._lockstep_timeout)
+                self._cond.wait_for(lambda: self._stop.is_set() or self.runtime.answered,
+                                    timeout=self.runtime.lockstep_wait_s())
                 if self._stop.is_set():
                     return
-                if not answered and not self._accepted:
-                    # Nobody is commanding yet: offer the same state again, time stands still.
-                    pass
-                else:
-                    if not answered:
-                        self._lockstep_timeouts += 1
-                        self.get_logger().warning(
-                            f'lockstep: no command for {self._lockstep_timeout} s; stepping '
-                            'without one', throttle_duration_sec=5.0)
-                    elif self._answer_command is not None:
-                        # The step runs with the answer's own command (the commands topic
-                        # may deliver it before or after the answer).
-                        self._sim.set_command(self._answer_command, self._sim_ns * 1e-9)
-                    self._answer_command = None
-                    self._record(self._sim.step(self._sim_ns * 1e-9, self._period_ns * 1e-9))
-                    previous = self._sim_ns
-                    self._sim_ns += self._period_ns
-                    if self._sim_ns // CLOCK_PERIOD_NS != previous // CLOCK_PERIOD_NS:
-                        self._publish_clock()
-                stamp = self._sim_ns
-            self._publish_joint_states(stamp)
+                sample, clock_due = self.runtime.lockstep_step()
+            if clock_due:
+                self._publish_clock(sample.stamp_ns)
+            self._publish_joint_states(sample)
 
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)
 
-    def _publish_clock(self) -> None:
+    def _publish_clock(self, sim_ns: int) -> None:
         clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = divmod(self._sim_ns, 1_000_000_000)
+        clock.clock.sec, clock.clock.nanosec = divmod(sim_ns, 1_000_000_000)
         self._clock_pub.publish(clock)
 
-    def _publish_joint_states(self, stamp_ns: int) -> None:
-        with self._cond:
-            data = self._encoder.encode(stamp_ns, self._sim.q.tolist(),
-                                        self._sim.q_dot.tolist())
+    def _publish_joint_states(self, sample: JointSample) -> None:
+        data = self._encoder.encode(sample.stamp_ns, sample.q, sample.q_dot)
         self._js_pub.publish(data)
-        self._published += 1
         for sink in self.joint_state_sinks:
             sink(data)
 
     @property
     def model_name(self) -> str:
         """The joint convention (DH preset) of the published angles."""
-        return self._model.name
+        return self.runtime.config.model.name
 
     # --- inputs -------------------------------------------------------------------------------
 
@@ -264,22 +218,12 @@ class SimNode(Node):
         arm. Thread-safe (executor thread or a composed controller's loop).
         """
         try:
-            values = decode_float64_array(data)
+            values, error = decode_float64_array(data), ''
         except KinematicsError as err:
-            values, error = None, err
+            values, error = None, str(err)
         with self._cond:
-            now = self._sim_ns * 1e-9 if self._lockstep else self._now_ns() * 1e-9
-            try:
-                if values is None:
-                    raise error
-                self._sim.set_command(values, now)
-                self._accepted += 1
-            except KinematicsError as err:
-                self._refused += 1
-                self._last_refusal = str(err)
-                self._sim.set_command(np.zeros(6), now)
-                self.get_logger().error(f'refused command (arm stopped): {err}',
-                                        throttle_duration_sec=1.0)
+            self.runtime.on_command(values, self.runtime.command_time(
+                0 if self._lockstep else self._now_ns()), error)
 
     def on_lockstep_answer(self, stamp_ns: int, command: np.ndarray | None = None) -> None:
         """Lockstep: the controller answered the joint state of ``stamp_ns`` (ns).
@@ -290,23 +234,21 @@ class SimNode(Node):
         Raises:
             InvalidInputError: the command is not 6 finite values (the answer is ignored).
         """
-        checked = None if command is None else self._sim.validate_command(command).copy()
         with self._cond:
-            self._answered_ns = int(stamp_ns)
-            self._answer_command = checked
+            self.runtime.on_answer(stamp_ns, command)
             self._cond.notify_all()
 
     def _on_answer_bytes(self, data: bytes) -> None:
+        joint_names = self.runtime.config.model.joint_names
         try:
             # The answer's stamp and its command (velocity, by joint name; no positions).
             msg = decode_joint_state(data)
             index = {n: i for i, n in enumerate(msg.name)}
-            if len(msg.velocity) != len(msg.name) or not all(
-                    n in index for n in self._model.joint_names):
+            if len(msg.velocity) != len(msg.name) or not all(n in index for n in joint_names):
                 raise KinematicsError(f'an answer needs a velocity for each joint of '
-                                      f'{list(self._model.joint_names)}, got {list(msg.name)} '
+                                      f'{list(joint_names)}, got {list(msg.name)} '
                                       f'with {len(msg.velocity)} velocities')
-            command = msg.velocity[[index[n] for n in self._model.joint_names]]
+            command = msg.velocity[[index[n] for n in joint_names]]
             self.on_lockstep_answer(msg.stamp_ns, command)
         except KinematicsError as err:
             self.get_logger().error(f'ignoring lockstep_answer: {err}',
@@ -314,45 +256,14 @@ class SimNode(Node):
 
     # --- status -------------------------------------------------------------------------------
 
-    def _record(self, report: StepReport) -> None:
-        """Count and log what the step reports."""
-        if report.timed_out and not self._was_timed_out and self._accepted:
-            self._timeouts += 1
-            self.get_logger().warning('no command for command_timeout: arm stopped')
-        self._was_timed_out = report.timed_out
-        if report.velocity_clamped.any():
-            self._velocity_clamps += 1
-        if report.position_clamped.any():
-            self._position_clamps += 1
-            self.get_logger().warning('joint position limit reached', throttle_duration_sec=1.0)
-
     def _publish_diagnostics(self) -> None:
-        level, message = OK, 'running'
-        if self._refused:
-            level, message = ERROR, f'{self._refused} command(s) refused: {self._last_refusal}'
-        elif self._position_clamps or self._velocity_clamps:
-            level, message = WARN, 'limits reached (see values)'
-        elif self._was_timed_out:
-            message = 'no recent command: holding still'
         with self._cond:
-            q = np.round(self._sim.q, 6).tolist()
-            sim_ns = self._sim_ns if self._lockstep else 0
-        values = {
-            'cycles': self._published,  # joint_states published
-            'rate_hz': 1e9 / self._period_ns,
-            'commands_accepted': self._accepted, 'commands_refused': self._refused,
-            'command_timeouts': self._timeouts, 'velocity_clamp_steps': self._velocity_clamps,
-            'position_clamp_steps': self._position_clamps, 'model': self._model.name,
-            'q': q,
-        }
-        if self._lockstep:
-            values['lockstep_sim_time_s'] = sim_ns * 1e-9
-            values['lockstep_timeouts'] = self._lockstep_timeouts
-        else:
-            values['missed_ticks'] = self._missed_ticks
+            severity, message, values = self.runtime.status()
+            sim_ns = self.runtime.sim_ns
         stamp = (Time(nanoseconds=sim_ns, clock_type=ClockType.ROS_TIME).to_msg()
                  if self._lockstep else self.get_clock().now().to_msg())
-        self._diag_pub.publish(diagnostic_array(stamp, self._diag_name, level, message,
+        self._diag_pub.publish(diagnostic_array(stamp, self._diag_name,
+                                                (OK, WARN, ERROR)[severity], message,
                                                 values, hardware_id=self._hardware_id))
 
     def destroy_node(self) -> None:

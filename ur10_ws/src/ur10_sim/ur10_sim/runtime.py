@@ -1,0 +1,230 @@
+"""The simulator's decisions without ROS: what to integrate, what to publish, and when.
+
+:class:`SimRuntime` holds everything sim_node decides: which commands it takes (6 finite
+values, else the arm stops), how far to integrate in real time, the skipping of missed
+periods after a stall, the lockstep step (with the command of the answer to the latest joint
+state, or on lockstep_timeout without one), when /clock is due, and the /diagnostics values.
+Its methods take stamps (int ns) and arrays and return what to publish; the node owns the
+thread, the lock and the publishers, so unit tests drive every rule here without rclpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ur10_kinematics.errors import KinematicsError
+from ur10_kinematics.simulator import KinematicSimulator, StepReport
+from ur10_sim.config import SimConfig
+
+LOCKSTEP_START_NS = 1_000_000_000
+"""Sim time of the first lockstep joint state: 1 s (0 means 'unset' to some ROS tools)."""
+CLOCK_PERIOD_NS = 10_000_000
+"""Lockstep: /clock is published each time sim time crosses a multiple of 10 ms."""
+UNCOMMANDED_WAIT_S = 0.2
+"""Lockstep: wall seconds between offers of the same joint state while nobody commands."""
+
+Log = Callable[[int, str], None]
+"""Called with (severity 0 / 1 / 2, text) for each event worth a log line."""
+
+
+@dataclass(frozen=True)
+class JointSample:
+    """A joint state to publish: stamp (ns), positions (rad) and velocities (rad/s)."""
+
+    stamp_ns: int
+    q: list[float]
+    q_dot: list[float]
+
+
+def next_deadline(deadline: float, now: float, period: float) -> tuple[float, float, int]:
+    """The real-time loop's next deadline on absolute times (s, monotonic clock).
+
+    Args:
+        deadline: the deadline just passed, s.
+        now: s, now.
+        period: s, the loop period.
+
+    Returns:
+        ``(sleep, deadline, missed)``: how long to sleep (s, >= 0), the new deadline, and the
+        whole periods skipped. After a stall of whole periods the state of now is published
+        once and the grid is kept: a burst of stale states would only cost a late loop more.
+    """
+    deadline += period
+    delay = deadline - now
+    if delay > 0.0:
+        return delay, deadline, 0
+    missed = int(-delay // period) if delay < -period else 0
+    return 0.0, deadline + missed * period, missed
+
+
+class SimRuntime:
+    """Every decision of sim_node, on stamps and arrays (see the module docstring).
+
+    Args:
+        config: the validated settings.
+        log: receives the log lines (severity, text).
+    """
+
+    def __init__(self, config: SimConfig, log: Log) -> None:
+        """Start at ``config.q_start``, at rest, with no command."""
+        self.config = config
+        self.sim = KinematicSimulator.from_joint_positions(config.q_start, config.model,
+                                                           config.command_timeout)
+        self._log = log
+        self.period_ns = int(round(1e9 / config.rate_hz))
+        """Integration and joint_states period, ns."""
+        self.refused = 0
+        self.accepted = 0
+        self.published = 0
+        self.timeouts = 0
+        self.velocity_clamps = 0
+        self.position_clamps = 0
+        self.missed_ticks = 0
+        self.lockstep_timeouts = 0
+        self.last_refusal = ''
+        self._was_timed_out = True
+        self._last_ns: int | None = None
+        self.sim_ns = LOCKSTEP_START_NS
+        """Lockstep: sim time of the latest joint state, ns."""
+        self._answered_ns = -1
+        self._answer_command: NDArray[np.float64] | None = None
+
+    def joint_state(self, stamp_ns: int) -> JointSample:
+        """The joint state of now, stamped ``stamp_ns``, counted as published."""
+        self.published += 1
+        return JointSample(stamp_ns, self.sim.q.tolist(), self.sim.q_dot.tolist())
+
+    # --- commands --------------------------------------------------------------------------
+
+    def command_time(self, now_ns: int) -> float:
+        """s, the time a command counts from: sim time in lockstep, else ``now_ns``."""
+        return (self.sim_ns if self.config.lockstep else now_ns) * 1e-9
+
+    def on_command(self, values: ArrayLike | None, t: float, error: str = '') -> bool:
+        """Take a velocity command (rad/s, model order) received at ``t`` (s).
+
+        A command that is not 6 finite values (or that could not be decoded: ``values`` None
+        and ``error`` saying why) is refused, counted and logged, and stops the arm: a sender
+        that emits garbage is not trusted.
+
+        Returns:
+            True when it was accepted.
+        """
+        try:
+            if values is None:
+                raise KinematicsError(error)
+            self.sim.set_command(values, t)
+            self.accepted += 1
+            return True
+        except KinematicsError as err:
+            self.refused += 1
+            self.last_refusal = str(err)
+            self.sim.set_command(np.zeros(6), t)
+            self._log(2, f'refused command (arm stopped): {err}')
+            return False
+
+    # --- real time -------------------------------------------------------------------------
+
+    def real_time_step(self, now_ns: int) -> JointSample:
+        """Integrate up to ``now_ns`` (system clock, ns) and return the state to publish.
+
+        The whole elapsed time is integrated, as a real arm keeps moving while this process
+        is delayed; the command timeout still stops it (the core splits the step there). A
+        clock that stepped back integrates nothing; the stamps follow it.
+        """
+        if self._last_ns is not None and now_ns > self._last_ns:
+            self._record(self.sim.step(self._last_ns * 1e-9, (now_ns - self._last_ns) * 1e-9))
+        self._last_ns = now_ns
+        return self.joint_state(now_ns)
+
+    # --- lockstep --------------------------------------------------------------------------
+
+    def on_answer(self, stamp_ns: int, command: ArrayLike | None = None) -> None:
+        """Lockstep: the controller answered the joint state of ``stamp_ns`` (ns).
+
+        ``command`` (rad/s, model order) is the answer's command: the step runs with it,
+        whatever order the commands topic and the answer arrive in. None: the command in
+        force.
+
+        Raises:
+            InvalidInputError: the command is not 6 finite values (the answer is ignored).
+        """
+        checked = None if command is None else self.sim.validate_command(command).copy()
+        self._answered_ns = int(stamp_ns)
+        self._answer_command = checked
+
+    @property
+    def answered(self) -> bool:
+        """Lockstep: the latest joint state has its answer."""
+        return self._answered_ns == self.sim_ns
+
+    def lockstep_wait_s(self) -> float:
+        """Lockstep: wall seconds to wait for the answer before :meth:`lockstep_step`."""
+        return self.config.lockstep_timeout if self.accepted else UNCOMMANDED_WAIT_S
+
+    def lockstep_step(self) -> tuple[JointSample, bool]:
+        """Lockstep: one step after the wait for the answer (it came, or the wait ended).
+
+        While nobody has commanded yet, time stands still and the same state is offered
+        again. Without the answer, the step runs on (counted, logged) with the command in
+        force: a stalled controller cannot stop the sim forever.
+
+        Returns:
+            The joint state to publish, and whether /clock is due (sim time crossed a 10 ms
+            boundary).
+        """
+        if not self.answered and not self.accepted:
+            return self.joint_state(self.sim_ns), False
+        if not self.answered:
+            self.lockstep_timeouts += 1
+            self._log(1, f'lockstep: no command for {self.config.lockstep_timeout} s; '
+                         'stepping without one')
+        elif self._answer_command is not None:
+            self.sim.set_command(self._answer_command, self.sim_ns * 1e-9)
+        self._answer_command = None
+        self._record(self.sim.step(self.sim_ns * 1e-9, self.period_ns * 1e-9))
+        previous, self.sim_ns = self.sim_ns, self.sim_ns + self.period_ns
+        clock_due = self.sim_ns // CLOCK_PERIOD_NS != previous // CLOCK_PERIOD_NS
+        return self.joint_state(self.sim_ns), clock_due
+
+    # --- status ----------------------------------------------------------------------------
+
+    def _record(self, report: StepReport) -> None:
+        """Count and log what a step reports."""
+        if report.timed_out and not self._was_timed_out and self.accepted:
+            self.timeouts += 1
+            self._log(1, 'no command for command_timeout: arm stopped')
+        self._was_timed_out = report.timed_out
+        if report.velocity_clamped.any():
+            self.velocity_clamps += 1
+        if report.position_clamped.any():
+            self.position_clamps += 1
+            self._log(1, 'joint position limit reached')
+
+    def status(self) -> tuple[int, str, dict[str, object]]:
+        """(severity 0 / 1 / 2, message, values) of the /diagnostics status."""
+        severity, message = 0, 'running'
+        if self.refused:
+            severity, message = 2, f'{self.refused} command(s) refused: {self.last_refusal}'
+        elif self.position_clamps or self.velocity_clamps:
+            severity, message = 1, 'limits reached (see values)'
+        elif self._was_timed_out:
+            message = 'no recent command: holding still'
+        values: dict[str, object] = {
+            'cycles': self.published,  # joint_states published
+            'rate_hz': 1e9 / self.period_ns,
+            'commands_accepted': self.accepted, 'commands_refused': self.refused,
+            'command_timeouts': self.timeouts, 'velocity_clamp_steps': self.velocity_clamps,
+            'position_clamp_steps': self.position_clamps, 'model': self.config.model.name,
+            'q': np.round(self.sim.q, 6).tolist(),
+        }
+        if self.config.lockstep:
+            values['lockstep_sim_time_s'] = self.sim_ns * 1e-9
+            values['lockstep_timeouts'] = self.lockstep_timeouts
+        else:
+            values['missed_ticks'] = self.missed_ticks
+        return severity, message, values
