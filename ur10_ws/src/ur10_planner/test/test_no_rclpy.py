@@ -9,7 +9,7 @@ import sys
 def test_core_does_not_import_rclpy() -> None:
     code = ('import sys\n'
             'import ur10_planner, ur10_planner.config, ur10_planner.cli, '
-            'ur10_planner.report_case\n'
+            'ur10_planner.report_case, ur10_planner.runtime\n'
             'from ur10_planner import CartesianSegment, CartesianPlan, PlanSample, quintic, '
             'PlannerError\n'
             "assert 'ur10_planner.segment' in sys.modules\n"

@@ -2,6 +2,8 @@
 
 The planner runs as its installed executable in a domain of its own; the test publishes
 joint_states (joints deliberately out of order) and records everything the planner publishes.
+These tests check the wiring (topics, QoS, message fields, exit codes); the decisions behind
+them (queueing, frames, rejections, lockstep, gating, exit) are test_runtime.py's.
 """
 
 from __future__ import annotations
@@ -177,6 +179,25 @@ def test_motion_from_actual_pose_to_goal(recorder: tuple[Recorder, SingleThreade
     assert all(level == 0 for level, _, _ in node.statuses())
 
 
+def test_lockstep_samples_follow_the_joint_state_stamps(
+        recorder: tuple[Recorder, SingleThreadedExecutor]) -> None:
+    node, ex = recorder
+    T1 = forward_kinematics(Q1)
+    proc = start_planner(*goal_pose_params(T1), 'lockstep:=true', 'duration:=0.5',
+                         'exit_when_done:=true', 'hold_time:=0.2')
+    try:
+        exited = spin_until(ex, lambda: proc.poll() is not None, 40.0)
+        spin_until(ex, lambda: False, 0.3)
+    finally:
+        code, out = stop(proc)
+    assert exited and code == 0, out
+    np.testing.assert_allclose(pose_from_msg(node.poses[-1]), T1, atol=1e-9)
+    # Samples on the 1 / rate_hz grid from a joint state's stamp, not on the node clock.
+    ns = np.array([p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in node.poses])
+    assert np.all(np.diff(ns) == int(round(1e9 / RATE))), np.unique(np.diff(ns))
+    assert len(node.poses) == len(node.twists)
+
+
 def test_late_subscriber_gets_path_and_bad_goals_are_rejected(
         recorder: tuple[Recorder, SingleThreadedExecutor]) -> None:
     node, ex = recorder
@@ -187,26 +208,16 @@ def test_late_subscriber_gets_path_and_bad_goals_are_rejected(
         np.testing.assert_allclose(pose_from_msg(node.poses[-1]), T0, atol=1e-9)
         assert not node.paths  # idle: no goal yet
 
-        def send(position: tuple[float, float, float], quat: tuple[float, ...],
-                 frame: str = 'base') -> None:
-            msg = PoseStamped()
-            msg.header.frame_id = frame
-            msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position
-            o = msg.pose.orientation
-            o.x, o.y, o.z, o.w = quat
-            node.goal_pub.publish(msg)
-
-        q_goal = tuple(float(v) for v in quaternion_from_rotation(T0[:3, :3]))
-        bad = [((0.5, 0.2, 0.6), (0.0, 0.0, 0.0, 0.0), 'zero'),
-               ((float('nan'), 0.2, 0.6), q_goal, 'finite'),
-               ((5.0, 0.0, 0.5), q_goal, 'unreachable'),
-               (tuple(T0[:3, 3]), q_goal, 'frame')]
-        for position, quat, word in bad:
-            n_before = len(node.statuses())
-            send(position, quat, frame='tool0' if word == 'frame' else 'base')
-            assert spin_until(ex, lambda w=word, n=n_before: any(
-                lvl == 2 and w in msg for lvl, msg, _ in node.statuses()[n:]), 10.0), \
-                f'no ERROR diagnostics for the {word} goal'
+        # One invalid goal_pose: its fields reach the planner's checks, and the rejection
+        # reaches /diagnostics and the log (every kind of bad goal: test_runtime.py).
+        msg = PoseStamped()
+        msg.header.frame_id = 'base'
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = 0.5, 0.2, 0.6
+        msg.pose.orientation.w = 0.0  # a zero quaternion
+        node.goal_pub.publish(msg)
+        assert spin_until(ex, lambda: any(
+            lvl == 2 and 'zero' in text for lvl, text, _ in node.statuses()), 10.0), \
+            'no ERROR diagnostics for the invalid goal'
         spin_until(ex, lambda: False, 0.3)
         assert not node.paths, 'a rejected goal produced a path'
         np.testing.assert_allclose(pose_from_msg(node.poses[-1]), T0, atol=1e-9)
@@ -237,7 +248,7 @@ def test_late_subscriber_gets_path_and_bad_goals_are_rejected(
     finally:
         code, out = stop(proc)
     assert code == 0, out
-    assert 'rejected' in out and 'unreachable' in out
+    assert 'invalid goal_pose' in out and 'zero' in out
 
 
 def test_bad_parameters_refuse_to_start(ros: None) -> None:

@@ -3,8 +3,9 @@
 :data:`PLANNER_PARAMETERS` describes every parameter once; the node
 (:mod:`ur10_planner.planner_node`) declares them from it and calls :func:`build_config` on
 their values, as the scenario loader and the unit tests do on plain mappings. Also here:
-turning a goal given as position + quaternion or position + Euler angles into a pose, timing a segment by the
-configured duration or limits, and checking that a path is reachable (inverse kinematics).
+turning a goal given as position + quaternion or position + Euler angles into a pose, timing a
+segment by the configured duration or limits, and checking that a path is reachable (inverse
+kinematics).
 """
 
 from __future__ import annotations

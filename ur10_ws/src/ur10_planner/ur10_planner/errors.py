@@ -29,3 +29,7 @@ class UnreachableGoalError(PlannerError):
 
 class InvalidConfigError(PlannerError):
     """A planner node setting is missing, out of range or inconsistent (see config module)."""
+
+
+class GoalRejectedError(PlannerError):
+    """The planner refuses a goal; the message is its rejection line (source, goal, reason)."""

@@ -1,0 +1,642 @@
+r"""The planner node's decisions without ROS: goals, states, the lockstep grid, gating, exit.
+
+Data flow (DESIGN.md): planner_node turns each input message into numbers and calls one
+method of :class:`PlannerRuntime`; the method returns an :class:`Outputs` listing, in order,
+what to publish (:class:`DesiredSample` on ``desired_pose`` / ``desired_twist``,
+:class:`PlannedPath` on ``planned_path``, :class:`Status` on ``/diagnostics``) and what to log
+(:class:`LogLine`); the node encodes and publishes them. Times are int nanoseconds of the node
+clock (in lockstep, of the joint states' stamps); poses are (4, 4) tool poses in the
+configured ``frame_id`` (m); twists ``[v; w]`` (m/s, rad/s) in its axes.
+
+Behaviour:
+
+* The start pose is the forward kinematics of the first joint state, so the first desired
+  pose equals the actual tool pose: no jump. From then on a sample is due at each tick
+  (rate_hz); while idle it holds that pose with zero twist.
+* A goal comes from the goal_* parameters (started start_delay s after the first joint state,
+  and only once desired_pose and desired_twist have wait_for_subscribers subscribers) and/or
+  from ``goal_pose`` messages at any time. A goal received while moving is QUEUED: it becomes
+  the next waypoint and its segment starts when the current motion reaches rest, so the
+  velocity stays continuous (no preemption). A goal received when idle or done starts at once
+  from the last desired pose. A goal_pose before the first joint state waits for it.
+* A goal_pose in ``base_link`` while frame_id is ``base`` (or the reverse) is turned by a half
+  turn about z, since ur_description's base_link is base turned by pi about z; any other frame
+  than frame_id is refused (no TF lookup here).
+* Invalid goals (NaN, zero or non-unit quaternion, a wrong frame) and unreachable ones (no IK
+  solution at the goal or at one of reachability_samples points along the straight path) are
+  rejected with an error line naming the problem and an ERROR status; nothing moves toward
+  them. With exit_when_done a rejected parameter goal ends the node with exit code 1.
+* After the motion the final pose is held with zero twist (the controller keeps converging);
+  with exit_when_done the node exits with code 0 hold_time s after the motion ends, once its
+  last samples are delivered (:attr:`PlannerRuntime.exit`).
+* Lockstep: the samples lie on a grid of 1 / rate_hz from the first joint state's stamp, and
+  each joint state triggers those up to two periods (of the grid or of the joint states,
+  whichever is longer) after its stamp, so that the controller has the sample in force and
+  the one after it before it answers; the grid's stamps are then the plan's clock.
+
+Example::
+
+    rt = PlannerRuntime(build_config({'model': 'report', 'duration': 2.0}))
+    rt.on_joint_state(0, q0, now_ns=0)              # the start pose: FK(q0)
+    out = rt.on_goal(T_goal, 'base', now_ns=10**8)  # out.paths[0]: the 2 s plan to T_goal
+    out = rt.on_tick(3 * 10**8)                     # out.samples[0]: 0.2 s into the move
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import Enum, IntEnum
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ur10_kinematics import forward_kinematics, KinematicsError, rotation_from_quaternion
+from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
+from ur10_planner.config import check_reachable, PlannerConfig, time_segment
+from ur10_planner.errors import GoalRejectedError, InvalidPoseError, PlannerError
+from ur10_planner.plan import CartesianPlan
+from ur10_planner.segment import as_pose, CartesianSegment
+
+BASE_FRAMES = ('base', 'base_link')
+"""The arm's two base frames: a goal in one is converted to the other (a fixed transform)."""
+T_BASE_LINK_BASE = np.diag([-1.0, -1.0, 1.0, 1.0])
+"""Pose of ``base`` in ``base_link`` (and of base_link in base): a half turn about z, as in
+ur_description."""
+_ZERO_TWIST = np.zeros(6)
+_ZERO_TWIST.flags.writeable = False
+
+
+class PlannerState(Enum):
+    """The planner's state, as ``/diagnostics`` reports it (its ``value``)."""
+
+    IDLE = 'idle'
+    """No goal accepted yet: holding the start pose (or waiting for it)."""
+    MOVING = 'moving'
+    """Following the plan (one or more queued segments)."""
+    DONE = 'done'
+    """The plan ended: holding its goal."""
+    REJECTED = 'rejected'
+    """The last goal was refused while not moving: holding the last pose."""
+
+
+class Level(IntEnum):
+    """Severity of a status or log line; the numbers of diagnostic_msgs/DiagnosticStatus."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+
+
+@dataclass(frozen=True, slots=True)
+class DesiredSample:
+    """One desired sample: ``desired_pose`` and ``desired_twist`` with one stamp.
+
+    Attributes:
+        stamp_ns: the time it is desired at (ns, node clock or lockstep grid).
+        T_base_tool: (4, 4) desired tool pose in frame_id (m), rotation exact.
+        twist: (6,) desired ``[v; w]`` (m/s, rad/s) in frame_id axes.
+        quaternion_xyzw: (4,) the pose's orientation.
+    """
+
+    stamp_ns: int
+    T_base_tool: NDArray[np.float64]
+    twist: NDArray[np.float64]
+    quaternion_xyzw: NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class PlannedPath:
+    """The whole queued plan for ``planned_path``.
+
+    Attributes:
+        stamp_ns: the header stamp (ns): when the plan changed.
+        stamps_ns: (N,) the time each pose is desired at (ns).
+        T_base_tool: (N, 4, 4) the poses in frame_id (m), path_samples per segment.
+    """
+
+    stamp_ns: int
+    stamps_ns: tuple[int, ...]
+    T_base_tool: NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Status:
+    """The planner's ``/diagnostics`` status.
+
+    Attributes:
+        stamp_ns: the header stamp (ns).
+        level: OK, or ERROR when rejected (or for the status of a rejection).
+        message: ``'<state>: <detail>'``, or the rejection's text.
+        values: key -> value details (state, model, frame_id, rate_hz, published,
+            queued_waypoints, and progress / duration while moving, last_rejection).
+    """
+
+    stamp_ns: int
+    level: Level
+    message: str
+    values: dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class LogLine:
+    """A line for the node's logger.
+
+    Attributes:
+        level: OK (info) or ERROR (error).
+        text: the line.
+        throttle_s: s; > 0: at most one such line per this period (wall time).
+    """
+
+    level: Level
+    text: str
+    throttle_s: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Exit:
+    """The node should end.
+
+    Attributes:
+        code: the process exit code (0: done after hold_time; 1: the parameter goal was
+            rejected).
+        deliver: wait for the subscribers to acknowledge the samples sent so far first (the
+            final pose must reach a recorder before the process ends).
+        message: a line to log when exiting ('' for none).
+    """
+
+    code: int
+    deliver: bool
+    message: str
+
+
+Output = DesiredSample | PlannedPath | Status | LogLine
+"""One thing to publish or log."""
+Subscribers = int | Callable[[], int]
+"""Subscribers of both desired_pose and desired_twist (the fewer), or a function returning it
+(called only when the parameter goal is due and wait_for_subscribers > 0)."""
+
+
+class Outputs:
+    """What one call of :class:`PlannerRuntime` asks the node to publish and log, in order.
+
+    Attributes:
+        events: every output in the order it arose (publish them in that order).
+        rejections: the messages of the goals rejected by this call.
+    """
+
+    __slots__ = ('events', 'rejections')
+
+    def __init__(self) -> None:
+        self.events: list[Output] = []
+        self.rejections: list[str] = []
+
+    @property
+    def samples(self) -> list[DesiredSample]:
+        """The desired samples, in time order."""
+        return [e for e in self.events if isinstance(e, DesiredSample)]
+
+    @property
+    def paths(self) -> list[PlannedPath]:
+        """The planned paths (one per accepted goal); empty: the plan did not change."""
+        return [e for e in self.events if isinstance(e, PlannedPath)]
+
+    @property
+    def statuses(self) -> list[Status]:
+        """The statuses (on each change of state, and each rejection)."""
+        return [e for e in self.events if isinstance(e, Status)]
+
+    @property
+    def logs(self) -> list[LogLine]:
+        """The log lines."""
+        return [e for e in self.events if isinstance(e, LogLine)]
+
+
+def goal_in_frame(T_goal: NDArray[np.float64], frame_id: str,
+                  target_frame: str) -> NDArray[np.float64]:
+    """Return a (4, 4) goal given in ``frame_id`` as a pose in ``target_frame``.
+
+    base and base_link differ by a fixed half turn about z (ur_description), so a goal in one
+    is converted to the other; an empty frame_id means target_frame. Other frames would need
+    a TF lookup, which the planner does not do, so they are refused.
+
+    Raises:
+        InvalidPoseError: frame_id is neither target_frame nor its base counterpart.
+    """
+    if frame_id in BASE_FRAMES and target_frame in BASE_FRAMES:
+        return T_goal if frame_id == target_frame else T_BASE_LINK_BASE @ T_goal
+    if frame_id and frame_id != target_frame:
+        raise InvalidPoseError(
+            f'goal_pose is in frame {frame_id!r}, expected {target_frame!r} '
+            "(or 'base' / 'base_link'; no TF lookup here)")
+    return T_goal
+
+
+def pose_from_position_quaternion(position: Sequence[float] | NDArray[np.float64],
+                                  quaternion_xyzw: Sequence[float] | NDArray[np.float64]
+                                  ) -> NDArray[np.float64]:
+    """Return the (4, 4) pose of a position (m) and a quaternion (x, y, z, w), checked.
+
+    The fields of a PoseStamped are checked here, not trusted: the planner must never move
+    toward a malformed goal.
+
+    Raises:
+        InvalidPoseError: NaN / inf in the position.
+        KinematicsError: NaN, zero or non-unit quaternion (beyond 1e-3; a nearly unit one is
+            normalized).
+    """
+    pos = np.asarray(position, dtype=np.float64)
+    if pos.shape != (3,) or not np.all(np.isfinite(pos)):
+        raise InvalidPoseError(f'pose position is not finite: {pos.tolist()}')
+    T = np.eye(4)
+    T[:3, :3] = rotation_from_quaternion(quaternion_xyzw)
+    T[:3, 3] = pos
+    return T
+
+
+def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: ArrayLike,
+               cfg: PlannerConfig, source: str = 'parameter'
+               ) -> tuple[CartesianSegment, NDArray[np.float64]]:
+    """Time the segment T_from -> T_goal by ``cfg`` and check that the arm can follow it.
+
+    The planner accepts a goal only when this passes, and the offline simulation refuses a
+    scenario with the same check and message, so that both run the same experiment.
+
+    Args:
+        T_from: (4, 4) pose the segment starts at (m, frame_id): the start pose or the last
+            queued goal.
+        T_goal: (4, 4) goal pose (m, frame_id).
+        q_ref: (6,) joint positions (rad, cfg.model's convention) at T_from: the IK branch
+            followed along the path.
+        cfg: the planner settings (timing, model, reachability_samples).
+        source: where the goal came from (``'parameter'`` or ``'goal_pose'``), for the message.
+
+    Returns:
+        The timed segment, and the (6,) IK solution at its goal (rad): the next q_ref.
+
+    Raises:
+        GoalRejectedError: ``'<source> goal [x, y, z] m rejected: <reason>'`` when the segment
+            cannot be timed or a point of it has no IK solution.
+    """
+    try:
+        seg = time_segment(T_from, T_goal, cfg)
+        q_goal = check_reachable(seg, q_ref, cfg.model, cfg.reachability_samples)
+    except PlannerError as err:
+        position = np.round(np.asarray(T_goal, dtype=np.float64)[:3, 3], 4).tolist()
+        raise GoalRejectedError(f'{source} goal {position} m rejected: {err}') from err
+    return seg, q_goal
+
+
+class PlannerRuntime:
+    """The planner node's logic: call it with stamps and arrays, publish what it returns.
+
+    Not thread-safe: the node calls it under one lock. Every ``on_*`` method returns empty
+    outputs once :attr:`exit` is set.
+
+    Args:
+        cfg: the validated settings (:func:`ur10_planner.config.build_config`).
+    """
+
+    def __init__(self, cfg: PlannerConfig) -> None:
+        self.cfg = cfg
+        self.state = PlannerState.IDLE
+        """The current state."""
+        self.detail = 'waiting for joint_states'
+        """What the state is about (the status message after ``'<state>: '``)."""
+        self.last_rejection = ''
+        """The message of the last goal rejected since one was accepted ('' for none)."""
+        self.exit: Exit | None = None
+        """Set when the node should end (see :class:`Exit`)."""
+        self.published = 0
+        """Desired samples returned so far."""
+        self.hold_T: NDArray[np.float64] | None = None
+        """(4, 4) pose held when not moving (m, frame_id); None until the first joint state."""
+        self.q_ref: NDArray[np.float64] | None = None
+        """(6,) IK branch (rad) at the last queued goal."""
+        self.plan: CartesianPlan | None = None
+        """The plan being followed (every queued segment), None when not moving."""
+        self.plan_start_ns: int | None = None
+        """When the plan started (ns)."""
+        self._hold_quat = np.array([0.0, 0.0, 0.0, 1.0])
+        self._waypoints: list[NDArray[np.float64]] = []
+        self._durations: list[float] = []
+        self._pending: list[NDArray[np.float64]] = []  # goal_pose goals before the start pose
+        self._param_goal_ns: int | None = None  # when the parameter goal is due
+        self._done_ns: int | None = None
+        self._tick_ns: int | None = None        # the current tick (lockstep: the plan's clock)
+        self._clock_ns = 0                      # the node clock at the current call
+        self._period_ns = int(round(1e9 / cfg.rate_hz))
+        self._next_grid_ns: int | None = None   # lockstep: the next sample's stamp
+        self._js_period_ns = 0                  # lockstep: the joint states' period
+        self._last_js_ns: int | None = None
+        self._out = Outputs()
+
+    # -- properties ---------------------------------------------------------------------------
+
+    @property
+    def started(self) -> bool:
+        """True once the start pose is known (the first joint state arrived)."""
+        return self.hold_T is not None
+
+    @property
+    def wants_joint_states(self) -> bool:
+        """True while joint states matter: until the start pose, and always in lockstep."""
+        return self.exit is None and (self.hold_T is None or self.cfg.lockstep)
+
+    def describe(self) -> str:
+        """Return the node's start-up line: model, rate, frame and goal (m)."""
+        cfg = self.cfg
+        goal = 'none (waiting for goal_pose)' if cfg.goal_T_base_tool is None else (
+            f'{np.round(cfg.goal_T_base_tool[:3, 3], 4).tolist()} m')
+        return (f'model {cfg.model!r}, {cfg.rate_hz:g} Hz, frame {cfg.frame_id!r}, '
+                f'goal {goal}; waiting for joint_states')
+
+    # -- inputs -------------------------------------------------------------------------------
+
+    def on_joint_state(self, stamp_ns: int, q: ArrayLike | None, now_ns: int,
+                       subscribers: Subscribers = 0) -> Outputs:
+        """Take a joint state: the start pose from the first, and in lockstep the samples due.
+
+        Args:
+            stamp_ns: the joint state's stamp (ns).
+            q: (6,) joint positions (rad, cfg.model's convention, UR joint order); needed
+                until :attr:`started` (later ones may pass None).
+            now_ns: the node clock (ns).
+            subscribers: see :data:`Subscribers` (lockstep: for the parameter goal's gate).
+
+        Returns:
+            The start pose's log line and status (first call); in lockstep the samples on
+            the grid up to two periods after stamp_ns (and what they start or finish).
+
+        Raises:
+            KinematicsError: the first joint state's q is not 6 finite values (nothing
+                changes: the next one is taken instead).
+        """
+        out = self._begin(now_ns)
+        if self.exit is not None:
+            return out
+        if self.hold_T is None:
+            if q is None:
+                raise ValueError('the first joint state needs its positions q')
+            self._start(stamp_ns, q)
+        elif not self.cfg.lockstep:
+            return out  # outside lockstep only the start pose comes from joint states
+        if self.cfg.lockstep:
+            self._lockstep_ticks(stamp_ns, subscribers)
+        return out
+
+    def on_goal(self, T_goal: ArrayLike, frame_id: str, now_ns: int) -> Outputs:
+        """Take a goal pose (a ``goal_pose`` message): start it, queue it, or reject it.
+
+        Args:
+            T_goal: (4, 4) goal tool pose in ``frame_id`` (m).
+            frame_id: its frame: cfg.frame_id, '' (the same), or the other base frame.
+            now_ns: the node clock (ns); in lockstep the last tick's stamp is used instead.
+
+        Returns:
+            For an accepted goal its log line, the new planned path and a status; for a
+            rejected one its error line and an ERROR status (``rejections`` has the message:
+            ``'invalid goal_pose: ...'`` or ``'goal_pose goal [x, y, z] m rejected: ...'``).
+        """
+        out = self._begin(now_ns)
+        if self.exit is not None:
+            return out
+        try:
+            as_pose(T_goal, 'goal_pose')
+            T = goal_in_frame(np.array(T_goal, dtype=np.float64), frame_id, self.cfg.frame_id)
+        except (KinematicsError, PlannerError) as err:
+            self._reject(f'invalid goal_pose: {err}', 'goal_pose')
+            return out
+        self._take_goal_pose(T)
+        return out
+
+    def on_goal_pose(self, position: Sequence[float] | NDArray[np.float64],
+                     quaternion_xyzw: Sequence[float] | NDArray[np.float64], frame_id: str,
+                     now_ns: int) -> Outputs:
+        """As :meth:`on_goal`, for a goal given as a position (m) and a quaternion (x, y, z, w).
+
+        The fields of a PoseStamped: NaN, zero or non-unit quaternions are rejected
+        (``'invalid goal_pose: ...'``).
+        """
+        out = self._begin(now_ns)
+        if self.exit is not None:
+            return out
+        try:
+            T = goal_in_frame(pose_from_position_quaternion(position, quaternion_xyzw),
+                              frame_id, self.cfg.frame_id)
+        except (KinematicsError, PlannerError) as err:
+            self._reject(f'invalid goal_pose: {err}', 'goal_pose')
+            return out
+        self._take_goal_pose(T)
+        return out
+
+    def on_tick(self, now_ns: int, subscribers: Subscribers = 0) -> Outputs:
+        """The rate_hz timer (outside lockstep): the sample for ``now_ns`` and what it causes.
+
+        Args:
+            now_ns: the node clock (ns): the sample's stamp.
+            subscribers: see :data:`Subscribers` (the parameter goal's gate).
+
+        Returns:
+            One desired sample (none before the start pose), and with it the start of the
+            parameter goal when it is due and the end of the motion (log line, status);
+            :attr:`exit` is set when exit_when_done's hold is over.
+        """
+        out = self._begin(now_ns)
+        if self.exit is None and self.hold_T is not None:
+            self._tick(now_ns, subscribers)
+        return out
+
+    def status(self, now_ns: int, level: Level | None = None,
+               message: str | None = None) -> Status:
+        """Return the current status (the 1 Hz ``/diagnostics`` publication).
+
+        Args:
+            now_ns: the node clock (ns); in lockstep the last tick's stamp is used instead.
+            level: None: ERROR when rejected, else OK.
+            message: None: ``'<state>: <detail>'``.
+        """
+        self._clock_ns = now_ns
+        return self._status(level, message)
+
+    # -- the state machine --------------------------------------------------------------------
+
+    def _begin(self, now_ns: int) -> Outputs:
+        self._clock_ns = now_ns
+        self._out = Outputs()
+        return self._out
+
+    def _now(self) -> int:
+        """The time of the current tick in lockstep mode, else the node clock (ns)."""
+        if self.cfg.lockstep and self._tick_ns is not None:
+            return self._tick_ns
+        return self._clock_ns
+
+    def _log(self, text: str, level: Level = Level.OK, throttle_s: float = 0.0) -> None:
+        self._out.events.append(LogLine(level, text, throttle_s))
+
+    def _publish_status(self, level: Level | None = None, message: str | None = None) -> None:
+        self._out.events.append(self._status(level, message))
+
+    def _hold(self, T: NDArray[np.float64]) -> None:
+        self.hold_T = T
+        self._hold_quat = quaternion_from_rotation_unchecked(T[:3, :3])
+
+    def _start(self, stamp_ns: int, q: ArrayLike) -> None:
+        """The start pose from the first joint state; then the goals that waited for it."""
+        q_start = np.array(q, dtype=np.float64)
+        T = forward_kinematics(q_start, self.cfg.model)
+        self._hold(T)
+        self.q_ref = q_start
+        if self.cfg.lockstep:
+            self._tick_ns = stamp_ns
+            self._next_grid_ns = stamp_ns
+        now = self._now()
+        self.detail = 'holding the start pose'
+        self._log(f'start pose {np.round(T[:3, 3], 4).tolist()} m from joint_states')
+        if self.cfg.goal_T_base_tool is not None:
+            # as rclpy's Duration(seconds=start_delay): truncated to whole ns
+            self._param_goal_ns = now + int(self.cfg.start_delay * 1_000_000_000)
+        pending, self._pending = self._pending, []
+        for T_goal in pending:
+            self._add_goal(T_goal, 'goal_pose')
+        self._publish_status()
+
+    def _take_goal_pose(self, T_goal: NDArray[np.float64]) -> None:
+        if self.hold_T is None:
+            self._pending.append(T_goal)
+            self._log('goal_pose queued until the first joint_states')
+            return
+        self._add_goal(T_goal, 'goal_pose')
+
+    def _add_goal(self, T_goal: NDArray[np.float64], source: str) -> None:
+        """Append a checked goal to the plan (a new plan when not moving), or reject it."""
+        assert self.hold_T is not None and self.q_ref is not None
+        moving = self.plan is not None
+        T_from = self.plan.T_goal if self.plan is not None else self.hold_T
+        try:
+            seg, q_goal = check_goal(T_from, T_goal, self.q_ref, self.cfg, source)
+        except GoalRejectedError as err:
+            self._reject(str(err), source)
+            return
+        if self.plan is None:
+            self._waypoints, self._durations = [], []
+            self.plan_start_ns = self._now()
+            T_plan_start = self.hold_T
+        else:
+            T_plan_start = self.plan.T_start
+        self._waypoints.append(seg.T_goal)
+        self._durations.append(seg.duration)
+        self.plan = CartesianPlan(T_plan_start, self._waypoints, durations=self._durations)
+        self.q_ref = q_goal
+        self.state = PlannerState.MOVING
+        self.last_rejection = ''
+        self._done_ns = None
+        self.detail = (f'{"queued" if moving else "moving to"} {source} goal '
+                       f'{np.round(seg.T_goal[:3, 3], 4).tolist()} m in {seg.duration:.3f} s')
+        self._log(self.detail)
+        self._out.events.append(self._path())
+        self._publish_status()
+
+    def _reject(self, message: str, source: str) -> None:
+        """Refuse a goal: say why, and keep doing what was done (moving or holding)."""
+        self._log(message, Level.ERROR)
+        self.last_rejection = message
+        self._out.rejections.append(message)
+        if self.plan is None:
+            self.state = PlannerState.REJECTED
+            self.detail = message
+        self._publish_status(Level.ERROR, message)
+        if source == 'parameter' and self.cfg.exit_when_done:
+            self.exit = Exit(code=1, deliver=False, message='')
+
+    def _lockstep_ticks(self, stamp_ns: int, subscribers: Subscribers) -> None:
+        """Lockstep: the grid samples up to two periods after this joint state."""
+        if self._last_js_ns is not None and stamp_ns > self._last_js_ns:
+            self._js_period_ns = stamp_ns - self._last_js_ns
+        self._last_js_ns = stamp_ns
+        assert self._next_grid_ns is not None
+        horizon = stamp_ns + 2 * max(self._period_ns, self._js_period_ns)
+        while self._next_grid_ns <= horizon and self.exit is None:
+            self._tick(self._next_grid_ns, subscribers)
+            self._next_grid_ns += self._period_ns
+
+    def _tick(self, now_ns: int, subscribers: Subscribers) -> None:
+        """The desired sample for ``now_ns`` (and start / finish motions, and exit)."""
+        assert self.hold_T is not None
+        self._tick_ns = now_ns
+        if (self._param_goal_ns is not None and now_ns >= self._param_goal_ns
+                and self._subscribers_ready(subscribers)):
+            self._param_goal_ns = None
+            assert self.cfg.goal_T_base_tool is not None
+            self._add_goal(self.cfg.goal_T_base_tool, 'parameter')
+        if self.plan is not None and self.plan_start_ns is not None:
+            t = (now_ns - self.plan_start_ns) * 1e-9
+            s = self.plan.sample(t)
+            self._sample(now_ns, s.T_base_tool, s.twist, s.quaternion_xyzw)
+            if t >= self.plan.duration:
+                self._hold(self.plan.T_goal)
+                self.plan = None
+                self.state = PlannerState.DONE
+                self._done_ns = now_ns
+                self.detail = f'reached {np.round(self.hold_T[:3, 3], 4).tolist()} m'
+                self._log(f'motion done: {self.detail}')
+                self._publish_status()
+        else:
+            self._sample(now_ns, self.hold_T, _ZERO_TWIST, self._hold_quat)
+        if (self.cfg.exit_when_done and self.state is PlannerState.DONE
+                and self._done_ns is not None and self._param_goal_ns is None
+                and not self._pending
+                and (now_ns - self._done_ns) * 1e-9 >= self.cfg.hold_time):
+            self.exit = Exit(code=0, deliver=True, message='exit_when_done: exiting')
+
+    def _subscribers_ready(self, subscribers: Subscribers) -> bool:
+        """True when desired_pose and desired_twist have wait_for_subscribers subscribers.
+
+        DDS discovery between processes started together can take seconds; a graph script
+        sets this (controller + recorder = 2) so that nobody misses the start of the motion.
+        """
+        need = self.cfg.wait_for_subscribers
+        if need == 0:
+            return True
+        have = subscribers() if callable(subscribers) else int(subscribers)
+        if have >= need:
+            return True
+        self._log(f'waiting for {need} subscribers of desired_pose / desired_twist '
+                  f'(have {have})', throttle_s=1.0)
+        return False
+
+    def _sample(self, stamp_ns: int, T_base_tool: NDArray[np.float64],
+                twist: NDArray[np.float64], quaternion_xyzw: NDArray[np.float64]) -> None:
+        self._out.events.append(DesiredSample(stamp_ns, T_base_tool, twist, quaternion_xyzw))
+        self.published += 1
+
+    def _path(self) -> PlannedPath:
+        """The whole plan, path_samples poses per segment, each stamped when desired."""
+        assert self.plan is not None and self.plan_start_ns is not None
+        times = np.concatenate([
+            start + np.linspace(0.0, seg.duration, self.cfg.path_samples)
+            for start, seg in zip(self.plan.start_times, self.plan.segments)])
+        T_all = self.plan.sample(times).T_base_tool
+        start_ns = self.plan_start_ns
+        stamps = tuple(start_ns + int(round(t * 1e9)) for t in times.tolist())
+        return PlannedPath(self._now(), stamps, T_all)
+
+    def _status(self, level: Level | None, message: str | None) -> Status:
+        if level is None:
+            level = Level.ERROR if self.state is PlannerState.REJECTED else Level.OK
+        now = self._now()
+        values: dict[str, Any] = {
+            'state': self.state.value, 'model': self.cfg.model, 'frame_id': self.cfg.frame_id,
+            'rate_hz': self.cfg.rate_hz, 'published': self.published,
+            'queued_waypoints': len(self._waypoints) if self.plan is not None else 0,
+        }
+        if self.plan is not None and self.plan_start_ns is not None:
+            t = (now - self.plan_start_ns) * 1e-9
+            values['progress'] = min(t / self.plan.duration, 1.0) if self.plan.duration else 1.0
+            values['duration'] = self.plan.duration
+        if self.last_rejection:
+            values['last_rejection'] = self.last_rejection
+        text = message or f'{self.state.value}: {self.detail}'
+        return Status(now, level, text, values)
