@@ -10,6 +10,7 @@ import subprocess
 import sys
 
 import pytest
+import yaml
 
 PKG = Path(__file__).resolve().parent.parent
 WS = PKG.parent.parent
@@ -97,6 +98,28 @@ def test_bad_scenario_exits_2_with_an_error_line(tmp_path: Path, scenario: str) 
     lines = proc.stderr.strip().splitlines()
     assert lines and lines[-1].startswith('offline_experiment: error:'), proc.stderr
     assert scenario in lines[-1]
+    assert 'Traceback' not in proc.stderr
+    assert not (tmp_path / 'out' / 'summary.json').exists()
+
+
+def test_a_goal_the_planner_rejects_exits_2_with_its_message(tmp_path: Path) -> None:
+    # Xf replaced by X0 mirrored through the base axis: planner_node rejects this parameter
+    # goal (the straight path passes the base axis closer than d4), so the offline run must
+    # not simulate a motion the graph never makes.
+    doc = yaml.safe_load(SCENARIO.read_text())
+    start = doc['sim_node']['ros__parameters']
+    x, y, z = start['initial_tool_position']
+    doc['planner_node']['ros__parameters'].update(goal_position=[-x, -y, z],
+                                                   goal_euler=start['initial_tool_euler'])
+    scenario = tmp_path / 'mirrored.yaml'
+    scenario.write_text(yaml.safe_dump(doc))
+    proc = run('--scenario', str(scenario), '--output-dir', str(tmp_path / 'out'),
+               '--no-plots', timeout=60)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert lines and lines[-1].startswith(
+        f'offline_experiment: error: {scenario}: planner_node: parameter goal '
+        '[-1.0603, -0.5332, 0.5665] m rejected: the path is unreachable at t = '), proc.stderr
     assert 'Traceback' not in proc.stderr
     assert not (tmp_path / 'out' / 'summary.json').exists()
 

@@ -13,6 +13,8 @@ import yaml
 from ur10_controller import InvalidScenarioError
 from ur10_controller.scenario import load_scenario
 from ur10_kinematics import forward_kinematics
+from ur10_planner.config import build_config
+from ur10_planner.runtime import PlannerRuntime
 
 SCENARIO = (Path(__file__).resolve().parent / '../../ur10_bringup/config/scenarios/'
             'report_4_3.yaml').resolve()
@@ -60,6 +62,14 @@ def test_goal_as_quaternion(tmp_path: Path) -> None:
                                np.eye(3), atol=1e-15)
 
 
+X0 = BASE['sim_node']['ros__parameters']
+# X0 mirrored through the base axis, same orientation: reachable, but the straight line to it
+# passes the base axis closer than the shoulder offset d4.
+MIRRORED_GOAL = {'goal_position': [-X0['initial_tool_position'][0],
+                                   -X0['initial_tool_position'][1],
+                                   X0['initial_tool_position'][2]],
+                 'goal_euler': X0['initial_tool_euler']}
+
 CASES = {
     'missing_goal': (edited(planner_node={'goal_position': None}), 'goal_position'),
     'goal_without_orientation': (edited(planner_node={'goal_euler': None}), 'goal_'),
@@ -80,6 +90,14 @@ CASES = {
     # Desired samples 0.1 s apart would go stale at the controller's desired_timeout.
     'planner_too_slow': (edited(planner_node={'rate_hz': 10.0}), 'desired_timeout'),
     'timeout_too_short': (edited(controller_node={'desired_timeout': 0.01}), 'rate_hz'),
+    # What planner_node refuses (to start, or its parameter goal) the offline run refuses.
+    'unreachable_goal': (edited(planner_node={'goal_position': [3.0, 0.0, 0.5]}),
+                         'planner_node: goal is unreachable'),
+    'goal_path_through_the_base_axis': (edited(planner_node=MIRRORED_GOAL),
+                                        'planner_node: parameter goal [-1.0603, -0.5332, '
+                                        '0.5665] m rejected: the path is unreachable'),
+    'planner_parameter_refused': (edited(planner_node={'reachability_samples': -1}),
+                                  "planner_node: parameter 'reachability_samples'"),
     'list_yaml': ('- 1\n- 2\n', 'not a YAML mapping'),
     'scalar_yaml': ('just text\n', 'not a YAML mapping'),
     'empty_yaml': ('', 'not a YAML mapping'),
@@ -106,3 +124,18 @@ def test_bad_settle_time_override(settle: float) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(InvalidScenarioError, match='cannot read scenario'):
         load_scenario(tmp_path / 'nope.yaml')
+
+
+def test_a_refused_goal_has_the_planner_runtimes_message(tmp_path: Path) -> None:
+    doc = edited(planner_node=MIRRORED_GOAL)
+    path = write(tmp_path, doc)
+    with pytest.raises(InvalidScenarioError) as info:
+        load_scenario(path)
+    # The planner itself, given the same parameters and the sim's first joint state.
+    q_start = load_scenario(write(tmp_path, BASE, 'base.yaml')).q_start
+    params = {**doc['/**']['ros__parameters'], **doc['planner_node']['ros__parameters']}
+    rt = PlannerRuntime(build_config(params))
+    rt.on_joint_state(0, q_start, now_ns=0)
+    (message,) = rt.on_tick(int(rt.cfg.start_delay * 1e9)).rejections
+    assert str(info.value) == f'{path}: planner_node: {message}'
+    assert rt.exit is not None and rt.exit.code == 1  # exit_when_done: the node exits 1

@@ -27,7 +27,9 @@ from ur10_kinematics import (
     rotation_from_euler,
     rotation_from_quaternion,
 )
-from ur10_planner.config import PlannerConfig
+from ur10_planner.config import build_config, PLANNER_PARAMETERS, PlannerConfig
+from ur10_planner.errors import PlannerError
+from ur10_planner.runtime import check_goal
 
 DEFAULT_PLANNER_RATE_HZ = PlannerConfig().rate_hz
 """Hz: planner_node's rate_hz when a scenario does not set it."""
@@ -121,7 +123,8 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
         settle_time: s; overrides the file's ``ur10_scenario.ros__parameters.settle_time``.
 
     Raises:
-        InvalidScenarioError: unreadable file, missing start or goal, unreachable start pose.
+        InvalidScenarioError: unreadable file, missing start or goal, unreachable start pose,
+            or a planner_node section the planner refuses (see :func:`check_planner_accepts`).
     """
     p = Path(path)
     try:
@@ -177,6 +180,7 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
         raise InvalidScenarioError(
             f'{p}: planner_node rate_hz {desired_rate:g} Hz is too slow for controller_node '
             f'desired_timeout {desired_timeout:g} s: keep rate_hz >= 2 / desired_timeout')
+    check_planner_accepts(planner, q_start, f'{p}')
     return Scenario(
         name=p.stem, model=model, rate_hz=number(sim, 'rate_hz', 500.0, 'sim_node', True),
         desired_rate_hz=desired_rate,
@@ -187,3 +191,29 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
         hold_time=number(planner, 'hold_time', 0.0, 'planner_node'), settle_time=settle,
         kp=ctrl.get('kp', 0.5), ko=ctrl.get('ko', 1.0),
         controller={k: v for k, v in ctrl.items() if k not in ('kp', 'ko')}, source=p)
+
+
+def check_planner_accepts(planner: dict[str, Any], q_start: NDArray[np.float64],
+                          where: str) -> None:
+    """Refuse a scenario whose goal planner_node would refuse, with the planner's message.
+
+    The planner refuses to start on an invalid parameter or a goal without an IK solution,
+    and rejects a parameter goal whose straight path it cannot follow from the start pose
+    (:func:`ur10_planner.runtime.check_goal`); an offline run of such a scenario would end
+    far from a goal the graph never moves to, so it is refused the same way.
+
+    Args:
+        planner: the scenario's planner_node parameters (``/**`` merged in).
+        q_start: (6,) the sim's start joint positions (rad): the planner's first joint state.
+        where: the scenario's name for the message.
+
+    Raises:
+        InvalidScenarioError: ``'<where>: planner_node: <the planner's message>'``.
+    """
+    try:
+        cfg = build_config({k: v for k, v in planner.items() if k in PLANNER_PARAMETERS})
+        if cfg.goal_T_base_tool is not None:
+            check_goal(forward_kinematics(q_start, cfg.model), cfg.goal_T_base_tool, q_start,
+                       cfg, 'parameter')
+    except (PlannerError, KinematicsError) as err:
+        raise InvalidScenarioError(f'{where}: planner_node: {err}') from err
