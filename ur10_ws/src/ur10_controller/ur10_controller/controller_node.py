@@ -71,10 +71,21 @@ from ur10_ros.node import (
     declare_schema,
     diagnostic_array,
     ERROR,
+    log_line,
     loop_publisher_qos,
     OK,
     run_node,
     WARN,
+)
+from ur10_ros.topics import (
+    COMMANDS,
+    DESIRED_POSE,
+    DESIRED_TWIST,
+    DIAGNOSTICS,
+    JOINT_STATES,
+    LOCKSTEP_ANSWER,
+    TCP_POSE,
+    TRACKING_ERROR,
 )
 from ur10_ros.wire import (
     decode_pose_stamped,
@@ -125,26 +136,26 @@ class ControllerNode(Node):
         # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
         pub_qos = loop_publisher_qos(self._lockstep)
         self._cmd_pub = self.create_publisher(
-            Float64MultiArray, 'forward_velocity_controller/commands', pub_qos)
-        self._tcp_pub = self.create_publisher(PoseStamped, 'tcp_pose', pub_qos)
-        self._err_pub = self.create_publisher(TwistStamped, 'tracking_error', pub_qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            Float64MultiArray, COMMANDS, pub_qos)
+        self._tcp_pub = self.create_publisher(PoseStamped, TCP_POSE, pub_qos)
+        self._err_pub = self.create_publisher(TwistStamped, TRACKING_ERROR, pub_qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         if not local_inputs:
             # Depth 1: a controller that fell behind answers the newest joint state. In
             # lockstep every joint state is answered in order (the sim waits for it).
             js_depth = 10 if self._lockstep else 1
             self.create_subscription(
-                JointState, 'joint_states', self.on_joint_state_bytes,
+                JointState, JOINT_STATES, self.on_joint_state_bytes,
                 QoSProfile(depth=js_depth, reliability=ReliabilityPolicy.RELIABLE), raw=True)
             desired_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            self.create_subscription(PoseStamped, 'desired_pose', self._on_pose_bytes,
+            self.create_subscription(PoseStamped, DESIRED_POSE, self._on_pose_bytes,
                                      desired_qos, raw=True)
-            self.create_subscription(TwistStamped, 'desired_twist', self._on_twist_bytes,
+            self.create_subscription(TwistStamped, DESIRED_TWIST, self._on_twist_bytes,
                                      desired_qos, raw=True)
         self._lock = threading.RLock()
         if self._lockstep:
             self._answer_pub = self.create_publisher(
-                JointState, 'lockstep_answer',
+                JointState, LOCKSTEP_ANSWER,
                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.runtime = ControllerRuntime(settings, self._subscriber_counts, self._log,
                                          self._now())
@@ -228,13 +239,8 @@ class ControllerNode(Node):
         return stamp, twist
 
     def _log(self, severity: int, text: str) -> None:
-        """The runtime's log lines; one call site per severity (rclpy's throttling needs it)."""
-        if severity >= 2:
-            self.get_logger().error(text, throttle_duration_sec=1.0)
-        elif severity == 1:
-            self.get_logger().warning(text, throttle_duration_sec=1.0)
-        else:
-            self.get_logger().info(text)
+        """The runtime's log lines, repeated ones at most once a second."""
+        log_line(self.get_logger(), severity, text, 1.0)
 
     def _on_pose_bytes(self, data: bytes) -> None:
         pose = self._decode_pose(data)

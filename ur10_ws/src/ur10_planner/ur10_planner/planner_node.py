@@ -54,7 +54,6 @@ from ur10_planner.config import build_config, PLANNER_PARAMETERS
 from ur10_planner.errors import PlannerError
 from ur10_planner.runtime import (
     DesiredSample,
-    Level,
     LogLine,
     Outputs,
     PlannedPath,
@@ -65,9 +64,18 @@ from ur10_ros.node import (
     ConfigurationError,
     declare_schema,
     diagnostic_array,
+    log_line,
     loop_publisher_qos,
     pose_to_msg,
     run_node,
+)
+from ur10_ros.topics import (
+    DESIRED_POSE,
+    DESIRED_TWIST,
+    DIAGNOSTICS,
+    GOAL_POSE,
+    JOINT_STATES,
+    PLANNED_PATH,
 )
 from ur10_ros.wire import (
     encode_pose_stamped,
@@ -115,22 +123,22 @@ class PlannerNode(Node):
 
         path_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                               reliability=ReliabilityPolicy.RELIABLE)
-        self.path_pub = self.create_publisher(Path, 'planned_path', path_qos)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.path_pub = self.create_publisher(Path, PLANNED_PATH, path_qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.lockstep = self.cfg.lockstep
         # Reliable with a deep history: a KEEP_LAST writer drops what a lagging reader (the
         # recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
         pub_qos = loop_publisher_qos(self.lockstep)
-        self.pose_pub = self.create_publisher(PoseStamped, 'desired_pose', pub_qos)
-        self.twist_pub = self.create_publisher(TwistStamped, 'desired_twist', pub_qos)
+        self.pose_pub = self.create_publisher(PoseStamped, DESIRED_POSE, pub_qos)
+        self.twist_pub = self.create_publisher(TwistStamped, DESIRED_TWIST, pub_qos)
         self._decoder = JointStateDecoder(JOINT_NAMES)
         self._js_sub = None
         if not local_joint_states:
             self._js_sub = self.create_subscription(
-                JointState, 'joint_states', self.on_joint_state_bytes,
+                JointState, JOINT_STATES, self.on_joint_state_bytes,
                 QoSProfile(depth=100 if self.lockstep else 1,
                            reliability=ReliabilityPolicy.RELIABLE), raw=True)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal_pose, 10)
+        self.create_subscription(PoseStamped, GOAL_POSE, self._on_goal_pose, 10)
         self.timer = (None if self.lockstep
                       else self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer))
         self.diag_timer = self.create_timer(1.0, self._on_diag_timer)
@@ -233,14 +241,7 @@ class PlannerNode(Node):
                                                hardware_id=self.cfg.hardware_id))
 
     def _log(self, line: LogLine) -> None:
-        # One call site per severity and throttle: rclpy keys its filters by call site.
-        logger = self.get_logger()
-        if line.level is Level.ERROR:
-            logger.error(line.text)
-        elif line.throttle_s > 0.0:
-            logger.info(line.text, throttle_duration_sec=line.throttle_s)
-        else:
-            logger.info(line.text)
+        log_line(self.get_logger(), int(line.level), line.text, line.throttle_s)
 
     def _finish_if_exiting(self) -> None:
         """Once the runtime asks to exit: deliver if it says so (outside the lock), finish."""

@@ -43,18 +43,16 @@ WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 
 PUBLISHER_HISTORY_DEPTH = 1000
-"""History (messages) of the reliable publishers of the loop topics (joint_states, commands,
-desired pose and twist, tcp_pose, tracking_error). A reliable KEEP_LAST writer drops, for a
-reader that lags behind, what its history has overwritten: with 10, a recorder 20 ms behind
-lost messages at 500 Hz (and lost them at 1 kHz under load, or in lockstep, which runs flat
-out). 1000 covers 1 s at 1 kHz; each reader's own depth still bounds what it queues. (5000
-made a SIGKILLed and restarted controller wait ~9 s instead of ~3.7 s for its joint states:
-the writers kept the dead reader's backlog.)"""
+"""History (messages) of the reliable publishers of the loop topics in real time.
+
+A reliable KEEP_LAST writer drops, for a reader that lags, what its history has overwritten,
+so the history covers 1 s at 1 kHz for a recorder that falls behind; it stays that short
+because a writer also keeps the backlog of a dead reader until it is gone, which delays a
+restarted node's first messages."""
 LOCKSTEP_PUBLISHER_HISTORY_DEPTH = 10000
 """History of the same publishers in lockstep: the loop runs as fast as it can there, so a
-recorder in another process on a loaded machine can fall more than PUBLISHER_HISTORY_DEPTH
-messages behind; time stands still while a node is down, so no dead reader's backlog grows
-with it."""
+reader in another process falls further behind, and no dead reader's backlog grows while time
+stands still."""
 STALE = DiagnosticStatus.STALE
 
 
@@ -152,6 +150,31 @@ def declare_schema(node: Node, schema: ParameterSchema) -> dict[str, Any]:
         return schema.parse(values)
     except ParameterError as err:
         raise ConfigurationError(str(err)) from err
+
+
+def log_line(logger: Any, severity: int, text: str, throttle_s: float = 0.0) -> None:
+    """Log a runtime's line at its severity (0 info, 1 warning, 2 error).
+
+    Args:
+        logger: the node's rclpy logger.
+        severity: 0, 1 or 2 (diagnostic_msgs levels).
+        text: the line.
+        throttle_s: s; > 0: at most one line of this call site per period (wall time).
+            rclpy keys its throttling by call site, hence one call per severity and mode.
+    """
+    if throttle_s > 0.0:
+        if severity >= 2:
+            logger.error(text, throttle_duration_sec=throttle_s)
+        elif severity == 1:
+            logger.warning(text, throttle_duration_sec=throttle_s)
+        else:
+            logger.info(text, throttle_duration_sec=throttle_s)
+    elif severity >= 2:
+        logger.error(text)
+    elif severity == 1:
+        logger.warning(text)
+    else:
+        logger.info(text)
 
 
 def require(condition: bool, message: str) -> None:

@@ -57,12 +57,13 @@ from ur10_ros.node import (
     declare_schema,
     diagnostic_array,
     ERROR,
+    log_line,
     loop_publisher_qos,
     OK,
     run_node,
     WARN,
 )
-from ur10_ros.topics import COMMANDS, DIAGNOSTICS, JOINT_STATES, LOCKSTEP_ANSWER
+from ur10_ros.topics import CLOCK, COMMANDS, DIAGNOSTICS, JOINT_STATES, LOCKSTEP_ANSWER
 from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
 from ur10_sim.config import build_sim_config, SIM_PARAMETERS
 from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
@@ -112,7 +113,7 @@ class SimNode(Node):
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.create_timer(1.0, self._publish_diagnostics)
         if self._lockstep:
-            self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+            self._clock_pub = self.create_publisher(Clock, CLOCK, 10)
             if not local_commands:
                 # controller_node (lockstep) sends each answer here, stamped with the joint
                 # state it answers: only the answer to the latest joint state advances the sim.
@@ -138,13 +139,8 @@ class SimNode(Node):
             self._thread.start()
 
     def _log(self, severity: int, text: str) -> None:
-        """The runtime's log lines; one call site per severity (rclpy's throttling needs it)."""
-        if severity >= 2:
-            self.get_logger().error(text, throttle_duration_sec=1.0)
-        elif severity == 1:
-            self.get_logger().warning(text, throttle_duration_sec=1.0)
-        else:
-            self.get_logger().info(text)
+        """The runtime's log lines, repeated ones at most once a second."""
+        log_line(self.get_logger(), severity, text, 1.0)
 
     # --- the loop thread --------------------------------------------------------------------
 
