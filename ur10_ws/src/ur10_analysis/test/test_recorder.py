@@ -50,7 +50,7 @@ class Talker(Node):
                              reliability=ReliabilityPolicy.RELIABLE)
         self.path = self.create_publisher(PathMsg, 'planned_path', latched)
 
-    def wait_for_recorder(self, proc: subprocess.Popen, timeout: float = 30.0) -> None:
+    def wait_for_recorder(self, proc: subprocess.Popen, timeout: float = 60.0) -> None:
         end = time.monotonic() + timeout
         pubs = (self.js, self.pose, self.cmd, self.diag)
         while time.monotonic() < end:

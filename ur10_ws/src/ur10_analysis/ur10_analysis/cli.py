@@ -11,6 +11,7 @@ import sys
 from typing import Any
 
 from ur10_analysis.errors import AnalysisError
+from ur10_analysis.report import percentiles_ms
 
 
 def _num(x: Any, scale: float = 1.0, unit: str = '') -> str:
@@ -61,22 +62,20 @@ def analyze_main(argv: list[str] | None = None) -> int:
     lockstep = bool(v.get('lockstep'))
     if ans:
         latency = ('' if lockstep else
-                   f"; answer latency p50 / p99 / max {_num(ans['latency_ms']['p50'])} / "
-                   f"{_num(ans['latency_ms']['p99'])} / {_num(ans['latency_ms']['max'])} ms")
+                   f"; answer latency p50 / p99 / max {percentiles_ms(ans['latency_ms'], _num)}")
         print(f"joint_states answered by exactly one command: {ans['exactly_one'] * 100:.2f} % "
               f"of {ans['joint_states']} ({ans['missing']} missing){latency}")
     own = v.get('controller_latency_ms')
     if own and not lockstep:
         print(f"controller's own answer latency (stamp to command sent) p50 / p99 / max: "
-              f"{_num(own['p50'])} / {_num(own['p99'])} / {_num(own['max'])} ms")
+              f'{percentiles_ms(own, _num)}')
     timing = (v.get('joint_states_timing') or {}).get('stamp')
     if timing:
         print(f"joint_states: {_num(timing['rate_hz'], 1, ' Hz')}, jitter std "
               f"{_num(timing['jitter_std_ms'], 1, ' ms')}")
     lat = v.get('command_latency_ms')
     if lat and not lockstep:
-        print(f"command latency p50 / p99 / max: {_num(lat['p50'])} / {_num(lat['p99'])} / "
-              f"{_num(lat['max'])} ms")
+        print(f'command latency p50 / p99 / max: {percentiles_ms(lat, _num)}')
     if lockstep:
         print('lockstep run: latencies are in sim time and not shown')
     if v.get('comparison'):

@@ -17,6 +17,11 @@ from ur10_analysis.verdict import behind_note, overall, verdicts
 Row = tuple[str, str]
 
 
+def percentiles_ms(stats: dict[str, Any], fmt: Any) -> str:
+    """``'p50 / p99 / max ms'`` of a latency summary (ms), each value written by ``fmt``."""
+    return f"{fmt(stats['p50'])} / {fmt(stats['p99'])} / {fmt(stats['max'])} ms"
+
+
 def _fmt(x: Any, unit: str = '', scale: float = 1.0, digits: int = 4) -> str:
     if x is None:
         return 'n/a'
@@ -64,20 +69,18 @@ def summary_rows(v: dict[str, Any]) -> list[Row]:
     own = v.get('controller_latency_ms')
     if own:
         rows.append(("controller's own answer latency p50 / p99 / max (stamp to command sent)",
-                     f"{_fmt(own['p50'])} / {_fmt(own['p99'])} / {_fmt(own['max'])} ms"))
+                     percentiles_ms(own, _fmt)))
     lat = v.get('command_latency_ms')
     if lat:
         rows.append(('command latency p50 / p99 / max',
-                     f"{_fmt(lat['p50'])} / {_fmt(lat['p99'])} / {_fmt(lat['max'])} ms"))
+                     percentiles_ms(lat, _fmt)))
     ans = v.get('joint_states_answered')
     cpj = v.get('command_per_joint_state')
     if ans:
         rows.append(('joint_states answered by exactly one command (stamp-matched)',
                      f"{_fmt(ans['exactly_one'] * 100.0, '%')} of {ans['joint_states']} "
                      f"({ans['missing']} missing)"))
-        rows.append(('answer latency p50 / p99 / max',
-                     f"{_fmt(ans['latency_ms']['p50'])} / {_fmt(ans['latency_ms']['p99'])} / "
-                     f"{_fmt(ans['latency_ms']['max'])} ms"))
+        rows.append(('answer latency p50 / p99 / max', percentiles_ms(ans['latency_ms'], _fmt)))
     elif cpj:
         rows.append(('one command per joint_states interval (log times)',
                      _fmt(cpj['exactly_one'] * 100.0, '%')))

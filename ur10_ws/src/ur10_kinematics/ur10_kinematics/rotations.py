@@ -52,12 +52,16 @@ def validate_rotation(R: ArrayLike, name: str = 'R',
         InvalidInputError: wrong shape or non-finite.
         NotOrthonormalError: ``R^T R`` differs from I, or det R from 1, by more than tolerance.
     """
+    return _within_so3(R, name, tolerance, 'is not a rotation matrix')
+
+
+def _within_so3(R: ArrayLike, name: str, tolerance: float, what: str) -> NDArray[np.float64]:
+    """Return ``R`` as a finite (3, 3) array; NotOrthonormalError beyond ``tolerance``."""
     m = as_finite_array(R, name, shape=(3, 3))
     err = rotation_error_from_so3(m)
     if err > tolerance:
-        raise NotOrthonormalError(
-            f'{name} is not a rotation matrix: |R^T R - I| + |det R - 1| = {err:.3g} '
-            f'> tolerance {tolerance:g}')
+        raise NotOrthonormalError(f'{name} {what}: |R^T R - I| + |det R - 1| = {err:.3g} > '
+                                  f'tolerance {tolerance:g}')
     return m
 
 
@@ -72,12 +76,7 @@ def orthonormalize_rotation(R: ArrayLike, name: str = 'R',
     Raises:
         NotOrthonormalError: further from SO(3) than ``tolerance``, or a reflection.
     """
-    m = as_finite_array(R, name, shape=(3, 3))
-    err = rotation_error_from_so3(m)
-    if err > tolerance:
-        raise NotOrthonormalError(
-            f'{name} is too far from a rotation matrix to repair: |R^T R - I| + |det R - 1| = '
-            f'{err:.3g} > tolerance {tolerance:g}')
+    m = _within_so3(R, name, tolerance, 'is too far from a rotation matrix to repair')
     u, _, vt = np.linalg.svd(m)
     return np.asarray(u @ vt, dtype=np.float64)
 
