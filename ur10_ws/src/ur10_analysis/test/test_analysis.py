@@ -14,8 +14,12 @@ from ur10_analysis.analyze import analyze
 from ur10_analysis.bag_reader import read_bag
 from ur10_analysis.compare import compare_series, read_csv, TimeSeries, write_csv
 from ur10_analysis.metrics import compute_metrics
-from ur10_analysis.so3 import exp_so3, interpolate_poses, log_so3, siciliano_error
-from ur10_kinematics import forward_kinematics, orientation_error, rotation_from_axis_angle
+from ur10_analysis.so3 import interpolate_poses, log_so3
+from ur10_kinematics import (
+    forward_kinematics,
+    rotation_from_axis_angle,
+    rotation_from_rotation_vector,
+)
 
 sys.path.insert(0, str(Path(__file__).parent))
 from synthetic import make_scenario, write_bag  # noqa: E402
@@ -127,15 +131,12 @@ def test_so3_helpers_match_kinematics():
     w = rng.normal(size=(50, 3))
     w[0] = 0
     w[1] = [np.pi - 1e-6, 0, 0]
-    R = exp_so3(w)
-    ref = np.array([rotation_from_axis_angle(v / max(np.linalg.norm(v), 1e-12),
-                                             np.linalg.norm(v)) for v in w])
-    assert R == pytest.approx(ref, abs=1e-9)
+    w[2] = [0, 1e-9, 0]
+    R = rotation_from_rotation_vector(w)
     w2 = log_so3(R)
-    assert exp_so3(w2) == pytest.approx(R, abs=1e-7)
-    R2 = exp_so3(rng.normal(size=(50, 3)))
-    eo = siciliano_error(R, R2)
-    assert eo == pytest.approx(np.array([orientation_error(a, b) for a, b in zip(R, R2)]))
+    assert rotation_from_rotation_vector(w2) == pytest.approx(R, abs=1e-7)
+    inside = np.linalg.norm(w, axis=1) < np.pi
+    assert w2[inside] == pytest.approx(w[inside], abs=1e-9)
     # geodesic interpolation half-way between I and Rx(1) is Rx(0.5)
     t = np.array([0.0, 1.0])
     Rs = np.stack([np.eye(3), rotation_from_axis_angle(np.array([1.0, 0, 0]), 1.0)])

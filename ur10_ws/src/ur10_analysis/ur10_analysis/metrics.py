@@ -27,8 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ur10_analysis.bag_reader import BagData, PoseSeries
-from ur10_analysis.so3 import interpolate_poses, relative_angle, siciliano_error
-from ur10_kinematics import forward_kinematics_and_jacobian, get_model
+from ur10_analysis.so3 import interpolate_poses, relative_angle
+from ur10_kinematics import forward_kinematics_and_jacobian, get_model, orientation_error
 from ur10_ros.topics import status_node_name
 
 Array = NDArray[np.float64]
@@ -118,7 +118,7 @@ def error_between(desired: PoseTrack, actual: PoseTrack, source: str) -> ErrorSe
         return None
     p_act, R_act = actual.p[valid], actual.R[valid]
     return ErrorSeries(actual.t[valid], p_des[valid] - p_act,
-                       siciliano_error(R_des[valid], R_act),
+                       orientation_error(R_des[valid], R_act),
                        relative_angle(R_act, R_des[valid]), source)
 
 

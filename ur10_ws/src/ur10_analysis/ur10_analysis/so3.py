@@ -1,13 +1,16 @@
-"""Vectorized SO(3) helpers of the analysis: log / exp, relative angle, slerp-like resampling.
+"""Vectorized SO(3) helpers of the analysis: log, relative angle, slerp-like resampling.
 
-The per-matrix functions of ur10_kinematics.rotations are exact references; these batch
-versions work on (N, 3, 3) stacks of rotations read from a bag. ROS-free.
+They work on (N, 3, 3) stacks of rotations read from a bag; the exponential (Rodrigues) and
+Siciliano's orientation error are ur10_kinematics.rotations' own, which take stacks too.
+ROS-free.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+
+from ur10_kinematics import rotation_from_rotation_vector
 
 Array = NDArray[np.float64]
 
@@ -47,20 +50,6 @@ def log_so3(R: Array) -> Array:
     return out
 
 
-def exp_so3(rotvec: Array) -> Array:
-    """Rotation matrices (N, 3, 3) of rotation vectors (N, 3) (Rodrigues)."""
-    w = np.asarray(rotvec, dtype=np.float64).reshape(-1, 3)
-    theta = np.linalg.norm(w, axis=1)
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
-    with np.errstate(invalid='ignore', divide='ignore'):
-        a = np.where(theta > 1e-9, np.sin(theta) / theta, 1.0 - theta**2 / 6.0)
-        b = np.where(theta > 1e-9, (1.0 - np.cos(theta)) / theta**2, 0.5 - theta**2 / 24.0)
-    out: Array = np.eye(3)[None] + a[:, None, None] * K + b[:, None, None] * (K @ K)
-    return out
-
-
 def interpolate_poses(t_src: Array, p_src: Array, R_src: Array, t_query: Array
                       ) -> tuple[Array, Array, NDArray[np.bool_]]:
     """Resample a pose series at ``t_query``: linear in position, geodesic in rotation.
@@ -89,13 +78,7 @@ def interpolate_poses(t_src: Array, p_src: Array, R_src: Array, t_query: Array
     frac = np.clip(frac, 0.0, 1.0)
     p = p_src[idx] + frac[:, None] * (p_src[nxt] - p_src[idx])
     R_rel = np.einsum('nji,njk->nik', R_src[idx], R_src[nxt])
-    R = R_src[idx] @ exp_so3(log_so3(R_rel) * frac[:, None])
+    R = R_src[idx] @ rotation_from_rotation_vector(log_so3(R_rel) * frac[:, None])
     p[~valid] = np.nan
     R[~valid] = np.nan
     return p, R, valid
-
-
-def siciliano_error(R_des: Array, R_act: Array) -> Array:
-    """Siciliano's ``eo = 1/2 sum_k (R_act[:, k] x R_des[:, k])`` (N, 3) rad, base axes."""
-    out: Array = 0.5 * np.cross(R_act, R_des, axis=1).sum(axis=2)
-    return out

@@ -11,15 +11,19 @@ from scipy.spatial.transform import Rotation
 from ur10_kinematics import (
     axis_angle_from_rotation,
     euler_xyz_intrinsic_from_rotation,
+    InvalidInputError,
+    InvalidQuaternionError,
     normalize_quaternion,
     NotOrthonormalError,
     orientation_error,
     orientation_error_matrix_L,
     orthonormalize_rotation,
+    pose_from_position_and_orientation,
     quaternion_from_rotation,
     rotation_from_axis_angle,
     rotation_from_euler_xyz_intrinsic,
     rotation_from_quaternion,
+    rotation_from_rotation_vector,
     rotation_from_rpy,
     rotation_vector_from_rotation,
     rpy_from_rotation,
@@ -90,6 +94,26 @@ def test_axis_angle_accepts_zero_axis_only_with_zero_angle() -> None:
     # A non-unit axis is normalized.
     np.testing.assert_allclose(rotation_from_axis_angle([0, 0, 5], math.pi / 2) @ [1, 0, 0],
                                [0, 1, 0], atol=1e-15)
+
+
+@pytest.mark.parametrize('theta', [0.0, 1e-15, 1e-10, 1e-9, 1.1e-9, 1e-7, 1e-3, 1.0,
+                                   math.pi - 1e-6, math.pi])
+def test_rotation_vector_rodrigues_equals_scipy(theta: float, rng: np.random.Generator) -> None:
+    w = np.array([unit(rng) * theta for _ in range(30)])
+    ref = Rotation.from_rotvec(w).as_matrix()
+    for v, R in zip(w, ref):
+        np.testing.assert_allclose(rotation_from_rotation_vector(v), R, atol=1e-15)
+    # A stack of any leading shape gives the rotation of each vector.
+    stacked = rotation_from_rotation_vector(w.reshape(5, 6, 3))
+    assert stacked.shape == (5, 6, 3, 3)
+    np.testing.assert_allclose(stacked.reshape(30, 3, 3), ref, atol=1e-15)
+
+
+def test_rotation_vector_refuses_bad_input() -> None:
+    with pytest.raises(InvalidInputError, match='rotation vector'):
+        rotation_from_rotation_vector([0.1, np.nan, 0.0])
+    with pytest.raises(InvalidInputError, match='rotation vector'):
+        rotation_from_rotation_vector([0.1, 0.2])
 
 
 # --- quaternions ---------------------------------------------------------------------------
@@ -195,6 +219,18 @@ def test_orientation_error_is_sin_theta_u(rng: np.random.Generator) -> None:
     np.testing.assert_allclose(orientation_error(R, R), 0.0, atol=1e-15)
 
 
+def test_orientation_error_of_stacks_is_the_sum_of_cross_products(rng: np.random.Generator
+                                                                   ) -> None:
+    R_des = random_rotations(rng, 12).reshape(3, 4, 3, 3)
+    R_act = random_rotations(rng, 12).reshape(3, 4, 3, 3)
+    eo = orientation_error(R_des, R_act)
+    assert eo.shape == (3, 4, 3)
+    # The definition, 1/2 sum_k (R_act[:, k] x R_des[:, k]), as an independent reference.
+    ref = 0.5 * sum(np.cross(R_act[..., :, k], R_des[..., :, k]) for k in range(3))
+    np.testing.assert_allclose(eo, ref, atol=1e-15)
+    np.testing.assert_array_equal(eo[1, 2], orientation_error(R_des[1, 2], R_act[1, 2]))
+
+
 def test_L_is_identity_at_zero_error_and_singular_at_90_degrees(rng: np.random.Generator
                                                                  ) -> None:
     for R in random_rotations(rng, 20):
@@ -231,6 +267,41 @@ def test_L_matches_the_skew_definition(rng: np.random.Generator) -> None:
     R_des, R_act = random_rotations(rng, 2)
     expected = -0.5 * sum(skew(R_des[:, k]) @ skew(R_act[:, k]) for k in range(3))
     np.testing.assert_allclose(orientation_error_matrix_L(R_des, R_act), expected, atol=1e-15)
+
+
+# --- poses from parameters ------------------------------------------------------------------
+
+def test_pose_from_position_and_a_quaternion_or_euler_angles() -> None:
+    angles = [0.30910149216651917, -0.4955812096595764, 0.5295810699462891]
+    T = pose_from_position_and_orientation([1.0, 0.5, 0.25], euler=angles)
+    np.testing.assert_array_equal(T[:3, 3], [1.0, 0.5, 0.25])
+    np.testing.assert_array_equal(T[3], [0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(T[:3, :3], rotation_from_euler_xyz_intrinsic(*angles))
+    T = pose_from_position_and_orientation([0, 0, 0], euler=angles, euler_convention='rpy')
+    np.testing.assert_array_equal(T[:3, :3], rotation_from_rpy(*angles))
+    quat = Rotation.from_euler('XYZ', angles).as_quat()
+    T = pose_from_position_and_orientation((0, 0, 0), orientation_xyzw=quat)
+    np.testing.assert_allclose(T[:3, :3], rotation_from_euler_xyz_intrinsic(*angles),
+                               atol=1e-15)
+
+
+@pytest.mark.parametrize('kwargs, error, words', [
+    (dict(position=[1.0, 2.0]), InvalidInputError, 'goal_position needs 3'),
+    (dict(position=[1.0, np.nan, 0.0], euler=[0, 0, 0]), InvalidInputError, 'not finite'),
+    (dict(position=['a', 0, 0], euler=[0, 0, 0]), InvalidInputError, 'numbers'),
+    (dict(position=[0, 0, 0]), InvalidInputError, 'neither goal_orientation_xyzw nor'),
+    (dict(position=[0, 0, 0], euler=[0, 0, 0], orientation_xyzw=[0, 0, 0, 1]),
+     InvalidInputError, 'not both'),
+    (dict(position=[0, 0, 0], euler=[0, 0]), InvalidInputError, 'goal_euler needs 3'),
+    (dict(position=[0, 0, 0], orientation_xyzw=[0, 0, 1]), InvalidInputError, '4 values'),
+    (dict(position=[0, 0, 0], orientation_xyzw=[0, 0, 0, 0]), InvalidQuaternionError, 'zero'),
+    (dict(position=[0, 0, 0], euler=[0, 0, 0], euler_convention='zyx'), InvalidInputError,
+     'convention'),
+])
+def test_pose_from_parameters_refuses_what_is_ambiguous_or_broken(
+        kwargs: dict, error: type[Exception], words: str) -> None:
+    with pytest.raises(error, match=words):
+        pose_from_position_and_orientation(prefix='goal_', **kwargs)
 
 
 # --- validation and repair -----------------------------------------------------------------

@@ -3,6 +3,14 @@
 Conventions: rotation matrices map vectors from the rotated frame into the reference frame
 (``v_base = R_base_x @ v_x``); quaternions are ``(x, y, z, w)`` as on ROS messages (REP 103);
 Euler angles always carry their convention in the function name.
+
+Each formula is written here once and used by every package: Rodrigues'
+(:func:`rotation_from_rotation_vector`), Siciliano's orientation error
+(:func:`orientation_error`), and the pose of a position with a quaternion or Euler angles, as
+parameter files give it (:func:`pose_from_position_and_orientation`). The first two take
+stacks of rotations as well (the analysis works on a whole bag at once); the controller's
+real-time loop alone keeps plain-float copies of them (ur10_controller.law and
+ur10_controller.pose_controller), where numpy's per-call overhead would dominate its cycle.
 """
 
 from __future__ import annotations
@@ -82,10 +90,38 @@ def orthonormalize_rotation(R: ArrayLike, name: str = 'R',
     return np.asarray(u @ vt, dtype=np.float64)
 
 
+def rotation_from_rotation_vector(rotation_vector: ArrayLike) -> NDArray[np.float64]:
+    """Rodrigues' formula: the rotation matrix of a rotation vector ``w = theta u`` (rad).
+
+    ``R = I + (sin theta / theta) [w]x + ((1 - cos theta) / theta^2) [w]x^2``, both
+    coefficients by their Taylor series below theta = 1e-9 (the quotients are 0 / 0 at 0
+    and lose their digits near it). Takes one vector (3,) or a stack (..., 3) and returns
+    (3, 3) or (..., 3, 3).
+
+    Example: ``rotation_from_rotation_vector([0, 0, pi / 2])`` maps x to y.
+
+    Raises:
+        InvalidInputError: not (..., 3) or not finite.
+    """
+    w = as_finite_array(rotation_vector, 'rotation vector', trailing=(3,))
+    theta = np.sqrt(np.sum(w * w, axis=-1))
+    K = np.zeros(w.shape + (3,))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -w[..., 2], w[..., 1], -w[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = w[..., 2], -w[..., 1], w[..., 0]
+    regular = theta > 1e-9
+    t = np.where(regular, theta, 1.0)  # no division by zero where the series is used
+    a = np.where(regular, np.sin(t) / t, 1.0 - theta * theta / 6.0)
+    b = np.where(regular, (1.0 - np.cos(t)) / (t * t), 0.5 - theta * theta / 24.0)
+    R: NDArray[np.float64] = (np.eye(3) + a[..., None, None] * K
+                              + b[..., None, None] * (K @ K))
+    return R
+
+
 def rotation_from_axis_angle(axis: ArrayLike, angle: float) -> NDArray[np.float64]:
     """Rodrigues' formula: rotation of ``angle`` rad about the unit ``axis`` (report eq 39).
 
-    The axis is normalized; a zero axis is only accepted with a zero angle.
+    The axis is normalized; a zero axis is only accepted with a zero angle. The rotation is
+    :func:`rotation_from_rotation_vector` of ``angle * axis``.
 
     Example: ``rotation_from_axis_angle([0, 0, 1], pi / 2)`` maps x to y.
     """
@@ -95,11 +131,7 @@ def rotation_from_axis_angle(axis: ArrayLike, angle: float) -> NDArray[np.float6
         if abs(angle) < 1e-12:
             return np.eye(3)
         raise NotOrthonormalError(f'axis {u.tolist()} has zero length for angle {angle}')
-    u = u / n
-    s, c = math.sin(angle), math.cos(angle)
-    S = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    R: NDArray[np.float64] = np.eye(3) + s * S + (1.0 - c) * (S @ S)
-    return R
+    return rotation_from_rotation_vector(u * (float(angle) / n))
 
 
 def axis_angle_from_rotation(R: ArrayLike) -> tuple[NDArray[np.float64], float]:
@@ -281,13 +313,17 @@ def orientation_error(R_des: ArrayLike, R_act: ArrayLike) -> NDArray[np.float64]
 
     ``R_des = [nd sd ad]`` and ``R_act = [ne se ae]`` are both poses in the base frame. For
     small errors eo is the rotation vector from actual to desired (rad); it equals
-    ``sin(theta) u`` for an error of theta about u.
+    ``sin(theta) u`` for an error of theta about u. Takes two (3, 3) rotations, or stacks
+    (..., 3, 3) of them, and returns (3,) or (..., 3).
     """
     Rd = np.asarray(R_des, dtype=float)
     Re = np.asarray(R_act, dtype=float)
     # sum_k a_k x b_k = vee(B A^T - A B^T): with M = Rd Re^T, eo = vee(M - M^T) / 2.
-    M = Rd @ Re.T
-    return 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    M = Rd @ np.swapaxes(Re, -1, -2)
+    eo: NDArray[np.float64] = 0.5 * np.stack(
+        [M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]],
+        axis=-1)
+    return eo
 
 
 def orientation_error_matrix_L(R_des: ArrayLike, R_act: ArrayLike) -> NDArray[np.float64]:
@@ -339,3 +375,69 @@ def euler_from_rotation(R: ArrayLike, convention: str) -> NDArray[np.float64]:
         return rpy_from_rotation(R)
     raise InvalidInputError(
         f'unknown Euler convention {convention!r}; use one of {list(EULER_CONVENTIONS)}')
+
+
+def pose_from_position_and_orientation(position: ArrayLike, orientation_xyzw: ArrayLike = (),
+                                       euler: ArrayLike = (),
+                                       euler_convention: str = 'xyz_intrinsic',
+                                       prefix: str = '') -> NDArray[np.float64]:
+    """Return the (4, 4) pose of a position and ONE of a quaternion or Euler angles.
+
+    The form a pose takes in parameter files (``goal_position`` + ``goal_euler``, ...).
+
+    Args:
+        position: [x, y, z], m, in the reference frame.
+        orientation_xyzw: [x, y, z, w] unit quaternion (normalized when within 1e-3 of unit);
+            empty when ``euler`` is given.
+        euler: three angles, rad, in ``euler_convention`` (see :func:`rotation_from_euler`);
+            empty when ``orientation_xyzw`` is given.
+        euler_convention: one of :data:`EULER_CONVENTIONS`.
+        prefix: the parameters' common prefix, for messages (``'goal_'`` names them
+            goal_position, goal_orientation_xyzw, goal_euler).
+
+    Example: ``pose_from_position_and_orientation([1, 0, 0], euler=[0, 0, pi / 2])`` is the
+    frame at x = 1 m turned a quarter turn about z.
+
+    Raises:
+        InvalidInputError: wrong lengths, NaN, both or neither orientation, or an unknown
+            convention.
+        InvalidQuaternionError: a zero or non-unit quaternion.
+    """
+    p = _numbers(position, f'{prefix}position')
+    quat = _numbers(orientation_xyzw, f'{prefix}orientation_xyzw')
+    angles = _numbers(euler, f'{prefix}euler')
+    if p.shape != (3,):
+        raise InvalidInputError(f'{prefix}position needs 3 values [x, y, z] m, got {p.tolist()}')
+    if not np.all(np.isfinite(p)):
+        raise InvalidInputError(f'{prefix}position is not finite: {p.tolist()}')
+    if quat.size and angles.size:
+        raise InvalidInputError(f'give {prefix}orientation_xyzw or {prefix}euler, not both')
+    T = np.eye(4)
+    T[:3, 3] = p
+    if quat.size:
+        if quat.shape != (4,):
+            raise InvalidInputError(f'{prefix}orientation_xyzw needs 4 values [x, y, z, w], '
+                                    f'got {quat.tolist()}')
+        try:
+            T[:3, :3] = rotation_from_quaternion(quat)
+        except InvalidQuaternionError as err:
+            raise InvalidQuaternionError(f'{prefix}orientation_xyzw: {err}') from err
+    elif angles.size:
+        if angles.shape != (3,):
+            raise InvalidInputError(f'{prefix}euler needs 3 angles (rad), got {angles.tolist()}')
+        try:
+            T[:3, :3] = rotation_from_euler(angles, euler_convention)
+        except InvalidInputError as err:
+            raise InvalidInputError(f'{prefix}euler: {err}') from err
+    else:
+        raise InvalidInputError(f'{prefix}position is set but neither {prefix}orientation_xyzw '
+                                f'nor {prefix}euler is')
+    return T
+
+
+def _numbers(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``value`` as a flat float64 array (NaN kept: the caller names it)."""
+    try:
+        return np.asarray(value, dtype=np.float64).ravel()
+    except (TypeError, ValueError) as err:
+        raise InvalidInputError(f'{name} must be numbers, got {value!r}') from err

@@ -51,7 +51,11 @@ from numpy.typing import NDArray
 
 from ur10_kinematics.errors import InvalidInputError
 from ur10_kinematics.model import DHModel, get_model, MODEL_PRESETS
-from ur10_kinematics.rotations import rotation_from_axis_angle, rpy_from_rotation
+from ur10_kinematics.rotations import (
+    rotation_from_axis_angle,
+    rotation_from_rpy,
+    rpy_from_rotation,
+)
 
 LINK_NAMES: tuple[str, ...] = (
     'shoulder_link', 'upper_arm_link', 'forearm_link',
@@ -99,18 +103,6 @@ def _rot_z(angle: float) -> NDArray[np.float64]:
     T = np.eye(4)
     c, s = math.cos(angle), math.sin(angle)
     T[:2, :2] = ((c, -s), (s, c))
-    return T
-
-
-def _from_rpy(rpy: Sequence[float]) -> NDArray[np.float64]:
-    """(4, 4) rotation Rz(yaw) Ry(pitch) Rx(roll): URDF's fixed-axis roll, pitch, yaw."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
-                              math.cos(y), math.sin(y))
-    T = np.eye(4)
-    T[:3, :3] = ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-                 (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-                 (-sp, cp * sr, cp * cr))
     return T
 
 
@@ -234,7 +226,8 @@ def urdf_from_model(model: str | DHModel = 'ur', robot_name: str = 'ur10') -> st
     origins, T_link6_tool0 = joint_origins(m)
     T_base_link_base = np.eye(4)
     T_base_link_base[:3, :3] = R_BASE_LINK_BASE
-    R_flange_tool0 = _from_rpy(_RPY_FLANGE_TOOL0)
+    R_flange_tool0 = np.eye(4)
+    R_flange_tool0[:3, :3] = rotation_from_rpy(*_RPY_FLANGE_TOOL0)
     lines = [
         '<?xml version="1.0"?>',
         # No ': ' and no ' #' in the text, so that it survives being passed as

@@ -19,20 +19,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from ur10_kinematics import (
     closest_inverse_kinematics,
+    EULER_CONVENTIONS,
     get_model,
     KinematicsError,
-    rotation_from_euler_xyz_intrinsic,
-    rotation_from_quaternion,
-    rotation_from_rpy,
+    pose_from_position_and_orientation,
     UnreachablePoseError,
 )
 from ur10_planner.errors import InvalidConfigError, PlannerError, UnreachableGoalError
 from ur10_planner.plan import CartesianPlan
 from ur10_planner.segment import as_pose, CartesianSegment
-
-EULER_CONVENTIONS = ('xyz_intrinsic', 'rpy')
-"""``xyz_intrinsic``: R = Rx(a) Ry(b) Rz(g) (CoppeliaSim, the report's X0 / Xf);
-``rpy``: R = Rz(yaw) Ry(pitch) Rx(roll) with goal_euler = [roll, pitch, yaw] (ROS / URDF)."""
 
 MODELS = ('report', 'ur')
 
@@ -75,48 +70,27 @@ def goal_pose_from_values(position: Sequence[float], orientation_xyzw: Sequence[
                           euler_convention: str = 'xyz_intrinsic') -> NDArray[np.float64]:
     """Return the (4, 4) goal pose from a position and ONE of a quaternion or Euler angles.
 
+    The parameters goal_position, goal_orientation_xyzw, goal_euler and
+    goal_euler_convention, read by
+    :func:`ur10_kinematics.rotations.pose_from_position_and_orientation`.
+
     Args:
         position: [x, y, z] (m, base frame).
         orientation_xyzw: [x, y, z, w] unit quaternion (normalized when within 1e-3 of unit).
-        euler: three angles (rad) in ``euler_convention`` (see :data:`EULER_CONVENTIONS`).
-        euler_convention: ``'xyz_intrinsic'`` or ``'rpy'``.
+        euler: three angles (rad) in ``euler_convention``.
+        euler_convention: ``'xyz_intrinsic'`` (R = Rx Ry Rz, CoppeliaSim, the report's X0 /
+            Xf) or ``'rpy'`` (R = Rz(yaw) Ry(pitch) Rx(roll), goal_euler = [roll, pitch,
+            yaw], ROS / URDF).
 
     Raises:
         InvalidConfigError: wrong lengths, NaN, zero or non-unit quaternion, both or neither
             orientation given, or an unknown convention.
     """
-    if len(position) != 3:
-        raise InvalidConfigError(f'goal_position needs 3 values [x, y, z] m, got {list(position)}')
-    if not all(math.isfinite(v) for v in position):
-        raise InvalidConfigError(f'goal_position is not finite: {list(position)}')
-    if len(orientation_xyzw) and len(euler):
-        raise InvalidConfigError('give goal_orientation_xyzw or goal_euler, not both')
-    T = np.eye(4)
-    T[:3, 3] = position
     try:
-        if len(orientation_xyzw):
-            if len(orientation_xyzw) != 4:
-                raise InvalidConfigError(
-                    f'goal_orientation_xyzw needs 4 values [x, y, z, w], got '
-                    f'{list(orientation_xyzw)}')
-            T[:3, :3] = rotation_from_quaternion(list(orientation_xyzw))
-        elif len(euler):
-            if len(euler) != 3:
-                raise InvalidConfigError(f'goal_euler needs 3 angles (rad), got {list(euler)}')
-            if euler_convention == 'xyz_intrinsic':
-                T[:3, :3] = rotation_from_euler_xyz_intrinsic(*euler)
-            elif euler_convention == 'rpy':
-                T[:3, :3] = rotation_from_rpy(*euler)
-            else:
-                raise InvalidConfigError(
-                    f'goal_euler_convention must be one of {EULER_CONVENTIONS}, got '
-                    f'{euler_convention!r}')
-        else:
-            raise InvalidConfigError(
-                'goal_position is set but neither goal_orientation_xyzw nor goal_euler is')
+        return pose_from_position_and_orientation(position, orientation_xyzw, euler,
+                                                  euler_convention, prefix='goal_')
     except KinematicsError as err:
-        raise InvalidConfigError(f'goal orientation: {err}') from err
-    return T
+        raise InvalidConfigError(str(err)) from err
 
 
 def _number(params: Mapping[str, Any], name: str, default: float, low: float,
