@@ -1,7 +1,7 @@
 """The eq 52 core law against a direct numpy reading of SPEC section 5, and its safety margins.
 
 The reference below is written from the definitions (np.linalg.inv(J), eo from cross
-products, L from skew matrices) and deliberately shares no code with control_law.py except
+products, L from skew matrices) and deliberately shares no code with law.py except
 the kinematics (forward_kinematics, geometric_jacobian, tested in ur10_kinematics).
 """
 
@@ -206,7 +206,7 @@ def test_damping_only_below_the_threshold() -> None:
 # --- L near 90 degrees -------------------------------------------------------------------------
 @pytest.mark.parametrize('angle_deg', [89.97, 90.0, 90.03, 89.9, 90.1, 88.0])
 def test_L_inverted_safely_near_90_degrees(angle_deg: float) -> None:
-    # control_law damps L^-1 when |cos(angle)| < 1 / L_CONDITION_LIMIT (within 0.057 deg of
+    # The law damps L^-1 when |cos(angle)| < 1 / L_CONDITION_LIMIT (within 0.057 deg of
     # 90); just outside that band the exact L^-1 (gain up to 1000) is used and the speed
     # limits bound the command. Either way: finite and within the limits.
     expect_damped = abs(math.cos(math.radians(angle_deg))) < 1e-3

@@ -6,8 +6,9 @@ import os
 import subprocess
 import sys
 
-CORE = ['ur10_controller', 'ur10_controller.control_law', 'ur10_controller.offline',
-        'ur10_controller.scenario', 'ur10_controller.errors']
+CORE = ['ur10_controller', 'ur10_controller.controller_config', 'ur10_controller.law',
+        'ur10_controller.rate_limiter', 'ur10_controller.pose_controller',
+        'ur10_controller.offline', 'ur10_controller.scenario', 'ur10_controller.errors']
 
 
 def test_core_imports_leave_rclpy_out() -> None:

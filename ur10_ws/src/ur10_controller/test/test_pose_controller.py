@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -14,6 +16,7 @@ from ur10_controller import (
     pose_control_law,
     PoseController,
 )
+from ur10_controller.rate_limiter import RAMP_MAX_DT, RAMP_RESTART_GAP
 from ur10_kinematics import forward_kinematics, KinematicsError, NotOrthonormalError
 
 Q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
@@ -371,18 +374,33 @@ def test_ramp_starts_from_zero_without_a_measured_velocity_and_after_a_stop() ->
     np.testing.assert_allclose(np.abs(out.q_dot).max(), 10.0 * 0.002, rtol=1e-12)
 
 
-@pytest.mark.parametrize('gap, expected', [
-    (0.005, 10.0 * 0.005),   # a late joint state: the step grows with the gap ...
-    (0.05, 10.0 * 0.01),     # ... up to RAMP_MAX_DT (the arm ran the old command meanwhile)
-    (0.2, 0.0),              # after RAMP_RESTART_GAP: restart from the measured velocity
+@pytest.mark.parametrize('dt, expected', [
+    (0.002, 10.0 * 0.002),   # the step grows with dt ...
+    (0.005, 10.0 * 0.005),
+    (0.05, 10.0 * RAMP_MAX_DT),  # ... up to RAMP_MAX_DT (the arm ran the old command meanwhile)
+    (RAMP_RESTART_GAP, 0.0),  # a gap: restart from the measured velocity
+    (-0.001, 0.0),           # a clock gone back: restart too
 ])
-def test_late_joint_states_never_allow_a_bigger_step(gap: float, expected: float) -> None:
+def test_late_joint_states_never_allow_a_bigger_step(dt: float, expected: float) -> None:
     lim = AccelerationLimiter(np.full(6, 10.0))
-    for k in range(5):  # regular 2 ms commands: the period
-        lim.limit(np.zeros(6), 1.0 + 0.002 * k)
-    out, changed = lim.limit(np.full(6, 1.0), 1.008 + gap, q_dot_measured=np.zeros(6))
+    for _ in range(5):
+        lim.limit(np.zeros(6), 0.002)
+    out, changed = lim.limit(np.full(6, 1.0), dt, q_dot_measured=np.zeros(6))
     assert changed
     np.testing.assert_allclose(out, np.full(6, expected), rtol=1e-12, atol=1e-15)
+
+
+def test_late_joint_states_count_their_stamps_up_to_ramp_max_dt() -> None:
+    # The same through PoseController: dt is the interval between the joint states' stamps.
+    a = 10.0
+    c = PoseController(RAMPED, desired_timeout=10.0)
+    T = far_pose()
+    c.set_desired(0.0, T, TWIST)
+    previous = c.update(0.0, Q, stamp=0.0).q_dot
+    for stamp, dt in ((0.002, 0.002), (0.007, 0.005), (0.057, RAMP_MAX_DT)):
+        out = c.update(stamp, Q, stamp=stamp)
+        assert np.abs(out.q_dot - previous).max() == pytest.approx(a * dt, rel=1e-9)
+        previous = out.q_dot
 
 
 def test_a_burst_of_late_answers_is_limited_by_the_time_between_sends() -> None:
@@ -405,52 +423,65 @@ def test_a_burst_of_late_answers_is_limited_by_the_time_between_sends() -> None:
         out = c.update(0.05 + 10 * send_dt + (k - 10) * stamp_dt, Q, stamp=k * stamp_dt)
         assert np.abs(out.q_dot - previous).max() == pytest.approx(a * stamp_dt, rel=1e-9)
         previous = out.q_dot
-    # Without send times (stamp = t) the stamps alone count, as before.
-    lim = AccelerationLimiter(np.full(6, a))
-    lim.limit(np.zeros(6), 0.0)
-    out, _ = lim.limit(np.ones(6), stamp_dt)
-    np.testing.assert_allclose(out, np.full(6, a * stamp_dt), rtol=1e-12)
-    out, _ = lim.limit(np.ones(6), 2 * stamp_dt, t_sent=5.0)  # no previous send time: stamps
-    np.testing.assert_allclose(out, np.full(6, 2 * a * stamp_dt), rtol=1e-12)
-    out, _ = lim.limit(np.ones(6), 3 * stamp_dt, t_sent=5.0)  # sent at the same instant
-    np.testing.assert_allclose(out, np.full(6, 2 * a * stamp_dt), rtol=1e-12)
+    # Without send times (no stamp: t counts) the times alone count.
+    c = PoseController(RAMPED, desired_timeout=10.0)
+    c.set_desired(0.0, T, TWIST)
+    previous = c.update(0.0, Q).q_dot
+    out = c.update(stamp_dt, Q).q_dot
+    assert np.abs(out - previous).max() == pytest.approx(a * stamp_dt, rel=1e-9)
+    previous = out
+    out = c.update(2 * stamp_dt, Q, t_sent=5.0).q_dot  # no previous send time: times
+    assert np.abs(out - previous).max() == pytest.approx(a * stamp_dt, rel=1e-9)
+    previous = out
+    out = c.update(3 * stamp_dt, Q, t_sent=5.0).q_dot  # sent at the same instant: no step
+    np.testing.assert_array_equal(out, previous)
+
+
+def test_a_late_joint_state_answered_soon_after_the_previous_command_continues_the_ramp(
+        ) -> None:
+    # Stamps 0.2 s apart but commands 5 ms apart: the arm has not timed out between them,
+    # so the ramp goes on from the previous command, by the 5 ms.
+    a = 10.0
+    c = PoseController(RAMPED, desired_timeout=10.0)
+    c.set_desired(0.0, far_pose(), TWIST)
+    previous = c.update(0.0, Q, stamp=0.0, t_sent=100.0).q_dot
+    previous = c.update(0.0, Q, stamp=0.002, t_sent=100.002).q_dot
+    out = c.update(0.0, Q, stamp=0.202, t_sent=100.007)
+    assert out.acceleration_limited
+    assert np.abs(out.q_dot - previous).max() == pytest.approx(a * 0.005, rel=1e-9)
+    # Sent 0.1 s or more after the previous command: a new ramp, from the measured velocity.
+    measured = np.full(6, 0.01)
+    out = c.update(0.0, Q, stamp=0.4, t_sent=100.2, q_dot_measured=measured)
+    np.testing.assert_array_equal(out.q_dot, measured)
 
 
 def test_a_single_long_interval_is_no_command_period() -> None:
-    # Seen on a restarted controller under load: its first command, then a 0.7 s stall.
-    # Taken for the period of a slow command rate, that interval allowed a step of
-    # a x 0.7 s = 7 rad/s (eq 52 jumped to 0.52 rad/s at once). It is a gap: the ramp
-    # restarts from the measured velocity.
+    # A restarted controller under load: its first command, then a 0.7 s stall. The arm's
+    # command timeout has stopped it meanwhile, so the ramp restarts from the measured
+    # velocity (counted as a step, the interval would allow a x 0.7 s = 7 rad/s).
     a = 10.0
     lim = AccelerationLimiter(np.full(6, a))
-    lim.limit(np.zeros(6), 0.0)
+    lim.limit(np.zeros(6), math.inf)
     out, changed = lim.limit(np.full(6, 0.5), 0.7, q_dot_measured=np.zeros(6))
     assert changed
     np.testing.assert_array_equal(out, np.zeros(6))
-    out, _ = lim.limit(np.full(6, 0.5), 0.702, q_dot_measured=np.zeros(6))
+    out, _ = lim.limit(np.full(6, 0.5), 0.002, q_dot_measured=np.zeros(6))
     np.testing.assert_allclose(out, np.full(6, a * 0.002), rtol=1e-9)
-    # Zero stops count as commands: stops every 2 ms make the period 2 ms.
+    # After stops, too.
     lim = AccelerationLimiter(np.full(6, a))
-    for k in range(5):
-        lim.stopped(0.002 * k)
+    for _ in range(5):
+        lim.stopped()
     out, _ = lim.limit(np.full(6, 0.5), 0.3, q_dot_measured=np.zeros(6))
-    np.testing.assert_array_equal(out, np.zeros(6))  # 0.3 s after a stop: a restart
-    # A slow rate confirmed by two intervals is a period (5 Hz: steps of a x 0.2 s).
-    lim = AccelerationLimiter(np.full(6, a))
-    lim.limit(np.zeros(6), 0.0)
-    lim.limit(np.zeros(6), 0.2, q_dot_measured=np.zeros(6))
-    lim.limit(np.zeros(6), 0.4, q_dot_measured=np.zeros(6))
-    out, _ = lim.limit(np.full(6, 5.0), 0.6, q_dot_measured=np.zeros(6))
-    np.testing.assert_allclose(out, np.full(6, a * 0.2), rtol=1e-9)
+    np.testing.assert_array_equal(out, np.zeros(6))
 
 
 def test_per_joint_limits_and_unlimited_joints() -> None:
     lim = AccelerationLimiter([1.0, 2.0, 4.0, np.inf, np.inf, np.inf])
-    lim.limit(np.zeros(6), 0.0)
+    lim.limit(np.zeros(6), math.inf)
     out, changed = lim.limit(np.array([0.0, 0.0, 0.0, 5.0, 0.0, 0.0]), 0.01)
     assert not changed  # only unlimited joints change
     np.testing.assert_array_equal(out, [0.0, 0.0, 0.0, 5.0, 0.0, 0.0])
-    out, changed = lim.limit(np.array([0.0, 1.0, 1.0, 5.0, 0.0, 0.0]), 0.02)
+    out, changed = lim.limit(np.array([0.0, 1.0, 1.0, 5.0, 0.0, 0.0]), 0.01)
     assert changed  # joint 2 (2 rad/s^2 x 10 ms = 0.02) binds: scale 0.02
     np.testing.assert_allclose(out, [0.0, 0.02, 0.02, 5.0, 0.0, 0.0], rtol=1e-12)
 
@@ -458,7 +489,7 @@ def test_per_joint_limits_and_unlimited_joints() -> None:
 def test_measured_velocity_beyond_the_limits_is_clipped_where_a_ramp_starts() -> None:
     vmax = np.full(6, 2.0)
     lim = AccelerationLimiter(np.full(6, 10.0), vmax)
-    out, _ = lim.limit(np.zeros(6), 0.0, q_dot_measured=[5.0, -5.0, 0.0, 0.0, 0.0, 0.0])
+    out, _ = lim.limit(np.zeros(6), math.inf, q_dot_measured=[5.0, -5.0, 0.0, 0.0, 0.0, 0.0])
     np.testing.assert_array_equal(out, [2.0, -2.0, 0.0, 0.0, 0.0, 0.0])
     out, _ = lim.limit(np.zeros(6), 0.5, q_dot_measured=[np.nan] * 6)  # not trusted: zero
     np.testing.assert_array_equal(out, np.zeros(6))
@@ -480,36 +511,44 @@ def test_raw_law_config_is_not_ramped() -> None:
         out.q_dot, pose_control_law(Q, T[:3, 3], T[:3, :3], TWIST[:3], TWIST[3:], raw).q_dot)
 
 
-@pytest.mark.parametrize('rate_hz', [5.0, 50.0, 125.0, 500.0])
+@pytest.mark.parametrize('rate_hz', [5.0, 50.0, 100.0, 125.0, 500.0, 1000.0])
 def test_ramp_at_low_command_rates(rate_hz: float) -> None:
-    # At any rate the ramp reaches the wanted command at a dt per period, not slower (the
-    # gap cap and the restart gap follow the command period when it is longer).
+    # From 100 Hz up the ramp reaches the wanted command at a dt per period; below it counts
+    # at most RAMP_MAX_DT per step, and below 10 Hz every command starts a ramp (the arm's
+    # command timeout stops it between commands): the command stays where the arm is.
     a, dt = 10.0, 1.0 / rate_hz
-    lim = AccelerationLimiter(np.full(6, a))
-    wanted = np.full(6, 0.5)
-    out, _ = lim.limit(wanted, 0.0, q_dot_measured=np.zeros(6))
+    step = a * min(dt, RAMP_MAX_DT)
+    c = PoseController(RAMPED, desired_timeout=10.0)
+    c.set_desired(0.0, far_pose(), TWIST)
+    wanted = law(far_pose(), TWIST).q_dot
+    out = c.update(0.0, Q, stamp=0.0, q_dot_measured=np.zeros(6)).q_dot
     np.testing.assert_array_equal(out, np.zeros(6))  # the first: where the arm is
     steps = []
     for k in range(1, 1000):
         previous = out
-        out, changed = lim.limit(wanted, k * dt, q_dot_measured=previous)
+        result = c.update(k * dt, Q, stamp=k * dt, q_dot_measured=previous)
+        out = result.q_dot
         steps.append(float(np.abs(out - previous).max()))
-        if not changed:
+        if not result.acceleration_limited or k * dt > 5.0:
             break
-    np.testing.assert_array_equal(out, wanted)
-    assert max(steps) <= a * dt * (1 + 1e-12)
-    assert len(steps) <= int(np.ceil(0.5 / (a * dt))) + 1
+    if dt >= RAMP_RESTART_GAP:
+        assert max(steps) == 0.0
+        return
+    np.testing.assert_allclose(out, wanted, rtol=0, atol=1e-15)
+    assert max(steps) <= step * (1 + 1e-12)
+    assert len(steps) <= int(np.ceil(np.abs(wanted).max() / step)) + 1
 
 
 def test_time_going_backwards_restarts_the_ramp() -> None:
-    lim = AccelerationLimiter(np.full(6, 10.0))
+    c = PoseController(RAMPED, desired_timeout=100.0)
+    c.set_desired(0.0, far_pose(), TWIST)
     for k in range(10):
-        out, _ = lim.limit(np.full(6, 0.5), 5.0 + 0.002 * k)
+        c.update(5.0 + 0.002 * k, Q, stamp=5.0 + 0.002 * k)
     # A sim restarted with a reset clock: start again from the measured velocity.
     measured = np.full(6, 0.01)
-    out, changed = lim.limit(np.full(6, 0.5), 1.0, q_dot_measured=measured)
-    assert changed
-    np.testing.assert_array_equal(out, measured)
+    out = c.update(1.0, Q, stamp=1.0, q_dot_measured=measured)
+    assert out.acceleration_limited
+    np.testing.assert_array_equal(out.q_dot, measured)
 
 
 def test_non_finite_law_output_becomes_a_stop() -> None:
@@ -517,7 +556,7 @@ def test_non_finite_law_output_becomes_a_stop() -> None:
     lim = AccelerationLimiter(np.full(6, 10.0))
     out = law(desired_pose(), TWIST)
     bad = limit_acceleration(type(out)(**{**out.__dict__, 'q_dot': np.array(
-        [np.nan, 0, 0, 0, 0, 0])}), lim, 0.0)
+        [np.nan, 0, 0, 0, 0, 0])}), lim, math.inf)
     np.testing.assert_array_equal(bad.q_dot, np.zeros(6))
     assert bad.status is CycleStatus.INPUT_INVALID and 'non-finite' in bad.message
     # and the next command ramps from that stop

@@ -15,9 +15,9 @@ that fell behind answers the newest state, never a backlog), and the loop's mess
 taken and published as CDR bytes (:mod:`ur10_ros.wire`). The desired stream may be
 slower than the joint states (planner_node: 100 Hz): each joint state takes the newest
 desired sample stamped at or before it and carries it to its stamp (second-order hold, see
-:class:`ur10_controller.control_law.PoseController`).
+:class:`ur10_controller.pose_controller.PoseController`).
 
-Input failures (see :class:`ur10_controller.control_law.PoseController`):
+Input failures (see :class:`ur10_controller.pose_controller.PoseController`):
     no desired pose yet -> zero velocity; desired input older than ``desired_timeout`` ->
     hold the last desired pose, feedback only; joint states invalid (NaN, missing joint,
     inconsistent arrays) or older than ``max_joint_state_age`` -> zero velocity and a logged
@@ -37,13 +37,11 @@ changes nothing and says why):
         ur_robot_driver publishes) or 'report' (the report's; every node of a graph must agree).
     kp (double or double[3] or double[9], 0.5): position gain Kp, 1/s, >= 0.
     ko (double or double[3] or double[9], 1.0): orientation gain Ko, 1/s, >= 0.
-    max_joint_acceleration (double or double[6], 10.0 rad/s^2, > 0; .inf: none): the command
-        changes by at most this times the time since the previous command (on the joint
-        states' stamps, counted as at most max(10 ms, 1.5 command periods; the period is an
-        interval confirmed by the one before it), and as at most the time since the previous
-        command was sent), scaled uniformly; a ramp starts from the
-        measured joint velocity of joint_states at start and after max(0.1 s, 3 periods)
-        without a command, and from zero after a zero-velocity stop. Status
+    max_joint_acceleration (double or double[6], 10.0 rad/s^2, > 0; .inf: none): bound on
+        the change of the command per second, per joint (the rules:
+        :class:`ur10_controller.rate_limiter.AccelerationLimiter`, with dt counted by
+        :meth:`ur10_controller.pose_controller.PoseController.update` from the joint states'
+        stamps and the send times; a ramp starts from the joint_states velocity). Status
         acceleration_limited while it acts.
     sigma_threshold (double, 0.04, (0, 1]): smallest singular value of J where damping starts.
     max_damping (double, 0.04, [0, 1]): damping at an exact singularity.
@@ -106,15 +104,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ur10_controller.control_law import (
-    ControllerConfig,
-    ControlOutput,
-    CycleStatus,
-    DEFAULT_MAX_JOINT_ACCELERATION,
-    PoseController,
-    zero_output,
-)
+from ur10_controller.controller_config import ControllerConfig, DEFAULT_MAX_JOINT_ACCELERATION
 from ur10_controller.errors import ControllerError
+from ur10_controller.law import ControlOutput, CycleStatus, zero_output
+from ur10_controller.pose_controller import PoseController
 from ur10_kinematics import DHModel, KinematicsError
 from ur10_kinematics.rotations import (
     quaternion_from_rotation_unchecked,

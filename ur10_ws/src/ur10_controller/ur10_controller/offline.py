@@ -18,20 +18,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ur10_controller.control_law import (
-    ControllerConfig,
-    ControlOutput,
-    CycleStatus,
-    PoseController,
-)
+from ur10_controller.controller_config import ControllerConfig
+from ur10_controller.law import ControlOutput, CycleStatus
+from ur10_controller.pose_controller import PoseController
 from ur10_controller.scenario import Scenario
 from ur10_kinematics import (
     euler_xyz_intrinsic_from_rotation,
     forward_kinematics_and_jacobian,
     KinematicSimulator,
+    orientation_error,
 )
 from ur10_kinematics.differential import damped_solve
 from ur10_planner import CartesianPlan, CartesianSegment
+from ur10_planner.config import PlannerConfig, time_segment
 
 ORIENTATION_ERROR_MODES = ('siciliano', 'euler_naive')
 """``siciliano``: eq 52 as specified. ``euler_naive``: the likely mistake of the report: the
@@ -111,19 +110,20 @@ def _naive_euler_law(q: NDArray[np.float64], p_des: NDArray[np.float64],
     if peak > 1.0:
         q_dot = q_dot / peak
     # Report the true (Siciliano) error so both runs are measured the same way.
-    M = R_des @ T[:3, :3].T
-    eo = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    eo = orientation_error(R_des, T[:3, :3])
     return ControlOutput(q_dot=q_dot, status=CycleStatus.OK, T_base_tool=T, ep=ep, eo=eo,
                          sigma_min=float(s[-1]), damping=lam, p_des=p_des, R_des=R_des)
 
 
 def plan_for(scenario: Scenario) -> CartesianSegment:
-    """Return the planner segment of a scenario (duration given or from its limits)."""
-    if scenario.duration > 0.0:
-        return CartesianSegment(scenario.T_base_start, scenario.T_base_goal,
-                                duration=scenario.duration)
-    return CartesianSegment.with_limits(scenario.T_base_start, scenario.T_base_goal,
-                                        **scenario.limits)
+    """Return the planner segment of a scenario, timed as planner_node times it.
+
+    By the scenario's duration, else by its limits (planner_node's defaults for those it does
+    not set): :func:`ur10_planner.config.time_segment`.
+    """
+    limits: dict[str, Any] = dict(scenario.limits)  # names of PlannerConfig's fields
+    timing = PlannerConfig(duration=scenario.duration, **limits)
+    return time_segment(scenario.T_base_start, scenario.T_base_goal, timing)
 
 
 def motion_start(scenario: Scenario) -> float:

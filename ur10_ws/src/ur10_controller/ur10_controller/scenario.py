@@ -24,8 +24,7 @@ from ur10_kinematics import (
     forward_kinematics,
     get_model,
     KinematicsError,
-    rotation_from_euler,
-    rotation_from_quaternion,
+    pose_from_position_and_orientation,
 )
 from ur10_planner.config import PlannerConfig
 
@@ -88,29 +87,25 @@ def _section(doc: dict[str, Any], node: str) -> dict[str, Any]:
 
 
 def _pose(params: dict[str, Any], prefix: str, where: str) -> NDArray[np.float64] | None:
-    """Read ``<prefix>_position`` + orientation (quaternion or Euler with convention)."""
+    """Read ``<prefix>_position`` + orientation (quaternion or Euler with convention).
+
+    Returns:
+        The (4, 4) pose (m), or None when ``<prefix>_position`` is not set.
+
+    Raises:
+        InvalidScenarioError: see
+            :func:`ur10_kinematics.rotations.pose_from_position_and_orientation`.
+    """
     pos = params.get(f'{prefix}_position')
     if pos is None or len(pos) == 0:
         return None
-    quat = params.get(f'{prefix}_orientation_xyzw')
-    euler = params.get(f'{prefix}_euler')
     try:
-        if quat is not None and len(quat) > 0:
-            R = rotation_from_quaternion(quat)
-        elif euler is not None and len(euler) > 0:
-            R = rotation_from_euler(euler, str(params.get(f'{prefix}_euler_convention',
-                                                          'xyz_intrinsic')))
-        else:
-            raise InvalidScenarioError(
-                f'{where}: {prefix}_position needs {prefix}_orientation_xyzw or {prefix}_euler')
-        T = np.eye(4)
-        T[:3, :3] = R
-        T[:3, 3] = np.asarray(pos, dtype=float)
-    except (KinematicsError, TypeError, ValueError) as err:
-        if isinstance(err, InvalidScenarioError):
-            raise
+        return pose_from_position_and_orientation(
+            pos, params.get(f'{prefix}_orientation_xyzw') or (),
+            params.get(f'{prefix}_euler') or (),
+            str(params.get(f'{prefix}_euler_convention', 'xyz_intrinsic')), prefix=f'{prefix}_')
+    except KinematicsError as err:
         raise InvalidScenarioError(f'{where}: invalid {prefix} pose: {err}') from err
-    return T
 
 
 def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenario:
