@@ -45,12 +45,12 @@ import pytest
 from rosbags.highlevel import AnyReader
 import yaml
 
-from ur10_controller.control_law import (
+from ur10_controller import (
     ControllerConfig,
     pose_control_law,
     RAMP_MAX_DT,
 )
-from ur10_controller.control_law import (
+from ur10_controller import (
     DEFAULT_MAX_JOINT_ACCELERATION as ACCELERATION,  # rad/s^2, report_4_3.yaml sets none
 )
 from ur10_kinematics import forward_kinematics, geometric_jacobian, get_model, JOINT_NAMES

@@ -63,7 +63,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation
 
-from ur10_controller.control_law import (
+from ur10_controller import (
     ControllerConfig,
     DEFAULT_MAX_JOINT_ACCELERATION,
     pose_control_law,

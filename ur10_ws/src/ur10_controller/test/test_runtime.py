@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ur10_controller.control_law import CycleStatus, PoseController
+from ur10_controller import CycleStatus, PoseController
 from ur10_controller.parameters import build_controller_settings
 from ur10_controller.runtime import Answer, ControllerRuntime
 from ur10_kinematics import forward_kinematics, get_model

@@ -15,7 +15,7 @@ that fell behind answers the newest state, never a backlog), and the loop's mess
 taken and published as CDR bytes (:mod:`ur10_ros.wire`). The desired stream may be
 slower than the joint states (planner_node: 100 Hz): each joint state takes the newest
 desired sample stamped at or before it and carries it to its stamp (second-order hold, see
-:class:`ur10_controller.control_law.PoseController`).
+:class:`ur10_controller.pose_controller.PoseController`).
 
 Every decision (pairing, gates, lockstep wait, watchdog, severities, diagnostics values) is
 :class:`ur10_controller.runtime.ControllerRuntime`'s; this module declares the parameters,

@@ -3,7 +3,7 @@
 :data:`CONTROLLER_PARAMETERS` is the only description of controller_node's parameters: the
 node declares them from it, and :func:`build_controller_settings` turns a plain mapping (the
 declared values, a scenario's controller section, a test's dict) into the law's
-:class:`~ur10_controller.control_law.ControllerConfig` and the node's other settings, without
+:class:`~ur10_controller.controller_config.ControllerConfig` and the node's other settings, without
 ROS.
 """
 
@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ur10_controller.control_law import ControllerConfig, DEFAULT_MAX_JOINT_ACCELERATION
+from ur10_controller.controller_config import ControllerConfig, DEFAULT_MAX_JOINT_ACCELERATION
 from ur10_controller.errors import ControllerError
 from ur10_kinematics import DHModel, KinematicsError
 from ur10_ros.params import Param, ParameterError, ParameterSchema
