@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 
 from ur10_controller.controller_config import ControllerConfig
 from ur10_controller.law import ControlOutput, CycleStatus, zero_output
-from ur10_controller.pose_controller import PoseController
 from ur10_controller.parameters import ControllerSettings
+from ur10_controller.pose_controller import PoseController
 from ur10_kinematics import KinematicsError
 
 SEVERITY = {
