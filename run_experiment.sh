@@ -45,7 +45,7 @@ fi
 exe() { printf '%s\n' "$UR10_WS/install/$1/lib/$1/$2"; }
 
 echo "== 1/3 offline reference simulation (no ROS)"
-"$(exe ur10_controller offline_experiment)" --scenario "$scenario_file" --output-dir "$out_dir/offline" \
+"$(exe ur10_bringup offline_experiment)" --scenario "$scenario_file" --output-dir "$out_dir/offline" \
   ${graph_args[@]+"${graph_args[@]}"}
 
 echo "== 2/3 node graph: recorder_node, sim_node, controller_node, planner_node" \

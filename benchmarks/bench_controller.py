@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from ur10_bringup.offline import simulate
+from ur10_bringup.scenario import load_scenario
 from ur10_controller import ControllerConfig, pose_control_law, PoseController
-from ur10_controller.offline import simulate
-from ur10_controller.scenario import load_scenario
 from ur10_kinematics import (
     forward_kinematics,
     forward_kinematics_and_jacobian,

@@ -3,7 +3,7 @@
 <package format="3">
   <name>ur10_bringup</name>
   <version>0.1.0</version>
-  <description>Scenario parameter files, the composed loop (loop_container: sim_node, controller_node and planner_node in one process) and launch-free graph scripts that start the UR10 experiments.</description>
+  <description>Scenario parameter files and the loop they configure, composed with ROS (loop_container: sim_node, controller_node and planner_node in one process; launch-free graph scripts) and without it (offline_experiment: the three runtimes stepped in lockstep).</description>
   <maintainer email="maintainers@ur10-ws.dev">UR10 workspace maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,8 +15,11 @@
   <exec_depend>ur10_planner</exec_depend>
   <exec_depend>ur10_controller</exec_depend>
   <exec_depend>ur10_analysis</exec_depend>
-  <!-- run_graph.sh reads the scenario's settle time with python3 + yaml. -->
+  <!-- The scenario loader (and run_graph.sh, for the settle time) read YAML; offline_experiment
+       plots with matplotlib. -->
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-numpy</test_depend>

@@ -20,12 +20,13 @@ setup(
     zip_safe=True,
     maintainer='UR10 workspace maintainers',
     maintainer_email='maintainers@ur10-ws.dev',
-    description='Scenario files, the composed loop and graph scripts of the UR10 workspace.',
+    description='Scenarios, the loop composed with ROS (graph scripts) and without (offline).',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'loop_container = ur10_bringup.loop_container:main',
+            'offline_experiment = ur10_bringup.offline_cli:main',
         ],
     },
 )

@@ -3,7 +3,7 @@
 <package format="3">
   <name>ur10_controller</name>
   <version>0.1.0</version>
-  <description>The report's eq 52 Jacobian-inverse pose controller for the UR10, singularity-robust and velocity-limited, as a numpy core, a ROS 2 node driving ur_robot_driver's forward_velocity_controller, and an offline closed-loop simulation.</description>
+  <description>The report's eq 52 Jacobian-inverse pose controller for the UR10, singularity-robust and velocity-limited, as a numpy core and a ROS 2 node driving ur_robot_driver's forward_velocity_controller.</description>
   <maintainer email="maintainers@ur10-ws.dev">UR10 workspace maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -16,10 +16,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ur10_kinematics</exec_depend>
   <exec_depend>ur10_ros</exec_depend>
-  <exec_depend>ur10_planner</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>

@@ -19,13 +19,12 @@ setup(
     zip_safe=True,
     maintainer='UR10 workspace maintainers',
     maintainer_email='maintainers@ur10-ws.dev',
-    description='Eq 52 pose controller core, controller_node and the offline simulation.',
+    description='Eq 52 pose controller core (law, limiter, runtime) and controller_node.',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'controller_node = ur10_controller.controller_node:main',
-            'offline_experiment = ur10_controller.cli:main',
         ],
     },
 )

@@ -24,7 +24,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation, Slerp
 
-from ur10_controller.scenario import load_scenario
+from ur10_bringup.scenario import load_scenario
 from ur10_kinematics import forward_kinematics, JOINT_NAMES
 from ur10_ros.topics import status_node_name
 

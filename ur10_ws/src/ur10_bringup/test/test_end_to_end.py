@@ -575,9 +575,9 @@ def _ns(stamp: Any) -> int:
 
 def test_graph_equals_offline_simulation(run: Run, bag: BagSeries) -> None:
     """Lockstep (issue: deterministic mode): the recorded joint trajectory equals the offline
-    closed-loop simulation of the same scenario (ur10_controller.offline) to 1e-9 rad."""
-    from ur10_controller.offline import motion_start, simulate
-    from ur10_controller.scenario import load_scenario
+    closed-loop simulation of the same scenario (ur10_bringup.offline) to 1e-9 rad."""
+    from ur10_bringup.offline import motion_start, simulate
+    from ur10_bringup.scenario import load_scenario
     path_start = last_answer = None
     with AnyReader([run.out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
         for conn, _, raw in r.messages(connections=[

@@ -17,7 +17,7 @@ stamps, exact), that a fault does not break that clock or make anything unsafe:
    it holds every joint state up to ``lockstep_wait`` (0.5 s), so sim time almost stands
    still; then it ramps up (acceleration limit) and converges.
 
-Up to the first fault the run equals the offline simulation (ur10_controller.offline) to
+Up to the first fault the run equals the offline simulation (ur10_bringup.offline) to
 1e-9 rad, as a run without faults does (test_end_to_end.py). Processes: installed
 executables, one process group each, ROS_DOMAIN_ID 231, localhost discovery; all stopped by
 process group id in a finally.
@@ -37,9 +37,9 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from ur10_bringup.offline import motion_start, simulate
+from ur10_bringup.scenario import load_scenario
 from ur10_controller import DEFAULT_MAX_JOINT_ACCELERATION, RAMP_MAX_DT
-from ur10_controller.offline import motion_start, simulate
-from ur10_controller.scenario import load_scenario
 from ur10_kinematics import forward_kinematics, get_model
 from ur10_ros.topics import status_node_name
 

@@ -26,7 +26,7 @@ and independent of the load). Per scenario, from the bag (rosbags AnyReader):
   the controller's tracking_error topic) stays within a bound during the motion, is below
   1e-4 m / rad at the end of the planner's hold and still falling at the end of the run;
 * in the same test, the plain (undamped, unlimited) eq 52: closed loop on the same scenario
-  (ur10_controller.offline.simulate) and evaluated at the recorded states and desired samples.
+  (ur10_bringup.offline.simulate) and evaluated at the recorded states and desired samples.
 
 A second test checks that the lockstep graph equals offline.simulate of the same scenario
 (joint positions to 1e-9 rad), as test_end_to_end does for report_4_3.
@@ -63,13 +63,13 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation
 
+from ur10_bringup.offline import motion_start, simulate
+from ur10_bringup.scenario import load_scenario, Scenario
 from ur10_controller import (
     ControllerConfig,
     DEFAULT_MAX_JOINT_ACCELERATION,
     pose_control_law,
 )
-from ur10_controller.offline import motion_start, simulate
-from ur10_controller.scenario import load_scenario, Scenario
 from ur10_kinematics import (
     DEFAULT_SIGMA_THRESHOLD,
     forward_kinematics,
@@ -395,7 +395,8 @@ def desired_at(bag: Bag, stamps_ns: np.ndarray, timeout: float = 0.1
 
 def undamped_config(scenario: Scenario) -> ControllerConfig:
     """The plain eq 52: J^-1 without damping, no speed limit, no ramp."""
-    return ControllerConfig.create(scenario.kp, scenario.ko, scenario.model, use_damping=False,
+    law = scenario.controller.law
+    return ControllerConfig.create(law.Kp, law.Ko, scenario.model, use_damping=False,
                                    enforce_velocity_limits=False)
 
 

@@ -34,7 +34,7 @@ ROS_DOMAIN_ID 229 (``ros_env`` of conftest.py) and
   file. ``?sockets_size=`` gives 4 MiB socket buffers (SOCKET_BUFFER).
 
 The graph runs twice: in lockstep (deterministic; sim_node publishes /clock): the recorded
-joints equal the offline simulation (ur10_controller.offline) to 1e-9 rad; and in real time.
+joints equal the offline simulation (ur10_bringup.offline) to 1e-9 rad; and in real time.
 
 The bag (recorder_node on host A: every topic of host B crossed the link) is read back with
 rosbags' AnyReader: the motion X0 -> Xf happened; in lockstep the FK tracking error during the
@@ -77,8 +77,8 @@ from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation
 import yaml
 
-from ur10_controller.offline import motion_start, simulate
-from ur10_controller.scenario import load_scenario
+from ur10_bringup.offline import motion_start, simulate
+from ur10_bringup.scenario import load_scenario
 from ur10_kinematics import (
     forward_kinematics,
     get_model,

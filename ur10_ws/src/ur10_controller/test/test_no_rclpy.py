@@ -8,7 +8,7 @@ import sys
 
 CORE = ['ur10_controller', 'ur10_controller.controller_config', 'ur10_controller.law',
         'ur10_controller.rate_limiter', 'ur10_controller.pose_controller',
-        'ur10_controller.offline', 'ur10_controller.scenario', 'ur10_controller.errors']
+        'ur10_bringup.offline', 'ur10_bringup.scenario', 'ur10_controller.errors']
 
 
 def test_core_imports_leave_rclpy_out() -> None:
@@ -16,7 +16,7 @@ def test_core_imports_leave_rclpy_out() -> None:
         'import sys\n'
         f'for name in {CORE!r}:\n'
         '    __import__(name)\n'
-        'import ur10_controller.offline as off\n'
+        'import ur10_bringup.offline as off\n'
         "assert hasattr(off, 'simulate')\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces',"
         " 'sensor_msgs', 'geometry_msgs', 'std_msgs'))\n"

@@ -10,8 +10,8 @@ Modules: :mod:`~ur10_controller.controller_config` (the validated parameters),
 :mod:`~ur10_controller.law` (eq 52 for one measurement), :mod:`~ur10_controller.rate_limiter`
 (the acceleration limit) and :mod:`~ur10_controller.pose_controller` (both run one
 measurement at a time, with the desired-sample buffer and hold: what controller_node steps).
-The offline closed-loop simulation lives in :mod:`ur10_controller.offline` (it also needs the
-planner core, ur10_planner) and scenario files are read by :mod:`ur10_controller.scenario`.
+The offline closed-loop simulation lives in :mod:`ur10_bringup.offline` (it also needs the
+planner core, ur10_planner) and scenario files are read by :mod:`ur10_bringup.scenario`.
 """
 
 from ur10_controller.controller_config import (
@@ -19,7 +19,7 @@ from ur10_controller.controller_config import (
     DEFAULT_MAX_JOINT_ACCELERATION,
     gain_matrix,
 )
-from ur10_controller.errors import ControllerError, InvalidGainError, InvalidScenarioError
+from ur10_controller.errors import ControllerError, InvalidGainError
 from ur10_controller.law import (
     ControlOutput,
     CycleStatus,
@@ -33,6 +33,6 @@ from ur10_controller.rate_limiter import AccelerationLimiter, limit_acceleration
 __all__ = [
     'AccelerationLimiter', 'ControllerConfig', 'ControllerError', 'ControlOutput',
     'CycleStatus', 'DEFAULT_MAX_JOINT_ACCELERATION', 'gain_matrix', 'InvalidGainError',
-    'InvalidScenarioError', 'invert_L', 'limit_acceleration', 'pose_control_law',
+    'invert_L', 'limit_acceleration', 'pose_control_law',
     'PoseController', 'RAMP_MAX_DT', 'zero_output',
 ]

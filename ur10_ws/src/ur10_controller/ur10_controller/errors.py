@@ -10,6 +10,3 @@ class ControllerError(ValueError):
 class InvalidGainError(ControllerError):
     """A gain is negative, non-finite, or not a scalar / 3-vector / 3x3 matrix."""
 
-
-class InvalidScenarioError(ControllerError):
-    """A scenario file or dictionary is incomplete or inconsistent."""

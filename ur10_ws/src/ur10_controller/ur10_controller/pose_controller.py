@@ -4,7 +4,7 @@ It holds the desired samples as they arrive (a buffer by stamp), carries the one
 each measurement's stamp (second-order hold), handles missing, stale and invalid input, runs
 the law (:mod:`ur10_controller.law`) and the acceleration limit
 (:mod:`ur10_controller.rate_limiter`). controller_node and the offline simulation
-(:mod:`ur10_controller.offline`) both step this one object. No ROS.
+(:mod:`ur10_bringup.offline`) both step this one object. No ROS.
 """
 
 from __future__ import annotations

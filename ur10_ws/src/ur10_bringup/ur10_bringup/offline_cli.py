@@ -25,9 +25,8 @@ import time
 
 import numpy as np
 
-from ur10_controller.errors import ControllerError
-from ur10_controller.offline import simulate, SimulationResult
-from ur10_controller.scenario import load_scenario, Scenario
+from ur10_bringup.offline import simulate, SimulationResult
+from ur10_bringup.scenario import InvalidScenarioError, load_scenario, Scenario
 from ur10_kinematics import KinematicsError, quaternion_from_rotation
 
 
@@ -160,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         elapsed = time.perf_counter() - t0
         naive = None if args.no_comparison else simulate(scenario,
                                                          orientation_error_mode='euler_naive')
-    except (ControllerError, KinematicsError, FileNotFoundError, OSError) as err:
+    except (InvalidScenarioError, KinematicsError, OSError, RuntimeError) as err:
         print(f'offline_experiment: error: {err}', file=sys.stderr)
         return 2
     summary = res.summary(scenario.model.velocity_limits)

@@ -1,27 +1,26 @@
-"""Offline closed-loop simulation: planner core + eq 52 controller core + simulator core.
+"""Offline closed loop: the planner, controller and sim runtimes stepped as the graph does.
 
-No ROS: the three cores are stepped exactly as the node graph runs them. The planner's
-desired samples come at its own rate (``planner_node`` ``rate_hz``, on a grid from the first
-joint state, the motion starting at the first grid point after ``start_delay``); at step k
-of the sim rate the simulator's joint positions q_k are measured, the controller
-(:class:`PoseController`, as controller_node runs it) takes the newest desired sample stamped
-at or before t_k, carries it along its twist to t_k and computes the command, and the
-simulator holds that command for dt (zero-order hold, like a velocity-controlled UR). This is
-the reference a graph run is compared with (a lockstep run equals it).
+No ROS: :func:`simulate` steps the very runtimes the nodes run (:class:`PlannerRuntime`,
+:class:`ControllerRuntime`, :class:`SimRuntime`) through the lockstep protocol, with the
+configurations the scenario's node sections give: the sim offers a joint state, the planner
+publishes the desired samples of its grid up to two periods ahead, the controller answers the
+joint state with the sample in force carried to its stamp, and the sim steps one period with
+that answer's command (zero-order hold, like a velocity-controlled UR). A lockstep graph run
+therefore equals this one, and this is the reference a real-time run is compared with.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ur10_bringup.scenario import Scenario
 from ur10_controller.controller_config import ControllerConfig
 from ur10_controller.law import ControlOutput, CycleStatus
-from ur10_controller.pose_controller import PoseController
-from ur10_controller.scenario import Scenario
+from ur10_controller.runtime import ControllerRuntime
 from ur10_kinematics import (
     euler_xyz_intrinsic_from_rotation,
     forward_kinematics_and_jacobian,
@@ -29,8 +28,10 @@ from ur10_kinematics import (
     orientation_error,
 )
 from ur10_kinematics.differential import damped_solve
-from ur10_planner import CartesianPlan, CartesianSegment
-from ur10_planner.config import PlannerConfig, time_segment
+from ur10_planner import CartesianSegment
+from ur10_planner.config import time_segment
+from ur10_planner.runtime import PlannerRuntime
+from ur10_sim.runtime import SimRuntime
 
 ORIENTATION_ERROR_MODES = ('siciliano', 'euler_naive')
 """``siciliano``: eq 52 as specified. ``euler_naive``: the likely mistake of the report: the
@@ -116,14 +117,8 @@ def _naive_euler_law(q: NDArray[np.float64], p_des: NDArray[np.float64],
 
 
 def plan_for(scenario: Scenario) -> CartesianSegment:
-    """Return the planner segment of a scenario, timed as planner_node times it.
-
-    By the scenario's duration, else by its limits (planner_node's defaults for those it does
-    not set): :func:`ur10_planner.config.time_segment`.
-    """
-    limits: dict[str, Any] = dict(scenario.limits)  # names of PlannerConfig's fields
-    timing = PlannerConfig(duration=scenario.duration, **limits)
-    return time_segment(scenario.T_base_start, scenario.T_base_goal, timing)
+    """Return the planner segment of a scenario, timed as planner_node times it."""
+    return time_segment(scenario.T_base_start, scenario.T_base_goal, scenario.planner)
 
 
 def motion_start(scenario: Scenario) -> float:
@@ -142,10 +137,9 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
     """Run a scenario in closed loop, offline.
 
     Args:
-        scenario: start, goal, timing and gains (see :func:`load_scenario`).
-        config: controller configuration; default from the scenario's gains and limits
-            (the command is ramped at its max_joint_acceleration as PoseController does,
-            unless enforce_velocity_limits is False).
+        scenario: the nodes' configurations (see :func:`load_scenario`).
+        config: the law's configuration instead of the scenario's controller section (for
+            studies: other gains, no velocity limits, ...).
         orientation_error_mode: one of ORIENTATION_ERROR_MODES ('euler_naive' replays the
             report's mistake: desired sampled at every step, no ramp).
         total_time: s; default start_delay + motion + hold_time + settle_time.
@@ -153,63 +147,67 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
     Returns:
         The :class:`SimulationResult` (p_des / R_des: the desired pose the controller used
         at each step, carried to t_k).
+
+    Raises:
+        ValueError: an unknown orientation_error_mode.
+        RuntimeError: a joint state left unanswered (the planner published no sample after
+            it), which the lockstep protocol rules out.
     """
     if orientation_error_mode not in ORIENTATION_ERROR_MODES:
         raise ValueError(f'orientation_error_mode must be one of {ORIENTATION_ERROR_MODES}')
-    cfg = config or ControllerConfig.create(
-        scenario.kp, scenario.ko, scenario.model,
-        **{k: scenario.controller[k] for k in ('sigma_threshold', 'max_damping',
-                                               'velocity_scale', 'max_joint_acceleration')
-           if k in scenario.controller})
+    cfg = config or scenario.controller.law
     segment = plan_for(scenario)
     dt_ns = int(round(1e9 / scenario.rate_hz))
-    dt = dt_ns * 1e-9
-    period_ns = int(round(1e9 / scenario.desired_rate_hz))
     start_ns = int(round(motion_start(scenario) * 1e9))
     t_end = total_time if total_time is not None else (
         start_ns * 1e-9 + segment.duration + scenario.hold_time + scenario.settle_time)
-    n = int(round(t_end / dt)) + 1
-    # Times from integer nanoseconds, as the graph's stamps: a joint state and a desired
-    # sample of the same instant then compare equal (which sample is in force must not
-    # depend on rounding).
-    t: NDArray[np.float64] = np.asarray(np.arange(n, dtype=np.int64) * dt_ns * 1e-9,
-                                        dtype=np.float64)
-    sim = KinematicSimulator.from_joint_positions(scenario.q_start, scenario.model)
+    n = int(round(t_end / (dt_ns * 1e-9))) + 1
     log = _Log(n)
     if orientation_error_mode == 'euler_naive':
+        t = np.asarray(np.arange(n, dtype=np.int64) * dt_ns * 1e-9, dtype=np.float64)
+        sim = KinematicSimulator.from_joint_positions(scenario.q_start, scenario.model)
         _simulate_naive(scenario, cfg, segment, sim, t, log)
     else:
-        plan = CartesianPlan(scenario.T_base_start, [segment.T_goal],
-                             durations=[segment.duration])
-        controller = PoseController(cfg, float(scenario.controller.get('desired_timeout',
-                                                                       0.1)))
-        T_hold = scenario.T_base_start
-        next_ns = 0
-        for k in range(n):
-            t_ns = k * dt_ns
-            while next_ns <= t_ns:  # the planner's samples published by now
-                if next_ns < start_ns:
-                    controller.set_desired(next_ns * 1e-9, T_hold, None, stamp=next_ns * 1e-9)
-                else:
-                    tp = (next_ns - start_ns) * 1e-9
-                    if tp <= plan.duration:
-                        s = plan.sample(tp)
-                        controller.set_desired(next_ns * 1e-9, s.T_base_tool, s.twist,
-                                               stamp=next_ns * 1e-9)
-                    else:  # after the motion the planner holds its goal
-                        controller.set_desired(next_ns * 1e-9, plan.T_goal, None,
-                                               stamp=next_ns * 1e-9)
-                next_ns += period_ns
-            out = controller.update(float(t[k]), sim.q, stamp=float(t[k]),
-                                    q_dot_measured=sim.q_dot)
-            log.record(k, sim.q, out)
-            sim.set_command(out.q_dot, t[k])
-            sim.step(t[k], dt)
+        t = _step_runtimes(scenario, cfg, n, log)
     return SimulationResult(t=t, motion_start=start_ns * 1e-9,
                             motion_end=start_ns * 1e-9 + segment.duration, q=log.q,
                             q_dot=log.q_dot, p_des=log.p_des, R_des=log.R_des,
                             p_act=log.p_act, R_act=log.R_act, ep=log.ep, eo=log.eo,
                             sigma_min=log.sigma, status=log.status)
+
+
+def _ignore(severity: int, text: str) -> None:
+    """The runtimes' log lines: an offline run reports through its result instead."""
+
+
+def _step_runtimes(scenario: Scenario, law: ControllerConfig, n: int,
+                   log: _Log) -> NDArray[np.float64]:
+    """N joint states through the three runtimes in lockstep; returns their times (s)."""
+    sim = SimRuntime(replace(scenario.sim, lockstep=True), _ignore)
+    # The planner keeps holding its goal (a graph's exits after hold_time; the controller
+    # then holds the last sample, which commands the same).
+    planner = PlannerRuntime(replace(scenario.planner, lockstep=True, exit_when_done=False,
+                                     wait_for_subscribers=0))
+    settings = replace(scenario.controller, law=law, lockstep=True, wait_for_subscribers=0)
+    first_ns = sim.sim_ns
+    controller = ControllerRuntime(settings, lambda: (1, 1, 1), _ignore, first_ns * 1e-9)
+    state = sim.joint_state(first_ns)
+    stamps = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        q, q_dot = np.array(state.q), np.array(state.q_dot)
+        for sample in planner.on_joint_state(state.stamp_ns, q, state.stamp_ns).samples:
+            controller.on_desired_pose(sample.stamp_ns, sample.T_base_tool, 0.0)
+            controller.on_desired_twist(sample.stamp_ns, sample.twist)
+        answers = controller.on_joint_state(state.stamp_ns, q, q_dot, 0.0, None, 0.0)
+        if len(answers) != 1:
+            raise RuntimeError(f'joint state {k} at {state.stamp_ns} ns was not answered')
+        out = answers[0].output
+        stamps[k] = state.stamp_ns
+        log.record(k, q, out)
+        sim.on_command(out.q_dot, sim.command_time(0))
+        sim.on_answer(state.stamp_ns, out.q_dot)
+        state, _ = sim.lockstep_step()
+    return np.asarray((stamps - first_ns) * 1e-9, dtype=np.float64)
 
 
 class _Log:

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ur10_controller import InvalidScenarioError
-from ur10_controller.scenario import load_scenario
+from ur10_bringup.scenario import InvalidScenarioError, load_scenario
 from ur10_kinematics import forward_kinematics
 from ur10_planner.config import build_config
 from ur10_planner.runtime import PlannerRuntime
@@ -43,7 +42,9 @@ def edited(**sections: dict[str, Any]) -> dict[str, Any]:
 def test_report_scenario_loads(tmp_path: Path) -> None:
     sc = load_scenario(write(tmp_path, BASE))
     assert sc.name == 'scenario' and sc.settle_time == 15.0
-    assert sc.controller['desired_timeout'] == 0.1 and sc.kp == [0.5, 0.5, 0.5]
+    assert sc.controller.desired_timeout == 0.1
+    np.testing.assert_array_equal(sc.controller.law.Kp, 0.5 * np.eye(3))
+    assert sc.planner.hold_time == 1.0 and sc.planner.exit_when_done
     np.testing.assert_allclose(forward_kinematics(sc.q_start, sc.model)[:3, 3],
                                [1.06034935, 0.53317201, 0.56651503], atol=1e-9)
     assert load_scenario(SCENARIO, settle_time=0.0).settle_time == 0.0
@@ -77,10 +78,10 @@ CASES = {
         edited(planner_node={'goal_euler': None, 'goal_orientation_xyzw': [0, 0, 0, 0]}),
         'goal'),
     'bad_euler_convention': (edited(planner_node={'goal_euler_convention': 'abc'}), 'goal'),
-    'missing_start': (edited(sim_node={'initial_tool_position': None}),
-                      'initial_positions or initial_tool'),
+    'orientation_without_start_position': (edited(sim_node={'initial_tool_position': None}),
+                                           'sim_node: an initial tool orientation is set'),
     'unreachable_start': (edited(sim_node={'initial_tool_position': [3.0, 2.0, 1.0]}),
-                          'initial tool pose'),
+                          "sim_node: no joint configuration of model 'ur' reaches"),
     'unknown_model': (edited(**{'/**': {'model': 'foo'}}), 'foo'),
     'negative_settle_time': (edited(ur10_scenario={'settle_time': -1.0}), 'settle_time'),
     'nan_settle_time': (edited(ur10_scenario={'settle_time': float('nan')}), 'settle_time'),

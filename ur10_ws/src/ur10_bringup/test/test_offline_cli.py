@@ -14,7 +14,7 @@ import yaml
 
 PKG = Path(__file__).resolve().parent.parent
 WS = PKG.parent.parent
-EXE = WS / 'install' / 'ur10_controller' / 'lib' / 'ur10_controller' / 'offline_experiment'
+EXE = WS / 'install' / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'offline_experiment'
 SCENARIO = (PKG.parent / 'ur10_bringup/config/scenarios/report_4_3.yaml').resolve()
 PNGS = ['position_error.png', 'orientation_error.png', 'joints.png', 'path_3d.png',
         'euler_vs_siciliano.png']

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ur10_controller.offline import simulate, SimulationResult
-from ur10_controller.scenario import load_scenario, Scenario
+from ur10_bringup.offline import simulate, SimulationResult
+from ur10_bringup.scenario import load_scenario, Scenario
 from ur10_kinematics import (
     closest_inverse_kinematics,
     convert_joint_positions,
@@ -51,13 +51,14 @@ def norms(res: SimulationResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def test_scenario_is_the_report_experiment(scenario: Scenario) -> None:
     assert scenario.rate_hz == 500.0
-    assert scenario.duration == 10.0 and scenario.start_delay == 1.0
+    assert scenario.planner.duration == 10.0 and scenario.start_delay == 1.0
     assert scenario.model.name == 'ur'  # UR's joint convention, as a real arm's
     np.testing.assert_allclose(scenario.T_base_start[:3, 3],
                                [1.06034935, 0.53317201, 0.56651503], atol=1e-9)
     np.testing.assert_allclose(scenario.T_base_goal[:3, 3],
                                [-0.22134912, 0.14831257, 1.37516093], atol=1e-12)
-    assert scenario.kp == [0.5, 0.5, 0.5] and scenario.ko == [1.0, 1.0, 1.0]
+    np.testing.assert_array_equal(scenario.controller.law.Kp, 0.5 * np.eye(3))
+    np.testing.assert_array_equal(scenario.controller.law.Ko, np.eye(3))
     assert scenario.settle_time == SETTLE
 
 
@@ -150,7 +151,8 @@ def other_branch(scenario: Scenario) -> tuple[Scenario, SimulationResult]:
     reference = convert_joint_positions(OTHER_BRANCH_REFERENCE, 'report', scenario.model)
     q0 = closest_inverse_kinematics(scenario.T_base_start, reference,
                                     scenario.model)
-    sc = dataclasses.replace(scenario, q_start=q0, settle_time=5.0)
+    sc = dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, q_start=q0),
+                             settle_time=5.0)
     return sc, simulate(sc)
 
 

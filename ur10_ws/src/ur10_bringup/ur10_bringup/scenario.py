@@ -1,0 +1,190 @@
+"""Scenarios: one parameter YAML for the whole graph, read into the nodes' own configs.
+
+A scenario file is an ordinary ROS 2 parameters file with a section per node (``sim_node``,
+``planner_node``, ``controller_node``, optionally ``recorder_node``), an optional ``/**``
+section shared by all, and a ``ur10_scenario`` section for the graph script (settle_time).
+The graph script passes it to every node with ``--params-file``; :func:`load_scenario` parses
+each node's section with that node's parameter schema and config builder, so the offline
+simulation runs exactly the configuration the nodes start with, and refuses what they refuse.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+import yaml
+
+from ur10_controller.parameters import (
+    build_controller_settings,
+    CONTROLLER_PARAMETERS,
+    ControllerSettings,
+)
+from ur10_kinematics import DHModel, forward_kinematics, KinematicsError
+from ur10_planner.config import build_config, PLANNER_PARAMETERS, PlannerConfig
+from ur10_planner.errors import PlannerError
+from ur10_planner.runtime import check_goal
+from ur10_ros.params import ParameterSchema
+from ur10_sim.config import build_sim_config, SIM_PARAMETERS, SimConfig
+
+DEFAULT_SETTLE_TIME = 10.0
+"""s the graph runs after the planner finished, when ``ur10_scenario`` does not say."""
+
+
+class InvalidScenarioError(ValueError):
+    """A scenario file is unreadable, or a node would refuse its section (named)."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scenario as the nodes see it: each loop node's validated configuration.
+
+    Attributes:
+        name: file stem.
+        sim: sim_node's configuration (start joints resolved).
+        planner: planner_node's configuration (goal resolved).
+        controller: controller_node's settings (the law's configuration included).
+        settle_time: s the graph runs after the planner finished.
+        source: the file read.
+    """
+
+    name: str
+    sim: SimConfig
+    planner: PlannerConfig
+    controller: ControllerSettings
+    settle_time: float
+    source: Path | None = None
+
+    @property
+    def model(self) -> DHModel:
+        """Kinematic model (joint convention) of every node."""
+        return self.sim.model
+
+    @property
+    def rate_hz(self) -> float:
+        """Hz, the sim's joint-state (and so the controller's) rate."""
+        return self.sim.rate_hz
+
+    @property
+    def desired_rate_hz(self) -> float:
+        """Hz, the planner's rate of desired samples."""
+        return self.planner.rate_hz
+
+    @property
+    def q_start(self) -> NDArray[np.float64]:
+        """(6,) start joint positions, rad."""
+        return self.sim.q_start
+
+    @property
+    def T_base_start(self) -> NDArray[np.float64]:
+        """(4, 4) tool pose at q_start (m, base frame)."""
+        return forward_kinematics(self.q_start, self.model)
+
+    @property
+    def T_base_goal(self) -> NDArray[np.float64]:
+        """(4, 4) goal tool pose (m, base frame)."""
+        assert self.planner.goal_T_base_tool is not None  # load_scenario requires one
+        return self.planner.goal_T_base_tool
+
+    @property
+    def duration(self) -> float:
+        """s, planner_node's duration of the move (0: timed by its limits)."""
+        return self.planner.duration
+
+    @property
+    def start_delay(self) -> float:
+        """S after the first joint state before the planner starts the goal."""
+        return self.planner.start_delay
+
+    @property
+    def hold_time(self) -> float:
+        """S the planner holds the goal after the motion before it exits."""
+        return self.planner.hold_time
+
+
+def _section(doc: dict[str, Any], node: str, schema: ParameterSchema,
+             where: str) -> dict[str, Any]:
+    """A node's parameters: the ``/**`` ones it declares, then its own section's."""
+    merged: dict[str, Any] = {}
+    for key in ('/**', node, f'/{node}'):
+        part = doc.get(key) or {}
+        params = part.get('ros__parameters') if isinstance(part, dict) else None
+        if params is not None and not isinstance(params, dict):
+            raise InvalidScenarioError(f'{where}: {key} ros__parameters is not a mapping')
+        for name, value in (params or {}).items():
+            # A node ignores a shared parameter it does not declare, not one of its own.
+            if key != '/**' or name in schema:
+                merged[name] = value
+    return merged
+
+
+def _settle_time(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            math.isfinite(value) and value >= 0.0):
+        raise InvalidScenarioError(f'{where}: settle_time must be a number >= 0, got {value!r}')
+    return float(value)
+
+
+def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenario:
+    """Read a scenario parameters file into the nodes' configurations.
+
+    Args:
+        path: the YAML file.
+        settle_time: s; overrides the file's ``ur10_scenario.ros__parameters.settle_time``.
+
+    Raises:
+        InvalidScenarioError: unreadable file, no goal, a section a node refuses (naming the
+            node and its reason), desired samples too far apart for the controller's
+            desired_timeout, or a goal the planner rejects from the sim's start.
+    """
+    p = Path(path)
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise InvalidScenarioError(f'cannot read scenario {p}: {err}') from err
+    if not isinstance(doc, dict):
+        raise InvalidScenarioError(f'scenario {p} is not a YAML mapping')
+    sections = {node: _section(doc, node, schema, str(p)) for node, schema in (
+        ('sim_node', SIM_PARAMETERS), ('planner_node', PLANNER_PARAMETERS),
+        ('controller_node', CONTROLLER_PARAMETERS))}
+    try:
+        sim = build_sim_config(sections['sim_node'])
+    except ValueError as err:
+        raise InvalidScenarioError(f'{p}: sim_node: {err}') from err
+    try:
+        planner = build_config(sections['planner_node'])
+    except (PlannerError, KinematicsError) as err:
+        raise InvalidScenarioError(f'{p}: planner_node: {err}') from err
+    try:
+        controller = build_controller_settings(sections['controller_node'])
+    except ValueError as err:
+        raise InvalidScenarioError(f'{p}: controller_node: {err}') from err
+    models = {'sim_node': sim.model.name, 'planner_node': planner.model,
+              'controller_node': controller.law.model.name}
+    if len(set(models.values())) > 1:
+        # loop_container refuses these too: joint_states would be read in another convention.
+        raise InvalidScenarioError(f'{p}: the nodes disagree on the joint convention: {models}')
+    if planner.goal_T_base_tool is None:
+        raise InvalidScenarioError(f'{p}: planner_node needs goal_position and an orientation')
+    if planner.rate_hz * controller.desired_timeout < 2.0:
+        # Samples further apart than half the timeout would go stale between them.
+        raise InvalidScenarioError(
+            f'{p}: planner_node rate_hz {planner.rate_hz:g} Hz is too slow for controller_node '
+            f'desired_timeout {controller.desired_timeout:g} s: keep rate_hz >= 2 / '
+            'desired_timeout')
+    try:
+        # The planner's first joint state is the sim's start: it checks the goal from there.
+        check_goal(forward_kinematics(sim.q_start, planner.model), planner.goal_T_base_tool,
+                   sim.q_start, planner, 'parameter')
+    except (PlannerError, KinematicsError) as err:
+        raise InvalidScenarioError(f'{p}: planner_node: {err}') from err
+    meta = _section(doc, 'ur10_scenario', ParameterSchema('ur10_scenario', '', []), str(p))
+    settle = _settle_time(meta.get('settle_time', DEFAULT_SETTLE_TIME) if settle_time is None
+                          else settle_time, f'{p}: ur10_scenario' if settle_time is None
+                          else 'override')
+    return Scenario(name=p.stem, sim=sim, planner=planner, controller=controller,
+                    settle_time=settle, source=p)
