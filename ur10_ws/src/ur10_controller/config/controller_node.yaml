@@ -2,7 +2,7 @@
 # ros2 run ur10_controller controller_node --ros-args --params-file <this file>
 controller_node:
   ros__parameters:
-    # joint convention (DH preset) of joint_states: 'ur' (UR's, as ur_robot_driver) or 'report'; every node of a graph must agree
+    # joint convention (DH preset) of joint_states: 'ur' (UR's, as ur_robot_driver) or 'report' (the report's); every node of a graph must agree
     model: 'ur'
     # position gain Kp: a scalar, 3 diagonal values or a row-major 3x3 matrix, positive (semi-)definite [1/s]
     kp: 0.5

@@ -70,12 +70,9 @@ from ur10_ros.node import (
     ConfigurationError,
     declare_schema,
     diagnostic_array,
-    ERROR,
     log_line,
     loop_publisher_qos,
-    OK,
     run_node,
-    WARN,
 )
 from ur10_ros.topics import (
     COMMANDS,
@@ -97,8 +94,6 @@ from ur10_ros.wire import (
     peek_stamp,
     TwistStampedEncoder,
 )
-
-_LEVEL = {0: OK, 1: WARN, 2: ERROR}
 
 
 class ControllerNode(Node):
@@ -350,7 +345,7 @@ class ControllerNode(Node):
             stamp = TimeMsg(sec=last_ns // NS, nanosec=last_ns % NS)
         else:
             stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(diagnostic_array(stamp, self._diag_name, _LEVEL[severity],
+        self._diag_pub.publish(diagnostic_array(stamp, self._diag_name, severity,
                                                 message, values,
                                                 hardware_id=self._hardware_id))
 

@@ -16,12 +16,10 @@ from typing import Any
 from ur10_controller.controller_config import ControllerConfig, DEFAULT_MAX_JOINT_ACCELERATION
 from ur10_controller.errors import ControllerError
 from ur10_kinematics import DHModel, KinematicsError
-from ur10_ros.params import Param, ParameterError, ParameterSchema
+from ur10_ros.params import hardware_id_param, model_param, Param, ParameterError, ParameterSchema
 
 CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
-    Param('model', 'ur', '', "joint convention (DH preset) of joint_states: 'ur' (UR's, as "
-          "ur_robot_driver) or 'report'; every node of a graph must agree",
-          choices=('report', 'ur')),
+    model_param('joint_states'),
     Param('kp', 0.5, '1/s', 'position gain Kp: a scalar, 3 diagonal values or a row-major 3x3 '
           'matrix, positive (semi-)definite', kind='float|float[]', lengths=(1, 3, 9), live=True),
     Param('ko', 1.0, '1/s', 'orientation gain Ko: a scalar, 3 diagonal values or a row-major '
@@ -43,8 +41,7 @@ CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
     Param('max_joint_state_age', 0.5, 's', 'refuse joint states stamped longer ago than this '
           'on our clock (0: off, for unsynchronized clocks; not in lockstep)', low=0.0,
           high=10.0),
-    Param('hardware_id', 'ur10', '', 'hardware_id of the /diagnostics status (the arm '
-          'controlled)'),
+    hardware_id_param('controlled'),
     Param('frame_id', 'base', '', "frame of tcp_pose and tracking_error (the DH base frame, "
           "UR's base)"),
     Param('state_publish_rate', 50.0, 'Hz', 'highest rate of tcp_pose, on the joint-state '

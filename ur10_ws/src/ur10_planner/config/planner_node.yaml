@@ -2,7 +2,7 @@
 # ros2 run ur10_planner planner_node --ros-args --params-file <this file>
 planner_node:
   ros__parameters:
-    # joint convention (DH preset) of joint_states: 'ur' (UR's, as ur_robot_driver) or 'report'
+    # joint convention (DH preset) of joint_states: 'ur' (UR's, as ur_robot_driver) or 'report' (the report's); every node of a graph must agree
     model: 'ur'
     # frame of the published poses and of goal_position (the DH base frame, UR's 'base'; goal_pose may also use 'base_link')
     frame_id: 'base'

@@ -27,18 +27,19 @@ from ur10_kinematics import (
 from ur10_planner.errors import InvalidConfigError, PlannerError, UnreachableGoalError
 from ur10_planner.plan import CartesianPlan
 from ur10_planner.segment import as_pose, CartesianSegment
-from ur10_ros.params import Param, ParameterError, ParameterSchema
-
-MODELS = ('report', 'ur')
-
+from ur10_ros.params import (
+    hardware_id_param,
+    model_param,
+    Param,
+    ParameterError,
+    ParameterSchema,
+)
 
 PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
-    Param('model', 'ur', '', "joint convention (DH preset) of joint_states: 'ur' (UR's, as "
-          "ur_robot_driver) or 'report'", choices=MODELS),
+    model_param('joint_states'),
     Param('frame_id', 'base', '', 'frame of the published poses and of goal_position (the DH '
           "base frame, UR's 'base'; goal_pose may also use 'base_link')"),
-    Param('hardware_id', 'ur10', '', 'hardware_id of the /diagnostics status (the arm planned '
-          'for)'),
+    hardware_id_param('planned for'),
     Param('rate_hz', 100.0, 'Hz', 'publishing rate of desired_pose / desired_twist; keep it '
           "well above 1 / the controller's desired_timeout", low=1.0, high=2000.0),
     Param('goal_position', (), 'm', 'goal [x, y, z] in frame_id; unset: wait for goal_pose '

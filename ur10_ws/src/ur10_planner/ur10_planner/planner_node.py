@@ -60,6 +60,7 @@ from ur10_planner.runtime import (
     PlannerRuntime,
     Status,
 )
+from ur10_ros import topics
 from ur10_ros.node import (
     ConfigurationError,
     declare_schema,
@@ -68,14 +69,6 @@ from ur10_ros.node import (
     loop_publisher_qos,
     pose_to_msg,
     run_node,
-)
-from ur10_ros.topics import (
-    DESIRED_POSE,
-    DESIRED_TWIST,
-    DIAGNOSTICS,
-    GOAL_POSE,
-    JOINT_STATES,
-    PLANNED_PATH,
 )
 from ur10_ros.wire import (
     encode_pose_stamped,
@@ -123,22 +116,22 @@ class PlannerNode(Node):
 
         path_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                               reliability=ReliabilityPolicy.RELIABLE)
-        self.path_pub = self.create_publisher(Path, PLANNED_PATH, path_qos)
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.path_pub = self.create_publisher(Path, topics.PLANNED_PATH, path_qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.lockstep = self.cfg.lockstep
         # Reliable with a deep history: a KEEP_LAST writer drops what a lagging reader (the
         # recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
         pub_qos = loop_publisher_qos(self.lockstep)
-        self.pose_pub = self.create_publisher(PoseStamped, DESIRED_POSE, pub_qos)
-        self.twist_pub = self.create_publisher(TwistStamped, DESIRED_TWIST, pub_qos)
+        self.pose_pub = self.create_publisher(PoseStamped, topics.DESIRED_POSE, pub_qos)
+        self.twist_pub = self.create_publisher(TwistStamped, topics.DESIRED_TWIST, pub_qos)
         self._decoder = JointStateDecoder(JOINT_NAMES)
         self._js_sub = None
         if not local_joint_states:
             self._js_sub = self.create_subscription(
-                JointState, JOINT_STATES, self.on_joint_state_bytes,
+                JointState, topics.JOINT_STATES, self.on_joint_state_bytes,
                 QoSProfile(depth=100 if self.lockstep else 1,
                            reliability=ReliabilityPolicy.RELIABLE), raw=True)
-        self.create_subscription(PoseStamped, GOAL_POSE, self._on_goal_pose, 10)
+        self.create_subscription(PoseStamped, topics.GOAL_POSE, self._on_goal_pose, 10)
         self.timer = (None if self.lockstep
                       else self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer))
         self.diag_timer = self.create_timer(1.0, self._on_diag_timer)

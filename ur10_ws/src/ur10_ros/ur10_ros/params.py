@@ -146,6 +146,23 @@ class Param:
         return ', '.join(parts)
 
 
+MODELS = ('report', 'ur')
+"""The joint conventions (DH presets) a node can read or publish joint states in."""
+
+
+def model_param(what: str) -> Param:
+    """The ``model`` parameter every loop node has: the joint convention of ``what``."""
+    return Param('model', 'ur', '', f"joint convention (DH preset) of {what}: 'ur' (UR's, as "
+                 "ur_robot_driver) or 'report' (the report's); every node of a graph must "
+                 'agree', choices=MODELS)
+
+
+def hardware_id_param(role: str) -> Param:
+    """The ``hardware_id`` parameter of a node's /diagnostics status: the arm it ``role``."""
+    return Param('hardware_id', 'ur10', '', f'hardware_id of the /diagnostics status (the arm '
+                 f'{role})')
+
+
 def _fmt(bound: float | None, missing: str) -> str:
     return missing if bound is None else f'{bound:g}'
 

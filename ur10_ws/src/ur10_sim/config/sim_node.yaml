@@ -2,7 +2,7 @@
 # ros2 run ur10_sim sim_node --ros-args --params-file <this file>
 sim_node:
   ros__parameters:
-    # joint convention (DH preset) of the angles it publishes: 'ur' (UR's, as ur_robot_driver) or 'report' (the report's)
+    # joint convention (DH preset) of the joint states it publishes: 'ur' (UR's, as ur_robot_driver) or 'report' (the report's); every node of a graph must agree
     model: 'ur'
     # joint_states and integration rate [Hz]
     rate_hz: 500.0

@@ -19,15 +19,14 @@ from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.inverse import closest_inverse_kinematics
 from ur10_kinematics.model import convert_joint_positions, DHModel, get_model
 from ur10_kinematics.rotations import rotation_from_euler, rotation_from_quaternion
-from ur10_ros.params import Param, ParameterError, ParameterSchema
+from ur10_ros.params import hardware_id_param, model_param, Param, ParameterError, ParameterSchema
 
 DEFAULT_INITIAL_POSITIONS = (0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0)
 """rad, report convention: an elbow-bent pose well away from singularities. An unset
 initial_positions is this pose in the node's convention (the same arm pose in both)."""
 
 SIM_PARAMETERS = ParameterSchema('sim_node', 'ur10_sim', [
-    Param('model', 'ur', '', "joint convention (DH preset) of the angles it publishes: 'ur' "
-          "(UR's, as ur_robot_driver) or 'report' (the report's)", choices=('report', 'ur')),
+    model_param('the joint states it publishes'),
     Param('rate_hz', 500.0, 'Hz', 'joint_states and integration rate', low=1.0, high=5000.0),
     Param('command_timeout', 0.1, 's', 'the arm stops after this long without a command',
           low=1e-3, high=10.0),
@@ -47,8 +46,7 @@ SIM_PARAMETERS = ParameterSchema('sim_node', 'ur10_sim', [
           'closest to this configuration; unset: initial_positions', kind='float[]',
           lengths=(0, 6)),
     Param('frame_id', '', '', 'header frame_id of joint_states (empty, as ur_robot_driver)'),
-    Param('hardware_id', 'ur10', '', 'hardware_id of the /diagnostics status (the arm '
-          'simulated)'),
+    hardware_id_param('simulated'),
     Param('lockstep', False, '', 'deterministic mode: publish /clock and step only when the '
           'command answering the last joint_states has arrived'),
     Param('lockstep_timeout', 5.0, 's', 'lockstep: wall seconds to wait for that command before '

@@ -56,12 +56,9 @@ from ur10_ros.node import (
     ConfigurationError,
     declare_schema,
     diagnostic_array,
-    ERROR,
     log_line,
     loop_publisher_qos,
-    OK,
     run_node,
-    WARN,
 )
 from ur10_ros.topics import CLOCK, COMMANDS, DIAGNOSTICS, JOINT_STATES, LOCKSTEP_ANSWER
 from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
@@ -259,7 +256,7 @@ class SimNode(Node):
         stamp = (Time(nanoseconds=sim_ns, clock_type=ClockType.ROS_TIME).to_msg()
                  if self._lockstep else self.get_clock().now().to_msg())
         self._diag_pub.publish(diagnostic_array(stamp, self._diag_name,
-                                                (OK, WARN, ERROR)[severity], message,
+                                                severity, message,
                                                 values, hardware_id=self._hardware_id))
 
     def destroy_node(self) -> None:
