@@ -63,8 +63,8 @@ from ur10_controller.parameters import (
 from ur10_controller.runtime import Answer, ControllerRuntime, NS
 from ur10_kinematics import KinematicsError
 from ur10_kinematics.rotations import (
+    pose_from_position_and_orientation,
     quaternion_from_rotation_unchecked,
-    rotation_from_quaternion,
 )
 from ur10_ros.node import (
     ConfigurationError,
@@ -212,11 +212,7 @@ class ControllerNode(Node):
         """(stamp ns, (4, 4) pose) of a serialized desired_pose; None (logged) if invalid."""
         try:
             stamp, _, position, quat = decode_pose_stamped(data)
-            if not np.all(np.isfinite(position)):
-                raise KinematicsError(f'pose position is not finite: {position.tolist()}')
-            T = np.eye(4)
-            T[:3, :3] = rotation_from_quaternion(quat)
-            T[:3, 3] = position
+            T = pose_from_position_and_orientation(position, quat, prefix='pose ')
         except KinematicsError as err:
             self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
             return None

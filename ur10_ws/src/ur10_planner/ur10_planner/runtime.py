@@ -52,8 +52,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ur10_kinematics import forward_kinematics, KinematicsError, rotation_from_quaternion
-from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
+from ur10_kinematics import forward_kinematics, KinematicsError
+from ur10_kinematics.rotations import (
+    pose_from_position_and_orientation,
+    quaternion_from_rotation_unchecked,
+)
 from ur10_planner.config import check_reachable, PlannerConfig, time_segment
 from ur10_planner.errors import GoalRejectedError, InvalidPoseError, PlannerError
 from ur10_planner.plan import CartesianPlan
@@ -249,10 +252,7 @@ def pose_from_position_quaternion(position: Sequence[float] | NDArray[np.float64
     pos = np.asarray(position, dtype=np.float64)
     if pos.shape != (3,) or not np.all(np.isfinite(pos)):
         raise InvalidPoseError(f'pose position is not finite: {pos.tolist()}')
-    T = np.eye(4)
-    T[:3, :3] = rotation_from_quaternion(quaternion_xyzw)
-    T[:3, 3] = pos
-    return T
+    return pose_from_position_and_orientation(pos, quaternion_xyzw, prefix='pose ')
 
 
 def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: ArrayLike,

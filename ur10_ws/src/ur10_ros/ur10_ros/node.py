@@ -32,9 +32,9 @@ from sensor_msgs.msg import JointState
 
 from ur10_kinematics.errors import InvalidInputError, KinematicsError
 from ur10_kinematics.rotations import (
+    pose_from_position_and_orientation,
     quaternion_from_rotation,
     quaternion_from_rotation_unchecked,
-    rotation_from_quaternion,
 )
 from ur10_ros.params import ParameterError, ParameterSchema
 
@@ -262,13 +262,8 @@ def pose_from_msg(msg: PoseStamped) -> NDArray[np.float64]:
         InvalidQuaternionError: zero or non-unit quaternion (beyond 1e-3).
     """
     p, o = msg.pose.position, msg.pose.orientation
-    pos = np.array([p.x, p.y, p.z], dtype=np.float64)
-    if not np.all(np.isfinite(pos)):
-        raise InvalidInputError(f'pose position is not finite: {pos.tolist()}')
-    T = np.eye(4)
-    T[:3, :3] = rotation_from_quaternion([o.x, o.y, o.z, o.w])
-    T[:3, 3] = pos
-    return T
+    return pose_from_position_and_orientation([p.x, p.y, p.z], [o.x, o.y, o.z, o.w],
+                                              prefix='pose ')
 
 
 def twist_to_msg(twist: NDArray[np.float64], stamp: TimeMsg, frame_id: str) -> TwistStamped:

@@ -51,7 +51,8 @@ def test_start_from_a_tool_pose_on_the_branch_of_the_reference() -> None:
 
 @pytest.mark.parametrize('params, message', [
     ({'initial_positions': [0.0] * 5}, "'initial_positions' must be 0 or 6 values"),
-    ({'initial_tool_position': [0.5, 0.2, 0.6]}, 'needs one of initial_tool_orientation_xyzw'),
+    ({'initial_tool_position': [0.5, 0.2, 0.6]},
+     'initial_tool_position is set but neither initial_tool_orientation_xyzw nor'),
     ({'initial_tool_euler': [0.0, 0.0, 0.0]}, 'initial_tool_position is not'),
     ({'initial_tool_position': [5.0, 0.0, 0.0], 'initial_tool_euler': [0.0, 0.0, 0.0]},
      "no joint configuration of model 'ur' reaches position [5.0, 0.0, 0.0] m"),

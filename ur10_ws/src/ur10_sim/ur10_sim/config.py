@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.inverse import closest_inverse_kinematics
 from ur10_kinematics.model import convert_joint_positions, DHModel, get_model
-from ur10_kinematics.rotations import rotation_from_euler, rotation_from_quaternion
+from ur10_kinematics.rotations import pose_from_position_and_orientation
 from ur10_ros.params import hardware_id_param, model_param, Param, ParameterError, ParameterSchema
 
 DEFAULT_INITIAL_POSITIONS = (0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0)
@@ -98,13 +98,9 @@ def build_sim_config(params: Mapping[str, Any]) -> SimConfig:
         position = v['initial_tool_position']
         quat, euler = v['initial_tool_orientation_xyzw'], v['initial_tool_euler']
         if position:
-            if bool(quat) == bool(euler):
-                raise ValueError('initial_tool_position needs one of '
-                                 'initial_tool_orientation_xyzw or initial_tool_euler')
-            T = np.eye(4)
-            T[:3, 3] = position
-            T[:3, :3] = (rotation_from_quaternion(list(quat)) if quat else
-                         rotation_from_euler(list(euler), v['initial_tool_euler_convention']))
+            T = pose_from_position_and_orientation(position, quat, euler,
+                                                   v['initial_tool_euler_convention'],
+                                                   prefix='initial_tool_')
             ref = np.asarray(v['initial_branch_reference'] or q0, dtype=np.float64)
             q0 = closest_inverse_kinematics(T, ref, model)
         elif quat or euler:
