@@ -9,6 +9,8 @@ import sys
 
 import numpy as np
 import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.analyze import analyze
 from ur10_analysis.bag_reader import read_bag
@@ -18,7 +20,7 @@ from ur10_analysis.so3 import exp_so3, interpolate_poses, log_so3, siciliano_err
 from ur10_kinematics import forward_kinematics, orientation_error, rotation_from_axis_angle
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synthetic import make_scenario, write_bag  # noqa: E402
+from synthetic import make_scenario, T0_NS, write_bag  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[4]
 BIN = REPO / 'ur10_ws/install/ur10_analysis/lib/ur10_analysis'
@@ -45,6 +47,49 @@ def test_read_bag_maps_joints_by_name(scenario_bag):
     assert data.topics['joint_states'].count == len(sc.t)
     assert data.planned_path is not None and len(data.planned_path.p) == len(sc.t[::50])
     assert data.diagnostics[0].name == '/sim_node: simulator'
+
+
+def test_read_bag_gives_every_time_as_the_integer_ns_stored(tmp_path):
+    # The ns arrays are what the bag holds, checked against rosbags' own reader: the log time
+    # of every message and the header stamp of every stamped one, in log order; the float
+    # seconds are the same times relative to t0.
+    sc = make_scenario(duration=1.0)
+    bag = write_bag(tmp_path / 'ns', sc, with_tracking_error=True)
+    data = read_bag(bag)
+    stored: dict[str, list[tuple[int, int | None]]] = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t_log, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            header = getattr(msg, 'header', None)
+            stamp = (None if header is None
+                     else header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
+            stored.setdefault(conn.topic.lstrip('/') if conn.topic != '/diagnostics'
+                              else conn.topic, []).append((t_log, stamp))
+    assert set(stored) == set(data.topics)
+    for topic, rows in stored.items():
+        log_ns = np.array([t for t, _ in rows], dtype=np.int64)
+        np.testing.assert_array_equal(data.topics[topic].t_log_ns, log_ns)
+        assert data.topics[topic].t_log_ns.dtype == np.int64
+    series = {'joint_states': data.joint_states, 'desired_pose': data.desired_pose,
+              'tcp_pose': data.tcp_pose, 'tracking_error': data.tracking_error}
+    for topic, s in series.items():
+        log_ns = np.array([t for t, _ in stored[topic]], dtype=np.int64)
+        stamp_ns = np.array([st for _, st in stored[topic]], dtype=np.int64)
+        np.testing.assert_array_equal(s.t_log_ns, log_ns)
+        np.testing.assert_array_equal(s.t_stamp_ns, stamp_ns)
+        np.testing.assert_array_equal(s.t_log, (log_ns - data.t0_ns) * 1e-9)
+        np.testing.assert_array_equal(s.t_stamp, (stamp_ns - data.t0_ns) * 1e-9)
+    # The stamps are the ones written (T0 + t, exactly), not a float's rounding of them.
+    np.testing.assert_array_equal(data.joint_states.t_stamp_ns,
+                                  T0_NS + np.round(sc.t * 1e9).astype(np.int64))
+    np.testing.assert_array_equal(data.commands.t_log_ns,
+                                  [t for t, _ in stored['forward_velocity_controller/commands']])
+    assert [(d.t_log_ns, d.t_stamp_ns) for d in data.diagnostics] == stored['/diagnostics']
+    assert {d.hardware_id for d in data.diagnostics} == {'ur10'}
+    assert [p.t_log_ns for p in data.planned_paths] == [t for t, _ in stored['planned_path']]
+    assert data.planned_path is data.planned_paths[-1]
+    np.testing.assert_array_equal(data.planned_path.t_stamp_ns,
+                                  T0_NS + np.round(sc.t[::50] * 1e9).astype(np.int64))
 
 
 def test_errors_equal_injected(scenario_bag):

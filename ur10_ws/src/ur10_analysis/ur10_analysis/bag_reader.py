@@ -6,6 +6,11 @@ poses as positions + rotation matrices, twists, commands, the last planned path,
 diagnostics) plus per-topic log times for rate and gap statistics. Times are float seconds
 relative to the bag's first log time ``t0_ns``; header stamps use the same origin, so
 ``t_log - t_stamp`` is a delay in seconds when publisher and recorder share a clock.
+
+Every series also carries its times as integer nanoseconds since the epoch (``t_log_ns``,
+``t_stamp_ns``: int64, exactly as stored): what joins two topics on their stamps (a
+tracking_error answers the joint state of its stamp) needs them, since float seconds
+since the epoch resolve only 2.4e-7 s and relative ones are rounded.
 """
 
 from __future__ import annotations
@@ -36,6 +41,11 @@ from ur10_ros.topics import (
 )
 
 Array = NDArray[np.float64]
+Nanoseconds = NDArray[np.int64]
+
+
+def _no_ns() -> Nanoseconds:
+    return np.zeros(0, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -48,6 +58,7 @@ class TopicInfo:
         count: number of messages.
         t_log: log (receive) times, s since ``t0``, shape (count,).
         offered_qos: the offered QoS profiles stored with the topic (rosbags Qos tuples).
+        t_log_ns: log times, ns since the epoch (int64, as stored).
     """
 
     name: str
@@ -55,21 +66,32 @@ class TopicInfo:
     count: int
     t_log: Array
     offered_qos: tuple[Any, ...] = ()
+    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
 class JointStates:
-    """joint_states: ``q`` (N, 6) rad and ``qd`` (N, 6) rad/s (NaN when not published)."""
+    """joint_states: ``q`` (N, 6) rad and ``qd`` (N, 6) rad/s (NaN when not published).
+
+    In log order; ``t_log_ns`` and ``t_stamp_ns`` are the log times and header stamps in ns
+    since the epoch (int64).
+    """
 
     t_log: Array
     t_stamp: Array
     q: Array
     qd: Array
+    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
+    t_stamp_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
 class PoseSeries:
-    """A PoseStamped topic: positions ``p`` (N, 3) m and rotations ``R`` (N, 3, 3), base frame."""
+    """A PoseStamped topic: positions ``p`` (N, 3) m and rotations ``R`` (N, 3, 3), base frame.
+
+    ``quat`` (N, 4) is (x, y, z, w) as stored; ``t_log_ns``, ``t_stamp_ns``: ns since the
+    epoch (int64).
+    """
 
     t_log: Array
     t_stamp: Array
@@ -77,46 +99,69 @@ class PoseSeries:
     quat: Array
     R: Array
     frame_id: str = ''
+    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
+    t_stamp_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
 class TwistSeries:
-    """A TwistStamped topic: ``linear`` and ``angular`` (N, 3) in the header frame's axes."""
+    """A TwistStamped topic: ``linear`` and ``angular`` (N, 3) in the header frame's axes.
+
+    ``t_log_ns``, ``t_stamp_ns``: ns since the epoch (int64).
+    """
 
     t_log: Array
     t_stamp: Array
     linear: Array
     angular: Array
+    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
+    t_stamp_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
 class Commands:
-    """forward_velocity_controller/commands: ``qd`` (N, 6) rad/s; no stamp, log time only."""
+    """forward_velocity_controller/commands: ``qd`` (N, 6) rad/s; no stamp, log time only.
+
+    ``t_log_ns``: ns since the epoch (int64), in log order (= the publisher's order).
+    """
 
     t_log: Array
     qd: Array
     malformed: int = 0
+    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
 class PlannedPath:
-    """The last nav_msgs/Path of planned_path: ``p`` (M, 3), ``R`` (M, 3, 3), ``t_stamp`` (M,)."""
+    """A nav_msgs/Path of planned_path: ``p`` (M, 3), ``R`` (M, 3, 3), ``t_stamp`` (M,).
+
+    ``t_log_ns`` (ns since the epoch) and ``t_stamp_ns`` (M,) int64: the same times exactly.
+    """
 
     t_log: float
     t_stamp: Array
     p: Array
     R: Array
+    t_log_ns: int = 0
+    t_stamp_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
 class DiagnosticRecord:
-    """One status of a /diagnostics message (``values``: its key-value pairs)."""
+    """One status of a /diagnostics message (``values``: its key-value pairs).
+
+    ``t_log_ns``: its log time, ns since the epoch; ``t_stamp_ns``: the DiagnosticArray's
+    header stamp (the publisher's clock when it published), ns since the epoch.
+    """
 
     t_log: float
     name: str
     level: int
     message: str
     values: dict[str, str] = field(default_factory=dict)
+    t_log_ns: int = 0
+    t_stamp_ns: int = 0
+    hardware_id: str = ''
 
 
 @dataclass
@@ -137,6 +182,8 @@ class BagData:
     planned_path: PlannedPath | None = None
     diagnostics: list[DiagnosticRecord] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    planned_paths: list[PlannedPath] = field(default_factory=list)
+    """Every planned_path message with poses, in log order (``planned_path``: the last one)."""
 
 
 def rotations_from_quaternions(quat_xyzw: Array) -> Array:
@@ -181,7 +228,7 @@ def _pose_series(rows: list[tuple[int, Any]], t0: int) -> PoseSeries:
                       m.pose.orientation.w] for _, m in rows])
     return PoseSeries(_seconds(t_log, t0), _seconds(stamps, t0), p.reshape(-1, 3),
                       quat.reshape(-1, 4), rotations_from_quaternions(quat),
-                      rows[0][1].header.frame_id if rows else '')
+                      rows[0][1].header.frame_id if rows else '', t_log, stamps)
 
 
 def _twist_series(rows: list[tuple[int, Any]], t0: int) -> TwistSeries:
@@ -190,7 +237,7 @@ def _twist_series(rows: list[tuple[int, Any]], t0: int) -> TwistSeries:
     lin = np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z] for _, m in rows])
     ang = np.array([[m.twist.angular.x, m.twist.angular.y, m.twist.angular.z] for _, m in rows])
     return TwistSeries(_seconds(t_log, t0), _seconds(stamps, t0), lin.reshape(-1, 3),
-                       ang.reshape(-1, 3))
+                       ang.reshape(-1, 3), t_log, stamps)
 
 
 def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str]) -> JointStates:
@@ -213,9 +260,10 @@ def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str]) -> 
         qds.append(qd)
     if bad:
         warnings.append(f'{bad} joint_states messages lack a UR10 joint and were skipped')
-    return JointStates(_seconds(np.array(t_log, dtype=np.int64), t0),
-                       _seconds(np.array(stamps, dtype=np.int64), t0),
-                       np.array(qs).reshape(-1, 6), np.array(qds).reshape(-1, 6))
+    log_ns, stamp_ns = np.array(t_log, dtype=np.int64), np.array(stamps, dtype=np.int64)
+    return JointStates(_seconds(log_ns, t0), _seconds(stamp_ns, t0),
+                       np.array(qs).reshape(-1, 6), np.array(qds).reshape(-1, 6),
+                       log_ns, stamp_ns)
 
 
 def read_bag(path: str | Path, namespace: str = '') -> BagData:
@@ -269,8 +317,9 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
         reader.close()
     for rel, conn in chosen.items():
         qos = tuple(getattr(conn.ext, 'offered_qos_profiles', ()) or ())
+        log_ns = np.array(times[rel], dtype=np.int64)
         data.topics[rel] = TopicInfo(conn.topic, conn.msgtype, len(times[rel]),
-                                     _seconds(np.array(times[rel], dtype=np.int64), t0), qos)
+                                     _seconds(log_ns, t0), qos, log_ns)
         if rel in DEFAULT_TOPIC_TYPES and rel not in decode:
             data.warnings.append(f'{conn.topic} has type {conn.msgtype}, skipped')
 
@@ -282,8 +331,9 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
     if has(COMMANDS):
         ok = [(t, m) for t, m in rows[COMMANDS] if len(m.data) == 6]
         cmd = np.array([m.data for _, m in ok], dtype=np.float64).reshape(-1, 6)
-        data.commands = Commands(_seconds(np.array([t for t, _ in ok], dtype=np.int64), t0),
-                                 cmd, len(rows[COMMANDS]) - len(ok))
+        cmd_ns = np.array([t for t, _ in ok], dtype=np.int64)
+        data.commands = Commands(_seconds(cmd_ns, t0), cmd, len(rows[COMMANDS]) - len(ok),
+                                 cmd_ns)
         if data.commands.malformed:
             data.warnings.append(f'{data.commands.malformed} commands do not have 6 values')
     for rel, attr in ((DESIRED_POSE, 'desired_pose'), (TCP_POSE, 'tcp_pose'),
@@ -294,12 +344,16 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
         if has(rel):
             setattr(data, attr, _twist_series(rows[rel], t0))
     if has(PLANNED_PATH):
-        t_last, msg = rows[PLANNED_PATH][-1]
-        poses = [(0, ps) for ps in msg.poses]
-        if poses:
-            series = _pose_series(poses, t0)
-            data.planned_path = PlannedPath((t_last - t0) * 1e-9, series.t_stamp, series.p,
-                                            series.R)
+        last = len(rows[PLANNED_PATH]) - 1
+        for i, (t_path, msg) in enumerate(rows[PLANNED_PATH]):
+            poses = [(0, ps) for ps in msg.poses]
+            if poses:
+                series = _pose_series(poses, t0)
+                plan = PlannedPath((t_path - t0) * 1e-9, series.t_stamp, series.p, series.R,
+                                   int(t_path), series.t_stamp_ns)
+                data.planned_paths.append(plan)
+                if i == last:
+                    data.planned_path = plan
     if has(DIAGNOSTICS):
         for t, msg in rows[DIAGNOSTICS]:
             for st in msg.status:
@@ -307,5 +361,6 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
                                                                                   'little')
                 data.diagnostics.append(DiagnosticRecord(
                     (t - t0) * 1e-9, st.name, int(level), st.message,
-                    {kv.key: kv.value for kv in st.values}))
+                    {kv.key: kv.value for kv in st.values}, int(t), _stamp_ns(msg.header),
+                    st.hardware_id))
     return data
