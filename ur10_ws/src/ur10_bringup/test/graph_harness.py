@@ -1,45 +1,136 @@
-"""Shared by the graph tests of this package: node processes, their logs, the bag they record.
+"""The graph tests' harness: their ROS domains, their processes, the bag they record.
 
-Imported by test modules of this directory (``sys.path`` entry, as ur10_analysis does for its
-synthetic bags). Every process is started in a process group of its own and stopped by that
-group id, nothing else.
+Every test module of this package that starts processes imports it (conftest.py puts this
+directory on ``sys.path``) instead of keeping launch, stop and bag-reading helpers of its own:
+
+* :func:`ros_domain` gives each module its ROS_DOMAIN_ID (the table :data:`DOMAINS`);
+  :func:`ros_env` the environment of a ROS process on it (localhost discovery only);
+* :class:`Processes` starts processes, each in a process group of its own with its output in
+  a log file, and stops every one still running when the block ends (``with``);
+  :class:`Proc` is one of them: wait for a log line, send a signal, stop it (SIGINT, then
+  SIGTERM, then SIGKILL, each after a timeout) and get its exit code and output;
+* :func:`wait_until`, :func:`poll_until`, :func:`wait_for_file`, :func:`wait_for_node` wait
+  for a condition, failing early with the log of a process that died meanwhile;
+* :func:`read_bag` reads a recorded bag with ur10_analysis's reader (the one the analysis
+  uses, integer ns stamps) into arrays sorted for joins on stamps; :func:`stamp_index` is
+  that join; :func:`desired_in_force` is the desired sample eq 52 uses at a stamp;
+* :func:`controller_answers` rebuilds what controller_node computed for each of its answers
+  (tracking_error joined on its stamp with the joint state, the desired sample it used found
+  by its own error) and :func:`pair_commands` gives each answer its command, exactly.
+
+Processes are signalled by their process group id (the group of a process this harness
+started), never by name.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
 import re
 import signal
 import subprocess
+import sys
 import threading
 import time
-from typing import Any
+from types import TracebackType
+from typing import Any, TypeVar
 
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation, Slerp
 
+from ur10_analysis.bag_reader import BagData
+from ur10_analysis.bag_reader import read_bag as read_bag_data
 from ur10_controller.scenario import load_scenario
-from ur10_kinematics import forward_kinematics, JOINT_NAMES
+from ur10_kinematics import forward_kinematics
+from ur10_kinematics.rotations import rotation_from_quaternion
 from ur10_ros.topics import status_node_name
 
 WS = Path(__file__).resolve().parents[3]
 INSTALL = WS / 'install'
-SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.yaml'
+SCENARIOS = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios'
+SCENARIO = SCENARIOS / 'report_4_3.yaml'
 SCENARIO_MODEL = str(load_scenario(SCENARIO).model.name)
 """Joint convention of the scenario's joint states (its nodes' ``model``)."""
-EXES = {exe: INSTALL / pkg / 'lib' / pkg / exe for pkg, exe in [
-    ('ur10_sim', 'sim_node'), ('ur10_controller', 'controller_node'),
-    ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node'),
-    ('ur10_analysis', 'salvage_bag')]}
+PACKAGE_OF = {'sim_node': 'ur10_sim', 'controller_node': 'ur10_controller',
+              'planner_node': 'ur10_planner', 'recorder_node': 'ur10_analysis',
+              'salvage_bag': 'ur10_analysis', 'analyze_bag': 'ur10_analysis',
+              'loop_container': 'ur10_bringup', 'run_graph.sh': 'ur10_bringup'}
+EXES = {exe: INSTALL / pkg / 'lib' / pkg / exe for exe, pkg in PACKAGE_OF.items()}
+"""The installed executables (what ``ros2 run <package> <exe>`` runs)."""
+RUN_GRAPH = EXES['run_graph.sh']
+LOOP_NODES = ('sim_node', 'controller_node', 'planner_node')
+LOG_LINE = re.compile(r'\[(\d+\.\d+)\] \[([\w/.]+)\]: (.*)')
+STARTED = re.compile(r'started (\w+) \(pid (\d+)\)')  # run_graph.sh's line per process
+NS = 1_000_000_000
 
-LOG_LINE = re.compile(r'\[(\d+\.\d+)\] \[(\w+)\]: (.*)')
-TS = get_typestore(Stores.ROS2_JAZZY)
+T = TypeVar('T')
+
+
+# ---------------------------------------------------------------------------------------------
+# ROS domains
+
+DOMAINS: dict[str, tuple[int, int, int]] = {
+    # module: (first domain, choices, domains per run). A module with several choices takes
+    # the one of its process id (first + (pid % choices) * per_run): two checkouts testing
+    # at once then rarely meet; one with one choice is fixed (a second run of it on the same
+    # machine at the same time would share its graph).
+    'composition': (41, 9, 1),       # 41..49
+    'end_to_end': (51, 16, 3),       # 51..98: recorded run, dying node, SIGINT to the script
+    'ros_native': (99, 2, 1),        # 99..100
+    'load': (224, 1, 1),
+    'singularities': (225, 1, 3),    # 225 wrist, 226 elbow, 227 shoulder
+    'two_hosts': (229, 1, 1),        # inside its own network namespaces
+    'faults': (230, 1, 1),
+    'lockstep_faults': (231, 1, 1),
+    'namespaces': (232, 1, 1),       # 232: the largest id Fast DDS's port mapping allows
+}
+"""The ROS_DOMAIN_ID blocks of this package's graph tests, apart from each other.
+
+The node tests of the other packages pick their own (not from here): ur10_sim's
+test_sim_node 1..50 (by pid, so it can meet composition's 41..49), the planner's and the
+recorder's tests 101..200, ur10_controller's test_controller_node 201..230 (by pid: it can
+meet load, singularities, two_hosts and faults). run_tests.sh runs the modules one after
+another, so only two test runs at once on one machine can meet there."""
+
+OTHER_PACKAGES_DOMAINS = {'ur10_sim': (1, 50), 'ur10_planner, ur10_analysis': (101, 200),
+                          'ur10_controller': (201, 230)}
+"""Inclusive domain ranges the other packages' node tests use (documentation, checked)."""
+
+
+def ros_domain(module: str, index: int = 0, pid: int | None = None) -> int:
+    """The ROS_DOMAIN_ID of a graph test module (its ``index``-th if it uses several).
+
+    Args:
+        module: a key of :data:`DOMAINS` (the module's name without ``test_``).
+        index: which of the module's domains for one run (0 <= index < per_run).
+        pid: the process id that picks among the choices (default: this process's).
+
+    Returns:
+        The domain id, e.g. ``ros_domain('singularities', 1) == 226``.
+    """
+    first, choices, per_run = DOMAINS[module]
+    assert 0 <= index < per_run, f'{module} has {per_run} domains per run, not {index + 1}'
+    return first + ((os.getpid() if pid is None else pid) % choices) * per_run + index
+
+
+def ros_env(domain: int, base: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of scripts/env.sh on ROS_DOMAIN_ID ``domain`` (localhost discovery),
+    made complete if pytest was started without it."""
+    env = dict(os.environ if base is None else base, ROS_DOMAIN_ID=str(domain),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    prefixes = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for pkg in sorted(p.name for p in INSTALL.iterdir() if (p / 'share').is_dir()):
+        if str(INSTALL / pkg) not in prefixes:
+            prefixes.insert(0, str(INSTALL / pkg))
+    if sys.prefix not in prefixes:
+        prefixes.append(sys.prefix)
+    env['AMENT_PREFIX_PATH'] = os.pathsep.join(prefixes)
+    env['PATH'] = os.pathsep.join([str(Path(sys.executable).parent), env.get('PATH', '')])
+    env.setdefault('ROS_LOG_DIR', str(Path(env.get('TMPDIR', '/tmp')) / 'ur10_ros_log'))
+    return env
 
 
 def loop_priority() -> list[str]:
@@ -58,107 +149,335 @@ def loop_priority() -> list[str]:
 # Processes
 
 
-@dataclass
-class Proc:
-    """One node process, in a process group of its own, output into its log file."""
+@dataclass(frozen=True)
+class Stopped:
+    """How a process ended: exit code (negative: the signal), its output, and the signal
+    that ended it (``'SIGINT'``, ``'SIGTERM'``, ``'SIGKILL'``; '' if it had exited)."""
 
-    name: str
-    popen: subprocess.Popen[bytes]
-    log: Path
-    started: float  # wall time, s
-    code: int | None = None
+    code: int
+    output: str
+    by: str
+
+
+def _sigint_default() -> list[str]:
+    """``env --default-signal=INT`` when this process ignores SIGINT, else nothing.
+
+    A process inherits an ignored SIGINT (pytest started as a background job of a
+    non-interactive shell has one), and a shell script cannot trap a signal ignored at its
+    start: run_graph.sh would not stop on SIGINT. (coreutils' env since 8.31.)
+    """
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        return []
+    return ['env', '--default-signal=INT']
+
+
+class Proc:
+    """One process started by :class:`Processes`, leader of a process group of its own, its
+    output (stdout and stderr) in its log file."""
+
+    def __init__(self, name: str, popen: subprocess.Popen[bytes], log: Path) -> None:
+        """Wrap a started process (see :meth:`Processes.start`)."""
+        self.name = name
+        self.popen = popen
+        self.log = log
+        self.started = time.time()
+        """Wall time it was started, s."""
+        self.code: int | None = None
+        """Exit code once it ended (negative: the signal)."""
+
+    @property
+    def pid(self) -> int:
+        """Its pid (= its process group id)."""
+        return self.popen.pid
 
     def text(self) -> str:
+        """Its output so far."""
         return self.log.read_text(errors='replace') if self.log.exists() else ''
 
+    def tail(self, chars: int = 3000) -> str:
+        """The end of its output (for failure messages)."""
+        return self.text()[-chars:]
+
     def alive(self) -> bool:
-        return self.popen.poll() is None
+        """True while it runs (reaps it when it has ended)."""
+        if self.popen.poll() is None:
+            return True
+        self.code = self.popen.returncode
+        return False
 
     def line_time(self, needle: str) -> float | None:
-        """Wall time (s) of the first log line of this node whose message contains needle."""
+        """Wall time (s) of its first ROS log line whose message contains ``needle``."""
         for line in self.text().splitlines():
             m = LOG_LINE.search(line)
             if m and needle in m.group(3):
                 return float(m.group(1))
         return None
 
+    def wait_log(self, needle: str, timeout: float = 30.0, alive: Iterable[Proc] = ()) -> float:
+        """Wait for a line of its output containing ``needle``, while it and ``alive`` run.
 
-class Graph:
-    """The processes this module started, their logs, and the times of the faults."""
+        Returns:
+            The wall time (s) of the line: its ROS log time, or when it was seen for a line
+            that is not a ROS log line.
+        """
+        def found() -> float | None:
+            text = self.text()
+            if needle not in text:
+                return None
+            return self.line_time(needle) or time.time()
 
-    def __init__(self, out: Path, env: dict[str, str]) -> None:
+        return wait_until(found, timeout, f'{needle!r} in the log of {self.name}',
+                          alive=[self, *alive])
+
+    def send(self, sig: int, group: bool = True) -> float:
+        """Send ``sig`` to its process group (or to its pid only); the wall time of the send."""
+        assert self.alive(), f'{self.name} is not running ({self.code}):\n{self.tail()}'
+        t = time.time()
+        (os.killpg if group else os.kill)(self.pid, sig)
+        return t
+
+    def signal_and_wait(self, sig: int, timeout: float = 20.0) -> float:
+        """Send ``sig`` to its group and wait for its exit (a test fails if it ignores it).
+
+        Returns:
+            The wall time of the send, s.
+        """
+        t = self.send(sig)
+        try:
+            self.code = self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.stop(signal.SIGKILL, timeout=10.0)
+            pytest.fail(f'{self.name} ignored {signal.Signals(sig).name} for {timeout} s:\n'
+                        f'{self.tail()}')
+        return t
+
+    def wait_exit(self, timeout: float) -> int:
+        """Wait for it to exit by itself; its exit code (a test fails after ``timeout`` s,
+        and it is stopped)."""
+        try:
+            self.code = self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.stop()
+            pytest.fail(f'{self.name} still running after {timeout} s:\n{self.tail()}')
+        return self.code
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0,
+             term_timeout: float = 5.0) -> Stopped:
+        """Stop it: ``sig`` to its group, then SIGTERM, then SIGKILL, each after its timeout.
+
+        Args:
+            sig: the first signal (SIGINT: what Ctrl-C and run_graph.sh send).
+            timeout: s to wait after ``sig``.
+            term_timeout: s to wait after SIGTERM (SIGKILL then; 10 s after that it must be
+                gone).
+
+        Returns:
+            Its exit code, output and the signal that ended it.
+        """
+        by = ''
+        for s, wait in ((sig, timeout), (signal.SIGTERM, term_timeout),
+                        (signal.SIGKILL, 10.0)):
+            if not self.alive():
+                break
+            try:
+                os.killpg(self.pid, s)
+            except ProcessLookupError:
+                pass
+            try:
+                self.popen.wait(timeout=wait)
+                by = signal.Signals(s).name
+            except subprocess.TimeoutExpired:
+                continue
+        self.alive()
+        assert self.code is not None, f'{self.name} (pid {self.pid}) survived SIGKILL'
+        return Stopped(self.code, self.text(), by)
+
+    def started_nodes(self) -> dict[str, int]:
+        """The processes a run_graph.sh reported starting (``started <exe> (pid <pid>)``):
+        exe -> pid (each the leader of a process group of its own)."""
+        return {m.group(1): int(m.group(2)) for m in STARTED.finditer(self.text())}
+
+
+class Processes:
+    """The processes a fixture or test starts; every one still running when the ``with``
+    block ends (or at :meth:`stop_all`) is stopped by its process group id.
+
+    Args:
+        out: folder of the logs (``<out>/logs/<name>.log``, ``<name>.1.log`` for a second
+            process of that name, ...).
+        env: environment of the processes (default: this process's).
+        cwd: their working directory (default: this process's).
+        prefix: put before every command (``ip netns exec <ns>``).
+    """
+
+    def __init__(self, out: Path, env: dict[str, str] | None = None, cwd: Path | None = None,
+                 prefix: Sequence[str] = ()) -> None:
+        """Nothing is started yet; the log folder is made."""
         self.out = out
-        (out / 'logs').mkdir(parents=True)
+        self.logs = out / 'logs'
+        self.logs.mkdir(parents=True, exist_ok=True)
         self.env = env
+        self.cwd = cwd
+        self.prefix = list(prefix)
         self.nice = loop_priority()
+        """Put before the loop nodes' commands by :meth:`node` (``[]`` to run them as is)."""
         self.procs: list[Proc] = []
-        self.events: dict[str, float] = {}
 
-    def start(self, exe: str, *ros_args: str, params: Path = SCENARIO) -> Proc:
-        assert EXES[exe].exists(), f'{EXES[exe]} missing: build the workspace (ur10_env)'
-        n = sum(p.name == exe for p in self.procs)
-        log = self.out / 'logs' / f'{exe}.{n}.log'
-        prio = self.nice if exe in ('sim_node', 'controller_node', 'planner_node') else []
-        cmd = [*prio, str(EXES[exe]), '--ros-args', '--params-file', str(params), *ros_args]
+    def __enter__(self) -> Processes:
+        """Start using it (``with Processes(...) as procs:``)."""
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, err: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        """Stop every process still running."""
+        self.stop_all()
+
+    def start(self, name: str, cmd: Sequence[str], env: dict[str, str] | None = None,
+              log_name: str | None = None, nice: Sequence[str] = (),
+              prefix: Sequence[str] | None = None) -> Proc:
+        """Start ``cmd`` (after ``prefix``, default :attr:`prefix`, and ``nice``) in a process
+        group of its own, stdin from /dev/null, stdout and stderr into its log file, SIGINT
+        not ignored."""
+        n = sum(p.name == name for p in self.procs)
+        log = self.logs / f'{log_name or (name if n == 0 else f"{name}.{n}")}.log'
+        first = self.prefix if prefix is None else list(prefix)
         with open(log, 'wb') as f:
-            popen = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env,
+            popen = subprocess.Popen([*first, *_sigint_default(), *nice, *cmd],
+                                     stdin=subprocess.DEVNULL,
+                                     stdout=f, stderr=subprocess.STDOUT,
+                                     env=self.env if env is None else env, cwd=self.cwd,
                                      start_new_session=True)
-        proc = Proc(exe, popen, log, time.time())
+        proc = Proc(name, popen, log)
         self.procs.append(proc)
         return proc
 
-    def wait_log(self, proc: Proc, needle: str, timeout: float = 30.0,
-                 watch: Proc | None = None) -> float:
-        """Wait for a log line of ``watch`` (default proc) containing needle; its wall time."""
-        source = watch or proc
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            t = source.line_time(needle)
-            if t is not None:
-                return t
-            for p in (proc, source):
-                assert p.alive(), f'{p.name} exited ({p.popen.returncode}):\n{p.text()}'
-            time.sleep(0.05)
-        pytest.fail(f'no {needle!r} in the log of {source.name} within {timeout} s:\n'
-                    f'{source.text()}')
+    def node(self, exe: str, *ros_args: str, params: Path | None = SCENARIO,
+             env: dict[str, str] | None = None, prefix: Sequence[str] | None = None) -> Proc:
+        """Start an installed node (``ros2 run``'s executable) with ``--params-file params``
+        (None: none) and ``ros_args``; the loop nodes with :attr:`nice`."""
+        assert EXES[exe].exists(), f'{EXES[exe]} missing: build the workspace (ur10_env)'
+        args = [*(['--params-file', str(params)] if params is not None else []), *ros_args]
+        cmd = [str(EXES[exe]), *(['--ros-args', *args] if args else [])]
+        return self.start(exe, cmd, env, nice=self.nice if exe in LOOP_NODES else (),
+                          prefix=prefix)
 
-    def signal(self, proc: Proc, sig: int, timeout: float = 20.0) -> float:
-        """Send sig to the process group of proc, wait for its exit; the wall time of the send."""
-        assert proc.alive(), f'{proc.name} is not running:\n{proc.text()}'
-        t = time.time()
-        os.killpg(proc.popen.pid, sig)
-        try:
-            proc.code = proc.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.popen.pid, signal.SIGKILL)
-            proc.code = proc.popen.wait(timeout=10)
-            pytest.fail(f'{proc.name} ignored {signal.Signals(sig).name} for {timeout} s')
-        return t
+    def run_graph(self, *args: str, env: dict[str, str] | None = None,
+                  name: str = 'run_graph') -> Proc:
+        """Start the installed run_graph.sh with ``args`` (its log: stdout + stderr)."""
+        assert RUN_GRAPH.exists(), f'{RUN_GRAPH} missing: build the workspace (ur10_env)'
+        return self.start(name, [str(RUN_GRAPH), *args], env)
 
-    def cleanup(self) -> None:
-        """SIGINT every process group still running, SIGKILL what is left after 10 s."""
-        stop_process_groups(self.procs)
+    def stop_all(self, grace: float = 10.0) -> None:
+        """SIGINT every process group still running; SIGTERM what is left after ``grace``
+        seconds, SIGKILL 5 s later. Then SIGKILL the node groups a run_graph.sh reported if
+        one of them still runs a program of this workspace (a script killed before its trap
+        ran leaves them)."""
+        running = [p for p in self.procs if p.alive()]
+        for s, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 5.0), (signal.SIGKILL, 10.0)):
+            for p in running:
+                try:
+                    os.killpg(p.pid, s)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            for p in running:
+                try:
+                    p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+            running = [p for p in running if p.alive()]
+            if not running:
+                break
+        for p in self.procs:
+            for pgid in p.started_nodes().values():
+                if our_group_alive(pgid):
+                    try:
+                        os.killpg(pgid, signal.SIGKILL)
+                    except ProcessLookupError:
+                        pass
 
 
-def stop_process_groups(procs: Iterable[Any], grace: float = 10.0) -> None:
-    """SIGINT the process group of every proc still running, SIGKILL what is left after
-    ``grace`` seconds; each proc has ``alive()``, ``popen`` (the group leader) and ``code``."""
-    running = [p for p in procs if p.alive()]
-    for p in running:
-        try:
-            os.killpg(p.popen.pid, signal.SIGINT)
-        except ProcessLookupError:
-            pass
-    deadline = time.monotonic() + grace
-    for p in running:
-        try:
-            p.code = p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
+def _proc_stat(pid_dir: Path) -> list[str] | None:
+    try:
+        return pid_dir.joinpath('stat').read_text().rsplit(')', 1)[1].split()
+    except (OSError, IndexError):
+        return None
+
+
+def pid_alive(pid: int) -> bool:
+    """True while process ``pid`` exists and is not a zombie."""
+    fields = _proc_stat(Path(f'/proc/{pid}'))
+    return fields is not None and fields[0] != 'Z'
+
+
+def processes_in_groups(pgids: Iterable[int]) -> list[str]:
+    """Command lines of the live (not zombie) processes of the process groups ``pgids``."""
+    groups, out = set(pgids), []
+    for d in Path('/proc').glob('[0-9]*'):
+        fields = _proc_stat(d)
+        if fields is not None and fields[0] != 'Z' and int(fields[2]) in groups:
             try:
-                os.killpg(p.popen.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            p.code = p.popen.wait(timeout=10)
+                out.append((d / 'cmdline').read_text().replace('\0', ' '))
+            except OSError:
+                continue
+    return out
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a running process, s (from /proc)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def our_group_alive(pgid: int) -> bool:
+    """True while a process of group ``pgid`` runs a program of this workspace's install (a
+    recycled group id of somebody else's is never signalled)."""
+    return any(str(INSTALL) in cmdline for cmdline in processes_in_groups([pgid]))
+
+
+# ---------------------------------------------------------------------------------------------
+# Waiting
+
+
+def poll_until(cond: Callable[[], Any], timeout: float, period: float = 0.05) -> bool:
+    """True as soon as ``cond()`` is true, False if it is not within ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(period)
+    return bool(cond())
+
+
+def wait_until(cond: Callable[[], T | None], timeout: float, what: str,
+               alive: Iterable[Proc] = (), period: float = 0.05) -> T:
+    """Wait until ``cond()`` gives a true value and return it; fail (with their logs) when
+    one of ``alive`` has exited meanwhile, or after ``timeout`` s."""
+    watched = list(alive)
+    deadline = time.monotonic() + timeout
+    while True:
+        value = cond()
+        if value:
+            return value
+        for p in watched:
+            if not p.alive():
+                pytest.fail(f'{p.name} exited ({p.code}) while waiting for {what}:\n{p.tail()}')
+        if time.monotonic() >= deadline:
+            logs = ''.join(f'\n--- {p.name}:\n{p.tail(1500)}' for p in watched)
+            pytest.fail(f'no {what} within {timeout} s{logs}')
+        time.sleep(period)
+
+
+def wait_for_file(path: Path, timeout: float = 30.0, alive: Iterable[Proc] = ()) -> Path:
+    """Wait until ``path`` exists (while ``alive`` run); return it."""
+    return wait_until(lambda: path if path.exists() else None, timeout, f'file {path}', alive)
+
+
+def wait_for_node(node: Any, name: str, timeout: float = 40.0, alive: Iterable[Proc] = (),
+                  namespace: str = '/') -> None:
+    """Wait until the rclpy node ``node`` sees a node ``namespace``/``name`` in its graph."""
+    wait_until(lambda: (name, namespace) in node.get_node_names_and_namespaces(), timeout,
+               f'node {name!r} in the graph', alive)
 
 
 class ContextNode:
@@ -167,10 +486,14 @@ class ContextNode:
     made): a test's probe that leaves the global context alone."""
 
     def __init__(self, name: str, domain: int) -> None:
+        """Create the node (not spinning yet)."""
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         self._rclpy = rclpy
+        self._saved = {k: os.environ.get(k)
+                       for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node(name, context=self.context)
@@ -179,13 +502,17 @@ class ContextNode:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
 
-    def start(self) -> None:
+    def start(self) -> ContextNode:
         """Start spinning the node in its thread."""
         self._thread.start()
+        return self
 
     def _spin(self) -> None:
         while not self._stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - a shutdown race ends the spin
+                return
 
     def close(self) -> None:
         """Stop the thread, destroy the node, shut the context down."""
@@ -195,56 +522,6 @@ class ContextNode:
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
-
-
-class JointStateProbe:
-    """A subscriber to joint_states in this process (own rclpy context), spun by a thread."""
-
-    def __init__(self, domain: int) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
-        self._rclpy = rclpy
-        self._saved = {k: os.environ.get(k)
-                       for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node('fault_probe', context=self.context)
-        self.last: Any = None
-        self.count = 0
-        self.node.create_subscription(
-            JointState, 'joint_states', self._on_joint_state,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _on_joint_state(self, msg: Any) -> None:
-        self.last = msg
-        self.count += 1
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown races end the spin
-            pass
-
-    def wait_for_messages(self, n: int, timeout: float = 20.0) -> None:
-        deadline = time.monotonic() + timeout
-        while self.count < n and time.monotonic() < deadline:
-            time.sleep(0.02)
-        assert self.count >= n, f'probe got {self.count} joint_states in {timeout} s'
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=2.0)
-        self._thread.join(timeout=5.0)
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
         for k, v in self._saved.items():
             if v is None:
                 os.environ.pop(k, None)
@@ -252,103 +529,183 @@ class JointStateProbe:
                 os.environ[k] = v
 
 
+class JointStateProbe(ContextNode):
+    """The newest joint_states message (and how many came), from a probe in this process."""
+
+    def __init__(self, domain: int) -> None:
+        """Subscribe and start spinning."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        super().__init__('graph_test_probe', domain)
+        self.last: Any = None
+        self.count = 0
+        self.node.create_subscription(
+            JointState, 'joint_states', self._on_joint_state,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.start()
+
+    def _on_joint_state(self, msg: Any) -> None:
+        self.last = msg
+        self.count += 1
+
+    def stamp(self) -> float:
+        """Stamp of the newest joint state, s (-1 before the first)."""
+        msg = self.last
+        return -1.0 if msg is None else msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+    def wait_for_messages(self, n: int, timeout: float = 20.0) -> None:
+        """Wait until it has received ``n`` joint states."""
+        wait_until(lambda: self.count >= n, timeout, f'{n} joint_states at the probe')
+
+
+
 # ---------------------------------------------------------------------------------------------
-# The recorded run
+# The recorded bag
+
+
+def _rows(n: int, width: int) -> np.ndarray:
+    return np.zeros((n, width))
 
 
 @dataclass
 class Bag:
-    """The main bag, deserialized: log times (s, recorder clock = wall clock), stamps (s)."""
+    """A recorded bag (ur10_analysis.bag_reader) as arrays for joins on stamps.
 
-    js_log: np.ndarray
-    js_t: np.ndarray
-    js_q: np.ndarray  # (N, 6) rad, JOINT_NAMES order (mapped by name)
-    js_qd: np.ndarray
-    cmd_log: np.ndarray
-    cmd: np.ndarray  # (M, 6) rad/s
-    des_log: np.ndarray
-    des_t: np.ndarray
-    des_p: np.ndarray
-    des_quat: np.ndarray  # (x, y, z, w)
-    tw_t: np.ndarray
-    tw: np.ndarray  # (K, 6) [v; w]
-    err_log: np.ndarray
-    err_t: np.ndarray
-    err: np.ndarray  # (K, 6) [ep; eo]
-    tcp: np.ndarray  # (K, 7) position + quaternion
-    # (log time, name, message, values, stamp: the publisher's clock at publishing), s
+    Times are integer ns since the epoch (``*_ns``, exact) with float-second views (``js_t``,
+    ``js_log``, ...: s since the epoch, for comparisons with wall-clock events; they resolve
+    2.4e-7 s). Series with a stamp are sorted by it (stable: log order among equal stamps);
+    commands and tracking errors keep the log order, which is the order their one publisher
+    sent them in (one writer, one topic, a reliable reader).
+    """
+
+    data: BagData
+    counts: dict[str, int]  # resolved topic name -> messages
+    types: dict[str, str]  # resolved topic name -> message type
+    first_log_ns: int
+    last_log_ns: int
+    js_ns: np.ndarray  # joint_states header stamps
+    js_log_ns: np.ndarray
+    js_q: np.ndarray  # (N, 6) rad, ur10_kinematics.JOINT_NAMES order (mapped by name)
+    js_qd: np.ndarray  # (N, 6) rad/s
+    cmd: np.ndarray  # (M, 6) rad/s, log order
+    cmd_log_ns: np.ndarray
+    des_ns: np.ndarray  # desired_pose stamps
+    des_log_ns: np.ndarray
+    des_p: np.ndarray  # (K, 3) m
+    des_quat: np.ndarray  # (K, 4) (x, y, z, w)
+    tw_ns: np.ndarray  # desired_twist stamps
+    tw_log_ns: np.ndarray
+    tw: np.ndarray  # (K, 6) [v; w], m/s, rad/s
+    err_ns: np.ndarray  # tracking_error stamps (= the joint state it answers), log order
+    err_log_ns: np.ndarray
+    err: np.ndarray  # (E, 6) [ep; eo], m, rad
+    tcp_ns: np.ndarray  # tcp_pose stamps, log order
+    tcp_p: np.ndarray  # (P, 3) m
+    tcp_quat: np.ndarray  # (P, 4) (x, y, z, w)
     diag: list[tuple[float, str, str, dict[str, str], float]] = field(default_factory=list)
-    counts: dict[str, int] = field(default_factory=dict)
+    """Every /diagnostics status: (log time s, name, message, values, stamp s), log order."""
+    path_starts_ns: list[int] = field(default_factory=list)
+    """The first pose stamp of every planned_path (log order): each plan's t = 0."""
+
+    js_t = property(lambda self: self.js_ns * 1e-9)
+    js_log = property(lambda self: self.js_log_ns * 1e-9)
+    cmd_log = property(lambda self: self.cmd_log_ns * 1e-9)
+    des_t = property(lambda self: self.des_ns * 1e-9)
+    des_log = property(lambda self: self.des_log_ns * 1e-9)
+    tw_t = property(lambda self: self.tw_ns * 1e-9)
+    err_t = property(lambda self: self.err_ns * 1e-9)
+    err_log = property(lambda self: self.err_log_ns * 1e-9)
+    tcp = property(lambda self: np.hstack([self.tcp_p, self.tcp_quat]))
+
+    def status(self, node: str, by_stamp: bool = False
+               ) -> list[tuple[float, str, str, dict[str, str]]]:
+        """(time s, status value, message, values) of a node's /diagnostics (any namespace):
+        the recorder's log time, or with ``by_stamp`` the report's stamp (the node's clock
+        when it published: free of the recorder's lag)."""
+        return [(stamp if by_stamp else t, v.get('status', ''), m, v)
+                for t, name, m, v, stamp in self.diag if status_node_name(name) == node]
 
 
-def read_bag(path: Path) -> Bag:
-    cols: dict[str, list[Any]] = {k: [] for k in (
-        'js_log', 'js_t', 'js_q', 'js_qd', 'cmd_log', 'cmd', 'des_log', 'des_t', 'des_p',
-        'des_quat', 'tw_t', 'tw', 'err_log', 'err_t', 'err', 'tcp')}
-    diag: list[tuple[float, str, str, dict[str, str], float]] = []
-    counts: dict[str, int] = {}
+_bags: dict[Path, Bag] = {}
 
-    def t(stamp: Any) -> float:
-        return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
-    with AnyReader([path], default_typestore=TS) as r:
-        for conn, t_log, raw in r.messages():
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            if conn.topic in ('/planned_path',):
-                continue
-            msg = r.deserialize(raw, conn.msgtype)
-            log = t_log * 1e-9
-            if conn.topic == '/joint_states':
-                idx = [list(msg.name).index(n) for n in JOINT_NAMES]
-                cols['js_log'].append(log)
-                cols['js_t'].append(t(msg.header.stamp))
-                cols['js_q'].append(np.asarray(msg.position)[idx])
-                cols['js_qd'].append(np.asarray(msg.velocity)[idx])
-            elif conn.topic == '/forward_velocity_controller/commands':
-                cols['cmd_log'].append(log)
-                cols['cmd'].append(np.asarray(msg.data, dtype=float))
-            elif conn.topic == '/desired_pose':
-                p, o = msg.pose.position, msg.pose.orientation
-                cols['des_log'].append(log)
-                cols['des_t'].append(t(msg.header.stamp))
-                cols['des_p'].append([p.x, p.y, p.z])
-                cols['des_quat'].append([o.x, o.y, o.z, o.w])
-            elif conn.topic == '/desired_twist':
-                v, w = msg.twist.linear, msg.twist.angular
-                cols['tw_t'].append(t(msg.header.stamp))
-                cols['tw'].append([v.x, v.y, v.z, w.x, w.y, w.z])
-            elif conn.topic == '/tracking_error':
-                v, w = msg.twist.linear, msg.twist.angular
-                cols['err_log'].append(log)
-                cols['err_t'].append(t(msg.header.stamp))
-                cols['err'].append([v.x, v.y, v.z, w.x, w.y, w.z])
-            elif conn.topic == '/tcp_pose':
-                p, o = msg.pose.position, msg.pose.orientation
-                cols['tcp'].append([p.x, p.y, p.z, o.x, o.y, o.z, o.w])
-            elif conn.topic == '/diagnostics':
-                for s in msg.status:
-                    diag.append((log, s.name, s.message, {kv.key: kv.value for kv in s.values},
-                                 t(msg.header.stamp)))
-    arrays = {k: np.array(v, dtype=float) for k, v in cols.items()}
-    # Log order = reception order; the series that are sorted by stamp are sorted here.
-    for keys in (('js_log', 'js_t', 'js_q', 'js_qd'), ('des_log', 'des_t', 'des_p', 'des_quat')):
-        order = np.argsort(arrays[keys[1]], kind='stable')
-        for k in keys:
-            arrays[k] = arrays[k][order]
-    order = np.argsort(arrays['tw_t'], kind='stable')
-    arrays['tw_t'], arrays['tw'] = arrays['tw_t'][order], arrays['tw'][order]
-    return Bag(**arrays, diag=sorted(diag, key=lambda d: d[0]), counts=counts)
+def read_bag(path: Path, namespace: str = '') -> Bag:
+    """Read a bag (folder) of the graph with ur10_analysis.bag_reader into a :class:`Bag`;
+    each bag is read once per test session."""
+    key = Path(path).resolve()
+    if key in _bags and not namespace:
+        return _bags[key]
+    d = read_bag_data(key, namespace)
+    logs = [t.t_log_ns for t in d.topics.values() if len(t.t_log_ns)]
+    no_ns = np.zeros(0, dtype=np.int64)
+
+    def by_stamp(stamps: np.ndarray, *cols: np.ndarray) -> list[np.ndarray]:
+        order = np.argsort(stamps, kind='stable')
+        return [stamps[order], *(c[order] for c in cols)]
+
+    js = d.joint_states
+    if js is not None:
+        js_ns, js_log, js_q, js_qd = by_stamp(js.t_stamp_ns, js.t_log_ns, js.q, js.qd)
+    else:
+        js_ns, js_log, js_q, js_qd = no_ns, no_ns, _rows(0, 6), _rows(0, 6)
+    dp = d.desired_pose
+    if dp is not None:
+        des_ns, des_log, des_p, des_quat = by_stamp(dp.t_stamp_ns, dp.t_log_ns, dp.p, dp.quat)
+    else:
+        des_ns, des_log, des_p, des_quat = no_ns, no_ns, _rows(0, 3), _rows(0, 4)
+    dt = d.desired_twist
+    if dt is not None:
+        tw_ns, tw_log, tw = by_stamp(dt.t_stamp_ns, dt.t_log_ns,
+                                     np.hstack([dt.linear, dt.angular]))
+    else:
+        tw_ns, tw_log, tw = no_ns, no_ns, _rows(0, 6)
+    te, tcp, cmd = d.tracking_error, d.tcp_pose, d.commands
+    bag = Bag(
+        d, {t.name: t.count for t in d.topics.values()},
+        {t.name: t.msgtype for t in d.topics.values()},
+        int(min(x.min() for x in logs)) if logs else 0,
+        int(max(x.max() for x in logs)) if logs else 0,
+        js_ns, js_log, js_q, js_qd,
+        cmd.qd if cmd is not None else _rows(0, 6),
+        cmd.t_log_ns if cmd is not None else no_ns,
+        des_ns, des_log, des_p, des_quat, tw_ns, tw_log, tw,
+        te.t_stamp_ns if te is not None else no_ns, te.t_log_ns if te is not None else no_ns,
+        np.hstack([te.linear, te.angular]) if te is not None else _rows(0, 6),
+        tcp.t_stamp_ns if tcp is not None else no_ns,
+        tcp.p if tcp is not None else _rows(0, 3), tcp.quat if tcp is not None else _rows(0, 4),
+        [(r.t_log_ns * 1e-9, r.name, r.message, r.values, r.t_stamp_ns * 1e-9)
+         for r in d.diagnostics],
+        [int(p.t_stamp_ns[0]) for p in d.planned_paths])
+    if not namespace:
+        _bags[key] = bag
+    return bag
+
+
+def stamp_index(sorted_ns: np.ndarray, stamps_ns: np.ndarray, what: str = 'stamp') -> np.ndarray:
+    """The join on stamps: for each of ``stamps_ns``, the index of the equal stamp in
+    ``sorted_ns`` (sorted); fails if one has none (ns, exactly: no tolerance)."""
+    stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
+    assert len(sorted_ns) or not len(stamps_ns), f'no {what} to join with'
+    i = np.minimum(np.searchsorted(sorted_ns, stamps_ns), max(len(sorted_ns) - 1, 0))
+    missing = sorted_ns[i] != stamps_ns
+    assert not np.any(missing), (f'{int(np.sum(missing))} {what}s have no equal stamp, e.g. '
+                                 f'{stamps_ns[missing][:3].tolist()} ns')
+    return i
+
+
+def offline_steps(stamps_ns: np.ndarray, path_start_ns: int, rate_hz: float,
+                  start_step: int) -> np.ndarray:
+    """Step k of the offline simulation (ur10_controller.offline) of each lockstep stamp: the
+    graph's motion starts at its plan's first stamp, the offline one at step ``start_step``
+    (motion_start x rate). Fails unless every stamp is on the step grid, exactly."""
+    dt_ns = int(round(NS / rate_hz))
+    off = np.asarray(stamps_ns, dtype=np.int64) - path_start_ns
+    assert np.all(off % dt_ns == 0), 'sim time is off the step grid'
+    return off // dt_ns + start_step
 
 
 # ---------------------------------------------------------------------------------------------
-# Helpers on the bag
-
-
-def desired_at(b: Bag, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Desired position (m) and rotation interpolated at the stamps t (inside the span)."""
-    p = np.column_stack([np.interp(t, b.des_t, b.des_p[:, k]) for k in range(3)])
-    R = Slerp(b.des_t, Rotation.from_quat(b.des_quat))(t).as_matrix()
-    return p, R
+# Errors and the desired samples eq 52 uses
 
 
 def siciliano_eo(R_des: np.ndarray, R_act: np.ndarray) -> np.ndarray:
@@ -356,9 +713,17 @@ def siciliano_eo(R_des: np.ndarray, R_act: np.ndarray) -> np.ndarray:
     return 0.5 * sum(np.cross(R_act[..., :, k], R_des[..., :, k]) for k in range(3))
 
 
+def desired_at(b: Bag, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Desired position (m) and rotation interpolated at the stamps t (s, inside the span):
+    the path itself, independently of how a controller holds its samples."""
+    p = np.column_stack([np.interp(t, b.des_t, b.des_p[:, k]) for k in range(3)])
+    R = Slerp(b.des_t, Rotation.from_quat(b.des_quat))(t).as_matrix()
+    return p, R
+
+
 def fk_tracking_error(b: Bag, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """|ep| (m), |eo| (rad) at the joint_states stamps in [t0, t1] (and in the desired span):
-    FK of joint_states against desired_pose interpolated at the stamps."""
+    """|ep| (m), |eo| (rad) at the joint_states stamps in [t0, t1] s (and in the desired
+    span): FK of joint_states against desired_pose interpolated at the stamps."""
     inside = (b.js_t >= max(t0, b.des_t[0])) & (b.js_t <= min(t1, b.des_t[-1]))
     t = b.js_t[inside]
     T_act = forward_kinematics(b.js_q[inside], SCENARIO_MODEL)
@@ -368,14 +733,278 @@ def fk_tracking_error(b: Bag, t0: float, t1: float) -> tuple[np.ndarray, np.ndar
     return t, ep, eo
 
 
-def controller_status(b: Bag, t0: float, t1: float,
-                      by_stamp: bool = False) -> list[tuple[float, str, str]]:
-    """(time, status, message) of controller_node's /diagnostics with a time in [t0, t1], s.
+@dataclass(frozen=True)
+class DesiredSamples:
+    """The desired samples of a bag with both halves: pose and twist of one stamp."""
 
-    The time is the recorder's log time, or with ``by_stamp`` the message's stamp (the
-    controller's clock when it published: free of the recorder's lag).
+    ns: np.ndarray  # stamps, sorted
+    p: np.ndarray  # (K, 3) m
+    R: np.ndarray  # (K, 3, 3), from the quaternion as the controller decodes it
+    twist: np.ndarray  # (K, 6) [v; w]
+
+
+def desired_samples(b: Bag) -> DesiredSamples:
+    """The complete desired samples: desired_pose and desired_twist joined on their stamps."""
+    ns, i_pose, i_tw = np.intersect1d(b.des_ns, b.tw_ns, assume_unique=False,
+                                      return_indices=True)
+    R = np.array([rotation_from_quaternion(q) for q in b.des_quat[i_pose]]).reshape(-1, 3, 3)
+    return DesiredSamples(ns, b.des_p[i_pose], R, b.tw[i_tw])
+
+
+def _rotate(rotation_vector: np.ndarray) -> np.ndarray:
+    """Rodrigues' rotation matrix of a rotation vector (rad)."""
+    return Rotation.from_rotvec(rotation_vector).as_matrix()
+
+
+def carried(s: DesiredSamples, k: int, tau: float, timeout: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sample k carried ``tau`` s on, the controller's second-order hold: ``p + v tau + a
+    tau^2 / 2``, ``rot(w tau + alpha tau^2 / 2) R``, ``[v + a tau; w + alpha tau]``, the twist
+    rate ``[a; alpha]`` from sample k - 1 when that one is at most ``timeout`` older (else 0).
+
+    Returns:
+        (p_des (3,), R_des (3, 3), twist (6,)).
     """
-    return [(stamp if by_stamp else t, v.get('status', ''), m)
-            for t, name, m, v, stamp in b.diag
-            if status_node_name(name) == 'controller_node'
-            and t0 <= (stamp if by_stamp else t) <= t1]
+    accel = np.zeros(6)
+    if k > 0:
+        gap = (int(s.ns[k]) - int(s.ns[k - 1])) * 1e-9
+        if 0.0 < gap <= timeout:
+            accel = (s.twist[k] - s.twist[k - 1]) / gap
+    moved = s.twist[k] * tau + 0.5 * tau * tau * accel
+    return s.p[k] + moved[:3], _rotate(moved[3:]) @ s.R[k], s.twist[k] + accel * tau
+
+
+def desired_in_force(s: DesiredSamples, stamps_ns: np.ndarray, timeout: float
+                     ) -> tuple[np.ndarray, ...]:
+    """What eq 52 takes at each stamp when the controller has every sample in time: the newest
+    sample stamped at or before it (the first if none is), carried to the stamp (tau clipped
+    to +-timeout) by :func:`carried`.
+
+    Returns:
+        (p (N, 3), R (N, 3, 3), v (N, 3), w (N, 3), index of the sample (N,)).
+    """
+    k_all = np.maximum(np.searchsorted(s.ns, stamps_ns, side='right') - 1, 0)
+    p, R, v, w = [], [], [], []
+    for stamp, k in zip(np.asarray(stamps_ns, dtype=np.int64), k_all):
+        tau = min(max((int(stamp) - int(s.ns[k])) * 1e-9, -timeout), timeout)
+        pk, Rk, twk = carried(s, int(k), tau, timeout)
+        p.append(pk)
+        R.append(Rk)
+        v.append(twk[:3])
+        w.append(twk[3:])
+    return np.array(p), np.array(R), np.array(v), np.array(w), k_all
+
+
+# ---------------------------------------------------------------------------------------------
+# The controller's answers, rebuilt exactly from the bag
+
+MATCH = 1e-10
+"""m, rad: a desired pose rebuilt from the bag is the one the controller used when it gives
+the controller's own tracking error to this (float rounding: ~1e-16)."""
+EXACT = 1e-9
+"""rad/s: a command equals what the law gives (float rounding of the inputs: ~1e-14)."""
+
+
+@dataclass(frozen=True)
+class Answers:
+    """What eq 52 gave for some of the controller's answers, rebuilt from the bag.
+
+    Each answer is a tracking_error (its stamp: the joint state answered, joined on it) with
+    the desired sample the controller used there: among the bag's samples, the one whose pose
+    gives exactly the error the controller published (the newest stamped at or before the
+    joint state; an older one when the newest had not reached the controller yet; a pose
+    whose twist had not come yet, with the twist before; or, ``stale``, one carried the whole
+    desired_timeout: the controller holding it, or in force that long).
+    """
+
+    err: np.ndarray  # indices into the bag's tracking_error arrays
+    js: np.ndarray  # indices of the joint states answered (equal stamps)
+    stamps_ns: np.ndarray
+    kind: list[str]  # 'in force', 'late sample', 'late twist' or 'unknown'
+    stale: np.ndarray  # bool: carried desired_timeout (a hold is possible)
+    u_ff: np.ndarray  # (N, 6) eq 52 with the feed-forward twist, rad/s (NaN: unknown)
+    u_hold: np.ndarray  # (N, 6) eq 52 on the held pose without it (NaN unless stale)
+    ep: np.ndarray  # (N, 3) the controller's error, m
+    eo: np.ndarray  # (N, 3) rad
+
+    @property
+    def known(self) -> np.ndarray:
+        """bool: the controller's input was found in the bag."""
+        return np.all(np.isfinite(self.u_ff), axis=1)
+
+
+def controller_answers(b: Bag, err_index: np.ndarray, config: Any,
+                       desired_timeout: float) -> Answers:
+    """Rebuild eq 52 of the answers ``err_index`` (tracking_error rows) exactly.
+
+    Args:
+        b: the bag.
+        err_index: indices into ``b.err*``.
+        config: the controller's ur10_controller.control_law.ControllerConfig.
+        desired_timeout: s, the controller's.
+
+    Returns:
+        :class:`Answers` (see there); an answer whose input is not in the bag is 'unknown'.
+    """
+    from ur10_controller.control_law import pose_control_law
+    err_index = np.asarray(err_index, dtype=np.int64)
+    stamps = b.err_ns[err_index]
+    js = stamp_index(b.js_ns, stamps, 'tracking_error')
+    q = b.js_q[js]
+    ep, eo = b.err[err_index, :3], b.err[err_index, 3:]
+    p_used = forward_kinematics(q, config.model)[:, :3, 3] + ep
+    s = desired_samples(b)
+    assert len(s.ns), 'no complete desired sample in the bag'
+    k_new = np.maximum(np.searchsorted(s.ns, stamps, side='right') - 1, 0)
+    n = len(stamps)
+    u_ff, u_hold = np.full((n, 6), np.nan), np.full((n, 6), np.nan)
+    kind, stale = ['unknown'] * n, np.zeros(n, dtype=bool)
+    zero = np.zeros(3)
+
+    def candidates(t: int, k0: int) -> Iterator[tuple[str, int, float, tuple[np.ndarray, ...]]]:
+        for k in [k0, *range(k0 - 1, max(k0 - 13, -1), -1), k0 + 1, k0 + 2]:
+            if not 0 <= k < len(s.ns):
+                continue
+            tau = min(max((t - int(s.ns[k])) * 1e-9, -desired_timeout), desired_timeout)
+            yield ('in force' if k == k0 else 'late sample'), k, tau, carried(
+                s, k, tau, desired_timeout)
+            # The pose came before its twist: it carries the twist the controller had, the
+            # one before (zero for the first sample a controller gets).
+            for twist in ([s.twist[k - 1]] if k > 0 else []) + [np.zeros(6)]:
+                yield 'late twist', k, tau, (s.p[k] + twist[:3] * tau,
+                                             _rotate(twist[3:] * tau) @ s.R[k], twist)
+
+    for i in range(n):
+        # The closest candidate (the newest sample's is nearly always exact: take it then).
+        best: tuple[float, str, float, tuple[np.ndarray, ...]] | None = None
+        for name, _, tau, (p, R, twist) in candidates(int(stamps[i]), int(k_new[i])):
+            d = float(np.abs(p - p_used[i]).max())
+            if best is None or d < best[0]:
+                best = (d, name, tau, (p, R, twist))
+            if d <= 1e-15:
+                break
+        if best is None or best[0] > MATCH:
+            continue
+        _, name, tau, (p, R, twist) = best
+        out = pose_control_law(q[i], p, R, twist[:3], twist[3:], config)
+        if np.abs(out.eo - eo[i]).max() > MATCH:
+            continue
+        u_ff[i], kind[i] = out.q_dot, name
+        if tau >= desired_timeout:
+            stale[i] = True
+            u_hold[i] = pose_control_law(q[i], p, R, zero, zero, config).q_dot
+    return Answers(err_index, js, stamps, kind, stale, u_ff, u_hold, ep, eo)
+
+
+@dataclass(frozen=True)
+class Paired:
+    """The commands of a run of answers, each paired with its answer (see pair_commands)."""
+
+    command: np.ndarray  # (N,) index into the commands given, per answer (-1: none)
+    relation: list[str]  # 'eq 52', 'held', 'ramp', 'ramp to held', 'restart', 'unknown' or ''
+    previous: np.ndarray  # (N, 6) the command before each one (what the ramp starts from)
+    unpaired: list[int]  # commands with no answer: zero stops, or missing errors (leading)
+
+
+def pair_commands(a: Answers, commands: np.ndarray, q_dot_measured: np.ndarray,
+                  velocity_limits: np.ndarray) -> Paired:
+    """Pair each answer with its command, both in the order the controller sent them.
+
+    Per answered joint state the controller sends its command and then its tracking_error;
+    its stops (watchdog, waiting for subscribers, stale joint states) send a zero command
+    without one, and each topic reaches the bag in the order sent. So the i-th answer's
+    command is the next one after the previous answer's that is, exactly (EXACT): eq 52 on
+    the answer's input (with the twist; or without it on a held pose), a step of the
+    acceleration ramp from the command before it towards that (parallel to it, shorter), or
+    the start of a ramp: the measured joint velocity (clipped to the limits). A command that
+    is none of them has no answer in the bag: a zero stop, or (before the first pair) a
+    command whose tracking_error the bag lacks.
+
+    Args:
+        a: the answers, in log order.
+        commands: (M, 6) the commands, in log order, from before the first answer's.
+        q_dot_measured: (N, 6) the joint states' velocities at the answers' stamps.
+        velocity_limits: (6,) rad/s.
+    """
+    from ur10_controller.control_law import RAMP_RESTART_GAP
+    n = len(a.stamps_ns)
+    command, relation = np.full(n, -1), [''] * n
+    previous = np.zeros((n, 6))
+    unpaired: list[int] = []
+
+    memo: dict[tuple[int, int], str] = {}
+
+    def related(i: int, j: int) -> str:
+        if (i, j) not in memo:
+            memo[i, j] = _related(i, j)
+        return memo[i, j]
+
+    def _related(i: int, j: int) -> str:
+        cmd, prev = commands[j], (commands[j - 1] if j > 0 else np.zeros(6))
+        # After RAMP_RESTART_GAP without a command the ramp starts again, from the measured
+        # velocity (exactly that, this once); only then (otherwise the measured velocity is
+        # often the command before, which the arm still runs).
+        if i == 0 or a.stamps_ns[i] - a.stamps_ns[i - 1] >= RAMP_RESTART_GAP * NS:
+            start = np.clip(q_dot_measured[i], -velocity_limits, velocity_limits)
+            if np.abs(cmd - start).max() <= EXACT:
+                return 'restart'
+        for name, target in (('eq 52', a.u_ff[i]), ('held', a.u_hold[i])):
+            if not np.all(np.isfinite(target)):
+                continue
+            if np.abs(cmd - target).max() <= EXACT:
+                return name
+            step, aim = cmd - prev, target - prev
+            lam = float(step @ aim) / max(float(aim @ aim), 1e-300)
+            if 0.0 < lam < 1.0 and np.abs(step - lam * aim).max() <= EXACT:
+                return 'ramp' if name == 'eq 52' else 'ramp to held'
+        return ''
+
+    def options(start: int) -> list[int]:
+        # The next non-zero command, and the zero just before it: zeros are stops, but the
+        # last one can be an answer (a ramp that starts from rest).
+        k = start
+        while k < len(commands) and not np.any(commands[k] != 0.0):
+            k += 1
+        return [j for j in (k, k - 1) if start <= j < len(commands)]
+
+    def fits(i: int, start: int) -> list[tuple[int, str]]:
+        found = [(j, rel) for j in options(start) for rel in [related(i, j)] if rel]
+        return sorted(found, key=lambda f: f[1] != 'restart')  # a restart must come first
+
+    def chain(i: int, start: int, depth: int = 8) -> int:
+        """How many answers from i on pair in a row from command ``start`` on."""
+        count = 0
+        while count < depth and i < n and known[i]:
+            found = fits(i, start)
+            if not found:
+                break
+            i, start, count = i + 1, found[0][0] + 1, count + 1
+        return count
+
+    known = a.known
+    c, skip, paired = 0, 0, False  # skip: non-zero commands whose answer the bag cannot check
+    for i in range(n):
+        if not known[i]:
+            relation[i], skip = 'unknown', skip + 1
+            continue
+        start = c
+        while True:
+            found = fits(i, start)
+            if len(found) > 1:
+                # Answers that (nearly) repeat (the arm at rest on one desired pose) fit either
+                # command: take the one after which the following answers fit longest.
+                found = sorted(found, key=lambda f: -chain(i + 1, f[0] + 1))
+            if found:
+                j, rel = found[0]
+                unpaired.extend(range(c, j))
+                command[i], relation[i], previous[i] = j, rel, (
+                    commands[j - 1] if j > 0 else np.zeros(6))
+                c, paired = j + 1, True
+                break
+            k = options(start)[0] if options(start) else len(commands)
+            if k >= len(commands) or (paired and skip == 0):
+                break
+            if paired:
+                skip -= 1
+            start = k + 1  # command k's tracking_error is not in the bag (or not checked)
+    return Paired(command, relation, previous, unpaired)

@@ -7,19 +7,18 @@ assert what composition promises: the three nodes and all their topics are visib
 outside as with separate processes; every joint state is answered by exactly one command
 before the next one is due (the direct path: the sim's next joint state already carries the
 answer's velocity); the planner's finish leaves the loop holding; SIGINT exits 0. Each node
-keeps its own parameters: a params file section per node name.
+keeps its own parameters: a params file section per node name. The process is started and
+stopped by graph_harness.Processes, on ROS domain ``ros_domain('composition')``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
-import os
 from pathlib import Path
 import signal
-import subprocess
-import sys
 import time
 
+from graph_harness import ContextNode, EXES, poll_until, Processes, ros_domain, ros_env
 import numpy as np
 import pytest
 
@@ -39,13 +38,8 @@ from ur10_ros.wire import (  # noqa: E402
     JointStateDecoder,
 )
 
-sys.path.insert(0, str(Path(__file__).parent))
-from graph_harness import ContextNode  # noqa: E402
-
-WS = Path(__file__).resolve().parents[3]
-EXE = WS / 'install' / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'loop_container'
-SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.yaml'
-DOMAIN = 41 + os.getpid() % 9  # 41..49
+EXE = EXES['loop_container']
+DOMAIN = ros_domain('composition')
 VMAX = get_model('report').velocity_limits
 TOPICS = {
     'joint_states': JointState, 'forward_velocity_controller/commands': Float64MultiArray,
@@ -74,15 +68,6 @@ class Probe:
         self.ros.close()
 
 
-def wait_for(cond, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return cond()
-
-
 @pytest.fixture(scope='module')
 def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     assert EXE.is_file(), f'{EXE} missing: build the workspace (ur10_env)'
@@ -92,31 +77,24 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     overrides.write_text('planner_node:\n  ros__parameters:\n    duration: 3.0\n'
                          '    start_delay: 0.5\n    exit_when_done: true\n'
                          '    hold_time: 0.5\n    wait_for_subscribers: 1\n')
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     probe = Probe()
-    log = out / 'loop_container.log'
-    with open(log, 'wb') as f:
-        proc = subprocess.Popen([str(EXE), '--ros-args', '--params-file', str(SCENARIO),
-                                 '--params-file', str(overrides)], stdout=f,
-                                stderr=subprocess.STDOUT, env=env, start_new_session=True)
     nodes = {'sim_node', 'controller_node', 'planner_node'}
     try:
-        wait_for(lambda: nodes <= set(probe.node.get_node_names()), 30.0)
-        node_names = set(probe.node.get_node_names())
-        finished = wait_for(lambda: 'finished; the other nodes' in log.read_text(), 60.0)
-        time.sleep(1.0)  # the loop goes on holding
-        alive_after_planner = proc.poll() is None
-        names_after = set(probe.node.get_node_names())
-        os.killpg(proc.pid, signal.SIGINT)
-        code = proc.wait(timeout=20)
+        with Processes(out, ros_env(DOMAIN)) as procs:
+            proc = procs.node('loop_container', '--params-file', str(overrides))
+            poll_until(lambda: nodes <= set(probe.node.get_node_names()), 30.0)
+            node_names = set(probe.node.get_node_names())
+            finished = poll_until(lambda: 'finished; the other nodes' in proc.text(), 60.0)
+            time.sleep(1.0)  # the loop goes on holding
+            alive_after_planner = proc.alive()
+            names_after = set(probe.node.get_node_names())
+            stopped = proc.stop(signal.SIGINT, timeout=20.0)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
         probe.close()
-    yield {'finished': finished, 'alive_after_planner': alive_after_planner, 'code': code,
-           'log': log.read_text(), 'raw': probe.raw, 'nodes': node_names,
-           'nodes_after': names_after, 'diag_names': probe.diag_names}
+    yield {'finished': finished, 'alive_after_planner': alive_after_planner,
+           'code': stopped.code, 'stopped_by': stopped.by, 'log': stopped.output,
+           'raw': probe.raw, 'nodes': node_names, 'nodes_after': names_after,
+           'diag_names': probe.diag_names}
 
 
 def test_the_three_nodes_and_their_topics_are_visible_from_outside(run: dict) -> None:
@@ -131,7 +109,7 @@ def test_planner_finishes_the_loop_holds_and_sigint_exits_0(run: dict) -> None:
     assert run['finished'], run['log'][-3000:]
     assert run['alive_after_planner'], 'the process ended with its planner'
     assert {'sim_node', 'controller_node'} <= run['nodes_after']
-    assert run['code'] == 0, run['log'][-3000:]
+    assert run['code'] == 0 and run['stopped_by'] == 'SIGINT', run['log'][-3000:]
     assert 'Traceback' not in run['log'] and '[FATAL]' not in run['log'], run['log'][-3000:]
 
 
@@ -189,15 +167,14 @@ def test_desired_samples_at_the_planner_rate_and_tcp_pose_at_its_own(run: dict) 
     assert len(tcp) < js / 5
 
 
-def test_nodes_that_disagree_on_the_joint_convention_refuse_to_start() -> None:
+def test_nodes_that_disagree_on_the_joint_convention_refuse_to_start(tmp_path: Path) -> None:
     # joint_states cannot show which convention they are in: the container compares its nodes'
     # model parameters and refuses to start rather than move the arm to wrong poses.
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    proc = subprocess.run([str(EXE), '--ros-args', '--params-file', str(SCENARIO),
-                           '-p', 'controller_node:model:=report'],
-                          capture_output=True, text=True, env=env, timeout=60)
-    out = proc.stdout + proc.stderr
-    assert proc.returncode == 2, out
+    with Processes(tmp_path, ros_env(DOMAIN)) as procs:
+        proc = procs.node('loop_container', '-p', 'controller_node:model:=report')
+        code = proc.wait_exit(timeout=60)
+    out = proc.text()
+    assert code == 2, out
     lines = [ln for ln in out.splitlines() if 'refusing to start' in ln]
     assert len(lines) == 1, out
     assert "sim_node 'ur'" in lines[0] and "controller_node 'report'" in lines[0], lines[0]

@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 
+from graph_harness import Processes
 import pytest
 
 REPO = Path(__file__).resolve().parents[4]
@@ -207,24 +208,13 @@ def test_entrypoint_passes_sigint_to_the_command(tmp_path: Path) -> None:
     (tmp_path / 'out').mkdir()
     command = ('trap "echo got SIGINT; exit 7" INT; echo ready; '
                'for i in $(seq 600); do sleep 0.1; done; exit 1')
-    # As PID 1 of a container: SIGINT reaches the entry point only (docker kill -s INT, or a
-    # Ctrl-C on a -t container, whose terminal's foreground group is the entry point's).
-    proc = subprocess.Popen([str(ENTRYPOINT), 'bash', '-c', command], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=_entrypoint_env(tmp_path),
-                            start_new_session=True)
-    try:
-        assert proc.stdout is not None
-        lines = []
-        for line in proc.stdout:
-            lines.append(line)
-            if line.strip() == 'ready':
-                break
+    with Processes(tmp_path, _entrypoint_env(tmp_path)) as procs:
+        proc = procs.start('entrypoint', [str(ENTRYPOINT), 'bash', '-c', command])
+        proc.wait_log('ready', timeout=30.0)
         time.sleep(0.3)
-        os.kill(proc.pid, signal.SIGINT)
-        rest, _ = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    assert proc.returncode == 7, ''.join(lines) + rest
-    assert 'got SIGINT' in rest
+        # As PID 1 of a container: SIGINT reaches the entry point only (docker kill -s INT, or
+        # a Ctrl-C on a -t container, whose terminal's foreground group is the entry point's).
+        proc.send(signal.SIGINT, group=False)
+        code = proc.wait_exit(timeout=30)
+    assert code == 7, proc.text()
+    assert 'got SIGINT' in proc.text().split('ready', 1)[1]

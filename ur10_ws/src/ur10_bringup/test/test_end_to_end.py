@@ -5,12 +5,14 @@ bag and asserts convergence (thresholds of the closed-loop issue), the topic lis
 and that the bag reads back with rosbags and with the mcap + mcap-ros2-support readers."
 
 One recorded run of the installed ``run_graph.sh --scenario report_4_3`` per module (fixture),
-then the installed ``analyze_bag``. The tracking error is computed here from the bag with
-rosbags' AnyReader (desired_pose interpolated at the joint_states stamps against forward
-kinematics of joint_states), independently of ur10_analysis, and compared with its
-metrics.json. Two more tests run the graph without recording and check that every process is
-stopped when a node dies (SIGKILL) and when the script itself gets SIGINT. Measured numbers are
-printed (``pytest -s``); timing is never asserted.
+then the installed ``analyze_bag``, both started by graph_harness.Processes. The bag is read
+with ur10_analysis's reader (graph_harness.read_bag) and cross-checked, message by message,
+with a reader of its own (mcap + mcap_ros2); the tracking error is computed here (desired_pose
+interpolated at the joint_states stamps against forward kinematics of joint_states), apart
+from ur10_analysis's metrics, and compared with its metrics.json. Two more tests run the graph
+without recording and check that every process is stopped when a node dies (SIGKILL) and when
+the script itself gets SIGINT. Measured numbers are printed (``pytest -s``); timing is never
+asserted. ROS domains: ``ros_domain('end_to_end', 0..2)``.
 """
 
 from __future__ import annotations
@@ -21,20 +23,30 @@ from dataclasses import dataclass
 import json
 import os
 from pathlib import Path
-import re
 import signal
-import subprocess
-import sys
-import threading
 import time
 from typing import Any
 
+from graph_harness import (
+    Bag,
+    EXES,
+    offline_steps,
+    pid_alive,
+    Proc,
+    Processes,
+    processes_in_groups,
+    read_bag,
+    ros_domain,
+    ros_env,
+    SCENARIO_MODEL,
+    siciliano_eo,
+    wait_until,
+)
+from graph_harness import fk_tracking_error as fk_tracking_error_in
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation
 import yaml
 
@@ -45,19 +57,7 @@ from ur10_kinematics import (
     rotation_from_euler_xyz_intrinsic,
 )
 
-sys.path.insert(0, str(Path(__file__).parent))
-from graph_harness import fk_tracking_error as fk_tracking_error_in  # noqa: E402
-from graph_harness import SCENARIO_MODEL, siciliano_eo
-
-WS = Path(__file__).resolve().parents[3]
-INSTALL = WS / 'install'
-RUN_GRAPH = INSTALL / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'run_graph.sh'
-ANALYZE_BAG = INSTALL / 'ur10_analysis' / 'lib' / 'ur10_analysis' / 'analyze_bag'
-NODE_EXES = {pkg_exe[1]: INSTALL / pkg_exe[0] / 'lib' / pkg_exe[0] / pkg_exe[1] for pkg_exe in [
-    ('ur10_sim', 'sim_node'), ('ur10_controller', 'controller_node'),
-    ('ur10_planner', 'planner_node'), ('ur10_analysis', 'recorder_node'),
-    ('ur10_bringup', 'loop_container')]}
-DOMAIN_BASE = 51 + (os.getpid() % 16) * 3  # 51..98, three per module: apart from other tests
+DOMAIN_BASE = ros_domain('end_to_end')  # and the next two, for the cleanup tests
 SETTLE = 15.0
 
 # SPEC section 5: X0 and Xf (position m, Euler xyz intrinsic rad: R = Rx Ry Rz).
@@ -87,38 +87,6 @@ recorder adds a topic to the bag only when a publisher is discovered (or at its 
 message), so goal_pose is not in the bag (checked below)."""
 
 
-def group_alive(pgid: int) -> bool:
-    """True while some process of process group ``pgid`` exists (zombies excluded)."""
-    for stat in Path('/proc').glob('[0-9]*/stat'):
-        try:
-            fields = stat.read_text().rsplit(')', 1)[1].split()
-        except (OSError, IndexError):
-            continue
-        if int(fields[2]) == pgid and fields[0] != 'Z':
-            return True
-    return False
-
-
-def pid_alive(pid: int) -> bool:
-    try:
-        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    except OSError:
-        return False
-    return fields[0] != 'Z'
-
-
-def ros_processes_in_groups(pgids: set[int]) -> list[str]:
-    out = []
-    for stat in Path('/proc').glob('[0-9]*/stat'):
-        try:
-            fields = stat.read_text().rsplit(')', 1)[1].split()
-            if int(fields[2]) in pgids and fields[0] != 'Z':
-                out.append((stat.parent / 'cmdline').read_text().replace('\0', ' '))
-        except (OSError, IndexError):
-            continue
-    return out
-
-
 # ---------------------------------------------------------------------------------------------
 # The recorded run
 
@@ -133,89 +101,33 @@ class Run:
 
 
 @pytest.fixture(scope='module')
-def run(tmp_path_factory: pytest.TempPathFactory,
-        ros_env: Callable[[int], dict[str, str]]) -> Run:
-    assert RUN_GRAPH.exists(), f'{RUN_GRAPH} missing: build the workspace (ur10_env)'
+def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
     out = tmp_path_factory.mktemp('e2e')
-    t0 = time.monotonic()
-    proc = subprocess.run([str(RUN_GRAPH), '--scenario', 'report_4_3', '--output-dir', str(out),
-                           '--settle-time', f'{SETTLE:g}', '--lockstep'],
-                          env=ros_env(DOMAIN_BASE),
-                          capture_output=True, text=True, timeout=300)
-    graph_seconds = time.monotonic() - t0
-    assert proc.returncode == 0, f'run_graph.sh failed ({proc.returncode}):\n{proc.stderr}'
-    t1 = time.monotonic()
-    ana = subprocess.run([str(ANALYZE_BAG), str(out / 'bag'), '--output-dir',
-                          str(out / 'analysis'), '--no-animation'],
-                         env=ros_env(DOMAIN_BASE), capture_output=True, text=True, timeout=300)
-    analysis_seconds = time.monotonic() - t1
-    assert ana.returncode == 0, f'analyze_bag failed:\n{ana.stdout}\n{ana.stderr}'
+    env = ros_env(DOMAIN_BASE)
+    with Processes(out / 'harness', env) as procs:
+        t0 = time.monotonic()
+        graph = procs.run_graph('--scenario', 'report_4_3', '--output-dir', str(out / 'graph'),
+                                '--settle-time', f'{SETTLE:g}', '--lockstep')
+        code = graph.wait_exit(timeout=300)
+        graph_seconds = time.monotonic() - t0
+        assert code == 0, f'run_graph.sh failed ({code}):\n{graph.text()}'
+        t1 = time.monotonic()
+        ana = procs.start('analyze_bag', [str(EXES['analyze_bag']), str(out / 'graph' / 'bag'),
+                                          '--output-dir', str(out / 'analysis'),
+                                          '--no-animation'])
+        assert ana.wait_exit(timeout=300) == 0, f'analyze_bag failed:\n{ana.text()}'
+        analysis_seconds = time.monotonic() - t1
     metrics = json.loads((out / 'analysis' / 'metrics.json').read_text())
     print(f'\n[e2e] run_graph.sh {graph_seconds:.1f} s, analyze_bag {analysis_seconds:.1f} s')
-    return Run(out, proc.stderr, graph_seconds, analysis_seconds, metrics)
-
-
-@dataclass
-class BagSeries:
-    counts: Counter[str]
-    types: dict[str, str]
-    first_log_ns: int
-    last_log_ns: int
-    js_t: np.ndarray  # header stamps, s
-    js_q: np.ndarray  # (N, 6) rad, JOINT_NAMES order (mapped by name)
-    js_qd: np.ndarray
-    cmd: np.ndarray  # (M, 6) rad/s
-    des_t: np.ndarray
-    des_p: np.ndarray
-    des_quat: np.ndarray  # (x, y, z, w)
-    tcp_ns: np.ndarray  # tcp_pose header stamps, ns
-    tcp_p: np.ndarray  # (K, 3) m
-    tcp_quat: np.ndarray  # (K, 4) (x, y, z, w)
-    js_ns: np.ndarray  # joint_states header stamps, ns (js_t's order)
-    reader_start_ns: int
-    reader_end_ns: int
+    yield Run(out / 'graph', graph.text(), graph_seconds, analysis_seconds, metrics)
 
 
 @pytest.fixture(scope='module')
-def bag(run: Run) -> BagSeries:
-    """Every message of the bag deserialized with rosbags (Jazzy typestore)."""
-    counts: Counter[str] = Counter()
-    js_t, js_q, js_qd, cmd, des_t, des_p, des_quat = [], [], [], [], [], [], []
-    js_ns, tcp_ns, tcp_p, tcp_quat = [], [], [], []
-    first = last = None
-    with AnyReader([run.out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
-        types = {c.topic: c.msgtype for c in r.connections}
-        for conn, t_log, raw in r.messages():
-            msg = r.deserialize(raw, conn.msgtype)
-            counts[conn.topic] += 1
-            first = t_log if first is None else min(first, t_log)
-            last = t_log if last is None else max(last, t_log)
-            if conn.topic == '/joint_states':
-                idx = [list(msg.name).index(n) for n in JOINT_NAMES]
-                js_t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-                js_ns.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
-                js_q.append(np.asarray(msg.position)[idx])
-                js_qd.append(np.asarray(msg.velocity)[idx])
-            elif conn.topic == '/forward_velocity_controller/commands':
-                cmd.append(np.asarray(msg.data, dtype=float))
-            elif conn.topic == '/desired_pose':
-                p, o = msg.pose.position, msg.pose.orientation
-                des_t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-                des_p.append([p.x, p.y, p.z])
-                des_quat.append([o.x, o.y, o.z, o.w])
-            elif conn.topic == '/tcp_pose':
-                p, o = msg.pose.position, msg.pose.orientation
-                tcp_ns.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
-                tcp_p.append([p.x, p.y, p.z])
-                tcp_quat.append([o.x, o.y, o.z, o.w])
-        start, end = r.start_time, r.end_time
-    assert first is not None, 'empty bag'
-    js = np.argsort(js_t, kind='stable')
-    des = np.argsort(des_t, kind='stable')
-    return BagSeries(counts, types, first, last, np.array(js_t)[js], np.array(js_q)[js],
-                     np.array(js_qd)[js], np.array(cmd), np.array(des_t)[des],
-                     np.array(des_p)[des], np.array(des_quat)[des], np.array(tcp_ns),
-                     np.array(tcp_p), np.array(tcp_quat), np.array(js_ns)[js], start, end)
+def bag(run: Run) -> Bag:
+    """Every message of the bag, read with ur10_analysis's reader."""
+    b = read_bag(run.out / 'bag')
+    assert sum(b.counts.values()), 'empty bag'
+    return b
 
 
 def pose(position: list[float], euler: list[float]) -> np.ndarray:
@@ -225,7 +137,7 @@ def pose(position: list[float], euler: list[float]) -> np.ndarray:
     return T
 
 
-def fk_tracking_error(b: BagSeries) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def fk_tracking_error(b: Bag) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """|ep| (m) and |eo| (rad) at the joint_states stamps within the desired_pose span."""
     return fk_tracking_error_in(b, -np.inf, np.inf)
 def test_graph_ran_and_every_node_exited_0(run: Run) -> None:
@@ -248,7 +160,7 @@ def test_graph_ran_and_every_node_exited_0(run: Run) -> None:
     assert '[planner_node]: finished; the other nodes of this process go on' in log
 
 
-def test_convergence_fk_tracking_error(run: Run, bag: BagSeries) -> None:
+def test_convergence_fk_tracking_error(run: Run, bag: Bag) -> None:
     t, ep, eo = fk_tracking_error(bag)
     assert len(t) > 1000, f'only {len(t)} joint states during the motion'
     i_p, i_o = int(np.argmax(ep)), int(np.argmax(eo))
@@ -310,7 +222,7 @@ def test_measured_timing_numbers(run: Run) -> None:
     assert m['warnings'] == []
 
 
-def test_joint_states_are_in_ur_convention_and_give_tcp_pose(run: Run, bag: BagSeries) -> None:
+def test_joint_states_are_in_ur_convention_and_give_tcp_pose(run: Run, bag: Bag) -> None:
     """The main job's joint_states are UR's joint angles: what ur10.urdf (and ur_description)
     takes. FK in UR's convention of each recorded joint state equals the controller's tcp_pose
     of its stamp (test_urdf.py shows ur10.urdf's base -> tool0 equals that FK, with a parser
@@ -334,7 +246,7 @@ def test_joint_states_are_in_ur_convention_and_give_tcp_pose(run: Run, bag: BagS
     assert models.get('sim_node') == 'ur' and models.get('controller_node') == 'ur', models
 
 
-def test_joint_velocities_within_limits(run: Run, bag: BagSeries) -> None:
+def test_joint_velocities_within_limits(run: Run, bag: Bag) -> None:
     vmax = get_model('report').velocity_limits
     assert bag.js_qd.shape[1] == 6 and bag.cmd.shape[1] == 6
     peak_js = np.max(np.abs(bag.js_qd), axis=0)
@@ -350,7 +262,7 @@ def test_joint_velocities_within_limits(run: Run, bag: BagSeries) -> None:
     np.testing.assert_allclose(jv['max_abs_command_rad_s'], peak_cmd, rtol=1e-12)
 
 
-def test_topic_list_and_types(run: Run, bag: BagSeries) -> None:
+def test_topic_list_and_types(run: Run, bag: Bag) -> None:
     print(f'\n[e2e] topics: {dict(sorted(bag.counts.items()))}')
     present = 'goal_pose' in ' '.join(bag.types)
     print(f'[e2e] goal_pose in the bag: {present} (no publisher in report_4_3)')
@@ -362,7 +274,7 @@ def test_topic_list_and_types(run: Run, bag: BagSeries) -> None:
     assert {v['name']: v['count'] for v in topics.values()} == dict(bag.counts)
 
 
-def test_metadata_yaml_matches_the_bag(run: Run, bag: BagSeries) -> None:
+def test_metadata_yaml_matches_the_bag(run: Run, bag: Bag) -> None:
     info = yaml.safe_load((run.out / 'bag' / 'metadata.yaml').read_text())[
         'rosbag2_bagfile_information']
     assert info['version'] == 9  # rosbag2 of Jazzy
@@ -381,12 +293,16 @@ def test_metadata_yaml_matches_the_bag(run: Run, bag: BagSeries) -> None:
     assert sum(f['message_count'] for f in info['files']) == info['message_count']
     assert info['starting_time']['nanoseconds_since_epoch'] == bag.first_log_ns
     assert info['duration']['nanoseconds'] == bag.last_log_ns - bag.first_log_ns
-    assert bag.reader_start_ns == bag.first_log_ns
+    assert bag.data.t0_ns == bag.first_log_ns
 
 
-def test_bag_decodes_with_mcap_ros2_and_matches_rosbags(run: Run, bag: BagSeries) -> None:
+def test_bag_decodes_with_mcap_ros2_and_matches_rosbags(run: Run, bag: Bag) -> None:
     counts: Counter[str] = Counter()
     js_q: list[list[float]] = []
+    js_ns: list[int] = []
+    js_log: list[int] = []
+    err_ns: list[int] = []
+    cmd: list[list[float]] = []
     des_p: list[list[float]] = []
     with open(run.out / 'bag' / 'bag.mcap', 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -397,25 +313,38 @@ def test_bag_decodes_with_mcap_ros2_and_matches_rosbags(run: Run, bag: BagSeries
         assert types == EXPECTED_TOPICS
         assert all(ch.message_encoding == 'cdr' for ch in summary.channels.values())
         assert all(s.encoding == 'ros2msg' for s in summary.schemas.values())
-        for _, channel, _, msg in reader.iter_decoded_messages():
+        for _, channel, message, msg in reader.iter_decoded_messages(log_time_order=True):
             counts[channel.topic] += 1
             if channel.topic == '/joint_states':
                 idx = [list(msg.name).index(n) for n in JOINT_NAMES]
                 js_q.append([msg.position[i] for i in idx])
+                js_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+                js_log.append(message.log_time)
+            elif channel.topic == '/forward_velocity_controller/commands':
+                cmd.append(list(msg.data))
+            elif channel.topic == '/tracking_error':
+                err_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
             elif channel.topic == '/desired_pose':
                 p = msg.pose.position
                 des_p.append([p.x, p.y, p.z])
         stats = summary.statistics
-    assert counts == bag.counts
+    assert counts == Counter(bag.counts)
     assert stats is not None and stats.message_count == sum(bag.counts.values())
-    # Same values as rosbags decoded (bag order = log order for both; compare as sets of rows).
-    np.testing.assert_array_equal(np.sort(np.array(js_q), axis=0), np.sort(bag.js_q, axis=0))
+    # Same values, stamps and log times as ur10_analysis's reader decoded (its series of
+    # stamped topics are sorted by stamp: compare in that order).
+    order = np.lexsort((js_log, js_ns))
+    np.testing.assert_array_equal(np.array(js_ns)[order], bag.js_ns)
+    np.testing.assert_array_equal(np.array(js_log)[order], bag.js_log_ns)
+    np.testing.assert_array_equal(np.array(js_q)[order], bag.js_q)
+    np.testing.assert_array_equal(np.array(cmd), bag.cmd)
+    np.testing.assert_array_equal(np.array(err_ns), bag.err_ns)
     np.testing.assert_array_equal(np.sort(np.array(des_p), axis=0), np.sort(bag.des_p, axis=0))
     print(f'\n[e2e] mcap + mcap_ros2 decoded {sum(counts.values())} messages on '
-          f'{len(counts)} topics, same counts as rosbags')
+          f'{len(counts)} topics: the same counts, stamps, log times and values as '
+          f'ur10_analysis.bag_reader')
 
 
-def test_bag_holds_the_whole_motion(bag: BagSeries) -> None:
+def test_bag_holds_the_whole_motion(bag: Bag) -> None:
     T0, Tf = pose(*X0), pose(*XF)
     R_first = Rotation.from_quat(bag.des_quat[0]).as_matrix()
     R_last = Rotation.from_quat(bag.des_quat[-1]).as_matrix()
@@ -438,88 +367,60 @@ def test_bag_holds_the_whole_motion(bag: BagSeries) -> None:
 # Cleanup: every process the script started is stopped
 
 
+@dataclass
 class Script:
-    """run_graph.sh in the background (own session), its stderr collected by a thread."""
+    """run_graph.sh without recording, started by the harness (its log: stdout + stderr)."""
 
-    START = re.compile(r'started (\w+) \(pid (\d+)\)')
+    proc: Proc
+    out: Path  # its --output-dir
+    separate: bool
 
-    def __init__(self, out: Path, env: dict[str, str], separate: bool = False) -> None:
-        self.out = out
-        self.separate = separate
-        self.loop_nodes = (('sim_node', 'controller_node', 'planner_node') if separate
-                           else ('loop_container',))
-        self.proc = subprocess.Popen(
-            [str(RUN_GRAPH), '--scenario', 'report_4_3', '--output-dir', str(out),
-             '--no-record', '--settle-time', '30', *(['--separate'] if separate else [])],
-            env=env,
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-            start_new_session=True)
-        self.lines: list[str] = []
-        self.pids: dict[str, int] = {}
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
+    @property
+    def loop_nodes(self) -> tuple[str, ...]:
+        return LOOP if self.separate else ('loop_container',)
 
-    def _read(self) -> None:
-        assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            self.lines.append(line)
-            m = self.START.search(line)
-            if m:
-                self.pids[m.group(1)] = int(m.group(2))
+    @property
+    def pids(self) -> dict[str, int]:
+        """The processes it reported starting: exe -> pid (= its process group)."""
+        return self.proc.started_nodes()
 
     @property
     def stderr(self) -> str:
-        return ''.join(self.lines)
+        return self.proc.text()
 
     def wait_until_moving(self, timeout: float = 60.0) -> None:
         """Until the nodes run and the planner has its start pose (the graph is up)."""
-        deadline = time.monotonic() + timeout
         log = self.out / 'logs' / ('planner_node.log' if self.separate else 'loop_container.log')
-        while time.monotonic() < deadline:
-            assert self.proc.poll() is None, f'run_graph.sh exited:\n{self.stderr}'
-            if set(self.loop_nodes) <= set(self.pids) and \
-                    log.exists() and 'start pose' in log.read_text():
-                for exe, pid in self.pids.items():
-                    assert pid_alive(pid), f'{exe} (pid {pid}) is not running'
-                    cmdline = Path(f'/proc/{pid}/cmdline').read_text().split('\0')
-                    assert any(part == str(NODE_EXES[exe]) for part in cmdline), cmdline
-                return
-            time.sleep(0.1)
-        pytest.fail(f'the graph did not come up in {timeout} s:\n{self.stderr}')
+        wait_until(lambda: set(self.loop_nodes) <= set(self.pids) and log.exists()
+                   and 'start pose' in log.read_text(), timeout, 'the graph up (start pose)',
+                   alive=[self.proc])
+        for exe, pid in self.pids.items():
+            assert pid_alive(pid), f'{exe} (pid {pid}) is not running'
+            cmdline = Path(f'/proc/{pid}/cmdline').read_text().split('\0')
+            assert any(part == str(EXES[exe]) for part in cmdline), cmdline
 
-    def kill_everything(self) -> None:
-        """Last resort of the test's own cleanup: SIGKILL whatever is left, by group id."""
-        for pgid in [self.proc.pid, *self.pids.values()]:
-            if group_alive(pgid):
-                try:
-                    os.killpg(pgid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-        if self.proc.poll() is None:
-            self.proc.wait(timeout=10)
-        self._reader.join(timeout=5)
+
+LOOP = ('sim_node', 'controller_node', 'planner_node')
 
 
 @pytest.fixture
-def script_factory(tmp_path: Path, ros_env: Callable[[int], dict[str, str]]
-                   ) -> Iterator[Callable[..., Script]]:
-    started: list[Script] = []
+def script_factory(tmp_path: Path) -> Iterator[Callable[..., Script]]:
+    """Starts run_graph.sh scripts; whatever is left of them is stopped at the end (their
+    own process groups and those of the nodes they reported, by id)."""
+    with Processes(tmp_path / 'harness') as procs:
+        def start(domain: int, separate: bool = False) -> Script:
+            out = tmp_path / f'out{len(procs.procs)}'
+            proc = procs.run_graph('--scenario', 'report_4_3', '--output-dir', str(out),
+                                   '--no-record', '--settle-time', '30',
+                                   *(['--separate'] if separate else []),
+                                   env=ros_env(domain))
+            return Script(proc, out, separate)
 
-    def start(domain: int, separate: bool = False) -> Script:
-        s = Script(tmp_path / f'out{len(started)}', ros_env(domain), separate)
-        started.append(s)
-        return s
-
-    try:
         yield start
-    finally:
-        for s in started:
-            s.kill_everything()
 
 
 def assert_all_gone(script: Script) -> None:
-    groups = set(script.pids.values())
-    left = ros_processes_in_groups(groups)
+    left = processes_in_groups(script.pids.values())
     assert not left, f'processes left behind: {left}'
     for exe, pid in script.pids.items():
         assert not pid_alive(pid), f'{exe} (pid {pid}) still alive'
@@ -531,15 +432,10 @@ def test_a_dying_node_stops_the_graph(script_factory: Callable[..., Script],
     script = script_factory(DOMAIN_BASE + 1, separate)
     script.wait_until_moving()
     victim = 'controller_node' if separate else 'loop_container'
-    os.kill(script.pids[victim], signal.SIGKILL)
+    os.kill(script.pids[victim], signal.SIGKILL)  # (a process of the script's, by its pid)
     t_kill = time.monotonic()
-    try:
-        code = script.proc.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f'run_graph.sh still running 30 s after its {victim} died:\n'
-                    f'{script.stderr}')
+    code = script.proc.wait_exit(timeout=30)
     elapsed = time.monotonic() - t_kill
-    script._reader.join(timeout=5)
     print(f'\n[e2e] {victim} SIGKILLed: run_graph.sh exited {code} after '
           f'{elapsed:.1f} s; pids {script.pids}')
     assert code != 0, script.stderr
@@ -552,14 +448,10 @@ def test_sigint_to_the_script_stops_every_node(script_factory: Callable[..., Scr
                                                separate: bool) -> None:
     script = script_factory(DOMAIN_BASE + 2, separate)
     script.wait_until_moving()
-    os.kill(script.proc.pid, signal.SIGINT)
+    script.proc.send(signal.SIGINT, group=False)  # the script only: its trap does the rest
     t_int = time.monotonic()
-    try:
-        code = script.proc.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f'run_graph.sh still running 30 s after SIGINT:\n{script.stderr}')
+    code = script.proc.wait_exit(timeout=30)
     elapsed = time.monotonic() - t_int
-    script._reader.join(timeout=5)
     print(f'\n[e2e] SIGINT to run_graph.sh: exit code {code} after {elapsed:.1f} s')
     assert code == 130, script.stderr
     assert 'interrupted: stopping every node' in script.stderr
@@ -569,33 +461,21 @@ def test_sigint_to_the_script_stops_every_node(script_factory: Callable[..., Scr
         assert 'Traceback' not in log, f'{exe}:\n{log}'
 
 
-def _ns(stamp: Any) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def test_graph_equals_offline_simulation(run: Run, bag: BagSeries) -> None:
+def test_graph_equals_offline_simulation(run: Run, bag: Bag) -> None:
     """Lockstep (issue: deterministic mode): the recorded joint trajectory equals the offline
     closed-loop simulation of the same scenario (ur10_controller.offline) to 1e-9 rad."""
     from ur10_controller.offline import motion_start, simulate
     from ur10_controller.scenario import load_scenario
-    path_start = last_answer = None
-    with AnyReader([run.out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
-        for conn, _, raw in r.messages(connections=[
-                c for c in r.connections if c.topic in ('/planned_path', '/tracking_error')]):
-            msg = r.deserialize(raw, conn.msgtype)
-            if conn.topic == '/planned_path':
-                path_start = _ns(msg.poses[0].header.stamp)  # = the plan's start time
-            else:
-                last_answer = _ns(msg.header.stamp)
-    assert path_start is not None and last_answer is not None
+    assert bag.path_starts_ns and len(bag.err_ns), 'no planned_path or tracking_error'
+    path_start = bag.path_starts_ns[-1]  # = the plan's start time
+    last_answer = int(bag.err_ns.max())
     scenario = load_scenario(run.out / 'scenario.yaml')
-    dt_ns = int(round(1e9 / scenario.rate_hz))
-    stamps = np.round(bag.js_t * 1e9).astype(np.int64)
     # Offline step k is at t = k dt with the motion from start_delay on; the graph's motion
-    # starts at the planned path's first stamp. Compare while the controller was answering.
-    offset = (stamps - path_start).astype(np.float64) / dt_ns
-    k = np.round(offset).astype(np.int64) + int(round(motion_start(scenario) * scenario.rate_hz))
-    assert np.abs(offset - np.round(offset)).max() < 1e-3, 'sim time is off the step grid'
+    # starts at the planned path's first stamp (stamps on the step grid, exactly). Compare
+    # while the controller was answering.
+    stamps = bag.js_ns
+    k = offline_steps(stamps, path_start, scenario.rate_hz,
+                      int(round(motion_start(scenario) * scenario.rate_hz)))
     use = (k >= 0) & (stamps <= last_answer)
     res = simulate(scenario, total_time=(int(k[use].max()) + 1) / scenario.rate_hz)
     diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())

@@ -7,8 +7,9 @@ resumes. Recorder killed: salvage recovers the bag up to about the last second."
 
 One module fixture starts the installed executables (sim_node, controller_node, planner_node
 with ``exit_when_done:=false``, recorder_node) with the scenario file report_4_3.yaml, each in
-a process group of its own (ROS_DOMAIN_ID 230, discovery on localhost only), and performs the
-faults in sequence on that one graph, in real time:
+a process group of its own (graph_harness.Processes; ROS domain ``ros_domain('faults')``,
+discovery on localhost only), and performs the faults in sequence on that one graph, in real
+time:
 
 1. planner_node SIGKILLed 3 s into the motion X0 -> Xf; the controller holds; 7 s later the
    planner is started again (it starts from the actual pose and moves on to Xf: motion 2);
@@ -22,57 +23,58 @@ A restarted controller resumes without a velocity step: its acceleration limit
 (max_joint_acceleration, 10 rad/s^2 by default) ramps the joints from rest (the sim stopped
 them) to what eq 52 asks on the error accumulated meanwhile.
 
-The tests then assert on the recorded bag (rosbags AnyReader), printing the measured numbers
-(``pytest -s``). Everything the fixture started is stopped in a finally (SIGINT to the
-process group, SIGKILL after a timeout), by process group id, nothing else.
+The tests then assert on the recorded bag (ur10_analysis's reader), printing the measured
+numbers (``pytest -s``). The restarted controller's answers are rebuilt exactly
+(graph_harness.controller_answers, pair_commands): each tracking_error is joined on its stamp
+with the joint state it answers, the desired sample the controller used there is the bag's
+sample that gives exactly the error it published, and its command is the one that is, to
+1e-9 rad/s, eq 52 on that input or a step of the acceleration ramp towards it. Everything the
+fixture started is stopped when it ends (SIGINT to the process group, then SIGTERM, SIGKILL),
+by process group id, nothing else.
 """
 
 from __future__ import annotations
 
 import bisect
-from collections.abc import Callable, Iterator
-import dataclasses
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 import json
 from pathlib import Path
 import signal
 import subprocess
-import sys
 import time
 
+from graph_harness import (
+    Answers,
+    Bag,
+    controller_answers,
+    desired_in_force,
+    desired_samples,
+    EXES,
+    fk_tracking_error,
+    JointStateProbe,
+    pair_commands,
+    Paired,
+    Proc,
+    Processes,
+    read_bag,
+    ros_domain,
+    ros_env,
+    SCENARIO,
+    SCENARIO_MODEL,
+    wait_until,
+)
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
 import yaml
 
-from ur10_controller.control_law import (
-    ControllerConfig,
-    pose_control_law,
-    RAMP_MAX_DT,
-)
+from ur10_controller.control_law import ControllerConfig, RAMP_MAX_DT
 from ur10_controller.control_law import (
     DEFAULT_MAX_JOINT_ACCELERATION as ACCELERATION,  # rad/s^2, report_4_3.yaml sets none
 )
 from ur10_kinematics import forward_kinematics, geometric_jacobian, get_model, JOINT_NAMES
-from ur10_ros.topics import status_node_name
 
-sys.path.insert(0, str(Path(__file__).parent))
-from graph_harness import (  # noqa: E402
-    Bag,
-    controller_status,
-    desired_at,
-    EXES,
-    fk_tracking_error,
-    Graph,
-    JointStateProbe,
-    read_bag,
-    SCENARIO,
-    SCENARIO_MODEL,
-    TS,
-)
-
-DOMAIN = 230
-"""This module's DDS domain (test_lockstep_faults.py uses 231)."""
+DOMAIN = ros_domain('faults')
 
 RATE_HZ = 500.0
 COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3.yaml
@@ -81,6 +83,7 @@ JS_TIMEOUT = 0.1  # s, controller_node's joint_state_timeout (its default)
 KP, KO = 0.5, 1.0  # 1/s, controller_node in report_4_3.yaml
 SCHEDULING_MARGIN = 0.05  # s
 VMAX = get_model('report').velocity_limits  # rad/s
+NS = 1_000_000_000
 
 # Timeline (s)
 KILL_AFTER_MOVING = 3.0  # the planner's 'moving to' line -> the SIGKILL
@@ -90,81 +93,76 @@ SIM_DOWN = 1.0  # the sim's exit -> its restart
 SIM_UP = 5.0  # the sim's restart -> the recorder's SIGINT
 RECORD_BEFORE_KILL = 5.0  # the second recorder's first joint_states -> its SIGKILL
 
+
 @dataclass
 class Faults:
     out: Path
-    graph: Graph
+    graph: Processes
     events: dict[str, float]
     bag: Bag
     salvage_stdout: str
     salvage_code: int
     restart_q: np.ndarray  # rad, initial_positions of the restarted sim
     runtime: float
+    cache: dict[str, object] = field(default_factory=dict)
 
 
 @pytest.fixture(scope='module')
-def faults(tmp_path_factory: pytest.TempPathFactory,
-           ros_env: Callable[[int], dict[str, str]]) -> Iterator[Faults]:
+def faults(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Faults]:
     out = tmp_path_factory.mktemp('faults')
-    g = Graph(out, ros_env(DOMAIN))
-    ev = g.events
+    ev: dict[str, float] = {}
     t_start = time.monotonic()
-    try:
-        recorder = g.start('recorder_node', '-p', f'output_dir:={out / "bag"}')
-        g.wait_log(recorder, 'recording')
-        sim = g.start('sim_node')
-        g.wait_log(sim, 'first message on /joint_states', watch=recorder)
-        controller = g.start('controller_node')
-        g.wait_log(controller, 'first message on /forward_velocity_controller/commands',
-                   watch=recorder)
+    with Processes(out, ros_env(DOMAIN)) as g:
+        recorder = g.node('recorder_node', '-p', f'output_dir:={out / "bag"}')
+        recorder.wait_log('recording')
+        sim = g.node('sim_node')
+        recorder.wait_log('first message on /joint_states', alive=[sim])
+        controller = g.node('controller_node')
+        recorder.wait_log('first message on /forward_velocity_controller/commands',
+                          alive=[controller])
         # Node-qualified: a plain '-p name:=value' is a wildcard override, and ROS 2 lets the
         # params file's planner_node section win over wildcards (exit_when_done: true there).
         planner_args = ('-p', 'planner_node:exit_when_done:=false',
                         '-p', 'planner_node:wait_for_subscribers:=2')
-        planner = g.start('planner_node', *planner_args)
-        ev['moving_1'] = g.wait_log(planner, 'moving to', timeout=40.0)
+        planner = g.node('planner_node', *planner_args)
+        ev['moving_1'] = planner.wait_log('moving to', timeout=40.0)
 
         # 1. The planner dies mid-motion; the controller holds; the planner comes back.
         time.sleep(max(0.0, ev['moving_1'] + KILL_AFTER_MOVING - time.time()))
-        ev['planner_kill'] = g.signal(planner, signal.SIGKILL)
+        ev['planner_kill'] = planner.signal_and_wait(signal.SIGKILL)
         time.sleep(PLANNER_DOWN)
-        planner = g.start('planner_node', *planner_args)
+        planner = g.node('planner_node', *planner_args)
         ev['planner_restart'] = planner.started
-        ev['moving_2'] = g.wait_log(planner, 'moving to', timeout=40.0)
+        ev['moving_2'] = planner.wait_log('moving to', timeout=40.0)
 
         # 2. The controller dies mid-motion and is started again at once.
         time.sleep(max(0.0, ev['moving_2'] + KILL_AFTER_MOVING - time.time()))
-        ev['controller_kill'] = g.signal(controller, signal.SIGKILL)
+        ev['controller_kill'] = controller.signal_and_wait(signal.SIGKILL)
         # It moves nothing before the recorder is matched (sim_node + recorder = 2): a new
         # process can be heard by one peer seconds before another, and the bag must hold its
         # first commands and tracking errors. It refuses joint states stamped more than
         # max_joint_state_age (0.5 s, its default) ago: its first ones can be a burst of 1-2 s
         # old ones (seen under load: sim_node's reliable writer resends its history to a
         # reader that it matched before the data reached it).
-        controller = g.start('controller_node', '-p', 'controller_node:wait_for_subscribers:=2')
+        controller = g.node('controller_node', '-p', 'controller_node:wait_for_subscribers:=2')
         ev['controller_restart'] = controller.started
-        g.wait_log(controller, 'desired_timeout')  # constructed
+        controller.wait_log('desired_timeout')  # constructed
         # Settling is counted from the restarted controller's first motion of the arm (its
         # discovery took 0.5-5.5 s): the sim's joint states show a velocity again.
         probe = JointStateProbe(DOMAIN)
         try:
-            deadline = time.monotonic() + 30.0
-            while time.monotonic() < deadline and not (
-                    probe.last is not None and any(v != 0.0 for v in probe.last.velocity)):
-                assert controller.alive(), controller.text()
-                time.sleep(0.02)
-            ev['controller_moves'] = time.time()
+            ev['controller_moves'] = wait_until_moving(probe, controller)
         finally:
             probe.close()
-        ev['controller_subscribers'] = g.wait_log(controller, ': controlling', timeout=1.0)
+        ev['controller_subscribers'] = controller.wait_log(': controlling', timeout=1.0)
         time.sleep(max(0.0, ev['controller_moves'] + CONTROLLER_SETTLE - time.time()))
-        assert g.wait_log(planner, 'motion done', timeout=1.0) > ev['moving_2']
+        assert planner.wait_log('motion done', timeout=1.0) > ev['moving_2']
 
         # 3. The sim stops (SIGINT) and starts again 1 s later where it was.
         probe = JointStateProbe(DOMAIN)
         try:
             probe.wait_for_messages(50)
-            ev['sim_stop'] = g.signal(sim, signal.SIGINT)
+            ev['sim_stop'] = sim.signal_and_wait(signal.SIGINT)
             time.sleep(0.3)  # whatever was in flight has arrived
             last = probe.last
         finally:
@@ -181,22 +179,20 @@ def faults(tmp_path_factory: pytest.TempPathFactory,
         restart_yaml.write_text(yaml.safe_dump(doc, sort_keys=False))
         ev['sim_exit'] = time.time()
         time.sleep(SIM_DOWN)
-        sim = g.start('sim_node', params=restart_yaml)
+        sim = g.node('sim_node', params=restart_yaml)
         ev['sim_restart'] = sim.started
-        g.wait_log(sim, 'start q')
+        sim.wait_log('start q')
         time.sleep(SIM_UP)
 
         # 4. The main recorder stops cleanly; a second one is SIGKILLed after 5 s.
-        ev['recorder_stop'] = g.signal(recorder, signal.SIGINT)
-        recorder2 = g.start('recorder_node', '-p', f'output_dir:={out / "killed_bag"}')
-        ev['recorder2_recording'] = g.wait_log(recorder2, 'recording')
-        ev['recorder2_first'] = g.wait_log(recorder2, 'first message on /joint_states')
+        ev['recorder_stop'] = recorder.signal_and_wait(signal.SIGINT)
+        recorder2 = g.node('recorder_node', '-p', f'output_dir:={out / "killed_bag"}')
+        ev['recorder2_recording'] = recorder2.wait_log('recording')
+        ev['recorder2_first'] = recorder2.wait_log('first message on /joint_states')
         time.sleep(max(0.0, ev['recorder2_first'] + RECORD_BEFORE_KILL - time.time()))
-        ev['recorder2_kill'] = g.signal(recorder2, signal.SIGKILL)
+        ev['recorder2_kill'] = recorder2.signal_and_wait(signal.SIGKILL)
         for p in (planner, controller, sim):
-            g.signal(p, signal.SIGINT)
-    finally:
-        g.cleanup()
+            p.signal_and_wait(signal.SIGINT)
     salvage = subprocess.run([str(EXES['salvage_bag']), str(out / 'killed_bag'), '--output',
                               str(out / 'salvaged')], env=g.env, capture_output=True, text=True,
                              timeout=120)
@@ -208,6 +204,15 @@ def faults(tmp_path_factory: pytest.TempPathFactory,
                                            for k, v in ev.items()))
     yield Faults(out, g, ev, bag, salvage.stdout + salvage.stderr, salvage.returncode,
                  restart_q, runtime)
+
+
+def wait_until_moving(probe: JointStateProbe, controller: Proc, timeout: float = 30.0
+                      ) -> float:
+    """Wall time at which the probe first sees a joint state with a velocity (the restarted
+    controller moves the arm); fails if the controller exits meanwhile."""
+    wait_until(lambda: probe.last is not None and any(v != 0.0 for v in probe.last.velocity),
+               timeout, 'a joint state with a velocity', alive=[controller])
+    return time.time()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -282,8 +287,8 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
     first_step = float(np.abs(b.js_qd[j]).max())
     # Its own counters, in its last report before the sim fault: joint states it refused as
     # older than max_joint_state_age (with the watchdog's zeros).
-    reports = [v for _, name, _, v, stamp in b.diag if status_node_name(name) == 'controller_node'
-               and ev['controller_restart'] < stamp < ev['sim_stop']]
+    reports = [v for stamp, _, _, v in b.status('controller_node', by_stamp=True)
+               if ev['controller_restart'] < stamp < ev['sim_stop']]
     refused = reports[-1].get('cycles_input_stale', '0') if reports else '?'
     print(f'\n[faults] controller SIGKILL: last command at kill {t_last - t_kill:+.3f} s; first '
           f'joint_states with all velocities 0 after it: stamp +{delay_stamp * 1e3:.1f} ms, '
@@ -321,33 +326,6 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
     assert b.js_t[i - 1] - t_last >= COMMAND_TIMEOUT - SCHEDULING_MARGIN
 
 
-@dataclass
-class Restart:
-    """The restarted controller's first answers and what eq 52 asks there (from the bag)."""
-
-    t_first: float  # log time of its first recorded command (maybe a zero), s
-    answers: np.ndarray  # (M, 6) the first M eq 52 answers of the run, rad/s (ramped or not)
-    stamps: np.ndarray  # (M,) stamps of the joint states they answer, s
-    expected_ff: np.ndarray  # (M, 6) eq 52 there from the bag, with the desired twist
-    expected_no_ff: np.ndarray  # (M, 6) the same with zero twist
-    dt0: float  # s, dt of the first answer's bound: 0 after a zero answer, else the cap
-    # (the joint state its ramp step counts from, answered with zero and no error, is not known)
-    ep0: float  # m, accumulated position error at its first answer
-    eo0: float  # rad
-    qd_bound: float  # rad/s, (|v_des| + Kp |ep|, |w_des| + Ko |eo|) through J^-1
-    cmd: np.ndarray  # all its commands until the sim fault, rad/s
-    cmd_log: np.ndarray
-    t_run_end: float  # stamp of the last joint state answered before a stop (or the sim fault)
-    runs: int  # runs of >= MIN_RUN non-zero commands (> 1: a stop came in between)
-    prev0: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
-    # the command before the first answer, rad/s
-
-    @property
-    def t_answer(self) -> float:
-        """Stamp of the first answered joint state, s."""
-        return float(self.stamps[0])
-
-
 def command_indices(b: Bag, t_after: float, q_dot: np.ndarray) -> list[int]:
     """Which command sim_node ran at each of its states (rows of q_dot, its joint velocities,
     rad/s: the command it runs, bit for bit): for each row, the index (from 1) among the
@@ -372,133 +350,128 @@ def command_indices(b: Bag, t_after: float, q_dot: np.ndarray) -> list[int]:
     return out
 
 
-MIN_RUN = 150
-"""Non-zero commands (0.3 s) that the restart analysis needs without a stop."""
+@dataclass
+class Restart:
+    """Every answer of the restarted controller up to the sim fault, rebuilt from the bag.
 
-
-def restart_of(faults: Faults, m: int = 300) -> Restart:
-    """The restarted controller's first run of answers against eq 52 computed from the bag.
-
-    Each eq 52 answer is a command followed by a tracking_error stamped with the joint state
-    it answers; zero commands of the watchdog, 'no desired pose yet' or 'waiting for
-    subscribers' have none. The analysis takes the first run of at least MIN_RUN non-zero
-    commands (up to m of them). Its ramp starts from the zero command before it (its first
-    answer is then at most a * dt, not zero) or, if that stop was 0.1 s or more before, from
-    the measured velocity: zero, the arm stood still, and that first answer is a zero
-    command with a tracking_error. So the i-th tracking_error answers either the i-th
-    non-zero command or, in the second case, the (i-1)-th; and when the recorder matched
-    tracking_error a moment after the commands (seen once under load, though the
-    controller's writer had matched it), the bag lacks the first errors: then the (i+1)-th
-    or (i+2)-th. These pairings are built, and the one whose answers after the ramp match
-    eq 52 best is taken (a wrong pairing is off by a 2 ms cycle: ten times the residual).
+    ``answers`` joins each tracking_error on its stamp with the joint state it answers and
+    finds the desired sample the controller used (its own error says which); ``paired``
+    gives each answer its command (see graph_harness.pair_commands). Per answer: its command
+    ``cmd`` (rad/s), the command before it ``prev`` (where a ramp step starts), the step
+    ``|cmd - prev|`` and its bound ``a min(dt, 10 ms)`` (dt between the stamps of two
+    answers; 10 ms after a stop, whose stamp the bag does not hold).
     """
+
+    answers: Answers
+    paired: Paired
+    cmd: np.ndarray  # (N, 6) rad/s, each answer's command
+    prev: np.ndarray  # (N, 6)
+    step: np.ndarray  # (N,) rad/s
+    bound: np.ndarray  # (N,) rad/s
+    commands: np.ndarray  # every command of the restarted controller up to the sim fault
+    t_first: float  # log time of its first command (maybe a zero), s
+    t_run_end: float  # stamp of the last answer before its first stop or hold (or the fault)
+    runs: int  # runs of answers between stops (> 1: a stop came in between)
+    ep0: float  # m, accumulated position error at its first answer (its own tracking_error)
+    eo0: float  # rad
+    qd_bound: float  # rad/s, (|v_des| + Kp |ep|, |w_des| + Ko |eo|) through J^-1
+
+    @property
+    def stamps(self) -> np.ndarray:
+        """Stamps of the answered joint states, s."""
+        return self.answers.stamps_ns * 1e-9
+
+    @property
+    def t_answer(self) -> float:
+        """Stamp of the first answered joint state, s."""
+        return float(self.stamps[0])
+
+    def relation(self, *names: str) -> np.ndarray:
+        """bool per answer: its command is one of ``names`` (pair_commands' relations)."""
+        return np.isin(np.array(self.paired.relation), names)
+
+
+def restart_of(faults: Faults) -> Restart:
+    """The restarted controller's answers, each with its command (cached per module).
+
+    Its answers are the tracking errors stamped after the kill (the killed controller
+    answered nothing later); its commands are those logged from 0.1 s after the kill on (the
+    killed one's last ones are in by then; the restarted one needs > 0.3 s to start).
+    """
+    if 'restart' in faults.cache:
+        return faults.cache['restart']  # type: ignore[return-value]
     b, ev = faults.bag, faults.events
-    t_end = ev['sim_stop']
-    t_first = float(b.cmd_log[b.cmd_log > ev['controller_kill'] + 0.1].min())
-    after = (b.cmd_log >= t_first) & (b.cmd_log < t_end)
-    cmd, cmd_log = b.cmd[after], b.cmd_log[after]
-    moving = np.any(cmd != 0.0, axis=1)
-    assert moving.sum() > 1000, 'the restarted controller sent no (non-zero) commands'
-    # The analysis takes its first run of at least MIN_RUN non-zero commands. A run ends at a
-    # stop: a zero command of the watchdog after joint_states paused (seen: 0.33 s, 1-3 s after
-    # a SIGKILL, see RELIABILITY.md), after which the controller ramps from rest again. Its
-    # answers are the tracking_errors received between the run's start and its end (a run
-    # that ramps from the measured velocity, zero, starts with a zero command + error).
-    edges = np.flatnonzero(np.diff(np.r_[0, moving.astype(int), 0]))
-    runs = [(int(lo), int(hi)) for lo, hi in zip(edges[::2], edges[1::2]) if hi - lo >= MIN_RUN]
-    assert runs, f'no run of {MIN_RUN} non-zero commands after the restart'
-    lo, hi = runs[0]
-    m = min(m, hi - lo - 2)
-    t_run0 = cmd_log[lo - 1] if lo > 0 else t_first  # the zero command before the run
-    t_run1 = cmd_log[hi] if hi < len(cmd) else t_end
-    in_run = (b.err_log > t_run0 - 0.02) & (b.err_log < t_run1)
-    stamps = b.err_t[in_run][:m]
-    t_run_end = float(b.err_t[in_run].max())
-    assert len(stamps) == m, (len(stamps), m)
-    i_js0 = int(np.searchsorted(b.js_t, stamps[0]))
-    run_cmd = np.vstack([np.zeros((1, 6)), cmd[lo:hi]])  # the zero before the run, the run
+    t_kill, t_end = ev['controller_kill'], ev['sim_stop']
     config = ControllerConfig.create(KP, KO, SCENARIO_MODEL)
-    ff, no_ff = [], []
-    for t in stamps:
-        i_js = int(np.searchsorted(b.js_t, t))
-        assert abs(b.js_t[i_js] - t) < 1e-9, 'tracking_error stamp is no joint_states stamp'
-        p_des, R_des = desired_at(b, np.array([t]))
-        tw = np.array([np.interp(t, b.tw_t, b.tw[:, k]) for k in range(6)])
-        out = pose_control_law(b.js_q[i_js], p_des[0], R_des[0], tw[:3], tw[3:], config)
-        if not ff:
-            ep0, eo0 = float(np.linalg.norm(out.ep)), float(np.linalg.norm(out.eo))
-            J = geometric_jacobian(b.js_q[i_js], 'report')
-            twist_bound = np.hypot(np.linalg.norm(tw[:3]) + KP * ep0,
-                                   np.linalg.norm(tw[3:]) + KO * eo0)
-            qd_bound = float(twist_bound / np.linalg.svd(J, compute_uv=False)[-1])
-        ff.append(out.q_dot)
-        no_ff.append(pose_control_law(b.js_q[i_js], p_des[0], R_des[0], np.zeros(3),
-                                      np.zeros(3), config).q_dot)
-    tail = slice(2 * m // 3, m)  # after the ramp (it takes ~30-60 answers)
-    candidates = {}
-    for offset in (-1, 0, 1, 2):  # the i-th error answers the (i + offset)-th command
-        k0 = 1 + offset
-        candidates[offset] = Restart(
-            t_first, run_cmd[k0:k0 + m], stamps, np.array(ff), np.array(no_ff),
-            0.0 if offset < 0 else RAMP_MAX_DT, ep0, eo0, qd_bound,
-            cmd, cmd_log, t_run_end, len(runs), prev0=run_cmd[max(k0 - 1, 0)])
-    residual = {o: float(np.median(np.abs(x.answers[tail] - x.expected_ff[tail]).max(axis=1)))
-                for o, x in candidates.items()}
-    best = min(residual, key=lambda o: residual[o])
-    print('\n[faults] restart pairing: median |answer - eq 52| after the ramp, the i-th error '
-          'paired with the (i + k)-th non-zero command: '
-          + ', '.join(f'k = {o:+d}: {v:.2e} rad/s' for o, v in residual.items())
-          + f'; taken: k = {best:+d} ({int(in_run.sum())} errors, {hi - lo} commands in the run)')
-    if best <= 0:  # (with k > 0, the commands before the first error ran already)
-        assert np.all(b.js_qd[i_js0] == 0.0), ('the arm still moved at the first answer (if '
-                                                'a shorter run ended in a stop before: it '
-                                                'ramps from the measured velocity)')
-    return candidates[best]
-
-
-def classify(r: Restart) -> tuple[np.ndarray, ...]:
-    """Per answer: (is eq 52 with twist, is eq 52 without, is a ramp step, step, its bound,
-    is a ramp step towards eq 52).
-
-    A ramp step (not eq 52 yet) changes the previous answer by at most the acceleration
-    bound ``a * min(dt, 10 ms)``, dt from the stamps of the answered joint states (the
-    controller also counts dt as at most the time between its sends, so a step may be
-    shorter, never longer). Most point at eq 52 (with or without the twist, within 2
-    degrees); under load some point elsewhere: the planner's samples came late and the
-    controller ramped towards the pose it was holding, which the bag cannot reconstruct.
-    Eq 52 is matched within 5 % + 2e-3 rad/s (the desired pose between planner samples is
-    interpolated here).
-    """
-    tol_ff = 0.05 * np.abs(r.expected_ff) + 2e-3
-    tol_no = 0.05 * np.abs(r.expected_no_ff) + 2e-3
-    is_ff = np.all(np.abs(r.answers - r.expected_ff) <= tol_ff, axis=1)
-    is_no_ff = np.all(np.abs(r.answers - r.expected_no_ff) <= tol_no, axis=1)
-    # The first answer ramps from the command before it (dt0 = 0: it is that zero).
-    previous = np.vstack([r.prev0, r.answers[:-1]])
-    delta = r.answers - previous
-    step = np.abs(delta).max(axis=1)
-    # (Stamps as float seconds since the epoch resolve 2.4e-7 s: dt gets 1e-6 s of slack.)
-    dt = np.minimum(np.r_[r.dt0, np.diff(r.stamps)], RAMP_MAX_DT) + 1e-6
-    bound = ACCELERATION * dt
-    towards = np.zeros(len(step), dtype=bool)
-    for wanted in (r.expected_ff, r.expected_no_ff):
-        aim = wanted - previous
-        cos = np.einsum('ij,ij->i', delta, aim) / np.maximum(
-            np.linalg.norm(delta, axis=1) * np.linalg.norm(aim, axis=1), 1e-300)
-        towards |= cos >= np.cos(np.radians(2.0))
-    # (An answer that already matches eq 52 counts as eq 52: the last ramp step is the last
-    # one that does not.)
-    is_ramp = (step <= bound * (1 + 1e-6) + 1e-12) & ~is_ff & ~is_no_ff
-    return is_ff, is_no_ff, is_ramp, step, bound, is_ramp & (towards | (step == 0.0))
+    errors = np.flatnonzero((b.err_ns > t_kill * NS) & (b.err_ns < t_end * NS))
+    assert len(errors) > 1000, 'the restarted controller answered (almost) nothing'
+    answers = controller_answers(b, errors, config, DESIRED_TIMEOUT)
+    mine = (b.cmd_log > t_kill + 0.1) & (b.cmd_log < t_end + 1.0)
+    commands = b.cmd[mine]
+    assert np.any(commands != 0.0, axis=1).sum() > 1000, 'no (non-zero) commands'
+    paired = pair_commands(answers, commands, b.js_qd[answers.js], config.model.velocity_limits)
+    has = paired.command >= 0
+    cmd = np.where(has[:, None], commands[np.maximum(paired.command, 0)], np.nan)
+    # A run ends at a stop: a zero command without an answer (the watchdog after joint
+    # states paused: seen 0.33 s, 1-3 s after a SIGKILL, see RELIABILITY.md), after which the
+    # controller ramps from rest again.
+    relation = np.array(paired.relation)
+    stop_before = np.r_[True, paired.command[1:] - paired.command[:-1] > 1] | (
+        relation == 'restart')
+    runs = int(np.sum(stop_before[has]))
+    dt = np.r_[RAMP_MAX_DT, np.diff(answers.stamps_ns) * 1e-9]
+    # (Stamps are integer ns: dt is exact; 1e-6 s of slack for the controller's float
+    # seconds.)
+    dt = np.where(stop_before, RAMP_MAX_DT, np.minimum(dt, RAMP_MAX_DT)) + 1e-6
+    # A ramp that starts again (after RAMP_RESTART_GAP without a command) starts from the
+    # measured velocity, not from the command before: no change there.
+    prev = np.where(relation[:, None] == 'restart',
+                    np.clip(b.js_qd[answers.js], -VMAX, VMAX), paired.previous)
+    step = np.abs(cmd - prev).max(axis=1)
+    held = answers.stale & np.isin(relation, ('held', 'ramp to held'))
+    ends = np.flatnonzero((stop_before | held) & (np.arange(len(has)) > 0))
+    last = int(ends[0]) - 1 if len(ends) else len(has) - 1
+    q0 = b.js_q[answers.js[0]]
+    ep0, eo0 = (float(np.linalg.norm(x)) for x in (answers.ep[0], answers.eo[0]))
+    _, _, v0, w0, _ = desired_in_force(desired_samples(b), answers.stamps_ns[:1],
+                                       DESIRED_TIMEOUT)
+    J = geometric_jacobian(q0, 'report')
+    qd_bound = float(np.hypot(np.linalg.norm(v0) + KP * ep0, np.linalg.norm(w0) + KO * eo0)
+                     / np.linalg.svd(J, compute_uv=False)[-1])
+    restart = Restart(answers, paired, cmd, prev, step, ACCELERATION * dt, commands,
+                      float(b.cmd_log[mine].min()), float(answers.stamps_ns[last] * 1e-9), runs,
+                      ep0, eo0, qd_bound)
+    faults.cache['restart'] = restart
+    return restart
 
 
 def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     b, ev = faults.bag, faults.events
     r = restart_of(faults)
-    is_ff, is_no_ff, is_ramp, step, bound, towards = classify(r)
+    a, p = r.answers, r.paired
+    kinds = {k: a.kind.count(k) for k in sorted(set(a.kind))}
+    relations = {k: p.relation.count(k) for k in sorted(set(p.relation))}
+    non_zero_unpaired = [j for j in p.unpaired if np.any(r.commands[j] != 0.0)]
+    print(f'\n[faults] controller restart: {len(a.kind)} answers up to the sim fault; the '
+          f'desired sample each used (from its own tracking_error): {kinds}; its command: '
+          f'{relations}; {len(p.unpaired)} commands without an answer ('
+          f'{len(non_zero_unpaired)} non-zero: their tracking_error missing from the bag)')
+    # Every answer is exactly what the controller computes: its input is in the bag, and its
+    # command is eq 52 on it (with the feed-forward twist; on a held pose without), a step of
+    # the acceleration ramp towards that (exactly parallel), or the start of a ramp (the
+    # measured velocity). Only zero commands (stops) have no answer, and non-zero ones only
+    # before the first (the bag lacks their tracking_error: the recorder matched it late).
+    assert kinds.get('unknown', 0) == 0, f'answers whose input is not in the bag: {kinds}'
+    assert all(p.relation), (
+        f'{p.relation.count("")} answers have no command that is eq 52 on their input or a '
+        f'ramp step towards it, the first at stamp {r.stamps[p.relation.index("")]:.4f} s')
+    first = int(p.command[0])
+    assert all(j < first for j in non_zero_unpaired), 'a non-zero command without an answer'
+    is_ff = r.relation('eq 52')
+    is_ramp = r.relation('ramp', 'ramp to held', 'restart')
     assert np.any(is_ff), 'no answer is eq 52 with the desired twist'
     k_ff = int(np.flatnonzero(is_ff)[0])  # the ramp has reached eq 52 with the twist
-    peak = np.abs(r.cmd).max(axis=0)
+    peak = np.abs(r.commands).max(axis=0)
     t, ep, eo = fk_tracking_error(b, r.t_answer, ev['sim_stop'])
     above = np.flatnonzero(ep >= 1e-4)
     t_conv = t[above[-1] + 1] - t[0] if len(above) and above[-1] + 1 < len(t) else float('nan')
@@ -509,47 +482,41 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     v_des = float(np.abs(np.linalg.norm(b.tw[:, :3], axis=1)).max())
     envelope = (1.2 * (r.ep0 + v_des * t_ramp) * np.exp(-0.9 * KP * np.maximum(
         t - t[0] - t_ramp, 0.0)) + 1e-3)
-    print(f'\n[faults] controller restart: first command {r.t_first - ev["controller_kill"]:.2f} s'
+    after_ramp = slice(k_ff, None)
+    print(f'[faults] controller restart: first command {r.t_first - ev["controller_kill"]:.2f} s'
           f' after the kill, first eq 52 answer {r.t_answer - ev["controller_kill"]:.2f} s after '
           f'it (stamp); accumulated error |ep| {r.ep0 * 1e3:.1f} mm, |eo| {r.eo0 * 1e3:.1f} mrad; '
-          f'{int(is_ramp.sum())} ramp answers ({int(towards.sum())} pointing at eq 52; '
-          f'{t_ramp * 1e3:.0f} ms to eq 52) up to eq 52 '
-          f'{np.round(r.expected_ff[k_ff], 3).tolist()} rad/s, '
-          f'{int((~is_ramp & is_no_ff & ~is_ff).sum())} answers without the feed-forward '
-          f'twist (desired_twist not matched yet)')
+          f'{int(is_ramp[:k_ff].sum())} ramp answers ({t_ramp * 1e3:.0f} ms) up to eq 52 '
+          f'{np.round(a.u_ff[k_ff], 3).tolist()} rad/s; after that '
+          f'{int(is_ff[after_ramp].sum())} of {len(is_ff) - k_ff} answers eq 52 with the twist '
+          f'({int(r.relation("held")[after_ramp].sum())} on a held pose: the planner late)')
     print(f'[faults] max |q_dot| after restart {peak.max():.4f} rad/s = '
           f'{peak.max() / VMAX.min() * 100:.1f} % of the smallest limit (bound {r.qd_bound:.3f}); '
-          f'largest step-to-step change {step.max():.4f} rad/s (its bound a min(dt, 10 ms): '
-          f'{bound[np.argmax(step)]:.4f})')
+          f'largest step-to-step change {r.step.max():.4f} rad/s (its bound a min(dt, 10 ms): '
+          f'{r.bound[np.argmax(r.step)]:.4f})')
     print(f'[faults] FK tracking error after restart: start {ep[0] * 1e3:.2f} mm, max '
           f'{ep.max() * 1e3:.2f} mm, final {ep[-1]:.2e} m / {eo[-1]:.2e} rad after '
-          f'{t[-1] - t[0]:.1f} s; below 1e-4 m for good after {t_conv:.1f} s; analysed run '
-          f'{r.t_run_end - r.t_answer:.1f} s long (runs of >= {MIN_RUN} commands: {r.runs})')
-    assert np.all(np.isfinite(r.cmd))
-    # Every answer is eq 52 on the accumulated error (with the feed-forward twist, or without
-    # it until the twist stream is matched) or a bounded step of the acceleration ramp; most
-    # ramp steps point at eq 52 (all of them on a quiet machine; 16 of 26 once with a core
-    # kept busy, when the controller ramped towards a held pose meanwhile); and after the
-    # ramp, eq 52 with the twist, but for holds while the planner's samples were late.
-    later = is_ff[len(is_ff) * 2 // 3:]
-    print(f'[faults] after that, {int((~is_ff[k_ff:]).sum())} of {len(is_ff) - k_ff} answers '
-          f'are not eq 52 with the twist (ramp steps: the planner late); in the last third '
-          f'{int(later.sum())} of {len(later)} are')
-    over = np.flatnonzero(step > bound * (1 + 1e-6) + 1e-12)
+          f'{t[-1] - t[0]:.1f} s; below 1e-4 m for good after {t_conv:.1f} s; envelope checked '
+          f'for {r.t_run_end - r.t_answer:.1f} s (up to the first stop or hold; runs between '
+          f'stops: {r.runs})')
+    assert np.all(np.isfinite(r.commands))
+    over = np.flatnonzero(r.step > r.bound * (1 + 1e-6) + 1e-12)
     assert not len(over), (f'steps above the acceleration bound at answers {over.tolist()}: '
-                           f'{step[over].tolist()} > {bound[over].tolist()} (stamps '
+                           f'{r.step[over].tolist()} > {r.bound[over].tolist()} (stamps '
                            f'{[round(float(x), 4) for x in r.stamps[over]]})')
-    assert np.all(is_ff | is_no_ff | is_ramp)  # (the same, given the bound: eq 52 or bounded)
-    assert towards.sum() >= 0.5 * is_ramp.sum(), 'most ramp steps do not point at eq 52'
-    assert later.mean() >= 0.9, 'the answers after the ramp are not eq 52 with the twist'
+    # After the ramp, eq 52 with the twist, but for holds while the planner's samples were
+    # late (the controller's input was stale: it held the pose, exactly so, see above).
+    assert is_ff[after_ramp].mean() >= 0.9, 'the answers after the ramp are not eq 52 with ' \
+                                            'the twist'
     # The ramp takes about what the acceleration limit needs (slack: the target moves, and a
     # late joint state counts as at most 10 ms).
-    need = float(np.abs(r.expected_ff[k_ff]).max()) / ACCELERATION
+    need = float(np.abs(a.u_ff[k_ff]).max()) / ACCELERATION
     assert t_ramp <= 4.0 * need + 0.2, f'ramp {t_ramp:.3f} s for a {need:.3f} s change'
-    assert np.max(np.linalg.norm(r.cmd, axis=1)) <= r.qd_bound * 1.05
+    assert np.max(np.linalg.norm(r.commands, axis=1)) <= r.qd_bound * 1.05
     assert np.all(peak <= VMAX)  # never saturated
-    # (Until a stop: a pause of joint_states makes the watchdog stop the arm, and the error
-    # grows meanwhile; it converges after that all the same.)
+    # (Until a stop or a hold: a pause of joint_states makes the watchdog stop the arm, late
+    # desired samples make it hold, and the error grows meanwhile; it converges after that
+    # all the same.)
     within = t <= r.t_run_end
     assert np.all(ep[within] <= envelope[within]), 'the error did not decay like exp(-Kp t)'
     assert ep[-1] < 1e-4 and eo[-1] < 1e-4
@@ -560,8 +527,8 @@ def test_restarted_controller_starts_without_a_velocity_step(faults: Faults) -> 
     # first answer; it ramps from zero at max_joint_acceleration (10 rad/s^2, 2 ms cycles:
     # 0.02 rad/s a cycle), also when desired_twist is matched after desired_pose.
     r = restart_of(faults)
-    is_ff, _, _, step, _, _ = classify(r)
-    wanted = float(np.abs(r.expected_ff[int(np.flatnonzero(is_ff)[0])]).max())
+    is_ff = r.relation('eq 52')
+    wanted = float(np.abs(r.answers.u_ff[int(np.flatnonzero(is_ff)[0])]).max())
     # On the arm: the sim's joint velocity is, at every step, one of the controller's
     # commands, exactly, the newest it has received; so the arm's steps are the ramp's unless
     # commands reach it in a burst. That happens right after a restart (seen: 8 ramp steps at
@@ -575,13 +542,13 @@ def test_restarted_controller_starts_without_a_velocity_step(faults: Faults) -> 
     moving = [k for k in ks if k > 0]
     skipped = int(np.max(np.diff(moving))) - 1 if len(moving) > 1 else 0
     print(f'\n[faults] restarted controller: eq 52 asked {wanted:.3f} rad/s at once; largest '
-          f'change from one command to the next {step.max():.4f} rad/s '
-          f'({step.max() / VMAX.min() * 100:.2f} % of the smallest limit); of the joint '
+          f'change from one command to the next {r.step.max():.4f} rad/s '
+          f'({r.step.max() / VMAX.min() * 100:.2f} % of the smallest limit); of the joint '
           f'velocities of sim_node from one joint state to the next {arm_step:.4f} rad/s '
           f'({arm_step / wanted * 100:.0f} % of the step; most commands skipped between two '
           f'steps of the sim: {skipped})')
     assert wanted > 0.2  # what a step would have been
-    assert step.max() <= ACCELERATION * RAMP_MAX_DT * (1 + 1e-6)  # 0.1 rad/s: 4.8 % of 2.094
+    assert r.step.max() <= ACCELERATION * RAMP_MAX_DT * (1 + 1e-6)  # 0.1 rad/s: 4.8 % of 2.094
     assert len({k for k in ks if k > 0}) >= 10, 'the sim ran fewer than 10 of its commands'
 
 
@@ -601,7 +568,8 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     # shows within desired_timeout + one 2 Hz report + a margin, plus any pause of the loop
     # (joint states not published, or not answered: seen after a SIGKILL, RELIABILITY.md);
     # a pause longer than joint_state_timeout makes the watchdog report input_stale.
-    status = controller_status(b, t_kill, t_back, by_stamp=True)
+    status = [(t, s, m) for t, s, m, _ in b.status('controller_node', by_stamp=True)
+              if t_kill <= t <= t_back]
     holding = [t for t, s, _ in status if s == 'holding']
     pause = max(float(np.diff(b.js_t[(b.js_t > t_kill - 0.1) & (b.js_t < t_kill + 3.0)]).max()),
                 float(np.diff(b.err_t[(b.err_t > t_kill - 0.1) & (b.err_t < t_kill + 3.0)]).max()))
@@ -612,7 +580,9 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     window = (b.js_log > t_kill) & (b.js_log < t_back)
     qd = np.abs(b.js_qd[window]).max(axis=1)
     moving = np.flatnonzero(qd >= 1e-3)
-    assert len(moving) < len(qd), 'the arm did not come to rest'
+    assert len(moving) < len(qd) and (not len(moving) or moving[-1] + 1 < len(qd)), (
+        f'the arm did not come to rest: max |q_dot| {qd[-1]:.2e} rad/s at the restart '
+        f'(after {len(qd)} joint states)')
     t_rest = b.js_log[window][moving[-1] + 1] if len(moving) else b.js_log[window][0]
     i_final = int(np.flatnonzero(window)[-1])
     p_final = forward_kinematics(b.js_q[i_final], SCENARIO_MODEL)[:3, 3]
@@ -650,7 +620,8 @@ def test_sim_restart_controller_waits_and_resumes(faults: Faults) -> None:
     new = np.flatnonzero(b.js_t > t_restart)
     assert len(new) > 200, f'{len(new)} joint_states after the sim restart'
     new0 = int(new[0])
-    answered = b.err_t[b.err_t > t_restart]  # tracking_error stamps = the answered states
+    answered_ns = b.err_ns[b.err_ns > t_restart * NS]  # stamps of the answered joint states
+    answered = answered_ns * 1e-9
     assert len(answered) > 0, 'the controller never answered the restarted sim'
     t_answer = float(answered[0])
     gap = min(b.js_t[new0], t_answer) - b.js_t[old]
@@ -668,11 +639,11 @@ def test_sim_restart_controller_waits_and_resumes(faults: Faults) -> None:
         k1 = k0 + int(np.argmin(zero[k0:])) if not np.all(zero[k0:]) else len(zero)
         down = np.arange(k0, k1)
         first_nonzero_log = float(b.cmd_log[k1]) if k1 < len(zero) else float('nan')
-    status = controller_status(b, t_stop, t_restart + 0.5)
+    status = [(t, s, m) for t, s, m, _ in b.status('controller_node')
+              if t_stop <= t <= t_restart + 0.5]
     stale = [(t, m) for t, s, m in status if s == 'input_stale']
-    js_after = b.js_t[b.js_t >= t_answer]
-    answered_fraction = len(np.intersect1d(np.round(answered * 1e9), np.round(js_after * 1e9)))
-    answered_fraction /= len(js_after)
+    js_after = b.js_ns[b.js_ns >= answered_ns[0]]
+    answered_fraction = len(np.intersect1d(answered_ns, js_after)) / len(js_after)
     jump = float(np.abs(b.js_q[new0] - b.js_q[old]).max())
     t, ep, eo = fk_tracking_error(b, b.js_t[new0], b.js_t[-1])
     _, ep_b, _ = fk_tracking_error(b, b.js_t[old] - 1.0, b.js_t[old])
@@ -710,14 +681,8 @@ def test_recorder_sigkill_salvage_recovers_the_bag(faults: Faults) -> None:
     killed = out / 'killed_bag'
     assert not (killed / 'metadata.yaml').exists(), 'the killed recorder finished its bag'
     assert faults.salvage_code == 0, faults.salvage_stdout
-    counts: dict[str, int] = {}
-    js_log = []
-    with AnyReader([out / 'salvaged'], default_typestore=TS) as r:
-        for conn, t_log, raw in r.messages():
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            if conn.topic == '/joint_states':
-                r.deserialize(raw, conn.msgtype)
-                js_log.append(t_log * 1e-9)
+    salvaged = read_bag(out / 'salvaged')  # every message decoded
+    counts, js_log = salvaged.counts, salvaged.js_log.tolist()
     assert js_log, f'no joint_states salvaged: {counts}'
     loss = ev['recorder2_kill'] - max(js_log)
     span = max(js_log) - min(js_log)

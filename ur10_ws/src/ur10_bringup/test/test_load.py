@@ -4,11 +4,12 @@ The issue: "1 kHz rates; a second process busy on one core while the graph runs:
 degradation (latency, missed cycles, tracking error) instead of hiding it."
 
 One module fixture runs the installed ``run_graph.sh`` with scenario report_4_3_1khz (sim and
-planner at 1000 Hz) in REAL TIME (not lockstep), ROS_DOMAIN_ID 224, settle time 12 s, while a
-``python3 -c 'while True: pass'`` started here (pinned to core 0 with taskset when it exists)
-keeps one core busy; that process is killed by its PID in a finally. The bag is then read back
-(rosbags AnyReader for the exact stamps, ur10_analysis for the metrics) and the tests assert
-what must hold however late the processes are (safety, not timing):
+planner at 1000 Hz) in REAL TIME (not lockstep), ROS domain ``ros_domain('load')``, settle time
+12 s, while a ``python3 -c 'while True: pass'`` started here (pinned to core 0 with taskset
+when it exists) keeps one core busy; both are started by graph_harness.Processes and stopped
+by their process group id when the fixture ends. The bag is then read back with
+ur10_analysis's reader (exact integer ns stamps, and the metrics) and the tests assert what
+must hold however late the processes are (safety, not timing):
 
 * every command is finite and within the joint speed limits;
 * the sim never moved on invalid or stale data: every velocity it reports is a recorded
@@ -30,7 +31,7 @@ assertion on latency or on missed cycles: the machine is shared.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 import json
 import math
@@ -38,26 +39,21 @@ import os
 from pathlib import Path
 import re
 import shutil
-import subprocess
+import signal
 import sys
 import time
 from typing import Any
 
+from graph_harness import Bag, cpu_seconds, Processes, read_bag, ros_domain, ros_env, SCENARIOS
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import get_typestore, Stores
 
-from ur10_analysis.bag_reader import read_bag
 from ur10_analysis.metrics import compute_metrics
-from ur10_kinematics import get_model, JOINT_NAMES
+from ur10_kinematics import get_model
 from ur10_ros.topics import status_node_name
 
-WS = Path(__file__).resolve().parents[3]
-INSTALL = WS / 'install'
-RUN_GRAPH = INSTALL / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'run_graph.sh'
-SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3_1khz.yaml'
-DOMAIN = 224
+SCENARIO = SCENARIOS / 'report_4_3_1khz.yaml'
+DOMAIN = ros_domain('load')
 RATE_HZ = 1000.0  # sim_node and planner_node in report_4_3_1khz.yaml
 COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3_1khz.yaml
 SETTLE = 12.0  # s after the planner's hold: |ep| ~ exp(-Kp t), 0.1 m -> < 0.3 mm
@@ -66,23 +62,7 @@ FINAL_POSITION_ERROR = 2e-3  # m, |ep| at the end (about 0.05 mm on an idle mach
 FINAL_ORIENTATION_ERROR = 5e-3  # rad, |eo| at the end
 KINEMATIC_TOLERANCE = 1e-12  # rad: q_i - q_(i-1) = qd_i * dt_i up to float rounding
 COUNTER_TOLERANCE = 20  # messages: a counter is read at its /diagnostics, others in flight
-TS = get_typestore(Stores.ROS2_JAZZY)
 WRITTEN = re.compile(r'^\s+(/\S+): (\d+)$')
-
-
-@dataclass
-class Bag:
-    """What the checks use, read exactly (integer ns stamps) from the bag."""
-
-    js_ns: np.ndarray  # joint_states header stamps, ns, sorted
-    q: np.ndarray  # (N, 6) rad, JOINT_NAMES order
-    qd: np.ndarray  # (N, 6) rad/s
-    cmd: np.ndarray  # (M, 6) rad/s, in log order
-    cmd_log_ns: np.ndarray  # recorder receive times, ns
-    te_ns: np.ndarray  # tracking_error stamps (= the joint states answered), ns
-    log_ns: dict[str, np.ndarray]  # topic -> receive times, ns
-    diagnostics: dict[str, list[tuple[int, dict[str, str]]]]  # status -> [(log ns, values)]
-    malformed_commands: int
 
 
 @dataclass
@@ -97,57 +77,17 @@ class Run:
     degradation: dict[str, Any]
 
 
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a running process, s (from /proc)."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
-def read_exact(bag: Path) -> Bag:
-    """Read the topics the checks need, stamps as integer ns."""
-    js: list[tuple[int, list[float], list[float]]] = []
-    cmd: list[list[float]] = []
-    cmd_log: list[int] = []
-    te: list[int] = []
-    log: dict[str, list[int]] = {}
-    diag: dict[str, list[tuple[int, dict[str, str]]]] = {}
-    malformed = 0
-    with AnyReader([bag], default_typestore=TS) as reader:
-        for conn, t_ns, raw in reader.messages():
-            log.setdefault(conn.topic, []).append(t_ns)
-            if conn.topic not in ('/joint_states', '/forward_velocity_controller/commands',
-                                  '/tracking_error', '/diagnostics'):
-                continue
-            msg = reader.deserialize(raw, conn.msgtype)
-            if conn.topic == '/joint_states':
-                index = {name: i for i, name in enumerate(msg.name)}
-                order = [index[name] for name in JOINT_NAMES]
-                js.append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
-                           [msg.position[i] for i in order], [msg.velocity[i] for i in order]))
-            elif conn.topic == '/tracking_error':
-                te.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
-            elif conn.topic == '/diagnostics':
-                for st in msg.status:
-                    diag.setdefault(st.name, []).append(
-                        (t_ns, {kv.key: kv.value for kv in st.values}))
-            elif len(msg.data) == 6:
-                cmd.append(list(msg.data))
-                cmd_log.append(t_ns)
-            else:
-                malformed += 1
-    js.sort(key=lambda row: row[0])
-    return Bag(np.array([r[0] for r in js], dtype=np.int64),
-               np.array([r[1] for r in js], dtype=np.float64).reshape(-1, 6),
-               np.array([r[2] for r in js], dtype=np.float64).reshape(-1, 6),
-               np.array(cmd, dtype=np.float64).reshape(-1, 6), np.array(cmd_log, dtype=np.int64),
-               np.array(sorted(te), dtype=np.int64),
-               {k: np.array(v, dtype=np.int64) for k, v in log.items()}, diag, malformed)
-
-
 def status_rows(bag: Bag, node: str) -> list[tuple[int, dict[str, str]]]:
-    """The /diagnostics statuses of the node named ``node`` (any namespace)."""
-    return next((rows for name, rows in bag.diagnostics.items()
-                 if status_node_name(name) == node), [])
+    """(log time ns, values) of the /diagnostics statuses of the node named ``node`` (any
+    namespace)."""
+    return [(d.t_log_ns, d.values) for d in bag.data.diagnostics
+            if status_node_name(d.name) == node]
+
+
+def topic_log_ns(bag: Bag, topic: str) -> np.ndarray:
+    """Receive times (ns) of a topic of the bag (resolved name); empty if absent."""
+    return next((t.t_log_ns for t in bag.data.topics.values() if t.name == topic),
+                np.zeros(0, dtype=np.int64))
 
 
 def missing_against(rows: list[tuple[int, dict[str, str]]], key: str, log_ns: np.ndarray
@@ -172,13 +112,13 @@ def command_runs(bag: Bag) -> list[tuple[float, int]]:
     """Runs of consecutive joint states with one same non-zero velocity: (length s, copies of
     that velocity among the recorded commands)."""
     copies = Counter(row.tobytes() for row in bag.cmd)
-    out, i, n = [], 0, len(bag.qd)
+    out, i, n = [], 0, len(bag.js_qd)
     while i < n:
         j = i
-        while j + 1 < n and np.array_equal(bag.qd[j + 1], bag.qd[i]):
+        while j + 1 < n and np.array_equal(bag.js_qd[j + 1], bag.js_qd[i]):
             j += 1
-        if np.any(bag.qd[i] != 0.0):
-            out.append(((bag.js_ns[j] - bag.js_ns[i]) * 1e-9, copies[bag.qd[i].tobytes()]))
+        if np.any(bag.js_qd[i] != 0.0):
+            out.append(((bag.js_ns[j] - bag.js_ns[i]) * 1e-9, copies[bag.js_qd[i].tobytes()]))
         i = j + 1
     return out
 
@@ -190,21 +130,21 @@ def motion_window(desired_t: np.ndarray, desired_p: np.ndarray) -> tuple[float, 
     return float(desired_t[idx[0]]), float(desired_t[idx[-1] + 1])
 
 
-def degradation_numbers(bag: Bag, data: Any, metrics: Any, wall_s: float, busy_cpu_s: float
+def degradation_numbers(bag: Bag, metrics: Any, wall_s: float, busy_cpu_s: float
                         ) -> dict[str, Any]:
     """The numbers this module reports (no assertion on them)."""
     v = metrics.values
-    js, te = data.joint_states, data.tracking_error
-    recorder_lag_ms = (js.t_log - js.t_stamp) * 1e3
-    js_log = dict(zip(np.round(js.t_stamp * 1e9).astype(np.int64).tolist(), js.t_log.tolist()))
-    net_ms = np.array([(t_log - js_log[k]) * 1e3 for k, t_log in zip(
-        np.round(te.t_stamp * 1e9).astype(np.int64).tolist(), te.t_log.tolist()) if k in js_log])
+    recorder_lag_ms = (bag.js_log_ns - bag.js_ns) * 1e-6
+    # Each tracking_error joined on its stamp with the joint state it answers.
+    i_js = np.minimum(np.searchsorted(bag.js_ns, bag.err_ns), len(bag.js_ns) - 1)
+    joined = bag.js_ns[i_js] == bag.err_ns
+    net_ms = (bag.err_log_ns[joined] - bag.js_log_ns[i_js[joined]]) * 1e-6
     ans = v['joint_states_answered']
     err = metrics.error_fk
     assert err is not None and metrics.desired is not None
     t0, t1 = motion_window(metrics.desired.t, metrics.desired.p)
     during = (err.t >= t0) & (err.t <= t1)
-    stamps = np.unique(np.concatenate([bag.js_ns, bag.te_ns]))
+    stamps = np.unique(np.concatenate([bag.js_ns, bag.err_ns]))
     span = (stamps[-1] - stamps[0]) * 1e-9
     runs = command_runs(bag)
     return {
@@ -230,48 +170,33 @@ def degradation_numbers(bag: Bag, data: Any, metrics: Any, wall_s: float, busy_c
 
 
 @pytest.fixture(scope='module')
-def run(tmp_path_factory: pytest.TempPathFactory,
-        ros_env: Callable[[int], dict[str, str]]) -> Iterator[Run]:
-    assert RUN_GRAPH.exists(), f'{RUN_GRAPH} missing: build the workspace (ur10_env)'
+def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
     out = tmp_path_factory.mktemp('load')
     busy_cmd = [sys.executable, '-c', 'while True: pass']
     pinned = shutil.which('taskset') is not None
     if pinned:
         busy_cmd = ['taskset', '-c', '0', *busy_cmd]
-    busy = subprocess.Popen(busy_cmd, stdin=subprocess.DEVNULL)
-    graph: subprocess.Popen[str] | None = None
-    try:
+    with Processes(out / 'harness', ros_env(DOMAIN)) as procs:
+        busy = procs.start('busy', busy_cmd)
         time.sleep(0.5)
         t0 = time.monotonic()
-        graph = subprocess.Popen([str(RUN_GRAPH), '--scenario', str(SCENARIO), '--output-dir',
-                                  str(out / 'graph'), '--settle-time', f'{SETTLE:g}',
-                                  '--timeout', '120'], env=ros_env(DOMAIN),
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        try:
-            _, stderr = graph.communicate(timeout=200)
-        except subprocess.TimeoutExpired:
-            graph.terminate()  # its trap stops every node it started
-            _, stderr = graph.communicate(timeout=60)
+        graph = procs.run_graph('--scenario', str(SCENARIO), '--output-dir', str(out / 'graph'),
+                                '--settle-time', f'{SETTLE:g}', '--timeout', '120')
+        code = graph.wait_exit(timeout=200)  # (else stopped: its trap stops every node)
         wall_s = time.monotonic() - t0
-        alive = busy.poll() is None
+        alive = busy.alive()
         busy_cpu_s = cpu_seconds(busy.pid) if alive else float('nan')
-    finally:
-        if graph is not None and graph.poll() is None:
-            graph.terminate()
-            graph.wait(timeout=60)
-        if busy.poll() is None:
-            busy.kill()
-        busy.wait(timeout=10)
-    assert graph.returncode == 0, f'run_graph.sh failed ({graph.returncode}):\n{stderr}'
-    bag_dir = out / 'graph' / 'bag'
-    bag = read_exact(bag_dir)
-    data = read_bag(bag_dir)
+        busy.stop(signal.SIGKILL)
+    stderr = graph.text()
+    assert code == 0, f'run_graph.sh failed ({code}):\n{stderr}'
+    bag = read_bag(out / 'graph' / 'bag')
+    data = bag.data
     m = compute_metrics(data)
     assert data.joint_states is not None and data.tracking_error is not None
-    numbers = degradation_numbers(bag, data, m, wall_s, busy_cpu_s)
+    numbers = degradation_numbers(bag, m, wall_s, busy_cpu_s)
     numbers['condition'] = ('1000 Hz, real time, busy process '
                             + ('pinned to core 0' if pinned else 'not pinned (no taskset)'))
-    numbers['drops_joint_states'] = int(np.sum(~np.isin(bag.te_ns, bag.js_ns)))
+    numbers['drops_joint_states'] = int(np.sum(~np.isin(bag.err_ns, bag.js_ns)))
     numbers['drops_commands_vs_controller'] = missing_against(
         status_rows(bag, 'controller_node'), 'cycles', bag.cmd_log_ns)
     print('\n[load] ' + json.dumps(numbers, indent=1))
@@ -290,13 +215,13 @@ def test_graph_ran_with_the_busy_process(run: Run) -> None:
 
 def test_commands_finite_and_within_speed_limits(run: Run) -> None:
     b = run.bag
-    assert b.malformed_commands == 0
+    assert b.data.commands is not None and b.data.commands.malformed == 0
     assert len(b.cmd) > 1000
     assert np.all(np.isfinite(b.cmd))
     ratio = np.max(np.abs(b.cmd) / VMAX, axis=0)
     print(f'\n[load] largest |command| / limit per joint: {np.round(ratio, 4).tolist()}')
     assert np.all(ratio <= 1.0), f'commands above the joint speed limits: {ratio}'
-    assert np.all(np.abs(b.qd) <= VMAX), 'the sim reported a speed above the limits'
+    assert np.all(np.abs(b.js_qd) <= VMAX), 'the sim reported a speed above the limits'
     sim = status_rows(b, 'sim_node')
     assert sim, 'no sim_node diagnostics in the bag'
     assert sim[-1][1]['commands_refused'] == '0'
@@ -307,18 +232,18 @@ def test_sim_moves_only_on_fresh_recorded_commands(run: Run) -> None:
     # 1. Every velocity the sim reports is a command the controller sent (or zero). A command
     #    the bag lacks (a recorder drop, counted in test_bag_is_complete) explains one at most.
     recorded = {row.tobytes() for row in b.cmd}
-    moving = np.any(b.qd != 0.0, axis=1)
-    unexplained = {row.tobytes() for row in b.qd[moving]} - recorded
+    moving = np.any(b.js_qd != 0.0, axis=1)
+    unexplained = {row.tobytes() for row in b.js_qd[moving]} - recorded
     dropped = max(0, run.degradation['drops_commands_vs_controller'] or 0)
     # 2. Kinematics: between consecutive cycles (dt <= 1.5 periods) the sim moved exactly by
     #    its reported velocity times dt, and not at all while it reported zero in both.
     dt = np.diff(b.js_ns) * 1e-9
-    dq = np.diff(b.q, axis=0)
+    dq = np.diff(b.js_q, axis=0)
     close = dt <= 1.5 / RATE_HZ
-    moved = np.any(b.qd[1:] != 0.0, axis=1)
-    mismatch = np.max(np.abs(dq - b.qd[1:] * dt[:, None]), axis=1)
+    moved = np.any(b.js_qd[1:] != 0.0, axis=1)
+    mismatch = np.max(np.abs(dq - b.js_qd[1:] * dt[:, None]), axis=1)
     bad_motion = close & moved & (mismatch > KINEMATIC_TOLERANCE)
-    still = close & ~moved & np.all(b.qd[:-1] == 0.0, axis=1)
+    still = close & ~moved & np.all(b.js_qd[:-1] == 0.0, axis=1)
     moved_while_still = still & np.any(dq != 0.0, axis=1)
     # 3. Staleness: a command sent once is shown for at most command_timeout; one sent k
     #    times (the zero-error start) for at most k command_timeouts.
@@ -356,7 +281,7 @@ def test_bag_is_complete(run: Run) -> None:
     b = run.bag
     text = (run.out / 'logs' / 'recorder_node.log').read_text(errors='replace')
     written = {m.group(1): int(m.group(2)) for m in map(WRITTEN.match, text.splitlines()) if m}
-    in_bag = {topic: len(t) for topic, t in b.log_ns.items()}
+    in_bag = dict(b.counts)
     assert written == in_bag, f'recorder wrote {written}, the bag holds {in_bag}'
     missing = {
         'joint_states answered but not in the bag': run.degradation['drops_joint_states'],
@@ -364,12 +289,11 @@ def test_bag_is_complete(run: Run) -> None:
         'commands vs sim accepted': missing_against(status_rows(b, 'sim_node'),
                                                     'commands_accepted', b.cmd_log_ns),
         'desired_pose vs planner published': missing_against(
-            status_rows(b, 'planner_node'), 'published', b.log_ns.get('/desired_pose',
-                                                                     np.zeros(0, np.int64))),
+            status_rows(b, 'planner_node'), 'published', topic_log_ns(b, '/desired_pose')),
     }
     assert 'cycles' in status_rows(b, 'sim_node')[-1][1], 'sim_node reports no cycle count'
     missing['joint_states vs sim cycles'] = missing_against(
-        status_rows(b, 'sim_node'), 'cycles', b.log_ns['/joint_states'])
+        status_rows(b, 'sim_node'), 'cycles', topic_log_ns(b, '/joint_states'))
     n = run.degradation
     print(f'\n[load] missing from the bag: {missing}; joint_states {len(b.js_ns)}, sim cycles '
           f'seen {n["sim_cycles"]} of {n["sim_cycles_expected"]} expected (rate x span)')

@@ -19,45 +19,43 @@ stamps, exact), that a fault does not break that clock or make anything unsafe:
 
 Up to the first fault the run equals the offline simulation (ur10_controller.offline) to
 1e-9 rad, as a run without faults does (test_end_to_end.py). Processes: installed
-executables, one process group each, ROS_DOMAIN_ID 231, localhost discovery; all stopped by
-process group id in a finally.
+executables, one process group each (graph_harness.Processes), ROS domain
+``ros_domain('lockstep_faults')``, localhost discovery; all stopped by process group id when
+the fixture ends. The bag is read with ur10_analysis's reader: stamps are integer ns.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 import json
 from pathlib import Path
 import signal
-import sys
 import time
 
+from graph_harness import (
+    Bag,
+    fk_tracking_error,
+    JointStateProbe,
+    offline_steps,
+    Proc,
+    Processes,
+    read_bag,
+    ros_domain,
+    ros_env,
+    SCENARIO,
+    SCENARIO_MODEL,
+    wait_until,
+)
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
 
 from ur10_controller.control_law import DEFAULT_MAX_JOINT_ACCELERATION, RAMP_MAX_DT
 from ur10_controller.offline import motion_start, simulate
 from ur10_controller.scenario import load_scenario
 from ur10_kinematics import forward_kinematics, get_model
-from ur10_ros.topics import status_node_name
 
-sys.path.insert(0, str(Path(__file__).parent))
-from graph_harness import (  # noqa: E402
-    Bag,
-    controller_status,
-    fk_tracking_error,
-    Graph,
-    JointStateProbe,
-    Proc,
-    read_bag,
-    SCENARIO,
-    SCENARIO_MODEL,
-    TS,
-)
-
-DOMAIN = 231
+DOMAIN = ros_domain('lockstep_faults')
 RATE_HZ = 500.0  # report_4_3.yaml
 DT_NS = 2_000_000
 DESIRED_TIMEOUT = 0.1  # s, controller_node in report_4_3.yaml
@@ -75,62 +73,58 @@ PLANNER = (*LOCKSTEP, '-p', 'planner_node:exit_when_done:=false',
 @dataclass
 class Run:
     out: Path
-    graph: Graph
+    graph: Processes
     events: dict[str, float]  # wall times, s
     bag: Bag
 
 
 @pytest.fixture(scope='module')
-def run(tmp_path_factory: pytest.TempPathFactory,
-        ros_env: Callable[[int], dict[str, str]]) -> Iterator[Run]:
+def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
     out = tmp_path_factory.mktemp('lockstep_faults')
-    g = Graph(out, ros_env(DOMAIN))
-    g.nice = []  # lockstep is not real time: no priorities (as run_graph.sh --lockstep)
-    ev = g.events
+    ev: dict[str, float] = {}
     t0 = time.monotonic()
-    try:
+    with Processes(out, ros_env(DOMAIN)) as g:
+        g.nice = []  # lockstep is not real time: no priorities (as run_graph.sh --lockstep)
         # The recorder on wall time: its log times say when (wall) things happened.
-        recorder = g.start('recorder_node', '-p', f'output_dir:={out / "bag"}',
-                           '-p', 'queue_depth:=20000')
-        g.wait_log(recorder, 'recording')
-        sim = g.start('sim_node', '-p', 'lockstep:=true',
-                      '-p', f'sim_node:lockstep_timeout:={LOCKSTEP_TIMEOUT}',
-                      '-p', f'sim_node:command_timeout:={COMMAND_TIMEOUT}')
-        g.wait_log(sim, 'first message on /joint_states', watch=recorder)
-        controller = g.start('controller_node', *CONTROLLER)
-        g.wait_log(controller, 'first message on /forward_velocity_controller/commands',
-                   watch=recorder)
-        planner = g.start('planner_node', *PLANNER)
+        recorder = g.node('recorder_node', '-p', f'output_dir:={out / "bag"}',
+                          '-p', 'queue_depth:=20000')
+        recorder.wait_log('recording')
+        sim = g.node('sim_node', '-p', 'lockstep:=true',
+                     '-p', f'sim_node:lockstep_timeout:={LOCKSTEP_TIMEOUT}',
+                     '-p', f'sim_node:command_timeout:={COMMAND_TIMEOUT}')
+        recorder.wait_log('first message on /joint_states', alive=[sim])
+        controller = g.node('controller_node', *CONTROLLER)
+        recorder.wait_log('first message on /forward_velocity_controller/commands',
+                          alive=[controller])
+        planner = g.node('planner_node', *PLANNER)
         # Faults at given sim times (the joint states' stamps, read by a probe): the same
         # moments of the motion however fast this machine runs the loop.
         probe = JointStateProbe(DOMAIN)
         try:
-            ev['moving_1'] = g.wait_log(planner, 'moving to', timeout=40.0)
-            wait_sim_time(probe, 3.0, g, [sim, controller, planner])
-            ev['planner_kill'] = g.signal(planner, signal.SIGKILL)
-            wait_sim_time(probe, 3.0, g, [sim, controller])
-            planner = g.start('planner_node', *PLANNER)
+            ev['moving_1'] = planner.wait_log('moving to', timeout=40.0)
+            wait_sim_time(probe, 3.0, [sim, controller, planner])
+            ev['planner_kill'] = planner.signal_and_wait(signal.SIGKILL)
+            wait_sim_time(probe, 3.0, [sim, controller])
+            planner = g.node('planner_node', *PLANNER)
             ev['planner_restart'] = planner.started
-            ev['moving_2'] = g.wait_log(planner, 'moving to', timeout=40.0)
-            wait_sim_time(probe, 2.0, g, [sim, controller, planner])
+            ev['moving_2'] = planner.wait_log('moving to', timeout=40.0)
+            wait_sim_time(probe, 2.0, [sim, controller, planner])
         finally:
             probe.close()
-        ev['controller_kill'] = g.signal(controller, signal.SIGKILL)
+        ev['controller_kill'] = controller.signal_and_wait(signal.SIGKILL)
         # The sim steps on its lockstep timeout until the command times out (5 steps).
-        ev['sim_stopped'] = g.wait_log(sim, 'arm stopped', timeout=30.0)
+        ev['sim_stopped'] = sim.wait_log('arm stopped', timeout=30.0)
         time.sleep(0.5)
-        controller = g.start('controller_node', *CONTROLLER)
+        controller = g.node('controller_node', *CONTROLLER)
         ev['controller_restart'] = controller.started
-        ev['motion_done'] = g.wait_log(planner, 'motion done', timeout=90.0)
+        ev['motion_done'] = planner.wait_log('motion done', timeout=90.0)
         probe = JointStateProbe(DOMAIN)
         try:
-            wait_sim_time(probe, 7.0, g, [sim, controller, planner])  # settling
+            wait_sim_time(probe, 7.0, [sim, controller, planner])  # settling
         finally:
             probe.close()
         for p in (planner, controller, sim, recorder):
-            g.signal(p, signal.SIGINT)
-    finally:
-        g.cleanup()
+            p.signal_and_wait(signal.SIGINT)
     (out / 'events.json').write_text(json.dumps(ev, indent=1))
     bag = read_bag(out / 'bag')
     print(f'\n[lockstep faults] run {time.monotonic() - t0:.1f} s; events (wall s after the '
@@ -138,30 +132,19 @@ def run(tmp_path_factory: pytest.TempPathFactory,
     yield Run(out, g, ev, bag)
 
 
-def wait_sim_time(probe: JointStateProbe, seconds: float, g: Graph, alive: list[Proc],
+def wait_sim_time(probe: JointStateProbe, seconds: float, alive: list[Proc],
                   timeout: float = 60.0) -> None:
     """Wait until the sim time (joint_states stamps) has advanced by ``seconds``."""
-    def now() -> float:
-        msg = probe.last
-        return -1.0 if msg is None else msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
     probe.wait_for_messages(1)
-    start, deadline = now(), time.monotonic() + timeout
-    while now() < start + seconds:
-        for p in alive:
-            assert p.alive(), f'{p.name} exited ({p.popen.returncode}):\n{p.text()[-3000:]}'
-        assert time.monotonic() < deadline, f'sim time stuck at {now():.3f} s'
-        time.sleep(0.02)
-
-
-def _ns(t: np.ndarray) -> np.ndarray:
-    return np.round(np.asarray(t) * 1e9).astype(np.int64)
+    start = probe.stamp()
+    wait_until(lambda: probe.stamp() >= start + seconds, timeout,
+               f'sim time {start + seconds:.3f} s (stuck at {probe.stamp():.3f} s?)', alive,
+               period=0.02)
 
 
 def sim_diagnostics(b: Bag, key: str) -> list[tuple[float, float]]:
     """(log time, value) of one value of sim_node's /diagnostics."""
-    return [(t, float(v[key])) for t, name, _, v, _ in b.diag
-            if status_node_name(name) == 'sim_node' and key in v]
+    return [(t, float(v[key])) for t, _, _, v in b.status('sim_node') if key in v]
 
 
 def killed_controller_last_answer(r: Run) -> float:
@@ -186,39 +169,27 @@ def test_every_node_exited_as_planned(run: Run) -> None:
 def test_sim_time_advances_one_period_per_step(run: Run) -> None:
     # The sim re-offers the start state (same stamp) until a command comes; after that, every
     # joint state is one step later than the one before, through both faults.
-    stamps = np.unique(_ns(run.bag.js_t))
+    stamps = np.unique(run.bag.js_ns)
     steps = np.diff(stamps)
     print(f'\n[lockstep faults] {len(stamps)} sim steps ({len(stamps) / RATE_HZ:.2f} s of sim '
           f'time), all {DT_NS / 1e6:g} ms apart: {bool(np.all(steps == DT_NS))}')
     assert len(stamps) > 5000
     assert np.all(steps == DT_NS)
-    counts = np.unique(_ns(run.bag.js_t), return_counts=True)[1]
+    counts = np.unique(run.bag.js_ns, return_counts=True)[1]
     assert np.all(counts[1:] == 1), 'a step was published twice'
-
-
-def planned_path_starts(out: Path) -> list[tuple[float, int]]:
-    """(log time s, first pose stamp ns) of every planned_path in the bag: each plan's t = 0."""
-    found = []
-    with AnyReader([out / 'bag'], default_typestore=TS) as r:
-        conns = [c for c in r.connections if c.topic == '/planned_path']
-        for conn, t_log, raw in r.messages(connections=conns):
-            stamp = r.deserialize(raw, conn.msgtype).poses[0].header.stamp
-            found.append((t_log * 1e-9, stamp.sec * 1_000_000_000 + stamp.nanosec))
-    return sorted(found)
 
 
 def test_run_equals_offline_until_the_first_fault(run: Run) -> None:
     b, ev = run.bag, run.events
     first_planner = b.des_log < ev['planner_restart']
-    last_sample = int(_ns(b.des_t[first_planner]).max())  # the killed planner's last sample
-    path_start = planned_path_starts(run.out)[0][1]
+    last_sample = int(b.des_ns[first_planner].max())  # the killed planner's last sample
+    path_start = b.path_starts_ns[0]  # the first plan's (log order: the killed planner's)
     scenario = load_scenario(SCENARIO)
     # Offline step k is at k dt, the motion starting at start_delay; in the graph the motion
     # starts at the first plan's first stamp. Compare up to the last sample of that planner
     # (the next joint state already waited for a sample that never came).
-    stamps = _ns(b.js_t)
-    k = (stamps - path_start) // DT_NS + int(round(motion_start(scenario) * RATE_HZ))
-    assert np.all((stamps - path_start) % DT_NS == 0), 'sim time is off the step grid'
+    stamps = b.js_ns
+    k = offline_steps(stamps, path_start, RATE_HZ, int(round(motion_start(scenario) * RATE_HZ)))
     use = (k >= 0) & (stamps <= last_sample)
     res = simulate(scenario, total_time=(int(k[use].max()) + 1) / RATE_HZ)
     diff = float(np.abs(b.js_q[use] - res.q[k[use]]).max())
@@ -246,7 +217,8 @@ def test_planner_kill_controller_holds_without_lockstep_timeouts(run: Run) -> No
     off_line = np.linalg.norm(np.cross(p - p0, axis), axis=1)
     along = (p - p0) @ axis
     qd = np.abs(b.js_qd[window]).max(axis=1)
-    status = [s for _, s, _ in controller_status(b, ev['planner_kill'], ev['planner_restart'])]
+    status = [s for t, s, _, _ in b.status('controller_node')
+              if ev['planner_kill'] <= t <= ev['planner_restart']]
     # The sim's count (on /diagnostics once a second, wall time): its last report before the
     # kill and its first after the restart.
     timeouts = sim_diagnostics(b, 'lockstep_timeouts')
@@ -254,7 +226,7 @@ def test_planner_kill_controller_holds_without_lockstep_timeouts(run: Run) -> No
               + [v for t, v in timeouts if t >= ev['planner_restart']][:1])
     i_last = int(np.flatnonzero(first_planner)[np.argmax(b.des_t[first_planner])])
     p_last = b.des_p[i_last]
-    near = np.flatnonzero(np.abs(b.tw_t - b.des_t[i_last]) < 1e-9)
+    near = np.flatnonzero(b.tw_ns == b.des_ns[i_last])  # the twist of that sample's stamp
     carry = float(np.linalg.norm(b.tw[near[0], :3])) * DESIRED_TIMEOUT if len(near) else np.nan
     print(f'\n[lockstep faults] planner SIGKILL: last sample in the bag at sim t {s_last:.3f} s; '
           f'the arm rested {(along[-1] - (p_last - p0) @ axis) * 1e3:.1f} mm further along the '

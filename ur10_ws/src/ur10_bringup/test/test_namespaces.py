@@ -17,20 +17,20 @@ in this process checks, over DDS:
 
 The scenario's sections are keyed by node name (``sim_node:``), which a params file applies to
 the node of that name in the root namespace only; the test writes each graph's file with the
-fully qualified names (``/arm1/sim_node:``), as a user running namespaced graphs does.
+fully qualified names (``/arm1/sim_node:``), as a user running namespaced graphs does. The
+processes are started and stopped by graph_harness.Processes, on ROS domain
+``ros_domain('namespaces')``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
-import os
 from pathlib import Path
 import signal
-import subprocess
-import sys
 import threading
 import time
 
+from graph_harness import ContextNode, poll_until, Processes, ros_domain, ros_env, SCENARIO
 import numpy as np
 import pytest
 import yaml
@@ -41,13 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).parent))
-from graph_harness import ContextNode  # noqa: E402
-
-WS = Path(__file__).resolve().parents[3]
-EXE = WS / 'install' / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'loop_container'
-SCENARIO = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios' / 'report_4_3.yaml'
-DOMAIN = 232
+DOMAIN = ros_domain('namespaces')
 ARMS = ('arm1', 'arm2')
 GOAL_SHIFT = np.array([0.04, 0.04, -0.04])  # m, arm2's goal from arm1's (6.9 cm)
 UNKNOWN = '_NODE_NAMESPACE_UNKNOWN_'  # rmw's namespace of a node not discovered yet
@@ -121,61 +115,40 @@ class Probe:
         self.ros.close()
 
 
-def wait_for(cond, timeout: float) -> bool:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return bool(cond())
-
-
 @pytest.fixture(scope='module')
 def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
-    assert EXE.is_file(), f'{EXE} missing: build the workspace (ur10_env)'
     out = tmp_path_factory.mktemp('namespaces')
     goal1 = np.array(yaml.safe_load(SCENARIO.read_text())['planner_node']['ros__parameters']
                      ['goal_position'])
     goals = {'arm1': goal1, 'arm2': goal1 + GOAL_SHIFT}
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     probe = Probe()
-    procs: dict[str, subprocess.Popen[bytes]] = {}
-    logs = {arm: out / f'{arm}.log' for arm in ARMS}
-    result: dict = {'goals': goals, 'logs': logs}
+    result: dict = {'goals': goals}
     try:
-        for arm in ARMS:
-            with open(logs[arm], 'wb') as f:
-                procs[arm] = subprocess.Popen(
-                    [str(EXE), '--ros-args', '-r', f'__ns:=/{arm}', '--params-file',
-                     str(params_file(arm, goals[arm], out))],
-                    stdout=f, stderr=subprocess.STDOUT, env=env, start_new_session=True)
-        # The graph while both arms move (the planners are gone once they finish).
-        result['moving'] = wait_for(lambda: all(
-            'moving to parameter goal' in logs[a].read_text() for a in ARMS), 60.0)
-        wait_for(lambda: all(probe.discovered(f'/{a}/{t}') for a in ARMS
-                             for t in LOOP_TOPICS), 10.0)
-        result['endpoints'] = {t: {ns: probe.endpoints(f'{ns}/{t}') for ns in ('', '/arm1',
-                                                                               '/arm2')}
-                               for t in LOOP_TOPICS}
-        result['finished'] = wait_for(lambda: all(
-            'finished; the other nodes' in logs[a].read_text() for a in ARMS), 90.0)
-        # The loops go on holding the last desired pose: let them settle a little.
-        time.sleep(2.0)
-        result['alive'] = {a: procs[a].poll() is None for a in ARMS}
-        for arm in ARMS:
-            if procs[arm].poll() is None:
-                os.killpg(procs[arm].pid, signal.SIGINT)
-        result['codes'] = {a: procs[a].wait(timeout=20) for a in ARMS}
+        with Processes(out, ros_env(DOMAIN)) as procs:
+            arms = {arm: procs.node('loop_container', '-r', f'__ns:=/{arm}',
+                                    params=params_file(arm, goals[arm], out))
+                    for arm in ARMS}
+            # The graph while both arms move (the planners are gone once they finish).
+            result['moving'] = poll_until(lambda: all(
+                'moving to parameter goal' in p.text() for p in arms.values()), 60.0)
+            poll_until(lambda: all(probe.discovered(f'/{a}/{t}') for a in ARMS
+                                   for t in LOOP_TOPICS), 10.0)
+            result['endpoints'] = {t: {ns: probe.endpoints(f'{ns}/{t}')
+                                       for ns in ('', '/arm1', '/arm2')}
+                                   for t in LOOP_TOPICS}
+            result['finished'] = poll_until(lambda: all(
+                'finished; the other nodes' in p.text() for p in arms.values()), 90.0)
+            # The loops go on holding the last desired pose: let them settle a little.
+            time.sleep(2.0)
+            result['alive'] = {a: p.alive() for a, p in arms.items()}
+            stopped = {a: p.stop(signal.SIGINT, timeout=20.0) for a, p in arms.items()}
     finally:
-        for proc in procs.values():
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
         probe.close()
     with probe.lock:
         result['tcp'] = {a: list(v) for a, v in probe.tcp.items()}
         result['statuses'] = dict(probe.statuses)
-    result['log_text'] = {a: logs[a].read_text() for a in ARMS}
+    result['codes'] = {a: s.code for a, s in stopped.items()}
+    result['log_text'] = {a: s.output for a, s in stopped.items()}
     yield result
 
 

@@ -7,13 +7,14 @@ docs/parameters.md (generated from the nodes' schemas).
 
 ``ros2 run`` resolves ``<ament prefix of package>/lib/<package>/<executable>`` (ros2pkg's
 get_executable_path); these tests resolve the same path through ament_index_python and run
-what they find, over real DDS on loopback. Every node process is started in its own process
-group and stopped with SIGINT to that group (as a terminal's Ctrl-C, and run_graph.sh, do).
+what they find, over real DDS on loopback (ROS domain ``ros_domain('ros_native')``). Every
+node process is started in its own process group (graph_harness.Processes) and stopped with
+SIGINT to that group (as a terminal's Ctrl-C, and run_graph.sh, do).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 import math
 import os
 from pathlib import Path
@@ -29,6 +30,7 @@ from ament_index_python.packages import (
     get_package_share_directory,
     get_packages_with_prefixes,
 )
+from graph_harness import Proc, Processes, ros_domain, ros_env, Stopped, wait_for_node
 import pytest
 from rcl_interfaces.srv import GetParameters, ListParameters
 import rclpy
@@ -42,8 +44,7 @@ WS = Path(__file__).resolve().parents[3]
 README = WS.parent / 'README.md'
 PARAMETER_DOCS = WS.parent / 'docs' / 'parameters.md'
 INSTALL = WS / 'install'
-# Domains of the other test modules: 1-50, 51-98, 101-230; 99-100 are free.
-DOMAIN = str(99 + os.getpid() % 2)
+DOMAIN = ros_domain('ros_native')
 PACKAGES = ('ur10_kinematics', 'ur10_ros', 'ur10_sim', 'ur10_planner', 'ur10_controller',
             'ur10_analysis', 'ur10_bringup')
 NODES = {  # executable -> package; the node's default name is the executable's name
@@ -144,18 +145,8 @@ class Graph(Node):
         self.spinner = SingleThreadedExecutor(context=context)
         self.spinner.add_node(self)
 
-    def wait_for_node(self, name: str, proc: subprocess.Popen[str]) -> None:
-        end = time.monotonic() + START_TIMEOUT
-        while time.monotonic() < end:
-            if (name, '/') in self.get_node_names_and_namespaces():
-                return
-            if proc.poll() is not None:
-                out, _ = proc.communicate()
-                pytest.fail(f'{name} exited with code {proc.returncode} before it appeared:\n'
-                            f'{out}')
-            self.spinner.spin_once(timeout_sec=0.1)
-        pytest.fail(f'no node named {name!r} in the graph after {START_TIMEOUT} s; nodes: '
-                    f'{self.get_node_names_and_namespaces()}')
+    def wait_for_node(self, name: str, proc: Proc) -> None:
+        wait_for_node(self, name, START_TIMEOUT, alive=[proc])
 
     def call(self, srv_type: Any, name: str, request: Any) -> Any:
         client = self.create_client(srv_type, name)
@@ -186,7 +177,7 @@ class Graph(Node):
 @pytest.fixture(scope='module')
 def graph() -> Iterator[Graph]:
     saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = DOMAIN
+    os.environ['ROS_DOMAIN_ID'] = str(DOMAIN)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = Context()
     rclpy.init(context=context)
@@ -204,26 +195,17 @@ def graph() -> Iterator[Graph]:
                 os.environ[k] = v
 
 
-def start(exe: str, args: list[str], cwd: Path) -> subprocess.Popen[str]:
-    """Start the installed node as `ros2 run` would find it, in its own process group."""
-    env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    return subprocess.Popen([str(ros2_run_path(NODES[exe], exe)), *args], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+@pytest.fixture
+def start(tmp_path: Path) -> Iterator[Callable[..., Proc]]:
+    """``start(exe, args)``: the installed node as `ros2 run` would find it, in its own process
+    group, in tmp_path; whatever still runs at the end is stopped."""
+    with Processes(tmp_path, ros_env(DOMAIN), cwd=tmp_path) as procs:
+        yield lambda exe, args: procs.start(exe, [str(ros2_run_path(NODES[exe], exe)), *args])
 
 
-def stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
-    """SIGINT to the node's process group; its exit code and output."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-    try:
-        out, _ = proc.communicate(timeout=20)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        out, _ = proc.communicate()
-        return -9, out
-    return proc.returncode, out
+def stop(proc: Proc) -> Stopped:
+    """SIGINT to the node's process group (SIGTERM, SIGKILL after 20 s, 5 s)."""
+    return proc.stop(signal.SIGINT, timeout=20.0)
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -236,18 +218,17 @@ def _same(a: Any, b: Any) -> bool:
 
 @pytest.mark.parametrize('exe', sorted(NODES))
 def test_node_default_name_is_its_executable_and_sigint_exits_0(
-        exe: str, graph: Graph, tmp_path: Path) -> None:
-    proc = start(exe, [], tmp_path)  # no parameters at all: every default
-    try:
-        graph.wait_for_node(exe, proc)
-        assert proc.poll() is None
-    finally:
-        code, out = stop(proc)
-    assert code == 0, f'{exe} exited {code} on SIGINT:\n{out}'
+        exe: str, graph: Graph, start: Callable[..., Proc]) -> None:
+    proc = start(exe, [])  # no parameters at all: every default
+    graph.wait_for_node(exe, proc)
+    assert proc.alive()
+    s = stop(proc)
+    assert s.code == 0 and s.by == 'SIGINT', f'{exe} exited {s.code} on SIGINT:\n{s.output}'
 
 
 @pytest.mark.parametrize('exe', sorted(NODES))
-def test_node_accepts_its_params_file(exe: str, graph: Graph, tmp_path: Path) -> None:
+def test_node_accepts_its_params_file(exe: str, graph: Graph, tmp_path: Path,
+                                      start: Callable[..., Proc]) -> None:
     package = NODES[exe]
     params_file = Path(get_package_share_directory(package)) / 'config' / f'{exe}.yaml'
     expected = next(iter(yaml.safe_load(params_file.read_text(encoding='utf-8')).values()))[
@@ -256,16 +237,14 @@ def test_node_accepts_its_params_file(exe: str, graph: Graph, tmp_path: Path) ->
     if exe == 'recorder_node':
         args += ['-p', f'output_dir:={tmp_path / "bag"}']
         expected = dict(expected, output_dir=str(tmp_path / 'bag'))
-    proc = start(exe, args, tmp_path)
-    try:
-        graph.wait_for_node(exe, proc)
-        declared = graph.parameters(exe)
-        DECLARED[exe] = declared
-        time.sleep(2.0)  # a node that refuses its parameters exits within this
-        assert proc.poll() is None, f'{exe} stopped with its own params file'
-    finally:
-        code, out = stop(proc)
-    assert code == 0, f'{exe} exited {code} on SIGINT:\n{out}'
+    proc = start(exe, args)
+    graph.wait_for_node(exe, proc)
+    declared = graph.parameters(exe)
+    DECLARED[exe] = declared
+    time.sleep(2.0)  # a node that refuses its parameters exits within this
+    assert proc.alive(), f'{exe} stopped with its own params file:\n{proc.tail()}'
+    s = stop(proc)
+    assert s.code == 0 and s.by == 'SIGINT', f'{exe} exited {s.code} on SIGINT:\n{s.output}'
     # Every key of the file is a declared parameter (ROS ignores misspelt ones silently) and
     # the node runs with the file's value.
     unknown = sorted(set(expected) - set(declared))
@@ -275,15 +254,13 @@ def test_node_accepts_its_params_file(exe: str, graph: Graph, tmp_path: Path) ->
 
 
 @pytest.mark.parametrize('exe', sorted(NODES))
-def test_parameter_reference_lists_exactly_what_the_node_declares(exe: str, graph: Graph,
-                                                                  tmp_path: Path) -> None:
+def test_parameter_reference_lists_exactly_what_the_node_declares(
+        exe: str, graph: Graph, start: Callable[..., Proc]) -> None:
     if exe not in DECLARED:  # run alone: ask a node started with its defaults
-        proc = start(exe, [], tmp_path)
-        try:
-            graph.wait_for_node(exe, proc)
-            DECLARED[exe] = graph.parameters(exe)
-        finally:
-            stop(proc)
+        proc = start(exe, [])
+        graph.wait_for_node(exe, proc)
+        DECLARED[exe] = graph.parameters(exe)
+        stop(proc)
     heading = f'## {exe} (`ros2 run {NODES[exe]} {exe}`)'
     section = re.search(rf'^{re.escape(heading)}\n(.*?)(?=^## |\Z)',
                         PARAMETER_DOCS.read_text(encoding='utf-8'), flags=re.S | re.M)

@@ -9,9 +9,10 @@ that the undamped eq 52 blows up there (that is what the damping is for)."
 
 The scenarios are config/scenarios/singular_{wrist,elbow,shoulder}.yaml of ur10_bringup (their
 header comments say how each line was built and what its exact joint path does). A module
-fixture runs the installed ``run_graph.sh --lockstep`` for all three at once, each on a ROS
-domain of its own (225 wrist, 226 elbow, 227 shoulder; lockstep makes every run deterministic
-and independent of the load). Per scenario, from the bag (rosbags AnyReader):
+fixture runs the installed ``run_graph.sh --lockstep`` for all three at once
+(graph_harness.Processes), each on a ROS domain of its own (``ros_domain('singularities', k)``:
+225 wrist, 226 elbow, 227 shoulder; lockstep makes every run deterministic and independent of
+the load). Per scenario, from the bag (ur10_analysis's reader, integer ns stamps):
 
 * every command on forward_velocity_controller/commands (and every joint_states velocity) is
   within the joint speed limits, and the commands change by at most the controller's
@@ -45,23 +46,26 @@ Numbers are printed (``pytest -s``); nothing here is timed.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 import json
-import os
 from pathlib import Path
-import re
-import signal
-import subprocess
-import sys
 import time
-from typing import Any
 
+from graph_harness import (
+    Bag,
+    desired_in_force,
+    desired_samples,
+    DesiredSamples,
+    offline_steps,
+    Processes,
+    ros_domain,
+    ros_env,
+    siciliano_eo,
+)
+from graph_harness import read_bag as read_graph_bag
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import get_typestore, Stores
-from scipy.spatial.transform import Rotation
 
 from ur10_controller.control_law import (
     ControllerConfig,
@@ -75,17 +79,9 @@ from ur10_kinematics import (
     forward_kinematics,
     forward_kinematics_and_jacobian,
     get_model,
-    JOINT_NAMES,
-    rotation_from_quaternion,
 )
 from ur10_ros.topics import status_node_name
 
-sys.path.insert(0, str(Path(__file__).parent))
-from graph_harness import siciliano_eo  # noqa: E402
-
-WS = Path(__file__).resolve().parents[3]
-INSTALL = WS / 'install'
-RUN_GRAPH = INSTALL / 'ur10_bringup' / 'lib' / 'ur10_bringup' / 'run_graph.sh'
 MODEL = get_model('report')
 VMAX = MODEL.velocity_limits  # rad/s
 GEOMETRY = MODEL.ur_geometry
@@ -133,15 +129,16 @@ class Case:
 # (Kp = Ko = 2 /s) pulls it back after the pass.
 # The elbow's max_speed_factor is the finding, asserted as such: the plain law does not exceed
 # the speed limits on this path (its trouble there is the acceleration).
+DOMAINS = [ros_domain('singularities', k) for k in range(3)]  # wrist, elbow, shoulder
 CASES = {
-    'wrist': Case('wrist', 225, 'min |q5| (rad)', 1e-3, 2e-4, 5e-3, 5e-3,
+    'wrist': Case('wrist', DOMAINS[0], 'min |q5| (rad)', 1e-3, 2e-4, 5e-3, 5e-3,
                   min_speed_factor=50.0, max_speed_factor=None, min_accel_factor=1e3,
                   min_speed_factor_at_states=10.0),
-    'elbow': Case('elbow', 226, 'min |q3| (rad)', 0.12, 0.03, 2.5e-3, 1.5e-3,
+    'elbow': Case('elbow', DOMAINS[1], 'min |q3| (rad)', 0.12, 0.03, 2.5e-3, 1.5e-3,
                   min_speed_factor=None, max_speed_factor=1.0, min_accel_factor=4.0,
                   min_speed_factor_at_states=None),
-    'shoulder': Case('shoulder', 227, 'min distance of o5 from the singular plane (m)', 0.06,
-                     0.03, 7.5e-3, 1e-3, min_speed_factor=2.0, max_speed_factor=None,
+    'shoulder': Case('shoulder', DOMAINS[2], 'min distance of o5 from the singular plane (m)',
+                     0.06, 0.03, 7.5e-3, 1e-3, min_speed_factor=2.0, max_speed_factor=None,
                      min_accel_factor=100.0, min_speed_factor_at_states=None),
 }
 
@@ -190,143 +187,60 @@ class Run:
     wall_s: float
 
 
-def _our_group_alive(pgid: int) -> bool:
-    """True while a process of group ``pgid`` runs one of this workspace's programs (so that a
-    recycled group id of somebody else is never signalled)."""
-    for stat in Path('/proc').glob('[0-9]*/stat'):
-        try:
-            fields = stat.read_text().rsplit(')', 1)[1].split()
-            if int(fields[2]) == pgid and fields[0] != 'Z' and \
-                    str(INSTALL) in (stat.parent / 'cmdline').read_text():
-                return True
-        except (OSError, IndexError, ValueError):
-            continue
-    return False
-
-
-def _stop(proc: subprocess.Popen[bytes], stderr_file: Path) -> None:
-    """Stop a run_graph.sh that is still running: SIGINT (its trap stops every node), then
-    SIGKILL to its group and to the node groups it reported (their group ids are their pids),
-    by id, if anything of ours is left."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            pass
-    text = stderr_file.read_text() if stderr_file.exists() else ''
-    for pgid in [proc.pid, *(int(p) for p in re.findall(r'started \w+ \(pid (\d+)\)', text))]:
-        if _our_group_alive(pgid):
-            try:
-                os.killpg(pgid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-    if proc.poll() is None:
-        proc.wait(timeout=10)
-
-
 @pytest.fixture(scope='module')
-def runs(tmp_path_factory: pytest.TempPathFactory,
-         ros_env: Callable[[int], dict[str, str]]) -> Iterator[dict[str, Run]]:
-    assert RUN_GRAPH.exists(), f'{RUN_GRAPH} missing: build the workspace (ur10_env)'
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Run]]:
     root = tmp_path_factory.mktemp('singularities')
-    started: dict[str, tuple[subprocess.Popen[bytes], Path, Path, float]] = {}
-    try:
-        for name, case in CASES.items():
-            out = root / name
-            out.mkdir()
-            err = root / f'{name}.stderr'
-            with open(err, 'wb') as f:
-                proc = subprocess.Popen(
-                    [str(RUN_GRAPH), '--lockstep', '--scenario', f'singular_{name}',
-                     '--output-dir', str(out)], env=ros_env(case.domain),
-                    stdout=subprocess.DEVNULL, stderr=f, start_new_session=True)
-            started[name] = (proc, out, err, time.monotonic())
+    with Processes(root / 'harness') as procs:
+        started = {name: (procs.run_graph('--lockstep', '--scenario', f'singular_{name}',
+                                          '--output-dir', str(root / name),
+                                          env=ros_env(case.domain), name=f'run_graph_{name}'),
+                          time.monotonic())
+                   for name, case in CASES.items()}
         deadline = time.monotonic() + GRAPH_TIMEOUT
         result = {}
-        for name, (proc, out, err, t0) in started.items():
-            try:
-                proc.wait(timeout=max(1.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
-            result[name] = Run(CASES[name], out, proc.poll(), err.read_text(),
+        for name, (proc, t0) in started.items():
+            while proc.alive() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            result[name] = Run(CASES[name], root / name, proc.code, proc.text(),
                                time.monotonic() - t0)
         print('\n[singularities] graph runs (in parallel, lockstep): '
               + ', '.join(f'{n} {r.wall_s:.1f} s (exit {r.returncode})'
                           for n, r in result.items()))
         yield result
-    finally:
-        for proc, _, err, _ in started.values():
-            _stop(proc, err)
 
 
 # ---------------------------------------------------------------------------------------------
 # The bag
 
 
-def _ns(stamp: Any) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 @dataclass
-class Bag:
-    js_ns: np.ndarray  # (N,) header stamps, ns
-    js_q: np.ndarray  # (N, 6) rad, JOINT_NAMES order
-    js_qd: np.ndarray  # (N, 6) rad/s
-    cmd: np.ndarray  # (M, 6) rad/s, in the order received
-    des: dict[int, tuple[np.ndarray, np.ndarray]]  # stamp ns -> (p m, quaternion x y z w)
-    twist: dict[int, np.ndarray]  # stamp ns -> [v; w]
-    te_ns: np.ndarray  # tracking_error stamps, ns
-    te: np.ndarray  # (K, 6) [ep; eo]
+class SingularBag:
+    """What the checks use of a run's bag (ur10_analysis's reader, integer ns stamps)."""
+
+    bag: Bag
+    samples: DesiredSamples  # the complete desired samples (pose and twist of one stamp)
+    te_ns: np.ndarray  # tracking_error stamps, sorted
+    te: np.ndarray  # (K, 6) [ep; eo], in that order
     diag: list[tuple[int, dict[str, str]]]  # controller_node status: (stamp ns, values)
     path_start_ns: int  # the planned path's first stamp (= the motion's start)
 
-    @property
-    def js_t(self) -> np.ndarray:
-        return self.js_ns * 1e-9
+    js_ns = property(lambda self: self.bag.js_ns)
+    js_q = property(lambda self: self.bag.js_q)
+    js_qd = property(lambda self: self.bag.js_qd)
+    js_t = property(lambda self: self.bag.js_t)
+    cmd = property(lambda self: self.bag.cmd)
 
 
-def read_bag(out: Path) -> Bag:
-    js_ns, js_q, js_qd, cmd, te_ns, te = [], [], [], [], [], []
-    des: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    twist: dict[int, np.ndarray] = {}
-    diag: list[tuple[int, dict[str, str]]] = []
-    path_start = None
-    with AnyReader([out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
-        for conn, _, raw in r.messages():
-            msg = r.deserialize(raw, conn.msgtype)
-            if conn.topic == '/joint_states':
-                idx = [list(msg.name).index(n) for n in JOINT_NAMES]
-                js_ns.append(_ns(msg.header.stamp))
-                js_q.append(np.asarray(msg.position)[idx])
-                js_qd.append(np.asarray(msg.velocity)[idx])
-            elif conn.topic == '/forward_velocity_controller/commands':
-                cmd.append(np.asarray(msg.data, dtype=float))
-            elif conn.topic == '/desired_pose':
-                p, o = msg.pose.position, msg.pose.orientation
-                des[_ns(msg.header.stamp)] = (np.array([p.x, p.y, p.z]),
-                                              np.array([o.x, o.y, o.z, o.w]))
-            elif conn.topic == '/desired_twist':
-                v, w = msg.twist.linear, msg.twist.angular
-                twist[_ns(msg.header.stamp)] = np.array([v.x, v.y, v.z, w.x, w.y, w.z])
-            elif conn.topic == '/tracking_error':
-                v, w = msg.twist.linear, msg.twist.angular
-                te_ns.append(_ns(msg.header.stamp))
-                te.append([v.x, v.y, v.z, w.x, w.y, w.z])
-            elif conn.topic == '/diagnostics':
-                for status in msg.status:
-                    if status_node_name(status.name) == 'controller_node':
-                        diag.append((_ns(msg.header.stamp),
-                                     {kv.key: kv.value for kv in status.values}))
-            elif conn.topic == '/planned_path' and path_start is None:
-                path_start = _ns(msg.poses[0].header.stamp)
-    assert js_ns and cmd and des and te_ns and diag, f'incomplete bag in {out}'
-    assert path_start is not None, 'no planned_path in the bag'
-    order = np.argsort(js_ns, kind='stable')
-    te_order = np.argsort(te_ns, kind='stable')
-    return Bag(np.array(js_ns)[order], np.array(js_q)[order], np.array(js_qd)[order],
-               np.array(cmd), des, twist, np.array(te_ns)[te_order], np.array(te)[te_order],
-               sorted(diag, key=lambda d: d[0]), path_start)
+def read_bag(out: Path) -> SingularBag:
+    b = read_graph_bag(out / 'bag')
+    diag = sorted((d.t_stamp_ns, d.values) for d in b.data.diagnostics
+                  if status_node_name(d.name) == 'controller_node')
+    assert len(b.js_ns) and len(b.cmd) and len(b.des_ns) and len(b.err_ns) and diag, \
+        f'incomplete bag in {out}'
+    assert b.path_starts_ns, 'no planned_path in the bag'
+    order = np.argsort(b.err_ns, kind='stable')
+    return SingularBag(b, desired_samples(b), b.err_ns[order], b.err[order], diag,
+                       b.path_starts_ns[0])
 
 
 @dataclass
@@ -335,7 +249,7 @@ class Recorded:
 
     run: Run
     scenario: Scenario
-    bag: Bag
+    bag: SingularBag
 
 
 @pytest.fixture(scope='module')
@@ -360,33 +274,15 @@ def get_recorded(name: str, runs: dict[str, Run], cache: dict[str, Recorded]) ->
     return cache[name]
 
 
-def desired_at(bag: Bag, stamps_ns: np.ndarray, timeout: float = 0.1
+def desired_at(bag: SingularBag, stamps_ns: np.ndarray, timeout: float = 0.1
                ) -> tuple[np.ndarray, ...]:
     """The desired pose and twist the controller uses at each stamp, from the definitions:
     (p (N,3), R (N,3,3), v (N,3), w (N,3)). In lockstep the planner's samples (100 Hz) are
     all there before the joint states they serve; each joint state takes the newest sample
     stamped at or before it and carries it tau = stamp difference on (second order: the
     twist's rate from the sample before, when that one is at most desired_timeout older)."""
-    grid = np.array(sorted(set(bag.des) & set(bag.twist)), dtype=np.int64)
-    k = np.searchsorted(grid, stamps_ns, side='right') - 1
-    assert np.all(k >= 0), 'joint states before the first desired sample'
-    p, R, v, w = [], [], [], []
-    for s, i in zip(stamps_ns, k):
-        g = int(grid[i])
-        tw = bag.twist[g]
-        accel = np.zeros(6)
-        if i > 0:
-            gap = g * 1e-9 - int(grid[i - 1]) * 1e-9
-            if 0.0 < gap <= timeout:
-                accel = (tw - bag.twist[int(grid[i - 1])]) / gap
-        tau = min(max(int(s) * 1e-9 - g * 1e-9, -timeout), timeout)
-        moved = tw * tau + 0.5 * tau * tau * accel
-        p.append(bag.des[g][0] + moved[:3])
-        R.append(Rotation.from_rotvec(moved[3:]).as_matrix()
-                 @ rotation_from_quaternion(bag.des[g][1]))
-        v.append(tw[:3] + accel[:3] * tau)
-        w.append(tw[3:] + accel[3:] * tau)
-    return np.array(p), np.array(R), np.array(v), np.array(w)
+    assert np.all(stamps_ns >= bag.samples.ns[0]), 'joint states before the first desired sample'
+    return desired_in_force(bag.samples, stamps_ns, timeout)[:4]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -407,7 +303,7 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
     tag = f'[singularities:{name}]'
     dt = 1.0 / sc.rate_hz
     print(f'\n{tag} {len(bag.js_ns)} joint states, {len(bag.cmd)} commands, '
-          f'{len(bag.des)} desired poses, {len(bag.diag)} controller diagnostics; graph '
+          f'{len(bag.bag.des_ns)} desired poses, {len(bag.diag)} controller diagnostics; graph '
           f'{rec.run.wall_s:.1f} s wall')
 
     # --- joint speeds (and the command ramp) from the bag
@@ -449,7 +345,7 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
     # uses at their stamp
     # (Over the span of complete pose + twist pairs: before planner_node waited for its last
     # samples to be acknowledged at exit, a bag once lacked the final twist.)
-    des_ns = np.array(sorted(set(bag.des) & set(bag.twist)))
+    des_ns = bag.samples.ns
     # (Up to the last answer: the planner sends its samples two periods ahead, and the
     # graph is stopped with a joint state or two unanswered.)
     moving = (bag.js_ns >= des_ns[0]) & (bag.js_ns <= min(des_ns[-1], bag.te_ns.max()))
@@ -469,9 +365,8 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
     te_diff = max(np.abs(te[:, :3] - ep[both]).max(), np.abs(te[:, 3:] - eo[both]).max())
     # Recovery: at the end of the planner's hold (its last sample) and at the last state.
     hold_end = min(int(np.searchsorted(s_ns, des_ns[-1])), len(s_ns) - 1)
-    p_last, q_last = bag.des[int(des_ns[-1])]
+    p_last, R_last = bag.samples.p[-1], bag.samples.R[-1]
     T_final = forward_kinematics(bag.js_q[-1], MODEL)
-    R_last = rotation_from_quaternion(q_last)
     ep_final = float(np.linalg.norm(p_last - T_final[:3, 3]))
     eo_final = float(np.linalg.norm(siciliano_eo(R_last, T_final[:3, :3])))
     print(f'{tag} tracking error: max |ep| {ep_n.max() * 1e3:.3f} mm (in the pass '
@@ -552,10 +447,8 @@ def test_lockstep_graph_equals_offline_simulation(name: str, runs: dict[str, Run
     test_end_to_end for report_4_3)."""
     rec = get_recorded(name, runs, recorded)
     sc, bag = rec.scenario, rec.bag
-    dt_ns = int(round(1e9 / sc.rate_hz))
-    offset = (bag.js_ns - bag.path_start_ns).astype(np.float64) / dt_ns
-    assert np.abs(offset - np.round(offset)).max() < 1e-3, 'sim time is off the step grid'
-    k = np.round(offset).astype(np.int64) + int(round(motion_start(sc) * sc.rate_hz))
+    k = offline_steps(bag.js_ns, bag.path_start_ns, sc.rate_hz,
+                      int(round(motion_start(sc) * sc.rate_hz)))
     use = (k >= 0) & (bag.js_ns <= bag.te_ns[-1])  # while the controller answered
     res = simulate(sc, total_time=(int(k[use].max()) + 1) / sc.rate_hz)
     diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
