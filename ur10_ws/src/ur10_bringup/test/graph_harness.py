@@ -926,7 +926,7 @@ def pair_commands(a: Answers, commands: np.ndarray, q_dot_measured: np.ndarray,
         q_dot_measured: (N, 6) the joint states' velocities at the answers' stamps.
         velocity_limits: (6,) rad/s.
     """
-    from ur10_controller import RAMP_RESTART_GAP
+    from ur10_controller.rate_limiter import RAMP_RESTART_GAP
     n = len(a.stamps_ns)
     command, relation = np.full(n, -1), [''] * n
     previous = np.zeros((n, 6))

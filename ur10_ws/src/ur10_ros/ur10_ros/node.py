@@ -13,6 +13,7 @@ from pathlib import Path
 import signal
 import sys
 import threading
+import time
 from typing import Any, TypeVar
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -152,6 +153,10 @@ def declare_schema(node: Node, schema: ParameterSchema) -> dict[str, Any]:
         raise ConfigurationError(str(err)) from err
 
 
+_LAST_LOGGED: dict[tuple[str, str], float] = {}
+"""(logger name, kind of line) -> monotonic time it was last logged (see :func:`log_line`)."""
+
+
 def log_line(logger: Any, severity: int, text: str, throttle_s: float = 0.0) -> None:
     """Log a runtime's line at its severity (0 info, 1 warning, 2 error).
 
@@ -159,17 +164,18 @@ def log_line(logger: Any, severity: int, text: str, throttle_s: float = 0.0) -> 
         logger: the node's rclpy logger.
         severity: 0, 1 or 2 (diagnostic_msgs levels).
         text: the line.
-        throttle_s: s; > 0: at most one line of this call site per period (wall time).
-            rclpy keys its throttling by call site, hence one call per severity and mode.
+        throttle_s: s; > 0: at most one line of its kind per period (monotonic wall time).
+            The kind is the text before its first ':' (the whole text without one), so a
+            repeated refusal is throttled without hiding a different event logged just
+            after it (rclpy's own throttling would key all of them by this one call site).
     """
     if throttle_s > 0.0:
-        if severity >= 2:
-            logger.error(text, throttle_duration_sec=throttle_s)
-        elif severity == 1:
-            logger.warning(text, throttle_duration_sec=throttle_s)
-        else:
-            logger.info(text, throttle_duration_sec=throttle_s)
-    elif severity >= 2:
+        key = (str(logger.name), text.split(':', 1)[0])
+        now = time.monotonic()
+        if now - _LAST_LOGGED.get(key, -math.inf) < throttle_s:
+            return
+        _LAST_LOGGED[key] = now
+    if severity >= 2:
         logger.error(text)
     elif severity == 1:
         logger.warning(text)
