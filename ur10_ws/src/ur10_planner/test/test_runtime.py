@@ -412,3 +412,19 @@ def test_lockstep_exit_stops_the_grid() -> None:
     assert rt.exit is not None and rt.exit.code == 0
     assert out.samples[-1].stamp_ns == 50 * MS  # none after the exit
     assert rt.on_joint_state(70 * MS, None, now_ns=0).events == []
+
+
+def test_a_real_time_plan_starts_when_its_check_is_done() -> None:
+    # The goal's check (IK along the path) takes time: the clock reads 150 ms later after it.
+    clock = [150 * MS]
+    rt = PlannerRuntime(config(**goal_params(T1)), lambda: clock[0])
+    rt.on_joint_state(0, Q0, now_ns=0)
+    (first,) = rt.on_tick(0).samples
+    assert rt.plan_start_ns == 150 * MS
+    # The sample of the tick that started the plan is its start, at rest: no step of the
+    # plan is skipped while it was being checked.
+    np.testing.assert_allclose(first.T_base_tool, T0, atol=1e-12)
+    assert not np.any(first.twist)
+    (next_sample,) = rt.on_tick(160 * MS).samples
+    expected = rt.plan.sample(0.01)
+    np.testing.assert_allclose(next_sample.T_base_tool, expected.T_base_tool, atol=1e-12)

@@ -103,7 +103,7 @@ class PlannerNode(Node):
             self.cfg = build_config(declare_schema(self, PLANNER_PARAMETERS))
         except PlannerError as err:
             raise ConfigurationError(str(err)) from err
-        self.runtime = PlannerRuntime(self.cfg)
+        self.runtime = PlannerRuntime(self.cfg, self._clock_ns)
         """The planner's logic; called under ``_lock``."""
         self._diag_name = f'{self.get_fully_qualified_name()}: state'
         self.finished = False

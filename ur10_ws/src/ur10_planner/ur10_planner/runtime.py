@@ -296,10 +296,13 @@ class PlannerRuntime:
 
     Args:
         cfg: the validated settings (:func:`ur10_planner.config.build_config`).
+        clock: the node clock (ns), read when a new plan starts outside lockstep; None: the
+            time of the call that starts it.
     """
 
-    def __init__(self, cfg: PlannerConfig) -> None:
+    def __init__(self, cfg: PlannerConfig, clock: Callable[[], int] | None = None) -> None:
         self.cfg = cfg
+        self._clock = clock
         self.state = PlannerState.IDLE
         """The current state."""
         self.detail = 'waiting for joint_states'
@@ -522,7 +525,10 @@ class PlannerRuntime:
             return
         if self.plan is None:
             self._waypoints, self._durations = [], []
-            self.plan_start_ns = self._now()
+            # In real time the plan starts when its check is done (that takes a while on a slow
+            # machine: its IK solves), so that the first sample published is its start.
+            self.plan_start_ns = (self._clock() if self._clock is not None
+                                  and not self.cfg.lockstep else self._now())
             T_plan_start = self.hold_T
         else:
             T_plan_start = self.plan.T_start
