@@ -52,7 +52,7 @@ def main() -> None:
     try:
         from builtin_interfaces.msg import Time
 
-        from ur10_ros.node import pose_to_msg, twist_to_msg
+        from ur10_ros.ros_node import pose_to_msg, twist_to_msg
 
         stamp = Time(sec=1, nanosec=2)
 

@@ -26,7 +26,7 @@ from rclpy.subscription import Subscription
 from ur10_analysis.bag_writer import BagRecorder, make_qos
 from ur10_analysis.errors import BagWriteError
 from ur10_analysis.recorder_params import RECORDER_PARAMETERS
-from ur10_ros.node import ConfigurationError, declare_schema, require, run_node
+from ur10_ros.ros_node import ConfigurationError, declare_schema, require, run_node
 from ur10_ros.topics import parse_topic_spec, TRANSIENT_LOCAL_TOPICS
 
 

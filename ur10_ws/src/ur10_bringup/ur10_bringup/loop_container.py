@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from ur10_controller.controller_node import ControllerNode
 from ur10_planner.planner_node import PlannerNode
-from ur10_ros.node import ConfigurationError, run_nodes
+from ur10_ros.ros_node import ConfigurationError, run_nodes
 from ur10_sim.sim_node import SimNode
 
 

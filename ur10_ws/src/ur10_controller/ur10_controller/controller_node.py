@@ -66,7 +66,7 @@ from ur10_kinematics.rotations import (
     pose_from_position_and_orientation,
     quaternion_from_rotation_unchecked,
 )
-from ur10_ros.node import (
+from ur10_ros.ros_node import (
     ConfigurationError,
     declare_schema,
     diagnostic_array,

@@ -27,7 +27,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ur10_kinematics import forward_kinematics, JOINT_NAMES, quaternion_from_rotation
-from ur10_ros.node import pose_from_msg
+from ur10_ros.ros_node import pose_from_msg
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 101)

@@ -61,7 +61,7 @@ from ur10_planner.runtime import (
     Status,
 )
 from ur10_ros import topics
-from ur10_ros.node import (
+from ur10_ros.ros_node import (
     ConfigurationError,
     declare_schema,
     diagnostic_array,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ur10_ros.node import log_line
+from ur10_ros.ros_node import log_line
 
 
 class Logger:

@@ -24,4 +24,4 @@ def test_topics_and_wire_leave_rclpy_out() -> None:
 
 
 def test_the_probe_sees_rclpy_when_the_node_helpers_load() -> None:
-    assert loaded_rclpy('ur10_ros.node') != '[]'
+    assert loaded_rclpy('ur10_ros.ros_node') != '[]'

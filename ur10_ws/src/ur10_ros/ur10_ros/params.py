@@ -1,7 +1,7 @@
 """One description per node parameter: type, default, unit, range, meaning, live or not.
 
 A node's :class:`ParameterSchema` is the only place its parameters are written down. The node
-declares its ROS parameters from it (:func:`ur10_ros.node.declare_schema`), the configs parse
+declares its ROS parameters from it (:func:`ur10_ros.ros_node.declare_schema`), the configs parse
 plain mappings with it (params files, scenario files, unit tests, the offline simulation), and
 ``docs/parameters.md`` and each node's ``config/<node>.yaml`` are generated from it
 (``python -m ur10_bringup.param_docs --write``); a test fails when they are stale. This module

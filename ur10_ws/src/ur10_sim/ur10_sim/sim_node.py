@@ -52,7 +52,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics.errors import KinematicsError
-from ur10_ros.node import (
+from ur10_ros.ros_node import (
     ConfigurationError,
     declare_schema,
     diagnostic_array,
