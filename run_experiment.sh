@@ -50,7 +50,7 @@ echo "== 1/3 offline reference simulation (no ROS)"
 
 echo "== 2/3 node graph: recorder_node, sim_node, controller_node, planner_node" \
      "${run_args[*]:-(loop composed in one process)}" \
-     "(ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery $ROS_AUTOMATIC_DISCOVERY_RANGE)"
+     "(ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}, discovery ${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST})"
 "$(exe ur10_bringup run_graph.sh)" --scenario "$scenario_file" --output-dir "$out_dir" \
   ${graph_args[@]+"${graph_args[@]}"} ${run_args[@]+"${run_args[@]}"}
 
