@@ -33,12 +33,13 @@ from ament_index_python.packages import (
 from graph_harness import Proc, Processes, ros_domain, ros_env, Stopped, wait_for_node
 import pytest
 from rcl_interfaces.srv import GetParameters, ListParameters
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 import yaml
+
+from ur10_ros.testing import ros_context
 
 WS = Path(__file__).resolve().parents[3]
 README = WS.parent / 'README.md'
@@ -176,23 +177,13 @@ class Graph(Node):
 
 @pytest.fixture(scope='module')
 def graph() -> Iterator[Graph]:
-    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = str(DOMAIN)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = Context()
-    rclpy.init(context=context)
-    probe = Graph(context)
-    try:
-        yield probe
-    finally:
-        probe.spinner.shutdown()
-        probe.destroy_node()
-        rclpy.try_shutdown(context=context)
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with ros_context(DOMAIN) as context:
+        probe = Graph(context)
+        try:
+            yield probe
+        finally:
+            probe.spinner.shutdown()
+            probe.destroy_node()
 
 
 @pytest.fixture

@@ -2,7 +2,10 @@
 
 The test node plays the sim (joint_states) and the planner (desired_pose / desired_twist) and
 records what the controller publishes. Every command is checked against the eq 52 reference
-of test_control_law.py (plain numpy, np.linalg.inv).
+of test_control_law.py (plain numpy, np.linalg.inv). These tests check the wiring: topics,
+message fields, /diagnostics, /rosout, live parameters through the parameter services
+(rclpy's AsyncParameterClient, what ``ros2 param set`` uses), exit codes. The decisions
+behind them (pairing, gates, refusals, rates, severities) are test_runtime.py's.
 """
 
 from __future__ import annotations
@@ -12,7 +15,6 @@ import contextlib
 import os
 from pathlib import Path
 import re
-import signal
 import subprocess
 import threading
 import time
@@ -21,17 +23,19 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import numpy as np
 import pytest
-from rcl_interfaces.msg import Log
-import rclpy
-import rclpy.duration
+from rcl_interfaces.msg import Log, SetParametersResult
+from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ur10_kinematics import forward_kinematics, JOINT_NAMES
+from ur10_kinematics import forward_kinematics, get_model, JOINT_NAMES
+from ur10_ros.testing import node_env, ros_context, statuses, stop_process
 
 PKG = Path(__file__).resolve().parent.parent
 WS = PKG.parent.parent
@@ -40,6 +44,7 @@ DOMAIN = str(201 + os.getpid() % 30)  # planner test: 101-200, closed-loop test:
 Q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
 N = 40  # joint states per burst, at ~100 Hz
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+VMAX = get_model('report').velocity_limits
 
 
 def S(v: np.ndarray) -> np.ndarray:
@@ -62,8 +67,8 @@ def eq52_reference(q, T_des, Kp=0.5, Ko=1.0):
 class Peer(Node):
     """Stands in for sim_node and planner_node; records the controller's output."""
 
-    def __init__(self) -> None:
-        super().__init__('controller_node_test_peer')
+    def __init__(self, context: Context) -> None:
+        super().__init__('controller_node_test_peer', context=context)
         self.lock = threading.Lock()
         self.cmds: list[np.ndarray] = []
         self.tcp: list[PoseStamped] = []
@@ -88,11 +93,8 @@ class Peer(Node):
             target.append(item)
 
     def _on_diag(self, arr: DiagnosticArray) -> None:
-        for st in arr.status:
-            if st.name.split(':')[0].endswith('/controller_node'):  # any namespace
-                level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
-                self._add(self.diags, (level, st.message, {kv.key: kv.value
-                                                          for kv in st.values}))
+        for status in statuses([arr], 'controller_node'):
+            self._add(self.diags, status)
 
     def clear(self) -> None:
         with self.lock:
@@ -145,20 +147,11 @@ def start_controller(*params: str) -> subprocess.Popen[str]:
     cmd = [str(EXE), '--ros-args', '-p', 'model:=report']
     for p in params:
         cmd += ['-p', p]
-    env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=env, start_new_session=True)
+                            env=node_env(DOMAIN), start_new_session=True)
 
 
-def stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        out, _ = proc.communicate(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, _ = proc.communicate()
-    return proc.returncode, out
+stop = stop_process
 
 
 class Harness:
@@ -201,12 +194,29 @@ def controller_with_peer(*params: str) -> Iterator[tuple[Peer, subprocess.Popen[
     Yields once both have discovered each other (the test fails otherwise); on exit stops the
     controller if it still runs, then the peer, and restores the environment.
     """
-    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = DOMAIN
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    rclpy.init()
-    peer = Peer()
-    executor = SingleThreadedExecutor()
+    with ros_context(DOMAIN) as context, _peer_spinning(context) as peer:
+        proc = start_controller(*params)
+        try:
+            found = wait_for(lambda: (peer.js_pub.get_subscription_count() > 0
+                                      and peer.pose_pub.get_subscription_count() > 0
+                                      and peer.twist_pub.get_subscription_count() > 0
+                                      and peer.cmd_sub.get_publisher_count() > 0
+                                      and peer.tcp_sub.get_publisher_count() > 0
+                                      and peer.err_sub.get_publisher_count() > 0), 20.0)
+            if not found:
+                code, out = stop(proc)
+                pytest.fail(f'controller_node not discovered (exit {code}):\n{out}')
+            yield peer, proc
+        finally:
+            if proc.poll() is None:
+                stop(proc)
+
+
+@contextlib.contextmanager
+def _peer_spinning(context: Context) -> Iterator[Peer]:
+    """A Peer spinning in a thread of its own until the block ends."""
+    peer = Peer(context)
+    executor = SingleThreadedExecutor(context=context)
     executor.add_node(peer)
     stop_spin = threading.Event()
 
@@ -216,31 +226,13 @@ def controller_with_peer(*params: str) -> Iterator[tuple[Peer, subprocess.Popen[
 
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
-    proc = start_controller(*params)
     try:
-        found = wait_for(lambda: (peer.js_pub.get_subscription_count() > 0
-                                  and peer.pose_pub.get_subscription_count() > 0
-                                  and peer.twist_pub.get_subscription_count() > 0
-                                  and peer.cmd_sub.get_publisher_count() > 0
-                                  and peer.tcp_sub.get_publisher_count() > 0
-                                  and peer.err_sub.get_publisher_count() > 0), 20.0)
-        if not found:
-            code, out = stop(proc)
-            pytest.fail(f'controller_node not discovered (exit {code}):\n{out}')
-        yield peer, proc
+        yield peer
     finally:
-        if proc.poll() is None:
-            stop(proc)
         stop_spin.set()
         spinner.join()
         executor.shutdown()
         peer.destroy_node()
-        rclpy.try_shutdown()
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 @pytest.fixture(scope='module')
@@ -354,58 +346,15 @@ def test_missing_joint_gives_zero_and_an_error_status(harness: Harness) -> None:
     np.testing.assert_allclose(cmds[-1], ref, rtol=0, atol=1e-9)
 
 
-def test_nan_positions_give_zero(harness: Harness) -> None:
-    harness.set_desired(desired_1cm())
-    q = Q.copy()
-    q[3] = float('nan')
-    cmds = harness.burst(harness.peer.joint_state(q), n=10)
-    assert len(cmds) == 10
-    for c in cmds:
-        assert np.all(np.isfinite(c))
-        np.testing.assert_array_equal(c, np.zeros(6))
-
-
-def test_old_joint_states_are_refused(harness: Harness) -> None:
-    # max_joint_state_age (0.5 s by default): a joint state stamped 1 s ago gives zero velocity
-    # and the reason; a fresh one right after it is answered with eq 52 again.
-    T_des = desired_1cm()
-    harness.set_desired(T_des)
-    ref, _, _ = eq52_reference(Q, T_des)
-    time.sleep(1.1)  # the node throttles its warnings to one a second
-    peer = harness.peer
-    peer.clear()
-    old = peer.joint_state()
-    old.header.stamp = (peer.get_clock().now() - rclpy.duration.Duration(seconds=1.0)).to_msg()
-    peer.js_pub.publish(old)
-    assert wait_for(lambda: len(peer.cmds) >= 1, 5.0)
-    with peer.lock:
-        refused, n_err = peer.cmds[0], len(peer.err)
-    np.testing.assert_array_equal(refused, np.zeros(6))
-    assert n_err == 0, 'a tracking_error for a refused joint state'
-    assert wait_for(lambda: any('max_joint_state_age 0.5 s' in m.msg and 'old' in m.msg
-                                for m in list(peer.logs)), 5.0), [m.msg for m in peer.logs]
-    cmds = harness.burst(peer.joint_state(), n=5)
-    assert len(cmds) == 5
-    for c in cmds:
-        np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)
-
-
-@pytest.mark.parametrize('bad', ['nan_position', 'zero_quaternion', 'nan_quaternion'])
-def test_invalid_desired_pose_is_refused(harness: Harness, bad: str) -> None:
+def test_invalid_desired_pose_is_refused(harness: Harness) -> None:
+    # Which poses are refused is test_runtime.py's; here: the refusal reaches /rosout and
+    # the commands keep using the last valid pose.
     T_good = desired_1cm()
     harness.set_desired(T_good)
     T_bad = forward_kinematics(Q)
     T_bad[:3, 3] += [0.05, 0.05, 0.0]  # would give a clearly different command
-    quat = None
-    if bad == 'nan_position':
-        T_bad[1, 3] = float('nan')
-    elif bad == 'zero_quaternion':
-        quat = [0.0, 0.0, 0.0, 0.0]
-    else:
-        quat = [0.0, float('nan'), 0.0, 1.0]
-    time.sleep(1.1)  # the node throttles its 'refused' log to one a second
     harness.peer.clear()
-    harness.peer.send_desired(T_bad, quat)
+    harness.peer.send_desired(T_bad, [0.0, 0.0, 0.0, 0.0])
     refused = wait_for(lambda: any('refused desired_pose' in m.msg
                                    for m in list(harness.peer.logs)), 5.0)
     assert refused, 'no "refused desired_pose" log on /rosout'
@@ -416,11 +365,9 @@ def test_invalid_desired_pose_is_refused(harness: Harness, bad: str) -> None:
         np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)
 
 
-@pytest.mark.parametrize('param, name', [
-    ('kp:=-1.0', 'kp'), ('desired_timeout:=0.0', 'desired_timeout'), ("model:='foo'", 'model'),
-    ('sigma_threshold:=0.0', 'sigma_threshold'), ('ko:=[1.0, 2.0]', 'ko'),
-])
+@pytest.mark.parametrize('param, name', [('kp:=-1.0', 'kp'), ('ko:=[1.0, 2.0]', 'ko')])
 def test_bad_parameters_refuse_to_start(param: str, name: str) -> None:
+    # Which values are refused is test_runtime.py's; here: exit 2 and one ROS log line.
     proc = start_controller(param)
     try:
         out, _ = proc.communicate(timeout=8.0)
@@ -435,6 +382,91 @@ def test_bad_parameters_refuse_to_start(param: str, name: str) -> None:
     assert re.match(r'\[ERROR\] \[[0-9.]+\] \[controller_node\]: refusing to start: ',
                     lines[0]), lines[0]
     assert 'Traceback' not in out
+
+
+def wait_future(future: object, timeout: float = 10.0) -> bool:
+    """Wait (the peer spins in its own thread) until ``future`` is done; return whether it is."""
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:  # type: ignore[attr-defined]
+        time.sleep(0.01)
+    return bool(future.done())  # type: ignore[attr-defined]
+
+
+def set_params(client: AsyncParameterClient, **values: object) -> list[SetParametersResult]:
+    """Set parameters on the controller (one request, each value on its own, as ``ros2 param
+    set``); return the per-value results."""
+    future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+    assert wait_future(future), 'no answer from /controller_node/set_parameters'
+    return list(future.result().results)
+
+
+def get_param(client: AsyncParameterClient, name: str) -> object:
+    future = client.get_parameters([name])
+    assert wait_future(future), 'no answer from /controller_node/get_parameters'
+    return parameter_value_to_python(future.result().values[0])
+
+
+def test_gains_and_velocity_scale_change_live_and_bad_values_are_refused(
+        harness: Harness) -> None:
+    # After the tests that assume the default gains; test_sigint_exits_0 ends the module.
+    h, peer = harness, harness.peer
+    T_des = desired_1cm()
+    h.set_desired(T_des)
+    client = AsyncParameterClient(peer, 'controller_node')
+    assert client.wait_for_services(timeout_sec=10.0)
+    js = peer.joint_state()
+    before = h.burst(js, n=5)
+    ref, _, _ = eq52_reference(Q, T_des)
+    np.testing.assert_allclose(before[-1], ref, rtol=0, atol=1e-9)
+
+    # Gains: the commands are eq 52 with the new ones (scalar and per-axis forms).
+    results = set_params(client, kp=1.5, ko=[2.0, 1.0, 0.5])
+    assert all(r.successful for r in results), [r.reason for r in results]
+    cmds = h.burst(js, n=5)
+    ref_new, _, _ = eq52_reference(Q, T_des, Kp=1.5, Ko=np.array([2.0, 1.0, 0.5]))
+    assert np.abs(ref_new - ref).max() > 1e-3  # the change is visible
+    for c in cmds:
+        np.testing.assert_allclose(c, ref_new, rtol=0, atol=1e-9)
+    print(f'\n[live] kp 0.5 -> 1.5, ko 1 -> [2, 1, 0.5]: command {np.round(ref, 5)} -> '
+          f'{np.round(cmds[-1], 5)} rad/s')
+
+    # A negative gain: refused with the reason, nothing changes.
+    results = set_params(client, kp=-1.0)
+    assert len(results) == 1 and not results[0].successful
+    assert 'Kp' in results[0].reason, results[0].reason
+    print(f'[live] kp -1.0 refused: {results[0].reason!r}')
+    assert get_param(client, 'kp') == 1.5
+    for c in h.burst(js, n=5):
+        np.testing.assert_allclose(c, ref_new, rtol=0, atol=1e-9)
+    # One bad value in an atomic request refuses the whole request.
+    future = client.set_parameters_atomically([Parameter('kp', value=0.7),
+                                               Parameter('ko', value=-2.0)])
+    assert wait_future(future), 'no answer from set_parameters_atomically'
+    assert not future.result().result.successful
+    assert 'Ko' in future.result().result.reason, future.result().result.reason
+    assert get_param(client, 'kp') == 1.5
+    # Out of the declared range: rclpy refuses it before the node sees it.
+    results = set_params(client, velocity_scale=1.5)
+    assert not results[0].successful
+    # Read-only parameters stay read-only.
+    results = set_params(client, model='ur')
+    assert not results[0].successful and 'read-only' in results[0].reason.lower(), \
+        results[0].reason
+
+    # velocity_scale: the peak joint speed is bounded by the new fraction of the limits.
+    results = set_params(client, velocity_scale=0.001)
+    assert results[0].successful, results[0].reason
+    cmds = h.burst(js, n=5)
+    ratio = np.abs(cmds[-1]) / VMAX
+    print(f'[live] velocity_scale 0.001: peak |q_dot| / limit {ratio.max():.6f}')
+    assert ratio.max() <= 0.001 * (1 + 1e-9)
+    assert ratio.max() >= 0.001 * (1 - 1e-9)  # scaled down to the bound, not zeroed
+    np.testing.assert_allclose(cmds[-1] / np.abs(cmds[-1]).max(),
+                               ref_new / np.abs(ref_new).max(), atol=1e-9)
+    results = set_params(client, kp=0.5, ko=1.0, velocity_scale=1.0)  # the defaults again
+    assert all(r.successful for r in results), [r.reason for r in results]
+    for c in h.burst(js, n=3):
+        np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)
 
 
 def test_sigint_exits_0(harness: Harness) -> None:

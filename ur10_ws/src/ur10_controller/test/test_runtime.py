@@ -153,7 +153,7 @@ def test_watchdog_sends_one_zero_command_per_gap_and_none_in_lockstep() -> None:
 
 
 def lockstep_runtime(**params: Any) -> tuple[ControllerRuntime, Log]:
-    return runtime(lockstep=True, lockstep_wait=0.5, **params)
+    return runtime(**{'lockstep': True, 'lockstep_wait': 0.5, **params})
 
 
 def sample(rt: ControllerRuntime, stamp_ns: int, twist_first: bool = False) -> list[Answer]:
@@ -230,3 +230,90 @@ def test_settings_refuse_bad_parameters(params: dict[str, Any], message: str) ->
     with pytest.raises(ValueError) as err:
         build_controller_settings(params)
     assert message in str(err.value)
+
+
+def test_desired_fields_with_nan_or_a_bad_quaternion_are_refused_and_the_last_stays() -> None:
+    rt, log = runtime()
+    position, quaternion = T0[:3, 3], np.array([0.0, 0.0, 0.0, 1.0])
+    assert rt.on_desired_pose_fields(START, position, quaternion, START / NS) == []
+    assert rt.controller.newest_desired_stamp == 0.0  # s since the epoch: START
+    for bad_position, bad_quaternion, needle in [
+            (np.array([np.nan, 0.0, 0.0]), quaternion, 'pose position'),
+            (position, np.array([0.0, 0.0, 0.5, 0.5]), 'quaternion'),
+            (position, np.zeros(4), 'quaternion')]:
+        assert rt.on_desired_pose_fields(START + PERIOD, bad_position, bad_quaternion,
+                                         START / NS) == []
+        severity, text = log.lines[-1]
+        assert severity == 2 and text.startswith('refused desired_pose: ') and needle in text
+        assert rt.controller.newest_desired_stamp == 0.0  # the refused one was not taken
+    twist = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert rt.on_desired_twist_fields(START, twist) == []
+    np.testing.assert_array_equal(rt.controller.twist_des, twist)
+    assert rt.on_desired_twist_fields(START, np.array([0.0, np.inf, 0, 0, 0, 0])) == []
+    assert log.lines[-1] == (2, 'refused desired_twist: twist is not finite: '
+                                '[0.0, inf, 0.0, 0.0, 0.0, 0.0]')
+    np.testing.assert_array_equal(rt.controller.twist_des, twist)
+
+
+LIVE = {'kp': 0.5, 'ko': 1.0, 'max_joint_acceleration': 40.0, 'sigma_threshold': 0.04,
+        'max_damping': 0.04, 'velocity_scale': 1.0}
+
+
+def test_live_parameters_change_all_or_none_and_a_refusal_names_the_value() -> None:
+    rt, _ = runtime()
+    unchanged = rt.set_live_parameters(LIVE, {'kp': 0.5, 'model': 'ur'})
+    assert unchanged.successful and unchanged.changed == {}
+    changed = rt.set_live_parameters(LIVE, {'kp': [1.0, 2.0, 3.0], 'velocity_scale': 0.5})
+    assert changed.successful and changed.changed == {'kp': [1.0, 2.0, 3.0],
+                                                      'velocity_scale': 0.5}
+    assert changed.describe() == 'parameters changed: kp = [1.0, 2.0, 3.0], velocity_scale = 0.5'
+    np.testing.assert_array_equal(np.diag(rt.controller.config.Kp), [1.0, 2.0, 3.0])
+    assert rt.controller.config.velocity_scale == 0.5
+    in_force = {**LIVE, 'kp': [1.0, 2.0, 3.0], 'velocity_scale': 0.5}
+    for request, needle in [({'ko': 3.0, 'kp': -1.0}, 'Kp must be positive'),
+                            ({'velocity_scale': 2.0}, "'velocity_scale' must be values in"),
+                            ({'kp': [1.0, 2.0]}, "'kp' must be 1 or 3 or 9 values")]:
+        refused = rt.set_live_parameters(in_force, request)
+        assert not refused.successful and needle in refused.reason
+        assert refused.describe() == f'parameter change refused: {refused.reason}'
+        # Nothing of the request is in force, not even its valid part.
+        np.testing.assert_array_equal(np.diag(rt.controller.config.Kp), [1.0, 2.0, 3.0])
+        np.testing.assert_array_equal(np.diag(rt.controller.config.Ko), [1.0, 1.0, 1.0])
+        assert rt.controller.config.velocity_scale == 0.5
+
+
+def test_what_goes_out_with_each_answer_real_time_and_lockstep() -> None:
+    rt, _ = runtime()
+    (no_pose,) = js(rt, START)
+    assert no_pose.measure_latency and not no_pose.publish_tracking_error
+    rt.on_desired_pose(START, goal(0.01), START / NS)
+    rt.on_desired_twist(START, np.zeros(6))
+    (answer,) = js(rt, START + PERIOD)
+    assert answer.publish_tracking_error and answer.measure_latency
+    assert not answer.publish_lockstep_answer
+    (bad,) = rt.on_joint_state(START + 2 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')
+    assert not (bad.publish_tracking_error or bad.measure_latency or bad.publish_tcp_pose)
+    stop = rt.on_watchdog(START / NS + 1.0, 0.0)
+    assert stop is not None and not (stop.publish_tracking_error or stop.measure_latency)
+    rt_lockstep, _ = lockstep_runtime()
+    sample(rt_lockstep, START + 10 * PERIOD)
+    (answer,) = js(rt_lockstep, START + PERIOD)
+    assert answer.publish_lockstep_answer and answer.publish_tracking_error
+    assert not answer.measure_latency  # lockstep: stamps are sim time, no wall latency
+
+
+def test_status_stamp_and_periods() -> None:
+    rt, _ = runtime(joint_state_timeout=0.02)
+    rt.on_desired_pose(START, goal(0.0), START / NS)
+    js(rt, START + PERIOD)
+    assert rt.status_stamp_ns(START + 7) == START + 7  # real time: the node's clock
+    assert rt.watchdog_period_s == 0.02 and rt.joint_state_queue_depth == 1
+    rt_lockstep, _ = lockstep_runtime(lockstep_wait=0.1)
+    assert rt_lockstep.status_stamp_ns(123) == 123  # nothing answered yet
+    sample(rt_lockstep, START + 10 * PERIOD)
+    js(rt_lockstep, START + PERIOD)
+    # Lockstep: the last joint state answered (the node's /clock may lag it).
+    assert rt_lockstep.status_stamp_ns(123) == START + PERIOD
+    assert rt_lockstep.release_poll_period_s == 0.025
+    assert rt_lockstep.joint_state_queue_depth == 10
+    assert runtime()[0].watchdog_period_s == 0.05

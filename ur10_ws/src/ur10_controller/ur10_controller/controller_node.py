@@ -43,42 +43,24 @@ from collections.abc import Callable
 import threading
 import time
 
-from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ur10_controller.errors import ControllerError
-from ur10_controller.parameters import (
-    build_controller_settings,
-    CONTROLLER_PARAMETERS,
-    law_config,
-)
-from ur10_controller.runtime import Answer, ControllerRuntime, NS
+from ur10_controller.parameters import build_controller_settings, CONTROLLER_PARAMETERS
+from ur10_controller.runtime import Answer, ControllerRuntime
 from ur10_kinematics import KinematicsError
-from ur10_kinematics.rotations import (
-    pose_from_position_and_orientation,
-    quaternion_from_rotation_unchecked,
-)
-from ur10_ros.ros_node import (
-    ConfigurationError,
-    declare_schema,
-    diagnostic_array,
-    log_line,
-    loop_publisher_qos,
-    run_node,
-)
+from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
+from ur10_ros import ros_node
+from ur10_ros.ros_node import ConfigurationError, RuntimeNode
 from ur10_ros.topics import (
     COMMANDS,
     DESIRED_POSE,
     DESIRED_TWIST,
-    DIAGNOSTICS,
     JOINT_STATES,
     LOCKSTEP_ANSWER,
     TCP_POSE,
@@ -96,7 +78,7 @@ from ur10_ros.wire import (
 )
 
 
-class ControllerNode(Node):
+class ControllerNode(RuntimeNode):
     """Event-driven eq 52 controller (see the module docstring)."""
 
     def __init__(self, local_inputs: bool = False) -> None:
@@ -113,12 +95,13 @@ class ControllerNode(Node):
         super().__init__('controller_node')
         self._system_clock = not self.get_parameter('use_sim_time').value
         try:
-            settings = build_controller_settings(declare_schema(self, CONTROLLER_PARAMETERS))
+            values = ros_node.declare_schema(self, CONTROLLER_PARAMETERS)
+            settings = build_controller_settings(values)
         except ValueError as err:
             raise ConfigurationError(str(err)) from err
         self._lockstep = settings.lockstep
-        self._hardware_id, self._frame_id = settings.hardware_id, settings.frame_id
-        self._diag_name = f'{self.get_fully_qualified_name()}: eq 52 pose control'
+        self._frame_id = settings.frame_id
+        self.start_status('eq 52 pose control', settings.hardware_id)
         self._joint_names = tuple(settings.law.model.joint_names)
         self._decoder = JointStateDecoder(self._joint_names)
         self._err_encoder = TwistStampedEncoder(self._frame_id)
@@ -129,19 +112,19 @@ class ControllerNode(Node):
         (rad/s), after the command (composition)."""
         # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
         # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
-        pub_qos = loop_publisher_qos(self._lockstep)
+        pub_qos = ros_node.loop_publisher_qos(self._lockstep)
         self._cmd_pub = self.create_publisher(
             Float64MultiArray, COMMANDS, pub_qos)
         self._tcp_pub = self.create_publisher(PoseStamped, TCP_POSE, pub_qos)
         self._err_pub = self.create_publisher(TwistStamped, TRACKING_ERROR, pub_qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.runtime = ControllerRuntime(settings, self._subscriber_counts, self.runtime_log,
+                                         self._now())
+        """Every decision of the node (:class:`ControllerRuntime`); call it under the lock."""
         if not local_inputs:
-            # Depth 1: a controller that fell behind answers the newest joint state. In
-            # lockstep every joint state is answered in order (the sim waits for it).
-            js_depth = 10 if self._lockstep else 1
             self.create_subscription(
                 JointState, JOINT_STATES, self.on_joint_state_bytes,
-                QoSProfile(depth=js_depth, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+                QoSProfile(depth=self.runtime.joint_state_queue_depth,
+                           reliability=ReliabilityPolicy.RELIABLE), raw=True)
             desired_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
             self.create_subscription(PoseStamped, DESIRED_POSE, self._on_pose_bytes,
                                      desired_qos, raw=True)
@@ -152,10 +135,7 @@ class ControllerNode(Node):
             self._answer_pub = self.create_publisher(
                 JointState, LOCKSTEP_ANSWER,
                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.runtime = ControllerRuntime(settings, self._subscriber_counts, self._log,
-                                         self._now())
-        """Every decision of the node (:class:`ControllerRuntime`); call it under the lock."""
-        self.create_timer(min(settings.joint_state_timeout, 0.05), self._watchdog)
+        self.create_timer(self.runtime.watchdog_period_s, self._watchdog)
         self.create_timer(0.5, self._publish_diagnostics)
         if self._lockstep:
             # The release of a waiting joint state runs in a thread of its own: this node's
@@ -175,30 +155,20 @@ class ControllerNode(Node):
         return self.runtime.controller.config.model.name
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Apply live changes of the law's parameters, all or none, validated as at start.
+        """Apply live changes of the law's parameters (the runtime decides, all or none).
 
-        An invalid value is refused with the reason (``ros2 param set`` prints it) and the
-        values in force stay. Every other parameter is read-only (rclpy refuses it first).
+        A refused request changes nothing and says why (``ros2 param set`` prints it). Every
+        other parameter is read-only (rclpy refuses it first).
         """
-        live = CONTROLLER_PARAMETERS.live_names
-        in_force = {name: self.get_parameter(name).value for name in live}
-        values = dict(in_force)
-        values.update((p.name, p.value) for p in params if p.name in in_force)
-        changed = {k: v for k, v in values.items()
-                   if not np.array_equal(np.asarray(v), np.asarray(in_force[k]))}
-        if not changed:
-            return SetParametersResult(successful=True)
+        in_force = {name: self.get_parameter(name).value
+                    for name in CONTROLLER_PARAMETERS.live_names}
         with self._lock:
-            try:
-                parsed = {k: CONTROLLER_PARAMETERS[k].parse(
-                    v if isinstance(v, (int, float)) else list(v)) for k, v in values.items()}
-                self.runtime.reconfigure(law_config(parsed, self.model_name))
-            except (ControllerError, KinematicsError, TypeError, ValueError) as err:
-                self.get_logger().warning(f'parameter change refused: {err}')
-                return SetParametersResult(successful=False, reason=str(err))
-        self.get_logger().info('parameters changed: ' + ', '.join(
-            f'{k} = {np.asarray(v).tolist()}' for k, v in changed.items()))
-        return SetParametersResult(successful=True)
+            change = self.runtime.set_live_parameters(
+                in_force, {p.name: p.value for p in params})
+        if change.changed or not change.successful:
+            ros_node.log_line(self.get_logger(), 0 if change.successful else 1,
+                              change.describe())
+        return SetParametersResult(successful=change.successful, reason=change.reason)
 
     def _now(self) -> float:
         """s, on the node's clock (sim time with use_sim_time, else the system clock)."""
@@ -208,42 +178,29 @@ class ControllerNode(Node):
 
     # --- desired input -------------------------------------------------------------------
 
-    def _decode_pose(self, data: bytes) -> tuple[int, np.ndarray] | None:
-        """(stamp ns, (4, 4) pose) of a serialized desired_pose; None (logged) if invalid."""
+    def _take_pose(self, data: bytes) -> list[Answer]:
+        """Decode a serialized desired_pose and hand it to the runtime (under the lock)."""
         try:
-            stamp, _, position, quat = decode_pose_stamped(data)
-            T = pose_from_position_and_orientation(position, quat, prefix='pose ')
+            stamp_ns, _, position, quaternion = decode_pose_stamped(data)
         except KinematicsError as err:
-            self.get_logger().error(f'refused desired_pose: {err}', throttle_duration_sec=1.0)
-            return None
-        return stamp, T
+            return self.runtime.refuse_desired(DESIRED_POSE, str(err))
+        return self.runtime.on_desired_pose_fields(stamp_ns, position, quaternion, self._now())
 
-    def _decode_twist(self, data: bytes) -> tuple[int, np.ndarray] | None:
-        """(stamp ns, [v; w]) of a serialized desired_twist; None (logged) if invalid."""
+    def _take_twist(self, data: bytes) -> list[Answer]:
+        """Decode a serialized desired_twist and hand it to the runtime (under the lock)."""
         try:
-            stamp, _, twist = decode_twist_stamped(data)
-            if not np.all(np.isfinite(twist)):
-                raise KinematicsError(f'twist is not finite: {twist.tolist()}')
+            stamp_ns, _, twist = decode_twist_stamped(data)
         except KinematicsError as err:
-            self.get_logger().error(f'refused desired_twist: {err}', throttle_duration_sec=1.0)
-            return None
-        return stamp, twist
-
-    def _log(self, severity: int, text: str) -> None:
-        """The runtime's log lines, repeated ones at most once a second."""
-        log_line(self.get_logger(), severity, text, 1.0)
+            return self.runtime.refuse_desired(DESIRED_TWIST, str(err))
+        return self.runtime.on_desired_twist_fields(stamp_ns, twist)
 
     def _on_pose_bytes(self, data: bytes) -> None:
-        pose = self._decode_pose(data)
-        if pose is not None:
-            with self._lock:
-                self._publish(self.runtime.on_desired_pose(*pose, self._now()))
+        with self._lock:
+            self._publish(self._take_pose(data))
 
     def _on_twist_bytes(self, data: bytes) -> None:
-        twist = self._decode_twist(data)
-        if twist is not None:
-            with self._lock:
-                self._publish(self.runtime.on_desired_twist(*twist))
+        with self._lock:
+            self._publish(self._take_twist(data))
 
     def on_desired_bytes(self, pose: bytes, twist: bytes) -> None:
         """Take one desired sample (serialized PoseStamped and TwistStamped of one stamp).
@@ -251,12 +208,9 @@ class ControllerNode(Node):
         The direct path of a composed process: the same checks as the subscriptions, and
         both halves under one lock (no joint state is answered between them).
         """
-        pose_in, twist_in = self._decode_pose(pose), self._decode_twist(twist)
         with self._lock:
-            if pose_in is not None:
-                self._publish(self.runtime.on_desired_pose(*pose_in, self._now()))
-            if twist_in is not None:
-                self._publish(self.runtime.on_desired_twist(*twist_in))
+            self._publish(self._take_pose(pose))
+            self._publish(self._take_twist(twist))
 
     def _lockstep_release_loop(self) -> None:
         """Answer a joint state whose desired sample did not come within lockstep_wait.
@@ -265,7 +219,7 @@ class ControllerNode(Node):
         joint state waits here, and rclpy's EventsExecutor takes neither steady-clock timers
         nor guard conditions.
         """
-        period = min(0.05, self.runtime.settings.lockstep_wait / 4)
+        period = self.runtime.release_poll_period_s
         while self.context.ok():
             time.sleep(period)
             with self._lock:
@@ -301,25 +255,21 @@ class ControllerNode(Node):
                 sink(data)
             if answer.report_now:
                 self._publish_diagnostics()
-            if not answer.answers_joint_state:
-                continue
-            if self._lockstep:
-                # After the command; the answer carries it (the sim steps with it).
+            if answer.publish_lockstep_answer:
                 self._answer_pub.publish(encode_joint_state(stamp_ns, self._joint_names, (),
                                                             out.q_dot))
                 for answered in self.answer_sinks:
                     answered(stamp_ns, out.q_dot)
-            elif answer.decoded:
+            if answer.measure_latency:
                 self.runtime.latency.add(time.time() - stamp_ns * 1e-9)
-            if out.T_base_tool is not None:
-                # The receipt of this answer, stamped with the joint state it answers.
+            if answer.publish_tracking_error:
                 self._err_pub.publish(self._err_encoder.encode(stamp_ns, out.ep.tolist(),
                                                                out.eo.tolist()))
-                if answer.publish_tcp_pose:
-                    T = out.T_base_tool
-                    self._tcp_pub.publish(encode_pose_stamped(
-                        stamp_ns, self._frame_id, T[:3, 3],
-                        quaternion_from_rotation_unchecked(T[:3, :3])))
+            if answer.publish_tcp_pose and out.T_base_tool is not None:
+                T = out.T_base_tool
+                self._tcp_pub.publish(encode_pose_stamped(
+                    stamp_ns, self._frame_id, T[:3, 3],
+                    quaternion_from_rotation_unchecked(T[:3, :3])))
 
     def _subscriber_counts(self) -> tuple[int, int, int]:
         return (self._cmd_pub.get_subscription_count(), self._tcp_pub.get_subscription_count(),
@@ -334,21 +284,13 @@ class ControllerNode(Node):
     def _publish_diagnostics(self) -> None:
         with self._lock:
             severity, message, values = self.runtime.status()
-            last_ns = self.runtime.prev_js_stamp_ns
-        if self._lockstep and last_ns:
-            # The stamp of the last joint state answered: this node's clock (/clock) may lag
-            # the stamps in lockstep, which runs as fast as the loop can.
-            stamp = TimeMsg(sec=last_ns // NS, nanosec=last_ns % NS)
-        else:
-            stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(diagnostic_array(stamp, self._diag_name, severity,
-                                                message, values,
-                                                hardware_id=self._hardware_id))
+            stamp_ns = self.runtime.status_stamp_ns(self.get_clock().now().nanoseconds)
+        self.publish_status(stamp_ns, severity, message, values)
 
 
 def main(args: list[str] | None = None) -> int:
     """Run controller_node until SIGINT / SIGTERM; return the exit code."""
-    return run_node(ControllerNode, args)
+    return ros_node.run_node(ControllerNode, args)
 
 
 if __name__ == '__main__':

@@ -15,18 +15,21 @@ s (the system clock, or sim time); ``sent`` and ``monotonic`` are a monotonic wa
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ur10_controller.controller_config import ControllerConfig
+from ur10_controller.errors import ControllerError
 from ur10_controller.law import ControlOutput, CycleStatus, zero_output
-from ur10_controller.parameters import ControllerSettings
+from ur10_controller.parameters import CONTROLLER_PARAMETERS, ControllerSettings, law_config
 from ur10_controller.pose_controller import PoseController
 from ur10_kinematics import KinematicsError
+from ur10_kinematics.rotations import pose_from_position_and_orientation
 
 SEVERITY = {
     CycleStatus.OK: 0, CycleStatus.ACCELERATION_LIMITED: 0, CycleStatus.HOLDING: 0,
@@ -83,6 +86,11 @@ class Answer:
         publish_tcp_pose: tcp_pose is due at this stamp (state_publish_rate).
         report_now: the status became worse than the last one reported: publish
             /diagnostics now.
+        publish_tracking_error: publish tracking_error (ep, eo) stamped with the joint
+            state: every answer to a joint state that the law's pose was computed for.
+        publish_lockstep_answer: lockstep: send the answer (stamp + command) on
+            lockstep_answer, after the command.
+        measure_latency: real time and a valid stamp: count the stamp-to-sent latency.
     """
 
     stamp_ns: int
@@ -91,6 +99,31 @@ class Answer:
     decoded: bool = True
     publish_tcp_pose: bool = False
     report_now: bool = False
+    publish_tracking_error: bool = False
+    publish_lockstep_answer: bool = False
+    measure_latency: bool = False
+
+
+@dataclass(frozen=True)
+class ParameterChange:
+    """The outcome of a request to change live parameters (all of them, or none).
+
+    Attributes:
+        successful: the values are in force (or nothing changed).
+        reason: why it was refused (empty when successful).
+        changed: name -> new value of each parameter the request changed.
+    """
+
+    successful: bool
+    reason: str = ''
+    changed: dict[str, Any] = field(default_factory=dict)
+
+    def describe(self) -> str:
+        """One log line: what changed, or why nothing did."""
+        if not self.successful:
+            return f'parameter change refused: {self.reason}'
+        return 'parameters changed: ' + ', '.join(
+            f'{k} = {np.asarray(v).tolist()}' for k, v in self.changed.items())
 
 
 @dataclass
@@ -149,9 +182,65 @@ class ControllerRuntime:
         """Deterministic mode: times are the stamps, joint states wait for their sample."""
         return self.settings.lockstep
 
+    @property
+    def joint_state_queue_depth(self) -> int:
+        """Joint states the subscription queues: 1 in real time, 10 in lockstep.
+
+        A controller that fell behind answers the newest joint state, never a backlog; in
+        lockstep every joint state is answered in order (the sim waits for each answer).
+        """
+        return 10 if self.lockstep else 1
+
+    @property
+    def watchdog_period_s(self) -> float:
+        """Seconds between watchdog checks: joint_state_timeout, at most 50 ms."""
+        return min(self.settings.joint_state_timeout, 0.05)
+
+    @property
+    def release_poll_period_s(self) -> float:
+        """Lockstep: s between checks for a joint state that waited lockstep_wait."""
+        return min(0.05, self.settings.lockstep_wait / 4)
+
     def reconfigure(self, config: ControllerConfig) -> None:
         """Use the law's new gains and limits from the next joint state (the ramp is kept)."""
         self.controller.reconfigure(config)
+
+    def set_live_parameters(self, in_force: Mapping[str, Any],
+                            requested: Mapping[str, Any]) -> ParameterChange:
+        """Apply a change of the law's live parameters, all or none, validated as at start.
+
+        Args:
+            in_force: name -> value of every live parameter now (what ROS holds).
+            requested: name -> value of the request; names that are not live are left out
+                (ROS refuses a read-only parameter before this is asked).
+
+        Returns:
+            The change: refused (with the reason; the values in force stay) or applied from
+            the next joint state; a request that changes no value succeeds and does nothing.
+        """
+        values = {name: in_force[name] for name in CONTROLLER_PARAMETERS.live_names}
+        values.update((k, v) for k, v in requested.items() if k in values)
+        changed = {k: v for k, v in values.items()
+                   if not np.array_equal(np.asarray(v), np.asarray(in_force[k]))}
+        if not changed:
+            return ParameterChange(True)
+        try:
+            parsed = {k: CONTROLLER_PARAMETERS[k].parse(
+                v if isinstance(v, (int, float)) else list(v)) for k, v in values.items()}
+            self.reconfigure(law_config(parsed, self.controller.config.model.name))
+        except (ControllerError, KinematicsError, TypeError, ValueError) as err:
+            return ParameterChange(False, str(err))
+        return ParameterChange(True, changed=changed)
+
+    def status_stamp_ns(self, now_ns: int) -> int:
+        """ns, the stamp of a /diagnostics status: ``now_ns`` (the node's clock).
+
+        In lockstep, once a joint state was answered: that one's stamp, since the node's
+        clock (/clock) may lag the stamps when the loop runs faster than real time.
+        """
+        if self.lockstep and self.prev_js_stamp_ns:
+            return self.prev_js_stamp_ns
+        return now_ns
 
     def seconds(self, stamp_ns: int) -> float:
         """A stamp (ns) as s since the epoch (the whole second before the first stamp)."""
@@ -160,6 +249,32 @@ class ControllerRuntime:
         return (stamp_ns - self._epoch_ns) * 1e-9
 
     # --- desired input ---------------------------------------------------------------------
+
+    def refuse_desired(self, topic: str, reason: str) -> list[Answer]:
+        """Refuse a desired sample that cannot be used (logged); the previous one stays."""
+        self._log(2, f'refused {topic}: {reason}')
+        return []
+
+    def on_desired_pose_fields(self, stamp_ns: int, position: NDArray[np.float64],
+                               quaternion_xyzw: NDArray[np.float64],
+                               now: float) -> list[Answer]:
+        """Take a desired pose as a message carries it: position (m) and quaternion, base.
+
+        A pose with NaN / inf or a quaternion that is not unit (beyond 1e-3) is refused.
+        """
+        try:
+            T = pose_from_position_and_orientation(position, quaternion_xyzw, prefix='pose ')
+        except KinematicsError as err:
+            return self.refuse_desired('desired_pose', str(err))
+        return self.on_desired_pose(stamp_ns, T, now)
+
+    def on_desired_twist_fields(self, stamp_ns: int,
+                                twist: NDArray[np.float64]) -> list[Answer]:
+        """Take a desired twist [v; w] as a message carries it; refused unless finite."""
+        if not np.all(np.isfinite(twist)):
+            return self.refuse_desired('desired_twist',
+                                       f'twist is not finite: {np.asarray(twist).tolist()}')
+        return self.on_desired_twist(stamp_ns, twist)
 
     def on_desired_pose(self, stamp_ns: int, T_base_des: NDArray[np.float64],
                         now: float) -> list[Answer]:
@@ -175,8 +290,7 @@ class ControllerRuntime:
                                         twist if twist is not None
                                         else self.controller.twist_des, stamp=stamp)
         except KinematicsError as err:
-            self._log(2, f'refused desired_pose: {err}')
-            return []
+            return self.refuse_desired('desired_pose', str(err))
         # Poses come in order: a twist still waiting for an older pose will not get it.
         for old in [k for k in self._pending_twists if k < stamp_ns]:
             del self._pending_twists[old]
@@ -321,6 +435,7 @@ class ControllerRuntime:
         return self._finish(Answer(self.prev_js_stamp_ns, out, answers_joint_state=False))
 
     def _finish(self, answer: Answer) -> Answer:
+        """Count the answer, log a new message, and decide what else goes out with it."""
         out = answer.output
         if answer.answers_joint_state:
             self.cycles += 1
@@ -329,10 +444,12 @@ class ControllerRuntime:
         if out.message and out.message != previous.message:
             self._log(min(SEVERITY[out.status], 2) or 1,
                       f'{out.status.value}: {out.message} -> zero velocity')
-        if SEVERITY[out.status] > self._last_reported_severity:
-            answer = Answer(answer.stamp_ns, out, answer.answers_joint_state, answer.decoded,
-                            answer.publish_tcp_pose, report_now=True)
-        return answer
+        js = answer.answers_joint_state
+        return replace(
+            answer, report_now=SEVERITY[out.status] > self._last_reported_severity,
+            publish_tracking_error=js and out.T_base_tool is not None,
+            publish_lockstep_answer=js and self.lockstep,
+            measure_latency=js and answer.decoded and not self.lockstep)
 
     # --- status ----------------------------------------------------------------------------
 

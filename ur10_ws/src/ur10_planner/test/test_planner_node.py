@@ -11,7 +11,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 import os
 from pathlib import Path
-import signal
 import subprocess
 import time
 
@@ -20,7 +19,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
 import pytest
-import rclpy
+from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -28,9 +27,9 @@ from sensor_msgs.msg import JointState
 
 from ur10_kinematics import forward_kinematics, JOINT_NAMES, quaternion_from_rotation
 from ur10_ros.ros_node import pose_from_msg
+from ur10_ros.testing import node_env, ros_context, statuses, stop_process
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 101)
+DOMAIN = os.getpid() % 100 + 101
 
 PKG = Path(__file__).resolve().parent.parent
 WS = PKG.parent.parent
@@ -42,8 +41,8 @@ RATE = 100.0
 
 
 class Recorder(Node):
-    def __init__(self) -> None:
-        super().__init__('planner_test_recorder')
+    def __init__(self, context: Context) -> None:
+        super().__init__('planner_test_recorder', context=context)
         self.poses: list[PoseStamped] = []
         self.twists: list[TwistStamped] = []
         self.paths: list[PathMsg] = []
@@ -67,27 +66,19 @@ class Recorder(Node):
         self.js_pub.publish(msg)
 
     def statuses(self) -> list[tuple[int, str, dict[str, str]]]:
-        out = []
-        for arr in self.diags:
-            for st in arr.status:
-                level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
-                out.append((level, st.message, {kv.key: kv.value for kv in st.values}))
-        return out
+        return statuses(self.diags)
 
 
 @pytest.fixture(scope='module')
-def ros() -> Iterator[None]:
-    rclpy.init()
-    try:
-        yield
-    finally:
-        rclpy.try_shutdown()
+def ros() -> Iterator[Context]:
+    with ros_context(DOMAIN) as context:
+        yield context
 
 
 @pytest.fixture
-def recorder(ros: None) -> Iterator[tuple[Recorder, SingleThreadedExecutor]]:
-    node = Recorder()
-    ex = SingleThreadedExecutor()
+def recorder(ros: Context) -> Iterator[tuple[Recorder, SingleThreadedExecutor]]:
+    node = Recorder(ros)
+    ex = SingleThreadedExecutor(context=ros)
     ex.add_node(node)
     try:
         yield node, ex
@@ -113,18 +104,10 @@ def start_planner(*params: str) -> subprocess.Popen[str]:
     for p in params:
         cmd += ['-p', p]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=dict(os.environ), start_new_session=True)
+                            env=node_env(DOMAIN), start_new_session=True)
 
 
-def stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        out, _ = proc.communicate(timeout=15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, _ = proc.communicate()
-    return proc.returncode, out
+stop = stop_process
 
 
 def goal_pose_params(T: np.ndarray) -> list[str]:

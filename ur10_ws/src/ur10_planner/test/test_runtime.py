@@ -18,6 +18,7 @@ from ur10_planner.runtime import (
     Exit,
     goal_in_frame,
     Level,
+    LogLine,
     Outputs,
     PlannerRuntime,
     PlannerState,
@@ -428,3 +429,38 @@ def test_a_real_time_plan_starts_when_its_check_is_done() -> None:
     (next_sample,) = rt.on_tick(160 * MS).samples
     expected = rt.plan.sample(0.01)
     np.testing.assert_allclose(next_sample.T_base_tool, expected.T_base_tool, atol=1e-12)
+
+
+def test_lockstep_on_the_sim_clock_skips_a_backlog_and_starts_in_the_present() -> None:
+    # A planner that joins while the loop runs on without it gets joint states seconds older
+    # than the sim's clock: it starts from the present, not with a plan stamped in the past.
+    rt = PlannerRuntime(config(lockstep=True, **goal_params(T1)), sim_clock=True)
+    now = 24 * S
+    out = rt.on_joint_state(15 * S, Q0, now_ns=now)
+    assert not rt.started and out.samples == [] and rt.skipped_joint_states == 1
+    (line,) = [e for e in out.events if isinstance(e, LogLine)]
+    assert line.level is Level.WARN and line.throttle_s == 1.0
+    assert line.text == 'lockstep: skipping joint_states 9.000 s behind the sim clock (a backlog)'
+    fresh = now - 4 * MS  # within LOCKSTEP_BACKLOG_NS of the clock
+    out = rt.on_joint_state(fresh, Q0, now_ns=now)
+    (path,) = out.paths
+    assert path.stamps_ns[0] == fresh and out.samples[0].stamp_ns == fresh
+    # A later stall of the planner: the grid goes on from the joint state after the gap.
+    rt.on_joint_state(fresh + 2 * MS, None, now_ns=now)
+    later = fresh + 3 * S
+    out = rt.on_joint_state(later, None, now_ns=later)
+    stamps = [s.stamp_ns for s in out.samples]
+    assert stamps[0] == later - (later - fresh) % (10 * MS) and stamps[-1] <= later + 20 * MS
+    assert len(stamps) == 3
+    # Without the sim's clock (or outside lockstep) nothing is skipped.
+    plain = PlannerRuntime(config(lockstep=True))
+    plain.on_joint_state(15 * S, Q0, now_ns=now)
+    assert plain.started and plain.skipped_joint_states == 0
+
+
+def test_an_unreadable_joint_state_is_ignored_with_a_throttled_warning() -> None:
+    rt = PlannerRuntime(config())
+    out = rt.on_invalid_joint_state('joint elbow_joint missing', now_ns=0)
+    assert out.events == [LogLine(Level.WARN, 'ignoring joint_states: joint elbow_joint '
+                                              'missing', 2.0)]
+    assert not rt.started

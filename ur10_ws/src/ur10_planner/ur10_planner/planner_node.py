@@ -103,7 +103,8 @@ class PlannerNode(Node):
             self.cfg = build_config(declare_schema(self, PLANNER_PARAMETERS))
         except PlannerError as err:
             raise ConfigurationError(str(err)) from err
-        self.runtime = PlannerRuntime(self.cfg, self._clock_ns)
+        self.runtime = PlannerRuntime(self.cfg, self._clock_ns,
+                                      sim_clock=bool(self.get_parameter('use_sim_time').value))
         """The planner's logic; called under ``_lock``."""
         self._diag_name = f'{self.get_fully_qualified_name()}: state'
         self.finished = False
@@ -154,8 +155,7 @@ class PlannerNode(Node):
                 else:
                     stamp_ns, q, _, _ = self._decoder.decode(data)
             except KinematicsError as err:
-                self.get_logger().warning(f'ignoring joint_states: {err}',
-                                          throttle_duration_sec=2.0)
+                self._publish(rt.on_invalid_joint_state(str(err), self._clock_ns()))
                 return
             self._publish(rt.on_joint_state(stamp_ns, q, self._clock_ns(), self._subscribers))
         self._finish_if_exiting()

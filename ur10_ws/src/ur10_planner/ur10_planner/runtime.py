@@ -33,6 +33,10 @@ Behaviour:
   each joint state triggers those up to two periods (of the grid or of the joint states,
   whichever is longer) after its stamp, so that the controller has the sample in force and
   the one after it before it answers; the grid's stamps are then the plan's clock.
+* Lockstep on the sim's clock (``sim_clock``): joint states stamped more than
+  :data:`LOCKSTEP_BACKLOG_NS` before the clock are a backlog (a planner that joined, or
+  stalled, while the loop ran on without it) and are skipped, and the grid jumps over such a
+  gap, so that the planner starts and goes on from the loop's present, never from its past.
 
 Example::
 
@@ -140,6 +144,13 @@ class Status:
     level: Level
     message: str
     values: dict[str, Any]
+
+
+LOCKSTEP_BACKLOG_NS = 500_000_000
+"""Lockstep: 0.5 s of sim time; a joint state this far behind the sim's clock is a backlog.
+
+In a lockstep loop with the planner in it, the controller waits for the planner's samples,
+so its joint states lag the clock by a few periods at most (tens of ms)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -300,9 +311,14 @@ class PlannerRuntime:
             time of the call that starts it.
     """
 
-    def __init__(self, cfg: PlannerConfig, clock: Callable[[], int] | None = None) -> None:
+    def __init__(self, cfg: PlannerConfig, clock: Callable[[], int] | None = None,
+                 sim_clock: bool = False) -> None:
         self.cfg = cfg
         self._clock = clock
+        self.sim_clock = sim_clock
+        """The node clock is the sim's /clock (use_sim_time): lockstep skips backlogs."""
+        self.skipped_joint_states = 0
+        """Lockstep: joint states skipped as a backlog (see :data:`LOCKSTEP_BACKLOG_NS`)."""
         self.state = PlannerState.IDLE
         """The current state."""
         self.detail = 'waiting for joint_states'
@@ -379,6 +395,11 @@ class PlannerRuntime:
         out = self._begin(now_ns)
         if self.exit is not None:
             return out
+        if self._backlog(now_ns - stamp_ns):
+            self.skipped_joint_states += 1
+            self._log(f'lockstep: skipping joint_states {(now_ns - stamp_ns) * 1e-9:.3f} s '
+                      'behind the sim clock (a backlog)', Level.WARN, throttle_s=1.0)
+            return out
         if self.hold_T is None:
             if q is None:
                 raise ValueError('the first joint state needs its positions q')
@@ -388,6 +409,16 @@ class PlannerRuntime:
         if self.cfg.lockstep:
             self._lockstep_ticks(stamp_ns, subscribers)
         return out
+
+    def on_invalid_joint_state(self, reason: str, now_ns: int) -> Outputs:
+        """A joint state that could not be read: ignored (logged); the next one is taken."""
+        out = self._begin(now_ns)
+        self._log(f'ignoring joint_states: {reason}', Level.WARN, throttle_s=2.0)
+        return out
+
+    def _backlog(self, lag_ns: int) -> bool:
+        """Lockstep on the sim's clock: is a lag (ns of sim time) that of a backlog?"""
+        return self.cfg.lockstep and self.sim_clock and lag_ns > LOCKSTEP_BACKLOG_NS
 
     def on_goal(self, T_goal: ArrayLike, frame_id: str, now_ns: int) -> Outputs:
         """Take a goal pose (a ``goal_pose`` message): start it, queue it, or reject it.
@@ -559,10 +590,14 @@ class PlannerRuntime:
 
     def _lockstep_ticks(self, stamp_ns: int, subscribers: Subscribers) -> None:
         """Lockstep: the grid samples up to two periods after this joint state."""
-        if self._last_js_ns is not None and stamp_ns > self._last_js_ns:
+        assert self._next_grid_ns is not None
+        gap = stamp_ns - self._next_grid_ns
+        if self._backlog(gap):
+            # Over a skipped backlog: on to the grid point at or before this joint state.
+            self._next_grid_ns += gap - gap % self._period_ns
+        elif self._last_js_ns is not None and stamp_ns > self._last_js_ns:
             self._js_period_ns = stamp_ns - self._last_js_ns
         self._last_js_ns = stamp_ns
-        assert self._next_grid_ns is not None
         horizon = stamp_ns + 2 * max(self._period_ns, self._js_period_ns)
         while self._next_grid_ns <= horizon and self.exit is None:
             self._tick(self._next_grid_ns, subscribers)

@@ -38,6 +38,7 @@ from ur10_kinematics.rotations import (
     quaternion_from_rotation_unchecked,
 )
 from ur10_ros.params import ParameterError, ParameterSchema
+from ur10_ros.topics import DIAGNOSTICS
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -322,6 +323,32 @@ def diagnostic_array(stamp: TimeMsg, name: str, level: int, message: str,
     arr.header.stamp = stamp
     arr.status.append(status)
     return arr
+
+
+class RuntimeNode(Node):
+    """A node around a ROS-free runtime: the runtime's log lines and its /diagnostics status.
+
+    Subclasses parse their parameters first, then call :meth:`start_status` with what the
+    parameters say; the runtime logs through :meth:`runtime_log` and the node publishes
+    the runtime's status with :meth:`publish_status`.
+    """
+
+    def start_status(self, what: str, hardware_id: str) -> None:
+        """Create the /diagnostics publisher; the status is named ``'<node>: <what>'``."""
+        self._status_name = f'{self.get_fully_qualified_name()}: {what}'
+        self._hardware_id = hardware_id
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+
+    def runtime_log(self, severity: int, text: str) -> None:
+        """Log a runtime's line (0 info, 1 warning, 2 error); one per kind a second at most."""
+        log_line(self.get_logger(), severity, text, 1.0)
+
+    def publish_status(self, stamp_ns: int, level: int, message: str,
+                       values: dict[str, Any]) -> None:
+        """Publish one /diagnostics status stamped ``stamp_ns`` (ns, the node's clock)."""
+        stamp = TimeMsg(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+        self._diagnostics_pub.publish(diagnostic_array(
+            stamp, self._status_name, level, message, values, hardware_id=self._hardware_id))
 
 
 def finite_list(values: Sequence[float]) -> bool:

@@ -5,18 +5,32 @@ The node tests (test_sim_node.py) check that sim_node wires these to its topics 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pytest
 
-from ur10_kinematics import forward_kinematics
-from ur10_kinematics.errors import InvalidInputError
+from ur10_kinematics import (
+    closest_inverse_kinematics,
+    forward_kinematics,
+    rotation_from_euler_xyz_intrinsic,
+    rotation_from_rpy,
+)
+from ur10_kinematics.errors import InvalidInputError, KinematicsError
 from ur10_kinematics.model import convert_joint_positions
 from ur10_sim.config import build_sim_config, DEFAULT_INITIAL_POSITIONS
 from ur10_sim.runtime import CLOCK_PERIOD_NS, LOCKSTEP_START_NS, next_deadline, SimRuntime
 
 NS = 1_000_000_000
+# The report's X0 (SPEC section 5) and the IK branch reference of the report_4_3 scenario.
+X0_POSITION = [1.06034935, 0.53317201, 0.56651503]
+X0_EULER = [0.30910149216651917, -0.4955812096595764, 0.5295810699462891]
+X0_BRANCH = [-1.2, 1.2, 0.3, -0.5, 1.7, -1.5]
+X0_OTHER_BRANCHES = {  # references near X0's other three IK solutions
+    'elbow': [-1.2, 1.5, -0.3, -0.1, 1.7, -1.5],
+    'shoulder': [2.2, -1.5, 0.3, 0.1, -1.6, -1.7],
+}
 
 
 class Log:
@@ -64,6 +78,11 @@ def test_bad_parameters_are_refused_with_the_reason(params: dict[str, Any],
     with pytest.raises(ValueError) as err:
         build_sim_config(params)
     assert message in str(err.value)
+
+
+def test_a_start_outside_the_joint_limits_is_refused() -> None:
+    with pytest.raises(KinematicsError, match='outside the limits'):
+        runtime(initial_positions=[0.0, 0.5, 1.2, -0.3, 1.5, 7.0])
 
 
 def test_next_deadline_sleeps_when_early_and_skips_whole_missed_periods() -> None:
@@ -143,3 +162,86 @@ def test_lockstep_stands_still_until_commanded_then_steps_with_each_answer() -> 
     with pytest.raises(InvalidInputError):
         rt.on_answer(rt.sim_ns, [np.nan] * 6)
     assert not rt.answered  # an invalid answer is ignored
+
+
+def test_an_answer_by_joint_name_is_mapped_to_model_order_or_ignored_and_logged() -> None:
+    rt, log = runtime(lockstep=True)
+    names = list(rt.config.model.joint_names)
+    command = np.arange(1.0, 7.0) * 0.01
+    rt.on_command(np.zeros(6), rt.command_time(0))
+    shuffled = names[::-1] + ['gripper_joint']
+    velocity = np.append(command[::-1], 9.0)
+    assert rt.on_answer_by_name(rt.sim_ns, shuffled, velocity) and rt.answered
+    q0 = rt.sim.q.copy()
+    rt.lockstep_step()
+    np.testing.assert_allclose(rt.sim.q - q0, command * rt.period_ns / NS, atol=1e-12)
+    for bad_names, bad_velocity, needle in [
+            (names[:5], command[:5], 'an answer needs a velocity for each joint'),
+            (names, command[:5], 'with 5 velocities'),
+            (names, np.append(command[:5], np.nan), 'NaN or inf')]:
+        assert not rt.on_answer_by_name(rt.sim_ns, bad_names, bad_velocity)
+        assert not rt.answered
+        severity, text = log.lines[-1]
+        assert severity == 2 and text.startswith('ignoring lockstep_answer: ')
+        assert needle in text
+    rt.refuse_answer('truncated message')
+    assert log.lines[-1] == (2, 'ignoring lockstep_answer: truncated message')
+
+
+def test_status_is_stamped_with_sim_time_in_lockstep_else_the_node_clock() -> None:
+    rt, _ = runtime()
+    assert rt.status_stamp_ns(5 * NS + 3) == 5 * NS + 3
+    rt_lockstep, _ = runtime(lockstep=True)
+    assert rt_lockstep.status_stamp_ns(5 * NS + 3) == LOCKSTEP_START_NS
+
+
+@pytest.mark.parametrize('convention,R_fn,euler,reference,position', [
+    pytest.param('xyz_intrinsic', rotation_from_euler_xyz_intrinsic, X0_EULER, X0_BRANCH,
+                 X0_POSITION, id='report-X0-scenario-branch'),
+    pytest.param('xyz_intrinsic', rotation_from_euler_xyz_intrinsic, X0_EULER,
+                 X0_OTHER_BRANCHES['elbow'], X0_POSITION, id='report-X0-other-elbow'),
+    pytest.param('xyz_intrinsic', rotation_from_euler_xyz_intrinsic, X0_EULER,
+                 X0_OTHER_BRANCHES['shoulder'], X0_POSITION, id='report-X0-other-shoulder'),
+    pytest.param('rpy', rotation_from_rpy, [0.4, -0.3, 1.1], [0.3, 0.6, 1.0, -0.4, 1.4, 0.2],
+                 [0.7, -0.3, 0.6], id='rpy'),
+])
+def test_initial_tool_pose_starts_at_the_ik_solution_closest_to_the_reference(
+        convention: str, R_fn: Callable[..., np.ndarray], euler: list[float],
+        reference: list[float], position: list[float]) -> None:
+    cfg = build_sim_config({'model': 'report', 'initial_tool_position': position,
+                            'initial_tool_euler': euler,
+                            'initial_tool_euler_convention': convention,
+                            'initial_branch_reference': reference})
+    T = np.eye(4)
+    T[:3, :3] = R_fn(*euler)
+    T[:3, 3] = position
+    np.testing.assert_allclose(cfg.q_start, closest_inverse_kinematics(T, reference, 'report'),
+                               atol=1e-12)
+    np.testing.assert_allclose(forward_kinematics(cfg.q_start, 'report'), T, atol=1e-9)
+
+
+def test_branch_reference_selects_the_branch() -> None:
+    """The X0 cases above start on different branches (shoulder q1, elbow q3 signs)."""
+    T = np.eye(4)
+    T[:3, :3] = rotation_from_euler_xyz_intrinsic(*X0_EULER)
+    T[:3, 3] = X0_POSITION
+    a = closest_inverse_kinematics(T, X0_BRANCH, 'report')
+    b = closest_inverse_kinematics(T, X0_OTHER_BRANCHES['elbow'], 'report')
+    c = closest_inverse_kinematics(T, X0_OTHER_BRANCHES['shoulder'], 'report')
+    assert a[0] == pytest.approx(-1.236, abs=0.01) and a[2] > 0.3
+    assert b[0] == pytest.approx(-1.236, abs=0.01) and b[2] < -0.3
+    assert c[0] == pytest.approx(2.172, abs=0.01)
+
+
+def test_a_command_above_the_speed_limit_is_clamped_and_warned() -> None:
+    rt, _ = runtime(command_timeout=1.0)
+    vmax = rt.config.model.velocity_limits
+    command = np.zeros(6)
+    command[0] = -3.0  # shoulder_pan limit 2.094 rad/s
+    rt.real_time_step(0)
+    rt.on_command(command, 0.0)
+    sample = rt.real_time_step(NS // 100)
+    assert sample.q_dot[0] == -vmax[0] and vmax[0] == pytest.approx(2.094)
+    severity, message, values = rt.status()
+    assert severity == 1 and message == 'limits reached (see values)'
+    assert values['velocity_clamp_steps'] >= 1

@@ -15,12 +15,12 @@ import os
 from pathlib import Path
 import signal
 import subprocess
+import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -34,8 +34,11 @@ from ur10_kinematics import (
     get_model,
     JOINT_NAMES,
     rotation_from_euler_xyz_intrinsic,
-    rotation_from_rpy,
 )
+from ur10_ros.testing import node_env, ros_context, statuses, stop_process
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_runtime import X0_BRANCH, X0_EULER, X0_POSITION  # noqa: E402
 
 WS = Path(__file__).resolve().parents[3]
 EXE = WS / 'install' / 'ur10_sim' / 'lib' / 'ur10_sim' / 'sim_node'
@@ -44,16 +47,6 @@ DOMAIN = str(1 + os.getpid() % 50)  # 1..50: apart from the other test modules' 
 DEFAULT_Q0 = [-math.pi / 2, 0.5 - math.pi / 2, 1.2, -0.3 - math.pi / 2, math.pi / 2, 0.0]
 Q0 = [0.3, 0.6, 1.0, -0.4, 1.4, 0.2]
 VMAX = get_model('report').velocity_limits
-
-# The report's X0 (SPEC section 5) and the IK branch reference of the report_4_3 scenario.
-X0_POSITION = [1.06034935, 0.53317201, 0.56651503]
-X0_EULER = [0.30910149216651917, -0.4955812096595764, 0.5295810699462891]
-X0_BRANCH = [-1.2, 1.2, 0.3, -0.5, 1.7, -1.5]
-X0_OTHER_BRANCHES = {  # references near X0's other three IK solutions
-    'elbow': [-1.2, 1.5, -0.3, -0.1, 1.7, -1.5],
-    'shoulder': [2.2, -1.5, 0.3, 0.1, -1.6, -1.7],
-}
-
 
 def stamp_s(msg: JointState | DiagnosticArray) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
@@ -93,12 +86,7 @@ class Probe(Node):
         self.last_send = self.get_clock().now().nanoseconds * 1e-9
 
     def statuses(self) -> list[tuple[int, str, dict[str, str]]]:
-        out = []
-        for arr in self.diags:
-            for st in arr.status:
-                level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
-                out.append((level, st.message, {kv.key: kv.value for kv in st.values}))
-        return out
+        return statuses(self.diags)
 
 
 @dataclass
@@ -134,20 +122,8 @@ class Harness:
 
 @pytest.fixture(scope='module')
 def context() -> Iterator[Context]:
-    old = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = DOMAIN
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
+    with ros_context(DOMAIN) as ctx:
         yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 @pytest.fixture
@@ -163,8 +139,7 @@ def harness(context: Context) -> Iterator[Harness]:
 
 
 def sim_env() -> dict[str, str]:
-    return dict(os.environ, ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                PYTHONUNBUFFERED='1')
+    return dict(node_env(DOMAIN), PYTHONUNBUFFERED='1')
 
 
 def list_param(values: Sequence[float]) -> str:
@@ -180,16 +155,7 @@ def start_sim(*params: str) -> subprocess.Popen[str]:
                             env=sim_env(), start_new_session=True)
 
 
-def stop(proc: subprocess.Popen[str], sig: int = signal.SIGINT) -> tuple[int, str]:
-    """Signal the process, wait for it (SIGKILL after 15 s); return (code, stdout+stderr)."""
-    if proc.poll() is None:
-        proc.send_signal(sig)
-    try:
-        out, err = proc.communicate(timeout=15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-    return proc.returncode, out + err
+stop = stop_process
 
 
 @pytest.fixture
@@ -266,12 +232,6 @@ def test_joint_states_names_positions_stamps_and_rate(
     assert values['commands_refused'] == '0' and values['model'] == 'ur'
 
 
-def test_default_initial_positions(harness: Harness,
-                                   sim_factory: Callable[..., subprocess.Popen[str]]) -> None:
-    sim_factory('rate_hz:=100.0')
-    np.testing.assert_array_equal(harness.probe.samples[-1].q, DEFAULT_Q0)
-
-
 def test_constant_command_moves_at_that_speed_and_times_out(
         harness: Harness, sim_factory: Callable[..., subprocess.Popen[str]]) -> None:
     timeout = 0.1
@@ -317,14 +277,11 @@ def test_constant_command_moves_at_that_speed_and_times_out(
     assert delay < timeout + 0.5
 
 
-@pytest.mark.parametrize('bad', [
-    pytest.param([0.1] * 5, id='five-values'),
-    pytest.param([0.1, float('nan'), 0.0, 0.0, 0.0, 0.0], id='nan'),
-    pytest.param([0.0, 0.0, float('inf'), 0.0, 0.0, 0.0], id='inf'),
-])
 def test_bad_commands_are_refused(harness: Harness,
-                                  sim_factory: Callable[..., subprocess.Popen[str]],
-                                  bad: list[float]) -> None:
+                                  sim_factory: Callable[..., subprocess.Popen[str]]) -> None:
+    # Which commands are refused is test_runtime.py's and test_simulator.py's; here: the arm
+    # stays put and /diagnostics says why.
+    bad = [0.1, float('nan'), 0.0, 0.0, 0.0, 0.0]
     sim_factory('rate_hz:=200.0', 'command_timeout:=0.5',
                 f'initial_positions:={list_param(Q0)}')
     t_start = harness.probe.samples[-1].t
@@ -343,7 +300,7 @@ def test_bad_commands_are_refused(harness: Harness,
     level, message, values = next(st for st in harness.probe.statuses()[n:] if st[0] == 2)
     print(f'\n[sim_node] refused {bad}: /diagnostics ERROR {message!r}')
     assert 'refused' in message
-    assert 'NaN or inf' in message if len(bad) == 6 else '6 values' in message
+    assert 'NaN or inf' in message
     assert int(values['commands_refused']) > 10
     assert values['commands_accepted'] == '0'
 
@@ -368,45 +325,10 @@ def test_refused_command_stops_a_moving_arm(
         assert s.qd[j] == 0.0 and s.q[j] == q_stop
 
 
-def test_command_above_the_speed_limit_is_clamped(
-        harness: Harness, sim_factory: Callable[..., subprocess.Popen[str]]) -> None:
-    sim_factory('rate_hz:=250.0', 'command_timeout:=0.2', f'initial_positions:={list_param(Q0)}')
-    j = joint_index('shoulder_pan_joint')
-    cmd = np.zeros(6)
-    cmd[j] = -3.0  # limit 2.094 rad/s
-    t_start = harness.probe.samples[-1].t
-    harness.drive(cmd, 0.4)
-    harness.spin_for(0.5)
-    moving = [s for s in harness.since(t_start) if s.qd[j] != 0.0]
-    assert len(moving) > 20
-    assert VMAX[j] == pytest.approx(2.094)
-    for s in moving:
-        assert s.qd[j] == -VMAX[j]
-    slope = fit_slope(max(moving_runs(harness.since(t_start), j), key=len), j)
-    print(f'\n[sim_node] command -3.0 rad/s on shoulder_pan: joint_states velocity '
-          f'{moving[0].qd[j]} rad/s, slope {slope:.4f} rad/s')
-    assert slope == pytest.approx(-VMAX[j], rel=0.05)
-    assert harness.spin_until(
-        lambda: any(v.get('velocity_clamp_steps', '0') != '0'
-                    for _, _, v in harness.probe.statuses()), 5.0)
-    level, _, _ = harness.probe.statuses()[-1]
-    assert level == 1  # WARN: limits reached
-
-
-@pytest.mark.parametrize('convention,R_fn,euler,reference', [
-    pytest.param('xyz_intrinsic', rotation_from_euler_xyz_intrinsic, X0_EULER, X0_BRANCH,
-                 id='report-X0-scenario-branch'),
-    pytest.param('xyz_intrinsic', rotation_from_euler_xyz_intrinsic, X0_EULER,
-                 X0_OTHER_BRANCHES['elbow'], id='report-X0-other-elbow'),
-    pytest.param('xyz_intrinsic', rotation_from_euler_xyz_intrinsic, X0_EULER,
-                 X0_OTHER_BRANCHES['shoulder'], id='report-X0-other-shoulder'),
-    pytest.param('rpy', rotation_from_rpy, [0.4, -0.3, 1.1], [0.3, 0.6, 1.0, -0.4, 1.4, 0.2],
-                 id='rpy'),
-])
 def test_initial_tool_pose_starts_at_the_closest_ik_solution(
-        harness: Harness, sim_factory: Callable[..., subprocess.Popen[str]], convention: str,
-        R_fn: Callable[..., np.ndarray], euler: list[float], reference: list[float]) -> None:
-    position = X0_POSITION if convention == 'xyz_intrinsic' else [0.7, -0.3, 0.6]
+        harness: Harness, sim_factory: Callable[..., subprocess.Popen[str]]) -> None:
+    # The branch choice for other references and conventions is test_runtime.py's.
+    convention, euler, reference, position = 'xyz_intrinsic', X0_EULER, X0_BRANCH, X0_POSITION
     # The references are in the report's convention.
     sim_factory('model:=report', 'rate_hz:=100.0',
                 f'initial_tool_position:={list_param(position)}',
@@ -415,7 +337,7 @@ def test_initial_tool_pose_starts_at_the_closest_ik_solution(
                 f'initial_branch_reference:={list_param(reference)}')
     q_start = harness.probe.samples[-1].q
     T = np.eye(4)
-    T[:3, :3] = R_fn(*euler)
+    T[:3, :3] = rotation_from_euler_xyz_intrinsic(*euler)
     T[:3, 3] = position
     q_expected = closest_inverse_kinematics(T, reference, 'report')
     print(f'\n[sim_node] {convention} start pose, reference {reference}: q = '
@@ -424,33 +346,14 @@ def test_initial_tool_pose_starts_at_the_closest_ik_solution(
     np.testing.assert_allclose(forward_kinematics(q_start, 'report'), T, atol=1e-9)
 
 
-def test_branch_reference_selects_the_branch() -> None:
-    """The X0 cases above really start on different branches (shoulder q1, elbow q3 signs)."""
-    T = np.eye(4)
-    T[:3, :3] = rotation_from_euler_xyz_intrinsic(*X0_EULER)
-    T[:3, 3] = X0_POSITION
-    a = closest_inverse_kinematics(T, X0_BRANCH, 'report')
-    b = closest_inverse_kinematics(T, X0_OTHER_BRANCHES['elbow'], 'report')
-    c = closest_inverse_kinematics(T, X0_OTHER_BRANCHES['shoulder'], 'report')
-    assert a[0] == pytest.approx(-1.236, abs=0.01) and a[2] > 0.3
-    assert b[0] == pytest.approx(-1.236, abs=0.01) and b[2] < -0.3
-    assert c[0] == pytest.approx(2.172, abs=0.01)
-
-
 @pytest.mark.parametrize('params,needle', [
     pytest.param(['model:=foo'], 'foo', id='unknown-model'),
-    pytest.param(['rate_hz:=0.0'], 'rate_hz', id='rate-zero'),
-    pytest.param(['initial_positions:=[0.0, 0.5, 1.2, -0.3, 1.5]'], 'initial_positions',
-                 id='five-positions'),
     pytest.param(['initial_tool_position:=[5.0, 0.0, 0.0]',
                   'initial_tool_euler:=[0.0, 0.0, 0.0]'], 'reaches position [5.0, 0.0, 0.0]',
                  id='unreachable-tool-position'),
-    pytest.param(['initial_tool_position:=[0.5, 0.2, 0.5]'], 'initial_tool_euler',
-                 id='tool-position-without-orientation'),
-    pytest.param(['initial_positions:=[0.0, 0.5, 1.2, -0.3, 1.5, 7.0]'], 'outside the limits',
-                 id='outside-joint-limits'),
 ])
 def test_bad_parameters_refuse_to_start(params: list[str], needle: str) -> None:
+    # Which values are refused is test_runtime.py's; here: exit 2 and one ROS log line.
     proc = start_sim(*params)
     try:
         out, err = proc.communicate(timeout=30)
@@ -493,10 +396,12 @@ def test_lockstep_steps_with_the_answers_command(harness: Harness,
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_signal_exits_cleanly(harness: Harness,
+def test_default_start_and_clean_exit_on_signal(harness: Harness,
                               sim_factory: Callable[..., subprocess.Popen[str]],
                               sig: int) -> None:
     proc = sim_factory('rate_hz:=100.0')
+    # No initial_positions: the default start pose (unset arrays reach the config as unset).
+    np.testing.assert_array_equal(harness.probe.samples[-1].q, DEFAULT_Q0)
     code, out = stop(proc, sig)
     print(f'\n[sim_node] {signal.Signals(sig).name}: exit code {code}')
     assert code == 0, out

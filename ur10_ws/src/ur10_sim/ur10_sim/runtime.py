@@ -10,7 +10,7 @@ thread, the lock and the publishers, so unit tests drive every rule here without
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,6 +156,41 @@ class SimRuntime:
         checked = None if command is None else self.sim.validate_command(command).copy()
         self._answered_ns = int(stamp_ns)
         self._answer_command = checked
+
+    def on_answer_by_name(self, stamp_ns: int, names: Sequence[str],
+                          velocity: ArrayLike) -> bool:
+        """Lockstep: take an answer as lockstep_answer carries it: velocities by joint name.
+
+        Args:
+            stamp_ns: the stamp of the joint state it answers, ns.
+            names: joint names, in message order (any order; extra joints are ignored).
+            velocity: the command, rad/s, in the order of ``names``.
+
+        Returns:
+            True when taken; an answer without a finite velocity for each joint of the
+            model is ignored and logged (the step waits for a valid one or times out).
+        """
+        joint_names = self.config.model.joint_names
+        index = {n: i for i, n in enumerate(names)}
+        v = np.asarray(velocity, dtype=float).ravel()
+        try:
+            if len(v) != len(names) or not all(n in index for n in joint_names):
+                raise KinematicsError(f'an answer needs a velocity for each joint of '
+                                      f'{list(joint_names)}, got {list(names)} '
+                                      f'with {len(v)} velocities')
+            self.on_answer(stamp_ns, v[[index[n] for n in joint_names]])
+        except KinematicsError as err:
+            self.refuse_answer(str(err))
+            return False
+        return True
+
+    def refuse_answer(self, reason: str) -> None:
+        """Lockstep: ignore an answer that cannot be used (logged)."""
+        self._log(2, f'ignoring lockstep_answer: {reason}')
+
+    def status_stamp_ns(self, now_ns: int) -> int:
+        """ns, the stamp of a /diagnostics status: sim time in lockstep, else ``now_ns``."""
+        return self.sim_ns if self.config.lockstep else now_ns
 
     @property
     def answered(self) -> bool:

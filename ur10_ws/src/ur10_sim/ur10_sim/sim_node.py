@@ -41,32 +41,22 @@ from collections.abc import Callable
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
-from rclpy.clock import ClockType
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics.errors import KinematicsError
-from ur10_ros.ros_node import (
-    ConfigurationError,
-    declare_schema,
-    diagnostic_array,
-    log_line,
-    loop_publisher_qos,
-    run_node,
-)
-from ur10_ros.topics import CLOCK, COMMANDS, DIAGNOSTICS, JOINT_STATES, LOCKSTEP_ANSWER
+from ur10_ros import ros_node
+from ur10_ros.ros_node import ConfigurationError, RuntimeNode
+from ur10_ros.topics import CLOCK, COMMANDS, JOINT_STATES, LOCKSTEP_ANSWER
 from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
 from ur10_sim.config import build_sim_config, SIM_PARAMETERS
 from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 
 
-class SimNode(Node):
+class SimNode(RuntimeNode):
     """Kinematic simulator node (see the module docstring)."""
 
     def __init__(self, local_commands: bool = False, start: bool = True) -> None:
@@ -83,14 +73,13 @@ class SimNode(Node):
         """
         super().__init__('sim_node')
         try:
-            cfg = build_sim_config(declare_schema(self, SIM_PARAMETERS))
-            self.runtime = SimRuntime(cfg, self._log)
+            cfg = build_sim_config(ros_node.declare_schema(self, SIM_PARAMETERS))
+            self.runtime = SimRuntime(cfg, self.runtime_log)
             """Every decision of the node (:class:`SimRuntime`); call it under ``_cond``."""
         except (ValueError, KinematicsError) as err:
             raise ConfigurationError(str(err)) from err
         self._lockstep = cfg.lockstep
-        self._hardware_id = cfg.hardware_id
-        self._diag_name = f'{self.get_fully_qualified_name()}: simulator'
+        self.start_status('simulator', cfg.hardware_id)
         self._encoder = JointStateEncoder(cfg.model.joint_names, cfg.frame_id)
         self.joint_state_sinks: list[Callable[[bytes], None]] = []
         """Called with each joint state's bytes right after it is published (composition)."""
@@ -101,9 +90,8 @@ class SimNode(Node):
         # Published reliable with a deep history: a KEEP_LAST writer drops what a lagging
         # reader (the recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH). Commands are
         # taken newest first: a late sim applies the newest command, never a backlog.
-        pub_qos = loop_publisher_qos(self._lockstep)
+        pub_qos = ros_node.loop_publisher_qos(self._lockstep)
         self._js_pub = self.create_publisher(JointState, JOINT_STATES, pub_qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         if not local_commands:
             self.create_subscription(
                 Float64MultiArray, COMMANDS, self.on_command_bytes,
@@ -134,10 +122,6 @@ class SimNode(Node):
         """Start the loop thread (once; the constructor does it unless told not to)."""
         if not self._thread.is_alive():
             self._thread.start()
-
-    def _log(self, severity: int, text: str) -> None:
-        """The runtime's log lines, repeated ones at most once a second."""
-        log_line(self.get_logger(), severity, text, 1.0)
 
     # --- the loop thread --------------------------------------------------------------------
 
@@ -232,32 +216,23 @@ class SimNode(Node):
             self._cond.notify_all()
 
     def _on_answer_bytes(self, data: bytes) -> None:
-        joint_names = self.runtime.config.model.joint_names
         try:
-            # The answer's stamp and its command (velocity, by joint name; no positions).
             msg = decode_joint_state(data)
-            index = {n: i for i, n in enumerate(msg.name)}
-            if len(msg.velocity) != len(msg.name) or not all(n in index for n in joint_names):
-                raise KinematicsError(f'an answer needs a velocity for each joint of '
-                                      f'{list(joint_names)}, got {list(msg.name)} '
-                                      f'with {len(msg.velocity)} velocities')
-            command = msg.velocity[[index[n] for n in joint_names]]
-            self.on_lockstep_answer(msg.stamp_ns, command)
         except KinematicsError as err:
-            self.get_logger().error(f'ignoring lockstep_answer: {err}',
-                                    throttle_duration_sec=1.0)
+            with self._cond:
+                self.runtime.refuse_answer(str(err))
+            return
+        with self._cond:
+            if self.runtime.on_answer_by_name(msg.stamp_ns, msg.name, msg.velocity):
+                self._cond.notify_all()
 
     # --- status -------------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
         with self._cond:
             severity, message, values = self.runtime.status()
-            sim_ns = self.runtime.sim_ns
-        stamp = (Time(nanoseconds=sim_ns, clock_type=ClockType.ROS_TIME).to_msg()
-                 if self._lockstep else self.get_clock().now().to_msg())
-        self._diag_pub.publish(diagnostic_array(stamp, self._diag_name,
-                                                severity, message,
-                                                values, hardware_id=self._hardware_id))
+            stamp_ns = self.runtime.status_stamp_ns(self._now_ns())
+        self.publish_status(stamp_ns, severity, message, values)
 
     def destroy_node(self) -> None:
         """Stop the loop thread, then destroy the node."""
@@ -272,7 +247,7 @@ class SimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run sim_node until SIGINT / SIGTERM; return the exit code."""
-    return run_node(SimNode, args)
+    return ros_node.run_node(SimNode, args)
 
 
 if __name__ == '__main__':
