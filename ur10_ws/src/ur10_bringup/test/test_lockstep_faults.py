@@ -33,20 +33,7 @@ from pathlib import Path
 import signal
 import time
 
-from graph_harness import (
-    Bag,
-    fk_tracking_error,
-    JointStateProbe,
-    offline_steps,
-    Proc,
-    Processes,
-    read_bag,
-    ros_domain,
-    ros_env,
-    SCENARIO,
-    SCENARIO_MODEL,
-    wait_until,
-)
+import graph_harness as gh
 import numpy as np
 import pytest
 
@@ -55,7 +42,7 @@ from ur10_bringup.scenario import load_scenario
 from ur10_controller import DEFAULT_MAX_JOINT_ACCELERATION, RAMP_MAX_DT
 from ur10_kinematics import forward_kinematics, get_model
 
-DOMAIN = ros_domain('lockstep_faults')
+DOMAIN = gh.ros_domain('lockstep_faults')
 RATE_HZ = 500.0  # report_4_3.yaml
 DT_NS = 2_000_000
 DESIRED_TIMEOUT = 0.1  # s, controller_node in report_4_3.yaml
@@ -73,9 +60,9 @@ PLANNER = (*LOCKSTEP, '-p', 'planner_node:exit_when_done:=false',
 @dataclass
 class Run:
     out: Path
-    graph: Processes
+    graph: gh.Processes
     events: dict[str, float]  # wall times, s
-    bag: Bag
+    bag: gh.Bag
 
 
 @pytest.fixture(scope='module')
@@ -83,7 +70,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
     out = tmp_path_factory.mktemp('lockstep_faults')
     ev: dict[str, float] = {}
     t0 = time.monotonic()
-    with Processes(out, ros_env(DOMAIN)) as g:
+    with gh.Processes(out, gh.ros_env(DOMAIN)) as g:
         g.nice = []  # lockstep is not real time: no priorities (as run_graph.sh --lockstep)
         # The recorder on wall time: its log times say when (wall) things happened.
         recorder = g.node('recorder_node', '-p', f'output_dir:={out / "bag"}',
@@ -99,7 +86,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
         planner = g.node('planner_node', *PLANNER)
         # Faults at given sim times (the joint states' stamps, read by a probe): the same
         # moments of the motion however fast this machine runs the loop.
-        probe = JointStateProbe(DOMAIN)
+        probe = gh.JointStateProbe(DOMAIN)
         try:
             ev['moving_1'] = planner.wait_log('moving to', timeout=40.0)
             wait_sim_time(probe, 3.0, [sim, controller, planner])
@@ -118,7 +105,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
         controller = g.node('controller_node', *CONTROLLER)
         ev['controller_restart'] = controller.started
         ev['motion_done'] = planner.wait_log('motion done', timeout=90.0)
-        probe = JointStateProbe(DOMAIN)
+        probe = gh.JointStateProbe(DOMAIN)
         try:
             wait_sim_time(probe, 7.0, [sim, controller, planner])  # settling
         finally:
@@ -126,23 +113,23 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
         for p in (planner, controller, sim, recorder):
             p.signal_and_wait(signal.SIGINT)
     (out / 'events.json').write_text(json.dumps(ev, indent=1))
-    bag = read_bag(out / 'bag')
+    bag = gh.read_bag(out / 'bag')
     print(f'\n[lockstep faults] run {time.monotonic() - t0:.1f} s; events (wall s after the '
           f'first motion): ' + ', '.join(f'{k} {v - ev["moving_1"]:+.2f}' for k, v in ev.items()))
     yield Run(out, g, ev, bag)
 
 
-def wait_sim_time(probe: JointStateProbe, seconds: float, alive: list[Proc],
+def wait_sim_time(probe: gh.JointStateProbe, seconds: float, alive: list[gh.Proc],
                   timeout: float = 60.0) -> None:
     """Wait until the sim time (joint_states stamps) has advanced by ``seconds``."""
     probe.wait_for_messages(1)
     start = probe.stamp()
-    wait_until(lambda: probe.stamp() >= start + seconds, timeout,
+    gh.wait_until(lambda: probe.stamp() >= start + seconds, timeout,
                f'sim time {start + seconds:.3f} s (stuck at {probe.stamp():.3f} s?)', alive,
                period=0.02)
 
 
-def sim_diagnostics(b: Bag, key: str) -> list[tuple[float, float]]:
+def sim_diagnostics(b: gh.Bag, key: str) -> list[tuple[float, float]]:
     """(log time, value) of one value of sim_node's /diagnostics."""
     return [(t, float(v[key])) for t, _, _, v in b.status('sim_node') if key in v]
 
@@ -184,12 +171,12 @@ def test_run_equals_offline_until_the_first_fault(run: Run) -> None:
     first_planner = b.des_log < ev['planner_restart']
     last_sample = int(b.des_ns[first_planner].max())  # the killed planner's last sample
     path_start = b.path_starts_ns[0]  # the first plan's (log order: the killed planner's)
-    scenario = load_scenario(SCENARIO)
+    scenario = load_scenario(gh.SCENARIO)
     # Offline step k is at k dt, the motion starting at start_delay; in the graph the motion
     # starts at the first plan's first stamp. Compare up to the last sample of that planner
     # (the next joint state already waited for a sample that never came).
     stamps = b.js_ns
-    k = offline_steps(stamps, path_start, RATE_HZ, int(round(motion_start(scenario) * RATE_HZ)))
+    k = gh.offline_steps(stamps, path_start, RATE_HZ, int(round(motion_start(scenario) * RATE_HZ)))
     use = (k >= 0) & (stamps <= last_sample)
     res = simulate(scenario, total_time=(int(k[use].max()) + 1) / RATE_HZ)
     diff = float(np.abs(b.js_q[use] - res.q[k[use]]).max())
@@ -208,12 +195,12 @@ def test_planner_kill_controller_holds_without_lockstep_timeouts(run: Run) -> No
     # behind the loop, and what a SIGKILLed planner had sent but the recorder had not yet
     # received dies with it. So the hold pose is checked against the path itself: a sample
     # carried along its twist stays on the straight line X0 -> Xf.
-    scenario = load_scenario(SCENARIO)
+    scenario = load_scenario(gh.SCENARIO)
     p0, p1 = scenario.T_base_start[:3, 3], scenario.T_base_goal[:3, 3]
     axis = (p1 - p0) / np.linalg.norm(p1 - p0)
     s_back = float(b.des_t[~first_planner].min())  # the restarted planner's first sample
     window = (b.js_t > s_last) & (b.js_t < s_back)
-    p = forward_kinematics(b.js_q[window], SCENARIO_MODEL)[:, :3, 3]
+    p = forward_kinematics(b.js_q[window], gh.SCENARIO_MODEL)[:, :3, 3]
     off_line = np.linalg.norm(np.cross(p - p0, axis), axis=1)
     along = (p - p0) @ axis
     qd = np.abs(b.js_qd[window]).max(axis=1)
@@ -319,7 +306,7 @@ def test_restarted_controller_ramps_and_converges(run: Run) -> None:
     zeros_first = k0  # 'no desired pose yet': zero commands until the planner is matched
     bound = DEFAULT_MAX_JOINT_ACCELERATION * min(DT_NS * 1e-9, RAMP_MAX_DT)
     cmds = recorded[k0:]
-    t, ep, eo = fk_tracking_error(b, t_resume, float(b.js_t.max()))
+    t, ep, eo = gh.fk_tracking_error(b, t_resume, float(b.js_t.max()))
     # Every later step of the sim was caused by an answer: its lockstep timeouts stop rising
     # once the new controller has its desired input.
     timeouts = sim_diagnostics(b, 'lockstep_timeouts')
