@@ -317,3 +317,16 @@ def test_status_stamp_and_periods() -> None:
     assert rt_lockstep.release_poll_period_s == 0.025
     assert rt_lockstep.joint_state_queue_depth == 10
     assert runtime()[0].watchdog_period_s == 0.05
+
+
+def test_lockstep_answers_do_not_depend_on_wall_times() -> None:
+    # The ramp counts on the stamps in lockstep: wall times sent with a joint state are
+    # ignored, so a run is the same however fast the machine answers.
+    runs = []
+    for sent_times in ([0.0] * 8, [0.0, 0.5, 0.51, 3.0, 3.0, 7.2, 7.3, 9.9]):
+        rt, _ = lockstep_runtime()
+        sample(rt, START + 20 * PERIOD)
+        runs.append([js(rt, START + k * PERIOD, sent=t, mono=t)[0].output.q_dot
+                     for k, t in enumerate(sent_times)])
+    assert np.abs(runs[0][-1]).max() > 0.0
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))

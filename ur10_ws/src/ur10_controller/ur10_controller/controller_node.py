@@ -239,11 +239,10 @@ class ControllerNode(RuntimeNode):
             stamp_ns, q, q_dot, error = peek_stamp(data), None, None, str(err)
         with self._lock:
             # When the command goes out, on the wall's monotonic clock (the arm takes the
-            # newest command when it arrives, whatever the ROS clock says); lockstep: stamps.
+            # newest command when it arrives, whatever the ROS clock says).
             monotonic = time.monotonic()
             self._publish(self.runtime.on_joint_state(
-                stamp_ns, q, q_dot, self._now(), None if self._lockstep else monotonic,
-                monotonic, error))
+                stamp_ns, q, q_dot, self._now(), monotonic, monotonic, error))
 
     def _publish(self, answers: list[Answer]) -> None:
         """Publish the command (and lockstep answer, tracking_error, tcp_pose) of each answer."""

@@ -331,7 +331,8 @@ class ControllerRuntime:
             q: (6,) joint positions, rad, model order; None when it was invalid.
             q_dot: (6,) measured joint velocities, rad/s (None: not given).
             now: s, the node's clock.
-            sent: s, monotonic wall time the command goes out (None in lockstep).
+            sent: s, monotonic wall time the command goes out (ignored in lockstep, where
+                the ramp counts on the stamps only, for a deterministic run).
             monotonic: s, monotonic wall time now (the lockstep wait counts on it).
             error: why it was invalid (when ``q`` is None).
 
@@ -341,6 +342,8 @@ class ControllerRuntime:
         """
         self._last_js_time = now
         self._watchdog_fired = False
+        if self.lockstep:
+            sent = None
         js = _JointState(stamp_ns, q, q_dot, error)
         if self.lockstep and (not self.controller.has_desired
                               or (self._planner_alive and self._newest_pair_ns <= stamp_ns)):

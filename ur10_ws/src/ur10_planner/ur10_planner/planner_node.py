@@ -130,7 +130,7 @@ class PlannerNode(Node):
         if not local_joint_states:
             self._js_sub = self.create_subscription(
                 JointState, topics.JOINT_STATES, self.on_joint_state_bytes,
-                QoSProfile(depth=100 if self.lockstep else 1,
+                QoSProfile(depth=self.runtime.joint_state_queue_depth,
                            reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.create_subscription(PoseStamped, topics.GOAL_POSE, self._on_goal_pose, 10)
         self.timer = (None if self.lockstep

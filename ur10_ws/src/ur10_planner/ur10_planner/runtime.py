@@ -363,6 +363,15 @@ class PlannerRuntime:
         """True while joint states matter: until the start pose, and always in lockstep."""
         return self.exit is None and (self.hold_T is None or self.cfg.lockstep)
 
+    @property
+    def joint_state_queue_depth(self) -> int:
+        """Joint states the subscription queues: 1 in real time, 100 in lockstep.
+
+        Outside lockstep only the first one matters; in lockstep each one is the clock, and
+        they come in bursts as fast as the loop runs.
+        """
+        return 100 if self.cfg.lockstep else 1
+
     def describe(self) -> str:
         """Return the node's start-up line: model, rate, frame and goal (m)."""
         cfg = self.cfg

@@ -199,8 +199,7 @@ class SimNode(RuntimeNode):
         except KinematicsError as err:
             values, error = None, str(err)
         with self._cond:
-            self.runtime.on_command(values, self.runtime.command_time(
-                0 if self._lockstep else self._now_ns()), error)
+            self.runtime.on_command(values, self.runtime.command_time(self._now_ns()), error)
 
     def on_lockstep_answer(self, stamp_ns: int, command: np.ndarray | None = None) -> None:
         """Lockstep: the controller answered the joint state of ``stamp_ns`` (ns).
