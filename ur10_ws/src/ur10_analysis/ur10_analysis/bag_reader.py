@@ -70,65 +70,78 @@ class TopicInfo:
 
 
 @dataclass(frozen=True)
-class JointStates:
-    """joint_states: ``q`` (N, 6) rad and ``qd`` (N, 6) rad/s (NaN when not published).
+class LoggedSeries:
+    """The log times of a series of messages of one topic, in log order.
 
-    In log order; ``t_log_ns`` and ``t_stamp_ns`` are the log times and header stamps in ns
-    since the epoch (int64).
+    Attributes:
+        t_log: log (receive) times, s since the bag's ``t0``, shape (N,).
+        t_log_ns: the same times, ns since the epoch (int64, as stored), shape (N,).
     """
 
     t_log: Array
-    t_stamp: Array
-    q: Array
-    qd: Array
-    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
-    t_stamp_ns: Nanoseconds = field(default_factory=_no_ns)
+    t_log_ns: Nanoseconds = field(default_factory=_no_ns, kw_only=True)
 
 
 @dataclass(frozen=True)
-class PoseSeries:
-    """A PoseStamped topic: positions ``p`` (N, 3) m and rotations ``R`` (N, 3, 3), base frame.
+class StampedSeries(LoggedSeries):
+    """The times of a series of messages with a header: log times and header stamps.
 
-    ``quat`` (N, 4) is (x, y, z, w) as stored; ``t_log_ns``, ``t_stamp_ns``: ns since the
-    epoch (int64).
+    Subclasses add the message fields after ``t_log`` and ``t_stamp`` (positional order:
+    ``t_log, t_stamp, <fields>``); the nanosecond times are keyword-only.
+
+    Attributes:
+        t_stamp: header stamps, s since the bag's ``t0`` (as ``t_log``), shape (N,).
+        t_stamp_ns: header stamps, ns since the epoch (int64), shape (N,).
     """
 
-    t_log: Array
     t_stamp: Array
+    t_stamp_ns: Nanoseconds = field(default_factory=_no_ns, kw_only=True)
+
+
+@dataclass(frozen=True)
+class JointStates(StampedSeries):
+    """joint_states: ``q`` (N, 6) rad and ``qd`` (N, 6) rad/s (NaN when not published).
+
+    Columns in JOINT_NAMES order; the times are those of :class:`StampedSeries`.
+    """
+
+    q: Array
+    qd: Array
+
+
+@dataclass(frozen=True)
+class PoseSeries(StampedSeries):
+    """A PoseStamped topic: positions ``p`` (N, 3) m and rotations ``R`` (N, 3, 3), base frame.
+
+    ``quat`` (N, 4) is (x, y, z, w) as stored; ``frame_id``: the first message's header frame.
+    """
+
     p: Array
     quat: Array
     R: Array
     frame_id: str = ''
-    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
-    t_stamp_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
-class TwistSeries:
+class TwistSeries(StampedSeries):
     """A TwistStamped topic: ``linear`` and ``angular`` (N, 3) in the header frame's axes.
 
-    ``t_log_ns``, ``t_stamp_ns``: ns since the epoch (int64).
+    desired_twist: m/s and rad/s; tracking_error: the errors ep (m) and eo (rad).
     """
 
-    t_log: Array
-    t_stamp: Array
     linear: Array
     angular: Array
-    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
-    t_stamp_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
-class Commands:
-    """forward_velocity_controller/commands: ``qd`` (N, 6) rad/s; no stamp, log time only.
+class Commands(LoggedSeries):
+    """forward_velocity_controller/commands: ``qd`` (N, 6) rad/s; no header, log times only.
 
-    ``t_log_ns``: ns since the epoch (int64), in log order (= the publisher's order).
+    In log order (= the publisher's order); ``malformed``: messages without 6 values, left out.
     """
 
-    t_log: Array
     qd: Array
     malformed: int = 0
-    t_log_ns: Nanoseconds = field(default_factory=_no_ns)
 
 
 @dataclass(frozen=True)
@@ -228,7 +241,8 @@ def _pose_series(rows: list[tuple[int, Any]], t0: int) -> PoseSeries:
                       m.pose.orientation.w] for _, m in rows])
     return PoseSeries(_seconds(t_log, t0), _seconds(stamps, t0), p.reshape(-1, 3),
                       quat.reshape(-1, 4), rotations_from_quaternions(quat),
-                      rows[0][1].header.frame_id if rows else '', t_log, stamps)
+                      rows[0][1].header.frame_id if rows else '', t_log_ns=t_log,
+                      t_stamp_ns=stamps)
 
 
 def _twist_series(rows: list[tuple[int, Any]], t0: int) -> TwistSeries:
@@ -237,7 +251,7 @@ def _twist_series(rows: list[tuple[int, Any]], t0: int) -> TwistSeries:
     lin = np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z] for _, m in rows])
     ang = np.array([[m.twist.angular.x, m.twist.angular.y, m.twist.angular.z] for _, m in rows])
     return TwistSeries(_seconds(t_log, t0), _seconds(stamps, t0), lin.reshape(-1, 3),
-                       ang.reshape(-1, 3), t_log, stamps)
+                       ang.reshape(-1, 3), t_log_ns=t_log, t_stamp_ns=stamps)
 
 
 def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str]) -> JointStates:
@@ -263,7 +277,7 @@ def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str]) -> 
     log_ns, stamp_ns = np.array(t_log, dtype=np.int64), np.array(stamps, dtype=np.int64)
     return JointStates(_seconds(log_ns, t0), _seconds(stamp_ns, t0),
                        np.array(qs).reshape(-1, 6), np.array(qds).reshape(-1, 6),
-                       log_ns, stamp_ns)
+                       t_log_ns=log_ns, t_stamp_ns=stamp_ns)
 
 
 def read_bag(path: str | Path, namespace: str = '') -> BagData:
@@ -333,7 +347,7 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
         cmd = np.array([m.data for _, m in ok], dtype=np.float64).reshape(-1, 6)
         cmd_ns = np.array([t for t, _ in ok], dtype=np.int64)
         data.commands = Commands(_seconds(cmd_ns, t0), cmd, len(rows[COMMANDS]) - len(ok),
-                                 cmd_ns)
+                                 t_log_ns=cmd_ns)
         if data.commands.malformed:
             data.warnings.append(f'{data.commands.malformed} commands do not have 6 values')
     for rel, attr in ((DESIRED_POSE, 'desired_pose'), (TCP_POSE, 'tcp_pose'),
