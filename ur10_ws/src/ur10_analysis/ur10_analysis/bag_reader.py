@@ -179,7 +179,20 @@ class DiagnosticRecord:
 
 @dataclass
 class BagData:
-    """Everything the analysis uses from a bag (see module docstring for the time origin)."""
+    """Everything the analysis uses from a bag (see module docstring for the time origin).
+
+    Attributes:
+        path: the bag folder.
+        t0_ns: the first log time, ns since the epoch: the origin of every float time.
+        duration: s from the first to the last log time.
+        topics: every topic read, by name relative to the namespace.
+        joint_states, commands, desired_pose, desired_twist, tcp_pose, goal_pose,
+            tracking_error: the series of the topics of those names (None: not in the bag,
+            no message, or of another type).
+        diagnostics: every status of every /diagnostics message, in log order.
+        warnings: what was skipped or malformed, one line each.
+        planned_paths: every planned_path message with poses, in log order.
+    """
 
     path: Path
     t0_ns: int
@@ -192,11 +205,14 @@ class BagData:
     tcp_pose: PoseSeries | None = None
     goal_pose: PoseSeries | None = None
     tracking_error: TwistSeries | None = None
-    planned_path: PlannedPath | None = None
     diagnostics: list[DiagnosticRecord] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     planned_paths: list[PlannedPath] = field(default_factory=list)
-    """Every planned_path message with poses, in log order (``planned_path``: the last one)."""
+
+    @property
+    def planned_path(self) -> PlannedPath | None:
+        """The last planned path of :attr:`planned_paths` (the plan in force at the end)."""
+        return self.planned_paths[-1] if self.planned_paths else None
 
 
 def rotations_from_quaternions(quat_xyzw: Array) -> Array:
@@ -358,16 +374,13 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
         if has(rel):
             setattr(data, attr, _twist_series(rows[rel], t0))
     if has(PLANNED_PATH):
-        last = len(rows[PLANNED_PATH]) - 1
-        for i, (t_path, msg) in enumerate(rows[PLANNED_PATH]):
+        for t_path, msg in rows[PLANNED_PATH]:
             poses = [(0, ps) for ps in msg.poses]
             if poses:
                 series = _pose_series(poses, t0)
-                plan = PlannedPath((t_path - t0) * 1e-9, series.t_stamp, series.p, series.R,
-                                   int(t_path), series.t_stamp_ns)
-                data.planned_paths.append(plan)
-                if i == last:
-                    data.planned_path = plan
+                data.planned_paths.append(PlannedPath(
+                    (t_path - t0) * 1e-9, series.t_stamp, series.p, series.R, int(t_path),
+                    series.t_stamp_ns))
     if has(DIAGNOSTICS):
         for t, msg in rows[DIAGNOSTICS]:
             for st in msg.status:

@@ -76,19 +76,40 @@ class PoseTrack:
     source: str
 
 
+def _no_samples() -> Array:
+    return np.zeros(0)
+
+
 @dataclass
 class Metrics:
-    """Output of :func:`compute_metrics`: JSON-ready ``values`` and the derived series."""
+    """Output of :func:`compute_metrics`: JSON-ready ``values`` and the derived series.
+
+    Times are s since the bag's t0; poses and errors are in the base frame (m, rad). A pose
+    track or error is None when its topics are missing; an array series is then empty.
+
+    Attributes:
+        values: the metrics.json dictionary.
+        desired: desired_pose.
+        actual: tcp_pose when recorded, else ``fk`` (the same object).
+        fk: forward kinematics of joint_states at its stamps.
+        sigma_min: (N,) smallest singular value of the geometric Jacobian at ``fk``'s times.
+        error: the tracking error reported: the tracking_error topic's when recorded, else
+            ``error_computed``.
+        error_computed: desired against actual, computed here.
+        error_fk: desired against ``fk`` (``error_computed`` when actual is fk).
+        latency: (M,) command latency, s: command log time - header stamp of the latest
+            joint_states logged before it.
+    """
 
     values: dict[str, Any]
-    fk: PoseTrack | None = None
-    actual: PoseTrack | None = None
     desired: PoseTrack | None = None
+    actual: PoseTrack | None = None
+    fk: PoseTrack | None = None
+    sigma_min: Array = field(default_factory=_no_samples)
     error: ErrorSeries | None = None
+    error_computed: ErrorSeries | None = None
     error_fk: ErrorSeries | None = None
-    sigma_min: Array | None = None
-    latency: Array | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
+    latency: Array = field(default_factory=_no_samples)
 
 
 def _stats(x: Array) -> dict[str, float]:
@@ -226,18 +247,19 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
             v['tcp_pose_vs_fk'] = {'position_max_m': float(np.max(dp)),
                                    'angle_max_rad': float(np.max(da))}
     if m.desired is not None and m.actual is not None:
-        m.error = error_between(m.desired, m.actual, f'desired_pose vs {m.actual.source}')
+        m.error_computed = error_between(m.desired, m.actual,
+                                         f'desired_pose vs {m.actual.source}')
         if m.fk is not None and m.actual is not m.fk:
             m.error_fk = error_between(m.desired, m.fk, f'desired_pose vs {m.fk.source}')
         else:
-            m.error_fk = m.error
+            m.error_fk = m.error_computed
+    m.error = m.error_computed
     if data.tracking_error is not None and len(data.tracking_error.t_stamp):
         te = data.tracking_error
         order = np.argsort(te.t_stamp, kind='stable')
-        m.extra['computed_error'] = m.error
         m.error = ErrorSeries(te.t_stamp[order], te.linear[order], te.angular[order],
                               np.full(len(order), np.nan), 'tracking_error topic')
-        v['tracking_error_computed'] = _error_values(m.extra['computed_error'])
+        v['tracking_error_computed'] = _error_values(m.error_computed)
     v['tracking_error'] = _error_values(m.error)
     v['tracking_error_fk'] = _error_values(m.error_fk)
     span = motion_span(data)
@@ -320,10 +342,10 @@ def _joint_speed_metrics(data: BagData, qd_max: Array, v: dict[str, Any]) -> Non
     v['joint_velocity'] = out
 
 
-def _latency_metrics(data: BagData, v: dict[str, Any]) -> Array | None:
+def _latency_metrics(data: BagData, v: dict[str, Any]) -> Array:
     js, cmd = data.joint_states, data.commands
     if js is None or cmd is None or len(js.t_log) == 0 or len(cmd.t_log) == 0:
-        return None
+        return _no_samples()
     order = np.argsort(js.t_log, kind='stable')
     t_js_log, t_js_stamp = js.t_log[order], js.t_stamp[order]
     idx = np.searchsorted(t_js_log, cmd.t_log, side='right') - 1
