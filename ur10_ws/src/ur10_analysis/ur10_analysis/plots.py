@@ -8,6 +8,7 @@ their convention in the axis labels: roll, pitch, yaw with ``R = Rz(yaw) Ry(pitc
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -60,73 +61,69 @@ def _tracks(metrics: Metrics) -> list[tuple[PoseTrack, str, str]]:
     return out
 
 
-def plot_position(metrics: Metrics, path: Path) -> Path:
-    """Desired vs actual x, y, z of the tool point (m, base frame) vs time (report fig. 2)."""
+def _plot_tracks(metrics: Metrics, path: Path, values: Callable[[PoseTrack, slice], Array],
+                 ylabels: tuple[str, str, str], title: str) -> Path:
+    """Three stacked axes: column k of ``values(track, thinning)`` of every track vs time."""
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
     for track, label, style in _tracks(metrics):
         s = _thin(len(track.t))
+        v = values(track, s)
         for k, ax in enumerate(axes):
-            ax.plot(track.t[s], track.p[s, k], style, label=label)
-    for k, ax in enumerate(axes):
-        ax.set_ylabel(f'{"xyz"[k]} (m)')
+            ax.plot(track.t[s], v[:, k], style, label=label)
+    for ax, ylabel in zip(axes, ylabels):
+        ax.set_ylabel(ylabel)
         ax.grid(True)
     axes[0].legend(fontsize=8)
-    axes[0].set_title('Tool position in the base frame: desired vs actual')
+    axes[0].set_title(title)
     axes[-1].set_xlabel('t (s)')
     return _save(fig, path)
 
 
+def plot_position(metrics: Metrics, path: Path) -> Path:
+    """Desired vs actual x, y, z of the tool point (m, base frame) vs time (report fig. 2)."""
+    return _plot_tracks(metrics, path, lambda track, s: track.p[s], ('x (m)', 'y (m)', 'z (m)'),
+                        'Tool position in the base frame: desired vs actual')
+
+
 def plot_orientation(metrics: Metrics, path: Path) -> Path:
     """Desired vs actual roll, pitch, yaw (rad) vs time (report fig. 3)."""
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
-    for track, label, style in _tracks(metrics):
-        s = _thin(len(track.t))
-        rpy = rpy_series(track.R[s])
-        for k, ax in enumerate(axes):
-            ax.plot(track.t[s], rpy[:, k], style, label=label)
-    for k, ax in enumerate(axes):
-        ax.set_ylabel(f'{("roll", "pitch", "yaw")[k]} (rad)')
-        ax.grid(True)
-    axes[0].legend(fontsize=8)
-    axes[0].set_title(f'Tool orientation, roll-pitch-yaw with {RPY_CONVENTION}')
-    axes[-1].set_xlabel('t (s)')
+    return _plot_tracks(metrics, path, lambda track, s: rpy_series(track.R[s]),
+                        ('roll (rad)', 'pitch (rad)', 'yaw (rad)'),
+                        f'Tool orientation, roll-pitch-yaw with {RPY_CONVENTION}')
+
+
+def _plot_error(metrics: Metrics, path: Path, orientation: bool) -> Path:
+    """x, y, z of ep (m) or eo (rad) of ``metrics.error`` and its norm (black) vs time.
+
+    With ``orientation`` also the angle of ``R_act^T R_des`` (rad) when it is known.
+    """
+    fig, ax = plt.subplots(figsize=(8, 4))
+    err = metrics.error
+    name, unit, what = ('eo', 'rad', 'Orientation') if orientation else ('ep', 'm', 'Position')
+    if err is not None:
+        s = _thin(len(err.t))
+        e = (err.eo if orientation else err.ep)[s]
+        for k, axis in enumerate('xyz'):
+            ax.plot(err.t[s], e[:, k], label=f'{name}_{axis}')
+        ax.plot(err.t[s], np.linalg.norm(e, axis=1), 'k', label=f'|{name}|')
+        if orientation and np.any(np.isfinite(err.angle)):
+            ax.plot(err.t[s], err.angle[s], 'k--', label='angle(R_act^T R_des)')
+        ax.set_title(f'{what} error ({err.source})')
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel(unit)
+    ax.grid(True)
+    ax.legend(fontsize=8)
     return _save(fig, path)
 
 
 def plot_position_error(metrics: Metrics, path: Path) -> Path:
     """Position error ``ep = p_des - p_act`` (m, base axes) and its norm (report fig. 5)."""
-    fig, ax = plt.subplots(figsize=(8, 4))
-    err = metrics.error
-    if err is not None:
-        s = _thin(len(err.t))
-        for k in range(3):
-            ax.plot(err.t[s], err.ep[s, k], label=f'e_{"xyz"[k]}')
-        ax.plot(err.t[s], err.position_norm[s], 'k', label='|ep|')
-        ax.set_title(f'Position error ({err.source})')
-    ax.set_xlabel('t (s)')
-    ax.set_ylabel('m')
-    ax.grid(True)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _plot_error(metrics, path, orientation=False)
 
 
 def plot_orientation_error(metrics: Metrics, path: Path) -> Path:
     """Orientation error eo (rad, Siciliano, base axes), |eo| and angle of R_act^T R_des."""
-    fig, ax = plt.subplots(figsize=(8, 4))
-    err = metrics.error
-    if err is not None:
-        s = _thin(len(err.t))
-        for k in range(3):
-            ax.plot(err.t[s], err.eo[s, k], label=f'eo_{"xyz"[k]}')
-        ax.plot(err.t[s], err.orientation_norm[s], 'k', label='|eo|')
-        if np.any(np.isfinite(err.angle)):
-            ax.plot(err.t[s], err.angle[s], 'k--', label='angle(R_act^T R_des)')
-        ax.set_title(f'Orientation error ({err.source})')
-    ax.set_xlabel('t (s)')
-    ax.set_ylabel('rad')
-    ax.grid(True)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _plot_error(metrics, path, orientation=True)
 
 
 def plot_joints(data: BagData, model: str, pos_path: Path, vel_path: Path) -> list[Path]:
@@ -187,7 +184,7 @@ def plot_path_3d(metrics: Metrics, data: BagData, path: Path) -> Path:
 def plot_latency(metrics: Metrics, path: Path) -> Path:
     """Histogram of command latency (ms): command log time - latest joint_states stamp."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    if metrics.latency is not None and len(metrics.latency):
+    if len(metrics.latency):
         ax.hist(metrics.latency * 1e3, bins=60)
     ax.set_xlabel('latency (ms)')
     ax.set_ylabel('commands')
@@ -199,7 +196,7 @@ def plot_latency(metrics: Metrics, path: Path) -> Path:
 def plot_sigma_min(metrics: Metrics, data: BagData, path: Path) -> Path:
     """Smallest singular value of the geometric Jacobian along the run."""
     fig, ax = plt.subplots(figsize=(8, 3))
-    if metrics.sigma_min is not None and data.joint_states is not None:
+    if len(metrics.sigma_min) and data.joint_states is not None:
         s = _thin(len(metrics.sigma_min))
         ax.plot(data.joint_states.t_stamp[s], metrics.sigma_min[s])
     ax.set_xlabel('t (s)')
