@@ -78,34 +78,38 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
           'up to two periods ahead of each joint state, instead of the rate_hz timer'),
 ])
 """Every planner_node parameter: the node declares these, :func:`build_config` parses them."""
-_DEFAULTS = PLANNER_PARAMETERS.defaults()
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Validated planner node settings (SI units, rad).
+    """Validated planner node settings (SI units, rad), as :func:`build_config` returns them.
 
-    Defaults and meanings: :data:`PLANNER_PARAMETERS`.
+    Every attribute but ``goal_T_base_tool`` is the planner_node parameter of its name; their
+    meanings, units, ranges and defaults are in :data:`PLANNER_PARAMETERS`.
+
+    Attributes:
+        goal_T_base_tool: (4, 4) goal tool pose in ``frame_id`` (m) from goal_position and
+            goal_orientation_xyzw / goal_euler; None: the node waits for goal_pose messages.
     """
 
-    model: str = _DEFAULTS['model']
-    frame_id: str = _DEFAULTS['frame_id']
-    hardware_id: str = _DEFAULTS['hardware_id']
-    rate_hz: float = _DEFAULTS['rate_hz']
-    goal_T_base_tool: NDArray[np.float64] | None = field(default=None, compare=False)
-    duration: float = _DEFAULTS['duration']
-    max_linear_speed: float = _DEFAULTS['max_linear_speed']
-    max_angular_speed: float = _DEFAULTS['max_angular_speed']
-    max_linear_acceleration: float = _DEFAULTS['max_linear_acceleration']
-    max_angular_acceleration: float = _DEFAULTS['max_angular_acceleration']
-    min_duration: float = _DEFAULTS['min_duration']
-    start_delay: float = _DEFAULTS['start_delay']
-    exit_when_done: bool = _DEFAULTS['exit_when_done']
-    hold_time: float = _DEFAULTS['hold_time']
-    path_samples: int = _DEFAULTS['path_samples']
-    reachability_samples: int = _DEFAULTS['reachability_samples']
-    wait_for_subscribers: int = _DEFAULTS['wait_for_subscribers']
-    lockstep: bool = _DEFAULTS['lockstep']
+    model: str
+    frame_id: str
+    hardware_id: str
+    rate_hz: float
+    goal_T_base_tool: NDArray[np.float64] | None = field(compare=False)
+    duration: float
+    max_linear_speed: float
+    max_angular_speed: float
+    max_linear_acceleration: float
+    max_angular_acceleration: float
+    min_duration: float
+    start_delay: float
+    exit_when_done: bool
+    hold_time: float
+    path_samples: int
+    reachability_samples: int
+    wait_for_subscribers: int
+    lockstep: bool
 
     def limits(self) -> dict[str, float | None]:
         """Return the limits as keyword arguments of CartesianSegment.with_limits (0 -> None)."""
