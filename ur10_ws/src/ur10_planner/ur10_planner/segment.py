@@ -30,6 +30,7 @@ vectorized path (N times) and the scalar path (the node's timer) the same formul
 from __future__ import annotations
 
 import math
+from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -69,6 +70,33 @@ SAMPLE_WIDTH = 28
 _N_COEFF = 10
 
 
+class _Columns:
+    """A read-only attribute of :class:`PlanSample`: columns of its row buffer ``data``.
+
+    On a sample it returns the view ``data[..., columns]``, reshaped to
+    ``data.shape[:-1] + shape`` when a shape is given; on the class, the descriptor itself
+    (whose ``__doc__`` is the attribute's documentation).
+    """
+
+    def __init__(self, columns: slice, doc: str, shape: tuple[int, ...] = ()) -> None:
+        self.columns = columns
+        self.shape = shape
+        self.__doc__ = doc
+
+    @overload
+    def __get__(self, sample: None, owner: type[PlanSample]) -> _Columns: ...
+
+    @overload
+    def __get__(self, sample: PlanSample, owner: type[PlanSample]) -> NDArray[np.float64]: ...
+
+    def __get__(self, sample: PlanSample | None,
+                owner: type[PlanSample]) -> NDArray[np.float64] | _Columns:
+        if sample is None:
+            return self
+        view = sample.data[..., self.columns]
+        return view.reshape(sample.data.shape[:-1] + self.shape) if self.shape else view
+
+
 class PlanSample:
     """Desired pose, twist and acceleration of the tool at one time or at N times.
 
@@ -83,24 +111,23 @@ class PlanSample:
 
     __slots__ = ('data', 'time')
 
+    position = _Columns(_POS, 'Desired tool position xd (m), (3,) or (N, 3).')
+    rotation = _Columns(_ROT, 'Desired tool orientation Rd (tool axes in base axes), (3, 3) or '
+                        '(N, 3, 3).', (3, 3))
+    quaternion_xyzw = _Columns(_QUAT, 'Rd as a unit quaternion (x, y, z, w), (4,) or (N, 4), '
+                               'continuous in t (w may be < 0).')
+    linear_velocity = _Columns(_LIN_VEL, 'Desired linear velocity xd_dot (m/s, base axes), (3,) '
+                               'or (N, 3).')
+    angular_velocity = _Columns(_ANG_VEL, 'Wd (rad/s, base axes), (3,) or (N, 3).')
+    twist = _Columns(_TWIST, '``[xd_dot; wd]`` (m/s, rad/s, base axes), (6,) or (N, 6).')
+    linear_acceleration = _Columns(_LIN_ACC, 'Desired linear acceleration xd_ddot (m/s^2, base '
+                                   'axes), (3,) or (N, 3).')
+    angular_acceleration = _Columns(_ANG_ACC, 'Desired angular acceleration wd_dot (rad/s^2, '
+                                    'base axes), (3,) or (N, 3).')
+
     def __init__(self, time: float | NDArray[np.float64], data: NDArray[np.float64]) -> None:
         self.time = time
         self.data = data
-
-    @property
-    def position(self) -> NDArray[np.float64]:
-        """Desired tool position xd (m), (3,) or (N, 3)."""
-        return self.data[..., _POS]
-
-    @property
-    def rotation(self) -> NDArray[np.float64]:
-        """Desired tool orientation Rd (tool axes in base axes), (3, 3) or (N, 3, 3)."""
-        return self.data[..., _ROT].reshape(self.data.shape[:-1] + (3, 3))
-
-    @property
-    def quaternion_xyzw(self) -> NDArray[np.float64]:
-        """Rd as a unit quaternion (x, y, z, w), (4,) or (N, 4), continuous in t (w may be < 0)."""
-        return self.data[..., _QUAT]
 
     @property
     def T_base_tool(self) -> NDArray[np.float64]:
@@ -111,31 +138,6 @@ class PlanSample:
         T[..., :3, 3] = self.position
         T[..., 3, 3] = 1.0
         return T
-
-    @property
-    def linear_velocity(self) -> NDArray[np.float64]:
-        """Desired linear velocity xd_dot (m/s, base axes), (3,) or (N, 3)."""
-        return self.data[..., _LIN_VEL]
-
-    @property
-    def angular_velocity(self) -> NDArray[np.float64]:
-        """Wd (rad/s, base axes), (3,) or (N, 3)."""
-        return self.data[..., _ANG_VEL]
-
-    @property
-    def twist(self) -> NDArray[np.float64]:
-        """``[xd_dot; wd]`` (m/s, rad/s, base axes), (6,) or (N, 6)."""
-        return self.data[..., _TWIST]
-
-    @property
-    def linear_acceleration(self) -> NDArray[np.float64]:
-        """Desired linear acceleration xd_ddot (m/s^2, base axes), (3,) or (N, 3)."""
-        return self.data[..., _LIN_ACC]
-
-    @property
-    def angular_acceleration(self) -> NDArray[np.float64]:
-        """Desired angular acceleration wd_dot (rad/s^2, base axes), (3,) or (N, 3)."""
-        return self.data[..., _ANG_ACC]
 
     def __repr__(self) -> str:
         return f'PlanSample(time={self.time!r}, position={self.position!r})'
