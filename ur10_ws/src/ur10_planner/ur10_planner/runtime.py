@@ -47,7 +47,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum, IntEnum
-from typing import Any
+from typing import Any, Generic, overload, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -181,6 +181,32 @@ Subscribers = int | Callable[[], int]
 (called only when the parameter goal is due and wait_for_subscribers > 0)."""
 
 
+_Event = TypeVar('_Event', bound=Output)
+
+
+class _EventsOf(Generic[_Event]):
+    """A read-only attribute of :class:`Outputs`: its events of one type, in their order.
+
+    On the class it is the descriptor itself, whose ``__doc__`` documents the attribute.
+    """
+
+    def __init__(self, kind: type[_Event], doc: str) -> None:
+        self.kind = kind
+        self.__doc__ = doc
+
+    @overload
+    def __get__(self, out: None, owner: type[Outputs]) -> _EventsOf[_Event]: ...
+
+    @overload
+    def __get__(self, out: Outputs, owner: type[Outputs]) -> list[_Event]: ...
+
+    def __get__(self, out: Outputs | None,
+                owner: type[Outputs]) -> list[_Event] | _EventsOf[_Event]:
+        if out is None:
+            return self
+        return [e for e in out.events if isinstance(e, self.kind)]
+
+
 class Outputs:
     """What one call of :class:`PlannerRuntime` asks the node to publish and log, in order.
 
@@ -191,29 +217,15 @@ class Outputs:
 
     __slots__ = ('events', 'rejections')
 
+    samples = _EventsOf(DesiredSample, 'The desired samples, in time order.')
+    paths = _EventsOf(PlannedPath, 'The planned paths (one per accepted goal); empty: the plan '
+                      'did not change.')
+    statuses = _EventsOf(Status, 'The statuses (on each change of state, and each rejection).')
+    logs = _EventsOf(LogLine, 'The log lines.')
+
     def __init__(self) -> None:
         self.events: list[Output] = []
         self.rejections: list[str] = []
-
-    @property
-    def samples(self) -> list[DesiredSample]:
-        """The desired samples, in time order."""
-        return [e for e in self.events if isinstance(e, DesiredSample)]
-
-    @property
-    def paths(self) -> list[PlannedPath]:
-        """The planned paths (one per accepted goal); empty: the plan did not change."""
-        return [e for e in self.events if isinstance(e, PlannedPath)]
-
-    @property
-    def statuses(self) -> list[Status]:
-        """The statuses (on each change of state, and each rejection)."""
-        return [e for e in self.events if isinstance(e, Status)]
-
-    @property
-    def logs(self) -> list[LogLine]:
-        """The log lines."""
-        return [e for e in self.events if isinstance(e, LogLine)]
 
 
 def goal_in_frame(T_goal: NDArray[np.float64], frame_id: str,
