@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from ur10_kinematics import rotation_from_axis_angle, rotation_from_euler_xyz_intrinsic
+from ur10_kinematics import (
+    KinematicsError,
+    NotOrthonormalError,
+    rotation_from_axis_angle,
+    rotation_from_euler_xyz_intrinsic,
+    UnreachablePoseError,
+)
 from ur10_planner import (
     CartesianPlan,
     CartesianSegment,
@@ -21,6 +27,7 @@ from ur10_planner import (
     QUINTIC_PEAK_SPEED,
     quintic_scalar,
     RotationNotOrthonormalError,
+    UnreachableGoalError,
 )
 from ur10_planner.report_case import report_poses, REPORT_RF, report_times
 
@@ -216,6 +223,17 @@ def test_report_rf_repaired_and_bad_rotations_rejected() -> None:
         CartesianSegment(T_start, np.eye(3), duration=1.0)
     with pytest.raises(PlannerError):
         CartesianSegment(T_start, T_goal, duration=float('nan'))
+
+
+def test_errors_of_a_kinematics_fault_are_also_kinematics_errors() -> None:
+    for cls in (InvalidPoseError, RotationNotOrthonormalError, InvalidTimingError,
+                UnreachableGoalError):
+        assert issubclass(cls, PlannerError)
+    assert issubclass(RotationNotOrthonormalError, InvalidPoseError)
+    assert issubclass(RotationNotOrthonormalError, NotOrthonormalError)
+    assert issubclass(UnreachableGoalError, UnreachablePoseError)
+    for cls in (PlannerError, InvalidPoseError, InvalidTimingError):
+        assert not issubclass(cls, KinematicsError)
 
 
 def test_with_limits_is_the_shortest_meeting_every_limit() -> None:

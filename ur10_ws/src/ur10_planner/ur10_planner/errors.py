@@ -1,10 +1,16 @@
-"""Errors raised by the ur10_planner core.
+"""Exceptions of the ur10_planner core: malformed poses, bad timings, refused goals, settings.
 
-Every error is a subclass of :class:`PlannerError` (itself a ``ValueError``), so callers can
-catch the whole family or one precise kind. Messages name the offending argument and value.
+``except PlannerError`` (a ``ValueError``) catches everything the planner refuses. Two of
+them are also the ur10_kinematics error of the same fault, so a handler of either family
+catches them: :class:`RotationNotOrthonormalError` is a
+:class:`~ur10_kinematics.errors.NotOrthonormalError` and :class:`UnreachableGoalError` an
+:class:`~ur10_kinematics.errors.UnreachablePoseError`. The text says which input failed and
+why.
 """
 
 from __future__ import annotations
+
+from ur10_kinematics.errors import NotOrthonormalError, UnreachablePoseError
 
 
 class PlannerError(ValueError):
@@ -12,10 +18,10 @@ class PlannerError(ValueError):
 
 
 class InvalidPoseError(PlannerError):
-    """A pose has the wrong shape, holds NaN / inf, or its last row is not [0, 0, 0, 1]."""
+    """A pose is malformed (shape, NaN / inf, last row not [0, 0, 0, 1]) or in a foreign frame."""
 
 
-class RotationNotOrthonormalError(InvalidPoseError):
+class RotationNotOrthonormalError(InvalidPoseError, NotOrthonormalError):
     """A pose's rotation is further from SO(3) than the planner repairs (see segment module)."""
 
 
@@ -23,7 +29,7 @@ class InvalidTimingError(PlannerError):
     """A duration or a speed / acceleration limit is missing, negative, NaN or inconsistent."""
 
 
-class UnreachableGoalError(PlannerError):
+class UnreachableGoalError(PlannerError, UnreachablePoseError):
     """A goal (or a point of the path to it) has no inverse-kinematics solution."""
 
 
