@@ -2,8 +2,9 @@
 
 Third stage of the replay analysis: one function per figure, each taking the
 :class:`~ur10_analysis.metrics.Metrics` / :class:`~ur10_analysis.bag_reader.BagData` and a
-file path, and :func:`make_all_plots` to write them all. Euler angles appear only here, with
-their convention in the axis labels: roll, pitch, yaw with ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+file path, and :func:`make_all_plots` to write them all; each is written by
+:func:`save_figure`. Euler angles appear only here, with their convention in the axis labels:
+roll, pitch, yaw with ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
 """
 
 from __future__ import annotations
@@ -43,9 +44,19 @@ def rpy_series(R: Array) -> Array:
     return out
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> Path:
+    """Write ``fig`` to ``path`` (format from the suffix) with a tight layout, then close it.
+
+    Args:
+        fig: a pyplot figure; it is closed (released) once written.
+        path: the file to write.
+        dpi: resolution, dots per inch.
+
+    Returns:
+        ``path``.
+    """
     fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -76,7 +87,7 @@ def _plot_tracks(metrics: Metrics, path: Path, values: Callable[[PoseTrack, slic
     axes[0].legend(fontsize=8)
     axes[0].set_title(title)
     axes[-1].set_xlabel('t (s)')
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_position(metrics: Metrics, path: Path) -> Path:
@@ -113,7 +124,7 @@ def _plot_error(metrics: Metrics, path: Path, orientation: bool) -> Path:
     ax.set_ylabel(unit)
     ax.grid(True)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_position_error(metrics: Metrics, path: Path) -> Path:
@@ -139,7 +150,7 @@ def plot_joints(data: BagData, model: str, pos_path: Path, vel_path: Path) -> li
     ax.set_title('Joint positions (joint_states)')
     ax.grid(True)
     ax.legend(fontsize=7, ncol=2)
-    out = [_save(fig, pos_path)]
+    out = [save_figure(fig, pos_path)]
     fig, ax = plt.subplots(figsize=(8, 4))
     colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
     if js is not None and np.any(np.isfinite(js.qd)):
@@ -159,7 +170,7 @@ def plot_joints(data: BagData, model: str, pos_path: Path, vel_path: Path) -> li
     ax.set_title('Joint velocities: joint_states (solid), commands (dotted), limits (grey)')
     ax.grid(True)
     ax.legend(fontsize=7, ncol=2)
-    out.append(_save(fig, vel_path))
+    out.append(save_figure(fig, vel_path))
     return out
 
 
@@ -178,7 +189,7 @@ def plot_path_3d(metrics: Metrics, data: BagData, path: Path) -> Path:
     ax.set_zlabel('z (m)')
     ax.set_title('Tool path in the base frame')
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_latency(metrics: Metrics, path: Path) -> Path:
@@ -190,7 +201,7 @@ def plot_latency(metrics: Metrics, path: Path) -> Path:
     ax.set_ylabel('commands')
     ax.set_title('Command latency: command arrival - stamp of latest joint_states')
     ax.grid(True)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_sigma_min(metrics: Metrics, data: BagData, path: Path) -> Path:
@@ -203,7 +214,7 @@ def plot_sigma_min(metrics: Metrics, data: BagData, path: Path) -> Path:
     ax.set_ylabel('sigma_min(J)')
     ax.set_title('Distance to singularity: smallest singular value of J_base')
     ax.grid(True)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def make_all_plots(metrics: Metrics, data: BagData, out_dir: Path,

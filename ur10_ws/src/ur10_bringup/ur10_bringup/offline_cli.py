@@ -62,11 +62,16 @@ def _plots(out_dir: Path, res: SimulationResult, naive: SimulationResult | None,
            scenario: Scenario) -> list[Path]:
     import matplotlib
     matplotlib.use('Agg')
+    from matplotlib.figure import Figure
     import matplotlib.pyplot as plt
 
-    files = []
-    for key, title, unit in (('ep', 'Position error ep = p_des - p (report fig. 5)', 'm'),
-                             ('eo', 'Orientation error eo, Siciliano (report fig. 6)', 'rad')):
+    from ur10_analysis.plots import save_figure
+
+    figures: dict[str, Figure] = {}
+    for key, name, title, unit in (
+            ('ep', 'position_error.png', 'Position error ep = p_des - p (report fig. 5)', 'm'),
+            ('eo', 'orientation_error.png', 'Orientation error eo, Siciliano (report fig. 6)',
+             'rad')):
         fig, ax = plt.subplots(figsize=(8, 4.5))
         data = getattr(res, key)
         for i, axis in enumerate('xyz'):
@@ -75,11 +80,7 @@ def _plots(out_dir: Path, res: SimulationResult, naive: SimulationResult | None,
         ax.set(title=title, xlabel='time [s]', ylabel=f'error [{unit}]')
         ax.grid(True, alpha=0.4)
         ax.legend()
-        path = out_dir / ('position_error.png' if key == 'ep' else 'orientation_error.png')
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        files.append(path)
+        figures[name] = fig
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     limits = scenario.model.velocity_limits
     for i, name in enumerate(scenario.model.joint_names):
@@ -92,11 +93,7 @@ def _plots(out_dir: Path, res: SimulationResult, naive: SimulationResult | None,
     for a in (a1, a2):
         a.grid(True, alpha=0.4)
     a1.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    path = out_dir / 'joints.png'
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    files.append(path)
+    figures['joints.png'] = fig
     fig = plt.figure(figsize=(7, 6))
     ax3 = fig.add_subplot(projection='3d')
     ax3.plot(*res.p_des.T, 'k--', label='desired')
@@ -105,10 +102,7 @@ def _plots(out_dir: Path, res: SimulationResult, naive: SimulationResult | None,
     ax3.scatter(*res.p_des[-1], color='r', label='goal Xf')
     ax3.set(xlabel='x [m]', ylabel='y [m]', zlabel='z [m]', title='Tool path, base frame')
     ax3.legend()
-    path = out_dir / 'path_3d.png'
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    files.append(path)
+    figures['path_3d.png'] = fig
     if naive is not None:
         fig, (b1, b2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
         for r, label, style in ((naive, 'Euler-angle difference (wrong)', 'C3'),
@@ -124,12 +118,8 @@ def _plots(out_dir: Path, res: SimulationResult, naive: SimulationResult | None,
             b.grid(True, which='both', alpha=0.3)
             b.axvspan(res.motion_start, res.motion_end, color='0.92')
         b1.legend()
-        fig.tight_layout()
-        path = out_dir / 'euler_vs_siciliano.png'
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        files.append(path)
-    return files
+        figures['euler_vs_siciliano.png'] = fig
+    return [save_figure(fig, out_dir / name, dpi=110) for name, fig in figures.items()]
 
 
 def main(argv: list[str] | None = None) -> int:

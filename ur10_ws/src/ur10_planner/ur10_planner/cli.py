@@ -57,7 +57,14 @@ def write_plots(out_dir: Path, seg: CartesianSegment, s: PlanSample,
     """Write the three PNG figures into out_dir and return their paths."""
     import matplotlib
     matplotlib.use('Agg')
+    from matplotlib.figure import Figure
     import matplotlib.pyplot as plt
+
+    def save(fig: Figure, name: str) -> Path:
+        fig.tight_layout()
+        fig.savefig(out_dir / name, dpi=100)
+        plt.close(fig)
+        return out_dir / name
 
     paths = []
     t = np.asarray(s.time)
@@ -74,11 +81,7 @@ def write_plots(out_dir: Path, seg: CartesianSegment, s: PlanSample,
         ax.set_title(title)
         ax.grid(True)
         ax.legend()
-        fig.tight_layout()
-        path = out_dir / name
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save(fig, name))
 
     fig = plt.figure(figsize=(6, 6))
     ax3 = fig.add_subplot(projection='3d')
@@ -93,11 +96,7 @@ def write_plots(out_dir: Path, seg: CartesianSegment, s: PlanSample,
     ax3.set_ylabel('y [m]')
     ax3.set_zlabel('z [m]')
     ax3.set_title('Path (start and goal tool axes: x red, y green, z blue)')
-    fig.tight_layout()
-    path = out_dir / 'report_test_path_3d.png'
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    paths.append(path)
+    paths.append(save(fig, 'report_test_path_3d.png'))
     return paths
 
 
