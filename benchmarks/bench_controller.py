@@ -143,7 +143,7 @@ def main() -> int:
         sim_s.append(time.perf_counter() - t0)
         steps = res.t.size
     sim = {'median_s': statistics.median(sim_s), 'min_s': min(sim_s), 'max_s': max(sim_s),
-           'runs': sim_runs, 'simulated_s': 10.0, 'rate_hz': scenario.rate_hz, 'steps': steps,
+           'runs': sim_runs, 'simulated_s': 10.0, 'rate_hz': scenario.sim.rate_hz, 'steps': steps,
            'per_step_us': statistics.median(sim_s) / steps * 1e6}
 
     law_us = per_call['pose_control_law_regular']['median_us']

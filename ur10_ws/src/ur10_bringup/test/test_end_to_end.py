@@ -474,10 +474,10 @@ def test_graph_equals_offline_simulation(run: Run, bag: Bag) -> None:
     # starts at the planned path's first stamp (stamps on the step grid, exactly). Compare
     # while the controller was answering.
     stamps = bag.js_ns
-    k = offline_steps(stamps, path_start, scenario.rate_hz,
-                      int(round(motion_start(scenario) * scenario.rate_hz)))
+    k = offline_steps(stamps, path_start, scenario.sim.rate_hz,
+                      int(round(motion_start(scenario) * scenario.sim.rate_hz)))
     use = (k >= 0) & (stamps <= last_answer)
-    res = simulate(scenario, total_time=(int(k[use].max()) + 1) / scenario.rate_hz)
+    res = simulate(scenario, total_time=(int(k[use].max()) + 1) / scenario.sim.rate_hz)
     diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
     steps = int(use.sum())
     log = (run.out / 'logs/loop_container.log').read_text().splitlines()
@@ -488,7 +488,8 @@ def test_graph_equals_offline_simulation(run: Run, bag: Bag) -> None:
     moving = next(wall(x) for x in log if 'moving to' in x)
     done = next(wall(x) for x in log if 'motion done' in x)
     print(f'\n[e2e] lockstep vs offline: {steps} steps, max |q_graph - q_offline| = '
-          f'{diff:.3e} rad; the {scenario.duration:g} s motion took {done - moving:.2f} s of '
-          f'wall time ({scenario.duration / (done - moving):.2f}x real time)')
-    assert steps > (scenario.duration + scenario.hold_time) * scenario.rate_hz
+          f'{diff:.3e} rad; the {scenario.planner.duration:g} s motion took '
+          f'{done - moving:.2f} s of wall time '
+          f'({scenario.planner.duration / (done - moving):.2f}x real time)')
+    assert steps > (scenario.planner.duration + scenario.planner.hold_time) * scenario.sim.rate_hz
     assert diff <= 1e-9

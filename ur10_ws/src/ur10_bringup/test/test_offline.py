@@ -50,8 +50,8 @@ def norms(res: SimulationResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def test_scenario_is_the_report_experiment(scenario: Scenario) -> None:
-    assert scenario.rate_hz == 500.0
-    assert scenario.planner.duration == 10.0 and scenario.start_delay == 1.0
+    assert scenario.sim.rate_hz == 500.0
+    assert scenario.planner.duration == 10.0 and scenario.planner.start_delay == 1.0
     assert scenario.model.name == 'ur'  # UR's joint convention, as a real arm's
     np.testing.assert_allclose(scenario.T_base_start[:3, 3],
                                [1.06034935, 0.53317201, 0.56651503], atol=1e-9)
@@ -69,7 +69,7 @@ def test_runs_at_500_hz_for_the_whole_experiment(run: SimulationResult,
     assert run.motion_start == 1.0 and run.motion_end == 11.0
     for a in (run.q, run.q_dot, run.ep, run.eo, run.p_act):
         assert np.all(np.isfinite(a))
-    np.testing.assert_allclose(run.q[0], scenario.q_start, atol=0)
+    np.testing.assert_allclose(run.q[0], scenario.sim.q_start, atol=0)
 
 
 def test_tracks_under_1mm_and_1mrad_during_the_motion(run: SimulationResult) -> None:
@@ -112,7 +112,7 @@ def test_joint_velocities_within_limits_and_no_chattering(run: SimulationResult,
     # of the change over one period of the desired samples, which is how often the
     # reference gets new information) at most 6 times (a quintic motion plus settling has
     # a few extrema).
-    per_sample = int(round(scenario.rate_hz / scenario.desired_rate_hz))
+    per_sample = int(round(scenario.sim.rate_hz / scenario.planner.rate_hz))
     for j in range(6):
         x = qd[:, j][np.abs(qd[:, j]) > 1e-3 * limits[j]]
         assert np.count_nonzero(np.diff(np.sign(x))) <= 3, f'joint {j + 1} velocity sign'
@@ -158,10 +158,10 @@ def other_branch(scenario: Scenario) -> tuple[Scenario, SimulationResult]:
 
 def test_other_branch_start_is_x0_on_another_branch(other_branch, scenario) -> None:
     sc, _ = other_branch
-    np.testing.assert_allclose(forward_kinematics(sc.q_start, sc.model), scenario.T_base_start,
+    np.testing.assert_allclose(forward_kinematics(sc.sim.q_start, sc.model), scenario.T_base_start,
                                atol=1e-9)
-    assert abs(wrap_to_pi(sc.q_start[0] - scenario.q_start[0])) > 2.0  # shoulder branch
-    assert sc.q_start[2] < 0.0 < scenario.q_start[2]  # elbow branch
+    assert abs(wrap_to_pi(sc.sim.q_start[0] - scenario.sim.q_start[0])) > 2.0  # shoulder branch
+    assert sc.sim.q_start[2] < 0.0 < scenario.sim.q_start[2]  # elbow branch
 
 
 def test_other_branch_stays_bounded_through_the_elbow_singularity(other_branch) -> None:

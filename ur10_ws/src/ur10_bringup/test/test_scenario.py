@@ -45,7 +45,7 @@ def test_report_scenario_loads(tmp_path: Path) -> None:
     assert sc.controller.desired_timeout == 0.1
     np.testing.assert_array_equal(sc.controller.law.Kp, 0.5 * np.eye(3))
     assert sc.planner.hold_time == 1.0 and sc.planner.exit_when_done
-    np.testing.assert_allclose(forward_kinematics(sc.q_start, sc.model)[:3, 3],
+    np.testing.assert_allclose(forward_kinematics(sc.sim.q_start, sc.model)[:3, 3],
                                [1.06034935, 0.53317201, 0.56651503], atol=1e-9)
     assert load_scenario(SCENARIO, settle_time=0.0).settle_time == 0.0
 
@@ -54,7 +54,7 @@ def test_initial_positions_instead_of_a_tool_pose(tmp_path: Path) -> None:
     q = [0.3, -0.8, 1.2, -0.5, 1.0, 0.2]
     doc = edited(sim_node={'initial_tool_position': None, 'initial_tool_euler': None,
                            'initial_positions': q})
-    np.testing.assert_array_equal(load_scenario(write(tmp_path, doc)).q_start, q)
+    np.testing.assert_array_equal(load_scenario(write(tmp_path, doc)).sim.q_start, q)
 
 
 def test_goal_as_quaternion(tmp_path: Path) -> None:
@@ -133,7 +133,7 @@ def test_a_refused_goal_has_the_planner_runtimes_message(tmp_path: Path) -> None
     with pytest.raises(InvalidScenarioError) as info:
         load_scenario(path)
     # The planner itself, given the same parameters and the sim's first joint state.
-    q_start = load_scenario(write(tmp_path, BASE, 'base.yaml')).q_start
+    q_start = load_scenario(write(tmp_path, BASE, 'base.yaml')).sim.q_start
     params = {**doc['/**']['ros__parameters'], **doc['planner_node']['ros__parameters']}
     rt = PlannerRuntime(build_config(params))
     rt.on_joint_state(0, q_start, now_ns=0)

@@ -302,7 +302,7 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
     rec = get_recorded(name, runs, recorded)
     case, sc, bag = rec.run.case, rec.scenario, rec.bag
     tag = f'[singularities:{name}]'
-    dt = 1.0 / sc.rate_hz
+    dt = 1.0 / sc.sim.rate_hz
     print(f'\n{tag} {len(bag.js_ns)} joint states, {len(bag.cmd)} commands, '
           f'{len(bag.bag.des_ns)} desired poses, {len(bag.diag)} controller diagnostics; graph '
           f'{rec.run.wall_s:.1f} s wall')
@@ -381,7 +381,7 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
 
     # --- the undamped eq 52: closed loop on the same scenario, and at the recorded states
     ucfg = undamped_config(sc)
-    t_end = sc.start_delay + sc.duration + 0.5
+    t_end = sc.planner.start_delay + sc.planner.duration + 0.5
     und = simulate(sc, ucfg, total_time=t_end)
     und_speed = float((np.abs(und.q_dot) / VMAX).max())
     und_joint = int((np.abs(und.q_dot) / VMAX).max(axis=0).argmax()) + 1
@@ -448,13 +448,13 @@ def test_lockstep_graph_equals_offline_simulation(name: str, runs: dict[str, Run
     test_end_to_end for report_4_3)."""
     rec = get_recorded(name, runs, recorded)
     sc, bag = rec.scenario, rec.bag
-    k = offline_steps(bag.js_ns, bag.path_start_ns, sc.rate_hz,
-                      int(round(motion_start(sc) * sc.rate_hz)))
+    k = offline_steps(bag.js_ns, bag.path_start_ns, sc.sim.rate_hz,
+                      int(round(motion_start(sc) * sc.sim.rate_hz)))
     use = (k >= 0) & (bag.js_ns <= bag.te_ns[-1])  # while the controller answered
-    res = simulate(sc, total_time=(int(k[use].max()) + 1) / sc.rate_hz)
+    res = simulate(sc, total_time=(int(k[use].max()) + 1) / sc.sim.rate_hz)
     diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
     print(f'\n[singularities:{name}] lockstep vs offline: {int(use.sum())} steps '
-          f'({int(use.sum()) / sc.rate_hz:.2f} s of sim time), max |q_graph - q_offline| = '
+          f'({int(use.sum()) / sc.sim.rate_hz:.2f} s of sim time), max |q_graph - q_offline| = '
           f'{diff:.3e} rad')
-    assert use.sum() > (sc.duration + sc.hold_time) * sc.rate_hz
+    assert use.sum() > (sc.planner.duration + sc.planner.hold_time) * sc.sim.rate_hz
     assert diff <= EQUALITY

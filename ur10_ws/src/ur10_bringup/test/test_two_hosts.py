@@ -270,19 +270,19 @@ def test_lockstep_across_the_link_equals_offline_simulation(two_hosts: TwoHosts)
     # Offline step k is at t = k dt with the motion from start_delay on; the graph's motion
     # starts at the planned path's first stamp (on the step grid, exactly). Compared while
     # the controller answered.
-    k = offline_steps(bag.js_ns, bag.path_starts_ns[-1], scenario.rate_hz,
-                      int(round(motion_start(scenario) * scenario.rate_hz)))
+    k = offline_steps(bag.js_ns, bag.path_starts_ns[-1], scenario.sim.rate_hz,
+                      int(round(motion_start(scenario) * scenario.sim.rate_hz)))
     use = (k >= 0) & (bag.js_ns <= bag.err_ns.max())
     t0 = time.monotonic()
-    res = simulate(scenario, total_time=(int(k[use].max()) + 1) / scenario.rate_hz)
+    res = simulate(scenario, total_time=(int(k[use].max()) + 1) / scenario.sim.rate_hz)
     diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
     steps = int(use.sum())
-    sim_seconds = steps / scenario.rate_hz
+    sim_seconds = steps / scenario.sim.rate_hz
     print(f'\n[two_hosts] lockstep across the link vs offline: {steps} steps ({sim_seconds:.1f} '
           f's of sim time in {run.seconds:.1f} s of wall time for the whole run), max '
           f'|q_graph - q_offline| = {diff:.3e} rad (offline simulation {time.monotonic() - t0:.1f}'
           f' s)')
-    assert steps > (scenario.duration + HOLD_TIME['lockstep']) * scenario.rate_hz
+    assert steps > (scenario.planner.duration + HOLD_TIME['lockstep']) * scenario.sim.rate_hz
     assert diff <= OFFLINE_TOLERANCE
 
 

@@ -127,8 +127,9 @@ def motion_start(scenario: Scenario) -> float:
     That is its first desired sample at or after ``start_delay``: the samples lie on a grid
     of 1 / its rate_hz from the first joint state.
     """
-    period_ns = int(round(1e9 / scenario.desired_rate_hz))
-    return float(-(-int(round(scenario.start_delay * 1e9)) // period_ns) * period_ns) * 1e-9
+    planner = scenario.planner
+    period_ns = int(round(1e9 / planner.rate_hz))
+    return float(-(-int(round(planner.start_delay * 1e9)) // period_ns) * period_ns) * 1e-9
 
 
 def simulate(scenario: Scenario, config: ControllerConfig | None = None,
@@ -157,15 +158,15 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
         raise ValueError(f'orientation_error_mode must be one of {ORIENTATION_ERROR_MODES}')
     cfg = config or scenario.controller.law
     segment = plan_for(scenario)
-    dt_ns = int(round(1e9 / scenario.rate_hz))
+    dt_ns = int(round(1e9 / scenario.sim.rate_hz))
     start_ns = int(round(motion_start(scenario) * 1e9))
     t_end = total_time if total_time is not None else (
-        start_ns * 1e-9 + segment.duration + scenario.hold_time + scenario.settle_time)
+        start_ns * 1e-9 + segment.duration + scenario.planner.hold_time + scenario.settle_time)
     n = int(round(t_end / (dt_ns * 1e-9))) + 1
     log = _Log(n)
     if orientation_error_mode == 'euler_naive':
         t = np.asarray(np.arange(n, dtype=np.int64) * dt_ns * 1e-9, dtype=np.float64)
-        sim = KinematicSimulator.from_joint_positions(scenario.q_start, scenario.model)
+        sim = KinematicSimulator.from_joint_positions(scenario.sim.q_start, scenario.model)
         _simulate_naive(scenario, cfg, segment, sim, t, log)
     else:
         t = _step_runtimes(scenario, cfg, n, log)
@@ -243,8 +244,8 @@ class _Log:
 def _simulate_naive(scenario: Scenario, cfg: ControllerConfig, segment: CartesianSegment,
                     sim: KinematicSimulator, t: NDArray[np.float64], log: _Log) -> None:
     """The report's controller as it was: Euler-angle error and rates, every step, no ramp."""
-    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0 / scenario.rate_hz
-    desired = segment.sample(np.clip(t - scenario.start_delay, 0.0, segment.duration))
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0 / scenario.sim.rate_hz
+    desired = segment.sample(np.clip(t - scenario.planner.start_delay, 0.0, segment.duration))
     euler = np.unwrap(np.array([euler_xyz_intrinsic_from_rotation(R)
                                 for R in desired.rotation]), axis=0)
     w_des = np.gradient(euler, dt, axis=0)  # Euler rates, not an angular velocity

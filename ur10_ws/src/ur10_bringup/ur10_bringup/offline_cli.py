@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         out_dir = args.output_dir or Path('runs') / (
             'offline-' + datetime.datetime.now().strftime('%Y%m%d-%H%M%S'))
         out_dir.mkdir(parents=True, exist_ok=True)
-        print(f'scenario {path}: {scenario.rate_hz:g} Hz, settle {scenario.settle_time:g} s')
+        print(f'scenario {path}: {scenario.sim.rate_hz:g} Hz, settle {scenario.settle_time:g} s')
         t0 = time.perf_counter()
         res = simulate(scenario)
         elapsed = time.perf_counter() - t0

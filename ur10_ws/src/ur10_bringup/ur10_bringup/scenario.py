@@ -43,6 +43,11 @@ class InvalidScenarioError(ValueError):
 class Scenario:
     """A scenario as the nodes see it: each loop node's validated configuration.
 
+    A node's own setting is read from its configuration: ``scenario.sim.rate_hz`` (joint
+    states, and so the controller's answers), ``scenario.planner.rate_hz`` (desired samples),
+    ``scenario.sim.q_start``, ``scenario.planner.duration`` / ``start_delay`` /
+    ``hold_time``; the properties are what belongs to the whole scenario.
+
     Attributes:
         name: file stem.
         sim: sim_node's configuration (start joints resolved).
@@ -61,49 +66,19 @@ class Scenario:
 
     @property
     def model(self) -> DHModel:
-        """Kinematic model (joint convention) of every node."""
+        """Kinematic model (joint convention) of every node (load_scenario checks they agree)."""
         return self.sim.model
 
     @property
-    def rate_hz(self) -> float:
-        """Hz, the sim's joint-state (and so the controller's) rate."""
-        return self.sim.rate_hz
-
-    @property
-    def desired_rate_hz(self) -> float:
-        """Hz, the planner's rate of desired samples."""
-        return self.planner.rate_hz
-
-    @property
-    def q_start(self) -> NDArray[np.float64]:
-        """(6,) start joint positions, rad."""
-        return self.sim.q_start
-
-    @property
     def T_base_start(self) -> NDArray[np.float64]:
-        """(4, 4) tool pose at q_start (m, base frame)."""
-        return forward_kinematics(self.q_start, self.model)
+        """(4, 4) tool pose at the sim's start joints ``sim.q_start`` (m, base frame)."""
+        return forward_kinematics(self.sim.q_start, self.model)
 
     @property
     def T_base_goal(self) -> NDArray[np.float64]:
         """(4, 4) goal tool pose (m, base frame)."""
         assert self.planner.goal_T_base_tool is not None  # load_scenario requires one
         return self.planner.goal_T_base_tool
-
-    @property
-    def duration(self) -> float:
-        """s, planner_node's duration of the move (0: timed by its limits)."""
-        return self.planner.duration
-
-    @property
-    def start_delay(self) -> float:
-        """S after the first joint state before the planner starts the goal."""
-        return self.planner.start_delay
-
-    @property
-    def hold_time(self) -> float:
-        """S the planner holds the goal after the motion before it exits."""
-        return self.planner.hold_time
 
 
 def _section(doc: dict[str, Any], node: str, schema: ParameterSchema,
