@@ -110,32 +110,34 @@ def test_ur_and_report_solutions_correspond(rng: np.random.Generator) -> None:
 
 # --- singular and near-singular poses ------------------------------------------------------
 
-@pytest.mark.parametrize('q5', [0.0, 1e-13, 1e-10, 1e-9, 1e-8, 1e-6, 1e-4, -1e-6, np.pi])
-def test_wrist_singular_and_near_singular(q5: float, rng: np.random.Generator) -> None:
+def wrist_tolerance(q5: float) -> float:
+    """Bound on the distance of the closest solution to q when q5 is (near) singular, rad.
+
+    At q5 = 0 (or pi) only q4 + q6 (or q4 - q6) is defined: q6 comes from the reference, so q
+    itself must come back. Just off it q6 is ill-conditioned (error ~ eps / sin q5, and q2..q4
+    follow it along the near self-motion) while the pose stays exact.
+    """
+    if abs(math.sin(q5)) < 1e-10:
+        return 1e-9
+    return 1e-6 + 1e-12 / abs(math.sin(q5))
+
+
+@pytest.mark.parametrize('joint, value, tol', [
+    *(pytest.param(4, q5, wrist_tolerance(q5), id=f'wrist q5={q5:g}')
+      for q5 in (0.0, 1e-13, 1e-10, 1e-9, 1e-8, 1e-6, 1e-4, -1e-6, np.pi)),
+    *(pytest.param(2, q3, 1e-6, id=f'elbow q3={q3:g}')
+      for q3 in (0.0, 1e-12, 1e-9, 1e-6, -1e-6, 1e-4)),
+])
+def test_singular_and_near_singular_joint(joint: int, value: float, tol: float,
+                                          rng: np.random.Generator) -> None:
+    # The wrist (q5 = 0 or pi) and the stretched elbow (q3 = 0), and just off them.
     for _ in range(100):
         q = random_q(rng)
-        q[4] = q5
+        q[joint] = value
         T_base_tool = forward_kinematics(q)
         Q = inverse_kinematics(T_base_tool, q_ref=q)
         assert_solutions_reach(Q, T_base_tool)
-        # At q5 = 0 (or pi) only q4 + q6 (or q4 - q6) is defined: q6 comes from the reference,
-        # so q itself must come back. Just off it q6 is ill-conditioned (error ~ eps / sin q5,
-        # and q2..q4 follow it along the near self-motion) while the pose stays exact (above).
-        tol = 1e-6 + 1e-12 / max(abs(math.sin(q5)), 1e-300)
         assert angle_distance(Q, q).min() < tol, (q, Q)
-        if abs(math.sin(q5)) < 1e-10:
-            assert angle_distance(Q, q).min() < 1e-9, (q, Q)
-
-
-@pytest.mark.parametrize('q3', [0.0, 1e-12, 1e-9, 1e-6, -1e-6, 1e-4])
-def test_elbow_stretched_and_nearly_stretched(q3: float, rng: np.random.Generator) -> None:
-    for _ in range(100):
-        q = random_q(rng)
-        q[2] = q3
-        T_base_tool = forward_kinematics(q)
-        Q = inverse_kinematics(T_base_tool, q_ref=q)
-        assert_solutions_reach(Q, T_base_tool)
-        assert angle_distance(Q, q).min() < 1e-6, (q, Q)
 
 
 def shoulder_singular_q(rng: np.random.Generator, margin: float = 0.0) -> np.ndarray:
