@@ -96,21 +96,16 @@ def test_ur_preset_zero_pose_is_horizontal() -> None:
 
 
 @pytest.mark.parametrize('model', PRESETS)
-def test_closed_form_equals_generic_chain_batch(model: str, rng: np.random.Generator) -> None:
-    Q = random_q(rng, 1000)
-    T_cf, J_cf = forward_kinematics_and_jacobian(Q, model)
-    T_dh, J_dh = generic_forward_kinematics_and_jacobian(Q, model)
-    np.testing.assert_allclose(T_cf, T_dh, atol=1e-12)
-    np.testing.assert_allclose(J_cf, J_dh, atol=1e-12)
-
-
-@pytest.mark.parametrize('model', PRESETS)
-def test_closed_form_equals_generic_chain_single(model: str, rng: np.random.Generator) -> None:
-    for q in random_q(rng, 100):
+@pytest.mark.parametrize('batch', [True, False], ids=['batch', 'single'])
+def test_closed_form_equals_generic_chain(model: str, batch: bool,
+                                          rng: np.random.Generator) -> None:
+    # One call on (1000, 6), or 100 calls on (6,) each.
+    Q = random_q(rng, 1000 if batch else 100)
+    for q in [Q] if batch else Q:
         T_cf, J_cf = forward_kinematics_and_jacobian(q, model)
         T_dh, J_dh = generic_forward_kinematics_and_jacobian(q, model)
-        assert T_cf.shape == T_dh.shape == (4, 4)
-        assert J_cf.shape == J_dh.shape == (6, 6)
+        assert T_cf.shape == T_dh.shape == q.shape[:-1] + (4, 4)
+        assert J_cf.shape == J_dh.shape == q.shape[:-1] + (6, 6)
         np.testing.assert_allclose(T_cf, T_dh, atol=1e-12)
         np.testing.assert_allclose(J_cf, J_dh, atol=1e-12)
 
