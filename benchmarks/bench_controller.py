@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
-import json
 import os
 from pathlib import Path
-import platform
 import statistics
 import sys
 import time
 from typing import Any
 
+# bench_common: benchmarks/, the folder of this script
+from bench_common import batch_stats_us, environment, print_table, write_results
 import numpy as np
 
 from ur10_bringup.offline import simulate
@@ -57,9 +57,7 @@ def inputs(rng: np.random.Generator, k: int, singular: bool) -> list[tuple[Any, 
 
 
 def summarize(samples: list[float], **extra: Any) -> dict[str, Any]:
-    s = sorted(samples)
-    return {'median_us': statistics.median(s), 'p10_us': s[len(s) // 10],
-            'p90_us': s[(9 * len(s)) // 10], 'batches': len(s), **extra}
+    return {**batch_stats_us(samples), 'batches': len(samples), **extra}
 
 
 def interleaved(benches: dict[str, tuple[Callable[[int], None], int]],
@@ -155,17 +153,9 @@ def main() -> int:
         'fk_jacobian_share_of_law': per_call['fk_and_jacobian_single']['median_us'] / law_us,
         'real_time_factor_offline': 10.0 / sim['median_s'],
     }
-    env = {
-        'numpy': np.__version__, 'python': platform.python_version(),
-        'machine': platform.machine(), 'cpu_count': os.cpu_count(),
-        'OPENBLAS_CORETYPE': os.environ.get('OPENBLAS_CORETYPE'),
-        'load_average_1_5_15min': list(os.getloadavg()),
-        'quick': args.quick, 'time': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
-    }
+    env = environment(args.quick)
 
-    print(f'{"benchmark (per call)":42s} {"median":>10s} {"p10":>10s} {"p90":>10s}')
-    for name, r in per_call.items():
-        print(f'{name:42s} {r["median_us"]:8.2f}us {r["p10_us"]:8.2f}us {r["p90_us"]:8.2f}us')
+    print_table('benchmark (per call)', per_call, 2)
     print(f'{"offline simulate(report_4_3, 10 s, 500 Hz)":42s} {sim["median_s"]:9.3f}s '
           f'{sim["min_s"]:9.3f}s {sim["max_s"]:9.3f}s  (median, min, max of {sim_runs}; '
           f'{sim["per_step_us"]:.1f} us/step)')
@@ -181,10 +171,8 @@ def main() -> int:
     print(f'load average {env["load_average_1_5_15min"]} on {os.cpu_count()} cores, '
           f'numpy {np.__version__}')
 
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps({'environment': env, 'results': per_call, 'offline': sim,
-                                   'summary': summary}, indent=2) + '\n')
-    print(f'wrote {RESULTS}')
+    write_results(RESULTS, {'environment': env, 'results': per_call, 'offline': sim,
+                            'summary': summary})
     return 0
 
 

@@ -9,15 +9,15 @@ shared, so read the numbers as indicative (never assert on them in tests).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 from pathlib import Path
-import platform
 import statistics
 import sys
 import time
 
+# bench_common: benchmarks/, the folder of this script
+from bench_common import batch_stats_us, environment, print_table, write_results
 import numpy as np
 
 from ur10_kinematics import (
@@ -46,9 +46,7 @@ def per_call_us(fn, args_list, repeats: int, inner: int) -> dict[str, float]:
         for i in range(inner):
             fn(*args_list[(r * inner + i) % k])
         samples.append((time.perf_counter() - t0) / inner * 1e6)
-    samples.sort()
-    return {'median_us': statistics.median(samples), 'p10_us': samples[len(samples) // 10],
-            'p90_us': samples[(9 * len(samples)) // 10], 'repeats': repeats, 'inner': inner}
+    return {**batch_stats_us(samples), 'repeats': repeats, 'inner': inner}
 
 
 def main() -> int:
@@ -145,18 +143,9 @@ def main() -> int:
         'math_share_of_single': results['single_math_only']['median_us'] / single,
         'check_share_of_single': results['single_fast_path_check']['median_us'] / single,
     }
-    env = {
-        'numpy': np.__version__, 'python': platform.python_version(),
-        'machine': platform.machine(), 'cpu_count': os.cpu_count(),
-        'OPENBLAS_CORETYPE_set': 'OPENBLAS_CORETYPE' in os.environ,
-        'OPENBLAS_CORETYPE': os.environ.get('OPENBLAS_CORETYPE'),
-        'load_average_1_5_15min': list(os.getloadavg()),
-        'quick': args.quick, 'time': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
-    }
+    env = environment(args.quick)
 
-    print(f'{"benchmark":42s} {"median":>10s} {"p10":>10s} {"p90":>10s}')
-    for name, r in results.items():
-        print(f'{name:42s} {r["median_us"]:8.3f}us {r["p10_us"]:8.3f}us {r["p90_us"]:8.3f}us')
+    print_table('benchmark', results, 3)
     print(f'\nclosed form vs generic DH chain (single): {single:.2f} us vs {generic:.2f} us '
           f'-> {generic / single:.1f}x faster')
     print(f'single FK+J: {single:.2f} us (target <= 10 us: '
@@ -172,10 +161,7 @@ def main() -> int:
     print(f'numpy {np.__version__}, OPENBLAS_CORETYPE '
           f'{"set to " + env["OPENBLAS_CORETYPE"] if env["OPENBLAS_CORETYPE_set"] else "not set"}')
 
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps({'environment': env, 'results': results, 'summary': summary},
-                                  indent=2) + '\n')
-    print(f'wrote {RESULTS}')
+    write_results(RESULTS, {'environment': env, 'results': results, 'summary': summary})
     return 0
 
 
