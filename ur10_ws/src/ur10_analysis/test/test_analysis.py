@@ -14,7 +14,13 @@ from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.analyze import analyze
 from ur10_analysis.bag_reader import read_bag
-from ur10_analysis.compare import compare_series, read_csv, TimeSeries, write_csv
+from ur10_analysis.compare import (
+    compare_series,
+    motion_start,
+    read_csv,
+    TimeSeries,
+    write_csv,
+)
 from ur10_analysis.metrics import compute_metrics
 from ur10_analysis.so3 import interpolate_poses, log_so3
 from ur10_kinematics import (
@@ -205,6 +211,28 @@ def test_compare_series_aligns_motion_start():
     assert res['position_m']['max'] == pytest.approx(0.003, abs=2e-4)
     assert res['orientation_rad']['max'] < 5e-3
     assert res['joints_rad']['max'] < 5e-3
+
+
+def test_motion_start_is_interpolated_between_samples():
+    # The same smooth motion sampled at 500 Hz with two phases: the aligned difference is a
+    # small fraction of what one sample period of misalignment gives.
+    q0 = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
+    dq = np.array([0.4, 0.3, -0.2, 0.2, 0.1, 0.3])
+
+    def series(t_start: float, phase: float) -> TimeSeries:
+        t = np.arange(0.0, 3.0, 0.002) + phase
+        tau = np.clip((t - t_start) / 2.0, 0.0, 1.0)
+        q = q0 + np.outer(10 * tau**3 - 15 * tau**4 + 6 * tau**5, dq)
+        T = forward_kinematics(q)
+        return TimeSeries(t, T[:, :3, 3], T[:, :3, :3], q)
+
+    run, ref = series(1.0, 0.0013), series(0.5, 0.0)
+    res = compare_series(run, ref)
+    assert res['time_shift_s'] == pytest.approx(0.5, abs=2e-5)
+    # One period (2 ms) off at the peak tool speed would be about 1 mm here.
+    assert res['position_m']['max'] < 5e-6
+    assert motion_start(series(1.0, 0.0)) == pytest.approx(motion_start(series(1.0, 0.0013)),
+                                                           abs=2e-5)
 
 
 def test_csv_round_trip(tmp_path):

@@ -86,6 +86,11 @@ def motion_start(series: TimeSeries, joint_threshold: float = 1e-3,
                  position_threshold: float = 1e-3) -> float:
     """Time (s) at which the arm first leaves its initial configuration.
 
+    The crossing is interpolated linearly between the last sample still at the start and the
+    first one away from it: two runs sampled at different phases of their periods then align
+    to a small fraction of a period (a sample's time alone is off by up to one period, 2 ms
+    at 500 Hz, which is 0.3 mm at the report's peak tool speed).
+
     Args:
         series: the run.
         joint_threshold: rad; motion = some joint away from its initial angle by more.
@@ -97,7 +102,15 @@ def motion_start(series: TimeSeries, joint_threshold: float = 1e-3,
     dq = np.max(np.abs(series.q - series.q[0]), axis=1)
     dp = np.linalg.norm(series.p - series.p[0], axis=1)
     moving = np.flatnonzero((dq > joint_threshold) | (dp > position_threshold))
-    return float(series.t[moving[0]]) if len(moving) else float(series.t[0])
+    if not len(moving):
+        return float(series.t[0])
+    k = int(moving[0])
+    if k == 0:
+        return float(series.t[0])
+    fraction = min((threshold - m[k - 1]) / (m[k] - m[k - 1])
+                   for m, threshold in ((dq, joint_threshold), (dp, position_threshold))
+                   if m[k] > threshold)
+    return float(series.t[k - 1] + fraction * (series.t[k] - series.t[k - 1]))
 
 
 def compare_series(run: TimeSeries, reference: TimeSeries,
