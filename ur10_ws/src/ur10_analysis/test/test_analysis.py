@@ -14,13 +14,7 @@ from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.analyze import analyze
 from ur10_analysis.bag_reader import read_bag
-from ur10_analysis.compare import (
-    compare_series,
-    motion_start,
-    read_csv,
-    TimeSeries,
-    write_csv,
-)
+from ur10_analysis.compare import compare_series, motion_start, read_csv, TimeSeries, write_csv
 from ur10_analysis.metrics import compute_metrics
 from ur10_analysis.so3 import interpolate_poses, log_so3
 from ur10_kinematics import (

@@ -37,11 +37,9 @@ import threading
 import time
 
 from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 from rclpy.duration import Duration
-from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
     QoSProfile,
@@ -64,11 +62,11 @@ from ur10_ros import topics
 from ur10_ros.ros_node import (
     ConfigurationError,
     declare_schema,
-    diagnostic_array,
     log_line,
     loop_publisher_qos,
     pose_to_msg,
     run_node,
+    RuntimeNode,
 )
 from ur10_ros.wire import (
     encode_pose_stamped,
@@ -84,7 +82,7 @@ def _stamp(ns: int) -> TimeMsg:
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-class PlannerNode(Node):
+class PlannerNode(RuntimeNode):
     """ROS shell around :class:`PlannerRuntime`: joint_states in, desired pose / twist out."""
 
     def __init__(self, local_joint_states: bool = False) -> None:
@@ -106,7 +104,7 @@ class PlannerNode(Node):
         self.runtime = PlannerRuntime(self.cfg, self._clock_ns,
                                       sim_clock=bool(self.get_parameter('use_sim_time').value))
         """The planner's logic; called under ``_lock``."""
-        self._diag_name = f'{self.get_fully_qualified_name()}: state'
+        self.start_status('state', self.cfg.hardware_id)
         self.finished = False
         self.exit_code = 0
         self.desired_sinks: list[Callable[[bytes, bytes], None]] = []
@@ -118,7 +116,6 @@ class PlannerNode(Node):
         path_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                               reliability=ReliabilityPolicy.RELIABLE)
         self.path_pub = self.create_publisher(Path, topics.PLANNED_PATH, path_qos)
-        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.lockstep = self.cfg.lockstep
         # Reliable with a deep history: a KEEP_LAST writer drops what a lagging reader (the
         # recorder) has not taken yet (see PUBLISHER_HISTORY_DEPTH).
@@ -228,10 +225,7 @@ class PlannerNode(Node):
         self.path_pub.publish(msg)
 
     def _publish_status(self, status: Status) -> None:
-        self.diag_pub.publish(diagnostic_array(_stamp(status.stamp_ns), self._diag_name,
-                                               int(status.level), status.message,
-                                               status.values,
-                                               hardware_id=self.cfg.hardware_id))
+        self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)
 
     def _log(self, line: LogLine) -> None:
         log_line(self.get_logger(), int(line.level), line.text, line.throttle_s)

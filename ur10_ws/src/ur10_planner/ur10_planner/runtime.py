@@ -321,6 +321,8 @@ class PlannerRuntime:
         cfg: the validated settings (:func:`ur10_planner.config.build_config`).
         clock: the node clock (ns), read when a new plan starts outside lockstep; None: the
             time of the call that starts it.
+        sim_clock: the node clock is the sim's /clock (use_sim_time); in lockstep, joint
+            states far behind it are then skipped as a backlog (:data:`LOCKSTEP_BACKLOG_NS`).
     """
 
     def __init__(self, cfg: PlannerConfig, clock: Callable[[], int] | None = None,
