@@ -21,6 +21,8 @@ from bench_common import batch_stats_us, environment, print_table, write_results
 import numpy as np
 
 from ur10_kinematics import (
+    closest_inverse_kinematics,
+    closest_inverse_kinematics_along,
     forward_kinematics,
     forward_kinematics_and_jacobian,
     generic_forward_kinematics_and_jacobian,
@@ -129,6 +131,20 @@ def main() -> int:
 
     poses = [(forward_kinematics(q[0]),) for q in Q[:64]]
     results['inverse_kinematics_per_pose'] = per_call_us(inverse_kinematics, poses, rep, 100)
+    # The planner's goal check: IK along a straight path of 51 poses, each from the last.
+    q_a = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
+    path = forward_kinematics(q_a + np.linspace(0.0, 1.0, 51)[:, None] * 0.4)
+
+    def one_at_a_time(T_path: np.ndarray) -> np.ndarray:
+        q = q_a
+        for T in T_path:
+            q = closest_inverse_kinematics(T, q)
+        return q
+
+    results['ik_along_path_51_poses_one_at_a_time'] = per_call_us(one_at_a_time, [(path,)],
+                                                                  rep, 3)
+    results['ik_along_path_51_poses_batched'] = per_call_us(
+        closest_inverse_kinematics_along, [(path, q_a)], rep, 10)
     Js = [(geometric_jacobian(q[0]), rng.normal(size=6)) for q in Q[:64]]
     results['solve_inverse_differential_per_call'] = per_call_us(solve_inverse_differential, Js,
                                                                  rep, 500)
@@ -142,6 +158,9 @@ def main() -> int:
         'vectorized_target_us': 0.5, 'vectorized_meets_target': vec <= 0.5,
         'math_share_of_single': results['single_math_only']['median_us'] / single,
         'check_share_of_single': results['single_fast_path_check']['median_us'] / single,
+        'ik_along_path_batched_speedup': (
+            results['ik_along_path_51_poses_one_at_a_time']['median_us']
+            / results['ik_along_path_51_poses_batched']['median_us']),
     }
     env = environment(args.quick)
 
@@ -157,6 +176,10 @@ def main() -> int:
     print(f'  of which closed-form math on arrays: '
           f'{results["vectorized_100k_math_only"]["median_us"]:.3f} us/config, the rest is '
           'validation, angle set-up and packing into (N, 4, 4) / (N, 6, 6)')
+    print(f"IK along a 51-pose path (the planner's goal check): "
+          f'{results["ik_along_path_51_poses_batched"]["median_us"] / 1e3:.2f} ms batched vs '
+          f'{results["ik_along_path_51_poses_one_at_a_time"]["median_us"] / 1e3:.2f} ms one '
+          f'pose at a time -> {summary["ik_along_path_batched_speedup"]:.1f}x')
     print(f'load average {env["load_average_1_5_15min"]} on {os.cpu_count()} cores')
     print(f'numpy {np.__version__}, OPENBLAS_CORETYPE '
           f'{"set to " + env["OPENBLAS_CORETYPE"] if env["OPENBLAS_CORETYPE_set"] else "not set"}')

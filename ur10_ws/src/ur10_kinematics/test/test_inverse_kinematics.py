@@ -11,11 +11,15 @@ from scipy.optimize import least_squares
 from ur10_kinematics import (
     CB3_UR10,
     closest_inverse_kinematics,
+    closest_inverse_kinematics_along,
     forward_kinematics,
     forward_kinematics_and_jacobian,
     geometric_jacobian,
+    InvalidInputError,
     inverse_kinematics,
+    NotOrthonormalError,
     rotation_from_euler_xyz_intrinsic,
+    UnreachablePathError,
     UnreachablePoseError,
     UR_FROM_REPORT_OFFSET,
     wrap_to_pi,
@@ -269,3 +273,60 @@ def test_regression_wrist_singularity_keeps_every_branch() -> None:
     Q = inverse_kinematics(T_base_tool, q_ref=q)
     assert_solutions_reach(Q, T_base_tool)
     assert angle_distance(Q, q).min() < 1e-3
+
+
+def closest_one_at_a_time(T_path: np.ndarray, q_ref: np.ndarray, model: str) -> np.ndarray:
+    out, q = [], q_ref
+    for T_base_tool in T_path:
+        q = closest_inverse_kinematics(T_base_tool, q, model)
+        out.append(q)
+    return np.array(out)
+
+
+@pytest.mark.parametrize('model', PRESETS)
+@pytest.mark.parametrize('through, tol', [
+    ('generic', 1e-11), ('wrist_singularity', 1e-11),
+    # At the stretched elbow acos(c3) turns a rounding of c3 into sqrt(eps) ~ 1.5e-8 rad.
+    ('elbow_stretched', 1e-7)])
+def test_closest_along_a_path_equals_one_pose_at_a_time(model: str, through: str, tol: float,
+                                                        rng: np.random.Generator) -> None:
+    for _ in range(40):
+        q0 = random_q(rng)
+        q1 = q0 + rng.uniform(-0.4, 0.4, 6)
+        if through == 'wrist_singularity':
+            q0[4] = q1[4] = 0.0  # every pose singular: q6 comes from the branch
+        elif through == 'elbow_stretched':
+            q0[2], q1[2] = -0.05, 0.05
+        s = np.linspace(0.0, 1.0, 25)[:, None]
+        T_path = forward_kinematics(q0 + s * (q1 - q0), model)
+        q_ref = q0 + rng.uniform(-0.2, 0.2, 6)
+        Q = closest_inverse_kinematics_along(T_path, q_ref, model)
+        np.testing.assert_allclose(Q, closest_one_at_a_time(T_path, q_ref, model), rtol=0,
+                                   atol=tol)
+        np.testing.assert_allclose(forward_kinematics(Q, model), T_path, rtol=0, atol=POSE_TOL)
+
+
+def test_closest_along_a_path_names_the_first_unreachable_pose() -> None:
+    T_path = np.stack([pose_from_x(X0), pose_from_x(X0), pose_from_x(XF)])
+    T_path[1, :3, 3] = [3.0, 0.0, 0.5]  # beyond reach
+    T_path[2, :3, 3] = [0.0, 0.0, 0.2]  # wrist centre on the base axis
+    with pytest.raises(UnreachablePathError) as err:
+        closest_inverse_kinematics_along(T_path, np.zeros(6))
+    assert err.value.index == 1
+    with pytest.raises(UnreachablePoseError) as alone:
+        closest_inverse_kinematics(T_path[1], closest_inverse_kinematics(T_path[0], np.zeros(6)))
+    assert err.value.reason == str(alone.value)
+    assert str(err.value) == f'pose 1 of the path: {alone.value}'
+
+
+def test_closest_along_a_path_refuses_bad_input() -> None:
+    T_path = np.stack([pose_from_x(X0)] * 3)
+    with pytest.raises(InvalidInputError, match=r'\(N, 4, 4\)'):
+        closest_inverse_kinematics_along(T_path[0], np.zeros(6))
+    T_path[2, :3, :3] *= 1.01
+    with pytest.raises(NotOrthonormalError, match=r'T_base_tool\[2\]'):
+        closest_inverse_kinematics_along(T_path, np.zeros(6))
+    T_path[2] = pose_from_x(X0)
+    T_path[1, 0, 3] = np.nan
+    with pytest.raises(InvalidInputError):
+        closest_inverse_kinematics_along(T_path, np.zeros(6))

@@ -25,6 +25,7 @@ from ur10_kinematics.errors import (
     KinematicsError,
     NotOrthonormalError,
     UnknownModelError,
+    UnreachablePathError,
     UnreachablePoseError,
 )
 from ur10_kinematics.forward import (
@@ -34,7 +35,11 @@ from ur10_kinematics.forward import (
     geometric_jacobian,
     link_transforms,
 )
-from ur10_kinematics.inverse import closest_inverse_kinematics, inverse_kinematics
+from ur10_kinematics.inverse import (
+    closest_inverse_kinematics,
+    closest_inverse_kinematics_along,
+    inverse_kinematics,
+)
 from ur10_kinematics.model import (
     CB3_UR10,
     convert_joint_positions,
@@ -76,6 +81,7 @@ __all__ = [
     'axis_angle_from_rotation',
     'CB3_UR10',
     'closest_inverse_kinematics',
+    'closest_inverse_kinematics_along',
     'convert_joint_positions',
     'damping_for',
     'DEFAULT_COMMAND_TIMEOUT',
@@ -120,6 +126,7 @@ __all__ = [
     'solve_inverse_differential',
     'StepReport',
     'UnknownModelError',
+    'UnreachablePathError',
     'UnreachablePoseError',
     'UR_FROM_REPORT_OFFSET',
     'UR_MODEL',

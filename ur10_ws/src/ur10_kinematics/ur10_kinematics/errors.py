@@ -27,6 +27,21 @@ class UnreachablePoseError(KinematicsError):
     """No joint configuration of the model reaches the requested tool pose."""
 
 
+class UnreachablePathError(UnreachablePoseError):
+    """A pose of a sequence of poses (a path) has no joint configuration.
+
+    Attributes:
+        index: which pose of the sequence (0-based).
+        reason: the :class:`UnreachablePoseError` message of that pose alone.
+    """
+
+    def __init__(self, index: int, reason: str) -> None:
+        """Name the pose ``index`` and why it is unreachable."""
+        super().__init__(f'pose {index} of the path: {reason}')
+        self.index = index
+        self.reason = reason
+
+
 class UnknownModelError(KinematicsError):
     """A model preset name is not one of the known presets."""
 

@@ -15,10 +15,14 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ur10_kinematics.errors import InvalidInputError, UnreachablePoseError
+from ur10_kinematics.errors import (
+    InvalidInputError,
+    UnreachablePathError,
+    UnreachablePoseError,
+)
 from ur10_kinematics.forward import forward_kinematics, ModelLike
-from ur10_kinematics.model import get_model, URGeometry, wrap_to_pi
-from ur10_kinematics.rotations import validate_rotation
+from ur10_kinematics.model import DHModel, get_model, URGeometry, wrap_to_pi
+from ur10_kinematics.rotations import ROTATION_TOLERANCE, validate_rotation
 from ur10_kinematics.validation import as_finite_array
 
 IK_POSITION_TOLERANCE = 1e-9
@@ -162,3 +166,152 @@ def closest_inverse_kinematics(T_base_tool: ArrayLike, q_ref: ArrayLike,
     """
     best: NDArray[np.float64] = inverse_kinematics(T_base_tool, model, q_ref=q_ref)[0]
     return best
+
+
+def _candidates_of_path(R: NDArray[np.float64], p: NDArray[np.float64], g: URGeometry
+                        ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """The closed form of :func:`_planar_candidates` for N flange poses at once.
+
+    Returns:
+        ``(Q, computed, scalar)``: (N, 8, 6) UR-convention candidates in the order
+        :func:`_planar_candidates` yields them (shoulder, wrist, elbow); (N, 8) whether a
+        candidate exists (its elbow reaches); (N,) poses to solve one at a time instead: a
+        wrist singularity (q6 comes from the reference there) or a wrist centre too close
+        to the base axis (the scalar path raises the precise error).
+    """
+    n = len(p)
+    z6, x6, y6 = R[:, :, 2], R[:, :, 0], R[:, :, 1]
+    o5 = p - g.d6 * z6
+    r = np.hypot(o5[:, 0], o5[:, 1])
+    scalar = r < abs(g.d4) - 1e-12
+    phi = np.arctan2(o5[:, 1], o5[:, 0])
+    safe_r = np.where(r > 0.0, r, 1.0)
+    delta = np.where(r > 0.0, np.arcsin(np.clip(g.d4 / safe_r, -1.0, 1.0)), 0.0)
+    q1 = np.stack([phi + delta, phi + math.pi - delta], axis=1)            # (N, 2)
+    c1, s1 = np.cos(q1), np.sin(q1)
+    zero = np.zeros_like(c1)
+    x1 = np.stack([c1, s1, zero], axis=-1)                                  # (N, 2, 3)
+    z1 = np.stack([s1, -c1, zero], axis=-1)
+    c5 = np.clip(np.einsum('nk,nik->ni', z6, z1), -1.0, 1.0)
+    a5 = np.arctan2(np.linalg.norm(np.cross(z6[:, None, :], z1), axis=-1), c5)
+    q5 = np.stack([a5, -a5], axis=2)                                        # (N, 2, 2)
+    s5 = np.sin(q5)
+    singular = np.abs(s5) < _SINGULAR_EPS
+    scalar |= singular.any(axis=(1, 2))
+    s5 = np.where(singular, 1.0, s5)
+    a = np.einsum('nk,nik->ni', y6, z1)[:, :, None]
+    b = np.einsum('nk,nik->ni', x6, z1)[:, :, None]
+    q6 = np.arctan2(-a / s5, b / s5)                                        # (N, 2, 2)
+    c6, s6 = np.cos(q6), np.sin(q6)
+    z4 = -(s6[..., None] * x6[:, None, None, :] + c6[..., None] * y6[:, None, None, :])
+    x1w, z1w = x1[:, :, None, :], z1[:, :, None, :]
+    x4 = np.cross(z1w, z4)
+    q234 = np.arctan2(x4[..., 2], np.sum(x4 * x1w, axis=-1))
+    o3 = o5[:, None, None, :] - g.d5 * z4 - g.d4 * z1w
+    u = np.sum(o3 * x1w, axis=-1)
+    v = o3[..., 2] - g.d1
+    c3 = (u * u + v * v - g.a2 * g.a2 - g.a3 * g.a3) / (2.0 * g.a2 * g.a3)
+    reaches = np.abs(c3) <= 1.0 + 1e-9
+    c3 = np.clip(c3, -1.0, 1.0)
+    a3 = np.arccos(c3)
+    q3 = np.stack([a3, -a3], axis=-1)                                       # (N, 2, 2, 2)
+    q2 = (np.arctan2(v, u)[..., None]
+          - np.arctan2(g.a3 * np.sin(q3), g.a2 + g.a3 * c3[..., None]))
+    q4 = q234[..., None] - q2 - q3
+    shape = q3.shape
+    Q = np.stack([np.broadcast_to(q1[:, :, None, None], shape), q2, q3, q4,
+                  np.broadcast_to(q5[..., None], shape), np.broadcast_to(q6[..., None], shape)],
+                 axis=-1).reshape(n, 8, 6)
+    computed = np.broadcast_to(reaches[..., None], shape).reshape(n, 8)
+    return Q, computed, scalar
+
+
+def closest_inverse_kinematics_along(T_base_tool: ArrayLike, q_ref: ArrayLike,
+                                     model: ModelLike = 'report') -> NDArray[np.float64]:
+    """Return the IK solutions along a path: each the one closest to the solution before it.
+
+    The same solutions as :func:`closest_inverse_kinematics` called on each pose in order,
+    from ``q_ref`` and then from each result (to rounding, 1e-12 rad), with the closed form
+    evaluated for every pose at once: a path of 50 poses takes a fraction of the time of 50
+    calls. Poses at a wrist singularity, where q6 comes from the reference, go through
+    :func:`closest_inverse_kinematics` itself.
+
+    Args:
+        T_base_tool: (N, 4, 4) tool poses in the base frame (m), N >= 1, in path order.
+        q_ref: (6,) joint positions (rad, model convention) the branch starts from.
+        model: preset name or :class:`DHModel` with a ``ur_geometry``.
+
+    Returns:
+        (N, 6) joint positions, rad, model convention.
+
+    Raises:
+        InvalidInputError: T not finite (N, 4, 4) homogeneous matrices, or q_ref not 6
+            finite values, or a model without a closed form.
+        NotOrthonormalError: a rotation is not a rotation matrix.
+        UnreachablePathError: the first pose with no solution within the joint limits
+            (its index, and the reason :func:`inverse_kinematics` gives for it alone).
+    """
+    m = get_model(model)
+    g = m.ur_geometry
+    if g is None:
+        raise InvalidInputError(f'model {m.name!r} has no ur_geometry: no closed-form IK')
+    T = as_finite_array(T_base_tool, 'T_base_tool', trailing=(4, 4))
+    if T.ndim != 3 or len(T) == 0:
+        raise InvalidInputError(f'T_base_tool must be (N, 4, 4) with N >= 1, got {T.shape}')
+    if np.max(np.abs(T[:, 3] - (0.0, 0.0, 0.0, 1.0))) > 1e-9:
+        raise InvalidInputError('every T_base_tool last row must be [0, 0, 0, 1]')
+    R = T[:, :3, :3]
+    so3_error = (np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
+                 + np.abs(np.linalg.det(R) - 1.0))
+    for bad in np.flatnonzero(so3_error > ROTATION_TOLERANCE):
+        validate_rotation(R[bad], f'rotation of T_base_tool[{bad}]')  # the precise error
+    q = as_finite_array(q_ref, 'q_ref', shape=(6,))
+    p = T[:, :3, 3]
+    Q_ur, computed, scalar = _candidates_of_path(R, p, g)
+    offset = np.asarray(m.q_offset_to_ur)
+    Q = Q_ur - offset
+    T_check = forward_kinematics(Q.reshape(-1, 6), m).reshape(len(T), 8, 4, 4)
+    exact = ((np.max(np.abs(T_check[:, :, :3, 3] - p[:, None, :]), axis=2)
+              <= IK_POSITION_TOLERANCE)
+             & (np.max(np.abs(T_check[:, :, :3, :3] - R[:, None]), axis=(2, 3))
+                <= IK_ROTATION_TOLERANCE) & computed)
+    out = np.empty((len(T), 6))
+    for k in range(len(T)):
+        best = None if scalar[k] else _closest_candidate(Q[k][exact[k]], q, m)
+        # The scalar path for singular poses, and for the precise error when none is left.
+        q = _closest_or_raise(T[k], q, m, k) if best is None else best
+        out[k] = q
+    return out
+
+
+def _closest_candidate(candidates: NDArray[np.float64], q_ref: NDArray[np.float64],
+                       m: DHModel) -> NDArray[np.float64] | None:
+    """The candidate closest to ``q_ref`` as :func:`inverse_kinematics` chooses it, or None.
+
+    Each angle is shifted by 2 pi to lie nearest to q_ref within the joint limits (those that
+    cannot are dropped), duplicates are merged in order, and the first of the closest wins.
+    """
+    two_pi = 2.0 * math.pi
+    lo, hi = m.lower_limits, m.upper_limits
+    cand = q_ref + (candidates - q_ref + math.pi) % two_pi - math.pi
+    cand = np.where(cand > hi, cand - two_pi, np.where(cand < lo, cand + two_pi, cand))
+    cand = cand[np.all((cand >= lo - 1e-12) & (cand <= hi + 1e-12), axis=1)]
+    if not len(cand):
+        return None
+    close = np.max(np.abs(wrap_to_pi(cand[:, None] - cand[None])), axis=2) < 1e-6
+    kept: list[int] = []
+    for i in range(len(cand)):
+        if not close[i, kept].any():
+            kept.append(i)
+    chosen = cand[kept]
+    best: NDArray[np.float64] = chosen[int(np.argmin(np.linalg.norm(chosen - q_ref, axis=1)))]
+    return best
+
+
+def _closest_or_raise(T: NDArray[np.float64], q_ref: NDArray[np.float64], model: ModelLike,
+                      index: int) -> NDArray[np.float64]:
+    """:func:`closest_inverse_kinematics` of one pose of a path; its error names the pose."""
+    try:
+        return closest_inverse_kinematics(T, q_ref, model)
+    except UnreachablePoseError as err:
+        raise UnreachablePathError(index, str(err)) from err

@@ -18,13 +18,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from ur10_kinematics import (
     closest_inverse_kinematics,
+    closest_inverse_kinematics_along,
     EULER_CONVENTIONS,
     get_model,
     KinematicsError,
     pose_from_position_and_orientation,
+    UnreachablePathError,
     UnreachablePoseError,
 )
-from ur10_planner.errors import InvalidConfigError, PlannerError, UnreachableGoalError
+from ur10_planner.errors import InvalidConfigError, UnreachableGoalError
 from ur10_planner.plan import CartesianPlan
 from ur10_planner.segment import as_pose, CartesianSegment
 from ur10_ros.params import (
@@ -231,12 +233,12 @@ def check_reachable(path: CartesianSegment | CartesianPlan, q_ref: ArrayLike, mo
     if times.size == 0 or times[-1] != path.duration:
         times = np.append(times, path.duration)
     T_all = path.sample(times).T_base_tool
-    q = np.asarray(q_ref, dtype=np.float64)
-    for t, T in zip(times, T_all):
-        try:
-            q = closest_inverse_kinematics(T, q, m)
-        except (UnreachablePoseError, PlannerError) as err:
-            raise UnreachableGoalError(
-                f'the path is unreachable at t = {t:.3f} s of {path.duration:.3f} s, position '
-                f'{np.round(T[:3, 3], 4).tolist()} m (model {model!r}): {err}') from err
-    return q
+    try:
+        Q = closest_inverse_kinematics_along(T_all, q_ref, m)
+    except UnreachablePathError as err:
+        t, T = times[err.index], T_all[err.index]
+        raise UnreachableGoalError(
+            f'the path is unreachable at t = {t:.3f} s of {path.duration:.3f} s, position '
+            f'{np.round(T[:3, 3], 4).tolist()} m (model {model!r}): {err.reason}') from err
+    q_goal: NDArray[np.float64] = Q[-1]
+    return q_goal
