@@ -231,10 +231,11 @@ def closest_inverse_kinematics_along(T_base_tool: ArrayLike, q_ref: ArrayLike,
     """Return the IK solutions along a path: each the one closest to the solution before it.
 
     The same solutions as :func:`closest_inverse_kinematics` called on each pose in order,
-    from ``q_ref`` and then from each result (to rounding, 1e-12 rad), with the closed form
-    evaluated for every pose at once: a path of 50 poses takes a fraction of the time of 50
-    calls. Poses at a wrist singularity, where q6 comes from the reference, go through
-    :func:`closest_inverse_kinematics` itself.
+    from ``q_ref`` and then from each result, with the closed form evaluated for every pose at
+    once: a path of 50 poses takes a seventh of the time of 50 calls. They agree to rounding
+    (1e-11 rad), and to 1e-7 rad at an exactly stretched elbow, where acos(c3) turns one
+    rounding into sqrt(eps); both reach the pose to 1e-9. Poses at a wrist singularity, where
+    q6 comes from the reference, go through :func:`closest_inverse_kinematics` itself.
 
     Args:
         T_base_tool: (N, 4, 4) tool poses in the base frame (m), N >= 1, in path order.
