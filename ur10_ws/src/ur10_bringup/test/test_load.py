@@ -196,7 +196,10 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
     numbers = degradation_numbers(bag, m, wall_s, busy_cpu_s)
     numbers['condition'] = ('1000 Hz, real time, busy process '
                             + ('pinned to core 0' if pinned else 'not pinned (no taskset)'))
-    numbers['drops_joint_states'] = int(np.sum(~np.isin(bag.err_ns, bag.js_ns)))
+    # Answers to joint states the recorder could have had: from its first one on (one
+    # publisher sends them in stamp order; those before it came before it matched the sim).
+    recordable = bag.err_ns >= bag.js_ns.min()
+    numbers['drops_joint_states'] = int(np.sum(~np.isin(bag.err_ns[recordable], bag.js_ns)))
     numbers['drops_commands_vs_controller'] = missing_against(
         status_rows(bag, 'controller_node'), 'cycles', bag.cmd_log_ns)
     print('\n[load] ' + json.dumps(numbers, indent=1))
