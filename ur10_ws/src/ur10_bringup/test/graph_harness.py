@@ -25,6 +25,7 @@ started), never by name.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator, Sequence
+import contextlib
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -488,14 +489,11 @@ class ContextNode:
     def __init__(self, name: str, domain: int) -> None:
         """Create the node (not spinning yet)."""
         import rclpy
-        from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
-        self._rclpy = rclpy
-        self._saved = {k: os.environ.get(k)
-                       for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
+
+        from ur10_ros.testing_node import ros_context
+        self._context = contextlib.ExitStack()
+        self.context = self._context.enter_context(ros_context(domain))
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -521,12 +519,7 @@ class ContextNode:
             self._thread.join(timeout=5)
         self.executor.shutdown()
         self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
-        for k, v in self._saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+        self._context.close()  # shuts the context down, restores the environment
 
 
 class JointStateProbe(ContextNode):

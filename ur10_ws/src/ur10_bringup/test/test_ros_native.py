@@ -39,7 +39,7 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 import yaml
 
-from ur10_ros.testing import ros_context
+from ur10_ros.testing_node import ros_context
 
 WS = Path(__file__).resolve().parents[3]
 README = WS.parent / 'README.md'

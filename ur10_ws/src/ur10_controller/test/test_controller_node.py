@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics import forward_kinematics, get_model, JOINT_NAMES
-from ur10_ros.testing import node_env, ros_context, statuses, stop_process
+from ur10_ros.testing_node import node_env, ros_context, statuses, stop_process
 
 PKG = Path(__file__).resolve().parent.parent
 WS = PKG.parent.parent

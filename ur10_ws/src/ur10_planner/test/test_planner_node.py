@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 
 from ur10_kinematics import forward_kinematics, JOINT_NAMES, quaternion_from_rotation
 from ur10_ros.ros_node import pose_from_msg
-from ur10_ros.testing import node_env, ros_context, statuses, stop_process
+from ur10_ros.testing_node import node_env, ros_context, statuses, stop_process
 
 DOMAIN = os.getpid() % 100 + 101
 

@@ -36,7 +36,6 @@ from collections.abc import Callable
 import threading
 import time
 
-from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 from rclpy.duration import Duration
@@ -67,6 +66,7 @@ from ur10_ros.ros_node import (
     pose_to_msg,
     run_node,
     RuntimeNode,
+    stamp_from_ns,
 )
 from ur10_ros.wire import (
     encode_pose_stamped,
@@ -76,10 +76,6 @@ from ur10_ros.wire import (
 )
 
 NODE_NAME = 'planner_node'
-
-
-def _stamp(ns: int) -> TimeMsg:
-    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class PlannerNode(RuntimeNode):
@@ -218,10 +214,10 @@ class PlannerNode(RuntimeNode):
 
     def _publish_path(self, path: PlannedPath) -> None:
         msg = Path()
-        msg.header.stamp = _stamp(path.stamp_ns)
+        msg.header.stamp = stamp_from_ns(path.stamp_ns)
         msg.header.frame_id = self.cfg.frame_id
         for stamp_ns, T in zip(path.stamps_ns, path.T_base_tool):
-            msg.poses.append(pose_to_msg(T, _stamp(stamp_ns), self.cfg.frame_id))
+            msg.poses.append(pose_to_msg(T, stamp_from_ns(stamp_ns), self.cfg.frame_id))
         self.path_pub.publish(msg)
 
     def _publish_status(self, status: Status) -> None:

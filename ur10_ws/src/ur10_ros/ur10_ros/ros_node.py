@@ -190,6 +190,12 @@ def require(condition: bool, message: str) -> None:
         raise ConfigurationError(message)
 
 
+def stamp_from_ns(stamp_ns: int) -> TimeMsg:
+    """Return the builtin_interfaces/Time of an integer stamp in ns (epoch or sim time)."""
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return TimeMsg(sec=sec, nanosec=nanosec)
+
+
 def stamp_to_seconds(stamp: TimeMsg) -> float:
     """Return a builtin_interfaces/Time as float seconds."""
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
@@ -346,9 +352,9 @@ class RuntimeNode(Node):
     def publish_status(self, stamp_ns: int, level: int, message: str,
                        values: dict[str, Any]) -> None:
         """Publish one /diagnostics status stamped ``stamp_ns`` (ns, the node's clock)."""
-        stamp = TimeMsg(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
         self._diagnostics_pub.publish(diagnostic_array(
-            stamp, self._status_name, level, message, values, hardware_id=self._hardware_id))
+            stamp_from_ns(stamp_ns), self._status_name, level, message, values,
+            hardware_id=self._hardware_id))
 
 
 def finite_list(values: Sequence[float]) -> bool:

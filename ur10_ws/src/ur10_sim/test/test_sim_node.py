@@ -35,7 +35,7 @@ from ur10_kinematics import (
     JOINT_NAMES,
     rotation_from_euler_xyz_intrinsic,
 )
-from ur10_ros.testing import node_env, ros_context, statuses, stop_process
+from ur10_ros.testing_node import node_env, ros_context, statuses, stop_process
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_runtime import X0_BRANCH, X0_EULER, X0_POSITION  # noqa: E402

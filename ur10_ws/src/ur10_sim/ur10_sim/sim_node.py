@@ -171,9 +171,7 @@ class SimNode(RuntimeNode):
         return int(self.get_clock().now().nanoseconds)
 
     def _publish_clock(self, sim_ns: int) -> None:
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = divmod(sim_ns, 1_000_000_000)
-        self._clock_pub.publish(clock)
+        self._clock_pub.publish(Clock(clock=ros_node.stamp_from_ns(sim_ns)))
 
     def _publish_joint_states(self, sample: JointSample) -> None:
         data = self._encoder.encode(sample.stamp_ns, sample.q, sample.q_dot)
@@ -199,7 +197,9 @@ class SimNode(RuntimeNode):
         except KinematicsError as err:
             values, error = None, str(err)
         with self._cond:
-            self.runtime.on_command(values, self.runtime.command_time(self._now_ns()), error)
+            # The clock is read only where the runtime counts on it (lockstep: sim time).
+            now_ns = 0 if self._lockstep else self._now_ns()
+            self.runtime.on_command(values, self.runtime.command_time(now_ns), error)
 
     def on_lockstep_answer(self, stamp_ns: int, command: np.ndarray | None = None) -> None:
         """Lockstep: the controller answered the joint state of ``stamp_ns`` (ns).
