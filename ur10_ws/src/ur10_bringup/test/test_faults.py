@@ -662,10 +662,20 @@ def test_sim_restart_controller_waits_and_resumes(faults: Faults) -> None:
           f'{b.js_t[new0] - t_restart:.2f} s), then {answered_fraction * 100:.1f} % of '
           f'{len(js_after)} joint_states; |ep| max {ep.max():.2e} m after (before the stop '
           f'{ep_b.max():.2e} m), |eo| max {eo.max():.2e} rad')
-    # While the sim is down the controller waits: its watchdog sends zero, nothing else.
+    # While the sim is down the controller waits: its watchdog sends zero, and the only
+    # non-zero commands are answers to the old sim's joint states that a stalled delivery
+    # brought after the watchdog's zero (one tracking_error each); the last one is zero.
     assert len(down) >= 1, 'no watchdog command while the sim was down'
     assert b.cmd_log[down[0]] < t_restart, 'the first zero after the stop is no watchdog stop'
-    assert first_nonzero_log > t_restart, 'a non-zero command while the sim was down'
+    window = (b.cmd_log > t_stop) & (b.cmd_log < t_restart)
+    late_answers = np.count_nonzero((b.err_log > t_stop) & (b.err_log < t_restart)
+                                    & (b.err_ns <= b.js_ns[old]))
+    nonzero_down = np.count_nonzero(window & ~zero)
+    print(f'[faults] non-zero commands while the sim was down: {nonzero_down}, answers to its '
+          f'joint states logged then: {late_answers}; first non-zero after the watchdog '
+          f'{first_nonzero_log - t_restart:+.3f} s from the restart')
+    assert nonzero_down <= late_answers, 'a non-zero command while the sim was down'
+    assert zero[np.flatnonzero(window)[-1]], 'the last command before the restart is not zero'
     assert stale, f'no input_stale status: {status}'
     assert 'no joint_states' in stale[0][1]
     # The new sim starts where the old one stopped (initial_positions from the probe: equal
