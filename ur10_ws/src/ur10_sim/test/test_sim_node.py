@@ -31,7 +31,6 @@ from std_msgs.msg import Float64MultiArray
 from ur10_kinematics import (
     closest_inverse_kinematics,
     forward_kinematics,
-    get_model,
     JOINT_NAMES,
     rotation_from_euler_xyz_intrinsic,
 )
@@ -46,7 +45,6 @@ DOMAIN = str(1 + os.getpid() % 50)  # 1..50: apart from the other test modules' 
 # sim_node's default: the report pose [0, 0.5, 1.2, -0.3, pi/2, 0] in UR's convention (model ur)
 DEFAULT_Q0 = [-math.pi / 2, 0.5 - math.pi / 2, 1.2, -0.3 - math.pi / 2, math.pi / 2, 0.0]
 Q0 = [0.3, 0.6, 1.0, -0.4, 1.4, 0.2]
-VMAX = get_model('report').velocity_limits
 
 def stamp_s(msg: JointState | DiagnosticArray) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
