@@ -395,15 +395,19 @@ def restart_of(faults: Faults) -> Restart:
     """The restarted controller's answers, each with its command (cached per module).
 
     Its answers are the tracking errors stamped after the kill (the killed controller
-    answered nothing later); its commands are those logged from 0.1 s after the kill on (the
-    killed one's last ones are in by then; the restarted one needs > 0.3 s to start).
+    answered nothing later) up to the stopped sim's last joint state in the bag; its commands
+    are those logged from 0.1 s after the kill on (the killed one's last ones are in by then;
+    the restarted one needs > 0.3 s to start).
     """
     if 'restart' in faults.cache:
         return faults.cache['restart']  # type: ignore[return-value]
     b, ev = faults.bag, faults.events
     t_kill, t_end = ev['controller_kill'], ev['sim_stop']
     config = ControllerConfig.create(KP, KO, SCENARIO_MODEL)
-    errors = np.flatnonzero((b.err_ns > t_kill * NS) & (b.err_ns < t_end * NS))
+    # Up to the stopped sim's last joint state in the bag: what it had sent but the recorder,
+    # lagging under load, had not received yet died with it (its answers have no input here).
+    last_js_ns = b.js_ns[b.js_ns < t_end * NS].max()
+    errors = np.flatnonzero((b.err_ns > t_kill * NS) & (b.err_ns <= last_js_ns))
     assert len(errors) > 1000, 'the restarted controller answered (almost) nothing'
     answers = controller_answers(b, errors, config, DESIRED_TIMEOUT)
     mine = (b.cmd_log > t_kill + 0.1) & (b.cmd_log < t_end + 1.0)
@@ -668,8 +672,10 @@ def test_sim_restart_controller_waits_and_resumes(faults: Faults) -> None:
     assert len(down) >= 1, 'no watchdog command while the sim was down'
     assert b.cmd_log[down[0]] < t_restart, 'the first zero after the stop is no watchdog stop'
     window = (b.cmd_log > t_stop) & (b.cmd_log < t_restart)
+    # (answers to the old sim: stamped before the restart, whether or not the recorder got
+    # the joint state itself before that sim exited)
     late_answers = np.count_nonzero((b.err_log > t_stop) & (b.err_log < t_restart)
-                                    & (b.err_ns <= b.js_ns[old]))
+                                    & (b.err_ns < t_restart * NS))
     nonzero_down = np.count_nonzero(window & ~zero)
     print(f'[faults] non-zero commands while the sim was down: {nonzero_down}, answers to its '
           f'joint states logged then: {late_answers}; first non-zero after the watchdog '
