@@ -419,8 +419,14 @@ def restart_of(faults: Faults) -> Restart:
     # A run ends at a stop: a zero command without an answer (the watchdog after joint
     # states paused: seen 0.33 s, 1-3 s after a SIGKILL, see RELIABILITY.md), after which the
     # controller ramps from rest again.
+    # Between two answers whose commands are known, a stop is an unanswered zero command; an
+    # unanswered non-zero one is the command of an answer the bag cannot check (see below).
     relation = np.array(paired.relation)
-    stop_before = np.r_[True, paired.command[1:] - paired.command[:-1] > 1] | (
+    zeros_before = np.r_[0, np.cumsum(np.all(commands == 0.0, axis=1))]
+    known = np.where(has, paired.command, -1)
+    previous_known = np.r_[-1, np.maximum.accumulate(known)[:-1]]
+    zeros_between = zeros_before[np.maximum(known, 0)] - zeros_before[previous_known + 1]
+    stop_before = np.r_[True, (has & (previous_known >= 0) & (zeros_between > 0))[1:]] | (
         relation == 'restart')
     runs = int(np.sum(stop_before[has]))
     dt = np.r_[RAMP_MAX_DT, np.diff(answers.stamps_ns) * 1e-9]
@@ -435,9 +441,12 @@ def restart_of(faults: Faults) -> Restart:
     held = answers.stale & np.isin(relation, ('held', 'ramp to held'))
     ends = np.flatnonzero((stop_before | held) & (np.arange(len(has)) > 0))
     last = int(ends[0]) - 1 if len(ends) else len(has) - 1
-    q0 = b.js_q[answers.js[0]]
-    ep0, eo0 = (float(np.linalg.norm(x)) for x in (answers.ep[0], answers.eo[0]))
-    _, _, v0, w0, _ = desired_in_force(desired_samples(b), answers.stamps_ns[:1],
+    # The accumulated error at the first answer whose input is known (an unchecked one may
+    # have used another desired sample: its own error is not the arm's).
+    k0 = int(np.flatnonzero(answers.known)[0])
+    q0 = b.js_q[answers.js[k0]]
+    ep0, eo0 = (float(np.linalg.norm(x)) for x in (answers.ep[k0], answers.eo[k0]))
+    _, _, v0, w0, _ = desired_in_force(desired_samples(b), answers.stamps_ns[k0:k0 + 1],
                                        DESIRED_TIMEOUT)
     J = geometric_jacobian(q0, 'report')
     qd_bound = float(np.hypot(np.linalg.norm(v0) + KP * ep0, np.linalg.norm(w0) + KO * eo0)
@@ -472,8 +481,11 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     assert all(p.relation), (
         f'{p.relation.count("")} answers have no command that is eq 52 on their input or a '
         f'ramp step towards it, the first at stamp {r.stamps[p.relation.index("")]:.4f} s')
-    first = int(p.command[0])
-    assert all(j < first for j in non_zero_unpaired), 'a non-zero command without an answer'
+    first = int(p.command[p.command >= 0][0])  # the first answer's may be unchecked
+    # Non-zero commands without an answer: before the first paired one (the recorder matched
+    # tracking_error late), or the commands of the answers left unchecked above.
+    late_unpaired = [j for j in non_zero_unpaired if j > first]
+    assert len(late_unpaired) <= unknown, 'a non-zero command without an answer'
     is_ff = r.relation('eq 52')
     is_ramp = r.relation('ramp', 'ramp to held', 'restart')
     assert np.any(is_ff), 'no answer is eq 52 with the desired twist'
