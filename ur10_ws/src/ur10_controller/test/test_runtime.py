@@ -330,3 +330,22 @@ def test_lockstep_answers_do_not_depend_on_wall_times() -> None:
                      for k, t in enumerate(sent_times)])
     assert np.abs(runs[0][-1]).max() > 0.0
     np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+def test_a_warning_after_a_recovery_is_reported_at_once() -> None:
+    # no_desired (WARN) is reported; then OK cycles, with no report in between; then a
+    # damped cycle (WARN again): reported at once, not hidden by the earlier WARN report.
+    rt, _ = runtime()
+    (waiting,) = js(rt, START)
+    assert waiting.output.status is CycleStatus.NO_DESIRED and waiting.report_now
+    assert rt.status()[0] == 1
+    rt.on_desired_pose(START, goal(0.0), START / NS)
+    rt.on_desired_twist(START, np.zeros(6))
+    (ok,) = js(rt, START + PERIOD)
+    assert ok.output.status is CycleStatus.OK and not ok.report_now
+    q_wrist = Q0.copy()
+    q_wrist[4] = 1e-4  # wrist singularity: sigma_min below sigma_threshold
+    (damped,) = js(rt, START + 2 * PERIOD, q_wrist)
+    assert damped.output.status is CycleStatus.DAMPED and damped.report_now
+    (again,) = js(rt, START + 3 * PERIOD, q_wrist)
+    assert again.output.status is CycleStatus.DAMPED and not again.report_now

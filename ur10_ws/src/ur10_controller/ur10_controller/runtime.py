@@ -84,8 +84,9 @@ class Answer:
         answers_joint_state: False for the watchdog's command (it answers no joint state).
         decoded: the joint state was valid (its stamp can be trusted for a latency).
         publish_tcp_pose: tcp_pose is due at this stamp (state_publish_rate).
-        report_now: the status became worse than the last one reported: publish
-            /diagnostics now.
+        report_now: the status became worse than the last one reported, or than the cycle
+            before (a warning seen between two reports is not hidden by an earlier one):
+            publish /diagnostics now.
         publish_tracking_error: publish tracking_error (ep, eo) stamped with the joint
             state: every answer to a joint state that the law's pose was computed for.
         publish_lockstep_answer: lockstep: send the answer (stamp + command) on
@@ -449,7 +450,8 @@ class ControllerRuntime:
                       f'{out.status.value}: {out.message} -> zero velocity')
         js = answer.answers_joint_state
         return replace(
-            answer, report_now=SEVERITY[out.status] > self._last_reported_severity,
+            answer, report_now=SEVERITY[out.status] > min(self._last_reported_severity,
+                                                          SEVERITY[previous.status]),
             publish_tracking_error=js and out.T_base_tool is not None,
             publish_lockstep_answer=js and self.lockstep,
             measure_latency=js and answer.decoded and not self.lockstep)
