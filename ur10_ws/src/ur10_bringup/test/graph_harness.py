@@ -523,7 +523,12 @@ class ContextNode:
 
 
 class JointStateProbe(ContextNode):
-    """The newest joint_states message (and how many came), from a probe in this process."""
+    """The newest joint_states message (and how many came), from a probe in this process.
+
+    Best effort with a depth of 1: a probe slower than the loop (Python, thousands of joint
+    states a second in lockstep) reads the present, not a backlog a reliable reader would
+    work through seconds late.
+    """
 
     def __init__(self, domain: int) -> None:
         """Subscribe and start spinning."""
@@ -534,7 +539,7 @@ class JointStateProbe(ContextNode):
         self.count = 0
         self.node.create_subscription(
             JointState, 'joint_states', self._on_joint_state,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.start()
 
     def _on_joint_state(self, msg: Any) -> None:
