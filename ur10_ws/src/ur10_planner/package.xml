@@ -20,7 +20,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-yaml</test_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-scipy</test_depend>
 
   <export>

@@ -26,6 +26,7 @@ setup(
         'console_scripts': [
             'planner_node = ur10_planner.planner_node:main',
             'plan_report_test = ur10_planner.cli:report_test_main',
+            'plan_program = ur10_planner.program_cli:main',
         ],
     },
 )

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ur10_analysis.bag_reader import BagData, PoseSeries
+from ur10_analysis.program_timing import primitive_errors, recorded_plan, RecordedPlan, tcp_speed
 from ur10_analysis.so3 import interpolate_poses, relative_angle
 from ur10_kinematics import forward_kinematics_and_jacobian, get_model, orientation_error
 from ur10_ros.topics import status_node_name
@@ -99,6 +100,8 @@ class Metrics:
         error_fk: desired against ``fk`` (``error_computed`` when actual is fk).
         latency: (M,) command latency, s: command log time - header stamp of the latest
             joint_states logged before it.
+        plan: the planner's timing table of the plan in force at the end (None: not in the
+            bag's /diagnostics).
     """
 
     values: dict[str, Any]
@@ -110,6 +113,7 @@ class Metrics:
     error_computed: ErrorSeries | None = None
     error_fk: ErrorSeries | None = None
     latency: Array = field(default_factory=_no_samples)
+    plan: RecordedPlan | None = None
 
 
 def _stats(x: Array) -> dict[str, float]:
@@ -274,9 +278,26 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
                     e.t[sel], e.ep[sel], e.eo[sel], e.angle[sel], f'{e.source}, during motion'))
     _joint_speed_metrics(data, dh.velocity_limits, v)
     _diagnostic_metrics(data, v)
+    m.plan = recorded_plan(data)
+    if m.plan is not None:
+        v['program'] = _program_values(m)
     m.latency = _latency_metrics(data, v)
     v['topics'] = _topic_metrics(data)
     return m
+
+
+def _program_values(m: Metrics) -> dict[str, Any]:
+    """The recorded plan's primitives with the tracking error (vs FK) and TCP speed in each."""
+    assert m.plan is not None
+    out: dict[str, Any] = {'source': m.plan.source, 'primitives': [],
+                           'blends': [{'after': b.after, 't_start_s': b.t_start,
+                                       't_end_s': b.t_end, 'waypoint_m': list(b.waypoint),
+                                       'radius_m': b.radius} for b in m.plan.blends]}
+    if m.error_fk is not None:
+        t_v, v_act = tcp_speed(m.fk.t, m.fk.p) if m.fk is not None else (None, None)
+        e = m.error_fk
+        out['primitives'] = primitive_errors(m.plan, e.t, e.ep, e.eo, t_v, v_act)
+    return out
 
 
 def _diagnostic_metrics(data: BagData, v: dict[str, Any]) -> None:

@@ -22,6 +22,7 @@ from numpy.typing import NDArray  # noqa: E402
 
 from ur10_analysis.bag_reader import BagData  # noqa: E402
 from ur10_analysis.metrics import Metrics, PoseTrack  # noqa: E402
+from ur10_analysis.program_timing import tcp_speed  # noqa: E402
 from ur10_kinematics import get_model, JOINT_NAMES, rpy_from_rotation  # noqa: E402
 
 Array = NDArray[np.float64]
@@ -184,10 +185,50 @@ def plot_path_3d(metrics: Metrics, data: BagData, path: Path) -> Path:
     for track, label, style in _tracks(metrics):
         s = _thin(len(track.t))
         ax.plot(track.p[s, 0], track.p[s, 1], track.p[s, 2], style, label=label)
+    plan, desired = metrics.plan, metrics.desired
+    if plan is not None:
+        targets = np.array([p.target for p in plan.primitives])
+        ax.plot(targets[:, 0], targets[:, 1], targets[:, 2], 'kv', ms=6, label='waypoints')
+        for p, xyz in zip(plan.primitives, targets):
+            ax.text(xyz[0], xyz[1], xyz[2], f' {p.index}', fontsize=8)
+        if desired is not None:
+            for k, b in enumerate(plan.blends):
+                sel = (desired.t >= b.t_start) & (desired.t <= b.t_end)
+                ax.plot(desired.p[sel, 0], desired.p[sel, 1], desired.p[sel, 2], 'm-', lw=3,
+                        alpha=0.6, label='blend zones' if k == 0 else None)
     ax.set_xlabel('x (m)')
     ax.set_ylabel('y (m)')
     ax.set_zlabel('z (m)')
     ax.set_title('Tool path in the base frame')
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+def plot_tcp_speed(metrics: Metrics, data: BagData, path: Path) -> Path:
+    """TCP speed (m/s): desired (desired_twist), actual (from FK), and each primitive's limit."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    tw = data.desired_twist
+    if tw is not None and len(tw.t_stamp):
+        s = _thin(len(tw.t_stamp))
+        ax.plot(tw.t_stamp[s], np.linalg.norm(tw.linear[s], axis=1), '--',
+                label='desired (desired_twist)')
+    if metrics.fk is not None:
+        t_v, v = tcp_speed(metrics.fk.t, metrics.fk.p)
+        s = _thin(len(t_v))
+        ax.plot(t_v[s], v[s], '-', lw=0.8, label='actual (FK of joint_states)')
+    if metrics.plan is not None:
+        label = 'limit'
+        for p in metrics.plan.primitives:
+            if p.linear_speed_limit is not None:
+                ax.hlines(p.linear_speed_limit, p.t_start, p.t_end, colors='r', label=label)
+                label = '_nolegend_'
+            ax.axvline(p.t_start, color='0.85', lw=0.8)
+        for b in metrics.plan.blends:
+            ax.axvspan(b.t_start, b.t_end, color='m', alpha=0.1)
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('m/s')
+    ax.set_title('TCP speed against its limit (primitives: grey lines, blends: shaded)')
+    ax.grid(True)
     ax.legend(fontsize=8)
     return save_figure(fig, path)
 
@@ -230,6 +271,7 @@ def make_all_plots(metrics: Metrics, data: BagData, out_dir: Path,
     figs['joint_positions'], figs['joint_velocities'] = plot_joints(
         data, model, out_dir / 'joint_positions.png', out_dir / 'joint_velocities.png')
     figs['path_3d'] = plot_path_3d(metrics, data, out_dir / 'path_3d.png')
+    figs['tcp_speed'] = plot_tcp_speed(metrics, data, out_dir / 'tcp_speed.png')
     figs['latency'] = plot_latency(metrics, out_dir / 'latency_histogram.png')
     figs['sigma_min'] = plot_sigma_min(metrics, data, out_dir / 'sigma_min.png')
     return figs

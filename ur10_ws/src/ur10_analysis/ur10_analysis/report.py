@@ -95,6 +95,26 @@ def summary_rows(v: dict[str, Any]) -> list[Row]:
     return rows
 
 
+SEGMENT_HEADER = ('#', 'primitive', 'span', 'max position error', 'rms position error',
+                  'max orientation error', 'peak TCP speed', 'limit', 'stretched')
+"""Columns of the per-primitive table of a recorded motion program."""
+
+
+def segment_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
+    """Per primitive of the recorded program: its span, errors and TCP speed against limit."""
+    rows: list[tuple[str, ...]] = []
+    for p in (v.get('program') or {}).get('primitives', []):
+        stretch = p.get('stretch')
+        rows.append((str(p['index']), p['label'], f"{_fmt(p['t_start_s'], 's', digits=3)} - "
+                     f"{_fmt(p['t_end_s'], 's', digits=3)}",
+                     _fmt(p['position_max_m'], 'mm', 1e3), _fmt(p['position_rms_m'], 'mm', 1e3),
+                     _fmt(p['orientation_max_rad'], 'mrad', 1e3),
+                     _fmt(p.get('peak_tcp_speed_m_s'), 'm/s'),
+                     _fmt(p.get('linear_speed_limit_m_s'), 'm/s'),
+                     '-' if stretch is None else f'{stretch:.2f}x'))
+    return rows
+
+
 def topic_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
     """Per-topic rows: name, type, count, rate, largest gap, gap / median."""
     out: list[tuple[str, ...]] = []
@@ -131,6 +151,11 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
         return text.replace('|', '\\|')  # a bare pipe would split the Markdown cell
 
     md += [f'| {cell(a)} | {cell(b)} |' for a, b in rows]
+    segments = segment_rows(values)
+    if segments:
+        md += ['', '## Motion program: errors per primitive (vs FK of joint_states)', '',
+               '| ' + ' | '.join(SEGMENT_HEADER) + ' |', '|' + '---|' * len(SEGMENT_HEADER)]
+        md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in segments]
     md += ['', '## Topics', '', '| ' + ' | '.join(header) + ' |',
            '|' + '---|' * len(header)]
     md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in topics]
@@ -176,7 +201,9 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
             'img{max-width:100%}</style></head><body><h1>UR10 run report</h1>'
             f'<p>Verdict (details at the end): {html.escape(overall(judged))}</p>'
             f'<h2>Summary</h2>{table(("metric", "value"), rows)}'
-            f'<h2>Topics</h2>{table(header, topics)}{warn}<h2>Figures</h2>{imgs}'
+            + (f'<h2>Motion program: errors per primitive</h2>'
+               f'{table(SEGMENT_HEADER, segments)}' if segments else '')
+            + f'<h2>Topics</h2>{table(header, topics)}{warn}<h2>Figures</h2>{imgs}'
             f'<h2>Verdict</h2>{table(("criterion", "result", "measured", "bound"), verdict_rows)}'
             f'{note_html}</body></html>')
     html_path = out_dir / 'report.html'

@@ -83,6 +83,7 @@ DOMAINS: dict[str, tuple[int, int, int]] = {
     'ros_native': (99, 2, 1),        # 99..100
     'load': (224, 1, 1),
     'singularities': (225, 1, 3),    # 225 wrist, 226 elbow, 227 shoulder
+    'programs': (228, 1, 1),
     'two_hosts': (229, 1, 1),        # inside its own network namespaces
     'faults': (230, 1, 1),
     'lockstep_faults': (231, 1, 1),

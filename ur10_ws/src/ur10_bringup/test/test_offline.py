@@ -24,6 +24,7 @@ from ur10_kinematics import (
     orientation_error,
     wrap_to_pi,
 )
+from ur10_planner.errors import GoalRejectedError
 
 SCENARIO = (Path(__file__).resolve().parent / '../../ur10_bringup/config/scenarios/'
             'report_4_3.yaml').resolve()
@@ -146,55 +147,20 @@ def test_unknown_orientation_error_mode(scenario: Scenario) -> None:
 
 
 # --- the other shoulder branch: through the elbow singularity --------------------------------
-@pytest.fixture(scope='module')
-def other_branch(scenario: Scenario) -> tuple[Scenario, SimulationResult]:
-    reference = convert_joint_positions(OTHER_BRANCH_REFERENCE, 'report', scenario.model)
-    q0 = closest_inverse_kinematics(scenario.T_base_start, reference,
-                                    scenario.model)
-    sc = dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, q_start=q0),
-                             settle_time=5.0)
-    return sc, simulate(sc)
-
-
-def test_other_branch_start_is_x0_on_another_branch(other_branch, scenario) -> None:
-    sc, _ = other_branch
-    np.testing.assert_allclose(forward_kinematics(sc.sim.q_start, sc.model), scenario.T_base_start,
-                               atol=1e-9)
-    assert abs(wrap_to_pi(sc.sim.q_start[0] - scenario.sim.q_start[0])) > 2.0  # shoulder branch
-    assert sc.sim.q_start[2] < 0.0 < scenario.sim.q_start[2]  # elbow branch
-
-
-def test_other_branch_stays_bounded_through_the_elbow_singularity(other_branch) -> None:
-    sc, res = other_branch
-    limits = sc.model.velocity_limits
-    for a in (res.q, res.q_dot, res.ep, res.eo, res.sigma_min):
-        assert np.all(np.isfinite(a))
-    # The path reaches the elbow singularity (q3 = 0, sigma_min of J ~ 0) ...
-    assert np.abs(res.q[:, 2]).min() < 1e-2
-    assert res.sigma_min.min() < 1e-3
-    # ... joint speeds stay within the limits (no blow-up), and the status says why.
-    assert np.all(np.abs(res.q_dot) <= limits * (1 + 1e-12))
-    assert 'damped' in res.status and 'saturated' in res.status
-    ep, eo, _ = norms(res)
-    print(f'other branch: max |ep| {ep.max():.3f} m, max |eo| {eo.max():.3f} rad, '
-          f'min sigma {res.sigma_min.min():.2e}, statuses '
-          f'{ {s: res.status.count(s) for s in set(res.status)} }')
-    assert ep.max() < 0.5 and eo.max() < 0.5  # bounded (the arm reaches about 1.4 m)
-    assert np.abs(np.diff(res.q, axis=0)).max() <= limits.max() * 0.002 * (1 + 1e-9)
-
-
-def test_other_branch_stops_at_the_elbow_singularity(other_branch) -> None:
+def test_other_branch_start_is_refused_before_anything_moves(scenario: Scenario) -> None:
     # From the other shoulder branch (q5 < 0) every IK solution of Xf has q5 > 0, so the
-    # straight line cannot be followed without crossing the elbow and wrist singularities.
-    # Documented behaviour (README, scenario file): the damped controller does not reach Xf
-    # but ends stretched at the elbow singularity, bounded, saying 'damped'.
-    sc, res = other_branch
-    q_final = res.q[-1]
-    ep = np.linalg.norm(forward_kinematics(q_final, sc.model)[:3, 3] - sc.T_base_goal[:3, 3])
-    assert abs(q_final[2]) < 1e-3, f'expected to stop at q3 = 0, got q3 = {q_final[2]:.3e}'
-    assert 0.05 < ep < 0.5, f'final |ep| {ep:.3f} m'
-    assert res.status[-1] == 'damped'
-    # Nearly at rest: the damped inverse keeps creeping along the singular direction slowly.
-    assert np.abs(res.q_dot[-1]).max() < 0.05
+    # straight line cannot be followed without crossing the elbow and wrist singularities:
+    # the damped controller would stop stretched at the elbow one, far from Xf. The planner
+    # follows the joint path continuously from the start and refuses it before any motion.
+    reference = convert_joint_positions(OTHER_BRANCH_REFERENCE, 'report', scenario.model)
+    q0 = closest_inverse_kinematics(scenario.T_base_start, reference, scenario.model)
+    sc = dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, q_start=q0))
+    np.testing.assert_allclose(forward_kinematics(q0, sc.model), scenario.T_base_start,
+                               atol=1e-9)
+    assert abs(wrap_to_pi(q0[0] - scenario.sim.q_start[0])) > 2.0  # shoulder branch
+    assert q0[2] < 0.0 < scenario.sim.q_start[2]  # elbow branch
     branches = inverse_kinematics(sc.T_base_goal, sc.model)
-    assert np.all(branches[:, 4] > 0.0) and q_final[4] < 0.0  # the wrist sign is the obstacle
+    assert np.all(branches[:, 4] > 0.0) and q0[4] < 0.0  # the wrist sign is the obstacle
+    with pytest.raises(GoalRejectedError, match=r'parameter goal .* rejected: the path: '
+                                                r'(\w+_joint would pass its limit|.*singularity)'):
+        simulate(sc)

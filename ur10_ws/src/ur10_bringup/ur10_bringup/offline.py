@@ -28,9 +28,8 @@ from ur10_kinematics import (
     orientation_error,
 )
 from ur10_kinematics.differential import damped_solve
-from ur10_planner import CartesianSegment
-from ur10_planner.config import time_segment
-from ur10_planner.runtime import PlannerRuntime
+from ur10_planner.motion_plan import MotionPlan
+from ur10_planner.runtime import check_program, PlannerRuntime
 from ur10_sim.runtime import SimRuntime
 
 ORIENTATION_ERROR_MODES = ('siciliano', 'euler_naive')
@@ -116,9 +115,16 @@ def _naive_euler_law(q: NDArray[np.float64], p_des: NDArray[np.float64],
                          sigma_min=float(s[-1]), damping=lam, p_des=p_des, R_des=R_des)
 
 
-def plan_for(scenario: Scenario) -> CartesianSegment:
-    """Return the planner segment of a scenario, timed as planner_node times it."""
-    return time_segment(scenario.T_base_start, scenario.T_base_goal, scenario.planner)
+def plan_for(scenario: Scenario) -> MotionPlan:
+    """Return the planner's plan of a scenario from the sim's start, as planner_node plans it.
+
+    Raises:
+        GoalRejectedError: the planner refuses it (load_scenario checks this already).
+    """
+    program = scenario.planner.program
+    assert program is not None  # load_scenario requires a goal or a program
+    return check_program(program, scenario.T_base_start, scenario.sim.q_start,
+                         scenario.planner, 'parameter')
 
 
 def motion_start(scenario: Scenario) -> float:
@@ -241,7 +247,7 @@ class _Log:
         self.status.append(out.status.value)
 
 
-def _simulate_naive(scenario: Scenario, cfg: ControllerConfig, segment: CartesianSegment,
+def _simulate_naive(scenario: Scenario, cfg: ControllerConfig, segment: MotionPlan,
                     sim: KinematicSimulator, t: NDArray[np.float64], log: _Log) -> None:
     """The report's controller as it was: Euler-angle error and rates, every step, no ramp."""
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0 / scenario.sim.rate_hz

@@ -27,7 +27,7 @@ from ur10_controller.parameters import (
 from ur10_kinematics import DHModel, forward_kinematics, KinematicsError
 from ur10_planner.config import build_config, PLANNER_PARAMETERS, PlannerConfig
 from ur10_planner.errors import PlannerError
-from ur10_planner.runtime import check_goal
+from ur10_planner.runtime import check_program
 from ur10_ros.params import ParameterSchema
 from ur10_sim.config import build_sim_config, SIM_PARAMETERS, SimConfig
 
@@ -76,9 +76,11 @@ class Scenario:
 
     @property
     def T_base_goal(self) -> NDArray[np.float64]:
-        """(4, 4) goal tool pose (m, base frame)."""
-        assert self.planner.goal_T_base_tool is not None  # load_scenario requires one
-        return self.planner.goal_T_base_tool
+        """(4, 4) tool pose at the end of the planned motion (m, base frame)."""
+        if self.planner.goal_T_base_tool is not None:
+            return self.planner.goal_T_base_tool
+        from ur10_bringup.offline import plan_for
+        return plan_for(self).T_goal
 
 
 def _section(doc: dict[str, Any], node: str, schema: ParameterSchema,
@@ -143,8 +145,9 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
     if len(set(models.values())) > 1:
         # loop_container refuses these too: joint_states would be read in another convention.
         raise InvalidScenarioError(f'{p}: the nodes disagree on the joint convention: {models}')
-    if planner.goal_T_base_tool is None:
-        raise InvalidScenarioError(f'{p}: planner_node needs goal_position and an orientation')
+    if planner.program is None:
+        raise InvalidScenarioError(f'{p}: planner_node needs goal_position and an orientation, '
+                                   'or a program_file')
     if planner.rate_hz * controller.desired_timeout < 2.0:
         # Samples further apart than half the timeout would go stale between them.
         raise InvalidScenarioError(
@@ -153,8 +156,8 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
             'desired_timeout')
     try:
         # The planner's first joint state is the sim's start: it checks the goal from there.
-        check_goal(forward_kinematics(sim.q_start, planner.model), planner.goal_T_base_tool,
-                   sim.q_start, planner, 'parameter')
+        check_program(planner.program, forward_kinematics(sim.q_start, planner.model),
+                      sim.q_start, planner, 'parameter')
     except (PlannerError, KinematicsError) as err:
         raise InvalidScenarioError(f'{p}: planner_node: {err}') from err
     meta = _section(doc, 'ur10_scenario', ParameterSchema('ur10_scenario', '', []), str(p))

@@ -234,22 +234,10 @@ def closest_inverse_kinematics_along(T_base_tool: ArrayLike, q_ref: ArrayLike,
         UnreachablePathError: the first pose with no solution within the joint limits
             (its index, and the reason :func:`inverse_kinematics` gives for it alone).
     """
-    m = get_model(model)
+    m, T, R, p = _path_poses(T_base_tool, model)
     g = m.ur_geometry
-    if g is None:
-        raise InvalidInputError(f'model {m.name!r} has no ur_geometry: no closed-form IK')
-    T = as_finite_array(T_base_tool, 'T_base_tool', trailing=(4, 4))
-    if T.ndim != 3 or len(T) == 0:
-        raise InvalidInputError(f'T_base_tool must be (N, 4, 4) with N >= 1, got {T.shape}')
-    if np.max(np.abs(T[:, 3] - (0.0, 0.0, 0.0, 1.0))) > 1e-9:
-        raise InvalidInputError('every T_base_tool last row must be [0, 0, 0, 1]')
-    R = T[:, :3, :3]
-    so3_error = (np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
-                 + np.abs(np.linalg.det(R) - 1.0))
-    for bad in np.flatnonzero(so3_error > ROTATION_TOLERANCE):
-        validate_rotation(R[bad], f'rotation of T_base_tool[{bad}]')  # the precise error
+    assert g is not None
     q = as_finite_array(q_ref, 'q_ref', shape=(6,))
-    p = T[:, :3, 3]
     offset = np.asarray(m.q_offset_to_ur)
     # q6 at a wrist singularity comes from the solution before, known only pose by pose:
     # such poses are solved one at a time below, as are those with no candidate left.
@@ -276,3 +264,139 @@ def _closest_or_raise(T: NDArray[np.float64], q_ref: NDArray[np.float64], model:
         return closest_inverse_kinematics(T, q_ref, model)
     except UnreachablePoseError as err:
         raise UnreachablePathError(index, str(err)) from err
+
+
+def continuous_inverse_kinematics_along(T_base_tool: ArrayLike, q_start: ArrayLike,
+                                        model: ModelLike = 'report') -> NDArray[np.float64]:
+    """Return the joint path the arm follows along a path of tool poses, from ``q_start``.
+
+    Each pose takes the solution nearest to the one before (Euclidean, every angle the value
+    nearest to that joint's previous one), starting from ``q_start``. Unlike
+    :func:`closest_inverse_kinematics_along`, the angles are never shifted by a turn into the
+    joint limits: a joint cannot jump by 2 pi, so a path that winds a joint past its limit
+    returns angles beyond it, and the caller checks them against the limits (a turn-shifted
+    solution would hide the crossing). Poses must lie closely enough that the arm moves
+    continuously between neighbours (far below pi per joint); at a singularity, where
+    branches meet, the path may change branch.
+
+    Args:
+        T_base_tool: (N, 4, 4) tool poses in the base frame (m), N >= 1, in path order.
+        q_start: (6,) joint positions (rad, model convention) the arm starts from.
+        model: preset name or :class:`DHModel` with a ``ur_geometry``.
+
+    Returns:
+        (N, 6) joint positions, rad, model convention, possibly beyond the joint limits.
+
+    Raises:
+        InvalidInputError: T not finite (N, 4, 4) homogeneous matrices, q_start not 6 finite
+            values, or a model without a closed form.
+        NotOrthonormalError: a rotation is not a rotation matrix.
+        UnreachablePathError: the first pose that no configuration reaches (its index).
+    """
+    m, T, R, p = _path_poses(T_base_tool, model)
+    q = as_finite_array(q_start, 'q_start', shape=(6,)).copy()
+    g = m.ur_geometry
+    assert g is not None
+    offset = np.asarray(m.q_offset_to_ur)
+    Q_ur, computed, too_close, singular = _candidates(R, p, g, np.full(len(T), q[5] + offset[5]))
+    Q = Q_ur - offset
+    out = _nearest_along(Q, computed, too_close | singular, R, p, q, m, exact=None)
+    reached = _reaching(out, R, p, m)
+    if not np.all(reached):
+        # A closed-form candidate that is not a solution was nearest somewhere (rare, at the
+        # reach boundary): choose again among the candidates checked by forward kinematics.
+        exact = computed & _reaching(Q, R[:, None], p[:, None], m)
+        out = _nearest_along(Q, computed, too_close | singular, R, p, q, m, exact=exact)
+    return out
+
+
+def _path_poses(T_base_tool: ArrayLike, model: ModelLike
+                ) -> tuple[DHModel, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Check a path of (N, 4, 4) poses: ``(model, T, R, p)``, rotations validated."""
+    m = get_model(model)
+    if m.ur_geometry is None:
+        raise InvalidInputError(f'model {m.name!r} has no ur_geometry: no closed-form IK')
+    T = as_finite_array(T_base_tool, 'T_base_tool', trailing=(4, 4))
+    if T.ndim != 3 or len(T) == 0:
+        raise InvalidInputError(f'T_base_tool must be (N, 4, 4) with N >= 1, got {T.shape}')
+    if np.max(np.abs(T[:, 3] - (0.0, 0.0, 0.0, 1.0))) > 1e-9:
+        raise InvalidInputError('every T_base_tool last row must be [0, 0, 0, 1]')
+    R = T[:, :3, :3]
+    so3_error = (np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
+                 + np.abs(np.linalg.det(R) - 1.0))
+    for bad in np.flatnonzero(so3_error > ROTATION_TOLERANCE):
+        validate_rotation(R[bad], f'rotation of T_base_tool[{bad}]')  # the precise error
+    return m, T, R, T[:, :3, 3]
+
+
+def _nearest_along(Q: NDArray[np.float64], computed: NDArray[np.bool_],
+                   one_by_one: NDArray[np.bool_], R: NDArray[np.float64],
+                   p: NDArray[np.float64], q: NDArray[np.float64], m: DHModel,
+                   exact: NDArray[np.bool_] | None) -> NDArray[np.float64]:
+    """Follow the candidates ``Q`` (N, 8, 6) pose by pose, each nearest to the one before.
+
+    ``one_by_one`` poses (a wrist singularity, where q6 comes from the previous solution, or
+    no shoulder solution) are solved again alone; ``exact`` (N, 8), when given, restricts the
+    choice to candidates checked by forward kinematics.
+    """
+    g = m.ur_geometry
+    assert g is not None
+    offset = np.asarray(m.q_offset_to_ur)
+    two_pi = 2.0 * math.pi
+    out = np.empty((len(Q), 6))
+    for k in range(len(Q)):
+        if one_by_one[k]:
+            Qk_ur, ok, too_close, _ = _candidates(R[k:k + 1], p[k:k + 1], g,
+                                                  np.array([q[5] + offset[5]]))
+            if too_close[0]:
+                raise UnreachablePathError(k, str(_too_close_error(R[k], p[k], g)))
+            Qk = Qk_ur[0] - offset
+            usable = ok[0] & _reaching(Qk, R[k], p[k], m)
+        else:
+            Qk = Q[k]
+            usable = computed[k] if exact is None else exact[k]
+        d = (Qk - q + math.pi) % two_pi - math.pi
+        cost = np.where(usable, np.sum(d * d, axis=1), np.inf)
+        j = int(np.argmin(cost))
+        if not math.isfinite(float(cost[j])):
+            raise UnreachablePathError(k, (
+                f'no joint configuration of model {m.name!r} reaches position '
+                f'{p[k].round(6).tolist()} m with the requested orientation (outside the '
+                'workspace)'))
+        q = q + d[j]
+        out[k] = q
+    return out
+
+
+def ik_branch(q: ArrayLike, model: ModelLike = 'report') -> tuple[int, int, int]:
+    """Return the closed-form branch of a configuration: (shoulder, wrist, elbow) signs.
+
+    The analytic inverse kinematics has up to eight solutions for a pose, two choices each of
+    the shoulder (q1 = phi + delta or phi + pi - delta, phi the azimuth of the wrist centre),
+    the wrist (sign of sin q5) and the elbow (sign of sin q3), all in UR's convention. Two
+    configurations on the same branch differ by a continuous motion that crosses no
+    singularity. A sign is 0 exactly at the singularity where the two choices meet.
+
+    Args:
+        q: (6,) joint positions, rad, model convention.
+        model: preset name or :class:`DHModel` with a ``ur_geometry``.
+
+    Returns:
+        ``(shoulder, wrist, elbow)``, each +1, -1 or 0.
+
+    Example: ``ik_branch([0.0, -1.2, 1.5, -1.9, -1.57, 0.0], 'ur')`` is ``(-1, -1, 1)``.
+    """
+    m = get_model(model)
+    g = m.ur_geometry
+    if g is None:
+        raise InvalidInputError(f'model {m.name!r} has no ur_geometry: no closed-form IK')
+    qa = as_finite_array(q, 'q', shape=(6,))
+    T = forward_kinematics(qa, m)
+    o5 = T[:3, 3] - g.d6 * T[:3, 2]
+    q_ur = qa + np.asarray(m.q_offset_to_ur)
+    phi = math.atan2(o5[1], o5[0])
+
+    def sign(x: float) -> int:
+        return 0 if abs(x) < 1e-12 else (1 if x > 0 else -1)
+
+    return (sign(math.cos(q_ur[0] - phi)), sign(math.sin(q_ur[4])), sign(math.sin(q_ur[2])))

@@ -239,6 +239,46 @@ def rotation_from_quaternion(quat_xyzw: ArrayLike,
     ])
 
 
+def quaternion_multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """Return the Hamilton product ``a (x) b`` of quaternions ``(x, y, z, w)``, (4,) or (N, 4).
+
+    ``R(a (x) b) = R(a) R(b)``: the rotation b first in a's frame. Broadcasts over leading
+    axes; no normalization (the product of unit quaternions is unit).
+
+    Example: ``quaternion_multiply([0, 0, s, c], [0, 0, s, c])`` with ``s, c = sin, cos(pi/8)``
+    is the quarter turn about z, ``[0, 0, 0.7071, 0.7071]``.
+    """
+    qa = np.asarray(a, dtype=np.float64)
+    qb = np.asarray(b, dtype=np.float64)
+    va, wa = qa[..., :3], qa[..., 3:]
+    vb, wb = qb[..., :3], qb[..., 3:]
+    v = wa * vb + wb * va + np.cross(va, vb)
+    w = wa * wb - np.sum(va * vb, axis=-1, keepdims=True)
+    out: NDArray[np.float64] = np.concatenate([v, w], axis=-1)
+    return out
+
+
+def rotations_from_unit_quaternions(quat_xyzw: ArrayLike) -> NDArray[np.float64]:
+    """Return the (..., 3, 3) rotation matrices of unit quaternions ``(x, y, z, w)`` (..., 4).
+
+    No check and no normalization: for quaternions that are unit by construction (a
+    planner's samples, quaternions read and normalized elsewhere).
+    """
+    q = np.asarray(quat_xyzw, dtype=np.float64)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - z * w)
+    R[..., 0, 2] = 2 * (x * z + y * w)
+    R[..., 1, 0] = 2 * (x * y + z * w)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - x * w)
+    R[..., 2, 0] = 2 * (x * z - y * w)
+    R[..., 2, 1] = 2 * (y * z + x * w)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
 def _rx(a: float) -> NDArray[np.float64]:
     c, s = math.cos(a), math.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])

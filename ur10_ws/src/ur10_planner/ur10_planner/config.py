@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,8 +28,10 @@ from ur10_kinematics import (
     UnreachablePathError,
     UnreachablePoseError,
 )
-from ur10_planner.errors import InvalidConfigError, UnreachableGoalError
+from ur10_planner.errors import InvalidConfigError, PlannerError, UnreachableGoalError
 from ur10_planner.plan import CartesianPlan
+from ur10_planner.planning import PlanningSettings
+from ur10_planner.program import LIMIT_KEYS, load_program, MotionProgram, single_lin_pose_program
 from ur10_planner.segment import as_pose, CartesianSegment
 from ur10_ros.params import (
     hardware_id_param,
@@ -64,7 +68,29 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
           low=0.0, high=100.0),
     Param('max_angular_acceleration', 1.0, 'rad/s^2', 'peak tool angular acceleration '
           '(0: none)', low=0.0, high=200.0),
+    Param('max_linear_jerk', 5.0, 'm/s^3', 'peak path jerk of a limit-timed move (speed '
+          'changes are smooth: no acceleration steps)', low=0.01, high=1000.0),
+    Param('max_angular_jerk', 10.0, 'rad/s^3', 'peak angular jerk of a limit-timed move',
+          low=0.01, high=2000.0),
+    Param('max_joint_speed', (1.6, 1.6, 2.4, 2.4, 2.4, 2.4), 'rad/s', 'joint speeds a '
+          "limit-timed move keeps within, 1 value or 6 (UR joint order; at most the model's "
+          'limits); where a path would exceed them it is slowed there, not refused',
+          kind='float[]', lengths=(1, 6)),
+    Param('max_joint_acceleration', (5.0,), 'rad/s^2', 'joint accelerations a limit-timed '
+          'move keeps within, 1 value or 6', kind='float[]', lengths=(1, 6)),
     Param('min_duration', 0.5, 's', 'shortest limit-timed move', low=0.0, high=3600.0),
+    Param('program_file', '', '', 'motion program (YAML: lin / circ / ptp motions, blends, '
+          'limits; docs/motion_programs.md) run as the parameter goal: an absolute path, one '
+          "relative to the working directory, or 'package://<package>/<path>'; '' : none"),
+    Param('singular_position_tolerance', 0.005, 'm', 'a path through a singularity is refused '
+          "when the controller's damping would fall this far behind it along the pass",
+          low=1e-6, high=1.0),
+    Param('singular_orientation_tolerance', 0.05, 'rad', 'the same for the orientation',
+          low=1e-6, high=3.2),
+    Param('sigma_threshold', 0.04, '', "the controller's sigma_threshold (where its damping "
+          'starts), for the singular check', low=0.0, high=10.0),
+    Param('max_damping', 0.04, '', "the controller's max_damping, for the singular check",
+          low=0.0, high=1.0),
     Param('start_delay', 0.0, 's', 'wait after the first joint_states before the parameter '
           'goal starts', low=0.0, high=3600.0),
     Param('exit_when_done', False, '', 'exit when the motion is done (after hold_time)'),
@@ -91,7 +117,10 @@ class PlannerConfig:
 
     Attributes:
         goal_T_base_tool: (4, 4) goal tool pose in ``frame_id`` (m) from goal_position and
-            goal_orientation_xyzw / goal_euler; None: the node waits for goal_pose messages.
+            goal_orientation_xyzw / goal_euler; None: no parameter goal.
+        program: the motion program of program_file (read and checked as a whole), or the
+            one-lin program of the goal parameters; None: the node waits for goal_pose
+            messages.
     """
 
     model: str
@@ -99,12 +128,22 @@ class PlannerConfig:
     hardware_id: str
     rate_hz: float
     goal_T_base_tool: NDArray[np.float64] | None = field(compare=False)
+    program: MotionProgram | None = field(compare=False)
     duration: float
     max_linear_speed: float
     max_angular_speed: float
     max_linear_acceleration: float
     max_angular_acceleration: float
+    max_linear_jerk: float
+    max_angular_jerk: float
+    max_joint_speed: tuple[float, ...]
+    max_joint_acceleration: tuple[float, ...]
     min_duration: float
+    program_file: str
+    singular_position_tolerance: float
+    singular_orientation_tolerance: float
+    sigma_threshold: float
+    max_damping: float
     start_delay: float
     exit_when_done: bool
     hold_time: float
@@ -112,6 +151,18 @@ class PlannerConfig:
     reachability_samples: int
     wait_for_subscribers: int
     lockstep: bool
+
+    def planning_settings(self) -> PlanningSettings:
+        """Return what :func:`ur10_planner.planning.plan_program` plans with."""
+        limits: dict[str, Any] = {k: getattr(self, k) or None for k in LIMIT_KEYS}
+        limits['max_joint_speed'] = _six(self.max_joint_speed)
+        limits['max_joint_acceleration'] = _six(self.max_joint_acceleration)
+        return PlanningSettings(
+            model=self.model, frame_id=self.frame_id, limits=limits,
+            min_duration=self.min_duration, sigma_threshold=self.sigma_threshold,
+            max_damping=self.max_damping,
+            singular_position_tolerance=self.singular_position_tolerance,
+            singular_orientation_tolerance=self.singular_orientation_tolerance)
 
     def limits(self) -> dict[str, float | None]:
         """Return the limits as keyword arguments of CartesianSegment.with_limits (0 -> None)."""
@@ -178,8 +229,31 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
             raise InvalidConfigError(f'goal is unreachable: {err}') from err
     elif quat or euler:
         raise InvalidConfigError('goal orientation is set but goal_position is not')
+    program: MotionProgram | None = None
+    if v['program_file']:
+        if position:
+            raise InvalidConfigError('give program_file or goal_position, not both')
+        try:
+            program = load_program(resolve_program_path(v['program_file']))
+        except PlannerError as err:
+            raise InvalidConfigError(f'program_file: {err}') from err
+    elif goal is not None:
+        program = goal_program(goal, v['duration'] or None, 'parameter')
+    model = get_model(v['model'])
+    for key in ('max_joint_speed', 'max_joint_acceleration'):
+        values = _six(v[key])
+        if min(values) <= 0.0:
+            raise InvalidConfigError(f'{key} must be > 0 for every joint, got {list(v[key])}')
+        if key == 'max_joint_speed':
+            over = np.asarray(values) > model.velocity_limits
+            if over.any():
+                j = int(np.argmax(over))
+                raise InvalidConfigError(
+                    f'max_joint_speed {values[j]:g} rad/s for {model.joint_names[j]} is above '
+                    f"the model's limit {model.velocity_limits[j]:g} rad/s")
     fields = set(PlannerConfig.__dataclass_fields__)
-    cfg = PlannerConfig(goal_T_base_tool=goal, **{k: val for k, val in v.items() if k in fields})
+    cfg = PlannerConfig(goal_T_base_tool=goal, program=program,
+                        **{k: val for k, val in v.items() if k in fields})
     linear_limited = bool(cfg.max_linear_speed or cfg.max_linear_acceleration)
     angular_limited = bool(cfg.max_angular_speed or cfg.max_angular_acceleration)
     if cfg.duration == 0.0 and not (linear_limited and angular_limited):
@@ -188,6 +262,49 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
             '(max_linear_speed / max_linear_acceleration) or no angular limit '
             '(max_angular_speed / max_angular_acceleration) is > 0')
     return cfg
+
+
+def _six(values: Sequence[float]) -> tuple[float, ...]:
+    """A joint limit of 1 or 6 values as 6 values."""
+    return tuple(float(x) for x in (list(values) * 6 if len(values) == 1 else values))
+
+
+def goal_program(T_goal: NDArray[np.float64], duration: float | None, source: str,
+                 frame_id: str = '') -> MotionProgram:
+    """Return the one-lin program of a goal pose (the goal parameters, a ``goal_pose``).
+
+    Args:
+        T_goal: (4, 4) goal tool pose (m) in frame_id ('' : the planner's).
+        duration: s (the report's quintic), or None: timed by the limits.
+        source: where it came from, for messages.
+        frame_id: the frame of T_goal ('' : the planner's).
+    """
+    return single_lin_pose_program(T_goal, duration, source, frame_id)
+
+
+def resolve_program_path(name: str) -> Path:
+    """Return the file a program_file value names.
+
+    ``package://<package>/<path>`` is looked up under ``share/<package>/`` of each prefix on
+    AMENT_PREFIX_PATH (as ROS resolves package URLs); anything else is a path (relative to
+    the working directory).
+
+    Raises:
+        InvalidConfigError: a package URL whose package or file is not found.
+    """
+    prefix = 'package://'
+    if not name.startswith(prefix):
+        return Path(name)
+    package, _, rest = name[len(prefix):].partition('/')
+    if not package or not rest:
+        raise InvalidConfigError(f"program_file {name!r}: expected 'package://<package>/<path>'")
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for root in prefixes:
+        share = Path(root) / 'share' / package
+        if share.is_dir():
+            return share / rest
+    raise InvalidConfigError(f'program_file {name!r}: package {package!r} is not on '
+                             'AMENT_PREFIX_PATH (source the workspace)')
 
 
 def time_segment(T_start: ArrayLike, T_goal: ArrayLike, cfg: PlannerConfig) -> CartesianSegment:

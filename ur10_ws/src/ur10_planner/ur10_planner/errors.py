@@ -37,5 +37,37 @@ class InvalidConfigError(PlannerError):
     """A planner node setting is missing, out of range or inconsistent (see config module)."""
 
 
+class JointLimitPathError(PlannerError):
+    """The joint path the arm would follow to a goal crosses a joint's position limit."""
+
+
+class SingularPathError(PlannerError):
+    """A path passes a singularity that the controller's damping cannot follow closely."""
+
+
+REJECTION_KINDS = ('invalid', 'unreachable', 'joint_limit', 'singular')
+"""Why a goal is refused, as :attr:`GoalRejectedError.kind` names it."""
+
+
+def rejection_kind(err: Exception) -> str:
+    """Return which of :data:`REJECTION_KINDS` a planner error is."""
+    if isinstance(err, UnreachablePoseError):
+        return 'unreachable'
+    if isinstance(err, JointLimitPathError):
+        return 'joint_limit'
+    if isinstance(err, SingularPathError):
+        return 'singular'
+    return 'invalid'
+
+
 class GoalRejectedError(PlannerError):
-    """The planner refuses a goal; the message is its rejection line (source, goal, reason)."""
+    """The planner refuses a goal; the message is its rejection line (source, goal, reason).
+
+    Attributes:
+        kind: one of :data:`REJECTION_KINDS` (what an action result reports).
+    """
+
+    def __init__(self, message: str, kind: str = 'invalid') -> None:
+        """Hold the rejection line and its kind."""
+        super().__init__(message)
+        self.kind = kind

@@ -51,6 +51,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum, IntEnum
+import json
 from typing import Any, Generic, overload, TypeVar
 
 import numpy as np
@@ -61,16 +62,14 @@ from ur10_kinematics.rotations import (
     pose_from_position_and_orientation,
     quaternion_from_rotation_unchecked,
 )
-from ur10_planner.config import check_reachable, PlannerConfig, time_segment
-from ur10_planner.errors import GoalRejectedError, InvalidPoseError, PlannerError
-from ur10_planner.plan import CartesianPlan
-from ur10_planner.segment import as_pose, CartesianSegment
+from ur10_planner.config import goal_program, PlannerConfig
+from ur10_planner.errors import GoalRejectedError, InvalidPoseError, PlannerError, rejection_kind
+from ur10_planner.frames import BASE_FRAMES, goal_in_frame, T_BASE_LINK_BASE  # noqa: F401
+from ur10_planner.motion_plan import MotionPlan
+from ur10_planner.planning import plan_program
+from ur10_planner.program import MotionProgram
+from ur10_planner.segment import as_pose
 
-BASE_FRAMES = ('base', 'base_link')
-"""The arm's two base frames: a goal in one is converted to the other (a fixed transform)."""
-T_BASE_LINK_BASE = np.diag([-1.0, -1.0, 1.0, 1.0])
-"""Pose of ``base`` in ``base_link`` (and of base_link in base): a half turn about z, as in
-ur_description."""
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.flags.writeable = False
 
@@ -239,26 +238,6 @@ class Outputs:
         self.rejections: list[str] = []
 
 
-def goal_in_frame(T_goal: NDArray[np.float64], frame_id: str,
-                  target_frame: str) -> NDArray[np.float64]:
-    """Return a (4, 4) goal given in ``frame_id`` as a pose in ``target_frame``.
-
-    base and base_link differ by a fixed half turn about z (ur_description), so a goal in one
-    is converted to the other; an empty frame_id means target_frame. Other frames would need
-    a TF lookup, which the planner does not do, so they are refused.
-
-    Raises:
-        InvalidPoseError: frame_id is neither target_frame nor its base counterpart.
-    """
-    if frame_id in BASE_FRAMES and target_frame in BASE_FRAMES:
-        return T_goal if frame_id == target_frame else T_BASE_LINK_BASE @ T_goal
-    if frame_id and frame_id != target_frame:
-        raise InvalidPoseError(
-            f'goal_pose is in frame {frame_id!r}, expected {target_frame!r} '
-            "(or 'base' / 'base_link'; no TF lookup here)")
-    return T_goal
-
-
 def pose_from_position_quaternion(position: Sequence[float] | NDArray[np.float64],
                                   quaternion_xyzw: Sequence[float] | NDArray[np.float64]
                                   ) -> NDArray[np.float64]:
@@ -278,37 +257,55 @@ def pose_from_position_quaternion(position: Sequence[float] | NDArray[np.float64
     return pose_from_position_and_orientation(pos, quaternion_xyzw, prefix='pose ')
 
 
-def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: ArrayLike,
-               cfg: PlannerConfig, source: str = 'parameter'
-               ) -> tuple[CartesianSegment, NDArray[np.float64]]:
-    """Time the segment T_from -> T_goal by ``cfg`` and check that the arm can follow it.
+def check_program(program: MotionProgram, T_from: NDArray[np.float64], q_ref: ArrayLike,
+                  cfg: PlannerConfig, source: str = 'parameter') -> MotionPlan:
+    """Plan a program from T_from / q_ref by ``cfg``, or refuse it with the reason.
 
-    The planner accepts a goal only when this passes, and the offline simulation refuses a
-    scenario with the same check and message, so that both run the same experiment.
+    The planner accepts a program (or a goal: a one-lin program) only when this passes, and
+    the offline run and the scenario loader refuse a scenario with the same check and
+    message, so that all of them run the same experiment.
 
     Args:
-        T_from: (4, 4) pose the segment starts at (m, frame_id): the start pose or the last
-            queued goal.
-        T_goal: (4, 4) goal pose (m, frame_id).
-        q_ref: (6,) joint positions (rad, cfg.model's convention) at T_from: the IK branch
-            followed along the path.
-        cfg: the planner settings (timing, model, reachability_samples).
-        source: where the goal came from (``'parameter'`` or ``'goal_pose'``), for the message.
+        program: the motions.
+        T_from: (4, 4) pose it starts at (m, frame_id): the start pose, or the last queued
+            plan's goal.
+        q_ref: (6,) joint positions (rad, cfg.model's convention) at T_from: the joint path
+            is followed continuously from there.
+        cfg: the planner settings (limits, model, damping).
+        source: where it came from (``'parameter'``, ``'goal_pose'``), for the message.
 
     Returns:
-        The timed segment, and the (6,) IK solution at its goal (rad): the next q_ref.
+        The :class:`MotionPlan`; its ``q_goal`` is the next q_ref.
 
     Raises:
-        GoalRejectedError: ``'<source> goal [x, y, z] m rejected: <reason>'`` when the segment
-            cannot be timed or a point of it has no IK solution.
+        GoalRejectedError: ``'<source> goal [x, y, z] m rejected: <reason>'`` (a one-goal
+            program) or ``'<source> program <file> rejected: <reason>'``, with the kind of
+            refusal (invalid, unreachable, joint_limit, singular).
     """
     try:
-        seg = time_segment(T_from, T_goal, cfg)
-        q_goal = check_reachable(seg, q_ref, cfg.model, cfg.reachability_samples)
+        return plan_program(program, q_ref, cfg.planning_settings(), T_start=T_from)
     except PlannerError as err:
-        position = np.round(np.asarray(T_goal, dtype=np.float64)[:3, 3], 4).tolist()
-        raise GoalRejectedError(f'{source} goal {position} m rejected: {err}') from err
-    return seg, q_goal
+        raise GoalRejectedError(f'{_what(program, source)} rejected: {err}',
+                                rejection_kind(err)) from err
+
+
+def _what(program: MotionProgram, source: str) -> str:
+    """How a rejection names a program: its goal for a one-goal program, else its file."""
+    m = program.motions[0]
+    if len(program.motions) == 1 and m.pose is not None and m.position is not None:
+        return f'{source} goal {np.round(np.asarray(m.position), 4).tolist()} m'
+    return f'{source} program {program.source or "(unnamed)"}'
+
+
+def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: ArrayLike,
+               cfg: PlannerConfig, source: str = 'parameter') -> MotionPlan:
+    """:func:`check_program` of the one-lin program T_from -> T_goal (cfg's duration or limits).
+
+    Raises:
+        GoalRejectedError: ``'<source> goal [x, y, z] m rejected: <reason>'``.
+    """
+    return check_program(goal_program(T_goal, cfg.duration or None, source), T_from, q_ref,
+                         cfg, source)
 
 
 class PlannerRuntime:
@@ -347,13 +344,11 @@ class PlannerRuntime:
         """(4, 4) pose held when not moving (m, frame_id); None until the first joint state."""
         self.q_ref: NDArray[np.float64] | None = None
         """(6,) IK branch (rad) at the last queued goal."""
-        self.plan: CartesianPlan | None = None
-        """The plan being followed (every queued segment), None when not moving."""
+        self.plan: MotionPlan | None = None
+        """The plan being followed (every queued program), None when not moving."""
         self.plan_start_ns: int | None = None
         """When the plan started (ns)."""
         self._hold_quat = np.array([0.0, 0.0, 0.0, 1.0])
-        self._waypoints: list[NDArray[np.float64]] = []
-        self._durations: list[float] = []
         self._pending: list[NDArray[np.float64]] = []  # goal_pose goals before the start pose
         self._param_goal_ns: int | None = None  # when the parameter goal is due
         self._done_ns: int | None = None
@@ -391,6 +386,10 @@ class PlannerRuntime:
         cfg = self.cfg
         goal = 'none (waiting for goal_pose)' if cfg.goal_T_base_tool is None else (
             f'{np.round(cfg.goal_T_base_tool[:3, 3], 4).tolist()} m')
+        if cfg.program_file:
+            goal = f'program {cfg.program_file}'
+            if cfg.program is not None:
+                goal += f' ({len(cfg.program.motions)} motions)'
         return (f'model {cfg.model!r}, {cfg.rate_hz:g} Hz, frame {cfg.frame_id!r}, '
                 f'goal {goal}; waiting for joint_states')
 
@@ -533,8 +532,12 @@ class PlannerRuntime:
     def _log(self, text: str, level: Level = Level.OK, throttle_s: float = 0.0) -> None:
         self._out.events.append(LogLine(level, text, throttle_s))
 
-    def _publish_status(self, level: Level | None = None, message: str | None = None) -> None:
-        self._out.events.append(self._status(level, message))
+    def _publish_status(self, level: Level | None = None, message: str | None = None,
+                        with_plan: bool = False) -> None:
+        status = self._status(level, message)
+        if with_plan:
+            status.values['plan'] = self._plan_json()
+        self._out.events.append(status)
 
     def _hold(self, T: NDArray[np.float64]) -> None:
         self.hold_T = T
@@ -552,7 +555,7 @@ class PlannerRuntime:
         now = self._now()
         self.detail = 'holding the start pose'
         self._log(f'start pose {np.round(T[:3, 3], 4).tolist()} m from joint_states')
-        if self.cfg.goal_T_base_tool is not None:
+        if self.cfg.program is not None:
             # as rclpy's Duration(seconds=start_delay): truncated to whole ns
             self._param_goal_ns = now + int(self.cfg.start_delay * 1_000_000_000)
         pending, self._pending = self._pending, []
@@ -568,36 +571,43 @@ class PlannerRuntime:
         self._add_goal(T_goal, 'goal_pose')
 
     def _add_goal(self, T_goal: NDArray[np.float64], source: str) -> None:
-        """Append a checked goal to the plan (a new plan when not moving), or reject it."""
+        """Append the one-lin program of a goal pose (see :meth:`_add_program`)."""
+        self._add_program(goal_program(T_goal, self.cfg.duration or None, source), source)
+
+    def _add_program(self, program: MotionProgram, source: str) -> None:
+        """Append a checked program to the plan (a new plan when not moving), or reject it."""
         assert self.hold_T is not None and self.q_ref is not None
         moving = self.plan is not None
         T_from = self.plan.T_goal if self.plan is not None else self.hold_T
         try:
-            seg, q_goal = check_goal(T_from, T_goal, self.q_ref, self.cfg, source)
+            new = check_program(program, T_from, self.q_ref, self.cfg, source)
         except GoalRejectedError as err:
             self._reject(str(err), source)
             return
         if self.plan is None:
-            self._waypoints, self._durations = [], []
             # In real time the plan starts when its check is done (that takes a while on a slow
             # machine: its IK solves), so that the first sample published is its start.
             self.plan_start_ns = (self._clock() if self._clock is not None
                                   and not self.cfg.lockstep else self._now())
-            T_plan_start = self.hold_T
+            self.plan = new
         else:
-            T_plan_start = self.plan.T_start
-        self._waypoints.append(seg.T_goal)
-        self._durations.append(seg.duration)
-        self.plan = CartesianPlan(T_plan_start, self._waypoints, durations=self._durations)
-        self.q_ref = q_goal
+            self.plan = self.plan.then(new)
+        self.q_ref = new.q_goal
         self.state = PlannerState.MOVING
         self.last_rejection = ''
         self._done_ns = None
-        self.detail = (f'{"queued" if moving else "moving to"} {source} goal '
-                       f'{np.round(seg.T_goal[:3, 3], 4).tolist()} m in {seg.duration:.3f} s')
+        goal = f'{np.round(new.T_goal[:3, 3], 4).tolist()} m'
+        what = (f'{source} goal {goal}' if len(program.motions) == 1 else
+                f'{source} program {program.source} ({len(program.motions)} motions, to {goal})')
+        self.detail = (f'{"queued" if moving else "moving to"} {what} in '
+                       f'{new.duration:.3f} s')
         self._log(self.detail)
+        if len(program.motions) > 1:
+            self._log(new.table())
+        for note in new.notes:
+            self._log(note, Level.WARN)
         self._out.events.append(self._path())
-        self._publish_status()
+        self._publish_status(with_plan=True)
 
     def _reject(self, message: str, source: str) -> None:
         """Refuse a goal: say why, and keep doing what was done (moving or holding)."""
@@ -633,8 +643,8 @@ class PlannerRuntime:
         if (self._param_goal_ns is not None and now_ns >= self._param_goal_ns
                 and self._subscribers_ready(subscribers)):
             self._param_goal_ns = None
-            assert self.cfg.goal_T_base_tool is not None
-            self._add_goal(self.cfg.goal_T_base_tool, 'parameter')
+            assert self.cfg.program is not None
+            self._add_program(self.cfg.program, 'parameter')
         if self.plan is not None and self.plan_start_ns is not None:
             t = (now_ns - self.plan_start_ns) * 1e-9
             s = self.plan.sample(t)
@@ -677,15 +687,33 @@ class PlannerRuntime:
         self.published += 1
 
     def _path(self) -> PlannedPath:
-        """The whole plan, path_samples poses per segment, each stamped when desired."""
+        """The whole plan, path_samples poses per primitive, each stamped when desired."""
         assert self.plan is not None and self.plan_start_ns is not None
-        times = np.concatenate([
-            start + np.linspace(0.0, seg.duration, self.cfg.path_samples)
-            for start, seg in zip(self.plan.start_times, self.plan.segments)])
+        times = self.plan.path_times(self.cfg.path_samples)
         T_all = self.plan.sample(times).T_base_tool
         start_ns = self.plan_start_ns
         stamps = tuple(start_ns + int(round(t * 1e9)) for t in times.tolist())
         return PlannedPath(self._now(), stamps, T_all)
+
+    def _plan_json(self) -> str:
+        """The plan's timing table as JSON, for the analysis of a recorded run.
+
+        ``start_ns`` is when the plan started (the clock of the desired samples' stamps);
+        each primitive's and blend's ``t_start`` / ``t_end`` are s after it.
+        """
+        assert self.plan is not None
+        return json.dumps({
+            'start_ns': self.plan_start_ns,
+            'source': self.plan.source,
+            'primitives': [{'index': p.index, 'kind': p.kind, 'label': p.label,
+                            't_start': p.t_start, 't_end': p.t_end, 'length_m': p.length,
+                            'target': list(p.target),
+                            'linear_speed_limit': p.linear_speed_limit,
+                            'peak_linear_speed': p.peak_linear_speed, 'stretch': p.stretch}
+                           for p in self.plan.primitives],
+            'blends': [{'after': b.after, 't_start': b.t_start, 't_end': b.t_end,
+                        'waypoint': list(b.waypoint), 'radius': b.radius}
+                       for b in self.plan.blends]})
 
     def _status(self, level: Level | None, message: str | None) -> Status:
         if level is None:
@@ -694,10 +722,14 @@ class PlannerRuntime:
         values: dict[str, Any] = {
             'state': self.state.value, 'model': self.cfg.model, 'frame_id': self.cfg.frame_id,
             'rate_hz': self.cfg.rate_hz, 'published': self.published,
-            'queued_waypoints': len(self._waypoints) if self.plan is not None else 0,
+            'queued_waypoints': len(self.plan.primitives) if self.plan is not None else 0,
         }
         if self.plan is not None and self.plan_start_ns is not None:
             t = (now - self.plan_start_ns) * 1e-9
+            k = self.plan.primitive_at(t)
+            values['primitive'] = k
+            values['primitive_type'] = self.plan.primitives[k].kind if self.plan.primitives \
+                else 'lin'
             values['progress'] = min(t / self.plan.duration, 1.0) if self.plan.duration else 1.0
             values['duration'] = self.plan.duration
         if self.last_rejection:

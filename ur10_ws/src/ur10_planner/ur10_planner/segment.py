@@ -53,7 +53,7 @@ from ur10_planner.time_law import (
 )
 
 __all__ = ['as_pose', 'CartesianSegment', 'ORTHONORMALIZE_TOLERANCE', 'PlanSample',
-           'SAMPLE_WIDTH']
+           'SAMPLE_WIDTH', 'sample_rows']
 
 # Layout of one sample row: position, rotation (row-major), linear velocity, angular velocity,
 # linear acceleration, angular acceleration, quaternion (x, y, z, w).
@@ -141,6 +141,28 @@ class PlanSample:
 
     def __repr__(self) -> str:
         return f'PlanSample(time={self.time!r}, position={self.position!r})'
+
+
+def sample_rows(position: NDArray[np.float64], rotation: NDArray[np.float64],
+                linear_velocity: NDArray[np.float64], angular_velocity: NDArray[np.float64],
+                linear_acceleration: NDArray[np.float64],
+                angular_acceleration: NDArray[np.float64],
+                quaternion_xyzw: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return the (N, SAMPLE_WIDTH) row buffer of a :class:`PlanSample` from its N-row parts.
+
+    Args: (N, 3) vectors (m, m/s, rad/s, m/s^2, rad/s^2, base axes), (N, 3, 3) rotations and
+    (N, 4) quaternions (x, y, z, w), in the layout :class:`PlanSample` reads.
+    """
+    n = len(position)
+    rows = np.empty((n, SAMPLE_WIDTH))
+    rows[:, _POS] = position
+    rows[:, _ROT] = rotation.reshape(n, 9)
+    rows[:, _LIN_VEL] = linear_velocity
+    rows[:, _ANG_VEL] = angular_velocity
+    rows[:, _LIN_ACC] = linear_acceleration
+    rows[:, _ANG_ACC] = angular_acceleration
+    rows[:, _QUAT] = quaternion_xyzw
+    return rows
 
 
 def as_pose(T: ArrayLike, name: str,

@@ -32,8 +32,8 @@ sim_node:
     initial_tool_euler_convention: xyz_intrinsic
     # IK branch of the start (UR convention): shoulder q1 ~ -2.81 rad (report: -1.24), elbow
     # q3 ~ +0.33 rad. (From the other shoulder branch, q5 < 0, every Xf solution has q5 > 0:
-    # the straight line would cross the elbow and wrist singularities; the damped controller
-    # stops at the elbow one.)
+    # the straight line would cross the elbow and wrist singularities: the planner refuses
+    # it.)
     initial_branch_reference: [-2.7707963267948966, -0.3707963267948966, 0.3, -2.0707963267948966, 1.7, -1.5]
 
 planner_node:
