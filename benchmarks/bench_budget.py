@@ -52,7 +52,8 @@ import tempfile
 import time
 from typing import Any
 
-from bench_load import start_busy, stop_busy  # benchmarks/, the folder of this script
+from bench_common import yardstick_us  # benchmarks/, the folder of this script
+from bench_load import start_busy, stop_busy
 from graph_run import CpuMonitor, run_script
 import numpy as np
 
@@ -62,22 +63,6 @@ INSTALL = ROOT / 'ur10_ws' / 'install'
 DOMAIN = 229
 """ROS_DOMAIN_ID of every run of this benchmark (one run at a time)."""
 LOG_WALL = re.compile(r'\[(\d+\.\d+)\] \[planner_node\]: (.*)')
-
-
-def yardstick_us() -> float:
-    """Median time (us) of forward_kinematics_and_jacobian for one configuration."""
-    from ur10_kinematics import forward_kinematics_and_jacobian
-
-    q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
-    for _ in range(2000):
-        forward_kinematics_and_jacobian(q)
-    rounds = []
-    for _ in range(15):
-        t0 = time.perf_counter()
-        for _ in range(2000):
-            forward_kinematics_and_jacobian(q)
-        rounds.append((time.perf_counter() - t0) / 2000 * 1e6)
-    return statistics.median(rounds)
 
 
 def workspace_env(install: Path) -> dict[str, str]:

@@ -1,6 +1,7 @@
 """What the per-call benchmarks share: batch statistics, the machine record, table, JSON.
 
-Imported by bench_kinematics.py and bench_controller.py as ``bench_common`` (benchmarks/,
+Imported by bench_kinematics.py, bench_controller.py, bench_planner.py and bench_budget.py
+as ``bench_common`` (benchmarks/,
 the folder of the script run, is on sys.path).
 """
 
@@ -50,3 +51,19 @@ def write_results(path: Path, payload: Mapping[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(payload, indent=2) + '\n')
     print(f'wrote {path}')
+
+
+def yardstick_us() -> float:
+    """Median time (us) of forward_kinematics_and_jacobian for one configuration."""
+    from ur10_kinematics import forward_kinematics_and_jacobian
+
+    q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
+    for _ in range(2000):
+        forward_kinematics_and_jacobian(q)
+    rounds = []
+    for _ in range(15):
+        t0 = time.perf_counter()
+        for _ in range(2000):
+            forward_kinematics_and_jacobian(q)
+        rounds.append((time.perf_counter() - t0) / 2000 * 1e6)
+    return statistics.median(rounds)

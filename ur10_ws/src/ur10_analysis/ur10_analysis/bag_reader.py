@@ -25,7 +25,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.errors import BagReadError
-from ur10_kinematics import JOINT_NAMES
+from ur10_kinematics import JOINT_NAMES, rotations_from_unit_quaternions
 from ur10_ros.topics import (
     COMMANDS,
     DEFAULT_TOPIC_TYPES,
@@ -225,17 +225,7 @@ def rotations_from_quaternions(quat_xyzw: Array) -> Array:
     norm = np.linalg.norm(qa, axis=1)
     if not np.all(np.isfinite(norm)) or np.any(norm < 1e-9):
         raise BagReadError('a pose has a zero or non-finite quaternion')
-    x, y, z, w = (qa / norm[:, None]).T
-    R = np.empty((len(qa), 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - z * w)
-    R[:, 0, 2] = 2 * (x * z + y * w)
-    R[:, 1, 0] = 2 * (x * y + z * w)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - x * w)
-    R[:, 2, 0] = 2 * (x * z - y * w)
-    R[:, 2, 1] = 2 * (y * z + x * w)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    R: Array = rotations_from_unit_quaternions(qa / norm[:, None])
     return R
 
 

@@ -136,3 +136,36 @@ def test_help() -> None:
     proc = subprocess.run([sys.executable, str(EXE), '--help'], capture_output=True, text=True,
                           timeout=60, env=dict(os.environ))
     assert proc.returncode == 0 and '--settle-time' in proc.stdout
+
+
+def test_a_goal_winding_the_shoulder_past_its_limit_exits_2_naming_the_joint(
+        tmp_path: Path) -> None:
+    # Every pose of this straight line has an IK solution within the limits, but following
+    # the line from the start takes the shoulder pan joint past +2 pi: refused before any
+    # motion, with the joint, its limit and where on the path.
+    import numpy as np
+
+    from ur10_kinematics import forward_kinematics, quaternion_from_rotation
+    q0 = [2 * np.pi - 0.05, -1.3, 1.4, -1.6, -1.5, 0.3]
+    T0 = forward_kinematics(np.array(q0), 'ur')
+    c, s = np.cos(0.2), np.sin(0.2)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    doc = yaml.safe_load(SCENARIO.read_text())
+    sim = doc['sim_node']['ros__parameters']
+    for key in ('initial_tool_position', 'initial_tool_euler', 'initial_tool_euler_convention',
+                'initial_branch_reference'):
+        sim.pop(key, None)
+    sim['initial_positions'] = q0
+    planner = doc['planner_node']['ros__parameters']
+    planner.pop('goal_euler')
+    planner.update(goal_position=(Rz @ T0[:3, 3]).tolist(), duration=3.0,
+                   goal_orientation_xyzw=quaternion_from_rotation(Rz @ T0[:3, :3]).tolist())
+    scenario = tmp_path / 'wind.yaml'
+    scenario.write_text(yaml.safe_dump(doc))
+    proc = run('--scenario', str(scenario), '--output-dir', str(tmp_path / 'out'),
+               '--no-plots', timeout=60)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    last = proc.stderr.strip().splitlines()[-1]
+    assert 'rejected: the path: shoulder_pan_joint would pass its limit +6.2832 rad' in last
+    assert 'at t = ' in last and 'following the path continuously' in last
+    assert not (tmp_path / 'out' / 'summary.json').exists()

@@ -330,3 +330,72 @@ def test_closest_along_a_path_refuses_bad_input() -> None:
     T_path[1, 0, 3] = np.nan
     with pytest.raises(InvalidInputError):
         closest_inverse_kinematics_along(T_path, np.zeros(6))
+
+
+# -- continuous IK along a path, IK branches ---------------------------------------------------
+
+def _turned_about_z(T: np.ndarray, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    Rz = np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0, 0, 0, 1.0]])
+    return Rz @ T
+
+
+def test_continuous_ik_follows_the_path_without_jumps_and_reproduces_it() -> None:
+    from ur10_kinematics import continuous_inverse_kinematics_along
+    q0 = np.array([0.2, -1.3, 1.4, -1.6, -1.5, 0.3])
+    T0 = forward_kinematics(q0, 'ur')
+    T = np.array([_turned_about_z(T0, a) for a in np.linspace(0.0, 0.5, 101)])
+    Q = continuous_inverse_kinematics_along(T, q0, 'ur')
+    np.testing.assert_allclose(forward_kinematics(Q, 'ur'), T, atol=1e-9)
+    assert np.abs(np.diff(Q, axis=0)).max() < 0.01  # no branch change, no turn jump
+    # Turning the base by 0.5 rad only moves the shoulder pan joint.
+    np.testing.assert_allclose(Q[-1], q0 + [0.5, 0, 0, 0, 0, 0], atol=1e-9)
+
+
+def test_continuous_ik_winds_past_a_joint_limit_instead_of_jumping() -> None:
+    # closest_inverse_kinematics_along shifts q1 by a turn to stay within +-2 pi; the
+    # continuous path goes on past the limit, so the caller can see the crossing.
+    from ur10_kinematics import (
+        closest_inverse_kinematics_along,
+        continuous_inverse_kinematics_along,
+    )
+    q0 = np.array([2 * np.pi - 0.05, -1.3, 1.4, -1.6, -1.5, 0.3])
+    T0 = forward_kinematics(q0, 'ur')
+    T = np.array([_turned_about_z(T0, a) for a in np.linspace(0.0, 0.2, 41)])
+    Q = continuous_inverse_kinematics_along(T, q0, 'ur')
+    assert Q[-1, 0] == pytest.approx(2 * np.pi + 0.15, abs=1e-9)
+    shifted = closest_inverse_kinematics_along(T, q0, 'ur')
+    assert np.all(shifted[:, 0] <= 2 * np.pi)
+
+
+def test_ik_branch_signs_match_the_closed_form_choices() -> None:
+    from ur10_kinematics import ik_branch
+    assert ik_branch([0.0, -1.2, 1.5, -1.9, -1.57, 0.0], 'ur') == (-1, -1, 1)
+    q = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+    T = forward_kinematics(q, 'ur')
+    branches = {ik_branch(s, 'ur') for s in inverse_kinematics(T, 'ur')}
+    assert len(branches) == len(inverse_kinematics(T, 'ur')) == 8  # one solution per branch
+    flipped = q.copy()
+    flipped[4] = -flipped[4]
+    assert ik_branch(flipped, 'ur')[1] == 1  # the wrist sign follows sin q5
+
+
+def test_quaternion_multiply_composes_rotations() -> None:
+    from ur10_kinematics import quaternion_multiply, rotations_from_unit_quaternions
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(50, 4))
+    b = rng.normal(size=(50, 4))
+    a /= np.linalg.norm(a, axis=1)[:, None]
+    b /= np.linalg.norm(b, axis=1)[:, None]
+    Ra, Rb = rotations_from_unit_quaternions(a), rotations_from_unit_quaternions(b)
+    np.testing.assert_allclose(rotations_from_unit_quaternions(quaternion_multiply(a, b)),
+                               Ra @ Rb, atol=1e-12)
+    for qa, Rq in zip(a, Ra):
+        np.testing.assert_allclose(Rq, rotation_from_quaternion_reference(qa), atol=1e-12)
+
+
+def rotation_from_quaternion_reference(q: np.ndarray) -> np.ndarray:
+    """R = (w^2 - v.v) I + 2 v v^T + 2 w [v]x (the textbook formula, independent)."""
+    v, w = q[:3], q[3]
+    skew = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return (w * w - v @ v) * np.eye(3) + 2 * np.outer(v, v) + 2 * w * skew

@@ -250,11 +250,14 @@ def quaternion_multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     """
     qa = np.asarray(a, dtype=np.float64)
     qb = np.asarray(b, dtype=np.float64)
-    va, wa = qa[..., :3], qa[..., 3:]
-    vb, wb = qb[..., :3], qb[..., 3:]
-    v = wa * vb + wb * va + np.cross(va, vb)
-    w = wa * wb - np.sum(va * vb, axis=-1, keepdims=True)
-    out: NDArray[np.float64] = np.concatenate([v, w], axis=-1)
+    ax, ay, az, aw = qa[..., 0], qa[..., 1], qa[..., 2], qa[..., 3]
+    bx, by, bz, bw = qb[..., 0], qb[..., 1], qb[..., 2], qb[..., 3]
+    # Written out (not np.cross): several times faster on the short arrays a planner uses.
+    out: NDArray[np.float64] = np.stack([
+        aw * bx + bw * ax + ay * bz - az * by,
+        aw * by + bw * ay + az * bx - ax * bz,
+        aw * bz + bw * az + ax * by - ay * bx,
+        aw * bw - ax * bx - ay * by - az * bz], axis=-1)
     return out
 
 

@@ -28,8 +28,26 @@ planner_node:
     max_linear_acceleration: 0.5
     # peak tool angular acceleration (0: none) [rad/s^2]
     max_angular_acceleration: 1.0
+    # peak path jerk of a limit-timed move (speed changes are smooth: no acceleration steps) [m/s^3]
+    max_linear_jerk: 5.0
+    # peak angular jerk of a limit-timed move [rad/s^3]
+    max_angular_jerk: 10.0
+    # joint speeds a limit-timed move keeps within, 1 value or 6 (UR joint order; at most the model's limits); where a path would exceed them it is slowed there, not refused [rad/s]
+    max_joint_speed: [1.6, 1.6, 2.4, 2.4, 2.4, 2.4]
+    # joint accelerations a limit-timed move keeps within, 1 value or 6 [rad/s^2]
+    max_joint_acceleration: [5.0]
     # shortest limit-timed move [s]
     min_duration: 0.5
+    # motion program (YAML: lin / circ / ptp motions, blends, limits; docs/motion_programs.md) run as the parameter goal: an absolute path, one relative to the working directory, or 'package://<package>/<path>'; '' : none
+    program_file: ''
+    # a path through a singularity is refused when the controller's damping would fall this far behind it along the pass [m]
+    singular_position_tolerance: 0.005
+    # the same for the orientation [rad]
+    singular_orientation_tolerance: 0.05
+    # the controller's sigma_threshold (where its damping starts), for the singular check
+    sigma_threshold: 0.04
+    # the controller's max_damping, for the singular check
+    max_damping: 0.04
     # wait after the first joint_states before the parameter goal starts [s]
     start_delay: 0.0
     # exit when the motion is done (after hold_time)

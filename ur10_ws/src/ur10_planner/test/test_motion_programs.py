@@ -323,3 +323,28 @@ def test_example_programs_plan() -> None:
         assert plan.duration > 3.0
         table = plan.table()
         assert 'peak TCP' in table and 'stretched' in table
+
+
+def test_the_node_timers_scalar_sample_equals_the_vectorized_one() -> None:
+    for name in ('pick_and_place', 'rounded_square'):
+        plan = plan_program(load_program(PROGRAMS / f'{name}.yaml'), Q_HOME, SETTINGS)
+        t = np.linspace(-0.1, plan.duration + 0.1, 1501)
+        vector = plan.sample(t).data
+        scalar = np.array([plan.sample(float(x)).data for x in t])
+        assert np.max(np.abs(vector - scalar)) < 1e-12
+
+
+def test_blend_arc_length_is_the_path_length() -> None:
+    # The blend is traversed by its arc length: |dp/ds| = 1, and the distance between dense
+    # points adds up to its length.
+    plan = plan_program(program(square()), Q_HOME, SETTINGS)
+    from ur10_planner.paths import Blend
+    blends = [p for sec in plan.sections if isinstance(sec, PathSection) for p in sec.pieces
+              if isinstance(p, Blend)]
+    assert len(blends) == 3
+    for b in blends:
+        s = np.linspace(0.0, b.length, 20001)
+        pts = b.evaluate(s)
+        np.testing.assert_allclose(np.linalg.norm(pts.p_s, axis=1), 1.0, atol=1e-12)
+        chord = np.sum(np.linalg.norm(np.diff(pts.p, axis=0), axis=1))
+        assert chord == pytest.approx(b.length, rel=1e-8)

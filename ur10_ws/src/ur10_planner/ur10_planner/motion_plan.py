@@ -159,8 +159,7 @@ class MotionPlan:
             # sections are skipped that way too.
             while k + 1 < len(self.sections) and self._starts[k + 1] <= tc:
                 k += 1
-            row = self.sections[k].rows(np.array([tc - self._starts[k]]))[0]
-            return PlanSample(tc, row)
+            return PlanSample(tc, self.sections[k].row(tc - self._starts[k]))
         tt = np.asarray(t, dtype=np.float64)
         if tt.ndim == 0:
             return self.sample(float(tt))

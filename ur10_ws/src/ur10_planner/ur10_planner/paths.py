@@ -21,10 +21,15 @@ angular velocity ``w = w_s s_dot`` with ``w_s = 2 vec(q_s (x) q*)``, and
   the time law gives through the corner: no dip where the limits allow.
 * :class:`Window`: the part of a primitive path between two arc lengths (what is left of it
   between its blends).
+
+Each piece evaluates N coordinates at once (``evaluate``: numpy, for planning, checks and
+``planned_path``) and one coordinate in plain floats (``point``: the node timer's sample,
+where numpy's per-call cost on tiny arrays would dominate); both compute the same formulas.
 """
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 import math
 
@@ -35,6 +40,10 @@ from ur10_kinematics import quaternion_multiply
 from ur10_planner.errors import InvalidPoseError
 
 Array = NDArray[np.float64]
+Vec = tuple[float, ...]
+Point = tuple[Vec, Vec, Vec, Vec, Vec, Vec]
+"""One path coordinate in plain floats: ``(p, p_s, p_ss, quat, quat_s, quat_ss)`` as in
+:class:`PathPoints`."""
 
 COLLINEAR_TOLERANCE = 1e-6
 """m: a circ's interim point closer than this to the line through start and goal (or its
@@ -70,6 +79,14 @@ class PathPoints:
         w_s = 2.0 * quaternion_multiply(self.quat_s, conj)[:, :3]
         w_ss = 2.0 * quaternion_multiply(self.quat_ss, conj)[:, :3]
         return w_s, w_ss
+
+
+def qmul(a: Vec, b: Vec) -> Vec:
+    """The Hamilton product of two quaternions (x, y, z, w) in plain floats."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + bw * ax + ay * bz - az * by, aw * by + bw * ay + az * bx - ax * bz,
+            aw * bz + bw * az + ax * by - ay * bx, aw * bw - ax * bx - ay * by - az * bz)
 
 
 def _geodesic(q0: Array, axis: Array, rate: float, phi: Array
@@ -129,6 +146,15 @@ class PrimitivePath:
             self._direction = delta / distance if distance > 0.0 else np.zeros(3)
             self.curvature = 0.0
         self.rotation_per_length = self.angle / self.length if self.length > 0.0 else 0.0
+        self._rate = self.rotation_per_length if self.kind != 'rotation' else 1.0
+        self._q0 = tuple(self.quat_start.tolist())
+        self._u = tuple(self.axis_start.tolist())
+        self._p0 = tuple(self.p_start.tolist())
+        if self.center is not None:
+            self._c = tuple(self.center.tolist())
+            self._e1t, self._e2t = tuple(self._e1.tolist()), tuple(self._e2.tolist())
+        else:
+            self._d = tuple(self._direction.tolist())
         self.quat_goal = self.evaluate(np.array([self.length])).quat[0]
 
     @property
@@ -139,6 +165,38 @@ class PrimitivePath:
     def evaluate(self, s: ArrayLike) -> PathPoints:
         """Return the path at coordinates ``s`` (N,) (m, or rad for a rotation; not clamped)."""
         ss = np.atleast_1d(np.asarray(s, dtype=np.float64))
+        p, p_s, p_ss = self.positions(ss)
+        rate = self.rotation_per_length if self.kind != 'rotation' else 1.0
+        quat, quat_s, quat_ss = _geodesic(self.quat_start, self.axis_start, rate, rate * ss)
+        return PathPoints(p, p_s, p_ss, quat, quat_s, quat_ss)
+
+    def point(self, s: float) -> Point:
+        """Return the path at one coordinate s (plain floats; see :meth:`evaluate`)."""
+        if self.center is not None:
+            r = self.radius
+            phi = s / r
+            c, sn = math.cos(phi), math.sin(phi)
+            radial = tuple(c * a + sn * b for a, b in zip(self._e1t, self._e2t))
+            p: Vec = tuple(o + r * x for o, x in zip(self._c, radial))
+            p_s: Vec = tuple(-sn * a + c * b for a, b in zip(self._e1t, self._e2t))
+            p_ss: Vec = tuple(-x / r for x in radial)
+        else:
+            p = tuple(o + s * d for o, d in zip(self._p0, self._d))
+            p_s, p_ss = self._d, (0.0, 0.0, 0.0)
+        rate = self._rate
+        half = 0.5 * rate * s
+        c, sn = math.cos(half), math.sin(half)
+        ux, uy, uz = self._u
+        k = 0.5 * rate
+        e = (sn * ux, sn * uy, sn * uz, c)
+        de = (k * c * ux, k * c * uy, k * c * uz, -k * sn)
+        dde = tuple(-k * k * x for x in e)
+        q0 = self._q0
+        return p, p_s, p_ss, qmul(q0, e), qmul(q0, de), qmul(q0, dde)
+
+    def positions(self, s: Array) -> tuple[Array, Array, Array]:
+        """Return ``(p, p_s, p_ss)`` (N, 3) at coordinates ``s`` (N,): the position alone."""
+        ss = s
         n = ss.size
         if self.center is not None:
             phi = ss / self.radius
@@ -151,9 +209,7 @@ class PrimitivePath:
             p = self.p_start + ss[:, None] * self._direction
             p_s = np.broadcast_to(self._direction, (n, 3)).copy()
             p_ss = np.zeros((n, 3))
-        rate = self.rotation_per_length if self.kind != 'rotation' else 1.0
-        quat, quat_s, quat_ss = _geodesic(self.quat_start, self.axis_start, rate, rate * ss)
-        return PathPoints(p, p_s, p_ss, quat, quat_s, quat_ss)
+        return p, p_s, p_ss
 
 
 def arc_through(p_start: Array, p_interim: Array, p_goal: Array
@@ -243,9 +299,13 @@ class Window:
         """Return the path at ``s`` (N,) from the window's start."""
         return self.path.evaluate(np.asarray(s, dtype=np.float64) + self.s0)
 
+    def point(self, s: float) -> Point:
+        """Return the path at one coordinate s from the window's start (plain floats)."""
+        return self.path.point(s + self.s0)
+
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
-_GL_INTERVALS = 16
+_GL_INTERVALS = 128
 
 
 def _step(lam: Array) -> tuple[Array, Array, Array]:
@@ -286,6 +346,7 @@ class Blend:
                                                                           edges[1:]))])
         self.length = float(self._cumulative[-1])
         """m: the blend's arc length."""
+        self._hermite = self._inverse_table()
         lam = np.linspace(0.0, 1.0, 65)
         pts = self._at_lambda(lam)
         sigma = np.linalg.norm(pts.p_s, axis=1)
@@ -329,10 +390,10 @@ class Blend:
     def _speed(self, lam: Array) -> Array:
         """|dP/dlam| (m per unit lam)."""
         r = self.radius
-        A = self.path_a.evaluate(self.path_a.length - r + r * lam)
-        B = self.path_b.evaluate(r * lam)
+        pa, pa_s, _ = self.path_a.positions(self.path_a.length - r + r * lam)
+        pb, pb_s, _ = self.path_b.positions(r * lam)
         h, dh, _ = (x[:, None] for x in _step(lam))
-        p1 = (1.0 - h) * r * A.p_s + h * r * B.p_s + dh * (B.p - A.p)
+        p1 = (1.0 - h) * r * pa_s + h * r * pb_s + dh * (pb - pa)
         speed: Array = np.linalg.norm(p1, axis=1)
         return speed
 
@@ -350,9 +411,42 @@ class Blend:
         out: Array = self._cumulative[i] + self._integral(self._edges[i], lam)
         return out
 
+    def _inverse_table(self) -> tuple[list[float], list[float], list[float], list[float]] | None:
+        """The quintic Hermite table of lam(S) on the quadrature edges, or None.
+
+        At each edge: S, lam, dlam/dS = 1 / sigma and d2lam/dS2 = -sigma' / sigma^3 (sigma =
+        |dP/dlam|). It is used when its points lie within 1e-12 m of Newton's at the interval
+        midpoints (checked here), which makes an evaluation a polynomial instead of a Newton
+        iteration of quadratures.
+        """
+        lam = self._edges
+        r = self.radius
+        pa, pa_s, pa_ss = self.path_a.positions(self.path_a.length - r + r * lam)
+        pb, pb_s, pb_ss = self.path_b.positions(r * lam)
+        h, dh, ddh = (x[:, None] for x in _step(lam))
+        dp = pb - pa
+        p1 = (1.0 - h) * r * pa_s + h * r * pb_s + dh * dp
+        p2 = ((1.0 - h) * r * r * pa_ss + h * r * r * pb_ss + 2.0 * dh * r * (pb_s - pa_s)
+              + ddh * dp)
+        sigma = np.linalg.norm(p1, axis=1)
+        d_sigma = np.sum(p1 * p2, axis=1) / sigma
+        table = (self._cumulative.tolist(), lam.tolist(), (1.0 / sigma).tolist(),
+                 (-d_sigma / sigma ** 3).tolist())
+        mid = 0.5 * (self._cumulative[1:] + self._cumulative[:-1])
+        exact = self._newton(mid, np.interp(mid, self._cumulative, self._edges))
+        approx = _hermite(table, mid)
+        # Accepted when the point it gives is within 1e-12 m of the exact one everywhere.
+        worst = float(np.max(np.abs(approx - exact))) * float(sigma.max())
+        return table if worst <= 1e-12 else None
+
     def _lambda_at(self, s: Array) -> Array:
-        """The blend parameter at arc lengths s (Newton's method on S(lam) = s)."""
-        lam = np.interp(s, self._cumulative, self._edges)
+        """The blend parameter at arc lengths s: the Hermite table, else Newton."""
+        if self._hermite is not None:
+            return _hermite(self._hermite, s)
+        return self._newton(s, np.interp(s, self._cumulative, self._edges))
+
+    def _newton(self, s: Array, lam: Array) -> Array:
+        """Newton's method on S(lam) = s from the guess lam."""
         for _ in range(8):
             error = self._length_at(lam) - s
             if np.all(np.abs(error) <= 1e-14 * max(self.length, 1e-9)):
@@ -371,6 +465,49 @@ class Blend:
         q_ss = (pts.quat_ss - pts.quat_s * d_sigma / sig) / sig ** 2
         return PathPoints(pts.p, tangent, p_ss, pts.quat, q_s, q_ss)
 
+    def point(self, s: float) -> Point:
+        """Return the blend at one arc length s (m; clamped; plain floats)."""
+        s = min(max(s, 0.0), self.length)
+        if self._hermite is None:
+            pts = self.evaluate(np.array([s]))
+            return (tuple(pts.p[0].tolist()), tuple(pts.p_s[0].tolist()),
+                    tuple(pts.p_ss[0].tolist()), tuple(pts.quat[0].tolist()),
+                    tuple(pts.quat_s[0].tolist()), tuple(pts.quat_ss[0].tolist()))
+        lam = _hermite_scalar(self._hermite, s)
+        r = self.radius
+        a_p, a_s, a_ss, a_q, a_qs, a_qss = self.path_a.point(self.path_a.length - r + r * lam)
+        b_p, b_s, b_ss, b_q, b_qs, b_qss = self.path_b.point(r * lam)
+        l2 = lam * lam
+        h = l2 * lam * (10.0 + lam * (-15.0 + 6.0 * lam))
+        dh = 30.0 * l2 * (1.0 - lam) ** 2
+        ddh = 60.0 * lam * (1.0 - lam) * (1.0 - 2.0 * lam)
+        g, rr = 1.0 - h, r * r
+        dp = [b - a for a, b in zip(a_p, b_p)]
+        p = tuple(a + h * d for a, d in zip(a_p, dp))
+        p1 = [g * r * a + h * r * b + dh * d for a, b, d in zip(a_s, b_s, dp)]
+        p2 = [g * rr * a2 + h * rr * b2 + 2.0 * dh * r * (b1 - a1) + ddh * d
+              for a1, b1, a2, b2, d in zip(a_s, b_s, a_ss, b_ss, dp)]
+        dq = [b - a for a, b in zip(a_q, b_q)]
+        m = [a + h * d for a, d in zip(a_q, dq)]
+        m1 = [g * r * a + h * r * b + dh * d for a, b, d in zip(a_qs, b_qs, dq)]
+        m2 = [g * rr * a2 + h * rr * b2 + 2.0 * dh * r * (b1 - a1) + ddh * d
+              for a1, b1, a2, b2, d in zip(a_qs, b_qs, a_qss, b_qss, dq)]
+        n = math.sqrt(sum(x * x for x in m))
+        q = [x / n for x in m]
+        n1 = sum(a * b for a, b in zip(q, m1))
+        q1 = [(b - a * n1) / n for a, b in zip(q, m1)]
+        n2 = sum(a * b + c * d for a, b, c, d in zip(q1, m1, q, m2))
+        q2 = [(c - 2.0 * a * n1 - b * n2) / n for a, b, c in zip(q1, q, m2)]
+        # By arc length: d/ds = (1 / sigma) d/dlam.
+        sigma = math.sqrt(sum(x * x for x in p1))
+        along = sum(a * b for a, b in zip(p1, p2)) / sigma
+        tangent = tuple(x / sigma for x in p1)
+        s2 = sigma * sigma
+        p_ss = tuple((b - along * t) / s2 for t, b in zip(tangent, p2))
+        q_s = tuple(x / sigma for x in q1)
+        q_ss = tuple((b - a * along / sigma) / s2 for a, b in zip(q1, q2))
+        return p, tangent, p_ss, tuple(q), q_s, q_ss
+
     def evaluate(self, s: ArrayLike) -> PathPoints:
         """Return the blend at arc lengths ``s`` (N,) from its start (m; clamped)."""
         ss = np.clip(np.atleast_1d(np.asarray(s, dtype=np.float64)), 0.0, self.length)
@@ -378,6 +515,43 @@ class Blend:
         sigma = np.linalg.norm(pts.p_s, axis=1)
         along = np.sum(pts.p_s * pts.p_ss, axis=1) / sigma
         return self._by_length(pts, sigma, along)
+
+
+def _hermite(table: tuple[list[float], list[float], list[float], list[float]],
+             s: Array) -> Array:
+    """The quintic Hermite interpolant of a table (x, y, y', y'') at x = s (N,)."""
+    X, Y, D1, D2 = (np.asarray(c) for c in table)
+    i = np.clip(np.searchsorted(X, s, side='right') - 1, 0, len(X) - 2)
+    H = X[i + 1] - X[i]
+    t = np.clip((s - X[i]) / H, 0.0, 1.0)
+    t2 = t * t
+    t3 = t2 * t
+    t4, t5 = t3 * t, t3 * t2
+    out: Array = ((1 - 10 * t3 + 15 * t4 - 6 * t5) * Y[i]
+                  + (t - 6 * t3 + 8 * t4 - 3 * t5) * H * D1[i]
+                  + (0.5 * t2 - 1.5 * t3 + 1.5 * t4 - 0.5 * t5) * H * H * D2[i]
+                  + (10 * t3 - 15 * t4 + 6 * t5) * Y[i + 1]
+                  + (-4 * t3 + 7 * t4 - 3 * t5) * H * D1[i + 1]
+                  + (0.5 * t3 - t4 + 0.5 * t5) * H * H * D2[i + 1])
+    return out
+
+
+def _hermite_scalar(table: tuple[list[float], list[float], list[float], list[float]],
+                    s: float) -> float:
+    """:func:`_hermite` at one x (plain floats)."""
+    X, Y, D1, D2 = table
+    i = min(max(bisect_right(X, s) - 1, 0), len(X) - 2)
+    H = X[i + 1] - X[i]
+    t = min(max((s - X[i]) / H, 0.0), 1.0)
+    t2 = t * t
+    t3 = t2 * t
+    t4, t5 = t3 * t, t3 * t2
+    return ((1 - 10 * t3 + 15 * t4 - 6 * t5) * Y[i]
+            + (t - 6 * t3 + 8 * t4 - 3 * t5) * H * D1[i]
+            + (0.5 * t2 - 1.5 * t3 + 1.5 * t4 - 0.5 * t5) * H * H * D2[i]
+            + (10 * t3 - 15 * t4 + 6 * t5) * Y[i + 1]
+            + (-4 * t3 + 7 * t4 - 3 * t5) * H * D1[i + 1]
+            + (0.5 * t3 - t4 + 0.5 * t5) * H * H * D2[i + 1])
 
 
 Piece = Window | Blend

@@ -218,7 +218,20 @@ class PlannerNode(RuntimeNode):
         msg.header.frame_id = self.cfg.frame_id
         for stamp_ns, T in zip(path.stamps_ns, path.T_base_tool):
             msg.poses.append(pose_to_msg(T, stamp_from_ns(stamp_ns), self.cfg.frame_id))
+        started = None
+        if path.start_pending:
+            # Encoding the poses takes a while (tens of ms for a long program): the plan
+            # starts after it, and the stamps move with its start.
+            started = self.runtime.start_plan(self._clock_ns())
+            start_ns = self.runtime.plan_start_ns
+            assert start_ns is not None
+            shift = start_ns - path.start_ns
+            msg.header.stamp = stamp_from_ns(start_ns)
+            for stamp_ns, pose in zip(path.stamps_ns, msg.poses):
+                pose.header.stamp = stamp_from_ns(stamp_ns + shift)
         self.path_pub.publish(msg)
+        if started is not None:
+            self._publish(started)
 
     def _publish_status(self, status: Status) -> None:
         self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)

@@ -320,8 +320,7 @@ class _Planner:
     def label(self, k: int) -> str:
         if len(self.program.motions) == 1 and self.program.motions[0].pose is not None:
             return 'the path'  # a goal: the caller names it
-        src = f'{self.program.source}: ' if self.program.source else ''
-        return src + self.program.label(k)
+        return self.program.label(k)
 
     # -- sections --------------------------------------------------------------------------
 
@@ -546,14 +545,15 @@ class _Planner:
                         f'use at most {0.5 * p.length:.4g} m')
 
     def _timed_hold(self, k: int) -> None:
-        m, label = self.program.motions[k], self.label(k)
+        m = self.program.motions[k]
         section = SegmentSection(CartesianSegment(self.here.T, self.here.T,
                                                   self.settings.min_duration))
         t0 = self.t
         self._add(section)
         self.primitives.append(PrimitiveTiming(
-            index=k, kind=m.kind, label=self.program.label(k), t_start=t0, t_end=self.t, length=0.0,
-            angle=0.0, target=tuple(self.here.T[:3, 3].tolist()), linear_speed_limit=None,
+            index=k, kind=m.kind, label=self.program.label(k), t_start=t0, t_end=self.t,
+            length=0.0, angle=0.0, target=tuple(self.here.T[:3, 3].tolist()),
+            linear_speed_limit=None,
             peak_linear_speed=0.0, peak_angular_speed=0.0, peak_joint_speed_ratio=0.0,
             peak_joint=self.model.joint_names[0], stretch=1.0, stretch_reason=''))
 

@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = build_config(params)
         program = load_program(resolve_program_path(str(name)))
         q = np.array(joints, dtype=np.float64)
-        plan = check_program(program, forward_kinematics(q, cfg.model), q, cfg, 'plan_program')
+        plan = check_program(program, forward_kinematics(q, cfg.model), q, cfg, '')
     except (PlannerError, KinematicsError) as err:
         print(f'refused: {err}', file=sys.stderr)
         return 1

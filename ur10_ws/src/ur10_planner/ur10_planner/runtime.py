@@ -119,12 +119,18 @@ class PlannedPath:
     Attributes:
         stamp_ns: the header stamp (ns): when the plan changed.
         stamps_ns: (N,) the time each pose is desired at (ns).
-        T_base_tool: (N, 4, 4) the poses in frame_id (m), path_samples per segment.
+        T_base_tool: (N, 4, 4) the poses in frame_id (m), path_samples per primitive.
+        start_ns: the plan's start the stamps are counted from (ns).
+        start_pending: the plan starts only when the node calls
+            :meth:`PlannerRuntime.start_plan`, after it has encoded this path (real time):
+            the stamps then move with the start.
     """
 
     stamp_ns: int
     stamps_ns: tuple[int, ...]
     T_base_tool: NDArray[np.float64]
+    start_ns: int = 0
+    start_pending: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -293,8 +299,10 @@ def _what(program: MotionProgram, source: str) -> str:
     """How a rejection names a program: its goal for a one-goal program, else its file."""
     m = program.motions[0]
     if len(program.motions) == 1 and m.pose is not None and m.position is not None:
-        return f'{source} goal {np.round(np.asarray(m.position), 4).tolist()} m'
-    return f'{source} program {program.source or "(unnamed)"}'
+        what = f'goal {np.round(np.asarray(m.position), 4).tolist()} m'
+    else:
+        what = f'program {program.source or "(unnamed)"}'
+    return f'{source} {what}' if source else what
 
 
 def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: ArrayLike,
@@ -350,6 +358,7 @@ class PlannerRuntime:
         """When the plan started (ns)."""
         self._hold_quat = np.array([0.0, 0.0, 0.0, 1.0])
         self._pending: list[NDArray[np.float64]] = []  # goal_pose goals before the start pose
+        self._start_pending = False  # real time: a new plan waits for start_plan
         self._param_goal_ns: int | None = None  # when the parameter goal is due
         self._done_ns: int | None = None
         self._tick_ns: int | None = None        # the current tick (lockstep: the plan's clock)
@@ -487,6 +496,20 @@ class PlannerRuntime:
         self._take_goal_pose(T)
         return out
 
+    def start_plan(self, now_ns: int) -> Outputs:
+        """Start a new plan now (real time): the node calls it once it has encoded its path.
+
+        Returns:
+            The status announcing the plan with its timing table (``plan``); nothing when no
+            plan waits for its start.
+        """
+        out = self._begin(now_ns)
+        if self._start_pending and self.plan is not None:
+            self._start_pending = False
+            self.plan_start_ns = now_ns
+            self._publish_status(with_plan=True)
+        return out
+
     def on_tick(self, now_ns: int, subscribers: Subscribers = 0) -> Outputs:
         """The rate_hz timer (outside lockstep): the sample for ``now_ns`` and what it causes.
 
@@ -585,10 +608,12 @@ class PlannerRuntime:
             self._reject(str(err), source)
             return
         if self.plan is None:
-            # In real time the plan starts when its check is done (that takes a while on a slow
-            # machine: its IK solves), so that the first sample published is its start.
-            self.plan_start_ns = (self._clock() if self._clock is not None
-                                  and not self.cfg.lockstep else self._now())
+            # In real time the plan starts once the node has published it (planning and
+            # encoding planned_path take a while on a slow machine), so that the first sample
+            # published is its start and the next ones follow on time: see start_plan.
+            real_time = self._clock is not None and not self.cfg.lockstep
+            self.plan_start_ns = self._clock() if real_time and self._clock else self._now()
+            self._start_pending = real_time
             self.plan = new
         else:
             self.plan = self.plan.then(new)
@@ -607,7 +632,7 @@ class PlannerRuntime:
         for note in new.notes:
             self._log(note, Level.WARN)
         self._out.events.append(self._path())
-        self._publish_status(with_plan=True)
+        self._publish_status(with_plan=not self._start_pending)
 
     def _reject(self, message: str, source: str) -> None:
         """Refuse a goal: say why, and keep doing what was done (moving or holding)."""
@@ -693,7 +718,7 @@ class PlannerRuntime:
         T_all = self.plan.sample(times).T_base_tool
         start_ns = self.plan_start_ns
         stamps = tuple(start_ns + int(round(t * 1e9)) for t in times.tolist())
-        return PlannedPath(self._now(), stamps, T_all)
+        return PlannedPath(self._now(), stamps, T_all, start_ns, self._start_pending)
 
     def _plan_json(self) -> str:
         """The plan's timing table as JSON, for the analysis of a recorded run.

@@ -11,6 +11,7 @@ base frame.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Sequence
 
 import numpy as np
@@ -23,7 +24,7 @@ from ur10_kinematics import (
     rotations_from_unit_quaternions,
 )
 from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
-from ur10_planner.paths import PathPoints, Piece
+from ur10_planner.paths import PathPoints, Piece, qmul
 from ur10_planner.segment import CartesianSegment, sample_rows
 from ur10_planner.speed_profile import QuinticLaw, ScaledLaw, SpeedProfile
 from ur10_planner.time_law import quintic
@@ -44,6 +45,7 @@ class PathSection:
         self.pieces = tuple(pieces)
         self.law = law
         self.boundaries = np.concatenate([[0.0], np.cumsum([p.length for p in pieces])])
+        self._bounds = self.boundaries.tolist()
         self.duration = float(law.duration)
 
     def points(self, s: ArrayLike) -> tuple[PathPoints, NDArray[np.intp]]:
@@ -73,6 +75,30 @@ class PathSection:
                            pts.quat)
 
 
+    def row(self, t: float) -> Array:
+        """Return the (SAMPLE_WIDTH,) sample row at one section time t (s).
+
+        The same formulas as :meth:`rows` in plain floats (the node timer's per-tick cost).
+        """
+        s, sd, sdd = self.law.scalar(t)
+        j = min(max(bisect_right(self._bounds, s) - 1, 0), len(self.pieces) - 1)
+        p, p_s, p_ss, q, q_s, q_ss = self.pieces[j].point(s - self._bounds[j])
+        conj = (-q[0], -q[1], -q[2], q[3])
+        w_s = [2.0 * x for x in qmul(q_s, conj)[:3]]
+        w_ss = [2.0 * x for x in qmul(q_ss, conj)[:3]]
+        x, y, z, w = q
+        sq = sd * sd
+        return np.array([
+            *p,
+            1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+            *(a * sd for a in p_s), *(a * sd for a in w_s),
+            *(a * sdd + b * sq for a, b in zip(p_s, p_ss)),
+            *(a * sdd + b * sq for a, b in zip(w_s, w_ss)),
+            *q])
+
+
 class SegmentSection:
     """One report segment (a lin timed by a duration): :class:`CartesianSegment` as it is."""
 
@@ -83,6 +109,11 @@ class SegmentSection:
     def rows(self, t: ArrayLike) -> Array:
         """Return the (N, SAMPLE_WIDTH) sample rows at section times t (N,) (s)."""
         data: Array = self.segment.sample(np.atleast_1d(np.asarray(t, dtype=np.float64))).data
+        return data
+
+    def row(self, t: float) -> Array:
+        """Return the (SAMPLE_WIDTH,) sample row at one section time t (s)."""
+        data: Array = self.segment.sample(float(t)).data
         return data
 
 
@@ -134,6 +165,12 @@ class PtpSection:
         quat = _quaternions_continuous(T[:, :3, :3], self._quat_start)
         return sample_rows(T[:, :3, 3], T[:, :3, :3], twist[:, :3], twist[:, 3:], accel[:, :3],
                            accel[:, 3:], quat)
+
+
+    def row(self, t: float) -> Array:
+        """Return the (SAMPLE_WIDTH,) sample row at one section time t (s)."""
+        out: Array = self.rows(np.array([t]))[0]
+        return out
 
 
 def _quaternions_continuous(R: Array, reference: Array) -> Array:

@@ -30,7 +30,12 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ur10_planner.time_law import quintic, QUINTIC_PEAK_ACCELERATION, QUINTIC_PEAK_SPEED
+from ur10_planner.time_law import (
+    quintic,
+    QUINTIC_PEAK_ACCELERATION,
+    QUINTIC_PEAK_SPEED,
+    quintic_scalar,
+)
 
 Array = NDArray[np.float64]
 
@@ -91,7 +96,9 @@ class SpeedProfile:
         self.boundaries = np.concatenate([[0.0], np.cumsum([p.length for p in pieces])])
         self.length = float(self.boundaries[-1])
         self._phases = self._timeline()
-        self._t0 = [ph[0] for ph in self._phases]
+        self._ph = np.array(self._phases)
+        self._ph_t0 = self._ph[:, 0].copy()
+        self._t0_list = self._ph_t0.tolist()
         self.duration = self._phases[-1][0] + self._phases[-1][4]
 
     def _neighbours(self, k: int, c: list[float]) -> tuple[float, float]:
@@ -153,15 +160,14 @@ class SpeedProfile:
             phases.append((0.0, 0.0, 0.0, 0.0, 0.0))
         return phases
 
-    def evaluate(self, t: ArrayLike) -> tuple[Array, Array, Array]:
-        """Return ``(s, s_dot, s_ddot)`` at times t (s; clamped to [0, duration])."""
-        tt = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, self.duration)
-        ph = np.array(self._phases)
-        k = np.clip(np.searchsorted(ph[:, 0], tt, side='right') - 1, 0, len(ph) - 1)
-        t0, s0, v0, dv, T = (ph[k, i] for i in range(5))
-        tau = np.clip(tt - t0, 0.0, T)
+    def _at(self, k: NDArray[np.intp], tau: Array) -> tuple[Array, Array, Array]:
+        """``(s, s_dot, s_ddot)`` at time tau (s) into phase k (arrays of one shape)."""
+        ph = self._ph
+        s0, v0, dv, T = ph[k, 1], ph[k, 2], ph[k, 3], ph[k, 4]
+        tau = np.minimum(np.maximum(tau, 0.0), T)
         ramping = T > 0.0
-        u = np.where(ramping, tau / np.where(ramping, T, 1.0), 0.0)
+        T_safe = np.where(ramping, T, 1.0)
+        u = np.where(ramping, tau / T_safe, 0.0)
         is_ramp = dv != 0.0
         u2 = u * u
         h = u2 * u * (10.0 + u * (-15.0 + 6.0 * u))
@@ -169,30 +175,55 @@ class SpeedProfile:
         dh = 30.0 * u2 * (1.0 - u) ** 2
         s = s0 + v0 * tau + np.where(is_ramp, dv * T * H, 0.0)
         sd = v0 + np.where(is_ramp, dv * h, 0.0)
-        sdd = np.where(is_ramp, dv * dh / np.where(ramping, T, 1.0), 0.0)
+        sdd = np.where(is_ramp, dv * dh / T_safe, 0.0)
+        return s, sd, sdd
+
+    def scalar(self, t: float) -> tuple[float, float, float]:
+        """:meth:`evaluate` at one time t (s), in plain floats."""
+        if t >= self.duration:
+            return self.length, 0.0, 0.0
+        t = max(t, 0.0)
+        k = max(bisect_right(self._t0_list, t) - 1, 0)
+        t0, s0, v0, dv, T = self._phases[k]
+        tau = min(max(t - t0, 0.0), T)
+        if T <= 0.0 or dv == 0.0:
+            return s0 + v0 * tau, v0, 0.0
+        u = tau / T
+        u2 = u * u
+        h = u2 * u * (10.0 + u * (-15.0 + 6.0 * u))
+        H = u2 * u2 * (2.5 + u * (-3.0 + u))
+        dh = 30.0 * u2 * (1.0 - u) ** 2
+        return s0 + v0 * tau + dv * T * H, v0 + dv * h, dv * dh / T
+
+    def evaluate(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """Return ``(s, s_dot, s_ddot)`` at times t (s; clamped to [0, duration])."""
+        tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        tt = np.minimum(np.maximum(tt, 0.0), self.duration)
+        k = np.minimum(np.searchsorted(self._ph_t0, tt, side='right') - 1, len(self._ph) - 1)
+        k = np.maximum(k, 0)
+        s, sd, sdd = self._at(k, tt - self._ph[k, 0])
         # At the end: exactly the length, at rest.
         end = tt >= self.duration
-        s = np.where(end, self.length, s)
-        sd = np.where(end, 0.0, sd)
-        sdd = np.where(end, 0.0, sdd)
+        if end.any():
+            s = np.where(end, self.length, s)
+            sd = np.where(end, 0.0, sd)
+            sdd = np.where(end, 0.0, sdd)
         return s, sd, sdd
 
     def time_at(self, s: ArrayLike) -> Array:
-        """Return the time (s) at which the path coordinate reaches s (the first such time)."""
+        """Return the time (s) at which the path coordinate reaches s (the first such time).
+
+        Bisection within the phase that holds s (s is non-decreasing in time), all s at once.
+        """
         ss = np.atleast_1d(np.asarray(s, dtype=np.float64))
-        out = np.empty(ss.shape)
-        s_starts = [ph[1] for ph in self._phases]
-        for i, target in enumerate(ss.tolist()):
-            j = max(bisect_right(s_starts, target) - 1, 0)
-            t0, s0, v0, dv, T = self._phases[j]
-            lo, hi = 0.0, T
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                if float(self.evaluate(t0 + mid)[0][0]) < target:
-                    lo = mid
-                else:
-                    hi = mid
-            out[i] = t0 + hi
+        k = np.maximum(np.searchsorted(self._ph[:, 1], ss, side='right') - 1, 0)
+        lo, hi = np.zeros(ss.shape), self._ph[k, 4].copy()
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            below = self._at(k, mid)[0] < ss
+            lo = np.where(below, mid, lo)
+            hi = np.where(below, hi, mid)
+        out: Array = self._ph[k, 0] + hi
         return out
 
 
@@ -213,6 +244,11 @@ class QuinticLaw:
         r, rd, rdd = quintic(np.atleast_1d(np.asarray(t, dtype=np.float64)), self.duration)
         return self.length * r, self.length * rd, self.length * rdd
 
+    def scalar(self, t: float) -> tuple[float, float, float]:
+        """:meth:`evaluate` at one time t (s), in plain floats."""
+        r, rd, rdd = quintic_scalar(t, self.duration)
+        return self.length * r, self.length * rd, self.length * rdd
+
 
 class ScaledLaw:
     """A time law slowed uniformly by ``factor`` >= 1: ``s(t / factor)``."""
@@ -227,4 +263,10 @@ class ScaledLaw:
         """Return ``(s, s_dot, s_ddot)`` at times t (s)."""
         f = self.factor
         s, sd, sdd = self.law.evaluate(np.asarray(t, dtype=np.float64) / f)
+        return s, sd / f, sdd / (f * f)
+
+    def scalar(self, t: float) -> tuple[float, float, float]:
+        """:meth:`evaluate` at one time t (s), in plain floats."""
+        f = self.factor
+        s, sd, sdd = self.law.scalar(t / f)
         return s, sd / f, sdd / (f * f)
