@@ -25,6 +25,7 @@ from ur10_kinematics import (
     wrap_to_pi,
 )
 from ur10_planner.errors import GoalRejectedError
+from ur10_planner.runtime import check_program
 
 SCENARIO = (Path(__file__).resolve().parent / '../../ur10_bringup/config/scenarios/'
             'report_4_3.yaml').resolve()
@@ -164,3 +165,19 @@ def test_other_branch_start_is_refused_before_anything_moves(scenario: Scenario)
     with pytest.raises(GoalRejectedError, match=r'parameter goal .* rejected: the path: '
                                                 r'(\w+_joint would pass its limit|.*singularity)'):
         simulate(sc)
+
+
+@pytest.mark.parametrize('name, lost_mm', [('wrist', 8.46), ('elbow', 3.83), ('shoulder', 7.32)])
+def test_singular_passes_the_damping_rides_through_are_accepted(name: str,
+                                                                 lost_mm: float) -> None:
+    # The planner estimates how far the damped feed-forward falls behind along each pass
+    # through a singularity; the three singular scenarios (tracked within a few mm by the
+    # graph, test_singularities.py) are accepted with the default tolerance (20 mm), and
+    # refused, naming the pass and the amount, with a tolerance below it.
+    sc = load_scenario(SCENARIO.parent / f'singular_{name}.yaml')
+    plan = check_program(sc.planner.program, sc.T_base_start, sc.sim.q_start, sc.planner)
+    assert plan.duration == sc.planner.duration
+    strict = dataclasses.replace(sc.planner, singular_position_tolerance=lost_mm * 0.9e-3)
+    with pytest.raises(GoalRejectedError, match=rf'passes a singularity .* would fall '
+                                                rf'{lost_mm:.2f} mm / .* behind the path'):
+        check_program(sc.planner.program, sc.T_base_start, sc.sim.q_start, strict)

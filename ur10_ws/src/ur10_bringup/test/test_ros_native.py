@@ -58,7 +58,7 @@ EXECUTABLES = {
     'ur10_kinematics': {'fk', 'ik', 'generate_urdf'},
     'ur10_ros': set(),
     'ur10_sim': {'sim_node'},
-    'ur10_planner': {'planner_node', 'plan_report_test'},
+    'ur10_planner': {'planner_node', 'plan_report_test', 'plan_program'},
     'ur10_controller': {'controller_node'},
     'ur10_analysis': {'recorder_node', 'salvage_bag', 'analyze_bag'},
     'ur10_bringup': {'run_graph.sh', 'loop_container', 'offline_experiment'},

@@ -40,10 +40,10 @@ planner_node:
     min_duration: 0.5
     # motion program (YAML: lin / circ / ptp motions, blends, limits; docs/motion_programs.md) run as the parameter goal: an absolute path, one relative to the working directory, or 'package://<package>/<path>'; '' : none
     program_file: ''
-    # a path through a singularity is refused when the controller's damping would fall this far behind it along the pass [m]
-    singular_position_tolerance: 0.005
+    # a path through a singularity is refused when the controller's damped feed-forward would fall this far behind it along the pass (a pass the damping rides through costs a few mm, the feedback takes most of it back; one it cannot pass costs the rest of the path) [m]
+    singular_position_tolerance: 0.02
     # the same for the orientation [rad]
-    singular_orientation_tolerance: 0.05
+    singular_orientation_tolerance: 0.1
     # the controller's sigma_threshold (where its damping starts), for the singular check
     sigma_threshold: 0.04
     # the controller's max_damping, for the singular check

@@ -82,10 +82,11 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     Param('program_file', '', '', 'motion program (YAML: lin / circ / ptp motions, blends, '
           'limits; docs/motion_programs.md) run as the parameter goal: an absolute path, one '
           "relative to the working directory, or 'package://<package>/<path>'; '' : none"),
-    Param('singular_position_tolerance', 0.005, 'm', 'a path through a singularity is refused '
-          "when the controller's damping would fall this far behind it along the pass",
-          low=1e-6, high=1.0),
-    Param('singular_orientation_tolerance', 0.05, 'rad', 'the same for the orientation',
+    Param('singular_position_tolerance', 0.02, 'm', 'a path through a singularity is refused '
+          "when the controller's damped feed-forward would fall this far behind it along the "
+          'pass (a pass the damping rides through costs a few mm, the feedback takes most of '
+          'it back; one it cannot pass costs the rest of the path)', low=1e-6, high=1.0),
+    Param('singular_orientation_tolerance', 0.1, 'rad', 'the same for the orientation',
           low=1e-6, high=3.2),
     Param('sigma_threshold', 0.04, '', "the controller's sigma_threshold (where its damping "
           'starts), for the singular check', low=0.0, high=10.0),

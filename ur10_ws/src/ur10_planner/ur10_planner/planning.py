@@ -99,8 +99,8 @@ class PlanningSettings:
     min_duration: float = 0.0
     sigma_threshold: float = 0.04
     max_damping: float = 0.04
-    singular_position_tolerance: float = 0.005
-    singular_orientation_tolerance: float = 0.05
+    singular_position_tolerance: float = 0.02
+    singular_orientation_tolerance: float = 0.1
     check_interval: float = 0.01
 
 
