@@ -27,8 +27,8 @@ def test_domains_are_the_ones_each_module_had_and_apart() -> None:
     # The values the modules used before they shared this table.
     assert {m: ros_domain(m, pid=0) for m in DOMAINS} == {
         'composition': 41, 'end_to_end': 51, 'ros_native': 99, 'load': 224,
-        'singularities': 225, 'programs': 228, 'two_hosts': 229, 'faults': 230, 'lockstep_faults': 231,
-        'namespaces': 232}
+        'singularities': 225, 'programs': 228, 'two_hosts': 229, 'faults': 230,
+        'lockstep_faults': 231, 'namespaces': 232}
     assert [ros_domain('singularities', k) for k in range(3)] == [225, 226, 227]
     assert {ros_domain('end_to_end', 2, pid) for pid in range(16)} == set(range(53, 99, 3))
     assert {ros_domain('composition', pid=pid) for pid in range(100)} == set(range(41, 50))

@@ -29,7 +29,7 @@ from ur10_kinematics import (
 )
 from ur10_kinematics.differential import damped_solve
 from ur10_planner.motion_plan import MotionPlan
-from ur10_planner.runtime import check_program, PlannerRuntime
+from ur10_planner.runtime import PlannerRuntime
 from ur10_sim.runtime import SimRuntime
 
 ORIENTATION_ERROR_MODES = ('siciliano', 'euler_naive')
@@ -121,10 +121,7 @@ def plan_for(scenario: Scenario) -> MotionPlan:
     Raises:
         GoalRejectedError: the planner refuses it (load_scenario checks this already).
     """
-    program = scenario.planner.program
-    assert program is not None  # load_scenario requires a goal or a program
-    return check_program(program, scenario.T_base_start, scenario.sim.q_start,
-                         scenario.planner, 'parameter')
+    return scenario.plan()
 
 
 def motion_start(scenario: Scenario) -> float:

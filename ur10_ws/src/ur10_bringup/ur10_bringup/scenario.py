@@ -27,6 +27,7 @@ from ur10_controller.parameters import (
 from ur10_kinematics import DHModel, forward_kinematics, KinematicsError
 from ur10_planner.config import build_config, PLANNER_PARAMETERS, PlannerConfig
 from ur10_planner.errors import PlannerError
+from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.runtime import check_program
 from ur10_ros.params import ParameterSchema
 from ur10_sim.config import build_sim_config, SIM_PARAMETERS, SimConfig
@@ -79,8 +80,18 @@ class Scenario:
         """(4, 4) tool pose at the end of the planned motion (m, base frame)."""
         if self.planner.goal_T_base_tool is not None:
             return self.planner.goal_T_base_tool
-        from ur10_bringup.offline import plan_for
-        return plan_for(self).T_goal
+        return self.plan().T_goal
+
+    def plan(self) -> MotionPlan:
+        """The planner's plan from the sim's start, as planner_node plans it.
+
+        Raises:
+            GoalRejectedError: the planner refuses it (load_scenario checks this already).
+        """
+        program = self.planner.program
+        assert program is not None  # load_scenario requires a goal or a program
+        return check_program(program, self.T_base_start, self.sim.q_start, self.planner,
+                             'parameter')
 
 
 def _section(doc: dict[str, Any], node: str, schema: ParameterSchema,
