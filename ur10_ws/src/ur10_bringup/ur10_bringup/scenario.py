@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 import yaml
 
+from ur10_analysis.recorder_params import RECORDER_PARAMETERS
 from ur10_controller.parameters import (
     build_controller_settings,
     CONTROLLER_PARAMETERS,
@@ -29,7 +30,7 @@ from ur10_planner.config import build_config, PLANNER_PARAMETERS, PlannerConfig
 from ur10_planner.errors import PlannerError
 from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.runtime import check_program
-from ur10_ros.params import ParameterSchema
+from ur10_ros.params import closest_name, IGNORED, ParameterSchema
 from ur10_sim.config import build_sim_config, SIM_PARAMETERS, SimConfig
 
 DEFAULT_SETTLE_TIME = 10.0
@@ -94,6 +95,27 @@ class Scenario:
                              'parameter')
 
 
+def _check_shared(doc: dict[str, Any], where: str) -> None:
+    """Refuse a ``/**`` parameter that no node of the graph declares (a typo).
+
+    Each node ignores a shared parameter it does not declare (another node's), so the graph
+    as a whole is where a name nobody knows can be caught.
+    """
+    part = doc.get('/**') or {}
+    params = part.get('ros__parameters') if isinstance(part, dict) else None
+    if not isinstance(params, dict):
+        return
+    known = sorted({name for schema in (SIM_PARAMETERS, PLANNER_PARAMETERS,
+                                        CONTROLLER_PARAMETERS, RECORDER_PARAMETERS)
+                    for name in schema.names} | IGNORED)
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        hints = [f"'{n}'" + (f" (did you mean '{c}'?)" if (c := closest_name(n, known)) else '')
+                 for n in unknown]
+        raise InvalidScenarioError(f"{where}: /** (shared by every node): no node declares "
+                                   f"{', '.join(hints)}")
+
+
 def _section(doc: dict[str, Any], node: str, schema: ParameterSchema,
              where: str) -> dict[str, Any]:
     """A node's parameters: the ``/**`` ones it declares, then its own section's."""
@@ -136,6 +158,7 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
         raise InvalidScenarioError(f'cannot read scenario {p}: {err}') from err
     if not isinstance(doc, dict):
         raise InvalidScenarioError(f'scenario {p} is not a YAML mapping')
+    _check_shared(doc, str(p))
     sections = {node: _section(doc, node, schema, str(p)) for node, schema in (
         ('sim_node', SIM_PARAMETERS), ('planner_node', PLANNER_PARAMETERS),
         ('controller_node', CONTROLLER_PARAMETERS))}

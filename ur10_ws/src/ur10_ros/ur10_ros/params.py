@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+import difflib
 import math
 from typing import Any
 
@@ -20,6 +21,20 @@ KINDS = ('bool', 'int', 'float', 'str', 'float[]', 'str[]', 'float|float[]')
 
 IGNORED = frozenset({'use_sim_time', 'start_type_description_service'})
 """Parameters every rclpy node declares itself: accepted in a mapping, never parsed."""
+
+
+def closest_name(name: str, known: Iterable[str]) -> str:
+    """The known name a typo most likely meant ('' for none).
+
+    The closest by difflib's ratio; failing that, a known name the typo starts with or that
+    starts with it (``kp_typo`` -> ``kp``), the longest such.
+    """
+    names = list(known)
+    close = difflib.get_close_matches(name, names, n=1)
+    if close:
+        return close[0]
+    stems = [k for k in names if name.startswith(k) or k.startswith(name)]
+    return max(stems, key=len) if stems else ''
 
 
 class ParameterError(ValueError):
@@ -215,6 +230,26 @@ class ParameterSchema:
         """The names of the parameters settable while the node runs."""
         return tuple(p.name for p in self.params if p.live)
 
+    def unknown_message(self, names: Iterable[str]) -> str:
+        """Say which of ``names`` the node does not declare, with the closest known ones.
+
+        The one check of unknown parameters: the scenario loader and the offline run apply it
+        to a params file's node section, the nodes to what ``-p`` and their sections give.
+
+        Returns:
+            ``"<node>: unknown parameter(s) 'kp_typo' (did you mean 'kp'?); known: [...]"``,
+            or '' when every name is known.
+        """
+        unknown = sorted(set(names) - set(self._by_name) - IGNORED)
+        if not unknown:
+            return ''
+        parts = []
+        for name in unknown:
+            close = closest_name(name, self.names)
+            parts.append(f"'{name}'" + (f" (did you mean '{close}'?)" if close else ''))
+        return (f"{self.node}: unknown parameter(s) {', '.join(parts)}; known: "
+                f'{list(self.names)}')
+
     def defaults(self) -> dict[str, Any]:
         """Name -> default value of every parameter."""
         return {p.name: p.default for p in self.params}
@@ -228,10 +263,9 @@ class ParameterSchema:
         Raises:
             ParameterError: an unknown name (listing the known ones) or a bad value.
         """
-        unknown = sorted(set(values) - set(self._by_name) - IGNORED)
-        if unknown:
-            raise ParameterError(f'{self.node}: unknown parameter(s) {unknown}; known: '
-                                 f'{list(self.names)}')
+        message = self.unknown_message(values)
+        if message:
+            raise ParameterError(message)
         out = self.defaults()
         for name, value in values.items():
             if name in self._by_name:

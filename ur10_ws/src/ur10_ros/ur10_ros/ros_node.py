@@ -148,10 +148,83 @@ def declare_schema(node: Node, schema: ParameterSchema) -> dict[str, Any]:
         if value is not None:
             values[p.name] = list(value) if p.kind.endswith('[]') and not isinstance(
                 value, (int, float)) else value
+    message = schema.unknown_message(addressed_parameters(node))
+    if message:
+        raise ConfigurationError(message)
     try:
         return schema.parse(values)
     except ParameterError as err:
         raise ConfigurationError(str(err)) from err
+
+
+_ROS_ARGS: list[str] = []
+"""The command line rclpy was initialized with (set by :func:`run_nodes`)."""
+
+
+def addressed_parameters(node: Node) -> set[str]:
+    """The parameter names given to this node by ``-p`` or by a params file section of its own.
+
+    rcl hands a node every override that matches it, those of a ``/**`` section too; only the
+    ones addressed to it are its own business: ``-p name:=v`` (every node of the process),
+    ``-p <node>:name:=v``, and a params file section keyed by its name or its full name (or
+    ``/**/<name>``). A ``/**`` section is shared by every node of the graph, so a name there
+    that this node does not declare is another node's, not a mistake (the scenario loader
+    checks that some node of the graph declares it).
+    """
+    overrides = set(getattr(node, '_parameter_overrides', {}))
+    name, full = node.get_name(), node.get_fully_qualified_name()
+    own_keys = {name, '/' + name, full, '/**/' + name}
+    addressed: set[str] = set()
+    args = _ROS_ARGS[_ROS_ARGS.index('--ros-args') + 1:] if '--ros-args' in _ROS_ARGS else []
+    i = 0
+    while i < len(args):
+        arg = args[i]
+        if arg == '--':
+            break
+        value = args[i + 1] if i + 1 < len(args) else ''
+        if arg in ('-p', '--param'):
+            target, _, _ = value.partition(':=')
+            node_part, sep, param = target.rpartition(':')
+            if not sep:
+                addressed.add(target)
+            elif node_part in (name, full, full.lstrip('/')):
+                addressed.add(param)
+            i += 2
+        elif arg == '--params-file':
+            addressed |= _own_file_parameters(value, own_keys)
+            i += 2
+        else:
+            i += 1
+    return addressed & overrides
+
+
+def _own_file_parameters(path: str, own_keys: set[str]) -> set[str]:
+    """The parameter names of a params file's sections keyed to this node (not ``/**``)."""
+    import yaml
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError):
+        return set()  # rcl has refused an unreadable file already
+    names: set[str] = set()
+    for key, section in (doc or {}).items() if isinstance(doc, dict) else ():
+        if str(key) not in own_keys or not isinstance(section, dict):
+            continue
+        params = section.get('ros__parameters')
+        if isinstance(params, dict):
+            names |= _flatten(params)
+    return names
+
+
+def _flatten(params: dict[str, Any], prefix: str = '') -> set[str]:
+    """Dotted names of a nested ros__parameters mapping (as rcl names them)."""
+    out: set[str] = set()
+    for key, value in params.items():
+        full = f'{prefix}{key}'
+        if isinstance(value, dict):
+            out |= _flatten(value, full + '.')
+        else:
+            out.add(full)
+    return out
 
 
 _LAST_LOGGED: dict[tuple[str, str], float] = {}
@@ -422,6 +495,7 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
     ``exit_code`` if that is not 0 or the node does not set ``finish_keeps_process`` (then
     the others go on and only that node is destroyed). Nodes are destroyed in reverse order.
     """
+    _ROS_ARGS[:] = list(sys.argv if args is None else args)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as err:  # rcl reports bad --ros-args (e.g. a params file) this way
