@@ -20,13 +20,13 @@ planner_node:
     goal_euler_convention: 'xyz_intrinsic'
     # duration of each move; 0: the shortest within the limits [s]
     duration: 0.0
-    # peak tool speed of a limit-timed move (0: none) [m/s]
+    # peak tool speed of a limit-timed move (a limit-timed move needs all four speed and acceleration limits > 0) [m/s]
     max_linear_speed: 0.25
-    # peak tool angular speed (0: none) [rad/s]
+    # peak tool angular speed of a limit-timed move [rad/s]
     max_angular_speed: 0.5
-    # peak tool acceleration (0: none) [m/s^2]
+    # peak tool acceleration of a limit-timed move (the centripetal part of a curve takes at most half of it) [m/s^2]
     max_linear_acceleration: 0.5
-    # peak tool angular acceleration (0: none) [rad/s^2]
+    # peak tool angular acceleration of a limit-timed move [rad/s^2]
     max_angular_acceleration: 1.0
     # peak path jerk of a limit-timed move (speed changes are smooth: no acceleration steps) [m/s^3]
     max_linear_jerk: 5.0
@@ -56,7 +56,7 @@ planner_node:
     hold_time: 1.0
     # poses per segment in planned_path
     path_samples: 100
-    # IK checks along each new segment (0: the goal only)
+    # not used any more: the planner follows the IK along the whole path (kept so that older parameter files load)
     reachability_samples: 50
     # the parameter goal starts only when desired_pose and desired_twist have this many subscribers (0: do not wait)
     wait_for_subscribers: 0

@@ -57,6 +57,7 @@ def test_report_goal_euler_xyz_intrinsic() -> None:
     (dict(model='ur5'), 'model'),
     (dict(rate_hz=0.0), 'rate_hz'),
     (dict(duration=0.0, max_angular_speed=0.0, max_angular_acceleration=0.0), 'angular'),
+    (dict(duration=0.0, max_linear_acceleration=0.0), 'but max_linear_acceleration is 0'),
     (dict(typo_param=1.0), 'unknown'),
 ])
 def test_bad_settings_are_refused(change: dict, match: str) -> None:

@@ -348,3 +348,33 @@ def test_blend_arc_length_is_the_path_length() -> None:
         np.testing.assert_allclose(np.linalg.norm(pts.p_s, axis=1), 1.0, atol=1e-12)
         chord = np.sum(np.linalg.norm(np.diff(pts.p, axis=0), axis=1))
         assert chord == pytest.approx(b.length, rel=1e-8)
+
+
+def test_large_blends_keep_the_fast_sample() -> None:
+    # The Hermite table of a blend's arc length is accepted relative to its size, so a large
+    # radius keeps the node timer's fast sample (and the same accuracy relative to it).
+    from ur10_planner.paths import Blend
+    text = f"""
+motions:
+  - {{type: lin, position: [-0.60, -0.30, 0.50], orientation_xyzw: {DOWN}}}
+  - {{type: lin, position: [-0.90, -0.30, 0.50], blend_radius: 0.15}}
+  - {{type: lin, position: [-0.90, 0.10, 0.50]}}
+"""
+    plan = plan_program(program(text), Q_HOME, SETTINGS)
+    blends = [p for sec in plan.sections if isinstance(sec, PathSection) for p in sec.pieces
+              if isinstance(p, Blend)]
+    assert len(blends) == 1 and blends[0]._hermite is not None
+    t = np.linspace(plan.blends[0].t_start, plan.blends[0].t_end, 200)
+    scalar = np.array([plan.sample(float(x)).data for x in t])
+    assert np.max(np.abs(plan.sample(t).data - scalar)) < 1e-12
+
+
+def test_a_ptp_duration_beyond_the_acceleration_limit_says_so() -> None:
+    text = ('defaults: {max_joint_acceleration: 1.0}\nmotions:\n'
+            f'  - {{type: ptp, joints: {(Q_HOME + [1.0, 0, 0, 0, 0, 0]).tolist()}, '
+            'duration: 2.0}\n')
+    plan = plan_program(program(text), Q_HOME, SETTINGS)
+    (note,) = plan.notes
+    assert 'shoulder_pan_joint to 1.443 rad/s^2, above its acceleration limit 1 rad/s^2' in note
+    assert '2.403 s would keep within the limits' in note
+    assert plan.duration == 2.0  # a duration is never stretched

@@ -60,14 +60,15 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
           choices=EULER_CONVENTIONS),
     Param('duration', 0.0, 's', 'duration of each move; 0: the shortest within the limits',
           low=0.0, high=3600.0),
-    Param('max_linear_speed', 0.25, 'm/s', 'peak tool speed of a limit-timed move (0: none)',
-          low=0.0, high=10.0),
-    Param('max_angular_speed', 0.5, 'rad/s', 'peak tool angular speed (0: none)', low=0.0,
-          high=20.0),
-    Param('max_linear_acceleration', 0.5, 'm/s^2', 'peak tool acceleration (0: none)',
-          low=0.0, high=100.0),
-    Param('max_angular_acceleration', 1.0, 'rad/s^2', 'peak tool angular acceleration '
-          '(0: none)', low=0.0, high=200.0),
+    Param('max_linear_speed', 0.25, 'm/s', 'peak tool speed of a limit-timed move (a limit-timed '
+          'move needs all four speed and acceleration limits > 0)', low=0.0, high=10.0),
+    Param('max_angular_speed', 0.5, 'rad/s', 'peak tool angular speed of a limit-timed move',
+          low=0.0, high=20.0),
+    Param('max_linear_acceleration', 0.5, 'm/s^2', 'peak tool acceleration of a limit-timed '
+          'move (the centripetal part of a curve takes at most half of it)', low=0.0,
+          high=100.0),
+    Param('max_angular_acceleration', 1.0, 'rad/s^2', 'peak tool angular acceleration of a '
+          'limit-timed move', low=0.0, high=200.0),
     Param('max_linear_jerk', 5.0, 'm/s^3', 'peak path jerk of a limit-timed move (speed '
           'changes are smooth: no acceleration steps)', low=0.01, high=1000.0),
     Param('max_angular_jerk', 10.0, 'rad/s^3', 'peak angular jerk of a limit-timed move',
@@ -98,8 +99,9 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     Param('hold_time', 1.0, 's', 'final pose held this long before exit_when_done exits',
           low=0.0, high=3600.0),
     Param('path_samples', 100, '', 'poses per segment in planned_path', low=2, high=100000),
-    Param('reachability_samples', 50, '', 'IK checks along each new segment (0: the goal '
-          'only)', low=0, high=100000),
+    Param('reachability_samples', 50, '', 'not used any more: the planner follows the IK '
+          'along the whole path (kept so that older parameter files load)', low=0,
+          high=100000),
     Param('wait_for_subscribers', 0, '', 'the parameter goal starts only when desired_pose and '
           'desired_twist have this many subscribers (0: do not wait)', low=0, high=100),
     Param('lockstep', False, '', 'deterministic mode (with use_sim_time and sim_node '
@@ -255,13 +257,13 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
     fields = set(PlannerConfig.__dataclass_fields__)
     cfg = PlannerConfig(goal_T_base_tool=goal, program=program,
                         **{k: val for k, val in v.items() if k in fields})
-    linear_limited = bool(cfg.max_linear_speed or cfg.max_linear_acceleration)
-    angular_limited = bool(cfg.max_angular_speed or cfg.max_angular_acceleration)
-    if cfg.duration == 0.0 and not (linear_limited and angular_limited):
+    zero = [k for k in ('max_linear_speed', 'max_linear_acceleration', 'max_angular_speed',
+                        'max_angular_acceleration') if not getattr(cfg, k)]
+    if cfg.duration == 0.0 and zero:
         raise InvalidConfigError(
-            'duration is 0 (time each move by the limits) but no linear limit '
-            '(max_linear_speed / max_linear_acceleration) or no angular limit '
-            '(max_angular_speed / max_angular_acceleration) is > 0')
+            f'duration is 0 (time each move by the limits) but {", ".join(zero)} is 0: a '
+            'limit-timed move needs every speed and acceleration limit > 0 (set it, or a '
+            'duration)')
     return cfg
 
 

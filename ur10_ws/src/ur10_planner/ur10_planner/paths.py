@@ -415,9 +415,9 @@ class Blend:
         """The quintic Hermite table of lam(S) on the quadrature edges, or None.
 
         At each edge: S, lam, dlam/dS = 1 / sigma and d2lam/dS2 = -sigma' / sigma^3 (sigma =
-        |dP/dlam|). It is used when its points lie within 1e-12 m of Newton's at the interval
-        midpoints (checked here), which makes an evaluation a polynomial instead of a Newton
-        iteration of quadratures.
+        |dP/dlam|). It is used when its points lie within 1e-11 x the blend's length of
+        Newton's at the interval midpoints (checked here), which makes an evaluation a
+        polynomial instead of a Newton iteration of quadratures.
         """
         lam = self._edges
         r = self.radius
@@ -435,9 +435,10 @@ class Blend:
         mid = 0.5 * (self._cumulative[1:] + self._cumulative[:-1])
         exact = self._newton(mid, np.interp(mid, self._cumulative, self._edges))
         approx = _hermite(table, mid)
-        # Accepted when the point it gives is within 1e-12 m of the exact one everywhere.
+        # Accepted when the point it gives is within 1e-11 of the blend's length of the exact
+        # one everywhere (the table's error scales with the radius: the bound does too).
         worst = float(np.max(np.abs(approx - exact))) * float(sigma.max())
-        return table if worst <= 1e-12 else None
+        return table if worst <= 1e-11 * self.length else None
 
     def _lambda_at(self, s: Array) -> Array:
         """The blend parameter at arc lengths s: the Hermite table, else Newton."""

@@ -369,12 +369,19 @@ class _Planner:
         if m.duration is not None:
             duration = m.duration
             if needed > duration * (1.0 + 1e-9):
-                j = int(np.argmax(QUINTIC_PEAK_SPEED * delta / speed))
+                by_speed = QUINTIC_PEAK_SPEED * delta / speed
+                by_accel = np.sqrt(QUINTIC_PEAK_ACCELERATION * delta / accel)
+                j = int(np.argmax(np.maximum(by_speed, by_accel)))
+                if by_speed[j] >= by_accel[j]:
+                    what = (f'{QUINTIC_PEAK_SPEED * delta[j] / duration:.3f} rad/s, above its '
+                            f'speed limit {speed[j]:g} rad/s')
+                else:
+                    what = (f'{QUINTIC_PEAK_ACCELERATION * delta[j] / duration ** 2:.3f} '
+                            f'rad/s^2, above its acceleration limit {accel[j]:g} rad/s^2')
                 self.notes.append(
                     f'{label}: its duration {duration:g} s drives {model.joint_names[j]} to '
-                    f'{QUINTIC_PEAK_SPEED * delta[j] / duration:.3f} rad/s, above its limit '
-                    f'{speed[j]:g} rad/s (the controller scales its command down; the arm '
-                    f'falls behind): {needed:.3f} s would keep within the limits')
+                    f'{what} (the controller limits its command; the arm falls behind): '
+                    f'{needed:.3f} s would keep within the limits')
         else:
             duration = max(needed, self.settings.min_duration) if needed > 0.0 else 0.0
         section = PtpSection(q0, q1, duration, model)
@@ -596,8 +603,9 @@ class _Planner:
             into = u[i] - rp.s0
             what = (f'in the blend after {self.label(rp.motion)}' if rp.is_blend
                     else f'in {self.label(rp.motion)}')
-            return (f'{into * 1e3:.0f} mm {what}, position '
-                    f'{np.round(T_all[i, :3, 3], 4).tolist()} m')
+            # A pure rotation's path coordinate is its angle.
+            amount = f'{into * 1e3:.0f} mm' if rp.translates else f'{into:.3f} rad'
+            return f'{amount} {what}, position {np.round(T_all[i, :3, 3], 4).tolist()} m'
 
         label = (self.label(first) if stop - first == 1
                  else f'{self.label(first)} .. {self.program.label(stop - 1)}')
@@ -626,7 +634,8 @@ class _Planner:
             if Vj < V * (1.0 - 1e-9):
                 j = int(np.argmin(np.minimum(v_speed, v_acc)))
                 kind = 'speed' if v_speed[j] <= v_acc[j] else 'acceleration'
-                i_worst = int(np.flatnonzero(sel)[np.argmax(qs_abs[sel][:, j])])
+                worst_of = qs_abs if kind == 'speed' else qss_abs
+                i_worst = int(np.flatnonzero(sel)[np.argmax(worst_of[sel][:, j])])
                 value, unit = ((rp.lim.joint_speed[j], 'rad/s') if kind == 'speed'
                                else (rp.lim.joint_acceleration[j], 'rad/s^2'))
                 reason = (f'{self.model.joint_names[j]} {kind} limit ({value:g} {unit}) '

@@ -755,7 +755,8 @@ class PlannerRuntime:
             values['primitive'] = k
             values['primitive_type'] = self.plan.primitives[k].kind if self.plan.primitives \
                 else 'lin'
-            values['progress'] = min(t / self.plan.duration, 1.0) if self.plan.duration else 1.0
+            values['progress'] = (min(max(t / self.plan.duration, 0.0), 1.0)
+                                  if self.plan.duration else 1.0)
             values['duration'] = self.plan.duration
         if self.last_rejection:
             values['last_rejection'] = self.last_rejection
