@@ -67,7 +67,8 @@ def _pose_msg(ts, t_s, T):
 
 
 def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_error=False,
-              with_tcp_pose=True, namespace: str = '') -> Path:
+              with_tcp_pose=True, namespace: str = '',
+              other_statuses: tuple[tuple[str, str], ...] = ()) -> Path:
     """Write the scenario: joint_states, desired_pose (= actual + known error), commands,
     tcp_pose (with a known gap), planned_path, diagnostics."""
     ts = get_typestore(Stores.ROS2_JAZZY)
@@ -153,9 +154,13 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_err
     add(0.0, 'planned_path', 'nav_msgs/msg/Path', path_msg)
     for k in range(int(sc.t[-1])):
         d = DiagArray(header=Header(stamp=_stamp(ts, float(k)), frame_id=''),
-                      status=[DiagStatus(level=0, name='/sim_node: simulator', message='ok',
+                      status=[DiagStatus(level=0, name=f'{ns}/sim_node: simulator', message='ok',
                                          hardware_id='ur10',
-                                         values=[KeyValue(key='model', value='report')])])
+                                         values=[KeyValue(key='model', value='report')])]
+                      + [DiagStatus(level=0, name=f'{other}/sim_node: simulator', message='ok',
+                                    hardware_id='ur10', values=[KeyValue(key='model',
+                                                                         value=other_model)])
+                         for other, other_model in other_statuses])
         add(float(k) + 0.0001, '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', d)
     msgs.sort(key=lambda m: m[0])
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)

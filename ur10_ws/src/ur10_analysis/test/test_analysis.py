@@ -276,6 +276,32 @@ def test_joint_convention_from_the_bag_and_a_disagreement_is_reported(scenario_b
     assert warnings[0] in (tmp_path / 'forced' / 'report.md').read_text()
 
 
+def test_a_namespaced_bag_reads_its_own_graph_and_its_own_statuses(tmp_path):
+    # Two arms in one domain: the recorder of /arm1 also keeps the ROS-wide /diagnostics,
+    # which holds the statuses of /arm2's nodes (another joint convention). Without
+    # --namespace the bag of one namespaced graph is read as that namespace, and only its
+    # nodes' statuses decide the convention.
+    sc = make_scenario(duration=3.0)
+    bag = write_bag(tmp_path / 'arm1', sc, model='report', namespace='/arm1',
+                    other_statuses=(('/arm2', 'ur'),))
+    data = read_bag(bag)
+    assert data.namespace == '/arm1'
+    assert data.joint_states is not None and len(data.joint_states.t_stamp) == len(sc.t)
+    assert {d.name for d in data.diagnostics} == {'/arm1/sim_node: simulator'}
+    assert any('other namespaces too (/arm2)' in w for w in data.warnings), data.warnings
+    v = compute_metrics(data).values
+    assert v['model'] == 'report' and v['reported_models'] == {'sim_node': 'report'}
+    assert v['tracking_error_fk']['position_m']['max'] == pytest.approx(
+        np.linalg.norm(sc.pos_offset, axis=1).max(), rel=1e-6)
+    # --namespace chooses, with or without its slash.
+    assert read_bag(bag, namespace='arm1').namespace == '/arm1'
+    # A root graph's bag keeps the root's statuses only.
+    root = write_bag(tmp_path / 'root', sc, model='report', other_statuses=(('/arm2', 'ur'),))
+    data = read_bag(root)
+    assert data.namespace == '' and {d.name for d in data.diagnostics} == {
+        '/sim_node: simulator'}
+
+
 def test_analyze_bag_cli_with_reference(scenario_bag, tmp_path):
     sc, bag = scenario_bag
     T = forward_kinematics(sc.q)

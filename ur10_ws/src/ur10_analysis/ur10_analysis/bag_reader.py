@@ -36,6 +36,7 @@ from ur10_ros.topics import (
     JOINT_STATES,
     PLANNED_PATH,
     relative_name,
+    status_namespace,
     TCP_POSE,
     TRACKING_ERROR,
 )
@@ -189,9 +190,11 @@ class BagData:
         joint_states, commands, desired_pose, desired_twist, tcp_pose, goal_pose,
             tracking_error: the series of the topics of those names (None: not in the bag,
             no message, or of another type).
-        diagnostics: every status of every /diagnostics message, in log order.
+        diagnostics: every status of the graph's nodes (those of other namespaces are left
+            out: /diagnostics is ROS-wide) and of other systems, in log order.
         warnings: what was skipped or malformed, one line each.
         planned_paths: every planned_path message with poses, in log order.
+        namespace: the graph's namespace ('' : the root), given or found from the topics.
     """
 
     path: Path
@@ -208,6 +211,7 @@ class BagData:
     diagnostics: list[DiagnosticRecord] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     planned_paths: list[PlannedPath] = field(default_factory=list)
+    namespace: str = ''
 
     @property
     def planned_path(self) -> PlannedPath | None:
@@ -291,8 +295,10 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
 
     Args:
         path: the bag folder (rosbag2, MCAP or sqlite3 storage).
-        namespace: namespace of the graph in the bag (``'/ns'``); '' takes, for each topic,
-            the connection with the most messages whatever its namespace.
+        namespace: namespace of the graph in the bag (``'/ns'``); '': the namespace of the
+            only graph whose topics the bag holds (the root graph when there are several,
+            with a warning). Only the topics and the /diagnostics statuses of that
+            namespace's nodes are read as the graph's.
 
     Returns:
         A :class:`BagData`; series of topics absent from the bag are None.
@@ -306,10 +312,18 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
         reader.open()
     except Exception as err:  # rosbags raises several error classes (AnyReaderError, ...)
         raise BagReadError(f'cannot open bag {bag_path}: {err}') from err
+    notes: list[str] = []
+    if namespace and not namespace.startswith('/'):
+        namespace = '/' + namespace
+    namespace = namespace.rstrip('/')
+    if not namespace:
+        namespace = _graph_namespace([c.topic for c in reader.connections], notes)
     try:
         chosen: dict[str, Any] = {}
         for conn in reader.connections:
             rel = relative_name(conn.topic, namespace)
+            if namespace and not conn.topic.startswith(namespace + '/'):
+                rel = conn.topic  # not the graph's (the root's, or another namespace's)
             if namespace and rel.startswith('/') and rel != DIAGNOSTICS:
                 continue
             if rel not in DEFAULT_TOPIC_TYPES:
@@ -319,7 +333,8 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
             chosen[rel] = conn
         t0 = int(reader.start_time) if reader.message_count else 0
         data = BagData(bag_path, t0, max(0, reader.end_time - reader.start_time) * 1e-9
-                       if reader.message_count else 0.0)
+                       if reader.message_count else 0.0, namespace=namespace)
+        data.warnings.extend(notes)
         rows: dict[str, list[tuple[int, Any]]] = {rel: [] for rel in chosen}
         times: dict[str, list[int]] = {rel: [] for rel in chosen}
         by_id = {conn.id: rel for rel, conn in chosen.items()}
@@ -372,12 +387,43 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
                     (t_path - t0) * 1e-9, series.t_stamp, series.p, series.R, int(t_path),
                     series.t_stamp_ns))
     if has(DIAGNOSTICS):
+        others: set[str] = set()
         for t, msg in rows[DIAGNOSTICS]:
             for st in msg.status:
+                ns = status_namespace(st.name)
+                if ns is not None and ns != namespace:
+                    others.add(ns or '/')  # another graph's node (the topic is ROS-wide)
+                    continue
                 level = st.level if isinstance(st.level, int) else int.from_bytes(st.level,
                                                                                   'little')
                 data.diagnostics.append(DiagnosticRecord(
                     (t - t0) * 1e-9, st.name, int(level), st.message,
                     {kv.key: kv.value for kv in st.values}, int(t), _stamp_ns(msg.header),
                     st.hardware_id))
+        if others:
+            listed = ', '.join(sorted(others))
+            data.warnings.append(f'/diagnostics holds statuses of other namespaces too '
+                                 f"({listed}): only those of {namespace or '/'} are read "
+                                 '(--namespace chooses)')
     return data
+
+
+def _graph_namespace(topics: list[str], notes: list[str]) -> str:
+    """The namespace of the graph whose loop topics a bag holds ('' : the root).
+
+    A bag of one namespaced graph is read as that namespace; one that holds several says so
+    in ``notes`` and is read as the root graph if it has one, else the first namespace.
+    """
+    loop = [rel for rel in DEFAULT_TOPIC_TYPES if not rel.startswith('/')]
+    spaces: set[str] = set()
+    for topic in topics:
+        for rel in loop:
+            if topic.endswith('/' + rel):
+                spaces.add(topic[:-len(rel) - 1])
+    if len(spaces) <= 1:
+        return next(iter(spaces), '')
+    chosen = '' if '' in spaces else sorted(spaces)[0]
+    notes.append(f'the bag holds the graphs of several namespaces '
+                 f"({', '.join(sorted(x or '/' for x in spaces))}): reading {chosen or '/'} "
+                 '(--namespace chooses)')
+    return chosen

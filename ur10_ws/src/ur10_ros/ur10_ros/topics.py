@@ -81,6 +81,18 @@ def relative_name(resolved: str, namespace: str = '') -> str:
     return resolved.lstrip('/')
 
 
+def status_namespace(status_name: str) -> str | None:
+    """The namespace of a /diagnostics status of this workspace's nodes, or None.
+
+    ``'/arm1/controller_node: eq 52 pose control'`` gives ``'/arm1'``, a node in the root
+    namespace ``''``; a status not named ``'/<node>: ...'`` (another system's) gives None.
+    """
+    node, sep, _ = status_name.partition(':')
+    if not sep or not node.startswith('/'):
+        return None
+    return node.rsplit('/', 1)[0]
+
+
 def status_node_name(status_name: str) -> str:
     """The node name (without namespace) of a /diagnostics status of this workspace's nodes.
 
