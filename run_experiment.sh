@@ -3,13 +3,14 @@
 # real ROS 2 node graph, recorded to a rosbag2 (MCAP) bag, then analysed.
 #
 #   ./run_experiment.sh [--scenario NAME|FILE] [--output-dir DIR] [--settle-time S]
-#                       [--no-animation] [--lockstep] [--separate]
+#                       [--no-animation] [--lockstep] [--separate] [--namespace NS]
 #
 # Steps (the first run also creates .venv/ and builds ur10_ws/, see scripts/env.sh):
 #   1. offline reference: the same scenario simulated without ROS (offline_experiment);
 #   2. the graph: recorder_node and the loop (sim_node, controller_node, planner_node composed
 #      in one process; --separate: a process each) started by ur10_bringup's run_graph.sh,
 #      stopped with SIGINT when the motion has settled; --lockstep: deterministic, in sim time;
+#      --namespace NS: the whole graph in /NS (several arms on one ROS domain);
 #   3. analysis of the bag (analyze_bag): metrics.json, plots, an animation, report.md,
 #      the difference to the offline reference, and a verdict per criterion (printed last).
 # Output: runs/<timestamp>/ by default (gitignored), or --output-dir / $UR10_OUTPUT_DIR.
@@ -27,7 +28,8 @@ while [ $# -gt 0 ]; do
     --settle-time) graph_args+=(--settle-time "${2:?--settle-time needs a value}"); shift 2 ;;
     --no-animation) analysis_args+=(--no-animation); shift ;;
     --lockstep|--separate) run_args+=("$1"); shift ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    --namespace) run_args+=(--namespace "${2:?--namespace needs a value}"); shift 2 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "run_experiment.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done

@@ -2,7 +2,7 @@
 # run_graph.sh: start the UR10 node graph for one scenario, without launch.
 #
 #   run_graph.sh --scenario NAME|FILE --output-dir DIR [--settle-time S] [--no-record]
-#                [--timeout S] [--lockstep] [--separate]
+#                [--timeout S] [--lockstep] [--separate] [--namespace NS]
 #
 # Starts recorder_node (unless --no-record) and the loop: by default sim_node, controller_node
 # and planner_node composed in one process (ur10_bringup loop_container: one executor, the
@@ -14,6 +14,11 @@
 # stops every node with SIGINT, and checks every exit code. Whatever happens (a node dies,
 # Ctrl-C, a timeout), every process it started is stopped before it returns: a trap signals
 # each node's own process group.
+#
+# --namespace NS runs the whole graph (recorder included) in namespace /NS, so that several
+# graphs share one ROS domain (two arms in one cell): the scenario's node sections are keyed
+# to the nodes' full names (/NS/sim_node) in DIR/scenario_ns.yaml, and in --lockstep the sim
+# clock is /NS/clock (every node's /clock is remapped), so each graph keeps its own sim time.
 #
 # Output: DIR/bag (rosbag2, MCAP), DIR/logs/<node>.log, DIR/scenario.yaml (the file used),
 # DIR/graph_overrides.yaml (the parameters this script adds), DIR/graph.json (exit codes, CPU
@@ -33,7 +38,7 @@ die() { log "error: $*"; exit 2; }
 start_ns=$(date +%s%N)
 elapsed() { local ms=$(( ($(date +%s%N) - start_ns) / 1000000 )); printf '%d.%d' $((ms / 1000)) $((ms % 1000 / 100)); }
 
-scenario='' out_dir='' settle='' record=1 timeout=300 lockstep=0 composed=1
+scenario='' out_dir='' settle='' record=1 timeout=300 lockstep=0 composed=1 ns=''
 while [ $# -gt 0 ]; do
   case "$1" in
     --scenario) scenario="${2:?--scenario needs a value}"; shift 2 ;;
@@ -43,6 +48,7 @@ while [ $# -gt 0 ]; do
     --timeout) timeout="${2:?--timeout needs a value}"; shift 2 ;;
     --lockstep) lockstep=1; shift ;;
     --separate) composed=0; shift ;;
+    --namespace) ns="${2:?--namespace needs a value}"; shift 2 ;;
     -h|--help) sed -n '2,30p' "$0"; exit 0 ;;
     *) die "unknown argument $1 (see --help)" ;;
   esac
@@ -77,6 +83,31 @@ fi
 mkdir -p "$out_dir/logs" || die "cannot create $out_dir"
 [ -e "$out_dir/bag" ] && die "$out_dir/bag exists already: choose a new --output-dir"
 cp "$scenario_file" "$out_dir/scenario.yaml"
+scenario_given="$scenario_file"
+node_args=()  # ROS arguments every node gets
+if [ -n "$ns" ]; then
+  ns="/${ns#/}"; ns="${ns%/}"
+  case "$ns" in /|*[!a-zA-Z0-9_/]*) die "--namespace: not a ROS namespace: $ns" ;; esac
+  # A params file's 'sim_node:' section applies to the node of that name in the root
+  # namespace only: key each node section to the full name.
+  python3 - "$scenario_file" "$ns" "$out_dir/scenario_ns.yaml" <<'PY' || die "cannot read $scenario_file"
+import sys, yaml
+doc, ns = yaml.safe_load(open(sys.argv[1])) or {}, sys.argv[2]
+out = {}
+for key, section in doc.items():
+    name = str(key)
+    if name == 'ur10_scenario' or name.startswith('/**') or name.startswith(ns + '/'):
+        out[name] = section
+    else:
+        out[f'{ns}/{name.lstrip("/")}'] = section
+yaml.safe_dump(out, open(sys.argv[3], 'w'), sort_keys=False)
+PY
+  scenario_file="$out_dir/scenario_ns.yaml"
+  node_args=(-r "__ns:=$ns")
+  # Each lockstep graph steps on a sim clock of its own: /clock is ROS-wide.
+  [ "$lockstep" = 1 ] && node_args+=(-r "/clock:=$ns/clock")
+fi
+key="${ns:+$ns/}"  # the prefix of a node section's key
 
 declare -A pid_of=()  # node -> PID (= its process group id, thanks to set -m)
 order=()
@@ -111,7 +142,8 @@ start_node() {  # start_node <pkg> <exe> [extra ros args...]
   [ ${#cmd[@]} -gt 0 ] || die "executable $pkg/$exe not found (is the workspace built and sourced?)"
   case "$exe" in sim_node|controller_node|planner_node|loop_container) [ -n "$loop_nice" ] && prio=(nice -n "$loop_nice") ;; esac
   ${prio[@]+"${prio[@]}"} "${cmd[@]}" --ros-args --params-file "$scenario_file" \
-    --params-file "$overrides" "$@" >"$out_dir/logs/$exe.log" 2>&1 &
+    --params-file "$overrides" ${node_args[@]+"${node_args[@]}"} "$@" \
+    >"$out_dir/logs/$exe.log" 2>&1 &
   pid_of[$exe]=$!
   order+=("$exe")
   log "started $exe (pid ${pid_of[$exe]})"
@@ -174,29 +206,29 @@ hold=$(python3 -c '
 import sys, yaml
 doc = yaml.safe_load(open(sys.argv[1])) or {}
 sect = {}
-for key in ("/**", "planner_node", "/planner_node"):
+for key in ("/**", "planner_node", "/planner_node", sys.argv[2] + "/planner_node"):
     sect.update(((doc.get(key) or {}).get("ros__parameters") or {}))
-print(float(sect.get("hold_time", 1.0)))' "$scenario_file") || die "cannot read $scenario_file"
+print(float(sect.get("hold_time", 1.0)))' "$scenario_file" "$ns") || die "cannot read $scenario_file"
 overrides="$out_dir/graph_overrides.yaml"
 # The planner starts moving once its subscribers are there: the recorder, and with separate
 # processes the controller (composed, the controller takes the samples by direct calls).
 subscribers=$(( record + 1 - composed ))
 {
   echo '# Written by run_graph.sh: parameters it adds to the scenario file (applied after it).'
-  printf '%s\n' 'planner_node:' '  ros__parameters:' '    exit_when_done: true' \
+  printf '%s\n' "${key}planner_node:" '  ros__parameters:' '    exit_when_done: true' \
     "    wait_for_subscribers: $subscribers"
   if [ "$lockstep" = 1 ]; then
     printf '%s\n' "    hold_time: $(python3 -c "print($hold + $settle)")" \
       '    use_sim_time: true' '    lockstep: true' \
-      'controller_node:' '  ros__parameters:' '    use_sim_time: true' '    lockstep: true' \
-      'sim_node:' '  ros__parameters:' '    lockstep: true'
+      "${key}controller_node:" '  ros__parameters:' '    use_sim_time: true' '    lockstep: true' \
+      "${key}sim_node:" '  ros__parameters:' '    lockstep: true'
   fi
 } > "$overrides"
 extra=()
 [ "$lockstep" = 1 ] && extra=(-p use_sim_time:=true)
 log "ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery $ROS_AUTOMATIC_DISCOVERY_RANGE; to watch from another" \
     "terminal: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE" \
-    "ros2 topic echo /joint_states"
+    "ros2 topic echo ${ns}/joint_states"
 
 if [ "$record" = 1 ]; then
   # A deep queue: in --lockstep the loop runs flat out and the recorder may lag seconds behind.
@@ -237,7 +269,7 @@ fi
 # The planner is done when its process exits, or (composed) when its node is destroyed.
 planner_done() {
   if [ "$composed" = 1 ]; then
-    grep -q '\[planner_node\]: finished' "$out_dir/logs/loop_container.log" 2>/dev/null
+    grep -q '\[\([a-zA-Z0-9_]*\.\)*planner_node\]: finished' "$out_dir/logs/loop_container.log" 2>/dev/null
   else
     ! alive "${pid_of[planner_node]}"
   fi
@@ -261,7 +293,7 @@ while ! planner_done; do
   now=$(date +%s)
   if [ $(( now - last_report )) -ge 2 ]; then
     last_report=$now
-    line=$(grep '\[planner_node\]' "$out_dir/logs/$planner.log" 2>/dev/null | tail -n 1 | cut -c1-110)
+    line=$(grep '\[\([a-zA-Z0-9_]*\.\)*planner_node\]' "$out_dir/logs/$planner.log" 2>/dev/null | tail -n 1 | cut -c1-110)
     log "planner running: ${line:-starting}"
   fi
   sleep 0.2
@@ -307,8 +339,8 @@ for exe in "${order[@]}"; do
 done
 json="${json%, }}" cpu="${cpu%, }}"
 mode=$([ "$composed" = 1 ] && echo composed || echo separate)
-printf '{"exit_codes": %s, "cpu_s": %s, "mode": "%s", "lockstep": %s, "scenario": "%s", "settle_time_s": %s, "ros_domain_id": %s, "elapsed_s": %s}\n' \
-  "$json" "$cpu" "$mode" "$([ "$lockstep" = 1 ] && echo true || echo false)" "$scenario_file" \
+printf '{"exit_codes": %s, "cpu_s": %s, "mode": "%s", "lockstep": %s, "scenario": "%s", "namespace": "%s", "settle_time_s": %s, "ros_domain_id": %s, "elapsed_s": %s}\n' \
+  "$json" "$cpu" "$mode" "$([ "$lockstep" = 1 ] && echo true || echo false)" "$scenario_given" "$ns" \
   "$settle" "$ROS_DOMAIN_ID" "$(elapsed)" > "$out_dir/graph.json"
 [ "$status" = 0 ] && log "all nodes exited cleanly; output in $out_dir"
 exit "$status"

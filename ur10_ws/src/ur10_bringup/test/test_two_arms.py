@@ -1,0 +1,150 @@
+"""Two arms in one ROS domain, each recorded and analysed as its own graph.
+
+The fixture runs the installed ``run_graph.sh --namespace arm1`` and ``--namespace arm2`` at
+the same time on one domain (``ros_domain('namespaces')``, which test_namespaces.py uses for
+the same purpose; the modules run one after the other), first in lockstep, then in real time,
+and the installed ``analyze_bag`` on each bag with neither ``--model`` nor ``--namespace``.
+The arms differ in their joint convention (arm1 ``ur``, arm2 ``report``) and their goal
+(7 cm apart); the motion is the report's X0 -> Xf in 3 s with gains of 2 /s. Checked:
+
+* each bag holds only its own graph's topics, and the analysis only its own nodes' statuses
+  (it says that /diagnostics held the other arm's too), so each finds its own convention;
+* in lockstep each graph steps on its own sim clock (``/arm1/clock``), so each run equals its
+  own offline simulation to 1e-9 rad although both ran at once;
+* in real time both reach their own goals (within 1e-6 m / rad after settling); the tracking
+  error during the motion and the loop-health part of the verdict depend on the machine and
+  are printed, not asserted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+import json
+from pathlib import Path
+import time
+from typing import Any
+
+from graph_harness import EXES, offline_steps, Processes, read_bag, ros_domain, ros_env, SCENARIO
+import numpy as np
+import pytest
+import yaml
+
+from ur10_analysis.bag_reader import read_bag as read_bag_data
+from ur10_bringup.offline import motion_start, simulate
+from ur10_bringup.scenario import load_scenario
+from ur10_kinematics import convert_joint_positions
+
+DOMAIN = ros_domain('namespaces')
+ARMS = {'arm1': 'ur', 'arm2': 'report'}
+GOAL_SHIFT = np.array([0.04, 0.04, -0.04])  # m, arm2's goal from arm1's
+EQUALITY = 1e-9  # rad
+
+
+def scenario_file(arm: str, out: Path) -> Path:
+    """report_4_3 with a 3 s motion, gains of 2 /s, the arm's convention and goal."""
+    doc = yaml.safe_load(SCENARIO.read_text())
+    model = ARMS[arm]
+    doc['/**']['ros__parameters'].update(model=model, hardware_id=f'ur10_{arm}')
+    sim = doc['sim_node']['ros__parameters']
+    sim['initial_branch_reference'] = [float(v) for v in convert_joint_positions(
+        sim['initial_branch_reference'], 'ur', model)]
+    planner = doc['planner_node']['ros__parameters']
+    goal = np.array(planner['goal_position']) + (GOAL_SHIFT if arm == 'arm2' else 0.0)
+    planner.update(goal_position=[float(v) for v in goal], duration=3.0, start_delay=0.5,
+                   hold_time=0.5)
+    doc['controller_node']['ros__parameters'].update(kp=[2.0, 2.0, 2.0], ko=[2.0, 2.0, 2.0])
+    doc['ur10_scenario']['ros__parameters']['settle_time'] = 6.0
+    path = out / f'{arm}.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, dict[str, Any]]]:
+    root = tmp_path_factory.mktemp('two_arms')
+    files = {arm: scenario_file(arm, root) for arm in ARMS}
+    result: dict[str, dict[str, Any]] = {}
+    with Processes(root / 'harness', ros_env(DOMAIN)) as procs:
+        for mode in ('lockstep', 'real_time'):
+            t0 = time.monotonic()
+            graphs = {arm: procs.run_graph(
+                '--scenario', str(files[arm]), '--output-dir', str(root / mode / arm),
+                '--namespace', arm, *(['--lockstep'] if mode == 'lockstep' else []),
+                name=f'run_graph_{mode}_{arm}') for arm in ARMS}
+            codes = {arm: g.wait_exit(timeout=300) for arm, g in graphs.items()}
+            for arm, code in codes.items():
+                assert code == 0, (f'{mode} {arm}: run_graph.sh exited {code}:\n'
+                                   f'{graphs[arm].text()[-3000:]}')
+            wall = time.monotonic() - t0
+            for arm in ARMS:
+                out = root / mode / arm
+                ana = procs.start(f'analyze_{mode}_{arm}', [
+                    str(EXES['analyze_bag']), str(out / 'bag'), '--output-dir',
+                    str(out / 'analysis'), '--no-animation'])
+                assert ana.wait_exit(timeout=300) == 0, f'analyze_bag failed:\n{ana.text()}'
+                result.setdefault(mode, {})[arm] = {
+                    'out': out,
+                    'metrics': json.loads((out / 'analysis' / 'metrics.json').read_text()),
+                    'verdict': (out / 'analysis' / 'verdict.txt').read_text()}
+            print(f'\n[two arms] {mode}: both graphs at once in {wall:.1f} s')
+        yield result
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'real_time'])
+def test_each_bag_holds_its_own_graph_and_finds_its_own_convention(
+        mode: str, runs: dict[str, dict[str, Any]]) -> None:
+    for arm, model in ARMS.items():
+        run = runs[mode][arm]
+        graph = json.loads((run['out'] / 'graph.json').read_text())
+        assert graph['namespace'] == f'/{arm}' and graph['lockstep'] == (mode == 'lockstep')
+        data = read_bag_data(run['out'] / 'bag')
+        assert data.namespace == f'/{arm}'
+        names = {t.name for t in data.topics.values()}
+        assert all(n.startswith(f'/{arm}/') or n == '/diagnostics' for n in names), names
+        assert data.joint_states is not None and len(data.joint_states.t_stamp) > 1000
+        assert {d.name.split(':')[0] for d in data.diagnostics} == {
+            f'/{arm}/sim_node', f'/{arm}/controller_node', f'/{arm}/planner_node'}
+        other = next(a for a in ARMS if a != arm)
+        assert any(f'other namespaces too (/{other})' in w for w in data.warnings), \
+            data.warnings
+        v = run['metrics']
+        assert v['model'] == model, (arm, v['model'], v['reported_models'])
+        assert set(v['reported_models'].values()) == {model}
+        print(f'\n[two arms] {mode} {arm} ({model}): '
+              + ' | '.join(line.strip() for line in run['verdict'].splitlines()
+                           if line.strip().startswith(('PASS', 'FAIL'))))
+
+
+def test_each_lockstep_graph_equals_its_own_offline_run(runs: dict[str, dict[str, Any]]) -> None:
+    for arm in ARMS:
+        out = runs['lockstep'][arm]['out']
+        sc = load_scenario(out / 'scenario.yaml')
+        bag = read_bag(out / 'bag', namespace=f'/{arm}')
+        assert bag.path_starts_ns, 'no planned_path in the bag'
+        k = offline_steps(bag.js_ns, bag.path_starts_ns[0], sc.sim.rate_hz,
+                          int(round(motion_start(sc) * sc.sim.rate_hz)))
+        use = (k >= 0) & (bag.js_ns <= bag.err_ns.max())
+        res = simulate(sc, total_time=(int(k[use].max()) + 1) / sc.sim.rate_hz)
+        diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
+        print(f'\n[two arms] lockstep {arm}: {int(use.sum())} steps, max |q_graph - q_offline| '
+              f'= {diff:.3e} rad')
+        assert use.sum() > (sc.planner.duration + sc.planner.hold_time) * sc.sim.rate_hz
+        assert diff <= EQUALITY
+
+
+def test_both_arms_reach_their_own_goals_in_real_time(runs: dict[str, dict[str, Any]]) -> None:
+    goals = {}
+    for arm in ARMS:
+        v = runs['real_time'][arm]['metrics']
+        motion = v['tracking_error_fk_motion']
+        print(f"\n[two arms] real time {arm}: max |ep| during the motion "
+              f"{motion['position_m']['max'] * 1e3:.3f} mm, |eo| "
+              f"{motion['orientation_eo_rad']['max'] * 1e3:.3f} mrad (not asserted: it grows "
+              "with the machine's latency at this 3 s motion's speed)")
+        final = v['tracking_error_fk']
+        assert final['position_m']['final'] <= 1e-6, (arm, final)
+        assert final['orientation_eo_rad']['final'] <= 1e-6, (arm, final)
+        goals[arm] = load_scenario(runs['real_time'][arm]['out'] / 'scenario.yaml').T_base_goal
+    # The goals are 7 cm apart: an arm that had tracked the other's desired poses would end
+    # far from its own goal, which the final errors above rule out.
+    assert np.linalg.norm(goals['arm1'][:3, 3] - goals['arm2'][:3, 3]) > 0.06
