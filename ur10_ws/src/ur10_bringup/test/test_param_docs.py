@@ -68,7 +68,7 @@ def test_schema_parse_refuses_what_the_node_refuses() -> None:
     assert schema.parse({'rate_hz': 100, 'gain': [1, 2, 3], 'use_sim_time': True}) == {
         'rate_hz': 100.0, 'mode': 'a', 'q': (), 'gain': (1.0, 2.0, 3.0), 'n': 2, 'on': False}
     for values, message in (
-            ({'rate': 1.0}, "unknown parameter(s) ['rate']"),
+            ({'rate': 1.0}, "unknown parameter(s) 'rate' (did you mean 'rate_hz'?)"),
             ({'rate_hz': 0.5}, "'rate_hz' must be values in [1, 5000], got 0.5"),
             ({'rate_hz': float('nan')}, "'rate_hz' must be values in [1, 5000]"),
             ({'rate_hz': 'fast'}, "'rate_hz' must be a number in [1, 5000], got 'fast'"),

@@ -224,7 +224,7 @@ def test_status_reports_the_worst_news_at_once_and_the_counts() -> None:
     ({'kp': -1.0}, 'Kp must be positive (semi-)definite'),
     ({'velocity_scale': 2.0}, "'velocity_scale' must be values in [0.001, 1]"),
     ({'kp': [1.0, 2.0]}, "'kp' must be 1 or 3 or 9 values"),
-    ({'gain': 1.0}, "unknown parameter(s) ['gain']"),
+    ({'gain': 1.0}, "unknown parameter(s) 'gain'"),
 ])
 def test_settings_refuse_bad_parameters(params: dict[str, Any], message: str) -> None:
     with pytest.raises(ValueError) as err:
