@@ -580,9 +580,10 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     assert b.des_log[last] <= t_kill + 0.1, 'desired_pose went on after the kill'
     p_last = b.des_p[last]
     # Its twist (the kill may fall between the pose and the twist of one tick: the controller
-    # then keeps the previous twist, and so does this).
+    # then keeps the previous twist, and so does this). That one is a tick earlier: one 10 ms
+    # period of the planner's timer, give or take its jitter, so the bound is 1.5 periods.
     i_tw = int(np.flatnonzero(b.tw_t <= b.des_t[last])[-1])
-    assert b.des_t[last] - b.tw_t[i_tw] < 0.01, 'no desired_twist near the last pose'
+    assert b.des_t[last] - b.tw_t[i_tw] < 0.015, 'no desired_twist near the last pose'
     v_last = b.tw[i_tw, :3]
     p_hold = p_last + v_last * DESIRED_TIMEOUT
     # On the controller's clock (the stamps of its reports): the recorder may lag. Holding
