@@ -692,6 +692,23 @@ def stamp_index(sorted_ns: np.ndarray, stamps_ns: np.ndarray, what: str = 'stamp
     return i
 
 
+def lockstep_vs_offline(out: Path, namespace: str = '') -> tuple[Any, int, float]:
+    """Compare a lockstep run_graph.sh output folder with the offline simulation.
+
+    Returns ``(scenario, steps, max |q_graph - q_offline| rad)`` over the joint states the
+    controller answered (from the first one of the motion).
+    """
+    from ur10_bringup.offline import motion_start, simulate
+    sc = load_scenario(out / 'scenario.yaml')
+    bag = read_bag(out / 'bag', namespace=namespace)
+    assert bag.path_starts_ns, 'no planned_path in the bag'
+    k = offline_steps(bag.js_ns, bag.path_starts_ns[0], sc.sim.rate_hz,
+                      int(round(motion_start(sc) * sc.sim.rate_hz)))
+    use = (k >= 0) & (bag.js_ns <= bag.err_ns.max())
+    res = simulate(sc, total_time=(int(k[use].max()) + 1) / sc.sim.rate_hz)
+    return sc, int(use.sum()), float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
+
+
 def offline_steps(stamps_ns: np.ndarray, path_start_ns: int, rate_hz: float,
                   start_step: int) -> np.ndarray:
     """Step k of the offline simulation (ur10_bringup.offline) of each lockstep stamp: the

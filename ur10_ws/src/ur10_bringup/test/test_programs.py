@@ -20,16 +20,15 @@ from typing import Any
 
 from graph_harness import (
     EXES,
-    offline_steps,
+    lockstep_vs_offline,
     Processes,
-    read_bag,
     ros_domain,
     ros_env,
 )
 import numpy as np
 import pytest
 
-from ur10_bringup.offline import motion_start, plan_for, simulate
+from ur10_bringup.offline import plan_for, simulate
 from ur10_bringup.scenario import load_scenario, Scenario
 from ur10_kinematics import forward_kinematics, orientation_error
 
@@ -101,17 +100,10 @@ def test_lockstep_graph_equals_offline_simulation(name: str, runs: dict[str, Run
     assert run.code == 0, f'run_graph.sh ({name}) exited {run.code}:\n{run.text[-3000:]}'
     for log in (run.out / 'logs').glob('*.log'):
         assert 'Traceback' not in log.read_text(), f'{log.name}:\n{log.read_text()}'
-    sc = load_scenario(run.out / 'scenario.yaml')
-    bag = read_bag(run.out / 'bag')
-    assert bag.path_starts_ns, 'no planned_path in the bag'
-    k = offline_steps(bag.js_ns, bag.path_starts_ns[0], sc.sim.rate_hz,
-                      int(round(motion_start(sc) * sc.sim.rate_hz)))
-    use = (k >= 0) & (bag.js_ns <= bag.err_ns.max())
-    res = simulate(sc, total_time=(int(k[use].max()) + 1) / sc.sim.rate_hz)
-    diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
-    print(f'\n[programs:{name}] lockstep vs offline: {int(use.sum())} steps, max |q_graph - '
+    sc, steps, diff = lockstep_vs_offline(run.out)
+    print(f'\n[programs:{name}] lockstep vs offline: {steps} steps, max |q_graph - '
           f'q_offline| = {diff:.3e} rad')
-    assert use.sum() > plan_for(sc).duration * sc.sim.rate_hz
+    assert steps > plan_for(sc).duration * sc.sim.rate_hz
     assert diff <= EQUALITY
 
 

@@ -24,13 +24,12 @@ from pathlib import Path
 import time
 from typing import Any
 
-from graph_harness import EXES, offline_steps, Processes, read_bag, ros_domain, ros_env, SCENARIO
+from graph_harness import EXES, lockstep_vs_offline, Processes, ros_domain, ros_env, SCENARIO
 import numpy as np
 import pytest
 import yaml
 
 from ur10_analysis.bag_reader import read_bag as read_bag_data
-from ur10_bringup.offline import motion_start, simulate
 from ur10_bringup.scenario import load_scenario
 from ur10_kinematics import convert_joint_positions
 
@@ -117,18 +116,10 @@ def test_each_bag_holds_its_own_graph_and_finds_its_own_convention(
 
 def test_each_lockstep_graph_equals_its_own_offline_run(runs: dict[str, dict[str, Any]]) -> None:
     for arm in ARMS:
-        out = runs['lockstep'][arm]['out']
-        sc = load_scenario(out / 'scenario.yaml')
-        bag = read_bag(out / 'bag', namespace=f'/{arm}')
-        assert bag.path_starts_ns, 'no planned_path in the bag'
-        k = offline_steps(bag.js_ns, bag.path_starts_ns[0], sc.sim.rate_hz,
-                          int(round(motion_start(sc) * sc.sim.rate_hz)))
-        use = (k >= 0) & (bag.js_ns <= bag.err_ns.max())
-        res = simulate(sc, total_time=(int(k[use].max()) + 1) / sc.sim.rate_hz)
-        diff = float(np.abs(bag.js_q[use] - res.q[k[use]]).max())
-        print(f'\n[two arms] lockstep {arm}: {int(use.sum())} steps, max |q_graph - q_offline| '
+        sc, steps, diff = lockstep_vs_offline(runs['lockstep'][arm]['out'], f'/{arm}')
+        print(f'\n[two arms] lockstep {arm}: {steps} steps, max |q_graph - q_offline| '
               f'= {diff:.3e} rad')
-        assert use.sum() > (sc.planner.duration + sc.planner.hold_time) * sc.sim.rate_hz
+        assert steps > (sc.planner.duration + sc.planner.hold_time) * sc.sim.rate_hz
         assert diff <= EQUALITY
 
 

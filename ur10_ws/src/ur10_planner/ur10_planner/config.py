@@ -20,16 +20,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from ur10_kinematics import (
     closest_inverse_kinematics,
-    closest_inverse_kinematics_along,
     EULER_CONVENTIONS,
     get_model,
     KinematicsError,
     pose_from_position_and_orientation,
-    UnreachablePathError,
     UnreachablePoseError,
 )
-from ur10_planner.errors import InvalidConfigError, PlannerError, UnreachableGoalError
-from ur10_planner.plan import CartesianPlan
+from ur10_planner.errors import InvalidConfigError, PlannerError
 from ur10_planner.planning import PlanningSettings
 from ur10_planner.program import LIMIT_KEYS, load_program, MotionProgram, single_lin_pose_program
 from ur10_planner.segment import as_pose, CartesianSegment
@@ -328,37 +325,3 @@ def time_segment(T_start: ArrayLike, T_goal: ArrayLike, cfg: PlannerConfig) -> C
         max_linear_acceleration=lim['max_linear_acceleration'],
         max_angular_acceleration=lim['max_angular_acceleration'],
         min_duration=cfg.min_duration)
-
-
-def check_reachable(path: CartesianSegment | CartesianPlan, q_ref: ArrayLike, model: str,
-                    samples: int) -> NDArray[np.float64]:
-    """Check that the path's goal and ``samples`` points along it have an IK solution.
-
-    Args:
-        path: the segment or plan.
-        q_ref: joint positions (rad, model convention) to start the IK branch from.
-        model: kinematics preset name.
-        samples: number of evenly spaced times checked besides the goal (0: the goal only).
-
-    Returns:
-        The (6,) IK solution at the goal closest along the branch (rad), the q_ref of the next
-        goal.
-
-    Raises:
-        UnreachableGoalError: naming the first unreachable time and position.
-    """
-    m = get_model(model)
-    times = np.linspace(0.0, path.duration, samples + 1)[1:] if samples else np.array(
-        [path.duration])
-    if times.size == 0 or times[-1] != path.duration:
-        times = np.append(times, path.duration)
-    T_all = path.sample(times).T_base_tool
-    try:
-        Q = closest_inverse_kinematics_along(T_all, q_ref, m)
-    except UnreachablePathError as err:
-        t, T = times[err.index], T_all[err.index]
-        raise UnreachableGoalError(
-            f'the path is unreachable at t = {t:.3f} s of {path.duration:.3f} s, position '
-            f'{np.round(T[:3, 3], 4).tolist()} m (model {model!r}): {err.reason}') from err
-    q_goal: NDArray[np.float64] = Q[-1]
-    return q_goal

@@ -58,7 +58,7 @@ from ur10_planner.motion_plan import BlendZone, MotionPlan, PrimitiveTiming
 from ur10_planner.paths import arc_about, arc_through, Blend, Piece, PrimitivePath, Window
 from ur10_planner.program import Motion, MotionProgram
 from ur10_planner.sections import PathSection, PtpSection, Section, SegmentSection
-from ur10_planner.segment import as_pose, CartesianSegment
+from ur10_planner.segment import as_pose, CartesianSegment, PlanSample
 from ur10_planner.speed_profile import PieceLimits, QuinticLaw, ScaledLaw, SpeedProfile
 from ur10_planner.time_law import QUINTIC_PEAK_ACCELERATION, QUINTIC_PEAK_SPEED
 
@@ -127,12 +127,19 @@ class _Limits:
     joint_acceleration: Array
 
 
-def _resolve_limits(motion: Motion, program: MotionProgram, settings: PlanningSettings,
-                    model: DHModel, label: str) -> _Limits:
-    """The motion's limits: its own, else the program's defaults, else the settings'."""
+def _merged_limits(motion: Motion, program: MotionProgram, settings: PlanningSettings
+                   ) -> dict[str, Any]:
+    """The limits in force for a motion: its own, else the program's, else the settings'."""
     merged: dict[str, Any] = {k: v for k, v in settings.limits.items() if v}
     merged.update(program.defaults)
     merged.update(motion.limits)
+    return merged
+
+
+def _resolve_limits(motion: Motion, program: MotionProgram, settings: PlanningSettings,
+                    model: DHModel, label: str) -> _Limits:
+    """The motion's limits: its own, else the program's defaults, else the settings'."""
+    merged = _merged_limits(motion, program, settings)
     missing = [k for k in ('max_linear_speed', 'max_linear_acceleration', 'max_angular_speed',
                            'max_angular_acceleration', 'max_linear_jerk', 'max_angular_jerk',
                            'max_joint_speed', 'max_joint_acceleration') if not merged.get(k)]
@@ -159,9 +166,7 @@ def _joint_limits_only(motion: Motion, program: MotionProgram, settings: Plannin
 
     Where none is set: the model's speed limits, and no acceleration limit.
     """
-    merged: dict[str, Any] = {k: v for k, v in settings.limits.items() if v}
-    merged.update(program.defaults)
-    merged.update(motion.limits)
+    merged = _merged_limits(motion, program, settings)
     speed = np.asarray(merged.get('max_joint_speed', model.velocity_limits),
                        dtype=np.float64) * np.ones(6)
     accel = np.asarray(merged.get('max_joint_acceleration', np.inf),
@@ -185,9 +190,7 @@ def _target(motion: Motion, to_planner: Array | None, here: _Pose) -> tuple[Arra
     else:
         quat = np.array(motion.orientation_xyzw, dtype=np.float64)
         if to_planner is not None:
-            T = np.eye(4)
-            T[:3, :3] = _rotation(quat)
-            quat = quaternion_from_rotation((to_planner @ T)[:3, :3])
+            quat = quaternion_from_rotation(to_planner[:3, :3] @ _rotation(quat))
     if to_planner is not None:
         p = to_planner[:3, :3] @ p + to_planner[:3, 3]
     if float(quat @ here.quat) < 0.0:
@@ -209,10 +212,9 @@ def _point(value: tuple[float, ...] | None, to_planner: Array | None) -> Array:
 
 
 def _rotation(quat: Array) -> Array:
-    x, y, z, w = quat / np.linalg.norm(quat)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    """The rotation of a quaternion (x, y, z, w), normalized first."""
+    out: Array = rotations_from_unit_quaternions(quat / np.linalg.norm(quat))
+    return out
 
 
 def _pose(p: Array, quat: Array) -> Array:
@@ -447,7 +449,7 @@ class _Planner:
         n = max(int(math.ceil(section.duration / self.settings.check_interval)), 20) + 1
         t = np.linspace(0.0, section.duration, n)
         rows = section.rows(t)
-        T_all = _poses_of(rows)
+        T_all = PlanSample(t, rows).T_base_tool
 
         def where(i: int) -> str:
             return (f'at t = {t[i]:.3f} s of {section.duration:.3f} s, position '
@@ -568,7 +570,7 @@ class _Planner:
                    limits: Sequence[_Limits], pieces: Sequence[_RunPiece],
                    blend_at: Sequence[tuple[int, float, float]]) -> None:
         # Samples along the run: each piece split into sub-pieces, sampled evenly.
-        s_all, X_all, T_parts, breaks, sub_of, sub_info = [], [], [], [], [], []
+        s_all, X_all, T_parts, breaks, sub_of = [], [], [], [], []
         n_samples = 0
         subs: list[tuple[int, float, float]] = []   # (piece, s0 local, s1 local)
         for pi, rp in enumerate(pieces):
@@ -588,7 +590,6 @@ class _Planner:
             T_parts.append(T)
             for j in range(n_sub):
                 subs.append((pi, float(edges[j]), float(edges[j + 1])))
-                sub_info.append(j)
             idx = np.minimum(np.arange(s_local.size) // (SAMPLES_PER_SUB_PIECE - 1), n_sub - 1)
             sub_of.append(len(subs) - n_sub + idx)
             n_samples += s_local.size
@@ -709,15 +710,6 @@ def _times(law: SpeedProfile | ScaledLaw, s: Array) -> Array:
         out: Array = inner.time_at(s) * law.factor
         return out
     return law.time_at(s)
-
-
-def _poses_of(rows: Array) -> Array:
-    n = len(rows)
-    T = np.zeros((n, 4, 4))
-    T[:, :3, :3] = rows[:, 3:12].reshape(n, 3, 3)
-    T[:, :3, 3] = rows[:, 0:3]
-    T[:, 3, 3] = 1.0
-    return T
 
 
 def _continuous(quat: Array, reference: Array) -> Array:

@@ -22,10 +22,10 @@ Behaviour:
 * A goal_pose in ``base_link`` while frame_id is ``base`` (or the reverse) is turned by a half
   turn about z, since ur_description's base_link is base turned by pi about z; any other frame
   than frame_id is refused (no TF lookup here).
-* Invalid goals (NaN, zero or non-unit quaternion, a wrong frame) and unreachable ones (no IK
-  solution at the goal or at one of reachability_samples points along the straight path) are
-  rejected with an error line naming the problem and an ERROR status; nothing moves toward
-  them. With exit_when_done a rejected parameter goal ends the node with exit code 1.
+* Invalid goals (NaN, zero or non-unit quaternion, a wrong frame) and goals the planner
+  refuses (:func:`check_program`: unreachable, a joint limit crossed along the continuous
+  joint path, a singular pass the damping cannot follow) are rejected with an error line
+  naming the problem and an ERROR status; nothing moves toward them. With exit_when_done a rejected parameter goal ends the node with exit code 1.
 * After the motion the final pose is held with zero twist (the controller keeps converging);
   with exit_when_done the node exits with code 0 hold_time s after the motion ends, once its
   last samples are delivered (:attr:`PlannerRuntime.exit`).
