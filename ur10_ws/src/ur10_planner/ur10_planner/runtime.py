@@ -25,7 +25,8 @@ Behaviour:
 * Invalid goals (NaN, zero or non-unit quaternion, a wrong frame) and goals the planner
   refuses (:func:`check_program`: unreachable, a joint limit crossed along the continuous
   joint path, a singular pass the damping cannot follow) are rejected with an error line
-  naming the problem and an ERROR status; nothing moves toward them. With exit_when_done a rejected parameter goal ends the node with exit code 1.
+  naming the problem and an ERROR status; nothing moves toward them. With exit_when_done a
+  rejected parameter goal ends the node with exit code 1.
 * After the motion the final pose is held with zero twist (the controller keeps converging);
   with exit_when_done the node exits with code 0 hold_time s after the motion ends, once its
   last samples are delivered (:attr:`PlannerRuntime.exit`).
