@@ -14,3 +14,5 @@ recorder_node:
     queue_depth: 10000
     # time between checks for new publishers (offered QoS) [s]
     discovery_period: 0.2
+    # after SIGINT / SIGTERM, longest time spent recording what the subscriptions still hold before the bag is closed [s]
+    stop_drain_time: 5.0

@@ -1,4 +1,5 @@
-"""Real recorder_node process over real DDS: SIGINT, SIGTERM, SIGKILL + salvage."""
+"""Real recorder_node process over real DDS: SIGINT, SIGTERM, a backlog at the stop, SIGKILL +
+salvage."""
 
 from __future__ import annotations
 
@@ -199,6 +200,46 @@ def test_recorder_complete_on_signal(ros, tmp_path, sig):
     # The summary goes through the node's logger (console, log file and /rosout).
     assert re.search(r'\[INFO\] \[[0-9.]+\] \[recorder_node\]: bag .* closed: ', text), text
     check_complete(bag, n)
+
+
+def test_recorder_records_its_backlog_on_stop(ros, tmp_path):
+    """A recorder that lags behind still records, on SIGINT, what it had been sent.
+
+    The recorder process is stopped (SIGSTOP) while the talker publishes, and SIGINT is sent
+    before it continues, then once more (as a user pressing Ctrl-C twice): on SIGCONT it sees
+    the stop at once, with the stream still queued in its subscriptions (the end of a run on a
+    machine where it lags behind). Rarely it takes the whole stream before it sees the signal;
+    the run is then repeated (3 at most), so that one of them shows the drain.
+    """
+    n, drains = 100, []
+    for attempt in range(3):
+        talker = Talker(f'talker_backlog_{attempt}')
+        talker.publish_path()
+        bag = tmp_path / f'bag{attempt}'
+        log = tmp_path / f'recorder{attempt}.log'
+        proc = start_recorder(bag, log)
+        try:
+            talker.wait_for_recorder(proc)
+            os.kill(proc.pid, signal.SIGSTOP)
+            try:
+                talker.publish_stream(n, 2000.0)
+                time.sleep(0.2)
+                proc.send_signal(signal.SIGINT)
+            finally:
+                os.kill(proc.pid, signal.SIGCONT)
+            assert stop(proc, signal.SIGINT) == 0, log.read_text()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            talker.destroy_node()
+        check_complete(bag, n)
+        found = re.search(r'recorded (\d+) messages still queued at the stop', log.read_text())
+        drains.append(int(found.group(1)) if found else 0)
+        if drains[-1] > 0:
+            break
+    print(f'messages recorded after the stop, per run: {drains}')
+    assert drains[-1] > 0, 'the recorder never had a backlog at the stop'
 
 
 def test_recorder_refuses_non_empty_output(tmp_path):

@@ -6,7 +6,9 @@ transient-local durability where the graph publishes latched (``planned_path``).
 connection is added to the bag when its publishers are discovered (or at its first message)
 with the publishers' offered QoS profiles. Log time = receive time on the node clock (ns).
 The bag is flushed every ``flush_period`` and finished (summary + metadata.yaml) on SIGINT /
-SIGTERM; after SIGKILL run ``salvage_bag`` on it. The bag logic lives in
+SIGTERM, after the messages still queued in the subscriptions are recorded (a recorder that
+lags behind its publishers keeps their last messages); after SIGKILL run ``salvage_bag`` on
+it. The bag logic lives in
 :mod:`ur10_analysis.bag_writer` (ROS-free).
 """
 
@@ -29,6 +31,10 @@ from ur10_analysis.recorder_params import RECORDER_PARAMETERS
 from ur10_ros.ros_node import ConfigurationError, declare_schema, require, run_node
 from ur10_ros.topics import parse_topic_spec, TRANSIENT_LOCAL_TOPICS
 
+DRAIN_QUIET_S = 0.1
+"""s: at the stop, a subscription whose queue stays empty this long is drained (messages sent
+just before the stop reach the queue within it on one machine)."""
+
 
 @dataclass(frozen=True)
 class RecorderConfig:
@@ -40,6 +46,7 @@ class RecorderConfig:
     storage: str
     queue_depth: int
     discovery_period: float
+    stop_drain_time: float
 
 
 def _message_class(msgtype: str) -> Any:
@@ -99,6 +106,7 @@ class RecorderNode(Node):
         output_dir, topics, flush_period = v['output_dir'], list(v['topics']), v['flush_period']
         storage, queue_depth, discovery_period = (v['storage'], v['queue_depth'],
                                                   v['discovery_period'])
+        stop_drain_time = float(v['stop_drain_time'])
         require(storage == 'mcap', f"storage must be 'mcap', got {storage!r}")
         require(isinstance(topics, list) and len(topics) > 0 and topics != [''],
                 'topics must be a non-empty string array')
@@ -116,7 +124,7 @@ class RecorderNode(Node):
         require(len(set(names)) == len(names), f'topics: duplicate entries in {names}')
         output_dir = str(output_dir) or f'ur10_bag_{stamp}'
         return RecorderConfig(output_dir, tuple(parsed), float(flush_period), str(storage),
-                              int(queue_depth), float(discovery_period))
+                              int(queue_depth), float(discovery_period), stop_drain_time)
 
     def _subscribe(self, topic: _Topic, transient_local: bool, reliable: bool) -> None:
         if topic.subscription is not None:
@@ -185,6 +193,54 @@ class RecorderNode(Node):
 
     def _flush(self) -> None:
         self.bag.flush()
+
+    def drain_on_stop(self) -> None:
+        """Record what was sent before the stop and is still queued (``stop_drain_time`` at most).
+
+        Called by the spin loop after SIGINT / SIGTERM, before the bag is closed: a recorder
+        that lags behind its publishers (a busy machine, a slow disk) still holds the last
+        seconds of the run, and closing the bag without them would lose the end of the motion.
+        A topic is done when its queue stays empty for DRAIN_QUIET_S (what is in flight lands
+        meanwhile) or when it yields a message its publisher sent after the stop (source
+        timestamp, system clock: live publishers do not keep the recorder going). Log times are
+        the times the messages are taken, as for every message.
+        """
+        start = time.monotonic()
+        stop_ns = time.time_ns()
+        deadline = start + self.config.stop_drain_time
+        pending = [t for t in self._topics if t.subscription is not None]
+        taken, quiet_since = 0, None
+        while pending and self.bag.is_open and time.monotonic() < deadline:
+            got_any = False
+            for topic in list(pending):
+                sub = topic.subscription
+                assert sub is not None
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    continue
+                got_any = True
+                self._on_message(topic, got[0])
+                taken += 1
+                if int(got[1].get('source_timestamp', 0)) > stop_ns:
+                    pending.remove(topic)
+            if got_any:
+                quiet_since = None
+                continue
+            now = time.monotonic()
+            quiet_since = now if quiet_since is None else quiet_since
+            if now - quiet_since >= DRAIN_QUIET_S:
+                pending = []
+                break
+            time.sleep(0.005)
+        text = (f'recorded {taken} messages still queued at the stop in '
+                f'{time.monotonic() - start:.2f} s')
+        if pending:
+            self.get_logger().warning(
+                f'{text}; stop_drain_time ({self.config.stop_drain_time:g} s) ran out before '
+                f'the queues of {", ".join(t.resolved for t in pending)} went quiet')
+        elif taken:
+            self.get_logger().info(text)
 
     def close_bag(self) -> None:
         """Finish the bag and log the message count per topic (idempotent)."""

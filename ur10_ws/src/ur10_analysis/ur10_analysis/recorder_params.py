@@ -18,5 +18,7 @@ RECORDER_PARAMETERS = ParameterSchema('recorder_node', 'ur10_analysis', [
           high=100000),
     Param('discovery_period', 0.2, 's', 'time between checks for new publishers (offered QoS)',
           low=0.01, high=60.0),
+    Param('stop_drain_time', 5.0, 's', 'after SIGINT / SIGTERM, longest time spent recording '
+          'what the subscriptions still hold before the bag is closed', low=0.0, high=60.0),
 ])
 """Every recorder_node parameter, declared by the node."""

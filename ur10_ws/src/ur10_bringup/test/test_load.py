@@ -123,6 +123,17 @@ def command_runs(bag: Bag) -> list[tuple[float, int]]:
     return out
 
 
+def log_spans(bag: Bag) -> str:
+    """Per loop topic: count and first / last receive time (s after the bag's first message),
+    and the recorder's stop line: what a failure needs to tell a lost stretch from a late one."""
+    t0 = bag.first_log_ns
+    series = {'joint_states': bag.js_log_ns, 'commands': bag.cmd_log_ns,
+              'tracking_error': bag.err_log_ns, 'desired_pose': bag.des_log_ns}
+    parts = [f'{name} {len(t)} in [{(t.min() - t0) * 1e-9:.2f}, {(t.max() - t0) * 1e-9:.2f}] s'
+             if len(t) else f'{name} none' for name, t in series.items()]
+    return '; '.join(parts)
+
+
 def motion_window(desired_t: np.ndarray, desired_p: np.ndarray) -> tuple[float, float]:
     """First and last stamp (s since the bag's t0) at which the desired position changes."""
     idx = np.flatnonzero(np.linalg.norm(np.diff(desired_p, axis=0), axis=1) > 0.0)
@@ -273,8 +284,8 @@ def test_arm_converges_after_the_motion(run: Run) -> None:
     print(f'\n[load] max |ep| during the motion {n["max_ep_motion_mm"]:.3f} mm, final '
           f'{n["final_ep_mm"]:.4f} mm; max |eo| {n["max_eo_motion_mrad"]:.3f} mrad, final '
           f'{n["final_eo_mrad"]:.4f} mrad')
-    assert n['final_ep_mm'] * 1e-3 <= FINAL_POSITION_ERROR
-    assert n['final_eo_mrad'] * 1e-3 <= FINAL_ORIENTATION_ERROR
+    assert n['final_ep_mm'] * 1e-3 <= FINAL_POSITION_ERROR, log_spans(run.bag)
+    assert n['final_eo_mrad'] * 1e-3 <= FINAL_ORIENTATION_ERROR, log_spans(run.bag)
     assert n['final_ep_mm'] < n['max_ep_motion_mm']
     te = run.metrics['tracking_error']  # the controller's own view
     assert te['position_m']['final'] <= FINAL_POSITION_ERROR
@@ -298,10 +309,12 @@ def test_bag_is_complete(run: Run) -> None:
     missing['joint_states vs sim cycles'] = missing_against(
         status_rows(b, 'sim_node'), 'cycles', topic_log_ns(b, '/joint_states'))
     n = run.degradation
+    drained = re.search(r'recorded \d+ messages still queued at the stop', text)
     print(f'\n[load] missing from the bag: {missing}; joint_states {len(b.js_ns)}, sim cycles '
-          f'seen {n["sim_cycles"]} of {n["sim_cycles_expected"]} expected (rate x span)')
+          f'seen {n["sim_cycles"]} of {n["sim_cycles_expected"]} expected (rate x span); '
+          f'recorder: {drained.group(0) if drained else "no backlog at the stop"}')
     assert len(np.unique(b.js_ns)) == len(b.js_ns), 'duplicate joint_states stamps'
-    assert missing['joint_states answered but not in the bag'] == 0, missing
+    assert missing['joint_states answered but not in the bag'] == 0, (missing, log_spans(b))
     for what, count in missing.items():
         assert count is not None, f'{what}: no counter in /diagnostics'
         assert abs(count) <= COUNTER_TOLERANCE, f'{what}: {count} messages ({missing})'

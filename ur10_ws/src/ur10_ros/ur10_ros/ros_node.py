@@ -12,7 +12,6 @@ import os
 from pathlib import Path
 import signal
 import sys
-import threading
 import time
 from typing import Any, TypeVar
 
@@ -493,7 +492,8 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
     As :func:`run_node`, for the nodes ``factory`` returns (built after ``rclpy.init``). The
     process ends on SIGINT / SIGTERM, or when a node sets ``finished``: with its
     ``exit_code`` if that is not 0 or the node does not set ``finish_keeps_process`` (then
-    the others go on and only that node is destroyed). Nodes are destroyed in reverse order.
+    the others go on and only that node is destroyed). Once the loop ends, a node's
+    ``drain_on_stop()`` (if it has one) runs before the nodes are destroyed in reverse order.
     """
     _ROS_ARGS[:] = list(sys.argv if args is None else args)
     try:
@@ -501,10 +501,12 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
     except Exception as err:  # rcl reports bad --ros-args (e.g. a params file) this way
         _log_refusal(err)
         return 2
-    stop = threading.Event()
+    # A plain flag, not a threading.Event: a second signal that lands while the handler of the
+    # first is inside Event.set() would wait forever on the Event's own lock.
+    stopped: list[int] = []
 
     def on_signal(signum: int, _frame: object) -> None:
-        stop.set()
+        stopped.append(signum)
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     nodes: list[Node] = []
@@ -515,7 +517,7 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
         for node in nodes:
             executor.add_node(node)
         running = list(nodes)
-        while rclpy.ok() and not stop.is_set() and running:
+        while rclpy.ok() and not stopped and running:
             executor.spin_once(timeout_sec=0.1)
             done = [n for n in running if getattr(n, 'finished', False)]
             for node in done:
@@ -530,6 +532,10 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
                 node.get_logger().info('finished; the other nodes of this process go on')
                 node.destroy_node()
                 nodes.remove(node)
+        for node in nodes:
+            drain = getattr(node, 'drain_on_stop', None)
+            if callable(drain):
+                drain()
     except (ConfigurationError, KinematicsError) as err:
         _log_refusal(err)
         code = 2
