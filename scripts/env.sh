@@ -8,7 +8,7 @@
 #   2. `colcon build` of ur10_ws/ into ur10_ws/install/ when a source file changed;
 #   3. the environment every process of this project needs: loopback-only DDS discovery and a
 #      domain id of its own (both overridable), a writable ROS log directory, the install
-#      space on AMENT_PREFIX_PATH and PYTHONPATH.
+#      space on AMENT_PREFIX_PATH, PYTHONPATH and (for ur10_msgs' libraries) LD_LIBRARY_PATH.
 # Progress goes to stderr; a failing step returns non-zero with the log's path.
 
 UR10_REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -97,6 +97,11 @@ ur10_env() {
     [ -d "$pkg/share/ament_index" ] || [ -d "$pkg/share" ] || continue
     case ":${AMENT_PREFIX_PATH:-}:" in *":$pkg:"*) ;; *)
       export AMENT_PREFIX_PATH="$pkg${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}" ;; esac
+    # An interface package's type support libraries (ur10_msgs): found through the loader.
+    if compgen -G "$pkg/lib/*.so" >/dev/null; then
+      case ":${LD_LIBRARY_PATH:-}:" in *":$pkg/lib:"*) ;; *)
+        export LD_LIBRARY_PATH="$pkg/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" ;; esac
+    fi
     for site in "$pkg"/lib/python3*/site-packages; do
       [ -d "$site" ] || continue
       case ":${PYTHONPATH:-}:" in *":$site:"*) ;; *)

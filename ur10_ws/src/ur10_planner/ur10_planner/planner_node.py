@@ -12,8 +12,10 @@ code 0 when done, or 1 when its parameter goal is rejected; an invalid parameter
 refuse to start (code 2).
 
 Topics: subscribes ``joint_states`` (sensor_msgs/JointState, until the start pose is known;
-in lockstep all of them), ``goal_pose``
-(geometry_msgs/PoseStamped); publishes ``desired_pose`` (geometry_msgs/PoseStamped),
+in lockstep all of them), ``goal_pose`` (geometry_msgs/PoseStamped), ``tracking_error``
+(geometry_msgs/TwistStamped, for the action's feedback); serves the action
+``execute_motion`` (ur10_msgs/action/ExecuteMotion, :mod:`ur10_planner.action_server`);
+publishes ``desired_pose`` (geometry_msgs/PoseStamped),
 ``desired_twist`` (geometry_msgs/TwistStamped, base axes), ``planned_path`` (nav_msgs/Path,
 transient-local, reliable, depth 1: the whole queued plan, each pose stamped with the time it is
 desired at), ``/diagnostics`` (state idle / moving / done / rejected, on change and at 1 Hz).
@@ -47,8 +49,10 @@ from rclpy.qos import (
 from sensor_msgs.msg import JointState
 
 from ur10_kinematics import JOINT_NAMES, KinematicsError
+from ur10_planner.action_server import ExecuteMotionServer
 from ur10_planner.config import build_config, PLANNER_PARAMETERS
 from ur10_planner.errors import PlannerError
+from ur10_planner.goals import GoalOutcome
 from ur10_planner.runtime import (
     DesiredSample,
     LogLine,
@@ -97,9 +101,9 @@ class PlannerNode(RuntimeNode):
             self.cfg = build_config(declare_schema(self, PLANNER_PARAMETERS))
         except PlannerError as err:
             raise ConfigurationError(str(err)) from err
-        self.runtime = PlannerRuntime(self.cfg, self._clock_ns,
+        self.runtime = PlannerRuntime(self.cfg, self.clock_ns,
                                       sim_clock=bool(self.get_parameter('use_sim_time').value))
-        """The planner's logic; called under ``_lock``."""
+        """The planner's logic; called under ``lock``."""
         self.start_status('state', self.cfg.hardware_id)
         self.finished = False
         self.exit_code = 0
@@ -107,7 +111,8 @@ class PlannerNode(RuntimeNode):
         """Called with each desired sample (pose bytes, twist bytes) after it is published."""
         # Joint states may come from a composed sim's loop thread while timers run on the
         # executor's: one lock around the runtime.
-        self._lock = threading.RLock()
+        self.lock = threading.RLock()
+        """Held around every call of the runtime."""
 
         path_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                               reliability=ReliabilityPolicy.RELIABLE)
@@ -129,6 +134,8 @@ class PlannerNode(RuntimeNode):
         self.timer = (None if self.lockstep
                       else self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer))
         self.diag_timer = self.create_timer(1.0, self._on_diag_timer)
+        self.action = ExecuteMotionServer(self)
+        """The ``execute_motion`` action server."""
         self.get_logger().info(self.runtime.describe())
 
     # -- inputs -------------------------------------------------------------------------------
@@ -141,32 +148,33 @@ class PlannerNode(RuntimeNode):
         rt = self.runtime
         if self.finished or not rt.wants_joint_states:
             return  # outside lockstep only the first joint state matters (no lock: no wait)
-        with self._lock:
+        with self.lock:
             try:
                 if rt.started:  # only the stamp is needed now
                     stamp_ns, q = peek_stamp(data), None
                 else:
                     stamp_ns, q, _, _ = self._decoder.decode(data)
             except KinematicsError as err:
-                self._publish(rt.on_invalid_joint_state(str(err), self._clock_ns()))
+                self.publish_outputs(rt.on_invalid_joint_state(str(err), self.clock_ns()))
                 return
-            self._publish(rt.on_joint_state(stamp_ns, q, self._clock_ns(), self._subscribers))
+            self.publish_outputs(rt.on_joint_state(stamp_ns, q, self.clock_ns(),
+                                                   self._subscribers))
         self._finish_if_exiting()
 
     def _on_goal_pose(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation
-        with self._lock:
+        with self.lock:
             if not self.finished:
-                self._publish(self.runtime.on_goal_pose(
+                self.publish_outputs(self.runtime.on_goal_pose(
                     (p.x, p.y, p.z), (o.x, o.y, o.z, o.w), msg.header.frame_id,
-                    self._clock_ns()))
+                    self.clock_ns()))
         self._finish_if_exiting()
 
     def _on_timer(self) -> None:
-        with self._lock:
+        with self.lock:
             if self.finished:
                 return
-            self._publish(self.runtime.on_tick(self._clock_ns(), self._subscribers))
+            self.publish_outputs(self.runtime.on_tick(self.clock_ns(), self._subscribers))
             if self._js_sub is not None and not self.runtime.wants_joint_states:
                 # Only the start pose was needed: stop taking joint states (here, not in the
                 # subscription's own callback).
@@ -177,11 +185,12 @@ class PlannerNode(RuntimeNode):
     def _on_diag_timer(self) -> None:
         # A finished node is being destroyed; an executor may still deliver an event it had
         # queued for it (its publishers are gone).
-        with self._lock:  # a composed sim's thread may be ticking the plan meanwhile
+        with self.lock:  # a composed sim's thread may be ticking the plan meanwhile
             if not self.finished:
-                self._publish_status(self.runtime.status(self._clock_ns()))
+                self._publish_status(self.runtime.status(self.clock_ns()))
 
-    def _clock_ns(self) -> int:
+    def clock_ns(self) -> int:
+        """The node clock (ns)."""
         return int(self.get_clock().now().nanoseconds)
 
     def _subscribers(self) -> int:
@@ -191,7 +200,7 @@ class PlannerNode(RuntimeNode):
 
     # -- outputs ------------------------------------------------------------------------------
 
-    def _publish(self, out: Outputs) -> None:
+    def publish_outputs(self, out: Outputs) -> None:
         """Publish and log what the runtime returned, in its order."""
         for event in out.events:
             if isinstance(event, DesiredSample):
@@ -200,6 +209,8 @@ class PlannerNode(RuntimeNode):
                 self._publish_status(event)
             elif isinstance(event, PlannedPath):
                 self._publish_path(event)
+            elif isinstance(event, GoalOutcome):
+                self.action.on_outcome(event)
             else:
                 self._log(event)
 
@@ -222,7 +233,7 @@ class PlannerNode(RuntimeNode):
         if path.start_pending:
             # Encoding the poses takes a while (tens of ms for a long program): the plan
             # starts after it, and the stamps move with its start.
-            started = self.runtime.start_plan(self._clock_ns())
+            started = self.runtime.start_plan(self.clock_ns())
             start_ns = self.runtime.plan_start_ns
             assert start_ns is not None
             shift = start_ns - path.start_ns
@@ -231,7 +242,7 @@ class PlannerNode(RuntimeNode):
                 pose.header.stamp = stamp_from_ns(stamp_ns + shift)
         self.path_pub.publish(msg)
         if started is not None:
-            self._publish(started)
+            self.publish_outputs(started)
 
     def _publish_status(self, status: Status) -> None:
         self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)

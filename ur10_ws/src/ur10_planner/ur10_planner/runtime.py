@@ -58,7 +58,12 @@ from typing import Any, Generic, overload, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ur10_kinematics import forward_kinematics, KinematicsError
+from ur10_kinematics import (
+    continuous_inverse_kinematics_along,
+    forward_kinematics,
+    inverse_kinematics,
+    KinematicsError,
+)
 from ur10_kinematics.rotations import (
     pose_from_position_and_orientation,
     quaternion_from_rotation_unchecked,
@@ -66,13 +71,22 @@ from ur10_kinematics.rotations import (
 from ur10_planner.config import goal_program, PlannerConfig
 from ur10_planner.errors import GoalRejectedError, InvalidPoseError, PlannerError, rejection_kind
 from ur10_planner.frames import BASE_FRAMES, goal_in_frame, T_BASE_LINK_BASE  # noqa: F401
+from ur10_planner.goals import ActionGoal, GoalFeedback, GoalOutcome, MODES, REJECTION_CODES
 from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.planning import plan_program
 from ur10_planner.program import MotionProgram
 from ur10_planner.segment import as_pose
+from ur10_planner.stopping import PathStop, stop_duration
 
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.flags.writeable = False
+
+DEFAULT_STOP_LINEAR_ACCELERATION = 0.5
+"""m/s^2: the deceleration of a stop when max_linear_acceleration is 0 (duration-timed)."""
+DEFAULT_STOP_ANGULAR_ACCELERATION = 1.0
+"""rad/s^2: the same for max_angular_acceleration."""
+STOP_IK_SAMPLES_PER_S = 200.0
+"""Poses per second of plan time followed by IK to the joints where a stop ends."""
 
 
 class PlannerState(Enum):
@@ -191,7 +205,7 @@ class Exit:
     message: str
 
 
-Output = DesiredSample | PlannedPath | Status | LogLine
+Output = DesiredSample | PlannedPath | Status | LogLine | GoalOutcome
 """One thing to publish or log."""
 Subscribers = int | Callable[[], int]
 """Subscribers of both desired_pose and desired_twist (the fewer), or a function returning it
@@ -239,6 +253,7 @@ class Outputs:
                       'did not change.')
     statuses = _EventsOf(Status, 'The statuses (on each change of state, and each rejection).')
     logs = _EventsOf(LogLine, 'The log lines.')
+    outcomes = _EventsOf(GoalOutcome, 'The action goals that ended (or were refused).')
 
     def __init__(self) -> None:
         self.events: list[Output] = []
@@ -358,6 +373,15 @@ class PlannerRuntime:
         self.plan_start_ns: int | None = None
         """When the plan started (ns)."""
         self._hold_quat = np.array([0.0, 0.0, 0.0, 1.0])
+        self.goals: list[ActionGoal] = []
+        """The accepted action goals of the plan, in its order."""
+        self._starts: list[tuple[float, NDArray[np.float64]]] = []  # (plan time, q) per program
+        self._stop: PathStop | None = None      # a stop on the path in progress
+        self._stop_code = ''                    # the result code of the goals it ends
+        self._stop_message = ''
+        self._after_stop: list[tuple[str, MotionProgram]] = []  # goals waiting for the stop
+        self._last_T: NDArray[np.float64] | None = None  # the last desired pose
+        self._rate = 1.0                        # the plan's rate at the last sample
         self._pending: list[NDArray[np.float64]] = []  # goal_pose goals before the start pose
         self._start_pending = False  # real time: a new plan waits for start_plan
         self._param_goal_ns: int | None = None  # when the parameter goal is due
@@ -511,6 +535,137 @@ class PlannerRuntime:
             self._publish_status(with_plan=True)
         return out
 
+    def on_action_goal(self, key: str, program: MotionProgram, mode: str,
+                       now_ns: int) -> Outputs:
+        """Take an ``execute_motion`` goal: start, queue or replace with it, or refuse it.
+
+        The program is planned whole (IK along the path, limits, blends) before it is taken;
+        a refused goal changes nothing. Modes, when a motion runs: ``queue`` appends it (it
+        starts when the motion before it is at rest); ``reject`` refuses it; ``replace``
+        stops the running motion on its path (as a cancel) and ends it and every goal queued
+        after it PREEMPTED, then plans this one from where the tool came to rest (at rest,
+        not blended into the running motion). When idle every mode starts it at once.
+
+        Args:
+            key: the node's name for the goal (its action goal id), in its outcome.
+            program: the validated program (targets in program.frame_id).
+            mode: one of :data:`ur10_planner.goals.MODES`.
+            now_ns: the node clock (ns); in lockstep the last tick's stamp is used instead.
+
+        Returns:
+            For an accepted goal what :meth:`on_goal` returns for one; for a refused one a
+            :class:`~ur10_planner.goals.GoalOutcome` (INVALID_GOAL, UNREACHABLE, JOINT_LIMIT
+            or SINGULAR) with the reason, and the error line and status of a rejection.
+        """
+        out = self._begin(now_ns)
+        if self.exit is not None:
+            self._outcome(key, 'INVALID_GOAL', 'the planner is exiting', None)
+        elif mode not in MODES:
+            self._outcome(key, 'INVALID_GOAL', f'mode must be one of {list(MODES)}, got '
+                          f'{mode!r}', None)
+        elif self.hold_T is None:
+            self._outcome(key, 'INVALID_GOAL', 'no joint_states yet: the start pose is '
+                          'unknown', None)
+        elif mode == 'reject' and (self.plan is not None or self._after_stop):
+            self._outcome(key, 'INVALID_GOAL', 'mode reject: a motion is running', None)
+        elif self._stop is not None:
+            if mode == 'replace':
+                for other, _ in self._after_stop:
+                    self._outcome(other, 'PREEMPTED', f'replaced by goal {key} before it '
+                                  'started', None)
+                self._after_stop = []
+            self._after_stop.append((key, program))
+            self._log(f'execute_motion goal {key}: starts once the tool is at rest')
+        elif mode == 'replace' and self.plan is not None:
+            self._begin_stop('PREEMPTED', f'replaced by goal {key}')
+            self._after_stop = [(key, program)]
+        else:
+            self._add_action_program(key, program)
+        return out
+
+    def on_action_cancel(self, key: str, now_ns: int) -> tuple[bool, Outputs]:
+        """Cancel an ``execute_motion`` goal.
+
+        A running goal is stopped on its path: the plan's time is slowed to rest by a quintic
+        step whose deceleration stays within max_linear_acceleration and
+        max_angular_acceleration (:mod:`ur10_planner.stopping`), then the pose is held; the
+        goal, and every goal queued after it (planned from its end), end CANCELED. A goal not
+        started yet is taken out with the goals after it; the plan before it runs on.
+
+        Returns:
+            (whether the goal was found and is being cancelled, the outputs).
+        """
+        out = self._begin(now_ns)
+        for i, (other, _) in enumerate(self._after_stop):
+            if other == key:
+                del self._after_stop[i]
+                self._outcome(key, 'CANCELED', 'canceled before it started', None)
+                return True, out
+        index = next((i for i, g in enumerate(self.goals) if g.key == key), None)
+        if index is None or self.plan is None:
+            return False, out
+        goal = self.goals[index]
+        if self._stop is not None:
+            self._stop_code, self._stop_message = 'CANCELED', 'canceled while stopping'
+            return True, out
+        tau = self._plan_time()[0]
+        if self._start_pending or tau < goal.t_begin:
+            later = self.goals[index:]
+            self.goals = self.goals[:index]
+            self._starts = [(t, q) for t, q in self._starts if t < goal.t_begin]
+            self.plan = goal.plan_before
+            self.q_ref = goal.q_begin
+            for g in later:
+                self._outcome(g.key, 'CANCELED', 'canceled before it started' if g is goal
+                              else f'the goal before it ({key}) was canceled', None)
+            if self.plan is None:
+                self._start_pending = False
+                self.state = PlannerState.DONE
+                self.detail = 'canceled before it started'
+            else:
+                self._out.events.append(self._path())
+            self._publish_status()
+            return True, out
+        self._begin_stop('CANCELED', 'canceled')
+        return True, out
+
+    def on_controller_fault(self, reason: str, now_ns: int) -> Outputs:
+        """The controller stopped answering or reports an error: stop on the path and hold.
+
+        Every action goal of the plan (and every goal waiting for a stop) ends
+        CONTROLLER_FAULT at once, with ``reason``; the desired motion is brought to rest on
+        its path as for a cancel and the pose held there. Nothing happens while no action
+        goal runs.
+        """
+        out = self._begin(now_ns)
+        for other, _ in self._after_stop:
+            self._outcome(other, 'CONTROLLER_FAULT', reason, None)
+        self._after_stop = []
+        if self.goals and self.plan is not None:
+            if self._stop is None:
+                self._begin_stop('CONTROLLER_FAULT', reason)
+            for goal in self.goals:
+                self._outcome(goal.key, 'CONTROLLER_FAULT', reason, self._last_T)
+            self.goals = []
+        return out
+
+    def goal_feedback(self, key: str) -> GoalFeedback | None:
+        """Return the progress of an accepted goal (None when it is not in the plan)."""
+        goal = next((g for g in self.goals if g.key == key), None)
+        if goal is None or self.plan is None or self._last_T is None:
+            if any(k == key for k, _ in self._after_stop) and self._last_T is not None:
+                return GoalFeedback(0, '', 0.0, 0.0, self._last_T, self._rate)
+            return None
+        tau = self._plan_time()[0] if not self._start_pending else 0.0
+        span = goal.t_end - goal.t_begin
+        progress = min(max((tau - goal.t_begin) / span, 0.0), 1.0) if span > 0 else 1.0
+        n = len(goal.program.motions)
+        k = min(max(self.plan.primitive_at(tau) - goal.first_primitive, 0), n - 1)
+        name = goal.program.motions[k].name or self.plan.primitives[
+            goal.first_primitive + k].label
+        time_left = 0.0 if self._stop is not None else max(goal.t_end - tau, 0.0)
+        return GoalFeedback(k, name, progress, time_left, self._last_T, self._rate)
+
     def on_tick(self, now_ns: int, subscribers: Subscribers = 0) -> Outputs:
         """The rate_hz timer (outside lockstep): the sample for ``now_ns`` and what it causes.
 
@@ -598,8 +753,12 @@ class PlannerRuntime:
         """Append the one-lin program of a goal pose (see :meth:`_add_program`)."""
         self._add_program(goal_program(T_goal, self.cfg.duration or None, source), source)
 
-    def _add_program(self, program: MotionProgram, source: str) -> None:
-        """Append a checked program to the plan (a new plan when not moving), or reject it."""
+    def _add_program(self, program: MotionProgram, source: str) -> GoalRejectedError | None:
+        """Append a checked program to the plan (a new plan when not moving), or reject it.
+
+        Returns:
+            None when it was taken, else the refusal (already logged and reported).
+        """
         assert self.hold_T is not None and self.q_ref is not None
         moving = self.plan is not None
         T_from = self.plan.T_goal if self.plan is not None else self.hold_T
@@ -607,7 +766,9 @@ class PlannerRuntime:
             new = check_program(program, T_from, self.q_ref, self.cfg, source)
         except GoalRejectedError as err:
             self._reject(str(err), source)
-            return
+            return err
+        self._starts.append((self.plan.duration if self.plan is not None else 0.0,
+                             self.q_ref.copy()))
         if self.plan is None:
             # In real time the plan starts once the node has published it (planning and
             # encoding planned_path take a while on a slow machine), so that the first sample
@@ -634,6 +795,7 @@ class PlannerRuntime:
             self._log(note, Level.WARN)
         self._out.events.append(self._path())
         self._publish_status(with_plan=not self._start_pending)
+        return None
 
     def _reject(self, message: str, source: str) -> None:
         """Refuse a goal: say why, and keep doing what was done (moving or holding)."""
@@ -646,6 +808,102 @@ class PlannerRuntime:
         self._publish_status(Level.ERROR, message)
         if source == 'parameter' and self.cfg.exit_when_done:
             self.exit = Exit(code=1, deliver=False, message='')
+
+    def _outcome(self, key: str, code: str, message: str,
+                 T_final: NDArray[np.float64] | None) -> None:
+        self._out.events.append(GoalOutcome(key, code, message, T_final, self._now()))
+        if code != 'SUCCEEDED':
+            self._log(f'execute_motion goal {key}: {code}: {message}',
+                      Level.OK if code in ('CANCELED', 'PREEMPTED') else Level.WARN)
+
+    def _add_action_program(self, key: str, program: MotionProgram) -> None:
+        """Plan an action goal's program after the plan (or as a new plan), or refuse it."""
+        assert self.q_ref is not None
+        plan_before = self.plan
+        t_begin = plan_before.duration if plan_before is not None else 0.0
+        first = len(plan_before.primitives) if plan_before is not None else 0
+        q_begin = self.q_ref.copy()
+        err = self._add_program(program, 'execute_motion')
+        if err is not None:
+            self._outcome(key, REJECTION_CODES.get(err.kind, 'INVALID_GOAL'), str(err), None)
+            return
+        assert self.plan is not None
+        self.goals.append(ActionGoal(key, program, t_begin, self.plan.duration, first,
+                                     plan_before, q_begin))
+
+    def _plan_time(self, t: float | None = None) -> tuple[float, float]:
+        """(tau, rate) of the plan at wall plan time t (s since the plan start; None: now)."""
+        if t is None:
+            assert self.plan_start_ns is not None
+            t = (self._now() - self.plan_start_ns) * 1e-9
+        if self._stop is None:
+            return t, 1.0
+        return self._stop.warp(t)
+
+    def _begin_stop(self, code: str, message: str) -> None:
+        """Slow the running plan to rest on its path; the goals end with ``code`` then."""
+        assert self.plan is not None and self.plan_start_ns is not None
+        t = (self._now() - self.plan_start_ns) * 1e-9
+        s = self.plan.sample(max(t, 0.0))
+        cfg = self.cfg
+        T = stop_duration(float(np.linalg.norm(s.twist[:3])), float(np.linalg.norm(s.twist[3:])),
+                          cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION,
+                          cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION,
+                          2.0 / cfg.rate_hz,
+                          float(np.linalg.norm(s.linear_acceleration)),
+                          float(np.linalg.norm(s.angular_acceleration)))
+        self._stop = PathStop(max(t, 0.0), max(t, 0.0), T)
+        self._stop_code, self._stop_message = code, message
+        self.detail = f'stopping on the path ({message}) in {T:.3f} s'
+        self._log(self.detail)
+        self._publish_status()
+
+    def _joints_at(self, tau: float) -> NDArray[np.float64]:
+        """Return the joints (6,) rad the plan has at plan time tau.
+
+        Followed by IK from its program's start, so they are on the arm's branch (never a
+        turn-shifted solution).
+        """
+        assert self.plan is not None and self.q_ref is not None
+        t_b, q_b = next(((t, q) for t, q in reversed(self._starts) if t <= tau),
+                        (0.0, self.q_ref))
+        n = int(min(max(np.ceil((tau - t_b) * STOP_IK_SAMPLES_PER_S), 2), 20000))
+        T = self.plan.sample(np.linspace(t_b, tau, n)).T_base_tool
+        try:
+            path = continuous_inverse_kinematics_along(T, q_b, self.cfg.model)
+            return np.array(path[-1], dtype=np.float64)
+        except KinematicsError:
+            q = inverse_kinematics(T[-1], self.cfg.model, q_ref=q_b)[0]
+            return np.array(q, dtype=np.float64)
+
+    def _stopped(self, now_ns: int, T: NDArray[np.float64]) -> None:
+        """The stop is over: hold where the tool rests, end the goals, start what waited."""
+        assert self._stop is not None
+        q = self._joints_at(self._stop.tau_end)
+        code, message = self._stop_code, self._stop_message
+        where = f'stopped on the path at {np.round(T[:3, 3], 4).tolist()} m'
+        for i, goal in enumerate(self.goals):
+            self._outcome(goal.key, code, f'{message}: {where}' if i == 0 else
+                          f'{message}: the goal before it {where}', T)
+        self.goals, self._starts = [], []
+        self._hold(T)
+        self.q_ref = q
+        self.plan, self._stop = None, None
+        self.state = PlannerState.DONE
+        self._done_ns = now_ns
+        self.detail = f'stopped at {np.round(T[:3, 3], 4).tolist()} m ({message})'
+        self._log(f'motion {self.detail}')
+        self._publish_status()
+        waiting, self._after_stop = self._after_stop, []
+        for key, program in waiting:
+            self._add_action_program(key, program)
+
+    def _finish_goals(self, tau: float, T: NDArray[np.float64]) -> None:
+        """End SUCCEEDED the action goals whose planned end tau has reached."""
+        while self.goals and tau >= self.goals[0].t_end:
+            goal = self.goals.pop(0)
+            self._outcome(goal.key, 'SUCCEEDED',
+                          f'reached {np.round(T[:3, 3], 4).tolist()} m', T)
 
     def _lockstep_ticks(self, stamp_ns: int, subscribers: Subscribers) -> None:
         """Lockstep: the grid samples up to two periods after this joint state."""
@@ -673,11 +931,19 @@ class PlannerRuntime:
             self._add_program(self.cfg.program, 'parameter')
         if self.plan is not None and self.plan_start_ns is not None:
             t = (now_ns - self.plan_start_ns) * 1e-9
-            s = self.plan.sample(t)
-            self._sample(now_ns, s.T_base_tool, s.twist, s.quaternion_xyzw)
-            if t >= self.plan.duration:
+            tau, self._rate = self._plan_time(t)
+            s = self.plan.sample(tau)
+            twist = s.twist if self._stop is None else s.twist * self._rate
+            self._sample(now_ns, s.T_base_tool, twist, s.quaternion_xyzw)
+            if self.goals:
+                self._finish_goals(tau, s.T_base_tool)
+            if self._stop is not None:
+                if t >= self._stop.t_end:
+                    self._stopped(now_ns, s.T_base_tool)
+            elif t >= self.plan.duration:
                 self._hold(self.plan.T_goal)
                 self.plan = None
+                self._starts = []
                 self.state = PlannerState.DONE
                 self._done_ns = now_ns
                 self.detail = f'reached {np.round(self.hold_T[:3, 3], 4).tolist()} m'
@@ -710,6 +976,7 @@ class PlannerRuntime:
     def _sample(self, stamp_ns: int, T_base_tool: NDArray[np.float64],
                 twist: NDArray[np.float64], quaternion_xyzw: NDArray[np.float64]) -> None:
         self._out.events.append(DesiredSample(stamp_ns, T_base_tool, twist, quaternion_xyzw))
+        self._last_T = T_base_tool
         self.published += 1
 
     def _path(self) -> PlannedPath:

@@ -1,0 +1,265 @@
+"""The ``execute_motion`` action over real DDS: goals, feedback, results, cancel, modes, faults.
+
+One module fixture starts the installed sim_node, controller_node and planner_node as real
+processes in real time (ROS domain ``ros_domain('programs')``, which no other module uses
+while this one runs), the UR convention, from the pick-and-place start joints. Each test
+sends goals from an rclpy ActionClient in this process (a context of its own on that
+domain) and checks what the planner answers and what the arm does (joint_states,
+desired_twist). Lockstep and the offline run do not take action goals yet.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+import math
+from pathlib import Path
+import signal
+import subprocess
+import threading
+import time
+from typing import Any
+
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from graph_harness import INSTALL, Processes, ros_domain, ros_env, wait_until
+import numpy as np
+import pytest
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+import yaml
+
+from ur10_kinematics import forward_kinematics, quaternion_from_rotation
+from ur10_msgs.action import ExecuteMotion
+from ur10_msgs.msg import MotionPrimitive
+
+DOMAIN = ros_domain('programs')
+Q_START = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
+T_START = forward_kinematics(np.array(Q_START), 'ur')
+QUAT = quaternion_from_rotation(T_START[:3, :3]).tolist()
+MAX_LINEAR_ACCELERATION = 0.5  # m/s^2, planner_node's default
+PLANNER_RATE_HZ = 100.0
+CLI = INSTALL / 'ur10_planner' / 'lib' / 'ur10_planner' / 'execute_motion'
+CODES = {name: getattr(ExecuteMotion.Result, name) for name in (
+    'SUCCEEDED', 'INVALID_GOAL', 'UNREACHABLE', 'JOINT_LIMIT', 'PREEMPTED', 'CANCELED',
+    'CONTROLLER_FAULT')}
+
+
+def lin(dx: float, dy: float = 0.0, dz: float = 0.0, **extra: Any) -> MotionPrimitive:
+    p = T_START[:3, 3] + np.array([dx, dy, dz])
+    return MotionPrimitive(type='lin', position=p.tolist(), orientation_xyzw=QUAT, **extra)
+
+
+class Client:
+    """An action client, a joint_states and a desired_twist recorder, spun in a thread."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN)
+        self.node = Node('execute_motion_test', context=self.context)
+        self.action = ActionClient(self.node, ExecuteMotion, 'execute_motion')
+        self.lock = threading.Lock()
+        self.q: list[tuple[float, np.ndarray]] = []
+        self.twist: list[tuple[float, np.ndarray]] = []
+        self.desired: list[np.ndarray] = []
+        self.node.create_subscription(JointState, 'joint_states', self._on_js, 100)
+        self.node.create_subscription(PoseStamped, 'desired_pose', self._on_desired, 100)
+        self.node.create_subscription(TwistStamped, 'desired_twist', self._on_twist, 100)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _on_js(self, msg: JointState) -> None:
+        with self.lock:
+            self.q.append((time.monotonic(), np.array(msg.position)))
+
+    def _on_desired(self, msg: PoseStamped) -> None:
+        p, o = msg.pose.position, msg.pose.orientation
+        with self.lock:
+            self.desired.append(np.array([p.x, p.y, p.z, o.x, o.y, o.z, o.w]))
+
+    def _on_twist(self, msg: TwistStamped) -> None:
+        v = msg.twist.linear
+        with self.lock:
+            self.twist.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
+                               np.array([v.x, v.y, v.z])))
+
+    def send(self, motions: list[MotionPrimitive], mode: int = 0,
+             feedback: list[Any] | None = None) -> Any:
+        goal = ExecuteMotion.Goal(motions=motions, mode=mode)
+        fut = self.action.send_goal_async(
+            goal, feedback_callback=(lambda m: feedback.append((time.monotonic(), m.feedback)))
+            if feedback is not None else None)
+        handle = wait_until(lambda: fut.result() if fut.done() else None, 20.0, 'goal response')
+        assert handle.accepted
+        return handle
+
+    @staticmethod
+    def result(handle: Any, timeout: float = 60.0) -> Any:
+        fut = handle.get_result_async()
+        return wait_until(lambda: fut.result() if fut.done() else None, timeout, 'result').result
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.action.destroy()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture(scope='module')
+def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Processes, Client]]:
+    out = tmp_path_factory.mktemp('execute_motion')
+    params = out / 'params.yaml'
+    params.write_text(yaml.safe_dump({
+        '/**': {'ros__parameters': {'model': 'ur'}},
+        'sim_node': {'ros__parameters': {'rate_hz': 500.0, 'command_timeout': 0.1,
+                                         'initial_positions': Q_START}},
+        'planner_node': {'ros__parameters': {'rate_hz': PLANNER_RATE_HZ}},
+        'controller_node': {'ros__parameters': {'kp': [2.0] * 3, 'ko': [2.0] * 3,
+                                                'desired_timeout': 0.1}}}))
+    with Processes(out, ros_env(DOMAIN)) as procs:
+        nodes = [procs.node(exe, params=params)
+                 for exe in ('sim_node', 'controller_node', 'planner_node')]
+        client = Client()
+        try:
+            assert client.action.wait_for_server(timeout_sec=40.0), 'no execute_motion server'
+            wait_until(lambda: len(client.q) > 10, 20.0, 'joint_states', alive=nodes)
+            yield procs, client
+        finally:
+            client.close()
+
+
+def test_goal_succeeds_with_feedback_at_10_hz(graph: tuple[Processes, Client]) -> None:
+    _, client = graph
+    feedback: list[Any] = []
+    handle = client.send([lin(0.05, name='out'), lin(0.05, 0.05, name='across')],
+                         feedback=feedback)
+    result = client.result(handle)
+    assert result.error_code == CODES['SUCCEEDED'], result.message
+    p = result.final_desired_pose.pose.position
+    assert np.allclose([p.x, p.y, p.z], T_START[:3, 3] + [0.05, 0.05, 0.0], atol=1e-9)
+    assert result.final_position_error < 2e-3
+    times = np.array([t for t, _ in feedback])
+    rate = (len(times) - 1) / (times[-1] - times[0])
+    print(f'\n[action] {len(feedback)} feedback messages at {rate:.1f} Hz; final |ep| '
+          f'{result.final_position_error * 1e3:.3f} mm')
+    assert rate >= 9.0 and np.max(np.diff(times)) < 0.5
+    progress = [f.progress for _, f in feedback]
+    assert progress == sorted(progress) and 0.0 <= progress[0] < progress[-1] <= 1.0
+    assert {f.primitive_name for _, f in feedback} == {'out', 'across'}
+    assert all(f.speed_scaling == 1.0 for _, f in feedback)
+
+
+@pytest.mark.parametrize('motions, code', [
+    ([MotionPrimitive(type='lin', position=[3.0, 0.0, 0.5])], 'UNREACHABLE'),
+    ([MotionPrimitive(type='ptp', joints=[0.0, -1.57, 1.57, -1.57, -1.57, 7.0])], 'JOINT_LIMIT'),
+    ([MotionPrimitive(type='line', position=[0.5, 0.0, 0.5])], 'INVALID_GOAL'),
+    ([MotionPrimitive(type='lin', position=[0.5, 0.0, math.nan])], 'INVALID_GOAL'),
+    ([], 'INVALID_GOAL'),
+], ids=['unreachable', 'joint_limit', 'unknown_type', 'nan', 'empty'])
+def test_refused_goals_say_why_and_the_arm_does_not_move(graph: tuple[Processes, Client],
+                                                         motions: list[MotionPrimitive],
+                                                         code: str) -> None:
+    _, client = graph
+    time.sleep(0.1)
+    with client.lock:
+        held, n = client.desired[-1].copy(), len(client.desired)
+    result = client.result(client.send(motions))
+    assert result.error_code == CODES[code], (result.error_code, result.message)
+    assert result.message
+    time.sleep(0.3)
+    with client.lock:
+        after = np.array(client.desired[n:])
+    assert len(after) > 10 and np.all(after == held), 'the desired pose moved'
+    print(f'\n[action] {code}: {result.message}')
+
+
+def test_cancel_stops_on_the_path_within_the_acceleration_limit(
+        graph: tuple[Processes, Client]) -> None:
+    _, client = graph
+    start = client.result(client.send([lin(0.0)])).final_desired_pose.pose.position
+    p0 = np.array([start.x, start.y, start.z])
+    with client.lock:
+        client.twist.clear()
+    handle = client.send([lin(0.0, 0.5, name='long')])
+    time.sleep(1.2)  # cruising at 0.25 m/s: the stop alone decelerates
+    cancel = handle.cancel_goal_async()
+    wait_until(lambda: cancel.done() or None, 10.0, 'cancel response')
+    assert len(cancel.result().goals_canceling) == 1
+    result = client.result(handle)
+    assert result.error_code == CODES['CANCELED'], result.message
+    p = result.final_desired_pose.pose.position
+    stop = np.array([p.x, p.y, p.z]) - p0
+    print(f'\n[action] canceled after 1.2 s: stopped {stop[1] * 1e3:.1f} mm along the line')
+    assert abs(stop[0]) < 1e-9 and abs(stop[2]) < 1e-9 and 0.1 < stop[1] < 0.45
+    time.sleep(0.2)
+    with client.lock:
+        stamps = np.array([t for t, _ in client.twist])
+        v = np.array([tw for _, tw in client.twist])
+    accel = np.linalg.norm(np.diff(v, axis=0), axis=1) / np.diff(stamps)
+    print(f'[action] peak desired acceleration {np.max(accel):.3f} m/s^2')
+    assert np.max(accel) <= MAX_LINEAR_ACCELERATION * 1.05
+    assert np.array_equal(v[-1], np.zeros(3))
+
+
+def test_queue_runs_after_and_reject_refuses_while_moving(
+        graph: tuple[Processes, Client]) -> None:
+    _, client = graph
+    first = client.send([lin(0.05)])
+    time.sleep(0.2)
+    refused = client.result(client.send([lin(0.0, 0.05)], mode=ExecuteMotion.Goal.MODE_REJECT))
+    assert refused.error_code == CODES['INVALID_GOAL'] and 'running' in refused.message
+    second = client.send([lin(0.05, 0.05)], mode=ExecuteMotion.Goal.MODE_QUEUE)
+    r1, r2 = client.result(first), client.result(second)
+    assert r1.error_code == CODES['SUCCEEDED'] and r2.error_code == CODES['SUCCEEDED']
+    t1 = r1.final_desired_pose.header.stamp
+    t2 = r2.final_desired_pose.header.stamp
+    assert (t1.sec, t1.nanosec) < (t2.sec, t2.nanosec)
+
+
+def test_replace_preempts_the_running_goal(graph: tuple[Processes, Client]) -> None:
+    _, client = graph
+    old = client.send([lin(0.0, 0.3)])
+    time.sleep(1.0)
+    new = client.send([lin(0.05, 0.0)], mode=ExecuteMotion.Goal.MODE_REPLACE)
+    r_old, r_new = client.result(old), client.result(new)
+    assert r_old.error_code == CODES['PREEMPTED'], r_old.message
+    assert r_new.error_code == CODES['SUCCEEDED'], r_new.message
+    p = r_new.final_desired_pose.pose.position
+    assert np.allclose([p.x, p.y, p.z], T_START[:3, 3] + [0.05, 0.0, 0.0], atol=1e-9)
+
+
+def test_execute_motion_cli_sends_a_program_file(graph: tuple[Processes, Client],
+                                                 tmp_path: Path) -> None:
+    program = tmp_path / 'square.yaml'
+    start = T_START[:3, 3]
+    program.write_text(yaml.safe_dump({'motions': [
+        {'type': 'ptp', 'joints': Q_START, 'name': 'home'},
+        {'type': 'lin', 'position': (start + [0.05, 0.0, 0.0]).tolist(), 'name': 'a',
+         'blend_radius': 0.01},
+        {'type': 'lin', 'position': (start + [0.05, 0.05, 0.0]).tolist(), 'name': 'b'}]}))
+    done = subprocess.run([str(CLI), str(program)], capture_output=True, text=True,
+                          env=ros_env(DOMAIN), timeout=120)
+    print(f'\n[action] execute_motion printed:\n{done.stdout}{done.stderr}')
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert 'SUCCEEDED' in done.stdout and '% motion' in done.stdout
+    bad = subprocess.run([str(CLI), str(tmp_path / 'missing.yaml')], capture_output=True,
+                         text=True, env=ros_env(DOMAIN), timeout=60)
+    assert bad.returncode == 2 and 'missing.yaml' in bad.stderr
+
+
+def test_a_killed_controller_aborts_the_goal(graph: tuple[Processes, Client]) -> None:
+    procs, client = graph
+    controller = next(p for p in procs.procs if p.name == 'controller_node')
+    handle = client.send([lin(0.0, 0.2)])
+    time.sleep(0.5)
+    killed = time.monotonic()
+    controller.stop(signal.SIGKILL)
+    result = client.result(handle)
+    elapsed = time.monotonic() - killed
+    print(f'\n[action] CONTROLLER_FAULT {elapsed:.2f} s after SIGKILL: {result.message}')
+    assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
+    assert elapsed < 1.0

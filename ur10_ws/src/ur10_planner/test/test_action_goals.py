@@ -1,0 +1,224 @@
+"""execute_motion goals in PlannerRuntime without ROS: accept, refuse, feedback, cancel, modes.
+
+The node (test_execute_motion.py in ur10_bringup) only maps these outcomes onto the action.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ur10_kinematics import forward_kinematics, quaternion_from_rotation
+from ur10_planner.config import build_config, PlannerConfig
+from ur10_planner.goals import motion_document, program_document, RESULT_CODES
+from ur10_planner.program import program_from_mapping
+from ur10_planner.runtime import PlannerRuntime, PlannerState
+from ur10_planner.stopping import PathStop, stop_duration
+
+MS = 1_000_000  # ns
+Q0 = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
+T0 = forward_kinematics(Q0)
+RATE_HZ = 100.0
+
+
+def config(**params: Any) -> PlannerConfig:
+    return build_config({'model': 'report', 'rate_hz': RATE_HZ, 'duration': 0.0,
+                         'max_linear_speed': 0.2, 'max_linear_acceleration': 0.5, **params})
+
+
+def lin(dx: float, dy: float = 0.0, dz: float = 0.0, **extra: Any) -> dict[str, Any]:
+    p = T0[:3, 3] + np.array([dx, dy, dz])
+    return {'type': 'lin', 'position': p.tolist(),
+            'orientation_xyzw': quaternion_from_rotation(T0[:3, :3]).tolist(), **extra}
+
+
+def program(*motions: dict[str, Any], source: str = 'goal') -> Any:
+    return program_from_mapping(program_document('', [motion_document(m) for m in motions]),
+                                source)
+
+
+def started() -> PlannerRuntime:
+    rt = PlannerRuntime(config())
+    rt.on_joint_state(0, Q0, now_ns=0)
+    return rt
+
+
+class Run:
+    """Ticks a runtime at RATE_HZ and keeps every sample and outcome."""
+
+    def __init__(self, rt: PlannerRuntime) -> None:
+        self.rt, self.t_ns = rt, 10 * MS
+        self.stamps: list[int] = []
+        self.T: list[np.ndarray] = []
+        self.twist: list[np.ndarray] = []
+        self.outcomes: list[Any] = []
+
+    def take(self, out: Any) -> Any:
+        self.outcomes += out.outcomes
+        for s in out.samples:
+            self.stamps.append(s.stamp_ns)
+            self.T.append(s.T_base_tool)
+            self.twist.append(s.twist)
+        return out
+
+    def ticks(self, seconds: float) -> None:
+        for _ in range(int(round(seconds * RATE_HZ))):
+            self.take(self.rt.on_tick(self.t_ns))
+            self.t_ns += int(1e9 / RATE_HZ)
+
+    def outcome(self, key: str) -> Any:
+        found = [o for o in self.outcomes if o.key == key]
+        assert len(found) == 1, (key, self.outcomes)
+        return found[0]
+
+
+def test_motion_document_leaves_out_what_is_not_given() -> None:
+    doc = motion_document({'type': 'lin', 'position': [1.0, 2.0, 3.0], 'orientation_xyzw': [],
+                           'blend_radius': 0.0, 'max_linear_speed': 0.1,
+                           'max_joint_speed': [0.5], 'duration': float('nan')})
+    assert doc['type'] == 'lin' and doc['position'] == [1.0, 2.0, 3.0]
+    assert 'orientation_xyzw' not in doc and 'blend_radius' not in doc
+    assert doc['max_linear_speed'] == 0.1 and doc['max_joint_speed'] == 0.5
+    assert np.isnan(doc['duration'])  # passed on: the program checks refuse it
+
+
+def test_accepted_goal_succeeds_with_feedback() -> None:
+    rt = started()
+    run = Run(rt)
+    run.ticks(0.1)
+    run.take(rt.on_action_goal('g1', program(lin(0.05, name='first'), lin(0.05, 0.05)),
+                               'replace', run.t_ns))
+    assert not run.outcomes
+    run.ticks(0.3)
+    fb = rt.goal_feedback('g1')
+    assert fb is not None and fb.primitive_index == 0 and fb.primitive_name == 'first'
+    assert 0.0 < fb.progress < 0.5 and fb.time_left > 0.0 and fb.speed_scaling == 1.0
+    run.ticks(3.0)
+    o = run.outcome('g1')
+    assert o.code == 'SUCCEEDED'
+    assert np.allclose(o.T_final[:3, 3], T0[:3, 3] + [0.05, 0.05, 0.0], atol=1e-9)
+    assert rt.goal_feedback('g1') is None and rt.state is PlannerState.DONE
+
+
+@pytest.mark.parametrize('motion, code', [
+    ({'type': 'lin', 'position': [5.0, 0.0, 0.5]}, 'UNREACHABLE'),
+    ({'type': 'ptp', 'joints': [0.3, -0.8, 1.2, -0.5, 1.0, 9.0]}, 'JOINT_LIMIT'),
+    ({'type': 'lin', 'position': [0.1, 0.2, 0.3], 'max_linear_speed': -1.0}, 'INVALID_GOAL'),
+])
+def test_refused_goals_name_their_code_and_nothing_moves(motion: dict[str, Any],
+                                                         code: str) -> None:
+    rt = started()
+    run = Run(rt)
+    run.ticks(0.1)
+    try:
+        prog = program(motion)
+    except ValueError as err:  # refused by the program checks: the node's INVALID_GOAL
+        assert code == 'INVALID_GOAL', err
+        return
+    run.take(rt.on_action_goal('bad', prog, 'replace', run.t_ns))
+    assert run.outcome('bad').code == code, run.outcome('bad')
+    run.ticks(0.5)
+    assert all(np.array_equal(T, T0) for T in run.T)
+    assert code in RESULT_CODES
+
+
+def test_cancel_stops_on_the_path_without_a_twist_step() -> None:
+    rt = started()
+    run = Run(rt)
+    run.ticks(0.1)
+    run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)  # cruising at 0.2 m/s
+    n_before = len(run.twist)
+    ok, out = rt.on_action_cancel('g', run.t_ns)
+    run.take(out)
+    assert ok
+    run.ticks(1.5)
+    o = run.outcome('g')
+    assert o.code == 'CANCELED'
+    p = np.array([T[:3, 3] for T in run.T])
+    v = np.array([tw[:3] for tw in run.twist])
+    # On the straight line from the start, short of the goal, and at rest at the end.
+    offset = p - T0[:3, 3]
+    assert np.max(np.abs(offset[:, 1:])) < 1e-9 and 0.05 < offset[-1, 0] < 0.3
+    assert np.array_equal(v[-1], np.zeros(3))
+    # The deceleration stays within max_linear_acceleration (0.5 m/s^2), sampled at 100 Hz.
+    dv = np.linalg.norm(np.diff(v[n_before - 2:], axis=0), axis=1) * RATE_HZ
+    assert np.max(dv) <= 0.5 * 1.05, np.max(dv)
+    assert np.allclose(o.T_final, run.T[-1])
+    assert rt.state is PlannerState.DONE
+
+
+def test_cancel_of_a_queued_goal_keeps_the_running_one() -> None:
+    rt = started()
+    run = Run(rt)
+    run.ticks(0.1)
+    run.take(rt.on_action_goal('a', program(lin(0.05)), 'queue', run.t_ns))
+    run.take(rt.on_action_goal('b', program(lin(0.05, 0.05)), 'queue', run.t_ns))
+    run.take(rt.on_action_goal('c', program(lin(0.05, 0.1)), 'queue', run.t_ns))
+    run.ticks(0.2)
+    ok, out = rt.on_action_cancel('b', run.t_ns)
+    run.take(out)
+    assert ok
+    assert run.outcome('b').code == 'CANCELED' and run.outcome('c').code == 'CANCELED'
+    run.ticks(3.0)
+    assert run.outcome('a').code == 'SUCCEEDED'
+    assert np.allclose(run.T[-1][:3, 3], T0[:3, 3] + [0.05, 0.0, 0.0], atol=1e-9)
+
+
+def test_reject_mode_refuses_while_moving_and_queue_appends() -> None:
+    rt = started()
+    run = Run(rt)
+    run.ticks(0.1)
+    run.take(rt.on_action_goal('a', program(lin(0.05)), 'replace', run.t_ns))
+    run.ticks(0.1)
+    run.take(rt.on_action_goal('r', program(lin(0.0, 0.05)), 'reject', run.t_ns))
+    assert run.outcome('r').code == 'INVALID_GOAL'
+    run.take(rt.on_action_goal('q', program(lin(0.05, 0.05)), 'queue', run.t_ns))
+    run.ticks(4.0)
+    assert run.outcome('a').code == 'SUCCEEDED' and run.outcome('q').code == 'SUCCEEDED'
+    assert run.outcome('a').stamp_ns < run.outcome('q').stamp_ns
+    assert np.allclose(run.T[-1][:3, 3], T0[:3, 3] + [0.05, 0.05, 0.0], atol=1e-9)
+
+
+def test_replace_stops_the_running_goal_and_runs_the_new_one() -> None:
+    rt = started()
+    run = Run(rt)
+    run.ticks(0.1)
+    run.take(rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)
+    run.take(rt.on_action_goal('new', program(lin(0.0, 0.1)), 'replace', run.t_ns))
+    run.ticks(4.0)
+    old, new = run.outcome('old'), run.outcome('new')
+    assert old.code == 'PREEMPTED' and new.code == 'SUCCEEDED'
+    # The new goal's target is relative to T0 in this test: it is reached exactly.
+    assert np.allclose(new.T_final[:3, 3], T0[:3, 3] + [0.0, 0.1, 0.0], atol=1e-9)
+    v = np.array([tw[:3] for tw in run.twist])
+    assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.05
+
+
+def test_controller_fault_stops_and_ends_the_goal() -> None:
+    rt = started()
+    run = Run(rt)
+    run.ticks(0.1)
+    run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(0.5)
+    run.take(rt.on_controller_fault('no tracking_error for 1.0 s', run.t_ns))
+    run.ticks(1.5)
+    o = run.outcome('g')
+    assert o.code == 'CONTROLLER_FAULT' and 'tracking_error' in o.message
+    assert np.array_equal(run.twist[-1], np.zeros(6))
+
+
+def test_path_stop_rate_and_time() -> None:
+    stop = PathStop(t_begin=2.0, tau_begin=1.5, duration=0.8)
+    assert stop.warp(1.0) == (0.5, 1.0)
+    tau, r = stop.warp(2.8)
+    assert tau == pytest.approx(1.9) and r == 0.0 and stop.tau_end == pytest.approx(1.9)
+    # tau's derivative is the rate (finite differences), decreasing from 1 to 0.
+    ts = np.linspace(2.0, 2.8, 801)
+    taus, rates = np.array([stop.warp(t) for t in ts]).T
+    assert np.allclose(np.gradient(taus, ts)[1:-1], rates[1:-1], atol=1e-5)
+    assert np.all(np.diff(rates) <= 1e-15)
+    assert stop_duration(0.2, 0.0, 0.5, 1.0, 0.02) == pytest.approx(15 / 8 * 0.2 / 0.5)

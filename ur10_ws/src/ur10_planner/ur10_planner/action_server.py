@@ -1,0 +1,186 @@
+"""planner_node's ``execute_motion`` action server (ur10_msgs/action/ExecuteMotion).
+
+Data flow (DESIGN.md): an action client sends a motion program -> this module converts it to
+a :class:`~ur10_planner.program.MotionProgram` (the program-file checks) -> the planner's
+runtime plans it whole and accepts, queues, replaces or refuses it
+(:meth:`~ur10_planner.runtime.PlannerRuntime.on_action_goal`) -> its outcome comes back as a
+:class:`~ur10_planner.goals.GoalOutcome` among the runtime's outputs -> the goal's result.
+Feedback is published at FEEDBACK_HZ from the runtime's progress and the controller's last
+``tracking_error``. The action name is relative, so a namespaced planner serves its own.
+
+A goal the program checks or the planner refuse is accepted by the action protocol and ends
+at once (aborted) with its error code and the reason, so that a client always gets a
+result that says why. A cancel request is accepted for a goal the runtime holds and the
+goal ends CANCELED once the tool is at rest on its path. While an action goal runs, a
+controller silent for longer than CONTROLLER_SILENCE_S (no ``tracking_error``) aborts it
+(CONTROLLER_FAULT) and the planner holds the pose where the stop ends.
+
+Outcomes may arise in a composed sim's loop thread (lockstep ticks): they are queued and
+handed to their goals by a steady-clock timer in the executor's thread.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+import math
+import time
+from typing import Any, TYPE_CHECKING
+
+from geometry_msgs.msg import TwistStamped
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.clock import Clock, ClockType
+from rclpy.task import Future
+
+from ur10_msgs.action import ExecuteMotion
+from ur10_planner.goals import code_value, GoalOutcome, MODES, program_document
+from ur10_planner.program import program_from_mapping, ProgramError
+from ur10_ros import topics
+from ur10_ros.ros_node import pose_to_msg, stamp_from_ns
+
+if TYPE_CHECKING:
+    from ur10_planner.planner_node import PlannerNode
+
+ACTION_NAME = 'execute_motion'
+FEEDBACK_HZ = 10.0
+"""Feedback messages per second of each running goal."""
+POLL_HZ = 50.0
+"""How often outcomes are handed to their goals and the controller is watched."""
+CONTROLLER_SILENCE_S = 0.5
+"""s without a ``tracking_error`` from the controller that abort a running goal (it answers
+every joint state, hundreds a second)."""
+
+
+def _fields(msg: Any) -> dict[str, Any]:
+    """The field values of a ROS message by name."""
+    return {name: getattr(msg, name) for name in msg.get_fields_and_field_types()}
+
+
+class ExecuteMotionServer:
+    """The ``execute_motion`` action of a planner node (see the module docstring).
+
+    Args:
+        node: the planner node; its runtime is called under its lock.
+    """
+
+    def __init__(self, node: PlannerNode) -> None:
+        self.node = node
+        self._goals: dict[str, tuple[ServerGoalHandle, Future]] = {}
+        # Outcomes are appended by any thread and taken by the poll timer (deque: atomic).
+        self._outcomes: deque[GoalOutcome] = deque()
+        self._error: tuple[float, float] = (math.nan, math.nan)
+        self._error_at = time.monotonic()
+        self._watch_since: float | None = None
+        self._feedback_every = max(1, int(round(POLL_HZ / FEEDBACK_HZ)))
+        self._polls = 0
+        self.server = ActionServer(node, ExecuteMotion, ACTION_NAME,
+                                   execute_callback=self._execute,
+                                   goal_callback=lambda _request: GoalResponse.ACCEPT,
+                                   cancel_callback=self._cancel)
+        node.create_subscription(TwistStamped, topics.TRACKING_ERROR, self._on_error, 10)
+        node.create_timer(1.0 / POLL_HZ, self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # -- from the runtime ---------------------------------------------------------------------
+
+    def on_outcome(self, outcome: GoalOutcome) -> None:
+        """Queue a goal's outcome (any thread); the poll timer hands it to the goal."""
+        self._outcomes.append(outcome)
+
+    # -- callbacks ----------------------------------------------------------------------------
+
+    def _on_error(self, msg: TwistStamped) -> None:
+        e = msg.twist
+        self._error = (math.hypot(e.linear.x, e.linear.y, e.linear.z),
+                       math.hypot(e.angular.x, e.angular.y, e.angular.z))
+        self._error_at = time.monotonic()
+
+    async def _execute(self, goal_handle: ServerGoalHandle) -> ExecuteMotion.Result:
+        key = bytes(goal_handle.goal_id.uuid).hex()
+        request = goal_handle.request
+        done: Future = Future()
+        self._goals[key] = (goal_handle, done)
+        try:
+            if request.mode >= len(MODES):
+                raise ProgramError(f'mode must be 0 (replace), 1 (queue) or 2 (reject), got '
+                                   f'{request.mode}')
+            program = program_from_mapping(
+                program_document(request.frame_id, [_fields(m) for m in request.motions]),
+                f'goal {key[:8]}')
+        except ProgramError as err:
+            self.on_outcome(GoalOutcome(key, 'INVALID_GOAL', str(err), None,
+                                        self.node.clock_ns()))
+        else:
+            node = self.node
+            with node.lock:
+                node.publish_outputs(node.runtime.on_action_goal(
+                    key, program, MODES[request.mode], node.clock_ns()))
+            self._watch_since = time.monotonic()
+        self._poll()
+        outcome: GoalOutcome = await done
+        return self._finish(goal_handle, outcome)
+
+    def _cancel(self, goal_handle: ServerGoalHandle) -> CancelResponse:
+        key = bytes(goal_handle.goal_id.uuid).hex()
+        node = self.node
+        with node.lock:
+            ok, out = node.runtime.on_action_cancel(key, node.clock_ns())
+            node.publish_outputs(out)
+        return CancelResponse.ACCEPT if ok else CancelResponse.REJECT
+
+    def _poll(self) -> None:
+        """Hand outcomes to their goals, watch the controller, publish feedback."""
+        while self._outcomes:
+            outcome = self._outcomes.popleft()
+            entry = self._goals.pop(outcome.key, None)
+            if entry is not None and not entry[1].done():
+                entry[1].set_result(outcome)
+        if not self._goals:
+            self._watch_since = None
+            return
+        node = self.node
+        silent = time.monotonic() - max(self._error_at, self._watch_since or 0.0)
+        if silent > CONTROLLER_SILENCE_S and node.runtime.goals:
+            with node.lock:
+                node.publish_outputs(node.runtime.on_controller_fault(
+                    f'no tracking_error from the controller for {silent:.1f} s',
+                    node.clock_ns()))
+            self._watch_since = time.monotonic()
+        self._polls += 1
+        if self._polls % self._feedback_every == 0:
+            for key, (goal_handle, _) in list(self._goals.items()):
+                with node.lock:
+                    fb = node.runtime.goal_feedback(key)
+                if fb is None or not goal_handle.is_active:
+                    continue
+                msg = ExecuteMotion.Feedback()
+                msg.primitive_index = fb.primitive_index
+                msg.primitive_name = fb.primitive_name
+                msg.progress = fb.progress
+                msg.time_left = fb.time_left
+                msg.desired_pose = pose_to_msg(fb.T_desired, stamp_from_ns(node.clock_ns()),
+                                               node.cfg.frame_id)
+                msg.position_error, msg.orientation_error = self._error
+                msg.speed_scaling = fb.speed_scaling
+                goal_handle.publish_feedback(msg)
+
+    def _finish(self, goal_handle: ServerGoalHandle,
+                outcome: GoalOutcome) -> ExecuteMotion.Result:
+        """Set the goal's final state and return its result."""
+        result = ExecuteMotion.Result()
+        result.error_code = code_value(outcome.code)
+        result.message = outcome.message
+        result.final_position_error, result.final_orientation_error = (
+            self._error if outcome.T_final is not None else (math.nan, math.nan))
+        T = outcome.T_final if outcome.T_final is not None else self.node.runtime.hold_T
+        if T is not None:
+            result.final_desired_pose = pose_to_msg(T, stamp_from_ns(outcome.stamp_ns),
+                                                    self.node.cfg.frame_id)
+        if not goal_handle.is_active:
+            return result
+        if outcome.code == 'SUCCEEDED':
+            goal_handle.succeed()
+        elif outcome.code == 'CANCELED' and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        return result
