@@ -27,6 +27,7 @@
   <test_depend>ament_index_python</test_depend>
   <test_depend>rcl_interfaces</test_depend>
   <test_depend>std_msgs</test_depend>
+  <test_depend>ur10_msgs</test_depend>
   <test_depend>sensor_msgs</test_depend>
   <test_depend>geometry_msgs</test_depend>
   <test_depend>diagnostic_msgs</test_depend>

@@ -18,6 +18,7 @@
   <exec_depend>ur10_ros</exec_depend>
   <exec_depend>ur10_msgs</exec_depend>
   <exec_depend>action_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 

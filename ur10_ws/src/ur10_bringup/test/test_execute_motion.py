@@ -29,6 +29,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 import yaml
 
 from ur10_kinematics import forward_kinematics, quaternion_from_rotation
@@ -44,7 +45,7 @@ PLANNER_RATE_HZ = 100.0
 CLI = INSTALL / 'ur10_planner' / 'lib' / 'ur10_planner' / 'execute_motion'
 CODES = {name: getattr(ExecuteMotion.Result, name) for name in (
     'SUCCEEDED', 'INVALID_GOAL', 'UNREACHABLE', 'JOINT_LIMIT', 'PREEMPTED', 'CANCELED',
-    'CONTROLLER_FAULT')}
+    'CONTROLLER_FAULT', 'PATH_TOLERANCE', 'GOAL_TOLERANCE')}
 
 
 def lin(dx: float, dy: float = 0.0, dz: float = 0.0, **extra: Any) -> MotionPrimitive:
@@ -67,6 +68,8 @@ class Client:
         self.node.create_subscription(JointState, 'joint_states', self._on_js, 100)
         self.node.create_subscription(PoseStamped, 'desired_pose', self._on_desired, 100)
         self.node.create_subscription(TwistStamped, 'desired_twist', self._on_twist, 100)
+        self.scaling = self.node.create_publisher(
+            Float64, 'speed_scaling_state_broadcaster/speed_scaling', 10)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -88,8 +91,8 @@ class Client:
                                np.array([v.x, v.y, v.z])))
 
     def send(self, motions: list[MotionPrimitive], mode: int = 0,
-             feedback: list[Any] | None = None) -> Any:
-        goal = ExecuteMotion.Goal(motions=motions, mode=mode)
+             feedback: list[Any] | None = None, **tolerances: float) -> Any:
+        goal = ExecuteMotion.Goal(motions=motions, mode=mode, **tolerances)
         fut = self.action.send_goal_async(
             goal, feedback_callback=(lambda m: feedback.append((time.monotonic(), m.feedback)))
             if feedback is not None else None)
@@ -249,6 +252,70 @@ def test_execute_motion_cli_sends_a_program_file(graph: tuple[Processes, Client]
     bad = subprocess.run([str(CLI), str(tmp_path / 'missing.yaml')], capture_output=True,
                          text=True, env=ros_env(DOMAIN), timeout=60)
     assert bad.returncode == 2 and 'missing.yaml' in bad.stderr
+
+
+def test_speed_scaling_halves_the_speed_and_zero_pauses(graph: tuple[Processes, Client]) -> None:
+    _, client = graph
+    client.result(client.send([lin(0.0)]))  # back to the start
+    speeds = {}
+    for factor in (1.0, 0.5):
+        client.scaling.publish(Float64(data=factor))
+        time.sleep(0.3)
+        with client.lock:
+            client.twist.clear()
+        client.result(client.send([lin(0.0, 0.3)]))
+        with client.lock:
+            speeds[factor] = max(float(np.linalg.norm(v)) for _, v in client.twist)
+        client.result(client.send([lin(0.0)]))
+    print(f'\n[action] peak desired speed at scaling 1: {speeds[1.0]:.4f} m/s, at 0.5: '
+          f'{speeds[0.5]:.4f} m/s')
+    assert speeds[0.5] == pytest.approx(0.5 * speeds[1.0], rel=0.02)
+    client.scaling.publish(Float64(data=1.0))
+    time.sleep(0.3)
+    feedback: list[Any] = []
+    handle = client.send([lin(0.0, 0.3)], feedback=feedback)
+    time.sleep(1.0)
+    client.scaling.publish(Float64(data=0.0))
+    time.sleep(1.5)
+    with client.lock:
+        n = len(client.desired)
+    time.sleep(1.0)
+    with client.lock:
+        paused = np.array(client.desired[n:])
+    assert len(paused) > 50 and np.all(paused == paused[0]), 'the desired pose moved while paused'
+    assert feedback[-1][1].speed_scaling == 0.0
+    result_future = handle.get_result_async()
+    assert not result_future.done()
+    client.scaling.publish(Float64(data=1.0))
+    result = client.result(handle)
+    assert result.error_code == CODES['SUCCEEDED'], result.message
+    p = result.final_desired_pose.pose.position
+    assert np.allclose([p.x, p.y, p.z], T_START[:3, 3] + [0.0, 0.3, 0.0], atol=1e-9)
+
+
+def test_goal_and_path_tolerances(graph: tuple[Processes, Client]) -> None:
+    _, client = graph
+    ok = client.result(client.send([lin(0.0)], goal_position_tolerance=1e-4))
+    assert ok.error_code == CODES['SUCCEEDED'] and ok.final_position_error <= 1e-4, ok.message
+    # 1e-12 m is not reached within 0.5 s of the planned end (|ep| decays like exp(-2 t)).
+    late = client.result(client.send([lin(0.0, 0.05)], goal_position_tolerance=1e-12,
+                                     goal_time_tolerance=0.5))
+    print(f'\n[action] GOAL_TOLERANCE: {late.message}')
+    assert late.error_code == CODES['GOAL_TOLERANCE'], late.message
+    assert late.final_position_error > 1e-12
+    # The tracking error during a motion (about 0.1 mm) is beyond a 1 um path tolerance.
+    with client.lock:
+        client.twist.clear()
+    t0 = time.monotonic()
+    off = client.result(client.send([lin(0.0, 0.3)], path_position_tolerance=1e-6,
+                                    path_tolerance_time=0.1))
+    print(f'[action] PATH_TOLERANCE after {time.monotonic() - t0:.2f} s: {off.message}')
+    assert off.error_code == CODES['PATH_TOLERANCE'], off.message
+    time.sleep(1.0)
+    with client.lock:
+        assert np.array_equal(client.twist[-1][1], np.zeros(3)), 'the plan did not stop'
+    bad = client.result(client.send([lin(0.0)], path_tolerance_time=-1.0))
+    assert bad.error_code == CODES['INVALID_GOAL'] and 'path_tolerance_time' in bad.message
 
 
 def test_a_killed_controller_aborts_the_goal(graph: tuple[Processes, Client]) -> None:

@@ -20,7 +20,9 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[2]
 REPO = SRC.parents[1]
-PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
+# The Python packages (ament_python); the interface package ur10_msgs has no Python code.
+PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml')
+                  if '<build_type>ament_python</build_type>' in p.read_text())
 
 # Imported module -> rosdep key, where the two differ.
 ROSDEP_KEY = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',

@@ -48,6 +48,7 @@ INSTALL = WS / 'install'
 DOMAIN = ros_domain('ros_native')
 PACKAGES = ('ur10_kinematics', 'ur10_ros', 'ur10_sim', 'ur10_planner', 'ur10_controller',
             'ur10_analysis', 'ur10_bringup')
+INTERFACE_PACKAGES = ('ur10_msgs',)  # ament_cmake + rosidl
 NODES = {  # executable -> package; the node's default name is the executable's name
     'sim_node': 'ur10_sim',
     'planner_node': 'ur10_planner',
@@ -58,7 +59,7 @@ EXECUTABLES = {
     'ur10_kinematics': {'fk', 'ik', 'generate_urdf'},
     'ur10_ros': set(),
     'ur10_sim': {'sim_node'},
-    'ur10_planner': {'planner_node', 'plan_report_test', 'plan_program'},
+    'ur10_planner': {'planner_node', 'plan_report_test', 'plan_program', 'execute_motion'},
     'ur10_controller': {'controller_node'},
     'ur10_analysis': {'recorder_node', 'salvage_bag', 'analyze_bag'},
     'ur10_bringup': {'run_graph.sh', 'loop_container', 'offline_experiment'},
@@ -87,7 +88,20 @@ def test_colcon_sees_every_package_as_ament_python() -> None:
     proc = subprocess.run([colcon, 'list'], cwd=WS, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     listed = {line.split()[0]: line.split()[-1] for line in proc.stdout.splitlines() if line}
-    assert listed == {pkg: '(ros.ament_python)' for pkg in PACKAGES}, proc.stdout
+    want = {pkg: '(ros.ament_python)' for pkg in PACKAGES}
+    want.update({pkg: '(ros.ament_cmake)' for pkg in INTERFACE_PACKAGES})
+    assert listed == want, proc.stdout
+
+
+@pytest.mark.parametrize('package', INTERFACE_PACKAGES)
+def test_interface_package_is_in_the_ament_index(package: str) -> None:
+    prefix = Path(get_package_prefix(package))
+    assert prefix == INSTALL / package
+    index = prefix / 'share' / 'ament_index' / 'resource_index'
+    assert (index / 'packages' / package).is_file()
+    assert 'action/ExecuteMotion.action' in (index / 'rosidl_interfaces' / package).read_text()
+    from ur10_msgs.action import ExecuteMotion
+    assert ExecuteMotion.Result.GOAL_TOLERANCE == 9
 
 
 @pytest.mark.parametrize('package', PACKAGES)

@@ -62,3 +62,17 @@ planner_node:
     wait_for_subscribers: 0
     # deterministic mode (with use_sim_time and sim_node lockstep): samples on a grid of 1 / rate_hz from the first joint state, published up to two periods ahead of each joint state, instead of the rate_hz timer
     lockstep: false
+    # execute_motion goals: a tracking error |ep| above this for longer than path_tolerance_time aborts the goal (PATH_TOLERANCE) [m]
+    path_position_tolerance: 0.02
+    # execute_motion goals: the same for |eo| [rad]
+    path_orientation_tolerance: 0.1
+    # execute_motion goals: how long a path tolerance may be exceeded [s]
+    path_tolerance_time: 0.2
+    # execute_motion goals: |ep| the arm must be within after the planned end for SUCCEEDED [m]
+    goal_position_tolerance: 0.002
+    # execute_motion goals: the same for |eo| [rad]
+    goal_orientation_tolerance: 0.01
+    # execute_motion goals: time after the planned end to be within the goal tolerances, else GOAL_TOLERANCE [s]
+    goal_time_tolerance: 5.0
+    # factor on the plan's speed, times the last value on speed_scaling_state_broadcaster/speed_scaling (a UR speed slider); 0 pauses on the path
+    speed_scaling: 1.0

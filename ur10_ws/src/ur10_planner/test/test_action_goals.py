@@ -15,7 +15,7 @@ from ur10_planner.config import build_config, PlannerConfig
 from ur10_planner.goals import motion_document, program_document, RESULT_CODES
 from ur10_planner.program import program_from_mapping
 from ur10_planner.runtime import PlannerRuntime, PlannerState
-from ur10_planner.stopping import PathStop, stop_duration
+from ur10_planner.stopping import RateRamp, stop_duration
 
 MS = 1_000_000  # ns
 Q0 = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
@@ -204,21 +204,76 @@ def test_controller_fault_stops_and_ends_the_goal() -> None:
     run.ticks(0.1)
     run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
     run.ticks(0.5)
-    run.take(rt.on_controller_fault('no tracking_error for 1.0 s', run.t_ns))
+    run.take(rt.on_abort('CONTROLLER_FAULT', 'no tracking_error for 1.0 s', run.t_ns))
     run.ticks(1.5)
     o = run.outcome('g')
     assert o.code == 'CONTROLLER_FAULT' and 'tracking_error' in o.message
     assert np.array_equal(run.twist[-1], np.zeros(6))
 
 
-def test_path_stop_rate_and_time() -> None:
-    stop = PathStop(t_begin=2.0, tau_begin=1.5, duration=0.8)
+def test_rate_ramp_time_and_rate() -> None:
+    stop = RateRamp(t_begin=2.0, tau_begin=1.5, rate_from=1.0, rate_to=0.0, duration=0.8)
     assert stop.warp(1.0) == (0.5, 1.0)
     tau, r = stop.warp(2.8)
     assert tau == pytest.approx(1.9) and r == 0.0 and stop.tau_end == pytest.approx(1.9)
+    assert stop.warp(5.0) == (stop.tau_end, 0.0)
     # tau's derivative is the rate (finite differences), decreasing from 1 to 0.
     ts = np.linspace(2.0, 2.8, 801)
     taus, rates = np.array([stop.warp(t) for t in ts]).T
     assert np.allclose(np.gradient(taus, ts)[1:-1], rates[1:-1], atol=1e-5)
     assert np.all(np.diff(rates) <= 1e-15)
+    up = RateRamp(t_begin=0.0, tau_begin=0.0, rate_from=0.5, rate_to=1.0, duration=1.0)
+    assert up.tau_end == pytest.approx(0.75) and up.warp(2.0) == (pytest.approx(1.75), 1.0)
+    steady = RateRamp(0.0, 0.0, 0.5, 0.5, 0.0)
+    assert steady.warp(3.0) == (1.5, 0.5)
     assert stop_duration(0.2, 0.0, 0.5, 1.0, 0.02) == pytest.approx(15 / 8 * 0.2 / 0.5)
+
+
+def speeds(run: Run) -> np.ndarray:
+    return np.array([np.linalg.norm(tw[:3]) for tw in run.twist])
+
+
+def test_speed_scaling_half_halves_the_speed_along_the_same_path() -> None:
+    full, half = started(), started()
+    runs = []
+    for rt, factor in ((full, 1.0), (half, 0.5)):
+        run = Run(rt)
+        run.take(rt.on_speed_scaling(factor, run.t_ns))
+        run.take(rt.on_action_goal('g', program(lin(0.1), lin(0.1, 0.05)), 'replace', run.t_ns))
+        run.ticks(8.0)
+        assert run.outcome('g').code == 'SUCCEEDED'
+        runs.append(run)
+    a, b = runs
+    assert np.max(speeds(b)) == pytest.approx(0.5 * np.max(speeds(a)), rel=1e-6)
+    # The same path: every pose of the scaled run lies on the full run's path.
+    pa = np.array([T[:3, 3] for T in a.T])
+    pb = np.array([T[:3, 3] for T in b.T])
+    gaps = [np.min(np.linalg.norm(pa - p, axis=1)) for p in pb]
+    assert max(gaps) < 0.2 * 0.01 + 1e-9  # within one 10 ms step of the full run at 0.2 m/s
+    ta = a.outcome('g').stamp_ns - a.stamps[0]
+    tb = b.outcome('g').stamp_ns - b.stamps[0]
+    assert tb == pytest.approx(2 * ta, abs=2e7)
+
+
+def test_speed_scaling_zero_pauses_and_resumes_without_a_twist_step() -> None:
+    rt = started()
+    run = Run(rt)
+    run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)
+    run.take(rt.on_speed_scaling(0.0, run.t_ns))
+    run.ticks(1.0)
+    paused = run.T[-1][:3, 3].copy()
+    fb = rt.goal_feedback('g')
+    assert fb is not None and fb.speed_scaling == 0.0 and fb.time_left == float('inf')
+    run.ticks(1.0)
+    assert np.array_equal(run.T[-1][:3, 3], paused) and np.all(run.twist[-1] == 0.0)
+    assert not run.outcomes  # the goal is still running
+    status = rt.status(run.t_ns)
+    assert status.values['speed_scaling'] == 0.0
+    run.take(rt.on_speed_scaling(1.0, run.t_ns))
+    run.ticks(3.0)
+    assert run.outcome('g').code == 'SUCCEEDED'
+    v = np.array([tw[:3] for tw in run.twist])
+    assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.05
+    with pytest.raises(ValueError, match='speed scaling'):
+        rt.on_speed_scaling(1.5, run.t_ns)

@@ -13,7 +13,10 @@ at once (aborted) with its error code and the reason, so that a client always ge
 result that says why. A cancel request is accepted for a goal the runtime holds and the
 goal ends CANCELED once the tool is at rest on its path. While an action goal runs, a
 controller silent for longer than CONTROLLER_SILENCE_S (no ``tracking_error``) aborts it
-(CONTROLLER_FAULT) and the planner holds the pose where the stop ends.
+(CONTROLLER_FAULT), and so does a tracking error beyond a path tolerance for longer than
+path_tolerance_time (PATH_TOLERANCE); the planner then stops on the path and holds. A goal
+whose plan reached its end is SUCCEEDED once the tracking error is within its goal
+tolerances, GOAL_TOLERANCE if it is not goal_time_tolerance later.
 
 Outcomes may arise in a composed sim's loop thread (lockstep ticks): they are queued and
 handed to their goals by a steady-clock timer in the executor's thread.
@@ -22,6 +25,7 @@ handed to their goals by a steady-clock timer in the executor's thread.
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import dataclass, replace
 import math
 import time
 from typing import Any, TYPE_CHECKING
@@ -51,6 +55,42 @@ CONTROLLER_SILENCE_S = 0.5
 every joint state, hundreds a second)."""
 
 
+TOLERANCES = ('path_position_tolerance', 'path_orientation_tolerance', 'path_tolerance_time',
+              'goal_position_tolerance', 'goal_orientation_tolerance', 'goal_time_tolerance')
+"""The goal's tolerance fields, each the planner parameter of the same name when 0."""
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """A goal's tolerances (m, rad, s; see ExecuteMotion.Goal)."""
+
+    path_position: float
+    path_orientation: float
+    path_time: float
+    goal_position: float
+    goal_orientation: float
+    goal_time: float
+
+
+def tolerances_of(request: Any, parameter: Any) -> Tolerances:
+    """The tolerances of a goal: its own fields, the parameter of the same name for a 0.
+
+    Args:
+        request: the ExecuteMotion goal.
+        parameter: name -> the planner's value.
+
+    Raises:
+        ProgramError: a field negative or not a finite number.
+    """
+    values = []
+    for name in TOLERANCES:
+        value = float(getattr(request, name))
+        if not math.isfinite(value) or value < 0.0:
+            raise ProgramError(f"{name} must be >= 0 (0: the planner's), got {value!r}")
+        values.append(value if value > 0.0 else float(parameter(name)))
+    return Tolerances(*values)
+
+
 def _fields(msg: Any) -> dict[str, Any]:
     """The field values of a ROS message by name."""
     return {name: getattr(msg, name) for name in msg.get_fields_and_field_types()}
@@ -66,6 +106,9 @@ class ExecuteMotionServer:
     def __init__(self, node: PlannerNode) -> None:
         self.node = node
         self._goals: dict[str, tuple[ServerGoalHandle, Future]] = {}
+        self._tolerances: dict[str, Tolerances] = {}
+        self._settling: dict[str, tuple[GoalOutcome, float]] = {}  # SUCCEEDED, deadline
+        self._over_since: float | None = None  # the running goal is beyond a path tolerance
         # Outcomes are appended by any thread and taken by the poll timer (deque: atomic).
         self._outcomes: deque[GoalOutcome] = deque()
         self._error: tuple[float, float] = (math.nan, math.nan)
@@ -106,6 +149,8 @@ class ExecuteMotionServer:
             program = program_from_mapping(
                 program_document(request.frame_id, [_fields(m) for m in request.motions]),
                 f'goal {key[:8]}')
+            self._tolerances[key] = tolerances_of(
+                request, lambda name: self.node.get_parameter(name).value)
         except ProgramError as err:
             self.on_outcome(GoalOutcome(key, 'INVALID_GOAL', str(err), None,
                                         self.node.clock_ns()))
@@ -128,40 +173,103 @@ class ExecuteMotionServer:
         return CancelResponse.ACCEPT if ok else CancelResponse.REJECT
 
     def _poll(self) -> None:
-        """Hand outcomes to their goals, watch the controller, publish feedback."""
+        """Hand outcomes to goals, check tolerances, watch the controller, send feedback."""
+        now = time.monotonic()
         while self._outcomes:
             outcome = self._outcomes.popleft()
-            entry = self._goals.pop(outcome.key, None)
-            if entry is not None and not entry[1].done():
-                entry[1].set_result(outcome)
+            tol = self._tolerances.get(outcome.key)
+            if outcome.code == 'SUCCEEDED' and tol is not None and outcome.key in self._goals:
+                self._settling[outcome.key] = (outcome, now + tol.goal_time)
+            else:
+                self._resolve(outcome)
         if not self._goals:
             self._watch_since = None
             return
+        self._check_goal_tolerances(now)
+        self._check_path_tolerance(now)
         node = self.node
-        silent = time.monotonic() - max(self._error_at, self._watch_since or 0.0)
+        silent = now - max(self._error_at, self._watch_since or 0.0)
         if silent > CONTROLLER_SILENCE_S and node.runtime.goals:
             with node.lock:
-                node.publish_outputs(node.runtime.on_controller_fault(
-                    f'no tracking_error from the controller for {silent:.1f} s',
-                    node.clock_ns()))
-            self._watch_since = time.monotonic()
+                node.publish_outputs(node.runtime.on_abort(
+                    'CONTROLLER_FAULT', f'no tracking_error from the controller for '
+                    f'{silent:.1f} s', node.clock_ns()))
+            self._watch_since = now
         self._polls += 1
         if self._polls % self._feedback_every == 0:
-            for key, (goal_handle, _) in list(self._goals.items()):
-                with node.lock:
-                    fb = node.runtime.goal_feedback(key)
-                if fb is None or not goal_handle.is_active:
-                    continue
-                msg = ExecuteMotion.Feedback()
-                msg.primitive_index = fb.primitive_index
-                msg.primitive_name = fb.primitive_name
-                msg.progress = fb.progress
-                msg.time_left = fb.time_left
-                msg.desired_pose = pose_to_msg(fb.T_desired, stamp_from_ns(node.clock_ns()),
-                                               node.cfg.frame_id)
-                msg.position_error, msg.orientation_error = self._error
-                msg.speed_scaling = fb.speed_scaling
-                goal_handle.publish_feedback(msg)
+            self._publish_feedback()
+
+    def _resolve(self, outcome: GoalOutcome) -> None:
+        """Give a goal its outcome (its execute callback then returns the result)."""
+        self._settling.pop(outcome.key, None)
+        self._tolerances.pop(outcome.key, None)
+        entry = self._goals.pop(outcome.key, None)
+        if entry is not None and not entry[1].done():
+            entry[1].set_result(outcome)
+
+    def _check_goal_tolerances(self, now: float) -> None:
+        """End the goals past their planned end by the goal tolerances.
+
+        SUCCEEDED once within them, else GOAL_TOLERANCE after goal_time_tolerance
+        (CONTROLLER_FAULT if the errors stop coming).
+        """
+        ep, eo = self._error
+        fresh = now - self._error_at <= CONTROLLER_SILENCE_S
+        for key, (outcome, deadline) in list(self._settling.items()):
+            tol = self._tolerances[key]
+            if fresh and ep <= tol.goal_position and eo <= tol.goal_orientation:
+                self._resolve(outcome)
+            elif not fresh:
+                self._resolve(replace(outcome, code='CONTROLLER_FAULT', message=(
+                    f'no tracking_error from the controller for {now - self._error_at:.1f} s '
+                    'after the planned end')))
+            elif now >= deadline:
+                self._resolve(replace(outcome, code='GOAL_TOLERANCE', message=(
+                    f'{tol.goal_time:g} s after the planned end |ep| {ep * 1e3:.3f} mm, |eo| '
+                    f'{eo * 1e3:.3f} mrad; goal tolerances {tol.goal_position * 1e3:g} mm, '
+                    f'{tol.goal_orientation * 1e3:g} mrad')))
+
+    def _check_path_tolerance(self, now: float) -> None:
+        """Abort the running goal (PATH_TOLERANCE) beyond a path tolerance too long.
+
+        Too long: the tracking error stayed beyond one for path_tolerance_time.
+        """
+        node = self.node
+        with node.lock:
+            key = node.runtime.running_goal()
+        tol = self._tolerances.get(key) if key is not None else None
+        ep, eo = self._error
+        if tol is None or now - self._error_at > CONTROLLER_SILENCE_S or not (
+                ep > tol.path_position or eo > tol.path_orientation):
+            self._over_since = None
+            return
+        self._over_since = self._over_since or now
+        if now - self._over_since >= tol.path_time:
+            self._over_since = None
+            with node.lock:
+                node.publish_outputs(node.runtime.on_abort(
+                    'PATH_TOLERANCE', f'tracking error |ep| {ep * 1e3:.3f} mm, |eo| '
+                    f'{eo * 1e3:.3f} mrad beyond the path tolerances '
+                    f'{tol.path_position * 1e3:g} mm, {tol.path_orientation * 1e3:g} mrad for '
+                    f'{tol.path_time:g} s', node.clock_ns()))
+
+    def _publish_feedback(self) -> None:
+        node = self.node
+        for key, (goal_handle, _) in list(self._goals.items()):
+            with node.lock:
+                fb = node.runtime.goal_feedback(key)
+            if fb is None or not goal_handle.is_active:
+                continue
+            msg = ExecuteMotion.Feedback()
+            msg.primitive_index = fb.primitive_index
+            msg.primitive_name = fb.primitive_name
+            msg.progress = fb.progress
+            msg.time_left = fb.time_left
+            msg.desired_pose = pose_to_msg(fb.T_desired, stamp_from_ns(node.clock_ns()),
+                                           node.cfg.frame_id)
+            msg.position_error, msg.orientation_error = self._error
+            msg.speed_scaling = fb.speed_scaling
+            goal_handle.publish_feedback(msg)
 
     def _finish(self, goal_handle: ServerGoalHandle,
                 outcome: GoalOutcome) -> ExecuteMotion.Result:

@@ -104,6 +104,22 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     Param('lockstep', False, '', 'deterministic mode (with use_sim_time and sim_node '
           'lockstep): samples on a grid of 1 / rate_hz from the first joint state, published '
           'up to two periods ahead of each joint state, instead of the rate_hz timer'),
+    Param('path_position_tolerance', 0.02, 'm', 'execute_motion goals: a tracking error |ep| '
+          'above this for longer than path_tolerance_time aborts the goal (PATH_TOLERANCE)',
+          low=1e-9, high=10.0),
+    Param('path_orientation_tolerance', 0.1, 'rad', 'execute_motion goals: the same for |eo|',
+          low=1e-9, high=10.0),
+    Param('path_tolerance_time', 0.2, 's', 'execute_motion goals: how long a path tolerance '
+          'may be exceeded', low=0.0, high=60.0),
+    Param('goal_position_tolerance', 0.002, 'm', 'execute_motion goals: |ep| the arm must be '
+          'within after the planned end for SUCCEEDED', low=1e-12, high=10.0),
+    Param('goal_orientation_tolerance', 0.01, 'rad', 'execute_motion goals: the same for |eo|',
+          low=1e-12, high=10.0),
+    Param('goal_time_tolerance', 5.0, 's', 'execute_motion goals: time after the planned end '
+          'to be within the goal tolerances, else GOAL_TOLERANCE', low=0.0, high=3600.0),
+    Param('speed_scaling', 1.0, '', "factor on the plan's speed, times the last value on "
+          'speed_scaling_state_broadcaster/speed_scaling (a UR speed slider); 0 pauses on the '
+          'path', low=0.0, high=1.0, live=True),
 ])
 """Every planner_node parameter: the node declares these, :func:`build_config` parses them."""
 

@@ -13,12 +13,14 @@ refuse to start (code 2).
 
 Topics: subscribes ``joint_states`` (sensor_msgs/JointState, until the start pose is known;
 in lockstep all of them), ``goal_pose`` (geometry_msgs/PoseStamped), ``tracking_error``
-(geometry_msgs/TwistStamped, for the action's feedback); serves the action
+(geometry_msgs/TwistStamped, for the action's feedback) and
+``speed_scaling_state_broadcaster/speed_scaling`` (std_msgs/Float64, 0..1: the plan runs at
+that factor times the live ``speed_scaling`` parameter); serves the action
 ``execute_motion`` (ur10_msgs/action/ExecuteMotion, :mod:`ur10_planner.action_server`);
-publishes ``desired_pose`` (geometry_msgs/PoseStamped),
-``desired_twist`` (geometry_msgs/TwistStamped, base axes), ``planned_path`` (nav_msgs/Path,
-transient-local, reliable, depth 1: the whole queued plan, each pose stamped with the time it is
-desired at), ``/diagnostics`` (state idle / moving / done / rejected, on change and at 1 Hz).
+publishes ``desired_pose`` (geometry_msgs/PoseStamped), ``desired_twist``
+(geometry_msgs/TwistStamped, base axes), ``planned_path`` (nav_msgs/Path, transient-local,
+reliable, depth 1: the whole queued plan, each pose stamped with the time it is desired at),
+``/diagnostics`` (state idle / moving / done / rejected, on change and at 1 Hz).
 
 Parameters: :data:`ur10_planner.config.PLANNER_PARAMETERS` (types, defaults, units, ranges;
 generated reference in docs/parameters.md, defaults in config/planner_node.yaml). The desired
@@ -35,18 +37,22 @@ Example::
 from __future__ import annotations
 
 from collections.abc import Callable
+import math
 import threading
 import time
 
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
+from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
     QoSProfile,
     ReliabilityPolicy,
 )
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 
 from ur10_kinematics import JOINT_NAMES, KinematicsError
 from ur10_planner.action_server import ExecuteMotionServer
@@ -62,6 +68,7 @@ from ur10_planner.runtime import (
     Status,
 )
 from ur10_ros import topics
+from ur10_ros.params import ParameterError
 from ur10_ros.ros_node import (
     ConfigurationError,
     declare_schema,
@@ -136,6 +143,11 @@ class PlannerNode(RuntimeNode):
         self.diag_timer = self.create_timer(1.0, self._on_diag_timer)
         self.action = ExecuteMotionServer(self)
         """The ``execute_motion`` action server."""
+        self._scaling_parameter = float(self.get_parameter('speed_scaling').value)
+        self._scaling_topic = 1.0
+        self.create_subscription(Float64, topics.SPEED_SCALING, self._on_speed_scaling, 10)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._apply_speed_scaling()
         self.get_logger().info(self.runtime.describe())
 
     # -- inputs -------------------------------------------------------------------------------
@@ -169,6 +181,36 @@ class PlannerNode(RuntimeNode):
                     (p.x, p.y, p.z), (o.x, o.y, o.z, o.w), msg.header.frame_id,
                     self.clock_ns()))
         self._finish_if_exiting()
+
+    def _on_speed_scaling(self, msg: Float64) -> None:
+        """The robot's speed slider (ur_robot_driver's speed_scaling_state_broadcaster)."""
+        value = float(msg.data)
+        if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+            self.get_logger().warning(
+                f'ignoring {topics.SPEED_SCALING} {value!r}: not a number in [0, 1]',
+                throttle_duration_sec=2.0)
+            return
+        self._scaling_topic = value
+        self._apply_speed_scaling()
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Take a new speed_scaling (the only live parameter; rclpy refuses the others)."""
+        for p in params:
+            if p.name == 'speed_scaling':
+                try:
+                    value = float(PLANNER_PARAMETERS.parse({'speed_scaling': p.value})[
+                        'speed_scaling'])
+                except (ParameterError, TypeError, ValueError) as err:
+                    return SetParametersResult(successful=False, reason=str(err))
+                self._scaling_parameter = value
+                self._apply_speed_scaling()
+        return SetParametersResult(successful=True)
+
+    def _apply_speed_scaling(self) -> None:
+        with self.lock:
+            if not self.finished:
+                self.publish_outputs(self.runtime.on_speed_scaling(
+                    self._scaling_topic * self._scaling_parameter, self.clock_ns()))
 
     def _on_timer(self) -> None:
         with self.lock:

@@ -53,6 +53,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum, IntEnum
 import json
+import math
 from typing import Any, Generic, overload, TypeVar
 
 import numpy as np
@@ -76,7 +77,7 @@ from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.planning import plan_program
 from ur10_planner.program import MotionProgram
 from ur10_planner.segment import as_pose
-from ur10_planner.stopping import PathStop, stop_duration
+from ur10_planner.stopping import ramp_duration, RateRamp, stop_duration
 
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.flags.writeable = False
@@ -376,7 +377,10 @@ class PlannerRuntime:
         self.goals: list[ActionGoal] = []
         """The accepted action goals of the plan, in its order."""
         self._starts: list[tuple[float, NDArray[np.float64]]] = []  # (plan time, q) per program
-        self._stop: PathStop | None = None      # a stop on the path in progress
+        self._ramp: RateRamp | None = None      # the plan's rate (None: 1, the wall's)
+        self._stopping = False                  # the ramp is a stop on the path
+        self.speed_scaling = 1.0
+        """The speed factor asked for (0..1): the rate the plan runs at once ramped to it."""
         self._stop_code = ''                    # the result code of the goals it ends
         self._stop_message = ''
         self._after_stop: list[tuple[str, MotionProgram]] = []  # goals waiting for the stop
@@ -568,7 +572,7 @@ class PlannerRuntime:
                           'unknown', None)
         elif mode == 'reject' and (self.plan is not None or self._after_stop):
             self._outcome(key, 'INVALID_GOAL', 'mode reject: a motion is running', None)
-        elif self._stop is not None:
+        elif self._stopping:
             if mode == 'replace':
                 for other, _ in self._after_stop:
                     self._outcome(other, 'PREEMPTED', f'replaced by goal {key} before it '
@@ -605,7 +609,7 @@ class PlannerRuntime:
         if index is None or self.plan is None:
             return False, out
         goal = self.goals[index]
-        if self._stop is not None:
+        if self._stopping:
             self._stop_code, self._stop_message = 'CANCELED', 'canceled while stopping'
             return True, out
         tau = self._plan_time()[0]
@@ -629,25 +633,34 @@ class PlannerRuntime:
         self._begin_stop('CANCELED', 'canceled')
         return True, out
 
-    def on_controller_fault(self, reason: str, now_ns: int) -> Outputs:
-        """The controller stopped answering or reports an error: stop on the path and hold.
+    def on_abort(self, code: str, reason: str, now_ns: int) -> Outputs:
+        """Abort the action goals with ``code``, stopping on the path.
 
-        Every action goal of the plan (and every goal waiting for a stop) ends
-        CONTROLLER_FAULT at once, with ``reason``; the desired motion is brought to rest on
-        its path as for a cancel and the pose held there. Nothing happens while no action
-        goal runs.
+        For a controller that stopped answering (CONTROLLER_FAULT) or a tracking error beyond
+        a path tolerance (PATH_TOLERANCE). Every action goal of the plan (and every goal
+        waiting for a stop) ends with ``code`` at once, with ``reason``; the desired motion is
+        brought to rest on its path as for a cancel and the pose held there. Nothing happens
+        while no action goal runs.
         """
         out = self._begin(now_ns)
         for other, _ in self._after_stop:
-            self._outcome(other, 'CONTROLLER_FAULT', reason, None)
+            self._outcome(other, code, reason, None)
         self._after_stop = []
         if self.goals and self.plan is not None:
-            if self._stop is None:
-                self._begin_stop('CONTROLLER_FAULT', reason)
+            if not self._stopping:
+                self._begin_stop(code, reason)
             for goal in self.goals:
-                self._outcome(goal.key, 'CONTROLLER_FAULT', reason, self._last_T)
+                self._outcome(goal.key, code, reason, self._last_T)
             self.goals = []
         return out
+
+    def running_goal(self) -> str | None:
+        """The key of the action goal the plan is running now (None: none, or only queued)."""
+        if self.plan is None or not self.goals or self._start_pending:
+            return None
+        tau = self._plan_time()[0]
+        goal = self.goals[0]
+        return goal.key if goal.t_begin <= tau else None
 
     def goal_feedback(self, key: str) -> GoalFeedback | None:
         """Return the progress of an accepted goal (None when it is not in the plan)."""
@@ -663,7 +676,9 @@ class PlannerRuntime:
         k = min(max(self.plan.primitive_at(tau) - goal.first_primitive, 0), n - 1)
         name = goal.program.motions[k].name or self.plan.primitives[
             goal.first_primitive + k].label
-        time_left = 0.0 if self._stop is not None else max(goal.t_end - tau, 0.0)
+        left = max(goal.t_end - tau, 0.0)
+        time_left = (0.0 if self._stopping or left == 0.0 else
+                     left / self._rate if self._rate > 0.0 else math.inf)
         return GoalFeedback(k, name, progress, time_left, self._last_T, self._rate)
 
     def on_tick(self, now_ns: int, subscribers: Subscribers = 0) -> Outputs:
@@ -777,6 +792,7 @@ class PlannerRuntime:
             self.plan_start_ns = self._clock() if real_time and self._clock else self._now()
             self._start_pending = real_time
             self.plan = new
+            self._ramp = self._steady_ramp()
         else:
             self.plan = self.plan.then(new)
         self.q_ref = new.q_goal
@@ -836,27 +852,73 @@ class PlannerRuntime:
         if t is None:
             assert self.plan_start_ns is not None
             t = (self._now() - self.plan_start_ns) * 1e-9
-        if self._stop is None:
+        if self._ramp is None:
             return t, 1.0
-        return self._stop.warp(t)
+        return self._ramp.warp(t)
 
     def _begin_stop(self, code: str, message: str) -> None:
         """Slow the running plan to rest on its path; the goals end with ``code`` then."""
         assert self.plan is not None and self.plan_start_ns is not None
-        t = (self._now() - self.plan_start_ns) * 1e-9
-        s = self.plan.sample(max(t, 0.0))
+        t = max((self._now() - self.plan_start_ns) * 1e-9, 0.0)
+        tau, rate = self._plan_time(t)
+        s = self.plan.sample(tau)
         cfg = self.cfg
-        T = stop_duration(float(np.linalg.norm(s.twist[:3])), float(np.linalg.norm(s.twist[3:])),
+        T = stop_duration(rate * float(np.linalg.norm(s.twist[:3])),
+                          rate * float(np.linalg.norm(s.twist[3:])),
                           cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION,
                           cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION,
                           2.0 / cfg.rate_hz,
-                          float(np.linalg.norm(s.linear_acceleration)),
-                          float(np.linalg.norm(s.angular_acceleration)))
-        self._stop = PathStop(max(t, 0.0), max(t, 0.0), T)
+                          rate * rate * float(np.linalg.norm(s.linear_acceleration)),
+                          rate * rate * float(np.linalg.norm(s.angular_acceleration)))
+        self._ramp = RateRamp(t, tau, rate, 0.0, T)
+        self._stopping = True
         self._stop_code, self._stop_message = code, message
         self.detail = f'stopping on the path ({message}) in {T:.3f} s'
         self._log(self.detail)
         self._publish_status()
+
+    def on_speed_scaling(self, factor: float, now_ns: int) -> Outputs:
+        """Run the plan at ``factor`` (0..1) of its planned speed, from now on.
+
+        The rate goes there by a quintic step (:func:`ur10_planner.stopping.ramp_duration`:
+        long enough for the linear and angular acceleration limits at the present speed), so
+        the desired twist stays continuous; 0 pauses on the path (the pose is held, goals
+        stay active), a factor above 0 resumes. A plan that starts later starts at the
+        factor (from rest, so no step either). During a stop the factor is kept for later.
+
+        Raises:
+            ValueError: factor not a finite number in [0, 1] (nothing changes).
+        """
+        out = self._begin(now_ns)
+        if not (math.isfinite(factor) and 0.0 <= factor <= 1.0):
+            raise ValueError(f'speed scaling must be a number in [0, 1], got {factor!r}')
+        factor = float(factor)
+        if factor == self.speed_scaling:
+            return out
+        self.speed_scaling = factor
+        self._log(f'speed scaling {factor:g}')
+        if self.plan is None or self._stopping:
+            return out
+        if self._start_pending or self.plan_start_ns is None:
+            self._ramp = self._steady_ramp()
+            return out
+        t = (self._now() - self.plan_start_ns) * 1e-9
+        tau, rate = self._plan_time(t)
+        s = self.plan.sample(tau)
+        cfg = self.cfg
+        T = ramp_duration(factor - rate, float(np.linalg.norm(s.twist[:3])),
+                          float(np.linalg.norm(s.twist[3:])),
+                          cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION,
+                          cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION,
+                          2.0 / cfg.rate_hz)
+        self._ramp = RateRamp(t, tau, rate, factor, T)
+        self._publish_status()
+        return out
+
+    def _steady_ramp(self) -> RateRamp | None:
+        """The rate of a plan that starts now: the speed factor, constant (None for 1)."""
+        f = self.speed_scaling
+        return None if f == 1.0 else RateRamp(0.0, 0.0, f, f, 0.0)
 
     def _joints_at(self, tau: float) -> NDArray[np.float64]:
         """Return the joints (6,) rad the plan has at plan time tau.
@@ -878,8 +940,8 @@ class PlannerRuntime:
 
     def _stopped(self, now_ns: int, T: NDArray[np.float64]) -> None:
         """The stop is over: hold where the tool rests, end the goals, start what waited."""
-        assert self._stop is not None
-        q = self._joints_at(self._stop.tau_end)
+        assert self._ramp is not None
+        q = self._joints_at(self._ramp.tau_end)
         code, message = self._stop_code, self._stop_message
         where = f'stopped on the path at {np.round(T[:3, 3], 4).tolist()} m'
         for i, goal in enumerate(self.goals):
@@ -888,7 +950,7 @@ class PlannerRuntime:
         self.goals, self._starts = [], []
         self._hold(T)
         self.q_ref = q
-        self.plan, self._stop = None, None
+        self.plan, self._ramp, self._stopping = None, None, False
         self.state = PlannerState.DONE
         self._done_ns = now_ns
         self.detail = f'stopped at {np.round(T[:3, 3], 4).tolist()} m ({message})'
@@ -933,16 +995,17 @@ class PlannerRuntime:
             t = (now_ns - self.plan_start_ns) * 1e-9
             tau, self._rate = self._plan_time(t)
             s = self.plan.sample(tau)
-            twist = s.twist if self._stop is None else s.twist * self._rate
+            twist = s.twist if self._ramp is None else s.twist * self._rate
             self._sample(now_ns, s.T_base_tool, twist, s.quaternion_xyzw)
             if self.goals:
                 self._finish_goals(tau, s.T_base_tool)
-            if self._stop is not None:
-                if t >= self._stop.t_end:
+            if self._stopping:
+                assert self._ramp is not None
+                if t >= self._ramp.t_end:
                     self._stopped(now_ns, s.T_base_tool)
-            elif t >= self.plan.duration:
+            elif tau >= self.plan.duration:
                 self._hold(self.plan.T_goal)
-                self.plan = None
+                self.plan, self._ramp = None, None
                 self._starts = []
                 self.state = PlannerState.DONE
                 self._done_ns = now_ns
@@ -1026,6 +1089,7 @@ class PlannerRuntime:
             values['progress'] = (min(max(t / self.plan.duration, 0.0), 1.0)
                                   if self.plan.duration else 1.0)
             values['duration'] = self.plan.duration
+        values['speed_scaling'] = self._rate if self.plan is not None else self.speed_scaling
         if self.last_rejection:
             values['last_rejection'] = self.last_rejection
         text = message or f'{self.state.value}: {self.detail}'

@@ -16,6 +16,8 @@ GOAL_POSE = 'goal_pose'
 TCP_POSE = 'tcp_pose'
 TRACKING_ERROR = 'tracking_error'
 LOCKSTEP_ANSWER = 'lockstep_answer'
+SPEED_SCALING = 'speed_scaling_state_broadcaster/speed_scaling'
+EXECUTE_MOTION_STATUS = 'execute_motion/_action/status'
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 
@@ -28,11 +30,13 @@ DEFAULT_TOPIC_TYPES: dict[str, str] = {
     GOAL_POSE: 'geometry_msgs/msg/PoseStamped',
     TCP_POSE: 'geometry_msgs/msg/PoseStamped',
     TRACKING_ERROR: 'geometry_msgs/msg/TwistStamped',
+    SPEED_SCALING: 'std_msgs/msg/Float64',
+    EXECUTE_MOTION_STATUS: 'action_msgs/msg/GoalStatusArray',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 """Relative topic name -> ROS 2 message type of every topic of DESIGN.md's graph."""
 
-TRANSIENT_LOCAL_TOPICS: frozenset[str] = frozenset({PLANNED_PATH})
+TRANSIENT_LOCAL_TOPICS: frozenset[str] = frozenset({PLANNED_PATH, EXECUTE_MOTION_STATUS})
 """Topics published with transient-local durability: a late subscriber must ask for it too."""
 
 
