@@ -27,7 +27,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ur10_analysis.bag_reader import BagData, PoseSeries
-from ur10_analysis.program_timing import primitive_errors, recorded_plan, RecordedPlan, tcp_speed
+from ur10_analysis.program_timing import (
+    primitive_errors,
+    recorded_goals,
+    recorded_plan,
+    RecordedPlan,
+    tcp_speed,
+)
 from ur10_analysis.so3 import interpolate_poses, relative_angle
 from ur10_kinematics import forward_kinematics_and_jacobian, get_model, orientation_error
 from ur10_ros.topics import status_node_name
@@ -205,7 +211,8 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
         (final / max / RMS position m and orientation rad), ``tracking_error_fk``,
         ``motion`` and ``tracking_error_fk_motion`` (the same while the desired pose moves),
         ``tcp_pose_vs_fk``, ``joint_velocity``, ``saturation``, ``sigma_min``,
-        ``joint_states_timing``, ``command_latency_ms``, ``command_per_joint_state`` and
+        ``joint_states_timing``, ``command_latency_ms``, ``command_per_joint_state``,
+        ``goals`` (the execute_motion goals: result code, start, end, final errors) and
         ``topics`` (count, rate, largest gap vs median interval).
 
     Raises:
@@ -281,6 +288,9 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
     m.plan = recorded_plan(data)
     if m.plan is not None:
         v['program'] = _program_values(m)
+    goals = recorded_goals(data)
+    if goals:
+        v['goals'] = goals
     m.latency = _latency_metrics(data, v)
     v['topics'] = _topic_metrics(data)
     return m

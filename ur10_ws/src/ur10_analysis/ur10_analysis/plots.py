@@ -15,6 +15,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use('Agg')
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -104,6 +105,20 @@ def plot_orientation(metrics: Metrics, path: Path) -> Path:
                         f'Tool orientation, roll-pitch-yaw with {RPY_CONVENTION}')
 
 
+def mark_goals(ax: Axes, metrics: Metrics) -> None:
+    """Mark each execute_motion goal of the run on a time axis (s).
+
+    Its span is shaded and its end is a line labelled with its result code (green for
+    SUCCEEDED, red otherwise).
+    """
+    for g in metrics.values.get('goals', []):
+        color = 'g' if g['code'] == 'SUCCEEDED' else 'r'
+        ax.axvspan(g['accepted_s'], g['end_s'], color=color, alpha=0.05)
+        ax.axvline(g['end_s'], color=color, lw=0.8, ls=':')
+        ax.annotate(g['code'], (g['end_s'], 1.0), xycoords=('data', 'axes fraction'),
+                    rotation=90, va='top', ha='right', fontsize=7, color=color)
+
+
 def _plot_error(metrics: Metrics, path: Path, orientation: bool) -> Path:
     """x, y, z of ep (m) or eo (rad) of ``metrics.error`` and its norm (black) vs time.
 
@@ -121,6 +136,7 @@ def _plot_error(metrics: Metrics, path: Path, orientation: bool) -> Path:
         if orientation and np.any(np.isfinite(err.angle)):
             ax.plot(err.t[s], err.angle[s], 'k--', label='angle(R_act^T R_des)')
         ax.set_title(f'{what} error ({err.source})')
+    mark_goals(ax, metrics)
     ax.set_xlabel('t (s)')
     ax.set_ylabel(unit)
     ax.grid(True)
@@ -225,6 +241,7 @@ def plot_tcp_speed(metrics: Metrics, data: BagData, path: Path) -> Path:
             ax.axvline(p.t_start, color='0.85', lw=0.8)
         for b in metrics.plan.blends:
             ax.axvspan(b.t_start, b.t_end, color='m', alpha=0.1)
+    mark_goals(ax, metrics)
     ax.set_xlabel('t (s)')
     ax.set_ylabel('m/s')
     ax.set_title('TCP speed against its limit (primitives: grey lines, blends: shaded)')

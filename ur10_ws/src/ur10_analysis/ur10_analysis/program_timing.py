@@ -1,4 +1,4 @@
-"""A recorded motion program's timing table, and the tracking error per primitive.
+"""A recorded motion program's timing table, the tracking error per primitive, the goals.
 
 When planner_node accepts a program (or a goal), the status it publishes on ``/diagnostics``
 carries the plan's timing table as JSON in its ``plan`` value: when the plan started (ns, the
@@ -6,7 +6,8 @@ clock of the desired samples' stamps) and, per primitive, its span, type, target
 speed limit, and the blend zones. :func:`recorded_plan` reads the last such table of a bag
 (the plan in force at the end: a queued goal extends it) with its times on the bag's time
 axis (s since its t0, as every other series), and :func:`primitive_errors` splits a tracking
-error into the primitives' spans.
+error into the primitives' spans. Each ``execute_motion`` goal's end is a planner status with
+a ``goal`` value (JSON): :func:`recorded_goals` lists them.
 """
 
 from __future__ import annotations
@@ -135,3 +136,34 @@ def tcp_speed(t: Array, p: Array) -> tuple[Array, Array]:
     dt = np.diff(t)
     v = np.linalg.norm(np.diff(p, axis=0), axis=1) / dt
     return 0.5 * (t[1:] + t[:-1]), v
+
+
+def recorded_goals(data: BagData) -> list[dict[str, Any]]:
+    """The ``execute_motion`` goals of a bag, in the order they ended.
+
+    Returns:
+        One dict per goal: id, code (the result code), message, accepted_s and end_s (s on
+        the bag's axis), motions, final_position_error_m and final_orientation_error_rad
+        (None: unknown). A value that cannot be read is skipped with a warning.
+    """
+    out: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    for d in data.diagnostics:
+        if status_node_name(d.name) != 'planner_node' or 'goal' not in d.values:
+            continue
+        try:
+            doc = json.loads(d.values['goal'])
+            row = {'id': str(doc['id']), 'code': str(doc['code']),
+                   'message': str(doc.get('message', '')),
+                   'accepted_s': (int(doc['accepted_ns']) - data.t0_ns) * 1e-9,
+                   'end_s': (int(doc['end_ns']) - data.t0_ns) * 1e-9,
+                   'motions': int(doc.get('motions', 0)),
+                   'final_position_error_m': doc.get('final_position_error_m'),
+                   'final_orientation_error_rad': doc.get('final_orientation_error_rad')}
+        except (KeyError, TypeError, ValueError) as err:
+            data.warnings.append(f"planner_node's goal in /diagnostics is unreadable: {err}")
+            continue
+        if row['id'] not in seen:  # a status may be recorded twice (two connections)
+            seen.add(row['id'])
+            out.append(row)
+    return out

@@ -115,6 +115,20 @@ def segment_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
     return rows
 
 
+GOAL_HEADER = ('goal', 'result', 'came at', 'ended at', 'motions', 'final position error',
+               'final orientation error', 'message')
+"""Columns of the table of execute_motion goals."""
+
+
+def goal_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
+    """Per execute_motion goal of the run: id, result, times, final errors, message."""
+    return [(g['id'][:8], g['code'], _fmt(g['accepted_s'], 's', digits=3),
+             _fmt(g['end_s'], 's', digits=3), str(g['motions']),
+             _fmt(g.get('final_position_error_m'), 'mm', 1e3),
+             _fmt(g.get('final_orientation_error_rad'), 'mrad', 1e3), g['message'])
+            for g in v.get('goals', [])]
+
+
 def topic_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
     """Per-topic rows: name, type, count, rate, largest gap, gap / median."""
     out: list[tuple[str, ...]] = []
@@ -156,6 +170,11 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
         md += ['', '## Motion program: errors per primitive (vs FK of joint_states)', '',
                '| ' + ' | '.join(SEGMENT_HEADER) + ' |', '|' + '---|' * len(SEGMENT_HEADER)]
         md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in segments]
+    goals = goal_rows(values)
+    if goals:
+        md += ['', '## Goals (execute_motion)', '', '| ' + ' | '.join(GOAL_HEADER) + ' |',
+               '|' + '---|' * len(GOAL_HEADER)]
+        md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in goals]
     md += ['', '## Topics', '', '| ' + ' | '.join(header) + ' |',
            '|' + '---|' * len(header)]
     md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in topics]
@@ -203,6 +222,7 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
             f'<h2>Summary</h2>{table(("metric", "value"), rows)}'
             + (f'<h2>Motion program: errors per primitive</h2>'
                f'{table(SEGMENT_HEADER, segments)}' if segments else '')
+            + (f'<h2>Goals (execute_motion)</h2>{table(GOAL_HEADER, goals)}' if goals else '')
             + f'<h2>Topics</h2>{table(header, topics)}{warn}<h2>Figures</h2>{imgs}'
             f'<h2>Verdict</h2>{table(("criterion", "result", "measured", "bound"), verdict_rows)}'
             f'{note_html}</body></html>')

@@ -10,6 +10,7 @@ desired_twist). Lockstep and the offline run do not take action goals yet.
 
 from __future__ import annotations
 
+import collections
 from collections.abc import Iterator
 import math
 from pathlib import Path
@@ -32,6 +33,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 import yaml
 
+from ur10_analysis.bag_reader import read_bag as read_bag_data
+from ur10_analysis.metrics import compute_metrics
 from ur10_kinematics import forward_kinematics, quaternion_from_rotation
 from ur10_msgs.action import ExecuteMotion
 from ur10_msgs.msg import MotionPrimitive
@@ -62,6 +65,7 @@ class Client:
         self.node = Node('execute_motion_test', context=self.context)
         self.action = ActionClient(self.node, ExecuteMotion, 'execute_motion')
         self.lock = threading.Lock()
+        self.results: list[tuple[str, int]] = []  # (goal id, result code) of every result
         self.q: list[tuple[float, np.ndarray]] = []
         self.twist: list[tuple[float, np.ndarray]] = []
         self.desired: list[np.ndarray] = []
@@ -100,10 +104,12 @@ class Client:
         assert handle.accepted
         return handle
 
-    @staticmethod
-    def result(handle: Any, timeout: float = 60.0) -> Any:
+    def result(self, handle: Any, timeout: float = 60.0) -> Any:
         fut = handle.get_result_async()
-        return wait_until(lambda: fut.result() if fut.done() else None, timeout, 'result').result
+        result = wait_until(lambda: fut.result() if fut.done() else None, timeout,
+                            'result').result
+        self.results.append((bytes(handle.goal_id.uuid).hex(), result.error_code))
+        return result
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -124,12 +130,15 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Processes,
         'controller_node': {'ros__parameters': {'kp': [2.0] * 3, 'ko': [2.0] * 3,
                                                 'desired_timeout': 0.1}}}))
     with Processes(out, ros_env(DOMAIN)) as procs:
+        recorder = procs.node('recorder_node', '-p', f'output_dir:={out / "bag"}', params=None)
+        recorder.wait_log('recording', 40.0)
         nodes = [procs.node(exe, params=params)
                  for exe in ('sim_node', 'controller_node', 'planner_node')]
         client = Client()
         try:
             assert client.action.wait_for_server(timeout_sec=40.0), 'no execute_motion server'
             wait_until(lambda: len(client.q) > 10, 20.0, 'joint_states', alive=nodes)
+            nodes[2].wait_log('start pose', 40.0)
             yield procs, client
         finally:
             client.close()
@@ -329,4 +338,24 @@ def test_a_killed_controller_aborts_the_goal(graph: tuple[Processes, Client]) ->
     elapsed = time.monotonic() - killed
     print(f'\n[action] CONTROLLER_FAULT {elapsed:.2f} s after SIGKILL: {result.message}')
     assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
-    assert elapsed < 1.0
+    # 0.5 s of silence, then the result's way back to this client (0.27 - 1.03 s seen).
+    assert elapsed < 1.5
+
+
+def test_the_recorded_run_lists_the_goals(graph: tuple[Processes, Client]) -> None:
+    procs, client = graph
+    recorder = next(p for p in procs.procs if p.name == 'recorder_node')
+    assert recorder.stop().code == 0
+    data = read_bag_data(procs.out / 'bag')
+    goals = compute_metrics(data, 'ur').values['goals']
+    codes = {v: k for k, v in CODES.items()}
+    seen = {key: codes.get(code, str(code)) for key, code in client.results}
+    recorded = {g['id']: g['code'] for g in goals}
+    print(f'\n[action] the bag lists {len(goals)} goals: '
+          f'{sorted(collections.Counter(recorded.values()).items())}')
+    assert seen.items() <= recorded.items()
+    extra = set(recorded) - set(seen)  # the goal the execute_motion CLI sent
+    assert len(extra) == 1 and recorded[extra.pop()] == 'SUCCEEDED'
+    assert all(g['accepted_s'] <= g['end_s'] for g in goals)
+    status = data.topics.get('execute_motion/_action/status')
+    assert status is not None and status.count > 0

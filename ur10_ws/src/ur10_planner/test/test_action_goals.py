@@ -277,3 +277,13 @@ def test_speed_scaling_zero_pauses_and_resumes_without_a_twist_step() -> None:
     assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.05
     with pytest.raises(ValueError, match='speed scaling'):
         rt.on_speed_scaling(1.5, run.t_ns)
+
+
+def test_a_goal_before_the_first_joint_state_waits_for_it() -> None:
+    rt = PlannerRuntime(config())
+    out = rt.on_action_goal('early', program(lin(0.05)), 'replace', 0)
+    assert not out.outcomes
+    run = Run(rt)
+    run.take(rt.on_joint_state(5 * MS, Q0, now_ns=5 * MS))
+    run.ticks(2.0)
+    assert run.outcome('early').code == 'SUCCEEDED'

@@ -18,6 +18,10 @@ path_tolerance_time (PATH_TOLERANCE); the planner then stops on the path and hol
 whose plan reached its end is SUCCEEDED once the tracking error is within its goal
 tolerances, GOAL_TOLERANCE if it is not goal_time_tolerance later.
 
+Each goal's end is also published on ``/diagnostics`` (planner_node's status with a ``goal``
+value: JSON with its id, result code, message, when it came and ended, final errors), so that
+a recorded run lists its goals (ur10_analysis.program_timing.recorded_goals).
+
 Outcomes may arise in a composed sim's loop thread (lockstep ticks): they are queued and
 handed to their goals by a steady-clock timer in the executor's thread.
 """
@@ -91,6 +95,11 @@ def tolerances_of(request: Any, parameter: Any) -> Tolerances:
     return Tolerances(*values)
 
 
+def _finite(value: float) -> float | None:
+    """The value, None when it is not a finite number (JSON has no NaN)."""
+    return value if math.isfinite(value) else None
+
+
 def _fields(msg: Any) -> dict[str, Any]:
     """The field values of a ROS message by name."""
     return {name: getattr(msg, name) for name in msg.get_fields_and_field_types()}
@@ -109,6 +118,7 @@ class ExecuteMotionServer:
         self._tolerances: dict[str, Tolerances] = {}
         self._settling: dict[str, tuple[GoalOutcome, float]] = {}  # SUCCEEDED, deadline
         self._over_since: float | None = None  # the running goal is beyond a path tolerance
+        self._accepted_ns: dict[str, int] = {}  # node clock when each goal came
         # Outcomes are appended by any thread and taken by the poll timer (deque: atomic).
         self._outcomes: deque[GoalOutcome] = deque()
         self._error: tuple[float, float] = (math.nan, math.nan)
@@ -140,6 +150,7 @@ class ExecuteMotionServer:
     async def _execute(self, goal_handle: ServerGoalHandle) -> ExecuteMotion.Result:
         key = bytes(goal_handle.goal_id.uuid).hex()
         request = goal_handle.request
+        self._accepted_ns[key] = self.node.clock_ns()
         done: Future = Future()
         self._goals[key] = (goal_handle, done)
         try:
@@ -193,7 +204,7 @@ class ExecuteMotionServer:
             with node.lock:
                 node.publish_outputs(node.runtime.on_abort(
                     'CONTROLLER_FAULT', f'no tracking_error from the controller for '
-                    f'{silent:.1f} s', node.clock_ns()))
+                    f'{silent:.2f} s', node.clock_ns()))
             self._watch_since = now
         self._polls += 1
         if self._polls % self._feedback_every == 0:
@@ -283,6 +294,12 @@ class ExecuteMotionServer:
         if T is not None:
             result.final_desired_pose = pose_to_msg(T, stamp_from_ns(outcome.stamp_ns),
                                                     self.node.cfg.frame_id)
+        self.node.publish_goal_event({
+            'id': outcome.key, 'code': outcome.code, 'message': outcome.message,
+            'accepted_ns': self._accepted_ns.pop(outcome.key, outcome.stamp_ns),
+            'end_ns': self.node.clock_ns(), 'motions': len(goal_handle.request.motions),
+            'final_position_error_m': _finite(result.final_position_error),
+            'final_orientation_error_rad': _finite(result.final_orientation_error)})
         if not goal_handle.is_active:
             return result
         if outcome.code == 'SUCCEEDED':

@@ -37,9 +37,11 @@ Example::
 from __future__ import annotations
 
 from collections.abc import Callable
+import json
 import math
 import threading
 import time
+from typing import Any
 
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
@@ -285,6 +287,13 @@ class PlannerNode(RuntimeNode):
         self.path_pub.publish(msg)
         if started is not None:
             self.publish_outputs(started)
+
+    def publish_goal_event(self, goal: dict[str, Any]) -> None:
+        """Publish the planner's status with a ``goal`` value: an action goal's end (JSON)."""
+        with self.lock:
+            status = self.runtime.status(self.clock_ns())
+        status.values['goal'] = json.dumps(goal)
+        self._publish_status(status)
 
     def _publish_status(self, status: Status) -> None:
         self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)

@@ -387,6 +387,7 @@ class PlannerRuntime:
         self._last_T: NDArray[np.float64] | None = None  # the last desired pose
         self._rate = 1.0                        # the plan's rate at the last sample
         self._pending: list[NDArray[np.float64]] = []  # goal_pose goals before the start pose
+        self._pending_goals: list[tuple[str, MotionProgram, str]] = []  # action goals, too
         self._start_pending = False  # real time: a new plan waits for start_plan
         self._param_goal_ns: int | None = None  # when the parameter goal is due
         self._done_ns: int | None = None
@@ -540,7 +541,7 @@ class PlannerRuntime:
         return out
 
     def on_action_goal(self, key: str, program: MotionProgram, mode: str,
-                       now_ns: int) -> Outputs:
+                       now_ns: int, keep_outputs: bool = False) -> Outputs:
         """Take an ``execute_motion`` goal: start, queue or replace with it, or refuse it.
 
         The program is planned whole (IK along the path, limits, blends) before it is taken;
@@ -555,21 +556,24 @@ class PlannerRuntime:
             program: the validated program (targets in program.frame_id).
             mode: one of :data:`ur10_planner.goals.MODES`.
             now_ns: the node clock (ns); in lockstep the last tick's stamp is used instead.
+            keep_outputs: add to the outputs of the call in progress (internal use).
+
+        A goal that comes before the first joint state waits for it (the start pose).
 
         Returns:
             For an accepted goal what :meth:`on_goal` returns for one; for a refused one a
             :class:`~ur10_planner.goals.GoalOutcome` (INVALID_GOAL, UNREACHABLE, JOINT_LIMIT
             or SINGULAR) with the reason, and the error line and status of a rejection.
         """
-        out = self._begin(now_ns)
+        out = self._out if keep_outputs else self._begin(now_ns)
         if self.exit is not None:
             self._outcome(key, 'INVALID_GOAL', 'the planner is exiting', None)
         elif mode not in MODES:
             self._outcome(key, 'INVALID_GOAL', f'mode must be one of {list(MODES)}, got '
                           f'{mode!r}', None)
         elif self.hold_T is None:
-            self._outcome(key, 'INVALID_GOAL', 'no joint_states yet: the start pose is '
-                          'unknown', None)
+            self._pending_goals.append((key, program, mode))
+            self._log(f'execute_motion goal {key}: waits for the first joint_states')
         elif mode == 'reject' and (self.plan is not None or self._after_stop):
             self._outcome(key, 'INVALID_GOAL', 'mode reject: a motion is running', None)
         elif self._stopping:
@@ -755,6 +759,9 @@ class PlannerRuntime:
         pending, self._pending = self._pending, []
         for T_goal in pending:
             self._add_goal(T_goal, 'goal_pose')
+        waiting, self._pending_goals = self._pending_goals, []
+        for key, program, mode in waiting:
+            self.on_action_goal(key, program, mode, self._clock_ns, keep_outputs=True)
         self._publish_status()
 
     def _take_goal_pose(self, T_goal: NDArray[np.float64]) -> None:
