@@ -81,10 +81,13 @@ EXPECTED_TOPICS = {
     '/tcp_pose': 'geometry_msgs/msg/PoseStamped',
     '/tracking_error': 'geometry_msgs/msg/TwistStamped',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    '/execute_motion/_action/status': 'action_msgs/msg/GoalStatusArray',
 }
-"""Every topic of the graph that has a publisher in report_4_3. goal_pose has none there; the
-recorder adds a topic to the bag only when a publisher is discovered (or at its first
-message), so goal_pose is not in the bag (checked below)."""
+"""Every topic of the graph that has a publisher in report_4_3. goal_pose and the speed
+scaling topic have none there; the recorder adds a topic to the bag only when a publisher is
+discovered (or at its first message), so they are not in the bag (checked below)."""
+SILENT_TOPICS = {'/execute_motion/_action/status'}
+"""Topics with a publisher but no message in report_4_3: no action goal is sent."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -267,7 +270,8 @@ def test_topic_list_and_types(run: Run, bag: Bag) -> None:
     present = 'goal_pose' in ' '.join(bag.types)
     print(f'[e2e] goal_pose in the bag: {present} (no publisher in report_4_3)')
     assert bag.types == EXPECTED_TOPICS
-    assert all(bag.counts[t] > 0 for t in EXPECTED_TOPICS)
+    assert all(bag.counts[t] > 0 for t in set(EXPECTED_TOPICS) - SILENT_TOPICS)
+    assert all(bag.counts[t] == 0 for t in SILENT_TOPICS)
     assert bag.counts['/planned_path'] == 1
     topics = run.metrics['topics']
     assert {v['name']: v['type'] for v in topics.values()} == EXPECTED_TOPICS

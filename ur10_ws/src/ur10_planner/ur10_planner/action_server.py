@@ -31,8 +31,9 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, replace
 import math
+import threading
 import time
-from typing import Any, TYPE_CHECKING
+from typing import Any, Protocol
 
 from geometry_msgs.msg import TwistStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -41,13 +42,32 @@ from rclpy.clock import Clock, ClockType
 from rclpy.task import Future
 
 from ur10_msgs.action import ExecuteMotion
+from ur10_planner.config import PlannerConfig
 from ur10_planner.goals import code_value, GoalOutcome, MODES, program_document
 from ur10_planner.program import program_from_mapping, ProgramError
+from ur10_planner.runtime import Outputs, PlannerRuntime
 from ur10_ros import topics
 from ur10_ros.ros_node import pose_to_msg, stamp_from_ns
 
-if TYPE_CHECKING:
-    from ur10_planner.planner_node import PlannerNode
+
+class PlannerHost(Protocol):
+    """What the server needs of its node: planner_node's PlannerNode, an rclpy Node."""
+
+    runtime: PlannerRuntime
+    cfg: PlannerConfig
+    lock: threading.RLock
+
+    def clock_ns(self) -> int:
+        """The node clock (ns)."""
+
+    def publish_outputs(self, out: Outputs) -> None:
+        """Publish and log what the runtime returned."""
+
+    def publish_goal_event(self, goal: dict[str, Any]) -> None:
+        """Publish the planner's status with a ``goal`` value."""
+
+    def get_parameter(self, name: str) -> Any:
+        """A declared parameter (rclpy.Node's)."""
 
 ACTION_NAME = 'execute_motion'
 FEEDBACK_HZ = 10.0
@@ -109,11 +129,12 @@ class ExecuteMotionServer:
     """The ``execute_motion`` action of a planner node (see the module docstring).
 
     Args:
-        node: the planner node; its runtime is called under its lock.
+        node: the planner node (an rclpy Node that is a :class:`PlannerHost`); its runtime
+            is called under its lock.
     """
 
-    def __init__(self, node: PlannerNode) -> None:
-        self.node = node
+    def __init__(self, node: Any) -> None:
+        self.node: PlannerHost = node
         self._goals: dict[str, tuple[ServerGoalHandle, Future]] = {}
         self._tolerances: dict[str, Tolerances] = {}
         self._settling: dict[str, tuple[GoalOutcome, float]] = {}  # SUCCEEDED, deadline
