@@ -6,8 +6,7 @@ runtime plans it whole and accepts, queues, replaces or refuses it
 (:meth:`~ur10_planner.runtime.PlannerRuntime.on_action_goal`) -> its outcome comes back as a
 :class:`~ur10_planner.goals.GoalOutcome` among the runtime's outputs -> the goal's result.
 Feedback is published at FEEDBACK_HZ from the runtime's progress and the controller's last
-``tracking_error`` (subscribed while goals are open). The action name is relative, so a
-namespaced planner serves its own.
+``tracking_error``. The action name is relative, so a namespaced planner serves its own.
 
 A goal the program checks or the planner refuse is accepted by the action protocol and ends
 at once (aborted) with its error code and the reason, so that a client always gets a
@@ -76,8 +75,6 @@ FEEDBACK_HZ = 10.0
 """Feedback messages per second of each running goal."""
 POLL_HZ = 50.0
 """How often outcomes are handed to their goals and the controller is watched."""
-FIRST_ERROR_GRACE_S = 1.5
-"""s the first ``tracking_error`` may take after the subscription is made (discovery)."""
 CONTROLLER_SILENCE_S = 0.5
 """s without a ``tracking_error`` from the controller that abort a running goal (it answers
 every joint state, hundreds a second)."""
@@ -146,14 +143,15 @@ class ExecuteMotionServer:
         self._accepted_ns: dict[str, int] = {}  # node clock when each goal came
         # Outcomes are appended by any thread and taken by the poll timer (deque: atomic).
         self._outcomes: deque[GoalOutcome] = deque()
-        # tracking_error is subscribed only while goals are open (raw bytes, decoded when
-        # used): the main job, with no goal, then pays nothing for it in the loop's process.
-        self._error_sub: Any = None
+        # tracking_error as raw bytes, decoded only when used: the 500 Hz callback in the
+        # loop's process stores a reference and a time, nothing more.
         self._error_raw: bytes | None = None
-        self._error_at = time.monotonic()  # the last one, or the subscription's grace
+        self._error_at = time.monotonic()
         self._watch_since: float | None = None
         self._feedback_every = max(1, int(round(POLL_HZ / FEEDBACK_HZ)))
         self._polls = 0
+        node.create_subscription(TwistStamped, topics.TRACKING_ERROR, self._on_error, 1,
+                                 raw=True)
         self.server = ActionServer(node, ExecuteMotion, ACTION_NAME,
                                    execute_callback=self._execute,
                                    goal_callback=lambda _request: GoalResponse.ACCEPT,
@@ -184,26 +182,11 @@ class ExecuteMotionServer:
         return (math.hypot(twist[0], twist[1], twist[2]),
                 math.hypot(twist[3], twist[4], twist[5]))
 
-    def _subscribe_errors(self) -> None:
-        """Subscribe to tracking_error (a goal came); its first message has a grace."""
-        if self._error_sub is None:
-            self._error_sub = self.node.create_subscription(
-                TwistStamped, topics.TRACKING_ERROR, self._on_error, 1, raw=True)
-            self._error_raw = None
-            self._error_at = time.monotonic() + FIRST_ERROR_GRACE_S
-
-    def _unsubscribe_errors(self) -> None:
-        """No goal is open any more: stop taking tracking_error."""
-        if self._error_sub is not None:
-            self.node.destroy_subscription(self._error_sub)
-            self._error_sub = None
-            self._error_raw = None
 
     async def _execute(self, goal_handle: ServerGoalHandle) -> ExecuteMotion.Result:
         key = bytes(goal_handle.goal_id.uuid).hex()
         request = goal_handle.request
         self._accepted_ns[key] = self.node.clock_ns()
-        self._subscribe_errors()
         done: Future = Future()
         self._goals[key] = (goal_handle, done)
         try:
@@ -248,7 +231,6 @@ class ExecuteMotionServer:
                 self._resolve(outcome)
         if not self._goals:
             self._watch_since = None
-            self._unsubscribe_errors()
             return
         self._check_goal_tolerances(now)
         self._check_path_tolerance(now)
