@@ -1,8 +1,8 @@
 """The ``execute_motion`` action over real DDS: goals, feedback, results, cancel, modes, faults.
 
 One module fixture starts the installed sim_node, controller_node and planner_node as real
-processes in real time (ROS domain ``ros_domain('programs')``, which no other module uses
-while this one runs), the UR convention, from the pick-and-place start joints. Each test
+processes in real time (ROS domain ``ros_domain('programs')``, shared with modules that
+run one after another), the UR convention, from the pick-and-place start joints. Each test
 sends goals from an rclpy ActionClient in this process (a context of its own on that
 domain) and checks what the planner answers and what the arm does (joint_states,
 desired_twist). Lockstep and the offline run do not take action goals yet.
