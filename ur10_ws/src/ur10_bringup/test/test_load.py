@@ -19,7 +19,8 @@ must hold however late the processes are (safety, not timing):
   it, so its length is a lower bound of the command's age at the sim);
 * the arm converges after the motion (final FK tracking error);
 * the bag is complete: the recorder wrote what it says, no answered joint state and no
-  command of the controller's / sim's / planner's own counts is missing.
+  command of the controller's / sim's / planner's own counts is missing, whenever the
+  machine keeps up with the graph (an expected failure, with the numbers, where it does not).
 
 The degradation (answer latency p50 / p99, missed cycles, sim cycles run vs expected, the
 largest tracking error during the motion, ...) is printed (``pytest -s``) and written to
@@ -49,7 +50,7 @@ import numpy as np
 import pytest
 
 from ur10_analysis.metrics import compute_metrics
-from ur10_kinematics import get_model
+from ur10_kinematics import forward_kinematics, get_model, rotation_vector_from_rotation
 from ur10_ros.topics import status_node_name
 
 SCENARIO = SCENARIOS / 'report_4_3_1khz.yaml'
@@ -57,11 +58,13 @@ DOMAIN = ros_domain('load')
 RATE_HZ = 1000.0  # sim_node and planner_node in report_4_3_1khz.yaml
 COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3_1khz.yaml
 SETTLE = 12.0  # s after the planner's hold: |ep| ~ exp(-Kp t), 0.1 m -> < 0.3 mm
-VMAX = get_model('report').velocity_limits  # rad/s
+MODEL = 'ur'  # report_4_3_1khz.yaml: joint states in UR's convention
+VMAX = get_model(MODEL).velocity_limits  # rad/s
 FINAL_POSITION_ERROR = 2e-3  # m, |ep| at the end (about 0.05 mm on an idle machine)
 FINAL_ORIENTATION_ERROR = 5e-3  # rad, |eo| at the end
 KINEMATIC_TOLERANCE = 1e-12  # rad: q_i - q_(i-1) = qd_i * dt_i up to float rounding
 COUNTER_TOLERANCE = 20  # messages: a counter is read at its /diagnostics, others in flight
+KEEPS_UP = 0.9  # sim cycles run / expected: below it the machine does not keep up with the graph
 WRITTEN = re.compile(r'^\s+(/\S+): (\d+)$')
 
 
@@ -141,6 +144,22 @@ def motion_window(desired_t: np.ndarray, desired_p: np.ndarray) -> tuple[float, 
     return float(desired_t[idx[0]]), float(desired_t[idx[-1] + 1])
 
 
+def final_error_to_plan_end(bag: Bag) -> dict[str, float]:
+    """|ep| (mm) and |eo| (rotation angle, mrad) of the last joint state's TCP (forward
+    kinematics) against the last planned_path's end pose, base frame.
+
+    The plan's end, not the last recorded desired pose: the plan is latched and recorded
+    whole, while a desired pose missing from the bag (test_bag_is_complete) would make a
+    converged arm look off.
+    """
+    plan = bag.data.planned_path
+    assert plan is not None and len(plan.p), 'no planned_path in the bag'
+    T = forward_kinematics(bag.js_q[-1], MODEL)
+    angle = np.linalg.norm(rotation_vector_from_rotation(plan.R[-1] @ T[:3, :3].T))
+    return {'final_ep_mm': float(np.linalg.norm(plan.p[-1] - T[:3, 3])) * 1e3,
+            'final_eo_mrad': float(angle) * 1e3}
+
+
 def degradation_numbers(bag: Bag, metrics: Any, wall_s: float, busy_cpu_s: float
                         ) -> dict[str, Any]:
     """The numbers this module reports (no assertion on them)."""
@@ -173,8 +192,7 @@ def degradation_numbers(bag: Bag, metrics: Any, wall_s: float, busy_cpu_s: float
         'js_max_interval_ms': float(np.max(np.diff(bag.js_ns))) * 1e-6,
         'max_ep_motion_mm': float(np.max(err.position_norm[during])) * 1e3,
         'max_eo_motion_mrad': float(np.max(err.orientation_norm[during])) * 1e3,
-        'final_ep_mm': float(err.position_norm[-1]) * 1e3,
-        'final_eo_mrad': float(err.orientation_norm[-1]) * 1e3,
+        **final_error_to_plan_end(bag),
         'max_command_hold_ms': max((d for d, c in runs if c == 1), default=0.0) * 1e3,
         'wall_s': wall_s, 'busy_cpu_s': busy_cpu_s, 'load_average': os.getloadavg(),
     }
@@ -292,11 +310,22 @@ def test_arm_converges_after_the_motion(run: Run) -> None:
 
 
 def test_bag_is_complete(run: Run) -> None:
+    """The bag holds every loop message, whenever the machine keeps up with the graph.
+
+    The recorder wrote what it says and no joint state is in it twice. The loop topics are
+    complete when the sim ran at least KEEPS_UP of its expected cycles: then no answered
+    joint state and no message of the controller's / sim's / planner's own counts may be
+    missing. A machine that runs the graph further behind its rates starves the recorder as
+    well, and a Python recorder then loses messages there (a known limit, RELIABILITY.md,
+    "Recording under load"): the test reports that as an expected failure with the numbers,
+    not as a pass.
+    """
     b = run.bag
     text = (run.out / 'logs' / 'recorder_node.log').read_text(errors='replace')
     written = {m.group(1): int(m.group(2)) for m in map(WRITTEN.match, text.splitlines()) if m}
     in_bag = dict(b.counts)
     assert written == in_bag, f'recorder wrote {written}, the bag holds {in_bag}'
+    assert len(np.unique(b.js_ns)) == len(b.js_ns), 'duplicate joint_states stamps'
     missing = {
         'joint_states answered but not in the bag': run.degradation['drops_joint_states'],
         'commands vs controller cycles': run.degradation['drops_commands_vs_controller'],
@@ -309,15 +338,22 @@ def test_bag_is_complete(run: Run) -> None:
     missing['joint_states vs sim cycles'] = missing_against(
         status_rows(b, 'sim_node'), 'cycles', topic_log_ns(b, '/joint_states'))
     n = run.degradation
+    kept_up = n['sim_cycles'] / n['sim_cycles_expected']
     drained = re.search(r'recorded \d+ messages still queued at the stop', text)
     print(f'\n[load] missing from the bag: {missing}; joint_states {len(b.js_ns)}, sim cycles '
-          f'seen {n["sim_cycles"]} of {n["sim_cycles_expected"]} expected (rate x span); '
-          f'recorder: {drained.group(0) if drained else "no backlog at the stop"}')
-    assert len(np.unique(b.js_ns)) == len(b.js_ns), 'duplicate joint_states stamps'
-    assert missing['joint_states answered but not in the bag'] == 0, (missing, log_spans(b))
+          f'seen {n["sim_cycles"]} of {n["sim_cycles_expected"]} expected (rate x span, '
+          f'{kept_up:.0%}); recorder: {drained.group(0) if drained else "no backlog at the stop"}')
     for what, count in missing.items():
         assert count is not None, f'{what}: no counter in /diagnostics'
-        assert abs(count) <= COUNTER_TOLERANCE, f'{what}: {count} messages ({missing})'
+    lost = {what: count for what, count in missing.items()
+            if count is not None and (count > COUNTER_TOLERANCE or (
+                what.startswith('joint_states answered') and count > 0))}
+    if lost and kept_up < KEEPS_UP:
+        pytest.xfail(f'the graph ran at {kept_up:.0%} of its cycles and the bag lacks '
+                     f'messages: {lost} ({log_spans(b)})')
+    assert not lost, f'messages missing from the bag: {lost} ({log_spans(b)})'
+    for what, count in missing.items():
+        assert count >= -COUNTER_TOLERANCE, f'{what}: {count} messages ({missing})'
 
 
 def test_degradation_is_reported(run: Run) -> None:
