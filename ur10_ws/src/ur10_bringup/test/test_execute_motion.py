@@ -11,14 +11,14 @@ desired_twist). Lockstep and the offline run do not take action goals yet.
 from __future__ import annotations
 
 import collections
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 import math
 from pathlib import Path
 import signal
 import subprocess
 import threading
 import time
-from typing import Any
+from typing import Any, TypeVar
 
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from graph_harness import INSTALL, Processes, ros_domain, ros_env, wait_until
@@ -38,6 +38,8 @@ from ur10_analysis.metrics import compute_metrics
 from ur10_kinematics import forward_kinematics, quaternion_from_rotation
 from ur10_msgs.action import ExecuteMotion
 from ur10_msgs.msg import MotionPrimitive
+
+T = TypeVar('T')
 
 DOMAIN = ros_domain('programs')
 Q_START = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
@@ -94,18 +96,29 @@ class Client:
             self.twist.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                                np.array([v.x, v.y, v.z])))
 
+    def on_spin_thread(self, call: Callable[[], T]) -> T:
+        """Run ``call`` in the executor's thread and return what it returns.
+
+        The action client's ``*_async`` requests must be sent from the thread that spins it:
+        sent from another, the answer can be taken before the client has stored the request's
+        sequence number, and the client then drops it (its future never completes; rclpy
+        issue 1123).
+        """
+        task = self.executor.create_task(call)
+        return wait_until(lambda: task.done() or None, 10.0, 'the spin thread') and task.result()
+
     def send(self, motions: list[MotionPrimitive], mode: int = 0,
              feedback: list[Any] | None = None, **tolerances: float) -> Any:
         goal = ExecuteMotion.Goal(motions=motions, mode=mode, **tolerances)
-        fut = self.action.send_goal_async(
+        fut = self.on_spin_thread(lambda: self.action.send_goal_async(
             goal, feedback_callback=(lambda m: feedback.append((time.monotonic(), m.feedback)))
-            if feedback is not None else None)
+            if feedback is not None else None))
         handle = wait_until(lambda: fut.result() if fut.done() else None, 20.0, 'goal response')
         assert handle.accepted
         return handle
 
     def result(self, handle: Any, timeout: float = 60.0) -> Any:
-        fut = handle.get_result_async()
+        fut = self.on_spin_thread(handle.get_result_async)
         result = wait_until(lambda: fut.result() if fut.done() else None, timeout,
                             'result').result
         self.results.append((bytes(handle.goal_id.uuid).hex(), result.error_code))
@@ -198,7 +211,7 @@ def test_cancel_stops_on_the_path_within_the_acceleration_limit(
         client.twist.clear()
     handle = client.send([lin(0.0, 0.5, name='long')])
     time.sleep(1.2)  # cruising at 0.25 m/s: the stop alone decelerates
-    cancel = handle.cancel_goal_async()
+    cancel = client.on_spin_thread(handle.cancel_goal_async)
     wait_until(lambda: cancel.done() or None, 10.0, 'cancel response')
     assert len(cancel.result().goals_canceling) == 1
     result = client.result(handle)
@@ -293,7 +306,7 @@ def test_speed_scaling_halves_the_speed_and_zero_pauses(graph: tuple[Processes, 
         paused = np.array(client.desired[n:])
     assert len(paused) > 50 and np.all(paused == paused[0]), 'the desired pose moved while paused'
     assert feedback[-1][1].speed_scaling == 0.0
-    result_future = handle.get_result_async()
+    result_future = client.on_spin_thread(handle.get_result_async)
     assert not result_future.done()
     client.scaling.publish(Float64(data=1.0))
     result = client.result(handle)
