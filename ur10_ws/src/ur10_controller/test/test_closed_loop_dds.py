@@ -24,12 +24,12 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from geometry_msgs.msg import TwistStamped  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from ur10_kinematics import convert_joint_positions, JOINT_NAMES  # noqa: E402
+from ur10_ros.ros_node import make_executor  # noqa: E402
 from ur10_ros.wire import (  # noqa: E402
     decode_float64_array,
     decode_twist_stamped,
@@ -70,7 +70,9 @@ def graph_run(tmp_path_factory):
                                  ('cmd', Float64MultiArray,
                                   'forward_velocity_controller/commands')):
         node.create_subscription(msg_type, topic, raw[key].append, qos, raw=True)
-    executor = SingleThreadedExecutor()
+    # The nodes' own executor (events by default): a listener that costs more per message
+    # than the nodes falls behind on a slow machine and misses the end of the run.
+    executor = make_executor()
     executor.add_node(node)
     stop = threading.Event()
     spinner = threading.Thread(target=lambda: [executor.spin_once(0.05)
