@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ur10_kinematics import JOINT_NAMES
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
 from ur10_sim.config import SimConfig
@@ -92,6 +93,7 @@ class SimRuntime:
         """Lockstep: sim time of the latest joint state, ns."""
         self._answered_ns = -1
         self._answer_command: NDArray[np.float64] | None = None
+        self._held: tuple[str, ...] = ()  # joints the last step stopped at a position limit
 
     def joint_state(self, stamp_ns: int) -> JointSample:
         """The joint state of now, stamped ``stamp_ns``, counted as published."""
@@ -238,13 +240,34 @@ class SimRuntime:
             self.velocity_clamps += 1
         if report.position_clamped.any():
             self.position_clamps += 1
-            self._log(1, 'joint position limit reached')
+        held = self._joints_at_limit(report.position_clamped)
+        if held != self._held:
+            if held:
+                self._log(1, f'held at its position limit: {", ".join(held)}')
+            elif self._held:
+                self._log(0, f'off the position limit again: {", ".join(self._held)}')
+        self._held = held
+
+    def _joints_at_limit(self, clamped: NDArray[np.bool_]) -> tuple[str, ...]:
+        """'name (lower|upper limit q rad)' of each joint in ``clamped`` (model order)."""
+        model, q = self.config.model, self.sim.q
+        out = []
+        for i in np.flatnonzero(clamped):
+            upper = q[i] >= 0.5 * (model.lower_limits[i] + model.upper_limits[i])
+            limit = model.upper_limits[i] if upper else model.lower_limits[i]
+            out.append(f'{JOINT_NAMES[i]} ({"upper" if upper else "lower"} limit '
+                       f'{limit:.4f} rad)')
+        return tuple(out)
 
     def status(self) -> tuple[int, str, dict[str, object]]:
         """(severity 0 / 1 / 2, message, values) of the /diagnostics status."""
         severity, message = 0, 'running'
         if self.refused:
             severity, message = 2, f'{self.refused} command(s) refused: {self.last_refusal}'
+        elif self._held:
+            # A joint pinned at its limit leaves the tool short of the goal while every
+            # command is valid: the status names it until the arm moves off the limit.
+            severity, message = 1, f'held at its position limit: {", ".join(self._held)}'
         elif self.position_clamps or self.velocity_clamps:
             severity, message = 1, 'limits reached (see values)'
         elif self._was_timed_out:
@@ -255,6 +278,7 @@ class SimRuntime:
             'commands_accepted': self.accepted, 'commands_refused': self.refused,
             'command_timeouts': self.timeouts, 'velocity_clamp_steps': self.velocity_clamps,
             'position_clamp_steps': self.position_clamps, 'model': self.config.model.name,
+            'joints_at_limit': list(self._held),
             'q': np.round(self.sim.q, 6).tolist(),
         }
         if self.config.lockstep:
