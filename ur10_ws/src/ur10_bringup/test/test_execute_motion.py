@@ -104,8 +104,17 @@ class Client:
         sequence number, and the client then drops it (its future never completes; rclpy
         issue 1123).
         """
-        task = self.executor.create_task(call)
-        return wait_until(lambda: task.done() or None, 10.0, 'the spin thread') and task.result()
+        def guarded() -> tuple[bool, Any]:  # an exception raised here would end the spinning
+            try:
+                return True, call()
+            except Exception as err:  # noqa: BLE001 (raised again in the test's thread)
+                return False, err
+        task = self.executor.create_task(guarded)
+        wait_until(lambda: task.done() or None, 10.0, 'the spin thread')
+        ok, value = task.result()
+        if not ok:
+            raise value
+        return value
 
     def send(self, motions: list[MotionPrimitive], mode: int = 0,
              feedback: list[Any] | None = None, **tolerances: float) -> Any:

@@ -309,13 +309,24 @@ def test_arm_converges_after_the_motion(run: Run) -> None:
     assert te['position_m']['final'] <= FINAL_POSITION_ERROR
 
 
+def sim_rate_fraction(bag: Bag) -> float:
+    """Cycles the sim ran between its first and last status (its own ``cycles`` counter) over
+    RATE_HZ times the time between their stamps: how well the machine kept up, independent of
+    what the recorder got or when it logged it."""
+    rows = [(d.t_stamp_ns, int(d.values['cycles'])) for d in bag.data.diagnostics
+            if status_node_name(d.name) == 'sim_node' and 'cycles' in d.values]
+    assert len(rows) >= 2, 'fewer than two sim_node statuses in the bag'
+    (t0, c0), (t1, c1) = rows[0], rows[-1]
+    return (c1 - c0) / (RATE_HZ * (t1 - t0) * 1e-9)
+
+
 def test_bag_is_complete(run: Run) -> None:
     """The bag holds every loop message, whenever the machine keeps up with the graph.
 
     The recorder wrote what it says and no joint state is in it twice. The loop topics are
-    complete when the sim ran at least KEEPS_UP of its expected cycles: then no answered
-    joint state and no message of the controller's / sim's / planner's own counts may be
-    missing. A machine that runs the graph further behind its rates starves the recorder as
+    complete when the sim ran at least KEEPS_UP of its cycles (by its own counter): then no
+    answered joint state and no message of the controller's / sim's / planner's own counts
+    may be missing. A machine that runs the graph further behind its rates starves the recorder as
     well, and a Python recorder then loses messages there (a known limit, RELIABILITY.md,
     "Recording under load"): the test reports that as an expected failure with the numbers,
     not as a pass.
@@ -338,7 +349,7 @@ def test_bag_is_complete(run: Run) -> None:
     missing['joint_states vs sim cycles'] = missing_against(
         status_rows(b, 'sim_node'), 'cycles', topic_log_ns(b, '/joint_states'))
     n = run.degradation
-    kept_up = n['sim_cycles'] / n['sim_cycles_expected']
+    kept_up = sim_rate_fraction(b)
     drained = re.search(r'recorded \d+ messages still queued at the stop', text)
     print(f'\n[load] missing from the bag: {missing}; joint_states {len(b.js_ns)}, sim cycles '
           f'seen {n["sim_cycles"]} of {n["sim_cycles_expected"]} expected (rate x span, '
@@ -352,7 +363,7 @@ def test_bag_is_complete(run: Run) -> None:
         pytest.xfail(f'the graph ran at {kept_up:.0%} of its cycles and the bag lacks '
                      f'messages: {lost} ({log_spans(b)})')
     assert not lost, f'messages missing from the bag: {lost} ({log_spans(b)})'
-    for what, count in missing.items():
+    for what, count in missing.items():  # (a lagging recorder's late log times skew these)
         assert count >= -COUNTER_TOLERANCE, f'{what}: {count} messages ({missing})'
 
 

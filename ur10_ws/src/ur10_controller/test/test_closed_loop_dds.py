@@ -87,6 +87,7 @@ def graph_run(tmp_path_factory):
     finally:
         stop.set()
         spinner.join()
+        executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
     decoder = JointStateDecoder(JOINT_NAMES)

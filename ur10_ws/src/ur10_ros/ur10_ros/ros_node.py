@@ -43,13 +43,13 @@ OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 
-PUBLISHER_HISTORY_DEPTH = 1000
+PUBLISHER_HISTORY_DEPTH = 5000
 """History (messages) of the reliable publishers of the loop topics in real time.
 
 A reliable KEEP_LAST writer drops, for a reader that lags, what its history has overwritten,
-so the history covers 1 s at 1 kHz for a recorder that falls behind; it stays that short
-because a writer also keeps the backlog of a dead reader until it is gone, which delays a
-restarted node's first messages."""
+so the history covers 5 s at 1 kHz for a recorder that a busy machine starves; it stays that
+short because a writer also keeps the backlog of a dead reader until it is gone, which delays
+a restarted node's first messages."""
 LOCKSTEP_PUBLISHER_HISTORY_DEPTH = 10000
 """History of the same publishers in lockstep: the loop runs as fast as it can there, so a
 reader in another process falls further behind, and no dead reader's backlog grows while time

@@ -247,7 +247,7 @@ def test_a_command_above_the_speed_limit_is_clamped_and_warned() -> None:
     assert values['velocity_clamp_steps'] >= 1
 
 
-def test_a_joint_held_at_its_position_limit_is_named_until_it_moves_off() -> None:
+def test_a_joint_held_at_its_position_limit_is_named_while_pushed_there() -> None:
     rt, log = runtime(command_timeout=1.0)
     upper = rt.config.model.upper_limits[2]  # elbow_joint, pi rad
     rt.real_time_step(0)
@@ -263,12 +263,13 @@ def test_a_joint_held_at_its_position_limit_is_named_until_it_moves_off() -> Non
     assert severity == 1
     assert message == 'held at its position limit: elbow_joint (upper limit 3.1416 rad)'
     assert values['joints_at_limit'] == ['elbow_joint (upper limit 3.1416 rad)']
-    assert [text for s, text in log.lines if 'held at' in text] == [message], log.lines
+    assert [text for s, text in log.lines if 'held at' in text] == [
+        'elbow_joint (upper limit 3.1416 rad): held at its position limit'], log.lines
     command[2] = -1.0  # away from it
     rt.on_command(command, t_ns * 1e-9)
     rt.real_time_step(t_ns + NS // 100)
     severity, message, values = rt.status()
     assert (severity, message) == (1, 'limits reached (see values)')
     assert values['joints_at_limit'] == []
-    assert log.lines[-1] == (0, 'off the position limit again: elbow_joint (upper limit '
-                                '3.1416 rad)')
+    assert log.lines[-1] == (0, 'elbow_joint (upper limit 3.1416 rad): no longer pushed into '
+                                'its position limit')

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ur10_kinematics import JOINT_NAMES
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
 from ur10_sim.config import SimConfig
@@ -242,20 +241,23 @@ class SimRuntime:
             self.position_clamps += 1
         held = self._joints_at_limit(report.position_clamped)
         if held != self._held:
+            # The joints first: the node's log keeps one line per text before ':' a second.
             if held:
-                self._log(1, f'held at its position limit: {", ".join(held)}')
+                self._log(1, f'{", ".join(held)}: held at its position limit')
             elif self._held:
-                self._log(0, f'off the position limit again: {", ".join(self._held)}')
+                self._log(0, f'{", ".join(self._held)}: no longer pushed into its position '
+                             'limit')
         self._held = held
 
     def _joints_at_limit(self, clamped: NDArray[np.bool_]) -> tuple[str, ...]:
         """'name (lower|upper limit q rad)' of each joint in ``clamped`` (model order)."""
         model, q = self.config.model, self.sim.q
+        names = model.joint_names
         out = []
         for i in np.flatnonzero(clamped):
             upper = q[i] >= 0.5 * (model.lower_limits[i] + model.upper_limits[i])
             limit = model.upper_limits[i] if upper else model.lower_limits[i]
-            out.append(f'{JOINT_NAMES[i]} ({"upper" if upper else "lower"} limit '
+            out.append(f'{names[i]} ({"upper" if upper else "lower"} limit '
                        f'{limit:.4f} rad)')
         return tuple(out)
 
@@ -266,7 +268,7 @@ class SimRuntime:
             severity, message = 2, f'{self.refused} command(s) refused: {self.last_refusal}'
         elif self._held:
             # A joint pinned at its limit leaves the tool short of the goal while every
-            # command is valid: the status names it until the arm moves off the limit.
+            # command is valid: the status names it while the command pushes it there.
             severity, message = 1, f'held at its position limit: {", ".join(self._held)}'
         elif self.position_clamps or self.velocity_clamps:
             severity, message = 1, 'limits reached (see values)'
