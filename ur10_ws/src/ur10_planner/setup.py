@@ -27,7 +27,7 @@ setup(
             'planner_node = ur10_planner.planner_node:main',
             'plan_report_test = ur10_planner.cli:report_test_main',
             'plan_program = ur10_planner.program_cli:main',
-            'execute_motion = ur10_planner.execute_motion_cli:main',
+            'execute_motion = ur10_planner.execute_motion_client_node:main',
         ],
     },
 )

@@ -1,7 +1,7 @@
 """Read a UR10 graph bag into numpy time series (ROS-free: rosbags AnyReader, numpy).
 
 First stage of the replay analysis: ``read_bag(path)`` returns a :class:`BagData` with one
-series per topic of DESIGN.md's graph (joint states mapped by name into JOINT_NAMES order,
+series per topic of docs/design.md's graph (joint states mapped by name into JOINT_NAMES order,
 poses as positions + rotation matrices, twists, commands, the last planned path,
 diagnostics) plus per-topic log times for rate and gap statistics. Times are float seconds
 relative to the bag's first log time ``t0_ns``; header stamps use the same origin, so

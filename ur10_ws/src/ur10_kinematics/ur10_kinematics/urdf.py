@@ -212,7 +212,7 @@ def urdf_from_model(model: str | DHModel = 'ur', robot_name: str = 'ur10') -> st
 
     Returns:
         The URDF document; ``base -> tool0`` equals ``forward_kinematics(q, model)``, joint
-        names, limits (position and speed from the model, effort of the UR10) as in DESIGN.md.
+        names and limits (position and speed from the model, effort of the UR10).
 
     Raises:
         UnknownModelError: unknown preset name.

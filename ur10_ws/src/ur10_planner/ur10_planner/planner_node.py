@@ -1,6 +1,6 @@
 r"""planner_node: publishes the desired tool pose and twist of a quintic Cartesian plan.
 
-Data flow (DESIGN.md): ``joint_states`` -> (start pose by forward kinematics) -> plan ->
+Data flow (docs/design.md): ``joint_states`` -> (start pose by forward kinematics) -> plan ->
 ``desired_pose`` / ``desired_twist`` at rate_hz -> controller_node. Every decision (goal
 queue, states, base / base_link, the lockstep grid, start_delay and wait_for_subscribers,
 exit_when_done) is :class:`ur10_planner.runtime.PlannerRuntime`'s, whose docstring states the
@@ -16,7 +16,7 @@ in lockstep all of them), ``goal_pose`` (geometry_msgs/PoseStamped), ``tracking_
 (geometry_msgs/TwistStamped, for the action's feedback) and
 ``speed_scaling_state_broadcaster/speed_scaling`` (std_msgs/Float64, 0..1: the plan runs at
 that factor times the live ``speed_scaling`` parameter); serves the action
-``execute_motion`` (ur10_msgs/action/ExecuteMotion, :mod:`ur10_planner.action_server`);
+``execute_motion`` (ur10_msgs/action/ExecuteMotion, :mod:`ur10_planner.planner_action_node`);
 publishes ``desired_pose`` (geometry_msgs/PoseStamped), ``desired_twist``
 (geometry_msgs/TwistStamped, base axes), ``planned_path`` (nav_msgs/Path, transient-local,
 reliable, depth 1: the whole queued plan, each pose stamped with the time it is desired at),
@@ -57,10 +57,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ur10_kinematics import JOINT_NAMES, KinematicsError
-from ur10_planner.action_server import ExecuteMotionServer
 from ur10_planner.config import build_config, PLANNER_PARAMETERS
 from ur10_planner.errors import PlannerError
 from ur10_planner.goals import GoalOutcome
+from ur10_planner.planner_action_node import ExecuteMotionServer
 from ur10_planner.runtime import (
     DesiredSample,
     LogLine,

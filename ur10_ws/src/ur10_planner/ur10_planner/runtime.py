@@ -1,6 +1,6 @@
 r"""The planner node's decisions without ROS: goals, states, the lockstep grid, gating, exit.
 
-Data flow (DESIGN.md): planner_node turns each input message into numbers and calls one
+Data flow (docs/design.md): planner_node turns each input message into numbers and calls one
 method of :class:`PlannerRuntime`; the method returns an :class:`Outputs` listing, in order,
 what to publish (:class:`DesiredSample` on ``desired_pose`` / ``desired_twist``,
 :class:`PlannedPath` on ``planned_path``, :class:`Status` on ``/diagnostics``) and what to log

@@ -1,4 +1,4 @@
-"""The topics of the UR10 node graph (DESIGN.md) and their message types, as plain strings.
+"""The topics of the UR10 node graph (docs/design.md) and their message types, as plain strings.
 
 Shared by the recorder node (which subscribes to them) and the analysis (which finds them in a
 bag). Names are relative, as the nodes publish them, except the ROS-wide ``/diagnostics``;
@@ -34,7 +34,7 @@ DEFAULT_TOPIC_TYPES: dict[str, str] = {
     EXECUTE_MOTION_STATUS: 'action_msgs/msg/GoalStatusArray',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
-"""Relative topic name -> ROS 2 message type of every topic of DESIGN.md's graph."""
+"""Relative topic name -> ROS 2 message type of every topic of docs/design.md's graph."""
 
 TRANSIENT_LOCAL_TOPICS: frozenset[str] = frozenset({PLANNED_PATH, EXECUTE_MOTION_STATUS})
 """Topics published with transient-local durability: a late subscriber must ask for it too."""

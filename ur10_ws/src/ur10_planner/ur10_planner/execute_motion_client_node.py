@@ -29,10 +29,10 @@ from rclpy.utilities import remove_ros_args
 
 from ur10_msgs.action import ExecuteMotion
 from ur10_msgs.msg import MotionPrimitive
-from ur10_planner.action_server import ACTION_NAME
 from ur10_planner.config import resolve_program_path
 from ur10_planner.errors import PlannerError
 from ur10_planner.goals import MODES, primitive_fields, RESULT_CODES
+from ur10_planner.planner_action_node import ACTION_NAME
 from ur10_planner.program import load_program
 
 BAR_WIDTH = 30

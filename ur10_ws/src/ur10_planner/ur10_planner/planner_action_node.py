@@ -1,6 +1,6 @@
 """planner_node's ``execute_motion`` action server (ur10_msgs/action/ExecuteMotion).
 
-Data flow (DESIGN.md): an action client sends a motion program -> this module converts it to
+Data flow (docs/design.md): an action client sends a motion program -> this module converts it to
 a :class:`~ur10_planner.program.MotionProgram` (the program-file checks) -> the planner's
 runtime plans it whole and accepts, queues, replaces or refuses it
 (:meth:`~ur10_planner.runtime.PlannerRuntime.on_action_goal`) -> its outcome comes back as a
