@@ -140,7 +140,6 @@ class ExecuteMotionServer:
         self._tolerances: dict[str, Tolerances] = {}
         self._settling: dict[str, tuple[GoalOutcome, float]] = {}  # SUCCEEDED, deadline
         self._over_since: float | None = None  # the running goal is beyond a path tolerance
-        self._accepted_ns: dict[str, int] = {}  # node clock when each goal came
         # Outcomes are appended by any thread and taken by the poll timer (deque: atomic).
         self._outcomes: deque[GoalOutcome] = deque()
         # tracking_error as raw bytes, decoded only when used: the 500 Hz callback in the
@@ -186,7 +185,7 @@ class ExecuteMotionServer:
     async def _execute(self, goal_handle: ServerGoalHandle) -> ExecuteMotion.Result:
         key = bytes(goal_handle.goal_id.uuid).hex()
         request = goal_handle.request
-        self._accepted_ns[key] = self.node.clock_ns()
+        accepted_ns = self.node.clock_ns()
         done: Future = Future()
         self._goals[key] = (goal_handle, done)
         try:
@@ -209,7 +208,7 @@ class ExecuteMotionServer:
             self._watch_since = time.monotonic()
         self._poll()
         outcome: GoalOutcome = await done
-        return self._finish(goal_handle, outcome)
+        return self._finish(goal_handle, outcome, accepted_ns)
 
     def _cancel(self, goal_handle: ServerGoalHandle) -> CancelResponse:
         key = bytes(goal_handle.goal_id.uuid).hex()
@@ -318,9 +317,9 @@ class ExecuteMotionServer:
             msg.speed_scaling = fb.speed_scaling
             goal_handle.publish_feedback(msg)
 
-    def _finish(self, goal_handle: ServerGoalHandle,
-                outcome: GoalOutcome) -> ExecuteMotion.Result:
-        """Set the goal's final state and return its result."""
+    def _finish(self, goal_handle: ServerGoalHandle, outcome: GoalOutcome,
+                accepted_ns: int) -> ExecuteMotion.Result:
+        """Set the goal's final state and return its result (accepted_ns: when it came, ns)."""
         result = ExecuteMotion.Result()
         result.error_code = code_value(outcome.code)
         result.message = outcome.message
@@ -332,7 +331,7 @@ class ExecuteMotionServer:
                                                     self.node.cfg.frame_id)
         self.node.publish_goal_event({
             'id': outcome.key, 'code': outcome.code, 'message': outcome.message,
-            'accepted_ns': self._accepted_ns.pop(outcome.key, outcome.stamp_ns),
+            'accepted_ns': accepted_ns,
             'end_ns': self.node.clock_ns(), 'motions': len(goal_handle.request.motions),
             'final_position_error_m': _finite(result.final_position_error),
             'final_orientation_error_rad': _finite(result.final_orientation_error)})

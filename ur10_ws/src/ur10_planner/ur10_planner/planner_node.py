@@ -227,11 +227,17 @@ class PlannerNode(RuntimeNode):
         self._finish_if_exiting()
 
     def _on_diag_timer(self) -> None:
+        self._publish_current_status()
+
+    def _publish_current_status(self, extra: dict[str, str] | None = None) -> None:
+        """Publish the runtime's status now, with ``extra`` values added."""
         # A finished node is being destroyed; an executor may still deliver an event it had
         # queued for it (its publishers are gone).
         with self.lock:  # a composed sim's thread may be ticking the plan meanwhile
             if not self.finished:
-                self._publish_status(self.runtime.status(self.clock_ns()))
+                status = self.runtime.status(self.clock_ns())
+                status.values.update(extra or {})
+                self._publish_status(status)
 
     def clock_ns(self) -> int:
         """The node clock (ns)."""
@@ -290,10 +296,7 @@ class PlannerNode(RuntimeNode):
 
     def publish_goal_event(self, goal: dict[str, Any]) -> None:
         """Publish the planner's status with a ``goal`` value: an action goal's end (JSON)."""
-        with self.lock:
-            status = self.runtime.status(self.clock_ns())
-        status.values['goal'] = json.dumps(goal)
-        self._publish_status(status)
+        self._publish_current_status({'goal': json.dumps(goal)})
 
     def _publish_status(self, status: Status) -> None:
         self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)

@@ -541,7 +541,7 @@ class PlannerRuntime:
         return out
 
     def on_action_goal(self, key: str, program: MotionProgram, mode: str,
-                       now_ns: int, keep_outputs: bool = False) -> Outputs:
+                       now_ns: int) -> Outputs:
         """Take an ``execute_motion`` goal: start, queue or replace with it, or refuse it.
 
         The program is planned whole (IK along the path, limits, blends) before it is taken;
@@ -556,7 +556,6 @@ class PlannerRuntime:
             program: the validated program (targets in program.frame_id).
             mode: one of :data:`ur10_planner.goals.MODES`.
             now_ns: the node clock (ns); in lockstep the last tick's stamp is used instead.
-            keep_outputs: add to the outputs of the call in progress (internal use).
 
         A goal that comes before the first joint state waits for it (the start pose).
 
@@ -565,7 +564,12 @@ class PlannerRuntime:
             :class:`~ur10_planner.goals.GoalOutcome` (INVALID_GOAL, UNREACHABLE, JOINT_LIMIT
             or SINGULAR) with the reason, and the error line and status of a rejection.
         """
-        out = self._out if keep_outputs else self._begin(now_ns)
+        out = self._begin(now_ns)
+        self._take_action_goal(key, program, mode)
+        return out
+
+    def _take_action_goal(self, key: str, program: MotionProgram, mode: str) -> None:
+        """The decision of :meth:`on_action_goal`, into the outputs of the call in progress."""
         if self.exit is not None:
             self._outcome(key, 'INVALID_GOAL', 'the planner is exiting', None)
         elif mode not in MODES:
@@ -589,7 +593,6 @@ class PlannerRuntime:
             self._after_stop = [(key, program)]
         else:
             self._add_action_program(key, program)
-        return out
 
     def on_action_cancel(self, key: str, now_ns: int) -> tuple[bool, Outputs]:
         """Cancel an ``execute_motion`` goal.
@@ -761,7 +764,7 @@ class PlannerRuntime:
             self._add_goal(T_goal, 'goal_pose')
         waiting, self._pending_goals = self._pending_goals, []
         for key, program, mode in waiting:
-            self.on_action_goal(key, program, mode, self._clock_ns, keep_outputs=True)
+            self._take_action_goal(key, program, mode)
         self._publish_status()
 
     def _take_goal_pose(self, T_goal: NDArray[np.float64]) -> None:

@@ -93,6 +93,7 @@ class SimRuntime:
         self._answered_ns = -1
         self._answer_command: NDArray[np.float64] | None = None
         self._held: tuple[str, ...] = ()  # joints the last step stopped at a position limit
+        self._held_mask = np.zeros(6, dtype=bool)  # the same, as a mask (model order)
 
     def joint_state(self, stamp_ns: int) -> JointSample:
         """The joint state of now, stamped ``stamp_ns``, counted as published."""
@@ -237,16 +238,20 @@ class SimRuntime:
         self._was_timed_out = report.timed_out
         if report.velocity_clamped.any():
             self.velocity_clamps += 1
-        if report.position_clamped.any():
+        clamped = report.position_clamped
+        if clamped.any():
             self.position_clamps += 1
-        held = self._joints_at_limit(report.position_clamped)
-        if held != self._held:
-            # The joints first: the node's log keeps one line per text before ':' a second.
-            if held:
-                self._log(1, f'{", ".join(held)}: held at its position limit')
-            elif self._held:
-                self._log(0, f'{", ".join(self._held)}: no longer pushed into its position '
-                             'limit')
+        elif not self._held:
+            return  # the usual step: nothing at a limit, before or now
+        if np.array_equal(clamped, self._held_mask):
+            return  # the same joints as the step before (names are made on a change only)
+        self._held_mask = clamped.copy()
+        held = self._joints_at_limit(clamped)
+        # The joints first: the node's log keeps one line per text before ':' a second.
+        if held:
+            self._log(1, f'{", ".join(held)}: held at its position limit')
+        else:
+            self._log(0, f'{", ".join(self._held)}: no longer pushed into its position limit')
         self._held = held
 
     def _joints_at_limit(self, clamped: NDArray[np.bool_]) -> tuple[str, ...]:
