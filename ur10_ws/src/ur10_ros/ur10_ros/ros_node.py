@@ -43,11 +43,11 @@ OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 
-PUBLISHER_HISTORY_DEPTH = 5000
+PUBLISHER_HISTORY_DEPTH = 1000
 """History (messages) of the reliable publishers of the loop topics in real time.
 
 A reliable KEEP_LAST writer drops, for a reader that lags, what its history has overwritten,
-so the history covers 5 s at 1 kHz for a recorder that a busy machine starves; it stays that
+so the history covers 1 s at 1 kHz for a recorder that a busy machine starves; it stays that
 short because a writer also keeps the backlog of a dead reader until it is gone, which delays
 a restarted node's first messages."""
 LOCKSTEP_PUBLISHER_HISTORY_DEPTH = 10000
