@@ -39,6 +39,7 @@ from geometry_msgs.msg import TwistStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.clock import Clock, ClockType
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from ur10_msgs.action import ExecuteMotion
@@ -149,7 +150,10 @@ class ExecuteMotionServer:
         self._watch_since: float | None = None
         self._feedback_every = max(1, int(round(POLL_HZ / FEEDBACK_HZ)))
         self._polls = 0
-        node.create_subscription(TwistStamped, topics.TRACKING_ERROR, self._on_error, 1,
+        # Best effort: only the newest error matters, and a reliable reader that dies (a killed
+        # planner) leaves the controller's writer holding a backlog for it.
+        node.create_subscription(TwistStamped, topics.TRACKING_ERROR, self._on_error,
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
                                  raw=True)
         self.server = ActionServer(node, ExecuteMotion, ACTION_NAME,
                                    execute_callback=self._execute,
