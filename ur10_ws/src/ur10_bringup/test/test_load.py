@@ -231,6 +231,8 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
     numbers['drops_joint_states'] = int(np.sum(~np.isin(bag.err_ns[recordable], bag.js_ns)))
     numbers['drops_commands_vs_controller'] = missing_against(
         status_rows(bag, 'controller_node'), 'cycles', bag.cmd_log_ns)
+    numbers['drops_commands_vs_sim_accepted'] = missing_against(
+        status_rows(bag, 'sim_node'), 'commands_accepted', bag.cmd_log_ns)
     print('\n[load] ' + json.dumps(numbers, indent=1))
     (out / 'load_test.json').write_text(json.dumps(numbers, indent=2))
     yield Run(out / 'graph', stderr, wall_s, busy_cpu_s, alive, bag, m.values, numbers)
@@ -262,11 +264,14 @@ def test_commands_finite_and_within_speed_limits(run: Run) -> None:
 def test_sim_moves_only_on_fresh_recorded_commands(run: Run) -> None:
     b = run.bag
     # 1. Every velocity the sim reports is a command the controller sent (or zero). A command
-    #    the bag lacks (a recorder drop, counted in test_bag_is_complete) explains one at most.
+    #    the bag lacks explains one at most. The sim moves only on commands it accepted, so its
+    #    own count of them bounds what the bag lacks (a recorder drop, see test_bag_is_complete);
+    #    the counters are read at their statuses, with commands in flight on either side.
     recorded = {row.tobytes() for row in b.cmd}
     moving = np.any(b.js_qd != 0.0, axis=1)
     unexplained = {row.tobytes() for row in b.js_qd[moving]} - recorded
-    dropped = max(0, run.degradation['drops_commands_vs_controller'] or 0)
+    dropped = max(0, run.degradation['drops_commands_vs_controller'] or 0,
+                  run.degradation['drops_commands_vs_sim_accepted'] or 0)
     # 2. Kinematics: between consecutive cycles (dt <= 1.5 periods) the sim moved exactly by
     #    its reported velocity times dt, and not at all while it reported zero in both.
     dt = np.diff(b.js_ns) * 1e-9
@@ -288,7 +293,8 @@ def test_sim_moves_only_on_fresh_recorded_commands(run: Run) -> None:
           f'rad; longest hold of one command {longest * 1e3:.1f} ms (timeout '
           f'{COMMAND_TIMEOUT * 1e3:.0f} ms); {len(unexplained)} velocities no recorded command '
           f'explains ({dropped} commands dropped)')
-    assert len(unexplained) <= dropped, 'the sim moved with a velocity nobody commanded'
+    assert len(unexplained) <= dropped + COUNTER_TOLERANCE, (
+        'the sim moved with a velocity nobody commanded')
     assert int(np.sum(bad_motion)) <= run.degradation['drops_joint_states'], (
         f'the sim moved other than by its velocity: {np.flatnonzero(bad_motion)[:5]}')
     assert not moved_while_still.any(), 'the sim moved while reporting zero velocity'
@@ -340,8 +346,7 @@ def test_bag_is_complete(run: Run) -> None:
     missing = {
         'joint_states answered but not in the bag': run.degradation['drops_joint_states'],
         'commands vs controller cycles': run.degradation['drops_commands_vs_controller'],
-        'commands vs sim accepted': missing_against(status_rows(b, 'sim_node'),
-                                                    'commands_accepted', b.cmd_log_ns),
+        'commands vs sim accepted': run.degradation['drops_commands_vs_sim_accepted'],
         'desired_pose vs planner published': missing_against(
             status_rows(b, 'planner_node'), 'published', topic_log_ns(b, '/desired_pose')),
     }
