@@ -16,3 +16,5 @@ recorder_node:
     discovery_period: 0.2
     # after SIGINT / SIGTERM, longest time spent recording what the subscriptions still hold before the bag is closed [s]
     stop_drain_time: 5.0
+    # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
+    tf_prefix: ''

@@ -68,7 +68,8 @@ def _pose_msg(ts, t_s, T):
 
 def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_error=False,
               with_tcp_pose=True, namespace: str = '',
-              other_statuses: tuple[tuple[str, str], ...] = ()) -> Path:
+              other_statuses: tuple[tuple[str, str], ...] = (), tf_prefix: str = '',
+              diag_tf_prefix: str | None = None) -> Path:
     """Write the scenario: joint_states, desired_pose (= actual + known error), commands,
     tcp_pose (with a known gap), planned_path, diagnostics."""
     ts = get_typestore(Stores.ROS2_JAZZY)
@@ -97,7 +98,7 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_err
     qd = np.gradient(sc.q, sc.t, axis=0)
     for i in range(n):
         js = JointState(header=Header(stamp=_stamp(ts, sc.t[i]), frame_id=''),
-                        name=[JOINT_NAMES[k] for k in order],
+                        name=[tf_prefix + JOINT_NAMES[k] for k in order],
                         position=np.array([sc.q[i, k] for k in order]),
                         velocity=np.array([qd[i, k] for k in order]),
                         effort=np.array([], dtype=np.float64))
@@ -156,7 +157,10 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_err
         d = DiagArray(header=Header(stamp=_stamp(ts, float(k)), frame_id=''),
                       status=[DiagStatus(level=0, name=f'{ns}/sim_node: simulator', message='ok',
                                          hardware_id='ur10',
-                                         values=[KeyValue(key='model', value='report')])]
+                                         values=[KeyValue(key='model', value='report')] + (
+                                             [] if diag_tf_prefix is None else
+                                             [KeyValue(key='tf_prefix',
+                                                       value=diag_tf_prefix)]))]
                       + [DiagStatus(level=0, name=f'{other}/sim_node: simulator', message='ok',
                                     hardware_id='ur10', values=[KeyValue(key='model',
                                                                          value=other_model)])

@@ -13,8 +13,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.analyze import analyze
-from ur10_analysis.bag_reader import read_bag
+from ur10_analysis.bag_reader import _bag_tf_prefix, read_bag
 from ur10_analysis.compare import compare_series, motion_start, read_csv, TimeSeries, write_csv
+from ur10_analysis.errors import BagReadError
 from ur10_analysis.metrics import compute_metrics
 from ur10_analysis.so3 import interpolate_poses, log_so3
 from ur10_kinematics import (
@@ -300,6 +301,29 @@ def test_a_namespaced_bag_reads_its_own_graph_and_its_own_statuses(tmp_path):
     data = read_bag(root)
     assert data.namespace == '' and {d.name for d in data.diagnostics} == {
         '/sim_node: simulator'}
+
+
+def test_the_tf_prefix_is_found_from_the_joint_names_or_given(tmp_path):
+    # ur_robot_driver with tf_prefix arm1_ names its joints arm1_shoulder_pan_joint ...
+    sc = make_scenario(duration=2.0)
+    bag = write_bag(tmp_path / 'arm1', sc, model='report', tf_prefix='arm1_')
+    data = read_bag(bag)
+    assert data.tf_prefix == 'arm1_'
+    assert data.joint_states is not None and len(data.joint_states.t_stamp) == len(sc.t)
+    np.testing.assert_array_equal(data.joint_states.q, sc.q)
+    assert compute_metrics(data).values['tf_prefix'] == 'arm1_'
+    # A wrong --tf-prefix finds no joint of its arm: the joint states are skipped, and said so.
+    wrong = read_bag(bag, tf_prefix='arm2_')
+    assert wrong.joint_states is not None and len(wrong.joint_states.t_stamp) == 0
+    assert any("lack a joint of ['arm2_shoulder_pan_joint'" in w for w in wrong.warnings)
+    with pytest.raises(BagReadError, match="tf_prefix 'arm 2' may hold only"):
+        read_bag(bag, tf_prefix='arm 2')
+    # The joint names come first; without joint states the nodes' /diagnostics tell it.
+    plain = write_bag(tmp_path / 'plain', sc, model='report', diag_tf_prefix='arm3_')
+    data = read_bag(plain)
+    assert data.tf_prefix == ''
+    assert _bag_tf_prefix([], data.diagnostics, plain) == 'arm3_'
+    assert _bag_tf_prefix([], [], plain) == ''  # a bag without metadata.yaml custom_data
 
 
 def test_analyze_bag_cli_with_reference(scenario_bag, tmp_path):

@@ -59,7 +59,8 @@ def _json_safe(x: Any) -> Any:
 def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
             animation: bool = True, reference_csv: str | Path | None = None,
             namespace: str = '', progress: Callable[[str], None] | None = None,
-            max_frames: int = 100, mp4: bool = False) -> AnalysisResult:
+            max_frames: int = 100, mp4: bool = False,
+            tf_prefix: str | None = None) -> AnalysisResult:
     """Analyze a bag and write every output into ``out_dir`` (created if needed).
 
     Args:
@@ -73,6 +74,7 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
         progress: called with a short message at each stage.
         max_frames: animation frames.
         mp4: write the animation as MP4 when ffmpeg is on PATH (else GIF).
+        tf_prefix: the arm's prefix of its joint names; None: found in the bag.
 
     Returns:
         An :class:`AnalysisResult`.
@@ -86,7 +88,7 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     say(f'reading {bag_dir}')
-    data = read_bag(bag_dir, namespace)
+    data = read_bag(bag_dir, namespace, tf_prefix)
     say('computing metrics')
     metrics = compute_metrics(data, model)
     model = str(metrics.values['model'])

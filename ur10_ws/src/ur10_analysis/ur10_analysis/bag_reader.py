@@ -2,6 +2,7 @@
 
 First stage of the replay analysis: ``read_bag(path)`` returns a :class:`BagData` with one
 series per topic of docs/design.md's graph (joint states mapped by name into JOINT_NAMES order,
+with the arm's tf_prefix in front of each name,
 poses as positions + rotation matrices, twists, commands, the last planned path,
 diagnostics) plus per-topic log times for rate and gap statistics. Times are float seconds
 relative to the bag's first log time ``t0_ns``; header stamps use the same origin, so
@@ -23,9 +24,17 @@ import numpy as np
 from numpy.typing import NDArray
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
+import yaml
 
 from ur10_analysis.errors import BagReadError
-from ur10_kinematics import JOINT_NAMES, rotations_from_unit_quaternions
+from ur10_analysis.recorder_params import TF_PREFIX_KEY
+from ur10_kinematics import (
+    check_tf_prefix,
+    KinematicsError,
+    prefixed_joint_names,
+    rotations_from_unit_quaternions,
+    tf_prefix_of_joint_names,
+)
 from ur10_ros.topics import (
     COMMANDS,
     DEFAULT_TOPIC_TYPES,
@@ -37,11 +46,15 @@ from ur10_ros.topics import (
     PLANNED_PATH,
     relative_name,
     status_namespace,
+    status_node_name,
     TCP_POSE,
     TRACKING_ERROR,
 )
 
 Array = NDArray[np.float64]
+
+LOOP_NODES = ('sim_node', 'controller_node', 'planner_node')
+"""The nodes whose /diagnostics report the arm's tf_prefix."""
 Nanoseconds = NDArray[np.int64]
 
 
@@ -195,6 +208,8 @@ class BagData:
         warnings: what was skipped or malformed, one line each.
         planned_paths: every planned_path message with poses, in log order.
         namespace: the graph's namespace ('' : the root), given or found from the topics.
+        tf_prefix: the arm's prefix of its joint names, given or found in the bag; the
+            joint states are read by the prefixed names.
     """
 
     path: Path
@@ -212,6 +227,7 @@ class BagData:
     warnings: list[str] = field(default_factory=list)
     planned_paths: list[PlannedPath] = field(default_factory=list)
     namespace: str = ''
+    tf_prefix: str = ''
 
     @property
     def planned_path(self) -> PlannedPath | None:
@@ -264,7 +280,8 @@ def _twist_series(rows: list[tuple[int, Any]], t0: int) -> TwistSeries:
                        ang.reshape(-1, 3), t_log_ns=t_log, t_stamp_ns=stamps)
 
 
-def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str]) -> JointStates:
+def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str],
+                  joint_names: tuple[str, ...]) -> JointStates:
     t_log, stamps, qs, qds = [], [], [], []
     bad = 0
     for t, m in rows:
@@ -272,7 +289,7 @@ def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str]) -> 
         pos = np.asarray(m.position, dtype=np.float64)
         vel = np.asarray(m.velocity, dtype=np.float64)
         try:
-            idx = [index[n] for n in JOINT_NAMES]
+            idx = [index[n] for n in joint_names]
             q = pos[idx]
         except (KeyError, IndexError):
             bad += 1
@@ -283,14 +300,15 @@ def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str]) -> 
         qs.append(q)
         qds.append(qd)
     if bad:
-        warnings.append(f'{bad} joint_states messages lack a UR10 joint and were skipped')
+        warnings.append(f'{bad} joint_states messages lack a joint of {list(joint_names)} and '
+                        'were skipped')
     log_ns, stamp_ns = np.array(t_log, dtype=np.int64), np.array(stamps, dtype=np.int64)
     return JointStates(_seconds(log_ns, t0), _seconds(stamp_ns, t0),
                        np.array(qs).reshape(-1, 6), np.array(qds).reshape(-1, 6),
                        t_log_ns=log_ns, t_stamp_ns=stamp_ns)
 
 
-def read_bag(path: str | Path, namespace: str = '') -> BagData:
+def read_bag(path: str | Path, namespace: str = '', tf_prefix: str | None = None) -> BagData:
     """Read a bag of the UR10 graph into numpy time series.
 
     Args:
@@ -299,6 +317,8 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
             only graph whose topics the bag holds (the root graph when there are several,
             with a warning). Only the topics and the /diagnostics statuses of that
             namespace's nodes are read as the graph's.
+        tf_prefix: the arm's prefix of its joint names (``'arm1_'``); None: found in the bag
+            (see :func:`_bag_tf_prefix`).
 
     Returns:
         A :class:`BagData`; series of topics absent from the bag are None.
@@ -361,8 +381,35 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
     def has(rel: str) -> bool:
         return rel in decode and len(rows[rel]) > 0
 
-    if has(JOINT_STATES):
-        data.joint_states = _joint_states(rows[JOINT_STATES], t0, data.warnings)
+    if has(DIAGNOSTICS):
+        others: set[str] = set()
+        for t, msg in rows[DIAGNOSTICS]:
+            for st in msg.status:
+                ns = status_namespace(st.name)
+                if ns is not None and ns != namespace:
+                    others.add(ns or '/')  # another graph's node (the topic is ROS-wide)
+                    continue
+                level = st.level if isinstance(st.level, int) else int.from_bytes(st.level,
+                                                                                  'little')
+                data.diagnostics.append(DiagnosticRecord(
+                    (t - t0) * 1e-9, st.name, int(level), st.message,
+                    {kv.key: kv.value for kv in st.values}, int(t), _stamp_ns(msg.header),
+                    st.hardware_id))
+        if others:
+            listed = ', '.join(sorted(others))
+            data.warnings.append(f'/diagnostics holds statuses of other namespaces too '
+                                 f"({listed}): only those of {namespace or '/'} are read "
+                                 '(--namespace chooses)')
+    js_rows = rows[JOINT_STATES] if has(JOINT_STATES) else []
+    if tf_prefix is None:
+        tf_prefix = _bag_tf_prefix(js_rows, data.diagnostics, bag_path)
+    try:
+        data.tf_prefix = check_tf_prefix(tf_prefix)
+    except KinematicsError as err:
+        raise BagReadError(f'--tf-prefix: {err}') from err
+    if js_rows:
+        data.joint_states = _joint_states(js_rows, t0, data.warnings,
+                                          prefixed_joint_names(data.tf_prefix))
     if has(COMMANDS):
         ok = [(t, m) for t, m in rows[COMMANDS] if len(m.data) == 6]
         cmd = np.array([m.data for _, m in ok], dtype=np.float64).reshape(-1, 6)
@@ -386,26 +433,30 @@ def read_bag(path: str | Path, namespace: str = '') -> BagData:
                 data.planned_paths.append(PlannedPath(
                     (t_path - t0) * 1e-9, series.t_stamp, series.p, series.R, int(t_path),
                     series.t_stamp_ns))
-    if has(DIAGNOSTICS):
-        others: set[str] = set()
-        for t, msg in rows[DIAGNOSTICS]:
-            for st in msg.status:
-                ns = status_namespace(st.name)
-                if ns is not None and ns != namespace:
-                    others.add(ns or '/')  # another graph's node (the topic is ROS-wide)
-                    continue
-                level = st.level if isinstance(st.level, int) else int.from_bytes(st.level,
-                                                                                  'little')
-                data.diagnostics.append(DiagnosticRecord(
-                    (t - t0) * 1e-9, st.name, int(level), st.message,
-                    {kv.key: kv.value for kv in st.values}, int(t), _stamp_ns(msg.header),
-                    st.hardware_id))
-        if others:
-            listed = ', '.join(sorted(others))
-            data.warnings.append(f'/diagnostics holds statuses of other namespaces too '
-                                 f"({listed}): only those of {namespace or '/'} are read "
-                                 '(--namespace chooses)')
     return data
+
+
+def _bag_tf_prefix(js_rows: list[tuple[int, Any]], diagnostics: list[DiagnosticRecord],
+                   bag_path: Path) -> str:
+    """The arm's tf_prefix a bag was recorded with.
+
+    The prefix of the first joint state's names (what the arm published), else the
+    ``tf_prefix`` its nodes report on /diagnostics, else the recorder's (metadata.yaml
+    custom_data), else ''.
+    """
+    for _, msg in js_rows[:1]:
+        found = tf_prefix_of_joint_names(list(msg.name))
+        if found is not None:
+            return found
+    for record in reversed(diagnostics):
+        if 'tf_prefix' in record.values and status_node_name(record.name) in LOOP_NODES:
+            return record.values['tf_prefix']
+    try:
+        meta = yaml.safe_load((bag_path / 'metadata.yaml').read_text())
+        custom = meta['rosbag2_bagfile_information'].get('custom_data') or {}
+        return str(custom.get(TF_PREFIX_KEY, ''))
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return ''
 
 
 def _graph_namespace(topics: list[str], notes: list[str]) -> str:

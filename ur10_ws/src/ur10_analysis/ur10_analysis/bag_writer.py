@@ -15,6 +15,7 @@ module owns the rosbags :class:`~rosbags.rosbag2.Writer` and makes three guarant
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -115,8 +116,11 @@ class BagRecorder:
         """True between :meth:`open` and :meth:`close`."""
         return self._writer is not None
 
-    def open(self) -> None:
+    def open(self, custom_data: Mapping[str, str] | None = None) -> None:
         """Create the bag folder and the MCAP file.
+
+        Args:
+            custom_data: key -> value strings for metadata.yaml's ``custom_data``.
 
         Raises:
             BagWriteError: the folder cannot be created.
@@ -124,6 +128,8 @@ class BagRecorder:
         if self.path.exists():
             self.path.rmdir()  # empty (checked in __init__); rosbags insists on creating it
         writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        for key, value in (custom_data or {}).items():
+            writer.set_custom_data(key, value)
         try:
             writer.open()
         except Exception as err:  # rosbags raises WriterError and OSError subclasses

@@ -24,7 +24,8 @@ def analyze_main(argv: list[str] | None = None) -> int:
     """Run ``analyze_bag``: metrics.json, series.csv, PNGs, animation, report.
 
     Usage: ``analyze_bag BAG_DIR --output-dir DIR [--model report|ur] [--no-animation]
-    [--reference-csv FILE]``; returns the exit code (1 on an unreadable bag or CSV).
+    [--reference-csv FILE] [--namespace NS] [--tf-prefix P]``; returns the exit code (1 on
+    an unreadable bag or CSV).
     """
     parser = argparse.ArgumentParser(
         prog='analyze_bag', description='Analyze a UR10 bag: metrics, plots, report.')
@@ -38,6 +39,9 @@ def analyze_main(argv: list[str] | None = None) -> int:
                         help='animation as MP4 when ffmpeg is on PATH (default GIF)')
     parser.add_argument('--reference-csv', help='CSV (t,x,y,z,qx,qy,qz,qw,q1..q6) to compare')
     parser.add_argument('--namespace', default='', help="graph namespace in the bag ('/ns')")
+    parser.add_argument('--tf-prefix', default=None,
+                        help="the arm's tf_prefix of its joint names ('arm1_'; default: found "
+                        "from the joint names in the bag, else its nodes' /diagnostics)")
     args = parser.parse_args(argv)
     from ur10_analysis.analyze import analyze
     try:
@@ -45,7 +49,7 @@ def analyze_main(argv: list[str] | None = None) -> int:
                       args.reference_csv, args.namespace,
                       progress=lambda m: print(f'[analyze_bag] {m}', file=sys.stderr,
                                                flush=True),
-                      mp4=args.mp4)
+                      mp4=args.mp4, tf_prefix=args.tf_prefix)
     except AnalysisError as err:
         print(f'analyze_bag: error: {err}', file=sys.stderr)
         return 1

@@ -221,6 +221,7 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
     models = reported_models(data)
     dh = get_model(models.get('sim_node', 'ur') if model is None else model)
     v: dict[str, Any] = {'bag': str(data.path), 'model': dh.name, 'reported_models': models,
+                         'tf_prefix': data.tf_prefix,
                          'duration_s': data.duration, 'warnings': list(data.warnings)}
     disagree = {node: m for node, m in models.items() if m != dh.name}
     if disagree:

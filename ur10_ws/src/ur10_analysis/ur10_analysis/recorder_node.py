@@ -27,7 +27,8 @@ from rclpy.subscription import Subscription
 
 from ur10_analysis.bag_writer import BagRecorder, make_qos
 from ur10_analysis.errors import BagWriteError
-from ur10_analysis.recorder_params import RECORDER_PARAMETERS
+from ur10_analysis.recorder_params import RECORDER_PARAMETERS, TF_PREFIX_KEY
+from ur10_kinematics import check_tf_prefix, KinematicsError
 from ur10_ros.ros_node import ConfigurationError, declare_schema, require, run_node
 from ur10_ros.topics import parse_topic_spec, TRANSIENT_LOCAL_TOPICS
 
@@ -47,6 +48,7 @@ class RecorderConfig:
     queue_depth: int
     discovery_period: float
     stop_drain_time: float
+    tf_prefix: str = ''
 
 
 def _message_class(msgtype: str) -> Any:
@@ -89,7 +91,7 @@ class RecorderNode(Node):
             require(msgtype in self.bag.typestore.fielddefs,
                     f'topic {name}: type {msgtype} is not in the rosbags Jazzy typestore')
             self._topics.append(_Topic(name, msgtype, _message_class(msgtype)))
-        self.bag.open()
+        self.bag.open({TF_PREFIX_KEY: self.config.tf_prefix})
         for topic in self._topics:
             transient = topic.relative in TRANSIENT_LOCAL_TOPICS
             self._subscribe(topic, transient_local=transient, reliable=True)
@@ -107,6 +109,10 @@ class RecorderNode(Node):
         storage, queue_depth, discovery_period = (v['storage'], v['queue_depth'],
                                                   v['discovery_period'])
         stop_drain_time = float(v['stop_drain_time'])
+        try:
+            tf_prefix = check_tf_prefix(v['tf_prefix'])
+        except KinematicsError as err:
+            raise ConfigurationError(str(err)) from err
         require(storage == 'mcap', f"storage must be 'mcap', got {storage!r}")
         require(isinstance(topics, list) and len(topics) > 0 and topics != [''],
                 'topics must be a non-empty string array')
@@ -124,7 +130,8 @@ class RecorderNode(Node):
         require(len(set(names)) == len(names), f'topics: duplicate entries in {names}')
         output_dir = str(output_dir) or f'ur10_bag_{stamp}'
         return RecorderConfig(output_dir, tuple(parsed), float(flush_period), str(storage),
-                              int(queue_depth), float(discovery_period), stop_drain_time)
+                              int(queue_depth), float(discovery_period), stop_drain_time,
+                              tf_prefix)
 
     def _subscribe(self, topic: _Topic, transient_local: bool, reliable: bool) -> None:
         if topic.subscription is not None:

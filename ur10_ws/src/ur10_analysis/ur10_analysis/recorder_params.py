@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ur10_ros.params import Param, ParameterSchema
+from ur10_ros.params import Param, ParameterSchema, tf_prefix_param
 from ur10_ros.topics import DEFAULT_TOPIC_TYPES
 
 RECORDER_PARAMETERS = ParameterSchema('recorder_node', 'ur10_analysis', [
@@ -20,5 +20,10 @@ RECORDER_PARAMETERS = ParameterSchema('recorder_node', 'ur10_analysis', [
           low=0.01, high=60.0),
     Param('stop_drain_time', 5.0, 's', 'after SIGINT / SIGTERM, longest time spent recording '
           'what the subscriptions still hold before the bag is closed', low=0.0, high=60.0),
+    tf_prefix_param(),
 ])
 """Every recorder_node parameter, declared by the node."""
+
+TF_PREFIX_KEY = 'ur10.tf_prefix'
+"""Key of the recorder's tf_prefix in the bag's metadata.yaml ``custom_data``: the arm's
+prefix as the recorder was told it, for readers that cannot infer it from the joint names."""

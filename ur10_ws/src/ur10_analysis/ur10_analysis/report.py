@@ -34,6 +34,8 @@ def summary_rows(v: dict[str, Any]) -> list[Row]:
     """The key numbers of a metrics dictionary as (label, value) rows."""
     rows: list[Row] = [('bag', str(v.get('bag'))), ('model preset', str(v.get('model'))),
                        ('duration', _fmt(v.get('duration_s'), 's'))]
+    if v.get('tf_prefix'):
+        rows.insert(2, ('tf_prefix', str(v['tf_prefix'])))
     for key, label in (('tracking_error_fk', 'tracking error (desired at the joint-state stamps '
                                              'vs FK)'),
                        ('tracking_error', "controller's view (tracking_error topic)")):

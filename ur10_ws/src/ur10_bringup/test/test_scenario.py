@@ -99,6 +99,12 @@ CASES = {
                                         '0.5665] m rejected: the path is unreachable'),
     'planner_parameter_refused': (edited(planner_node={'reachability_samples': -1}),
                                   "planner_node: parameter 'reachability_samples'"),
+    # The controller would refuse every joint state of a sim with another prefix.
+    'prefixes_disagree': (edited(sim_node={'tf_prefix': 'arm1_'}),
+                          "the nodes disagree on tf_prefix: {'sim_node': 'arm1_', "
+                          "'planner_node': '', 'controller_node': ''}"),
+    'bad_tf_prefix': (edited(**{'/**': {'tf_prefix': 'arm 1'}}),
+                      "sim_node: tf_prefix 'arm 1' may hold only letters"),
     'list_yaml': ('- 1\n- 2\n', 'not a YAML mapping'),
     'scalar_yaml': ('just text\n', 'not a YAML mapping'),
     'empty_yaml': ('', 'not a YAML mapping'),

@@ -154,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     summary = res.summary(scenario.model.velocity_limits)
     summary['scenario'] = str(path)
+    summary['joint_names'] = list(scenario.model.joint_names)
     summary['wall_time_s'] = elapsed
     summary['simulated_s'] = float(res.t[-1])
     if naive is not None:

@@ -179,6 +179,12 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
     if len(set(models.values())) > 1:
         # loop_container refuses these too: joint_states would be read in another convention.
         raise InvalidScenarioError(f'{p}: the nodes disagree on the joint convention: {models}')
+    prefixes = {'sim_node': sim.tf_prefix, 'planner_node': planner.tf_prefix,
+                'controller_node': controller.tf_prefix}
+    if len(set(prefixes.values())) > 1:
+        # The controller would refuse every joint state of a sim with another prefix.
+        raise InvalidScenarioError(f'{p}: the nodes disagree on tf_prefix: {prefixes} (set it '
+                                   "once in the '/**' section)")
     if planner.program is None:
         raise InvalidScenarioError(f'{p}: planner_node needs goal_position and an orientation, '
                                    'or a program_file')

@@ -24,8 +24,10 @@ controller_node:
     max_joint_state_age: 0.5
     # hardware_id of the /diagnostics status (the arm controlled)
     hardware_id: 'ur10'
-    # frame of tcp_pose and tracking_error (the DH base frame, UR's base)
+    # frame of tcp_pose and tracking_error, without tf_prefix (the DH base frame, UR's base)
     frame_id: 'base'
+    # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
+    tf_prefix: ''
     # highest rate of tcp_pose, on the joint-state stamps (0: never) [Hz]
     state_publish_rate: 50.0
     # deterministic mode (with use_sim_time and sim_node lockstep): times are message stamps, and a joint state is answered once a complete desired pose + twist pair stamped after it has arrived

@@ -41,6 +41,8 @@ PKG = Path(__file__).resolve().parent.parent
 WS = PKG.parent.parent
 EXE = WS / 'install' / 'ur10_controller' / 'lib' / 'ur10_controller' / 'controller_node'
 DOMAIN = str(201 + os.getpid() % 30)  # planner test: 101-200, closed-loop test: 150-199
+# A second controller while the module's harness runs: a domain of its own (231 or 232).
+PREFIX_DOMAIN = str(231 + os.getpid() % 2)
 Q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
 N = 40  # joint states per burst, at ~100 Hz
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -102,11 +104,12 @@ class Peer(Node):
                 x.clear()
 
     def joint_state(self, q: np.ndarray = Q, order: list[int] | None = None,
-                    extra: bool = False, drop: str | None = None) -> JointState:
+                    extra: bool = False, drop: str | None = None,
+                    prefix: str = '') -> JointState:
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
         idx = list(range(6)) if order is None else order
-        names = [JOINT_NAMES[i] for i in idx]
+        names = [prefix + JOINT_NAMES[i] for i in idx]
         pos = [float(q[i]) for i in idx]
         if extra:
             names.append('gripper_finger_joint')
@@ -117,16 +120,17 @@ class Peer(Node):
         msg.name, msg.position = names, pos
         return msg
 
-    def send_desired(self, T: np.ndarray, quat: list[float] | None = None) -> None:
+    def send_desired(self, T: np.ndarray, quat: list[float] | None = None,
+                     frame: str = 'base') -> None:
         stamp = self.get_clock().now().to_msg()
         pose = PoseStamped()
-        pose.header.stamp, pose.header.frame_id = stamp, 'base'
+        pose.header.stamp, pose.header.frame_id = stamp, frame
         p, o = pose.pose.position, pose.pose.orientation
         p.x, p.y, p.z = (float(v) for v in T[:3, 3])
         o.x, o.y, o.z, o.w = quat if quat is not None else \
             Rotation.from_matrix(T[:3, :3]).as_quat().tolist()
         twist = TwistStamped()
-        twist.header.stamp, twist.header.frame_id = stamp, 'base'
+        twist.header.stamp, twist.header.frame_id = stamp, frame
         self.pose_pub.publish(pose)
         self.twist_pub.publish(twist)
 
@@ -140,7 +144,7 @@ def wait_for(cond: Callable[[], bool], timeout: float) -> bool:
     return cond()
 
 
-def start_controller(*params: str) -> subprocess.Popen[str]:
+def start_controller(*params: str, domain: str = DOMAIN) -> subprocess.Popen[str]:
     assert EXE.is_file(), f'{EXE} missing: build the workspace (ur10_env)'
     # The test's joint states and references are in the report's convention (the library's
     # default), not the node's default 'ur'.
@@ -148,7 +152,7 @@ def start_controller(*params: str) -> subprocess.Popen[str]:
     for p in params:
         cmd += ['-p', p]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=node_env(DOMAIN), start_new_session=True)
+                            env=node_env(domain), start_new_session=True)
 
 
 stop = stop_process
@@ -188,14 +192,15 @@ class Harness:
 
 
 @contextlib.contextmanager
-def controller_with_peer(*params: str) -> Iterator[tuple[Peer, subprocess.Popen[str]]]:
-    """controller_node started with ``params`` and a Peer spinning in a thread, on DOMAIN.
+def controller_with_peer(*params: str, domain: str = DOMAIN
+                         ) -> Iterator[tuple[Peer, subprocess.Popen[str]]]:
+    """controller_node started with ``params`` and a Peer spinning in a thread, on ``domain``.
 
     Yields once both have discovered each other (the test fails otherwise); on exit stops the
     controller if it still runs, then the peer, and restores the environment.
     """
-    with ros_context(DOMAIN) as context, _peer_spinning(context) as peer:
-        proc = start_controller(*params)
+    with ros_context(domain) as context, _peer_spinning(context) as peer:
+        proc = start_controller(*params, domain=domain)
         try:
             found = wait_for(lambda: (peer.js_pub.get_subscription_count() > 0
                                       and peer.pose_pub.get_subscription_count() > 0
@@ -363,6 +368,51 @@ def test_invalid_desired_pose_is_refused(harness: Harness) -> None:
     assert len(cmds) == 5
     for c in cmds:
         np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)
+
+
+def test_a_prefixed_controller_drives_only_its_own_arms_names_and_frame() -> None:
+    # A controller of the arm with tf_prefix arm1_ (ur_robot_driver's names of a two-arm cell).
+    with controller_with_peer('tf_prefix:=arm1_', 'joint_state_timeout:=10.0',
+                              'desired_timeout:=5.0', 'max_joint_acceleration:=.inf',
+                              'state_publish_rate:=10000.0', domain=PREFIX_DOMAIN) as (peer, proc):
+        h = Harness(peer, proc)
+        T_des = desired_1cm()
+        ref, _, _ = eq52_reference(Q, T_des)
+        # Its own names and frame: eq 52, and tcp_pose / tracking_error in arm1_base.
+        ok = False
+        deadline = time.monotonic() + 10.0
+        while not ok and time.monotonic() < deadline:
+            peer.send_desired(T_des, frame='arm1_base')
+            cmds = h.burst(peer.joint_state(prefix='arm1_'), n=1, settle=0.0)
+            ok = bool(cmds) and np.allclose(cmds[-1], ref, atol=1e-9, rtol=0)
+        assert ok, 'the prefixed controller never answered its own joint states with eq 52'
+        cmds = h.burst(peer.joint_state(prefix='arm1_'), n=5)
+        assert len(cmds) == 5
+        with peer.lock:
+            frames = {m.header.frame_id for m in peer.tcp} | {m.header.frame_id
+                                                              for m in peer.err}
+        assert frames == {'arm1_base'}, frames
+        # Another arm's (here unprefixed) joint states: zero, and a status that names the
+        # expected and the received names.
+        cmds = h.burst(peer.joint_state(), n=10, settle=0.6)
+        assert len(cmds) == 10 and all(np.array_equal(c, np.zeros(6)) for c in cmds), cmds
+        with peer.lock:
+            bad = [d for d in peer.diags if d[0] >= 1 and 'arm1_shoulder_pan_joint' in d[1]]
+        assert bad, f'no status naming the expected joints: {peer.diags}'
+        text = bad[-1][1]
+        assert "'shoulder_pan_joint'" in text and "tf_prefix ''" in text, text
+        assert "this node has tf_prefix 'arm1_'" in text, text
+        # A desired pose in another arm's frame is refused; its own stays in force.
+        peer.clear()
+        T_other = forward_kinematics(Q)
+        T_other[:3, 3] += [0.05, 0.05, 0.0]
+        peer.send_desired(T_other, frame='arm2_base')
+        assert wait_for(lambda: any("refused desired_pose: in frame 'arm2_base', expected "
+                                    "'arm1_base'" in m.msg for m in list(peer.logs)), 5.0), \
+            [m.msg for m in peer.logs]
+        cmds = h.burst(peer.joint_state(prefix='arm1_'), n=5)
+        for c in cmds:
+            np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize('param, name', [('kp:=-1.0', 'kp'), ('ko:=[1.0, 2.0]', 'ko')])

@@ -255,6 +255,34 @@ def test_desired_fields_with_nan_or_a_bad_quaternion_are_refused_and_the_last_st
     np.testing.assert_array_equal(rt.controller.twist_des, twist)
 
 
+def test_desired_samples_in_another_frame_are_refused_naming_both_frames() -> None:
+    rt, log = runtime(tf_prefix='arm1_')
+    assert rt.settings.frame_id == 'arm1_base'
+    assert rt.settings.law.model.joint_names[0] == 'arm1_shoulder_pan_joint'
+    position, quaternion = T0[:3, 3], np.array([0.0, 0.0, 0.0, 1.0])
+    for frame in ('arm2_base', 'base', 'arm1_base_link'):
+        assert rt.on_desired_pose_fields(START, position, quaternion, START / NS, frame) == []
+        severity, text = log.lines[-1]
+        assert severity == 2 and text.startswith('refused desired_pose: '), text
+        assert repr(frame) in text and "'arm1_base'" in text, text
+        assert not rt.controller.has_desired, text  # nothing taken from another frame
+        assert rt.on_desired_twist_fields(START, np.zeros(6), frame) == []
+        assert log.lines[-1][1].startswith('refused desired_twist: ')
+    for frame in ('arm1_base', ''):  # its own frame, or none (the controller's)
+        n = len(log.lines)
+        rt.on_desired_pose_fields(START, position, quaternion, START / NS, frame)
+        rt.on_desired_twist_fields(START, np.zeros(6), frame)
+        assert not [line for line in log.lines[n:] if line[0] == 2], log.lines[n:]
+    assert rt.controller.newest_desired_stamp == 0.0
+
+
+def test_tf_prefix_is_checked_and_not_doubled() -> None:
+    with pytest.raises(ValueError, match="tf_prefix 'arm 1' may hold only"):
+        build_controller_settings({'tf_prefix': 'arm 1'})
+    with pytest.raises(ValueError, match="frame_id 'arm1_base' already starts with tf_prefix"):
+        build_controller_settings({'tf_prefix': 'arm1_', 'frame_id': 'arm1_base'})
+
+
 LIVE = {'kp': 0.5, 'ko': 1.0, 'max_joint_acceleration': 40.0, 'sigma_threshold': 0.04,
         'max_damping': 0.04, 'velocity_scale': 1.0}
 

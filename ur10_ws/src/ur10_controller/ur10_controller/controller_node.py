@@ -181,18 +181,19 @@ class ControllerNode(RuntimeNode):
     def _take_pose(self, data: bytes) -> list[Answer]:
         """Decode a serialized desired_pose and hand it to the runtime (under the lock)."""
         try:
-            stamp_ns, _, position, quaternion = decode_pose_stamped(data)
+            stamp_ns, frame, position, quaternion = decode_pose_stamped(data)
         except KinematicsError as err:
             return self.runtime.refuse_desired(DESIRED_POSE, str(err))
-        return self.runtime.on_desired_pose_fields(stamp_ns, position, quaternion, self._now())
+        return self.runtime.on_desired_pose_fields(stamp_ns, position, quaternion, self._now(),
+                                                   frame)
 
     def _take_twist(self, data: bytes) -> list[Answer]:
         """Decode a serialized desired_twist and hand it to the runtime (under the lock)."""
         try:
-            stamp_ns, _, twist = decode_twist_stamped(data)
+            stamp_ns, frame, twist = decode_twist_stamped(data)
         except KinematicsError as err:
             return self.runtime.refuse_desired(DESIRED_TWIST, str(err))
-        return self.runtime.on_desired_twist_fields(stamp_ns, twist)
+        return self.runtime.on_desired_twist_fields(stamp_ns, twist, frame)
 
     def _on_pose_bytes(self, data: bytes) -> None:
         with self._lock:

@@ -15,8 +15,15 @@ from typing import Any
 
 from ur10_controller.controller_config import ControllerConfig, DEFAULT_MAX_JOINT_ACCELERATION
 from ur10_controller.errors import ControllerError
-from ur10_kinematics import DHModel, KinematicsError
-from ur10_ros.params import hardware_id_param, model_param, Param, ParameterError, ParameterSchema
+from ur10_kinematics import DHModel, get_model, KinematicsError, prefixed_frame, with_tf_prefix
+from ur10_ros.params import (
+    hardware_id_param,
+    model_param,
+    Param,
+    ParameterError,
+    ParameterSchema,
+    tf_prefix_param,
+)
 
 CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
     model_param('joint_states'),
@@ -42,8 +49,9 @@ CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
           'on our clock (0: off, for unsynchronized clocks; not in lockstep)', low=0.0,
           high=10.0),
     hardware_id_param('controlled'),
-    Param('frame_id', 'base', '', "frame of tcp_pose and tracking_error (the DH base frame, "
-          "UR's base)"),
+    Param('frame_id', 'base', '', "frame of tcp_pose and tracking_error, without tf_prefix "
+          "(the DH base frame, UR's base)"),
+    tf_prefix_param(),
     Param('state_publish_rate', 50.0, 'Hz', 'highest rate of tcp_pose, on the joint-state '
           'stamps (0: never)', low=0.0, high=10000.0),
     Param('lockstep', False, '', 'deterministic mode (with use_sim_time and sim_node lockstep): '
@@ -64,12 +72,14 @@ class ControllerSettings:
     """Validated controller_node settings (SI units).
 
     Attributes:
-        law: the eq 52 law's configuration (the live parameters and the model).
+        law: the eq 52 law's configuration (the live parameters and the model, its joint
+            names prefixed with tf_prefix).
         desired_timeout: s; older desired input is stale.
         joint_state_timeout: s without joint states before the watchdog's zero command.
         max_joint_state_age: s; older joint states are refused (0: off).
         hardware_id: hardware_id of the /diagnostics status.
-        frame_id: frame of tcp_pose and tracking_error.
+        frame_id: frame of tcp_pose and tracking_error (tf_prefix included).
+        tf_prefix: the prefix of the joint and frame names.
         state_publish_rate: Hz, highest tcp_pose rate (0: never).
         lockstep: deterministic mode.
         lockstep_wait: wall s a joint state waits for its desired sample in lockstep.
@@ -86,6 +96,7 @@ class ControllerSettings:
     lockstep: bool
     lockstep_wait: float
     wait_for_subscribers: int
+    tf_prefix: str = ''
 
 
 def law_config(values: Mapping[str, Any], model: str | DHModel) -> ControllerConfig:
@@ -109,11 +120,12 @@ def build_controller_settings(params: Mapping[str, Any]) -> ControllerSettings:
     """
     try:
         v = CONTROLLER_PARAMETERS.parse(params)
-        law = law_config(v, v['model'])
+        law = law_config(v, with_tf_prefix(get_model(v['model']), v['tf_prefix']))
+        frame_id = prefixed_frame(v['tf_prefix'], v['frame_id'])
     except (ParameterError, ControllerError, KinematicsError) as err:
         raise ValueError(str(err)) from err
     return ControllerSettings(
-        law=law, **{k: v[k] for k in (
+        law=law, frame_id=frame_id, **{k: v[k] for k in (
             'desired_timeout', 'joint_state_timeout', 'max_joint_state_age', 'hardware_id',
-            'frame_id', 'state_publish_rate', 'lockstep', 'lockstep_wait',
-            'wait_for_subscribers')})
+            'state_publish_rate', 'lockstep', 'lockstep_wait', 'wait_for_subscribers',
+            'tf_prefix')})

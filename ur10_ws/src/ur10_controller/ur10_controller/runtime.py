@@ -228,7 +228,7 @@ class ControllerRuntime:
         try:
             parsed = {k: CONTROLLER_PARAMETERS[k].parse(
                 v if isinstance(v, (int, float)) else list(v)) for k, v in values.items()}
-            self.reconfigure(law_config(parsed, self.controller.config.model.name))
+            self.reconfigure(law_config(parsed, self.controller.config.model))
         except (ControllerError, KinematicsError, TypeError, ValueError) as err:
             return ParameterChange(False, str(err))
         return ParameterChange(True, changed=changed)
@@ -256,22 +256,46 @@ class ControllerRuntime:
         self._log(2, f'refused {topic}: {reason}')
         return []
 
+    def wrong_frame(self, frame_id: str) -> str:
+        """Why a desired sample in ``frame_id`` cannot be used ('' : it can).
+
+        The law takes poses and twists in its own frame (frame_id with tf_prefix); one in
+        another frame (the other base frame, another arm's) would be tracked as if it were
+        in this one, so it is refused. An empty frame_id means the controller's.
+        """
+        own = self.settings.frame_id
+        if not frame_id or frame_id == own:
+            return ''
+        return (f'in frame {frame_id!r}, expected {own!r} (frame_id with tf_prefix '
+                f'{self.settings.tf_prefix!r}); give planner_node and controller_node the same '
+                'frame_id and tf_prefix')
+
     def on_desired_pose_fields(self, stamp_ns: int, position: NDArray[np.float64],
                                quaternion_xyzw: NDArray[np.float64],
-                               now: float) -> list[Answer]:
-        """Take a desired pose as a message carries it: position (m) and quaternion, base.
+                               now: float, frame_id: str = '') -> list[Answer]:
+        """Take a desired pose as a message carries it: position (m) and quaternion.
 
-        A pose with NaN / inf or a quaternion that is not unit (beyond 1e-3) is refused.
+        ``frame_id`` is the message's ('' = the controller's frame). A pose with NaN / inf,
+        a quaternion that is not unit (beyond 1e-3) or another frame is refused.
         """
+        wrong = self.wrong_frame(frame_id)
+        if wrong:
+            return self.refuse_desired('desired_pose', wrong)
         try:
             T = pose_from_position_and_orientation(position, quaternion_xyzw, prefix='pose ')
         except KinematicsError as err:
             return self.refuse_desired('desired_pose', str(err))
         return self.on_desired_pose(stamp_ns, T, now)
 
-    def on_desired_twist_fields(self, stamp_ns: int,
-                                twist: NDArray[np.float64]) -> list[Answer]:
-        """Take a desired twist [v; w] as a message carries it; refused unless finite."""
+    def on_desired_twist_fields(self, stamp_ns: int, twist: NDArray[np.float64],
+                                frame_id: str = '') -> list[Answer]:
+        """Take a desired twist [v; w] (m/s, rad/s) as a message carries it.
+
+        Refused unless finite and in the controller's frame (``frame_id`` '' = its own).
+        """
+        wrong = self.wrong_frame(frame_id)
+        if wrong:
+            return self.refuse_desired('desired_twist', wrong)
         if not np.all(np.isfinite(twist)):
             return self.refuse_desired('desired_twist',
                                        f'twist is not finite: {np.asarray(twist).tolist()}')
@@ -465,6 +489,7 @@ class ControllerRuntime:
         self._last_reported_severity = severity
         values: dict[str, object] = {
             'status': out.status.value, 'model': self.controller.config.model.name,
+            'tf_prefix': self.settings.tf_prefix,
             'cycles': self.cycles, 'position_error_m': float(np.linalg.norm(out.ep)),
             'orientation_error': float(np.linalg.norm(out.eo)), 'sigma_min': out.sigma_min,
             'damping': out.damping, 'velocity_scale_applied': out.scale}

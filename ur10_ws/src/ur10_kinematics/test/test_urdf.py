@@ -275,3 +275,23 @@ def test_urdf_parser_py_reads_it_with_the_same_kinematics(preset: str,
                 T = T @ _rot_axis(joint.axis, qd[name])
         np.testing.assert_allclose(np.linalg.inv(T_base_link_base) @ T, T_base_tool,
                                    atol=1e-9)
+
+
+@pytest.mark.parametrize('preset', PRESETS)
+def test_prefixed_urdf_names_every_link_and_joint_with_the_prefix(
+        preset: str, rng: np.random.Generator) -> None:
+    text = urdf_from_model(preset, tf_prefix='arm1_')
+    root = ET.fromstring(text)
+    links = [link.get('name') for link in root.findall('link')]
+    joints = [j.get('name') for j in root.findall('joint')]
+    refs = [e.get('link') for j in root.findall('joint') for e in (j.find('parent'),
+                                                                  j.find('child'))]
+    assert all(n.startswith('arm1_') for n in links + joints + refs), (links, joints, refs)
+    plain = ET.fromstring(_text(preset))
+    assert sorted(links) == sorted('arm1_' + link.get('name') for link in plain.findall('link'))
+    chain = EtreeChain(text)
+    for q in _random_q(rng)[:20]:
+        qd = {'arm1_' + n: v for n, v in zip(JOINT_NAMES, q)}
+        np.testing.assert_allclose(chain.transform('arm1_base', 'arm1_tool0', qd),
+                                   forward_kinematics(q, preset), atol=1e-9)
+    assert urdf_from_model(preset, tf_prefix='') == _text(preset)

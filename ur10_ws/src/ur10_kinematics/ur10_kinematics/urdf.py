@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 
 from ur10_kinematics.errors import InvalidInputError
 from ur10_kinematics.model import DHModel, get_model, MODEL_PRESETS
+from ur10_kinematics.names import with_tf_prefix
 from ur10_kinematics.rotations import (
     rotation_from_axis_angle,
     rotation_from_rpy,
@@ -202,13 +203,16 @@ def _fixed_joint(name: str, parent: str, child: str, T: NDArray[np.float64]) -> 
     ]
 
 
-def urdf_from_model(model: str | DHModel = 'ur', robot_name: str = 'ur10') -> str:
+def urdf_from_model(model: str | DHModel = 'ur', robot_name: str = 'ur10',
+                    tf_prefix: str = '') -> str:
     """Return the URDF (XML text) of the arm described by a DH model.
 
     Args:
         model: preset name (``'ur'``: UR's joint convention, ``'report'``: the report's) or a
             :class:`DHModel`; the URDF's joint angles are this model's joint angles.
         robot_name: the ``<robot name>``.
+        tf_prefix: put in front of every link and joint name (``'arm1_'``: ``arm1_base``,
+            ``arm1_shoulder_pan_joint``), as ur_description's tf_prefix does.
 
     Returns:
         The URDF document; ``base -> tool0`` equals ``forward_kinematics(q, model)``, joint
@@ -220,9 +224,12 @@ def urdf_from_model(model: str | DHModel = 'ur', robot_name: str = 'ur10') -> st
 
     Example: ``urdf_from_model('ur')`` is the text of ``share/ur10_kinematics/urdf/ur10.urdf``.
     """
-    m = get_model(model)
+    m = with_tf_prefix(get_model(model), tf_prefix)
     if not robot_name:
         raise InvalidInputError('robot_name must not be empty')
+    link_names = [tf_prefix + name for name in LINK_NAMES]
+    base_link, base, flange, tool0 = (tf_prefix + name
+                                      for name in ('base_link', 'base', 'flange', 'tool0'))
     origins, T_link6_tool0 = joint_origins(m)
     T_base_link_base = np.eye(4)
     T_base_link_base[:3, :3] = R_BASE_LINK_BASE
@@ -244,12 +251,12 @@ def urdf_from_model(model: str | DHModel = 'ur', robot_name: str = 'ur10') -> st
     # base_link: a base plate and a column up to the shoulder joint's origin.
     T_base_link_shoulder = T_base_link_base @ origins[0]
     radius, length = _BASE_CYLINDER
-    lines += _link('base_link', _cylinder(radius, length, _translation(0.0, 0.0, length / 2),
+    lines += _link(base_link, _cylinder(radius, length, _translation(0.0, 0.0, length / 2),
                                           'ur10_black')
                    + _segment(T_base_link_shoulder[:3, 3], 0.06, 'ur10_grey'))
-    lines += _link('base', [])
-    lines += _fixed_joint('base_link-base_fixed_joint', 'base_link', 'base', T_base_link_base)
-    parents = ('base_link', *LINK_NAMES[:5])
+    lines += _link(base, [])
+    lines += _fixed_joint(f'{base_link}-base_fixed_joint', base_link, base, T_base_link_base)
+    parents = (base_link, *link_names[:5])
     for i in range(6):
         # The child's cylinder along its own axis, and a segment to the next joint's origin.
         T_next = origins[i + 1] if i < 5 else T_link6_tool0
@@ -261,12 +268,12 @@ def urdf_from_model(model: str | DHModel = 'ur', robot_name: str = 'ur10') -> st
             T_visual[2, 3] = T_link6_tool0[2, 3] - length / 2
         visuals = _cylinder(radius, length, T_visual, material)
         visuals += _segment(T_next[:3, 3], min(radius, 0.06) * 0.8, 'ur10_grey')
-        lines += _link(LINK_NAMES[i], visuals)
+        lines += _link(link_names[i], visuals)
         T_origin = T_base_link_shoulder if i == 0 else origins[i]
         lines += [
             f'  <joint name="{m.joint_names[i]}" type="revolute">',
             f'    <parent link="{parents[i]}"/>',
-            f'    <child link="{LINK_NAMES[i]}"/>',
+            f'    <child link="{link_names[i]}"/>',
             f'    {_origin(T_origin)}',
             '    <axis xyz="0 0 1"/>',
             f'    <limit lower="{_num(m.q_min[i])}" upper="{_num(m.q_max[i])}" '
@@ -276,12 +283,12 @@ def urdf_from_model(model: str | DHModel = 'ur', robot_name: str = 'ur10') -> st
     # flange (ROS-I: x along the tool axis) and tool0 (z along the tool axis) as
     # ur_description: wrist_3_link -> flange -> tool0.
     radius, length = _FLANGE_DISC
-    lines += _link('flange', [])
-    lines += _fixed_joint('wrist_3-flange', 'wrist_3_link', 'flange',
+    lines += _link(flange, [])
+    lines += _fixed_joint(f'{tf_prefix}wrist_3-flange', link_names[5], flange,
                           T_link6_tool0 @ np.linalg.inv(R_flange_tool0))
-    lines += _link('tool0', _cylinder(radius, length, _translation(0.0, 0.0, -length / 2),
+    lines += _link(tool0, _cylinder(radius, length, _translation(0.0, 0.0, -length / 2),
                                       'ur10_black'))
-    lines += _fixed_joint('flange-tool0', 'flange', 'tool0', R_flange_tool0)
+    lines += _fixed_joint(f'{flange}-tool0', flange, tool0, R_flange_tool0)
     lines.append('</robot>')
     return '\n'.join(lines) + '\n'
 
@@ -323,11 +330,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='generate_urdf', description=main.__doc__)
     parser.add_argument('--model', choices=sorted(MODEL_PRESETS), default=None,
                         help="print this preset's URDF to stdout")
+    parser.add_argument('--tf-prefix', default='',
+                        help="prefix of every link and joint name ('arm1_'), as the driver's "
+                        'tf_prefix (printed URDF only)')
     parser.add_argument('--output-dir', default=None,
                         help='write the URDF of every preset (or of --model) into this folder')
     args = parser.parse_args(argv)
     if args.output_dir is None:
-        sys.stdout.write(urdf_from_model(args.model or 'ur'))
+        sys.stdout.write(urdf_from_model(args.model or 'ur', tf_prefix=args.tf_prefix))
         return 0
     presets = (args.model,) if args.model else tuple(URDF_FILE_NAMES)
     for path in write_urdf_files(args.output_dir, presets):

@@ -4,8 +4,10 @@ planner_node:
   ros__parameters:
     # joint convention (DH preset) of joint_states: 'ur' (UR's, as ur_robot_driver) or 'report' (the report's); every node of a graph must agree
     model: 'ur'
-    # frame of the published poses and of goal_position (the DH base frame, UR's 'base'; goal_pose may also use 'base_link')
+    # frame of the published poses and of goal_position, without tf_prefix (the DH base frame, UR's 'base'; goals may also use 'base_link')
     frame_id: 'base'
+    # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
+    tf_prefix: ''
     # hardware_id of the /diagnostics status (the arm planned for)
     hardware_id: 'ur10'
     # publishing rate of desired_pose / desired_twist; keep it well above 1 / the controller's desired_timeout [Hz]

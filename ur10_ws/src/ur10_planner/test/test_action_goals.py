@@ -287,3 +287,21 @@ def test_a_goal_before_the_first_joint_state_waits_for_it() -> None:
     run.take(rt.on_joint_state(5 * MS, Q0, now_ns=5 * MS))
     run.ticks(2.0)
     assert run.outcome('early').code == 'SUCCEEDED'
+
+
+def test_a_goal_waiting_for_the_first_joint_state_can_be_canceled_or_aborted() -> None:
+    rt = PlannerRuntime(config())
+    rt.on_action_goal('early', program(lin(0.05)), 'queue', 0)
+    rt.on_action_goal('second', program(lin(0.02)), 'queue', 0)
+    found, out = rt.on_action_cancel('early', 1 * MS)
+    assert found
+    (outcome,) = out.outcomes
+    assert (outcome.key, outcome.code) == ('early', 'CANCELED')
+    assert 'waiting for the first joint_states' in outcome.message
+    out = rt.on_abort('CONTROLLER_FAULT', 'controller_node stopped answering', 2 * MS)
+    assert [(o.key, o.code) for o in out.outcomes] == [('second', 'CONTROLLER_FAULT')]
+    run = Run(rt)
+    run.take(rt.on_joint_state(5 * MS, Q0, now_ns=5 * MS))
+    run.ticks(1.0)
+    assert run.outcomes == [] and rt.plan is None  # neither starts once the arm is known
+    np.testing.assert_allclose(run.T[-1], T0, atol=1e-12)

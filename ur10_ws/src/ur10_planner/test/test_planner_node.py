@@ -55,13 +55,14 @@ class Recorder(Node):
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 100)
         self.js_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.goal_pub = self.create_publisher(PoseStamped, 'goal_pose', 10)
+        self.prefix = ''  # the tf_prefix of the joint names it sends
         self.create_timer(0.02, self.send_joint_states)
 
     def send_joint_states(self) -> None:
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
         order = [5, 2, 0, 4, 1, 3]  # drivers reorder joints: the planner must map by name
-        msg.name = [JOINT_NAMES[i] for i in order] + ['gripper_joint']
+        msg.name = [self.prefix + JOINT_NAMES[i] for i in order] + ['gripper_joint']
         msg.position = [float(Q0[i]) for i in order] + [0.01]
         self.js_pub.publish(msg)
 
@@ -241,3 +242,42 @@ def test_bad_parameters_refuse_to_start(ros: None) -> None:
     code, out = stop(proc)
     assert code == 2, out
     assert 'refusing to start' in out and 'zero' in out
+
+
+def test_a_prefixed_planner_reads_and_writes_its_arms_names_and_refuses_another_arms_goal(
+        recorder: tuple[Recorder, SingleThreadedExecutor]) -> None:
+    node, ex = recorder
+    node.prefix = 'arm1_'
+    T0, T1 = forward_kinematics(Q0), forward_kinematics(Q1)
+    proc = start_planner('duration:=1.0', 'tf_prefix:=arm1_')
+    try:
+        assert spin_until(ex, lambda: len(node.poses) > 20, 30.0), 'no desired_pose'
+        np.testing.assert_allclose(pose_from_msg(node.poses[-1]), T0, atol=1e-9)
+        assert {p.header.frame_id for p in node.poses} == {'arm1_base'}
+        assert {t.header.frame_id for t in node.twists} == {'arm1_base'}
+
+        def goal(frame: str, T: np.ndarray) -> None:
+            msg = PoseStamped()
+            msg.header.frame_id = frame
+            msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = T[:3, 3]
+            o = msg.pose.orientation
+            o.x, o.y, o.z, o.w = quaternion_from_rotation(T[:3, :3])
+            node.goal_pub.publish(msg)
+
+        goal('arm2_base', T1)  # the other arm's base: refused, nothing moves
+        assert spin_until(ex, lambda: any(
+            lvl == 2 and "'arm2_base'" in text and "'arm1_base'" in text
+            for lvl, text, _ in node.statuses()), 10.0), node.statuses()[-3:]
+        spin_until(ex, lambda: False, 0.3)
+        assert not node.paths, "a goal in another arm's frame produced a path"
+        np.testing.assert_allclose(pose_from_msg(node.poses[-1]), T0, atol=1e-9)
+        goal('arm1_base_link', np.diag([-1.0, -1.0, 1.0, 1.0]) @ T1)  # its own: converted
+        assert spin_until(ex, lambda: bool(node.paths), 10.0), 'no planned_path'
+        path = node.paths[-1]
+        assert path.header.frame_id == 'arm1_base'
+        assert {p.header.frame_id for p in path.poses} == {'arm1_base'}
+        np.testing.assert_allclose(pose_from_msg(path.poses[-1]), T1, atol=1e-9)
+    finally:
+        code, out = stop(proc)
+    assert code == 0, out
+    assert "tf_prefix 'arm2_'" in out, out

@@ -13,6 +13,7 @@ import pytest
 
 from ur10_kinematics import forward_kinematics, KinematicsError, quaternion_from_rotation
 from ur10_planner.config import build_config, PlannerConfig
+from ur10_planner.errors import InvalidConfigError
 from ur10_planner.runtime import (
     check_goal,
     Exit,
@@ -202,6 +203,35 @@ def test_goal_pose_fields_in_base_link_are_converted() -> None:
     assert out.rejections == []
     assert rt.plan is not None
     np.testing.assert_allclose(rt.plan.T_goal, T1, atol=1e-12)
+
+
+def test_a_prefixed_planner_takes_its_own_arms_frames_and_names_another_arms() -> None:
+    cfg = config(tf_prefix='arm1_')
+    assert cfg.frame_id == 'arm1_base'
+    q = quaternion_from_rotation(T1[:3, :3])
+    for frame, T in (('arm1_base', T1), ('', T1), ('arm1_base_link', T_BASE_LINK_BASE @ T1)):
+        rt = started(cfg)
+        out = rt.on_goal_pose(T[:3, 3], quaternion_from_rotation(T[:3, :3]), frame, 0)
+        assert out.rejections == [], (frame, out.rejections)
+        np.testing.assert_allclose(rt.plan.T_goal, T1, atol=1e-12)
+    for frame, needle in (
+            ('arm2_base', "a frame of the arm with tf_prefix 'arm2_', this planner's "
+                          "tf_prefix is 'arm1_'"),
+            ('base', "a frame of the arm with tf_prefix '', this planner's tf_prefix is "
+                     "'arm1_'"),
+            ('world', "expected 'arm1_base' (or 'arm1_base' / 'arm1_base_link'")):
+        rt = started(cfg)
+        out = rt.on_goal_pose(T1[:3, 3], q, frame, 0)
+        (message,) = out.rejections
+        assert f'is in frame {frame!r}' in message and needle in message, message
+        assert rt.plan is None  # nothing moves
+        assert out.paths == []
+
+
+def test_a_prefixed_planners_frame_id_is_given_without_the_prefix() -> None:
+    with pytest.raises(InvalidConfigError, match='already starts with tf_prefix'):
+        config(tf_prefix='arm1_', frame_id='arm1_base')
+    assert config(tf_prefix='arm1_', frame_id='base_link').frame_id == 'arm1_base_link'
 
 
 # --- rejections --------------------------------------------------------------------------------

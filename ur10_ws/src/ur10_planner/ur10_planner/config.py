@@ -24,6 +24,7 @@ from ur10_kinematics import (
     get_model,
     KinematicsError,
     pose_from_position_and_orientation,
+    prefixed_frame,
     UnreachablePoseError,
 )
 from ur10_planner.errors import InvalidConfigError, PlannerError
@@ -36,12 +37,14 @@ from ur10_ros.params import (
     Param,
     ParameterError,
     ParameterSchema,
+    tf_prefix_param,
 )
 
 PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     model_param('joint_states'),
-    Param('frame_id', 'base', '', 'frame of the published poses and of goal_position (the DH '
-          "base frame, UR's 'base'; goal_pose may also use 'base_link')"),
+    Param('frame_id', 'base', '', 'frame of the published poses and of goal_position, without '
+          "tf_prefix (the DH base frame, UR's 'base'; goals may also use 'base_link')"),
+    tf_prefix_param(),
     hardware_id_param('planned for'),
     Param('rate_hz', 100.0, 'Hz', 'publishing rate of desired_pose / desired_twist; keep it '
           "well above 1 / the controller's desired_timeout", low=1.0, high=2000.0),
@@ -129,7 +132,8 @@ class PlannerConfig:
     """Validated planner node settings (SI units, rad), as :func:`build_config` returns them.
 
     Every attribute but ``goal_T_base_tool`` is the planner_node parameter of its name; their
-    meanings, units, ranges and defaults are in :data:`PLANNER_PARAMETERS`.
+    meanings, units, ranges and defaults are in :data:`PLANNER_PARAMETERS`. ``frame_id`` is the
+    frame with ``tf_prefix`` in front (the name published and compared).
 
     Attributes:
         goal_T_base_tool: (4, 4) goal tool pose in ``frame_id`` (m) from goal_position and
@@ -141,6 +145,7 @@ class PlannerConfig:
 
     model: str
     frame_id: str
+    tf_prefix: str
     hardware_id: str
     rate_hz: float
     goal_T_base_tool: NDArray[np.float64] | None = field(compare=False)
@@ -174,7 +179,7 @@ class PlannerConfig:
         limits['max_joint_speed'] = _six(self.max_joint_speed)
         limits['max_joint_acceleration'] = _six(self.max_joint_acceleration)
         return PlanningSettings(
-            model=self.model, frame_id=self.frame_id, limits=limits,
+            model=self.model, frame_id=self.frame_id, tf_prefix=self.tf_prefix, limits=limits,
             min_duration=self.min_duration, sigma_threshold=self.sigma_threshold,
             max_damping=self.max_damping,
             singular_position_tolerance=self.singular_position_tolerance,
@@ -235,6 +240,10 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
         raise InvalidConfigError(str(err)) from err
     if not v['frame_id']:
         raise InvalidConfigError('frame_id must not be empty')
+    try:
+        v['frame_id'] = prefixed_frame(v['tf_prefix'], v['frame_id'])
+    except KinematicsError as err:
+        raise InvalidConfigError(str(err)) from err
     position, quat, euler = v['goal_position'], v['goal_orientation_xyzw'], v['goal_euler']
     goal: NDArray[np.float64] | None = None
     if position:

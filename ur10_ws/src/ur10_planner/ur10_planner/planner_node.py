@@ -56,7 +56,7 @@ from rclpy.qos import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ur10_kinematics import JOINT_NAMES, KinematicsError
+from ur10_kinematics import KinematicsError, prefixed_joint_names
 from ur10_planner.config import build_config, PLANNER_PARAMETERS
 from ur10_planner.errors import PlannerError
 from ur10_planner.goals import GoalOutcome
@@ -132,7 +132,7 @@ class PlannerNode(RuntimeNode):
         pub_qos = loop_publisher_qos(self.lockstep)
         self.pose_pub = self.create_publisher(PoseStamped, topics.DESIRED_POSE, pub_qos)
         self.twist_pub = self.create_publisher(TwistStamped, topics.DESIRED_TWIST, pub_qos)
-        self._decoder = JointStateDecoder(JOINT_NAMES)
+        self._decoder = JointStateDecoder(prefixed_joint_names(self.cfg.tf_prefix))
         self._js_sub = None
         if not local_joint_states:
             self._js_sub = self.create_subscription(

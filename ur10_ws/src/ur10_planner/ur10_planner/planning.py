@@ -82,7 +82,9 @@ class PlanningSettings:
 
     Attributes:
         model: kinematics preset name.
-        frame_id: the planner's frame (targets in the other base frame are converted).
+        frame_id: the planner's frame, tf_prefix included (targets in the other base frame
+            are converted).
+        tf_prefix: the arm's prefix of its frame names.
         limits: default limits, names of :data:`ur10_planner.program.LIMIT_KEYS` (joint ones
             as 6-tuples; None or missing: not set).
         min_duration: s, the shortest limit-timed section (a slower uniform time law).
@@ -95,6 +97,7 @@ class PlanningSettings:
 
     model: str = 'ur'
     frame_id: str = 'base'
+    tf_prefix: str = ''
     limits: Mapping[str, Any] = field(default_factory=dict)
     min_duration: float = 0.0
     sigma_threshold: float = 0.04
@@ -311,7 +314,7 @@ class _Planner:
             T_start, 'T_start')
         self.here = _Pose(T0, quaternion_from_rotation(T0[:3, :3]), q_start.copy())
         self.T_first = T0
-        self.to_planner = frame_transform(program.frame_id, settings.frame_id,
+        self.to_planner = frame_transform(program.frame_id, settings.frame_id, settings.tf_prefix,
                                           f'{program.source or "program"} frame_id')
         self.sections: list[Section] = []
         self.primitives: list[PrimitiveTiming] = []

@@ -21,7 +21,7 @@ Behaviour:
   from the last desired pose. A goal_pose before the first joint state waits for it.
 * A goal_pose in ``base_link`` while frame_id is ``base`` (or the reverse) is turned by a half
   turn about z, since ur_description's base_link is base turned by pi about z; any other frame
-  than frame_id is refused (no TF lookup here).
+  than frame_id is refused (no TF lookup here), another arm's (another tf_prefix) by name.
 * Invalid goals (NaN, zero or non-unit quaternion, a wrong frame) and goals the planner
   refuses (:func:`check_program`: unreachable, a joint limit crossed along the continuous
   joint path, a singular pass the damping cannot follow) are rejected with an error line
@@ -71,7 +71,7 @@ from ur10_kinematics.rotations import (
 )
 from ur10_planner.config import goal_program, PlannerConfig
 from ur10_planner.errors import GoalRejectedError, InvalidPoseError, PlannerError, rejection_kind
-from ur10_planner.frames import BASE_FRAMES, goal_in_frame, T_BASE_LINK_BASE  # noqa: F401
+from ur10_planner.frames import goal_in_frame, T_BASE_LINK_BASE  # noqa: F401
 from ur10_planner.goals import ActionGoal, GoalFeedback, GoalOutcome, MODES, REJECTION_CODES
 from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.planning import plan_program
@@ -499,7 +499,8 @@ class PlannerRuntime:
             return out
         try:
             as_pose(T_goal, 'goal_pose')
-            T = goal_in_frame(np.array(T_goal, dtype=np.float64), frame_id, self.cfg.frame_id)
+            T = goal_in_frame(np.array(T_goal, dtype=np.float64), frame_id, self.cfg.frame_id,
+                              self.cfg.tf_prefix)
         except (KinematicsError, PlannerError) as err:
             self._reject(f'invalid goal_pose: {err}', 'goal_pose')
             return out
@@ -519,7 +520,7 @@ class PlannerRuntime:
             return out
         try:
             T = goal_in_frame(pose_from_position_quaternion(position, quaternion_xyzw),
-                              frame_id, self.cfg.frame_id)
+                              frame_id, self.cfg.frame_id, self.cfg.tf_prefix)
         except (KinematicsError, PlannerError) as err:
             self._reject(f'invalid goal_pose: {err}', 'goal_pose')
             return out
@@ -601,12 +602,19 @@ class PlannerRuntime:
         step whose deceleration stays within max_linear_acceleration and
         max_angular_acceleration (:mod:`ur10_planner.stopping`), then the pose is held; the
         goal, and every goal queued after it (planned from its end), end CANCELED. A goal not
-        started yet is taken out with the goals after it; the plan before it runs on.
+        started yet is taken out with the goals after it; the plan before it runs on. A goal
+        still waiting for the first joint state ends CANCELED at once.
 
         Returns:
             (whether the goal was found and is being cancelled, the outputs).
         """
         out = self._begin(now_ns)
+        for i, (other, _, _) in enumerate(self._pending_goals):
+            if other == key:
+                del self._pending_goals[i]
+                self._outcome(key, 'CANCELED', 'canceled while waiting for the first '
+                              'joint_states', None)
+                return True, out
         for i, (other, _) in enumerate(self._after_stop):
             if other == key:
                 del self._after_stop[i]
@@ -645,11 +653,14 @@ class PlannerRuntime:
 
         For a controller that stopped answering (CONTROLLER_FAULT) or a tracking error beyond
         a path tolerance (PATH_TOLERANCE). Every action goal of the plan (and every goal
-        waiting for a stop) ends with ``code`` at once, with ``reason``; the desired motion is
-        brought to rest on its path as for a cancel and the pose held there. Nothing happens
-        while no action goal runs.
+        waiting for a stop or for the first joint state) ends with ``code`` at once, with
+        ``reason``; the desired motion is brought to rest on its path as for a cancel and the
+        pose held there. Nothing happens while no action goal runs.
         """
         out = self._begin(now_ns)
+        for other, _, _ in self._pending_goals:
+            self._outcome(other, code, reason, None)
+        self._pending_goals = []
         for other, _ in self._after_stop:
             self._outcome(other, code, reason, None)
         self._after_stop = []
@@ -1087,6 +1098,7 @@ class PlannerRuntime:
         now = self._now()
         values: dict[str, Any] = {
             'state': self.state.value, 'model': self.cfg.model, 'frame_id': self.cfg.frame_id,
+            'tf_prefix': self.cfg.tf_prefix,
             'rate_hz': self.cfg.rate_hz, 'published': self.published,
             'queued_waypoints': len(self.plan.primitives) if self.plan is not None else 0,
         }

@@ -172,6 +172,16 @@ def model_param(what: str) -> Param:
                  'agree', choices=MODELS)
 
 
+def tf_prefix_param() -> Param:
+    """The ``tf_prefix`` parameter of every node that names joints or frames.
+
+    ur_robot_driver's parameter of that name and meaning.
+    """
+    return Param('tf_prefix', '', '', "prefix of the joint and frame names, as ur_robot_driver's "
+                 "tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); "
+                 'every node of one arm must agree')
+
+
 def hardware_id_param(role: str) -> Param:
     """The ``hardware_id`` parameter of a node's /diagnostics status: the arm it ``role``."""
     return Param('hardware_id', 'ur10', '', f'hardware_id of the /diagnostics status (the arm '

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ur10_kinematics.errors import InvalidInputError
+from ur10_kinematics.names import tf_prefix_of_joint_names
 
 ENCAPSULATION_LE = b'\x00\x01\x00\x00'
 """CDR encapsulation header of a little-endian plain-CDR payload (what rclpy publishes)."""
@@ -370,7 +371,8 @@ class JointStateDecoder:
             index[n] = i
         missing = [n for n in self.joint_names if n not in index]
         if missing:
-            raise InvalidInputError(f'joint_states lacks joint(s) {missing} (got {names})')
+            raise InvalidInputError(f'joint_states lacks joint(s) {missing} (got {names})'
+                                    + prefix_hint(self.joint_names, names))
         if msg.velocity.size not in (0, len(names)):
             raise InvalidInputError(
                 f'joint_states has {len(names)} names but {msg.velocity.size} velocities')
@@ -454,6 +456,19 @@ def decode_float64_array(data: bytes | bytearray | memoryview) -> NDArray[np.flo
 
 
 # --- std_msgs/Header ------------------------------------------------------------------------
+
+
+def prefix_hint(expected: Sequence[str], received: Sequence[str]) -> str:
+    """The tf_prefix part of a names-mismatch message ('' when it is not a prefix mismatch).
+
+    Says which prefix ``received`` carries against the one ``expected`` has; '' when either
+    is not a full UR joint set or both have the same prefix.
+    """
+    mine, theirs = tf_prefix_of_joint_names(expected), tf_prefix_of_joint_names(received)
+    if mine is None or theirs is None or mine == theirs:
+        return ''
+    return (f': those are the joints of tf_prefix {theirs!r}, this node has tf_prefix '
+            f"{mine!r} (set its tf_prefix parameter to the arm's)")
 
 
 def encode_header(stamp_ns: int, frame_id: str = '') -> bytes:

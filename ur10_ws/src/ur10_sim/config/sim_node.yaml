@@ -20,8 +20,10 @@ sim_node:
     initial_tool_euler_convention: 'xyz_intrinsic'
     # IK branch of the start pose: the solution closest to this configuration; unset: initial_positions [rad]
     # initial_branch_reference: []
-    # header frame_id of joint_states (empty, as ur_robot_driver)
+    # header frame_id of joint_states, without tf_prefix (empty, as ur_robot_driver)
     frame_id: ''
+    # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
+    tf_prefix: ''
     # hardware_id of the /diagnostics status (the arm simulated)
     hardware_id: 'ur10'
     # deterministic mode: publish /clock and step only when the command answering the last joint_states has arrived

@@ -18,8 +18,16 @@ from numpy.typing import NDArray
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.inverse import closest_inverse_kinematics
 from ur10_kinematics.model import convert_joint_positions, DHModel, get_model
+from ur10_kinematics.names import prefixed_frame, with_tf_prefix
 from ur10_kinematics.rotations import pose_from_position_and_orientation
-from ur10_ros.params import hardware_id_param, model_param, Param, ParameterError, ParameterSchema
+from ur10_ros.params import (
+    hardware_id_param,
+    model_param,
+    Param,
+    ParameterError,
+    ParameterSchema,
+    tf_prefix_param,
+)
 
 DEFAULT_INITIAL_POSITIONS = (0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0)
 """rad, report convention: an elbow-bent pose well away from singularities. An unset
@@ -45,7 +53,9 @@ SIM_PARAMETERS = ParameterSchema('sim_node', 'ur10_sim', [
     Param('initial_branch_reference', (), 'rad', 'IK branch of the start pose: the solution '
           'closest to this configuration; unset: initial_positions', kind='float[]',
           lengths=(0, 6)),
-    Param('frame_id', '', '', 'header frame_id of joint_states (empty, as ur_robot_driver)'),
+    Param('frame_id', '', '', 'header frame_id of joint_states, without tf_prefix (empty, as '
+          'ur_robot_driver)'),
+    tf_prefix_param(),
     hardware_id_param('simulated'),
     Param('lockstep', False, '', 'deterministic mode: publish /clock and step only when the '
           'command answering the last joint_states has arrived'),
@@ -60,11 +70,13 @@ class SimConfig:
     """Validated sim_node settings (SI units, rad, the model's joint convention).
 
     Attributes:
-        model: the DH preset whose joint convention it publishes.
+        model: the DH preset whose joint convention it publishes, its joint names prefixed
+            with tf_prefix.
         q_start: (6,) start configuration, rad.
         rate_hz: joint_states and integration rate, Hz.
         command_timeout: s without a command after which the arm stops.
-        frame_id: header frame of joint_states.
+        frame_id: header frame of joint_states (tf_prefix included; '' stays '').
+        tf_prefix: the prefix of the joint and frame names.
         hardware_id: hardware_id of the /diagnostics status.
         lockstep: step on the controller's answers and publish /clock.
         lockstep_timeout: lockstep: wall seconds to wait for an answer.
@@ -78,6 +90,7 @@ class SimConfig:
     hardware_id: str
     lockstep: bool
     lockstep_timeout: float
+    tf_prefix: str = ''
 
 
 def build_sim_config(params: Mapping[str, Any]) -> SimConfig:
@@ -92,7 +105,8 @@ def build_sim_config(params: Mapping[str, Any]) -> SimConfig:
     """
     try:
         v = SIM_PARAMETERS.parse(params)
-        model = get_model(v['model'])
+        model = with_tf_prefix(get_model(v['model']), v['tf_prefix'])
+        frame_id = prefixed_frame(v['tf_prefix'], v['frame_id'])
         q0 = np.asarray(v['initial_positions'] or convert_joint_positions(
             np.asarray(DEFAULT_INITIAL_POSITIONS), 'report', model.name), dtype=np.float64)
         position = v['initial_tool_position']
@@ -109,6 +123,6 @@ def build_sim_config(params: Mapping[str, Any]) -> SimConfig:
     except (ParameterError, KinematicsError) as err:
         raise ValueError(str(err)) from err
     return SimConfig(model=model, q_start=q0, rate_hz=v['rate_hz'],
-                     command_timeout=v['command_timeout'], frame_id=v['frame_id'],
+                     command_timeout=v['command_timeout'], frame_id=frame_id,
                      hardware_id=v['hardware_id'], lockstep=v['lockstep'],
-                     lockstep_timeout=v['lockstep_timeout'])
+                     lockstep_timeout=v['lockstep_timeout'], tf_prefix=v['tf_prefix'])

@@ -285,7 +285,7 @@ class SimRuntime:
             'commands_accepted': self.accepted, 'commands_refused': self.refused,
             'command_timeouts': self.timeouts, 'velocity_clamp_steps': self.velocity_clamps,
             'position_clamp_steps': self.position_clamps, 'model': self.config.model.name,
-            'joints_at_limit': list(self._held),
+            'tf_prefix': self.config.tf_prefix, 'joints_at_limit': list(self._held),
             'q': np.round(self.sim.q, 6).tolist(),
         }
         if self.config.lockstep:
