@@ -129,30 +129,29 @@ def test_goal_when_idle_starts_at_once_and_ends_at_rest_on_the_goal() -> None:
     assert not np.any(hold.twist)
 
 
-def test_goal_while_moving_is_queued_and_starts_at_rest() -> None:
-    rt = started(config(path_samples=10))
+def test_goal_pose_while_moving_replaces_it_stopping_on_the_path_first() -> None:
+    rt = started(config(path_samples=10, duration=4.0))
     rt.on_goal(T1, 'base', now_ns=0)
-    out = rt.on_goal(T2, 'base', now_ns=400 * MS)
-    assert texts(out)[0].startswith('queued goal_pose goal ')
-    (path,) = out.paths  # the whole queued plan, from the first start
-    assert len(path.stamps_ns) == 20 and path.stamps_ns[0] == 0
-    assert path.stamps_ns[-1] == 2 * S
-    np.testing.assert_allclose(path.T_base_tool[9], T1, atol=1e-12)
-    np.testing.assert_allclose(path.T_base_tool[-1], T2, atol=1e-12)
-    assert out.statuses[-1].values['queued_waypoints'] == 2
-    got = samples(run(rt, 0, 2 * S, step_ns=MS))
+    out = rt.on_goal(T2, 'base', now_ns=1500 * MS)
+    assert texts(out)[0].startswith('stopping on the path (replaced by goal goal_pose#2)')
+    got = samples(run(rt, 0, 12 * S, step_ns=MS))
     twists = np.array([s.twist for s in got])
-    # No preemption: the first segment still ends at T1, at rest, 1 s after it started.
-    at_1s = got[1000]
-    assert at_1s.stamp_ns == S
-    np.testing.assert_allclose(at_1s.T_base_tool, T1, atol=1e-12)
-    assert np.abs(at_1s.twist).max() < 1e-12
-    # The next segment starts from rest: the speed grows from 0, and the twist is continuous
-    # over the whole plan (no step between 1 ms samples).
-    assert np.abs(got[1001].twist).max() < 1e-3 * np.abs(twists).max()
-    assert np.abs(np.diff(twists, axis=0)).max() < 0.01
+    # The first motion does not reach T1: it is slowed to rest on its own path (every pose
+    # up to the stop lies on the planned line from T0 to T1), the twist continuous.
+    p0, p1 = T0[:3, 3], T1[:3, 3]
+    line = (p1 - p0) / np.linalg.norm(p1 - p0)
+    rest = next(k for k in range(1501, len(got)) if np.abs(got[k].twist).max() < 1e-12)
+    for s in got[:rest]:
+        d = s.T_base_tool[:3, 3] - p0
+        assert np.linalg.norm(d - (d @ line) * line) < 1e-9
+    stop_at = got[rest].T_base_tool[:3, 3]
+    assert 0.0 < (stop_at - p0) @ line < np.linalg.norm(p1 - p0) - 1e-3
+    assert np.abs(np.diff(twists, axis=0)).max() < 0.01  # no step between 1 ms samples
+    # Then the replacement runs from where the tool rests, to T2, and ends there at rest.
     np.testing.assert_allclose(got[-1].T_base_tool, T2, atol=1e-12)
+    assert not np.any(np.abs(got[-1].twist) > 1e-12)
     assert rt.state is PlannerState.DONE
+    assert rt.plan is None and rt.goals == []
 
 
 def test_goal_when_done_starts_at_once_from_the_last_pose() -> None:
@@ -427,8 +426,9 @@ def test_lockstep_goals_and_delays_run_on_the_grid_clock() -> None:
     out = rt.on_joint_state(start + 30 * MS, None, now_ns=123)  # ticks +50 ms
     (path,) = out.paths
     assert path.stamps_ns[0] == start + 50 * MS == path.stamp_ns
-    out = rt.on_goal(T2, 'base', now_ns=123)  # stamped with the last tick
-    assert out.paths[0].stamp_ns == start + 50 * MS
+    out = rt.on_goal(T2, 'base', now_ns=123)  # a replace: its stop starts at the last tick
+    assert texts(out)[0].startswith('stopping on the path (replaced by goal goal_pose#1)')
+    assert [s.stamp_ns for s in out.statuses] == [start + 50 * MS] * len(out.statuses)
     assert rt.status(123).stamp_ns == start + 50 * MS
 
 

@@ -15,9 +15,10 @@ Behaviour:
   (rate_hz); while idle it holds that pose with zero twist.
 * A goal comes from the goal_* parameters (started start_delay s after the first joint state,
   and only once desired_pose and desired_twist have wait_for_subscribers subscribers) and/or
-  from ``goal_pose`` messages at any time. A goal received while moving is QUEUED: it becomes
-  the next waypoint and its segment starts when the current motion reaches rest, so the
-  velocity stays continuous (no preemption). A goal received when idle or done starts at once
+  from ``goal_pose`` messages at any time. A goal_pose is a one-motion ``execute_motion`` goal
+  in mode ``replace``, through the same code: received while moving, it stops the running
+  motion on its path (within the acceleration limits, so the velocity stays continuous) and
+  starts from where the tool came to rest. A goal received when idle or done starts at once
   from the last desired pose. A goal_pose before the first joint state waits for it.
 * A goal_pose in ``base_link`` while frame_id is ``base`` (or the reverse) is turned by a half
   turn about z, since ur_description's base_link is base turned by pi about z; any other frame
@@ -78,6 +79,10 @@ from ur10_planner.planning import plan_program
 from ur10_planner.program import MotionProgram
 from ur10_planner.segment import as_pose
 from ur10_planner.stopping import ramp_duration, RateRamp, stop_duration
+
+GOAL_POSE_KEY = 'goal_pose#'
+"""Key prefix of the goals that came as goal_pose messages (``goal_pose#1``, ...): the
+outcomes of these have no action goal to go to."""
 
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.flags.writeable = False
@@ -388,6 +393,7 @@ class PlannerRuntime:
         self._rate = 1.0                        # the plan's rate at the last sample
         self._pending: list[NDArray[np.float64]] = []  # goal_pose goals before the start pose
         self._pending_goals: list[tuple[str, MotionProgram, str]] = []  # action goals, too
+        self._goal_poses = 0  # goal_pose messages taken (their keys' numbers)
         self._start_pending = False  # real time: a new plan waits for start_plan
         self._param_goal_ns: int | None = None  # when the parameter goal is due
         self._done_ns: int | None = None
@@ -569,8 +575,12 @@ class PlannerRuntime:
         self._take_action_goal(key, program, mode)
         return out
 
-    def _take_action_goal(self, key: str, program: MotionProgram, mode: str) -> None:
-        """The decision of :meth:`on_action_goal`, into the outputs of the call in progress."""
+    def _take_action_goal(self, key: str, program: MotionProgram, mode: str,
+                          source: str = 'execute_motion') -> None:
+        """The decision of :meth:`on_action_goal`, into the outputs of the call in progress.
+
+        ``source`` names where the goal came from in the log.
+        """
         if self.exit is not None:
             self._outcome(key, 'INVALID_GOAL', 'the planner is exiting', None)
         elif mode not in MODES:
@@ -593,7 +603,7 @@ class PlannerRuntime:
             self._begin_stop('PREEMPTED', f'replaced by goal {key}')
             self._after_stop = [(key, program)]
         else:
-            self._add_action_program(key, program)
+            self._add_action_program(key, program, source)
 
     def on_action_cancel(self, key: str, now_ns: int) -> tuple[bool, Outputs]:
         """Cancel an ``execute_motion`` goal.
@@ -772,22 +782,22 @@ class PlannerRuntime:
             self._param_goal_ns = now + int(self.cfg.start_delay * 1_000_000_000)
         pending, self._pending = self._pending, []
         for T_goal in pending:
-            self._add_goal(T_goal, 'goal_pose')
+            self._take_goal_pose(T_goal)
         waiting, self._pending_goals = self._pending_goals, []
         for key, program, mode in waiting:
             self._take_action_goal(key, program, mode)
         self._publish_status()
 
     def _take_goal_pose(self, T_goal: NDArray[np.float64]) -> None:
+        """A goal_pose: a one-lin goal in mode replace (waits for the first joint state)."""
         if self.hold_T is None:
             self._pending.append(T_goal)
             self._log('goal_pose queued until the first joint_states')
             return
-        self._add_goal(T_goal, 'goal_pose')
-
-    def _add_goal(self, T_goal: NDArray[np.float64], source: str) -> None:
-        """Append the one-lin program of a goal pose (see :meth:`_add_program`)."""
-        self._add_program(goal_program(T_goal, self.cfg.duration or None, source), source)
+        self._goal_poses += 1
+        self._take_action_goal(f'{GOAL_POSE_KEY}{self._goal_poses}',
+                               goal_program(T_goal, self.cfg.duration or None, 'goal_pose'),
+                               'replace', 'goal_pose')
 
     def _add_program(self, program: MotionProgram, source: str) -> GoalRejectedError | None:
         """Append a checked program to the plan (a new plan when not moving), or reject it.
@@ -847,22 +857,25 @@ class PlannerRuntime:
             self.exit = Exit(code=1, deliver=False, message='')
 
     def _outcome(self, key: str, code: str, message: str,
-                 T_final: NDArray[np.float64] | None) -> None:
+                 T_final: NDArray[np.float64] | None, log: bool = True) -> None:
         self._out.events.append(GoalOutcome(key, code, message, T_final, self._now()))
-        if code != 'SUCCEEDED':
-            self._log(f'execute_motion goal {key}: {code}: {message}',
+        if code != 'SUCCEEDED' and log:
+            what = 'goal' if key.startswith(GOAL_POSE_KEY) else 'execute_motion goal'
+            self._log(f'{what} {key}: {code}: {message}',
                       Level.OK if code in ('CANCELED', 'PREEMPTED') else Level.WARN)
 
-    def _add_action_program(self, key: str, program: MotionProgram) -> None:
+    def _add_action_program(self, key: str, program: MotionProgram,
+                            source: str = 'execute_motion') -> None:
         """Plan an action goal's program after the plan (or as a new plan), or refuse it."""
         assert self.q_ref is not None
         plan_before = self.plan
         t_begin = plan_before.duration if plan_before is not None else 0.0
         first = len(plan_before.primitives) if plan_before is not None else 0
         q_begin = self.q_ref.copy()
-        err = self._add_program(program, 'execute_motion')
-        if err is not None:
-            self._outcome(key, REJECTION_CODES.get(err.kind, 'INVALID_GOAL'), str(err), None)
+        err = self._add_program(program, source)
+        if err is not None:  # (_add_program logged it)
+            self._outcome(key, REJECTION_CODES.get(err.kind, 'INVALID_GOAL'), str(err), None,
+                          log=source != 'goal_pose')
             return
         assert self.plan is not None
         self.goals.append(ActionGoal(key, program, t_begin, self.plan.duration, first,
@@ -979,7 +992,8 @@ class PlannerRuntime:
         self._publish_status()
         waiting, self._after_stop = self._after_stop, []
         for key, program in waiting:
-            self._add_action_program(key, program)
+            self._add_action_program(
+                key, program, 'goal_pose' if key.startswith(GOAL_POSE_KEY) else 'execute_motion')
 
     def _finish_goals(self, tau: float, T: NDArray[np.float64]) -> None:
         """End SUCCEEDED the action goals whose planned end tau has reached."""
