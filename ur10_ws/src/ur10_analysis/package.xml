@@ -18,6 +18,7 @@
   <exec_depend>ur10_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <!-- Not rosdep-resolvable, install with pip (requirements.txt): rosbags (bag writing and
        reading, Stores.ROS2_JAZZY typestore); optional: mcap, mcap-ros2-support (tests read the
        bags back with them too), pillow (GIF animation; matplotlib depends on it); lz4 and
@@ -25,7 +26,6 @@
        them too). -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-yaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -41,8 +41,8 @@ PKG = Path(__file__).resolve().parent.parent
 WS = PKG.parent.parent
 EXE = WS / 'install' / 'ur10_controller' / 'lib' / 'ur10_controller' / 'controller_node'
 DOMAIN = str(201 + os.getpid() % 30)  # planner test: 101-200, closed-loop test: 150-199
-# A second controller while the module's harness runs: a domain of its own (231 or 232).
-PREFIX_DOMAIN = str(231 + os.getpid() % 2)
+# A second controller while the module's harness runs: another domain of the same range.
+PREFIX_DOMAIN = str(201 + (os.getpid() + 15) % 30)
 Q = np.array([0.3, -0.8, 1.2, -0.5, 1.0, 0.2])
 N = 40  # joint states per burst, at ~100 Hz
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
