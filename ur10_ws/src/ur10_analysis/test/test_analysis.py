@@ -14,9 +14,11 @@ from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.analyze import analyze
 from ur10_analysis.bag_reader import _bag_tf_prefix, read_bag
+from ur10_analysis.bag_writer import BagRecorder
 from ur10_analysis.compare import compare_series, motion_start, read_csv, TimeSeries, write_csv
 from ur10_analysis.errors import BagReadError
 from ur10_analysis.metrics import compute_metrics
+from ur10_analysis.recorder_params import TF_PREFIX_KEY
 from ur10_analysis.so3 import interpolate_poses, log_so3
 from ur10_kinematics import (
     forward_kinematics,
@@ -324,6 +326,11 @@ def test_the_tf_prefix_is_found_from_the_joint_names_or_given(tmp_path):
     assert data.tf_prefix == ''
     assert _bag_tf_prefix([], data.diagnostics, plain) == 'arm3_'
     assert _bag_tf_prefix([], [], plain) == ''  # a bag without metadata.yaml custom_data
+    # Neither: the recorder's tf_prefix in metadata.yaml.
+    rec = BagRecorder(tmp_path / 'recorded')
+    rec.open({TF_PREFIX_KEY: 'arm4_'})
+    rec.close()
+    assert _bag_tf_prefix([], [], tmp_path / 'recorded') == 'arm4_'
 
 
 def test_analyze_bag_cli_with_reference(scenario_bag, tmp_path):

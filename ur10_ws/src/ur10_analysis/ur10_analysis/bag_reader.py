@@ -406,7 +406,7 @@ def read_bag(path: str | Path, namespace: str = '', tf_prefix: str | None = None
     try:
         data.tf_prefix = check_tf_prefix(tf_prefix)
     except KinematicsError as err:
-        raise BagReadError(f'--tf-prefix: {err}') from err
+        raise BagReadError(f'tf_prefix: {err}') from err
     if js_rows:
         data.joint_states = _joint_states(js_rows, t0, data.warnings,
                                           prefixed_joint_names(data.tf_prefix))

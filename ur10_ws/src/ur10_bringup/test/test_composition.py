@@ -180,3 +180,18 @@ def test_nodes_that_disagree_on_the_joint_convention_refuse_to_start(tmp_path: P
     assert "sim_node 'ur'" in lines[0] and "controller_node 'report'" in lines[0], lines[0]
     assert "planner_node 'ur'" in lines[0] and 'Traceback' not in out, out
     print(f'\n[composition] {lines[0]}')
+
+
+def test_nodes_that_disagree_on_the_tf_prefix_refuse_to_start(tmp_path: Path) -> None:
+    # The controller would refuse every joint state of a sim with another prefix: nothing
+    # would move, so the container refuses to start and names each node's prefix.
+    with Processes(tmp_path, ros_env(DOMAIN)) as procs:
+        proc = procs.node('loop_container', '-p', 'sim_node:tf_prefix:=arm1_')
+        code = proc.wait_exit(timeout=60)
+    out = proc.text()
+    assert code == 2, out
+    lines = [ln for ln in out.splitlines() if 'refusing to start' in ln]
+    assert len(lines) == 1, out
+    assert "parameter tf_prefix): sim_node 'arm1_', controller_node '', planner_node ''" in \
+        lines[0], lines[0]
+    assert 'Traceback' not in out, out

@@ -1,14 +1,16 @@
 """Two namespaced graphs on one domain each serve their own ``execute_motion`` action.
 
 Two installed ``loop_container`` processes (sim + controller + planner each, real time, the UR
-convention) run at once as ``/arm1`` and ``/arm2`` on ``ros_domain('namespaces')`` (shared
+convention) run at once as ``/arm1`` and ``/arm2``, with tf_prefix ``arm1_`` and ``arm2_`` as
+a two-arm cell's drivers have, on ``ros_domain('namespaces')`` (shared
 with the modules of the same purpose, which run one after another), idle at the same start
 joints and waiting for goals. An rclpy client in this process sends a goal to
 ``/arm1/execute_motion`` and then one to ``/arm2/execute_motion``, and records both arms'
 ``joint_states``. Checked: each goal is served by its own arm's planner (its result's final
-pose is that goal's target) and moves its own arm only (the other arm's joints move less than
-1e-3 rad, the rest of its own convergence, against 0.07-0.08 rad for the goal's arm); no
-server answers on the un-namespaced ``execute_motion``; both processes exit 0 on SIGINT.
+pose is that goal's target, in that arm's frame ``arm1_base``) and moves its own arm only
+(the other arm's joints move less than 1e-3 rad, the rest of its own convergence, against
+0.07-0.08 rad for the goal's arm); no server answers on the un-namespaced ``execute_motion``;
+both processes exit 0 on SIGINT.
 """
 
 from __future__ import annotations
@@ -103,9 +105,10 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     params = out / 'params.yaml'
     doc: dict[str, Any] = {'/**': {'ros__parameters': {'model': 'ur'}}}
     for arm in ARMS:
-        doc[f'/{arm}/sim_node'] = {'ros__parameters': {'initial_positions': list(Q_START)}}
-        doc[f'/{arm}/controller_node'] = {'ros__parameters': {'kp': [2.0] * 3,
-                                                              'ko': [2.0] * 3}}
+        for node in ('sim_node', 'controller_node', 'planner_node'):
+            doc[f'/{arm}/{node}'] = {'ros__parameters': {'tf_prefix': f'{arm}_'}}
+        doc[f'/{arm}/sim_node']['ros__parameters']['initial_positions'] = list(Q_START)
+        doc[f'/{arm}/controller_node']['ros__parameters'].update(kp=[2.0] * 3, ko=[2.0] * 3)
     params.write_text(yaml.safe_dump(doc))
     result: dict[str, Any] = {}
     with Processes(out, ros_env(DOMAIN)) as procs:
@@ -137,6 +140,7 @@ def test_each_arms_goal_is_served_by_its_own_planner(run: dict[str, Any]) -> Non
     for arm in ARMS:
         result = run[arm]
         assert result.error_code == ExecuteMotion.Result.SUCCEEDED, (arm, result.message)
+        assert result.final_desired_pose.header.frame_id == f'{arm}_base'
         p = result.final_desired_pose.pose.position
         print(f'\n[namespaced actions] {arm}: {result.message}; final |ep| '
               f'{result.final_position_error * 1e3:.3f} mm')

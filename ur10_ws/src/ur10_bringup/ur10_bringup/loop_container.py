@@ -56,6 +56,14 @@ def compose() -> list[ControllerNode | PlannerNode | SimNode]:
             raise ConfigurationError(
                 'the nodes disagree on the joint convention (parameter model): '
                 + ', '.join(f"{node} '{m}'" for node, m in models.items()))
+        prefixes = {'sim_node': sim.runtime.config.tf_prefix,
+                    'controller_node': controller.runtime.settings.tf_prefix,
+                    'planner_node': planner.cfg.tf_prefix}
+        if len(set(prefixes.values())) > 1:
+            # The controller would refuse every joint state: nothing would move.
+            raise ConfigurationError(
+                'the nodes disagree on the joint and frame names (parameter tf_prefix): '
+                + ', '.join(f"{node} '{p}'" for node, p in prefixes.items()))
     except Exception:
         for node in reversed(built):
             node.destroy_node()

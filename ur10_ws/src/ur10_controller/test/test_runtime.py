@@ -281,6 +281,16 @@ def test_tf_prefix_is_checked_and_not_doubled() -> None:
         build_controller_settings({'tf_prefix': 'arm 1'})
     with pytest.raises(ValueError, match="frame_id 'arm1_base' already starts with tf_prefix"):
         build_controller_settings({'tf_prefix': 'arm1_', 'frame_id': 'arm1_base'})
+    # A prefix that merely starts the frame's name is no double prefix.
+    assert build_controller_settings({'tf_prefix': 'base_', 'frame_id': 'base_link'}
+                                     ).frame_id == 'base_base_link'
+
+
+def test_a_prefixed_controller_takes_live_gains() -> None:
+    rt, _ = runtime(tf_prefix='arm1_')
+    change = rt.set_live_parameters(LIVE, {'kp': 2.0})
+    assert change.successful, change
+    assert rt.controller.config.model.joint_names[0] == 'arm1_shoulder_pan_joint'
 
 
 LIVE = {'kp': 0.5, 'ko': 1.0, 'max_joint_acceleration': 40.0, 'sigma_threshold': 0.04,

@@ -60,13 +60,13 @@ def prefixed_frame(tf_prefix: str, frame_id: str, what: str = 'frame_id') -> str
         what: the parameter's name, for the message.
 
     Raises:
-        InvalidInputError: a bad prefix, or a frame_id that already starts with it (the
-            prefix would be doubled).
+        InvalidInputError: a bad prefix, or a frame_id that is already one of the arm's frames
+            with the prefix (it would be doubled).
     """
     check_tf_prefix(tf_prefix)
     if not frame_id:
         return ''
-    if tf_prefix and frame_id.startswith(tf_prefix):
+    if tf_prefix and frame_id.startswith(tf_prefix) and frame_id[len(tf_prefix):] in ARM_FRAMES:
         raise InvalidInputError(
             f'{what} {frame_id!r} already starts with tf_prefix {tf_prefix!r}: give it '
             f'without the prefix ({frame_id[len(tf_prefix):]!r}); the node adds it')

@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 
 from ur10_kinematics.errors import InvalidInputError
 from ur10_kinematics.model import DHModel, get_model, MODEL_PRESETS
-from ur10_kinematics.names import with_tf_prefix
+from ur10_kinematics.names import check_tf_prefix, with_tf_prefix
 from ur10_kinematics.rotations import (
     rotation_from_axis_angle,
     rotation_from_rpy,
@@ -336,6 +336,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--output-dir', default=None,
                         help='write the URDF of every preset (or of --model) into this folder')
     args = parser.parse_args(argv)
+    try:
+        check_tf_prefix(args.tf_prefix)
+    except InvalidInputError as err:
+        parser.error(str(err))
+    if args.tf_prefix and args.output_dir is not None:
+        parser.error('--tf-prefix applies to the printed URDF only; the files in share/ are '
+                     'unprefixed (redirect the printed one to a file)')
     if args.output_dir is None:
         sys.stdout.write(urdf_from_model(args.model or 'ur', tf_prefix=args.tf_prefix))
         return 0

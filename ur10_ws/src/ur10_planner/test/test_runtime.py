@@ -171,7 +171,8 @@ def test_goal_when_done_starts_at_once_from_the_last_pose() -> None:
 def test_goal_pose_before_the_first_joint_state_waits_for_it() -> None:
     rt = PlannerRuntime(config())
     out = rt.on_goal(T1, 'base', now_ns=0)
-    assert texts(out) == ['goal_pose queued until the first joint_states'] and not out.paths
+    assert texts(out) == ['goal_pose goal goal_pose#1: waits for the first joint_states']
+    assert not out.paths
     out = rt.on_joint_state(5 * MS, Q0, now_ns=5 * MS)
     assert len(out.paths) == 1 and rt.state is PlannerState.MOVING
     assert out.paths[0].stamps_ns[0] == 5 * MS

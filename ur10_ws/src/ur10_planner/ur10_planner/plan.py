@@ -2,8 +2,8 @@
 
 Segment k goes from waypoint k-1 (the start pose for k = 0) to waypoint k and starts when
 segment k-1 ends, so the plan is continuous in pose and at rest (zero twist and acceleration)
-at every waypoint. Used by the planner node (a goal received while moving is queued as a new
-waypoint) and by the controller's offline simulation.
+at every waypoint. Used by the planner (action goals in mode queue become new waypoints) and
+by the controller's offline simulation.
 """
 
 from __future__ import annotations

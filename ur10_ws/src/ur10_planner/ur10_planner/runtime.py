@@ -84,6 +84,11 @@ GOAL_POSE_KEY = 'goal_pose#'
 """Key prefix of the goals that came as goal_pose messages (``goal_pose#1``, ...): the
 outcomes of these have no action goal to go to."""
 
+
+def goal_source(key: str) -> str:
+    """Where the goal of ``key`` came from: ``'goal_pose'`` or ``'execute_motion'``."""
+    return 'goal_pose' if key.startswith(GOAL_POSE_KEY) else 'execute_motion'
+
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.flags.writeable = False
 
@@ -391,8 +396,8 @@ class PlannerRuntime:
         self._after_stop: list[tuple[str, MotionProgram]] = []  # goals waiting for the stop
         self._last_T: NDArray[np.float64] | None = None  # the last desired pose
         self._rate = 1.0                        # the plan's rate at the last sample
-        self._pending: list[NDArray[np.float64]] = []  # goal_pose goals before the start pose
-        self._pending_goals: list[tuple[str, MotionProgram, str]] = []  # action goals, too
+        # goals before the start pose (action goals and goal_poses), in arrival order
+        self._pending_goals: list[tuple[str, MotionProgram, str]] = []
         self._goal_poses = 0  # goal_pose messages taken (their keys' numbers)
         self._start_pending = False  # real time: a new plan waits for start_plan
         self._param_goal_ns: int | None = None  # when the parameter goal is due
@@ -488,7 +493,9 @@ class PlannerRuntime:
         return self.cfg.lockstep and self.sim_clock and lag_ns > LOCKSTEP_BACKLOG_NS
 
     def on_goal(self, T_goal: ArrayLike, frame_id: str, now_ns: int) -> Outputs:
-        """Take a goal pose (a ``goal_pose`` message): start it, queue it, or reject it.
+        """Take a goal pose (a ``goal_pose`` message): start it, replace with it, or reject it.
+
+        A replace stops the running motion on its path first.
 
         Args:
             T_goal: (4, 4) goal tool pose in ``frame_id`` (m).
@@ -575,12 +582,12 @@ class PlannerRuntime:
         self._take_action_goal(key, program, mode)
         return out
 
-    def _take_action_goal(self, key: str, program: MotionProgram, mode: str,
-                          source: str = 'execute_motion') -> None:
-        """The decision of :meth:`on_action_goal`, into the outputs of the call in progress.
+    def _take_action_goal(self, key: str, program: MotionProgram, mode: str) -> None:
+        """The decision of :meth:`on_action_goal` and of a goal_pose.
 
-        ``source`` names where the goal came from in the log.
+        Into the outputs of the call in progress.
         """
+        source = goal_source(key)
         if self.exit is not None:
             self._outcome(key, 'INVALID_GOAL', 'the planner is exiting', None)
         elif mode not in MODES:
@@ -588,7 +595,7 @@ class PlannerRuntime:
                           f'{mode!r}', None)
         elif self.hold_T is None:
             self._pending_goals.append((key, program, mode))
-            self._log(f'execute_motion goal {key}: waits for the first joint_states')
+            self._log(f'{source} goal {key}: waits for the first joint_states')
         elif mode == 'reject' and (self.plan is not None or self._after_stop):
             self._outcome(key, 'INVALID_GOAL', 'mode reject: a motion is running', None)
         elif self._stopping:
@@ -598,12 +605,12 @@ class PlannerRuntime:
                                   'started', None)
                 self._after_stop = []
             self._after_stop.append((key, program))
-            self._log(f'execute_motion goal {key}: starts once the tool is at rest')
+            self._log(f'{source} goal {key}: starts once the tool is at rest')
         elif mode == 'replace' and self.plan is not None:
             self._begin_stop('PREEMPTED', f'replaced by goal {key}')
             self._after_stop = [(key, program)]
         else:
-            self._add_action_program(key, program, source)
+            self._add_action_program(key, program)
 
     def on_action_cancel(self, key: str, now_ns: int) -> tuple[bool, Outputs]:
         """Cancel an ``execute_motion`` goal.
@@ -665,7 +672,7 @@ class PlannerRuntime:
         a path tolerance (PATH_TOLERANCE). Every action goal of the plan (and every goal
         waiting for a stop or for the first joint state) ends with ``code`` at once, with
         ``reason``; the desired motion is brought to rest on its path as for a cancel and the
-        pose held there. Nothing happens while no action goal runs.
+        pose held there. Nothing else happens while no action goal runs.
         """
         out = self._begin(now_ns)
         for other, _, _ in self._pending_goals:
@@ -780,24 +787,21 @@ class PlannerRuntime:
         if self.cfg.program is not None:
             # as rclpy's Duration(seconds=start_delay): truncated to whole ns
             self._param_goal_ns = now + int(self.cfg.start_delay * 1_000_000_000)
-        pending, self._pending = self._pending, []
-        for T_goal in pending:
-            self._take_goal_pose(T_goal)
         waiting, self._pending_goals = self._pending_goals, []
         for key, program, mode in waiting:
             self._take_action_goal(key, program, mode)
         self._publish_status()
 
     def _take_goal_pose(self, T_goal: NDArray[np.float64]) -> None:
-        """A goal_pose: a one-lin goal in mode replace (waits for the first joint state)."""
-        if self.hold_T is None:
-            self._pending.append(T_goal)
-            self._log('goal_pose queued until the first joint_states')
-            return
+        """A goal_pose: a one-lin goal in mode replace (waits for the first joint state).
+
+        Args:
+            T_goal: (4, 4) goal tool pose (m) in cfg.frame_id (tf_prefix included).
+        """
         self._goal_poses += 1
         self._take_action_goal(f'{GOAL_POSE_KEY}{self._goal_poses}',
                                goal_program(T_goal, self.cfg.duration or None, 'goal_pose'),
-                               'replace', 'goal_pose')
+                               'replace')
 
     def _add_program(self, program: MotionProgram, source: str) -> GoalRejectedError | None:
         """Append a checked program to the plan (a new plan when not moving), or reject it.
@@ -860,14 +864,13 @@ class PlannerRuntime:
                  T_final: NDArray[np.float64] | None, log: bool = True) -> None:
         self._out.events.append(GoalOutcome(key, code, message, T_final, self._now()))
         if code != 'SUCCEEDED' and log:
-            what = 'goal' if key.startswith(GOAL_POSE_KEY) else 'execute_motion goal'
-            self._log(f'{what} {key}: {code}: {message}',
+            self._log(f'{goal_source(key)} goal {key}: {code}: {message}',
                       Level.OK if code in ('CANCELED', 'PREEMPTED') else Level.WARN)
 
-    def _add_action_program(self, key: str, program: MotionProgram,
-                            source: str = 'execute_motion') -> None:
+    def _add_action_program(self, key: str, program: MotionProgram) -> None:
         """Plan an action goal's program after the plan (or as a new plan), or refuse it."""
         assert self.q_ref is not None
+        source = goal_source(key)
         plan_before = self.plan
         t_begin = plan_before.duration if plan_before is not None else 0.0
         first = len(plan_before.primitives) if plan_before is not None else 0
@@ -992,8 +995,7 @@ class PlannerRuntime:
         self._publish_status()
         waiting, self._after_stop = self._after_stop, []
         for key, program in waiting:
-            self._add_action_program(
-                key, program, 'goal_pose' if key.startswith(GOAL_POSE_KEY) else 'execute_motion')
+            self._add_action_program(key, program)
 
     def _finish_goals(self, tau: float, T: NDArray[np.float64]) -> None:
         """End SUCCEEDED the action goals whose planned end tau has reached."""
@@ -1051,7 +1053,7 @@ class PlannerRuntime:
             self._sample(now_ns, self.hold_T, _ZERO_TWIST, self._hold_quat)
         if (self.cfg.exit_when_done and self.state is PlannerState.DONE
                 and self._done_ns is not None and self._param_goal_ns is None
-                and not self._pending
+                and not self._pending_goals
                 and (now_ns - self._done_ns) * 1e-9 >= self.cfg.hold_time):
             self.exit = Exit(code=0, deliver=True, message='exit_when_done: exiting')
 

@@ -1,8 +1,7 @@
-# A pick-and-place cycle in UR's base frame, tool pointing down (m, rad; see
-# docs/motion_programs.md). A ptp to the approach pose above the pick, a slow lin down to the
+# A pick-and-place cycle in the planner's frame (UR's base by default; no frame_id, so it runs
+# on an arm of any tf_prefix), tool pointing down (m, rad; see docs/motion_programs.md). A ptp to the approach pose above the pick, a slow lin down to the
 # pick, a lin up that blends into a circular arc around to above the place (turning the tool
 # by a quarter turn about the vertical on the way), blending into the lin down to the place.
-frame_id: base
 defaults: {max_linear_speed: 0.25, max_linear_acceleration: 1.0, max_angular_speed: 0.5,
            max_angular_acceleration: 1.0}
 motions:

@@ -1,7 +1,7 @@
 # A 0.3 m square in a horizontal plane, its corners rounded by 0.05 m blends: the tool goes
 # round without stopping (m, rad; see docs/motion_programs.md). A ptp to the first corner,
 # then four lines, each blending into the next; the last one stops where the square began.
-frame_id: base
+# No frame_id: the planner's frame (UR's base by default), on an arm of any tf_prefix.
 defaults: {max_linear_speed: 0.2, max_linear_acceleration: 1.0, max_angular_speed: 0.5,
            max_angular_acceleration: 1.0}
 motions:
