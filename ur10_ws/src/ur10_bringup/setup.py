@@ -15,6 +15,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
         ('share/' + package_name + '/config/programs', glob('config/programs/*.yaml')),
+        ('share/' + package_name + '/config/timelines', glob('config/timelines/*.yaml')),
         ('lib/' + package_name, glob('scripts/*.sh')),
     ],
     install_requires=['setuptools'],

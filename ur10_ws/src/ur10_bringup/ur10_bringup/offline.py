@@ -146,20 +146,26 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
             studies: other gains, no velocity limits, ...).
         orientation_error_mode: one of ORIENTATION_ERROR_MODES ('euler_naive' replays the
             report's mistake: desired sampled at every step, no ramp).
-        total_time: s; default start_delay + motion + hold_time + settle_time.
+        total_time: s; default start_delay + motion + hold_time + settle_time. With a
+            timeline (events_file) the default is until the planner has nothing more to do,
+            then hold_time + settle_time.
 
     Returns:
         The :class:`SimulationResult` (p_des / R_des: the desired pose the controller used
         at each step, carried to t_k).
 
     Raises:
-        ValueError: an unknown orientation_error_mode.
+        ValueError: an unknown orientation_error_mode, or 'euler_naive' with a timeline.
         RuntimeError: a joint state left unanswered (the planner published no sample after
             it), which the lockstep protocol rules out.
     """
     if orientation_error_mode not in ORIENTATION_ERROR_MODES:
         raise ValueError(f'orientation_error_mode must be one of {ORIENTATION_ERROR_MODES}')
     cfg = config or scenario.controller.law
+    if scenario.has_timeline:
+        if orientation_error_mode != 'siciliano':
+            raise ValueError('a timeline runs with the siciliano orientation error only')
+        return _simulate_timeline(scenario, cfg, total_time)
     segment = plan_for(scenario)
     dt_ns = int(round(1e9 / scenario.sim.rate_hz))
     start_ns = int(round(motion_start(scenario) * 1e9))
@@ -180,44 +186,96 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
                             sigma_min=log.sigma, status=log.status)
 
 
+def _simulate_timeline(scenario: Scenario, cfg: ControllerConfig,
+                       total_time: float | None) -> SimulationResult:
+    """A scenario with a timeline: stepped until its planner is done, then hold + settle."""
+    dt = 1.0 / scenario.sim.rate_hz
+    extra = scenario.planner.hold_time + scenario.settle_time
+    chunk = int(round(60.0 / dt))  # steps per pass: the planner's end is not known ahead
+    fixed = None if total_time is None else int(round(total_time / dt)) + 1
+    log = _Log(fixed or chunk)
+    runner = _Stepper(scenario, cfg)
+    start: float | None = None
+    end: float | None = None
+    k = 0
+    while fixed is None or k < fixed:
+        if k == log.n:
+            log.grow(chunk)
+        runner.step(k, log)
+        planner = runner.planner
+        if start is None and planner.plan_start_ns is not None:
+            start = (planner.plan_start_ns - runner.first_ns) * 1e-9
+        k += 1
+        done = planner.finished_ns
+        end = None if done is None else (done - runner.first_ns) * 1e-9
+        if fixed is None and end is not None and runner.t(k - 1) >= end + extra:
+            break
+    log.trim(k)
+    t = np.asarray([runner.t(i) for i in range(k)], dtype=np.float64)
+    last = float(t[-1]) if k else 0.0
+    return SimulationResult(t=t, motion_start=start if start is not None else last,
+                            motion_end=end if end is not None else last, q=log.q,
+                            q_dot=log.q_dot, p_des=log.p_des, R_des=log.R_des,
+                            p_act=log.p_act, R_act=log.R_act, ep=log.ep, eo=log.eo,
+                            sigma_min=log.sigma, status=log.status)
+
+
 def _ignore(severity: int, text: str) -> None:
     """The runtimes' log lines: an offline run reports through its result instead."""
+
+
+class _Stepper:
+    """The three runtimes in lockstep, one joint state per :meth:`step`."""
+
+    def __init__(self, scenario: Scenario, law: ControllerConfig) -> None:
+        self.sim = SimRuntime(replace(scenario.sim, lockstep=True), _ignore)
+        # The planner keeps holding its goal (a graph's exits after hold_time; the controller
+        # then holds the last sample, which commands the same).
+        self.planner = PlannerRuntime(replace(scenario.planner, lockstep=True,
+                                              exit_when_done=False, wait_for_subscribers=0))
+        settings = replace(scenario.controller, law=law, lockstep=True, wait_for_subscribers=0)
+        self.first_ns = self.sim.sim_ns
+        self.controller = ControllerRuntime(settings, lambda: (1, 1, 1), _ignore,
+                                            self.first_ns * 1e-9)
+        self.state = self.sim.joint_state(self.first_ns)
+        self.stamps: list[int] = []
+
+    def t(self, k: int) -> float:
+        """S since the first joint state of step k (taken already)."""
+        return (self.stamps[k] - self.first_ns) * 1e-9
+
+    def step(self, k: int, log: _Log) -> None:
+        """Offer joint state k, answer it, step the sim one period; row k of log."""
+        state = self.state
+        q, q_dot = np.array(state.q), np.array(state.q_dot)
+        for sample in self.planner.on_joint_state(state.stamp_ns, q, state.stamp_ns).samples:
+            self.controller.on_desired_pose(sample.stamp_ns, sample.T_base_tool, 0.0)
+            self.controller.on_desired_twist(sample.stamp_ns, sample.twist)
+        answers = self.controller.on_joint_state(state.stamp_ns, q, q_dot, 0.0, None, 0.0)
+        if len(answers) != 1:
+            raise RuntimeError(f'joint state {k} at {state.stamp_ns} ns was not answered')
+        out = answers[0].output
+        self.stamps.append(state.stamp_ns)
+        log.record(k, q, out)
+        self.sim.on_command(out.q_dot, self.sim.command_time(0))
+        self.sim.on_answer(state.stamp_ns, out.q_dot)
+        self.state, _ = self.sim.lockstep_step()
 
 
 def _step_runtimes(scenario: Scenario, law: ControllerConfig, n: int,
                    log: _Log) -> NDArray[np.float64]:
     """N joint states through the three runtimes in lockstep; returns their times (s)."""
-    sim = SimRuntime(replace(scenario.sim, lockstep=True), _ignore)
-    # The planner keeps holding its goal (a graph's exits after hold_time; the controller
-    # then holds the last sample, which commands the same).
-    planner = PlannerRuntime(replace(scenario.planner, lockstep=True, exit_when_done=False,
-                                     wait_for_subscribers=0))
-    settings = replace(scenario.controller, law=law, lockstep=True, wait_for_subscribers=0)
-    first_ns = sim.sim_ns
-    controller = ControllerRuntime(settings, lambda: (1, 1, 1), _ignore, first_ns * 1e-9)
-    state = sim.joint_state(first_ns)
-    stamps = np.empty(n, dtype=np.int64)
+    runner = _Stepper(scenario, law)
     for k in range(n):
-        q, q_dot = np.array(state.q), np.array(state.q_dot)
-        for sample in planner.on_joint_state(state.stamp_ns, q, state.stamp_ns).samples:
-            controller.on_desired_pose(sample.stamp_ns, sample.T_base_tool, 0.0)
-            controller.on_desired_twist(sample.stamp_ns, sample.twist)
-        answers = controller.on_joint_state(state.stamp_ns, q, q_dot, 0.0, None, 0.0)
-        if len(answers) != 1:
-            raise RuntimeError(f'joint state {k} at {state.stamp_ns} ns was not answered')
-        out = answers[0].output
-        stamps[k] = state.stamp_ns
-        log.record(k, q, out)
-        sim.on_command(out.q_dot, sim.command_time(0))
-        sim.on_answer(state.stamp_ns, out.q_dot)
-        state, _ = sim.lockstep_step()
-    return np.asarray((stamps - first_ns) * 1e-9, dtype=np.float64)
+        runner.step(k, log)
+    return np.asarray([runner.t(k) for k in range(n)], dtype=np.float64)
 
 
 class _Log:
     """Per-step arrays of a run (see :class:`SimulationResult`)."""
 
     def __init__(self, n: int) -> None:
+        self.n = n
         self.q = np.empty((n, 6))
         self.q_dot = np.empty((n, 6))
         self.p_des = np.empty((n, 3))
@@ -228,6 +286,21 @@ class _Log:
         self.eo = np.empty((n, 3))
         self.sigma = np.empty(n)
         self.status: list[str] = []
+
+    _ARRAYS = ('q', 'q_dot', 'p_des', 'R_des', 'p_act', 'R_act', 'ep', 'eo', 'sigma')
+
+    def grow(self, more: int) -> None:
+        """Room for ``more`` rows after the present ones."""
+        for name in self._ARRAYS:
+            a = getattr(self, name)
+            setattr(self, name, np.concatenate([a, np.empty((more,) + a.shape[1:])]))
+        self.n += more
+
+    def trim(self, n: int) -> None:
+        """Keep the first n rows."""
+        for name in self._ARRAYS:
+            setattr(self, name, getattr(self, name)[:n])
+        self.n = n
 
     def record(self, k: int, q: NDArray[np.float64], out: ControlOutput) -> None:
         assert out.T_base_tool is not None

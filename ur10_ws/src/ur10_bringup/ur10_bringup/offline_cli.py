@@ -135,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='seconds simulated after the planner is done (default: scenario)')
     parser.add_argument('--no-plots', action='store_true', help='numbers only')
     parser.add_argument('--no-comparison', action='store_true',
-                        help='skip the Euler-angle (wrong way) comparison run')
+                        help='skip the Euler-angle (wrong way) comparison run (a scenario '
+                        'with a timeline has none)')
     args = parser.parse_args(argv)
     try:
         path = args.scenario or default_scenario()
@@ -147,8 +148,9 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         res = simulate(scenario)
         elapsed = time.perf_counter() - t0
-        naive = None if args.no_comparison else simulate(scenario,
-                                                         orientation_error_mode='euler_naive')
+        # The report's mistaken law is a study of its own goal; a timeline has none to compare.
+        naive = None if args.no_comparison or scenario.has_timeline else simulate(
+            scenario, orientation_error_mode='euler_naive')
     except (InvalidScenarioError, KinematicsError, OSError, RuntimeError) as err:
         print(f'offline_experiment: error: {err}', file=sys.stderr)
         return 2

@@ -83,14 +83,21 @@ class Scenario:
             return self.planner.goal_T_base_tool
         return self.plan().T_goal
 
+    @property
+    def has_timeline(self) -> bool:
+        """The planner has an events_file: its goals come (also) at set times."""
+        return bool(self.planner.timeline)
+
     def plan(self) -> MotionPlan:
-        """The planner's plan from the sim's start, as planner_node plans it.
+        """The planner's plan of its parameter goal from the sim's start, as planner_node plans it.
 
         Raises:
             GoalRejectedError: the planner refuses it (load_scenario checks this already).
+            ValueError: the scenario has no parameter goal (only a timeline).
         """
         program = self.planner.program
-        assert program is not None  # load_scenario requires a goal or a program
+        if program is None:
+            raise ValueError(f'scenario {self.name} has no parameter goal, only a timeline')
         return check_program(program, self.T_base_start, self.sim.q_start, self.planner,
                              'parameter')
 
@@ -185,9 +192,9 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
         # The controller would refuse every joint state of a sim with another prefix.
         raise InvalidScenarioError(f'{p}: the nodes disagree on tf_prefix: {prefixes} (set it '
                                    "once in the '/**' section)")
-    if planner.program is None:
+    if planner.program is None and not planner.timeline:
         raise InvalidScenarioError(f'{p}: planner_node needs goal_position and an orientation, '
-                                   'or a program_file')
+                                   'a program_file, or an events_file that sends programs')
     if planner.rate_hz * controller.desired_timeout < 2.0:
         # Samples further apart than half the timeout would go stale between them.
         raise InvalidScenarioError(
@@ -196,8 +203,9 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
             'desired_timeout')
     try:
         # The planner's first joint state is the sim's start: it checks the goal from there.
-        check_program(planner.program, forward_kinematics(sim.q_start, planner.model),
-                      sim.q_start, planner, 'parameter')
+        if planner.program is not None:
+            check_program(planner.program, forward_kinematics(sim.q_start, planner.model),
+                          sim.q_start, planner, 'parameter')
     except (PlannerError, KinematicsError) as err:
         raise InvalidScenarioError(f'{p}: planner_node: {err}') from err
     meta = _section(doc, 'ur10_scenario', ParameterSchema('ur10_scenario', '', []), str(p))

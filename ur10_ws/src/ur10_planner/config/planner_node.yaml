@@ -42,6 +42,8 @@ planner_node:
     min_duration: 0.5
     # motion program (YAML: lin / circ / ptp motions, blends, limits; docs/motion_programs.md) run as the parameter goal: an absolute path, one relative to the working directory, or 'package://<package>/<path>'; '' : none
     program_file: ''
+    # timeline (YAML: goals sent, cancels and speed_scaling changes at set times after the first joint_states; docs/motion_programs.md) for repeatable runs: a path or 'package://<package>/<path>'; '' : none
+    events_file: ''
     # a path through a singularity is refused when the controller's damped feed-forward would fall this far behind it along the pass (a pass the damping rides through costs a few mm, the feedback takes most of it back; one it cannot pass costs the rest of the path) [m]
     singular_position_tolerance: 0.02
     # the same for the orientation [rad]

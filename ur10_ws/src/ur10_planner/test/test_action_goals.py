@@ -14,7 +14,7 @@ from ur10_kinematics import forward_kinematics, quaternion_from_rotation
 from ur10_planner.config import build_config, PlannerConfig
 from ur10_planner.goals import motion_document, program_document, RESULT_CODES
 from ur10_planner.program import program_from_mapping
-from ur10_planner.runtime import PlannerRuntime, PlannerState
+from ur10_planner.runtime import PlannerRuntime, PlannerState, REPLACE_LEAD_S, ReplaceJob
 from ur10_planner.stopping import RateRamp, stop_duration
 
 MS = 1_000_000  # ns
@@ -305,3 +305,99 @@ def test_a_goal_waiting_for_the_first_joint_state_can_be_canceled_or_aborted() -
     run.ticks(1.0)
     assert run.outcomes == [] and rt.plan is None  # neither starts once the arm is known
     np.testing.assert_allclose(run.T[-1], T0, atol=1e-12)
+
+
+# --- a replace planned in a thread (real time) ------------------------------------------------
+
+
+def deferred() -> PlannerRuntime:
+    rt = PlannerRuntime(config(), defer_replace=True)
+    rt.on_joint_state(0, Q0, now_ns=0)
+    return rt
+
+
+def replace_job(run: Run, key: str, prog: Any) -> Any:
+    out = run.take(run.rt.on_action_goal(key, prog, 'replace', run.t_ns))
+    (job,) = [e for e in out.events if isinstance(e, ReplaceJob)]
+    assert job.takeover_ns == run.t_ns + int(REPLACE_LEAD_S * 1e9)
+    return job
+
+
+def test_a_deferred_replace_takes_over_at_its_time_without_a_step() -> None:
+    run = Run(deferred())
+    run.ticks(0.1)
+    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)
+    job = replace_job(run, 'new', program(lin(0.3, -0.05)))
+    run.ticks(0.1)  # the old motion goes on while the job is planned
+    assert run.rt.running_goal() == 'old' and not run.outcomes
+    run.take(run.rt.on_replace_planned(job, job.compute(), run.t_ns))
+    run.ticks(0.1)
+    assert run.rt.running_goal() == 'old'  # not before the takeover
+    run.ticks(4.0)
+    old, new = run.outcome('old'), run.outcome('new')
+    assert old.code == 'PREEMPTED' and new.code == 'SUCCEEDED'
+    assert old.stamp_ns >= job.takeover_ns
+    np.testing.assert_allclose(new.T_final[:3, 3], T0[:3, 3] + [0.3, -0.05, 0.0], atol=1e-9)
+    v = np.array([tw[:3] for tw in run.twist])
+    assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.05
+    k = run.stamps.index(min(s for s in run.stamps if s >= job.takeover_ns))
+    assert np.linalg.norm(v[k]) > 0.1  # moving through the takeover
+
+
+def test_a_deferred_replace_planned_too_late_is_decided_again_at_once() -> None:
+    run = Run(deferred())
+    run.ticks(0.1)
+    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)
+    job = replace_job(run, 'new', program(lin(0.3, -0.05)))
+    result = job.compute()
+    run.ticks(0.5)  # past the takeover
+    run.take(run.rt.on_replace_planned(job, result, run.t_ns))
+    assert run.outcome('old').code == 'PREEMPTED'
+    run.ticks(4.0)
+    assert run.outcome('new').code == 'SUCCEEDED'
+    v = np.array([tw[:3] for tw in run.twist])
+    # The stop now begins while the old motion brakes for its own end: within the 1.4 times
+    # the limit that stop_duration allows there.
+    assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.4
+
+
+def test_a_pending_replace_can_be_cancelled_replaced_and_queued_after() -> None:
+    run = Run(deferred())
+    run.ticks(0.1)
+    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)
+    first = replace_job(run, 'first', program(lin(0.3, -0.05)))
+    ok, out = run.rt.on_action_cancel('first', run.t_ns)
+    run.take(out)
+    assert ok and run.outcome('first').code == 'CANCELED'
+    run.take(run.rt.on_replace_planned(first, first.compute(), run.t_ns))  # dropped
+    second = replace_job(run, 'second', program(lin(0.3, -0.05)))
+    run.take(run.rt.on_action_goal('after', program(lin(0.2, -0.05)), 'queue', run.t_ns))
+    third = replace_job(run, 'third', program(lin(0.25, 0.05)))
+    assert run.outcome('second').code == 'PREEMPTED'
+    assert run.outcome('after').code == 'PREEMPTED'  # queued after the replaced one
+    run.take(run.rt.on_action_goal('last', program(lin(0.2, -0.05)), 'queue', run.t_ns))
+    run.take(run.rt.on_replace_planned(second, second.compute(), run.t_ns))  # dropped
+    run.take(run.rt.on_replace_planned(third, third.compute(), run.t_ns))
+    run.ticks(8.0)
+    assert run.outcome('old').code == 'PREEMPTED'
+    assert run.outcome('third').code == 'SUCCEEDED' and run.outcome('last').code == 'SUCCEEDED'
+    np.testing.assert_allclose(run.T[-1][:3, 3], T0[:3, 3] + [0.2, -0.05, 0.0], atol=1e-9)
+    assert run.rt.finished_ns is not None
+
+
+def test_a_speed_change_before_the_takeover_decides_the_replace_again() -> None:
+    run = Run(deferred())
+    run.ticks(0.1)
+    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)
+    job = replace_job(run, 'new', program(lin(0.3, -0.05)))
+    run.take(run.rt.on_replace_planned(job, job.compute(), run.t_ns))
+    run.take(run.rt.on_speed_scaling(0.5, run.t_ns))
+    run.ticks(8.0)
+    assert run.outcome('old').code == 'PREEMPTED' and run.outcome('new').code == 'SUCCEEDED'
+    np.testing.assert_allclose(run.T[-1][:3, 3], T0[:3, 3] + [0.3, -0.05, 0.0], atol=1e-9)
+    v = np.array([tw[:3] for tw in run.twist])
+    assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.05

@@ -129,25 +129,25 @@ def test_goal_when_idle_starts_at_once_and_ends_at_rest_on_the_goal() -> None:
     assert not np.any(hold.twist)
 
 
-def test_goal_pose_while_moving_replaces_it_stopping_on_the_path_first() -> None:
+def test_goal_pose_while_moving_replaces_it_without_a_stop() -> None:
     rt = started(config(path_samples=10, duration=4.0))
     rt.on_goal(T1, 'base', now_ns=0)
+    before = samples(run(rt, 0, 1500 * MS, step_ns=MS))
     out = rt.on_goal(T2, 'base', now_ns=1500 * MS)
-    assert texts(out)[0].startswith('stopping on the path (replaced by goal goal_pose#2)')
-    got = samples(run(rt, 0, 12 * S, step_ns=MS))
+    assert texts(out)[0] == 'goal_pose goal goal_pose#1: PREEMPTED: replaced by goal goal_pose#2'
+    assert texts(out)[1].startswith('goal_pose goal goal_pose#2 replaces the running motion '
+                                    'without a stop')
+    got = before + samples(run(rt, 1501 * MS, 12 * S, step_ns=MS))
     twists = np.array([s.twist for s in got])
-    # The first motion does not reach T1: it is slowed to rest on its own path (every pose
-    # up to the stop lies on the planned line from T0 to T1), the twist continuous.
-    p0, p1 = T0[:3, 3], T1[:3, 3]
-    line = (p1 - p0) / np.linalg.norm(p1 - p0)
-    rest = next(k for k in range(1501, len(got)) if np.abs(got[k].twist).max() < 1e-12)
-    for s in got[:rest]:
-        d = s.T_base_tool[:3, 3] - p0
-        assert np.linalg.norm(d - (d @ line) * line) < 1e-9
-    stop_at = got[rest].T_base_tool[:3, 3]
-    assert 0.0 < (stop_at - p0) @ line < np.linalg.norm(p1 - p0) - 1e-3
-    assert np.abs(np.diff(twists, axis=0)).max() < 0.01  # no step between 1 ms samples
-    # Then the replacement runs from where the tool rests, to T2, and ends there at rest.
+    # No rest between the two motions: the tool moves at every sample up to the new goal's
+    # approach, and twist and its rate of change have no step between 1 ms samples.
+    speed = np.linalg.norm(twists[:, :3], axis=1)
+    arrive = next(k for k in range(1501, len(got)) if speed[k] < 1e-12)
+    assert np.all(speed[1:arrive] > 0.0)
+    assert np.abs(np.diff(twists, axis=0)).max() < 0.01
+    accel = np.diff(twists, axis=0) / 1e-3
+    assert np.abs(np.diff(accel[1400:1700], axis=0)).max() < 0.01
+    # Then the replacement ends exactly at T2, at rest.
     np.testing.assert_allclose(got[-1].T_base_tool, T2, atol=1e-12)
     assert not np.any(np.abs(got[-1].twist) > 1e-12)
     assert rt.state is PlannerState.DONE
@@ -427,8 +427,8 @@ def test_lockstep_goals_and_delays_run_on_the_grid_clock() -> None:
     out = rt.on_joint_state(start + 30 * MS, None, now_ns=123)  # ticks +50 ms
     (path,) = out.paths
     assert path.stamps_ns[0] == start + 50 * MS == path.stamp_ns
-    out = rt.on_goal(T2, 'base', now_ns=123)  # a replace: its stop starts at the last tick
-    assert texts(out)[0].startswith('stopping on the path (replaced by goal goal_pose#1)')
+    out = rt.on_goal(T2, 'base', now_ns=123)  # a replace: it takes over at the last tick
+    assert texts(out)[0].startswith('goal_pose goal goal_pose#1 replaces the running motion')
     assert [s.stamp_ns for s in out.statuses] == [start + 50 * MS] * len(out.statuses)
     assert rt.status(123).stamp_ns == start + 50 * MS
 

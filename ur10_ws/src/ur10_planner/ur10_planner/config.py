@@ -31,6 +31,7 @@ from ur10_planner.errors import InvalidConfigError, PlannerError
 from ur10_planner.planning import PlanningSettings
 from ur10_planner.program import LIMIT_KEYS, load_program, MotionProgram, single_lin_pose_program
 from ur10_planner.segment import as_pose, CartesianSegment
+from ur10_planner.timeline import load_timeline, TimelineEvent
 from ur10_ros.params import (
     hardware_id_param,
     model_param,
@@ -83,6 +84,9 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     Param('program_file', '', '', 'motion program (YAML: lin / circ / ptp motions, blends, '
           'limits; docs/motion_programs.md) run as the parameter goal: an absolute path, one '
           "relative to the working directory, or 'package://<package>/<path>'; '' : none"),
+    Param('events_file', '', '', 'timeline (YAML: goals sent, cancels and speed_scaling '
+          'changes at set times after the first joint_states; docs/motion_programs.md) for '
+          "repeatable runs: a path or 'package://<package>/<path>'; '' : none"),
     Param('singular_position_tolerance', 0.02, 'm', 'a path through a singularity is refused '
           "when the controller's damped feed-forward would fall this far behind it along the "
           'pass (a pass the damping rides through costs a few mm, the feedback takes most of '
@@ -141,6 +145,7 @@ class PlannerConfig:
         program: the motion program of program_file (read and checked as a whole), or the
             one-lin program of the goal parameters; None: the node waits for goal_pose
             messages.
+        timeline: the events of events_file, sorted by time (empty: none).
     """
 
     model: str
@@ -150,6 +155,7 @@ class PlannerConfig:
     rate_hz: float
     goal_T_base_tool: NDArray[np.float64] | None = field(compare=False)
     program: MotionProgram | None = field(compare=False)
+    timeline: tuple[TimelineEvent, ...] = field(compare=False)
     duration: float
     max_linear_speed: float
     max_angular_speed: float
@@ -161,6 +167,7 @@ class PlannerConfig:
     max_joint_acceleration: tuple[float, ...]
     min_duration: float
     program_file: str
+    events_file: str
     singular_position_tolerance: float
     singular_orientation_tolerance: float
     sigma_threshold: float
@@ -264,6 +271,13 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
             raise InvalidConfigError(f'program_file: {err}') from err
     elif goal is not None:
         program = goal_program(goal, v['duration'] or None, 'parameter')
+    timeline: tuple[TimelineEvent, ...] = ()
+    if v['events_file']:
+        try:
+            timeline = load_timeline(resolve_program_path(v['events_file'], 'events_file'),
+                                     lambda name: resolve_program_path(name, 'send'))
+        except PlannerError as err:
+            raise InvalidConfigError(f'events_file: {err}') from err
     model = get_model(v['model'])
     for key in ('max_joint_speed', 'max_joint_acceleration'):
         values = _six(v[key])
@@ -277,7 +291,7 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
                     f'max_joint_speed {values[j]:g} rad/s for {model.joint_names[j]} is above '
                     f"the model's limit {model.velocity_limits[j]:g} rad/s")
     fields = set(PlannerConfig.__dataclass_fields__)
-    cfg = PlannerConfig(goal_T_base_tool=goal, program=program,
+    cfg = PlannerConfig(goal_T_base_tool=goal, program=program, timeline=timeline,
                         **{k: val for k, val in v.items() if k in fields})
     zero = [k for k in ('max_linear_speed', 'max_linear_acceleration', 'max_angular_speed',
                         'max_angular_acceleration') if not getattr(cfg, k)]
@@ -307,8 +321,8 @@ def goal_program(T_goal: NDArray[np.float64], duration: float | None, source: st
     return single_lin_pose_program(T_goal, duration, source, frame_id)
 
 
-def resolve_program_path(name: str) -> Path:
-    """Return the file a program_file value names.
+def resolve_program_path(name: str, what: str = 'program_file') -> Path:
+    """Return the file a program_file (or events_file, a timeline's send: ``what``) names.
 
     ``package://<package>/<path>`` is looked up under ``share/<package>/`` of each prefix on
     AMENT_PREFIX_PATH (as ROS resolves package URLs); anything else is a path (relative to
@@ -322,13 +336,13 @@ def resolve_program_path(name: str) -> Path:
         return Path(name)
     package, _, rest = name[len(prefix):].partition('/')
     if not package or not rest:
-        raise InvalidConfigError(f"program_file {name!r}: expected 'package://<package>/<path>'")
+        raise InvalidConfigError(f"{what} {name!r}: expected 'package://<package>/<path>'")
     prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     for root in prefixes:
         share = Path(root) / 'share' / package
         if share.is_dir():
             return share / rest
-    raise InvalidConfigError(f'program_file {name!r}: package {package!r} is not on '
+    raise InvalidConfigError(f'{what} {name!r}: package {package!r} is not on '
                              'AMENT_PREFIX_PATH (source the workspace)')
 
 

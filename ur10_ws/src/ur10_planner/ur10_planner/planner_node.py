@@ -67,6 +67,7 @@ from ur10_planner.runtime import (
     Outputs,
     PlannedPath,
     PlannerRuntime,
+    ReplaceJob,
     Status,
 )
 from ur10_ros import topics
@@ -111,7 +112,8 @@ class PlannerNode(RuntimeNode):
         except PlannerError as err:
             raise ConfigurationError(str(err)) from err
         self.runtime = PlannerRuntime(self.cfg, self.clock_ns,
-                                      sim_clock=bool(self.get_parameter('use_sim_time').value))
+                                      sim_clock=bool(self.get_parameter('use_sim_time').value),
+                                      defer_replace=True)
         """The planner's logic; called under ``lock``."""
         self.start_status('state', self.cfg.hardware_id)
         self.finished = False
@@ -261,8 +263,19 @@ class PlannerNode(RuntimeNode):
                 self._publish_path(event)
             elif isinstance(event, GoalOutcome):
                 self.action.on_outcome(event)
+            elif isinstance(event, ReplaceJob):
+                threading.Thread(target=self._plan_replace, args=(event,), daemon=True,
+                                 name='planner_replace').start()
             else:
                 self._log(event)
+
+    def _plan_replace(self, job: ReplaceJob) -> None:
+        """Plan a replace outside the lock (the samples go on meanwhile), then hand it back."""
+        result = job.compute()
+        with self.lock:
+            if not self.finished:
+                self.publish_outputs(self.runtime.on_replace_planned(job, result,
+                                                                     self.clock_ns()))
 
     def _publish_sample(self, s: DesiredSample) -> None:
         pose = encode_pose_stamped(s.stamp_ns, self.cfg.frame_id, s.T_base_tool[:3, 3],

@@ -16,10 +16,12 @@ Behaviour:
 * A goal comes from the goal_* parameters (started start_delay s after the first joint state,
   and only once desired_pose and desired_twist have wait_for_subscribers subscribers) and/or
   from ``goal_pose`` messages at any time. A goal_pose is a one-motion ``execute_motion`` goal
-  in mode ``replace``, through the same code: received while moving, it stops the running
-  motion on its path (within the acceleration limits, so the velocity stays continuous) and
-  starts from where the tool came to rest. A goal received when idle or done starts at once
-  from the last desired pose. A goal_pose before the first joint state waits for it.
+  in mode ``replace``, through the same code: received while moving, the running motion is
+  braked to rest on its path (within the acceleration limits) and the new program, planned
+  from where that stop ends, starts at once, added to the stop
+  (:mod:`ur10_planner.replace`): pose, twist and acceleration stay continuous. A goal
+  received when idle or done starts at once from the last desired pose. A goal_pose before
+  the first joint state waits for it.
 * A goal_pose in ``base_link`` while frame_id is ``base`` (or the reverse) is turned by a half
   turn about z, since ur_description's base_link is base turned by pi about z; any other frame
   than frame_id is refused (no TF lookup here), another arm's (another tf_prefix) by name.
@@ -51,7 +53,8 @@ Example::
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 import json
 import math
@@ -77,8 +80,10 @@ from ur10_planner.goals import ActionGoal, GoalFeedback, GoalOutcome, MODES, REJ
 from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.planning import plan_program
 from ur10_planner.program import MotionProgram
+from ur10_planner.replace import replace_plan, ReplacedPlan, stop_on_new_axis
 from ur10_planner.segment import as_pose
 from ur10_planner.stopping import ramp_duration, RateRamp, stop_duration
+from ur10_planner.timeline import TIMELINE_KEY, TimelineEvent
 
 GOAL_POSE_KEY = 'goal_pose#'
 """Key prefix of the goals that came as goal_pose messages (``goal_pose#1``, ...): the
@@ -86,8 +91,10 @@ outcomes of these have no action goal to go to."""
 
 
 def goal_source(key: str) -> str:
-    """Where the goal of ``key`` came from: ``'goal_pose'`` or ``'execute_motion'``."""
-    return 'goal_pose' if key.startswith(GOAL_POSE_KEY) else 'execute_motion'
+    """Say where the goal of ``key`` came from: goal_pose, timeline or execute_motion."""
+    if key.startswith(GOAL_POSE_KEY):
+        return 'goal_pose'
+    return 'timeline' if key.startswith(TIMELINE_KEY) else 'execute_motion'
 
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.flags.writeable = False
@@ -216,8 +223,79 @@ class Exit:
     message: str
 
 
-Output = DesiredSample | PlannedPath | Status | LogLine | GoalOutcome
-"""One thing to publish or log."""
+REPLACE_LEAD_S = 0.3
+"""s between a replace and its takeover in real time: the replacement is planned meanwhile
+in a thread (tens of ms, more on a slow machine) while the running motion goes on."""
+
+
+@dataclass(frozen=True)
+class ReplaceJob:
+    """A replace to plan: the running plan as it is when the new program takes over.
+
+    The runtime returns one (an output) in real time (``defer_replace``); the node runs
+    :meth:`compute` in a thread (it reads only these fields) and hands the result back with
+    :meth:`PlannerRuntime.on_replace_planned`. In lockstep and offline the runtime computes
+    it at once.
+
+    Attributes:
+        key, program: the new goal.
+        takeover_ns: when the new program takes over (node clock, ns).
+        plan, ramp, plan_start_ns, starts, q_ref: the running plan and its rate, start and
+            joints (the runtime's, at the time of the replace).
+        factor: the speed factor the new plan runs at.
+        blend: the running motion may be taken over without a stop (steady rate > 0).
+        cfg: the planner settings.
+    """
+
+    key: str
+    program: MotionProgram
+    takeover_ns: int
+    plan: MotionPlan
+    ramp: RateRamp | None
+    plan_start_ns: int
+    starts: tuple[tuple[float, NDArray[np.float64]], ...]
+    q_ref: NDArray[np.float64]
+    factor: float
+    blend: bool
+    cfg: PlannerConfig = field(repr=False)
+
+    def compute(self) -> tuple[MotionPlan | GoalRejectedError, ReplacedPlan | None,
+                               NDArray[np.float64]]:
+        """Plan it, from the running plan's state at the takeover.
+
+        Returns:
+            (the new plan from where the stop rests, or its refusal; the replaced plan, or
+            None where it must stop first; the joints (6,) rad at the takeover).
+        """
+        cfg = self.cfg
+        t = max((self.takeover_ns - self.plan_start_ns) * 1e-9, 0.0)
+        stop = stop_ramp_at(self.plan, self.ramp, t, cfg)
+        q_now, q_A = joints_along(self.plan, self.starts, self.q_ref,
+                                  [stop.tau_begin, stop.tau_end], cfg.model)
+        T_A = self.plan.sample(stop.tau_end).T_base_tool
+        try:
+            new = check_program(self.program, T_A, q_A, cfg, goal_source(self.key))
+        except GoalRejectedError as err:
+            return err, None, q_now
+        f = self.factor
+        if not (self.blend and f > 0.0 and stop.rate_from == f):
+            return new, None, q_now
+        blended = replace_plan(
+            new, self.plan, stop_on_new_axis(stop, f),
+            (cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION) / (f * f),
+            (cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION) / (f * f),
+            STOP_IK_SAMPLES_PER_S)
+        n = max(int(np.ceil(blended.stop.t_end * STOP_IK_SAMPLES_PER_S)), 2)
+        T = blended.sample(np.linspace(0.0, blended.stop.t_end, n)).T_base_tool
+        try:
+            continuous_inverse_kinematics_along(T, q_now, cfg.model)
+        except KinematicsError:
+            return new, None, q_now
+        return new, blended, q_now
+
+
+Output = DesiredSample | PlannedPath | Status | LogLine | GoalOutcome | ReplaceJob
+"""One thing to publish or log (or, a :class:`ReplaceJob`, to plan in a thread)."""
 Subscribers = int | Callable[[], int]
 """Subscribers of both desired_pose and desired_twist (the fewer), or a function returning it
 (called only when the parameter goal is due and wait_for_subscribers > 0)."""
@@ -343,6 +421,55 @@ def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: 
                          cfg, source)
 
 
+def stop_ramp_at(plan: MotionPlan, ramp: RateRamp | None, t: float,
+                 cfg: PlannerConfig) -> RateRamp:
+    """Return the ramp that brings ``plan`` to rest on its path from wall plan time t (s).
+
+    Args:
+        plan: the running plan.
+        ramp: its rate (None: 1).
+        t: s since the plan started (>= 0).
+        cfg: the planner's acceleration limits and rate.
+    """
+    tau, rate = (t, 1.0) if ramp is None else ramp.warp(t)
+    s = plan.sample(tau)
+    T = stop_duration(rate * float(np.linalg.norm(s.twist[:3])),
+                      rate * float(np.linalg.norm(s.twist[3:])),
+                      cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION,
+                      cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION,
+                      2.0 / cfg.rate_hz,
+                      rate * rate * float(np.linalg.norm(s.linear_acceleration)),
+                      rate * rate * float(np.linalg.norm(s.angular_acceleration)))
+    return RateRamp(t, tau, rate, 0.0, T)
+
+
+def joints_along(plan: MotionPlan, starts: Sequence[tuple[float, NDArray[np.float64]]],
+                 q_ref: NDArray[np.float64], taus: Sequence[float],
+                 model: str) -> list[NDArray[np.float64]]:
+    """Return the joints (6,) rad ``plan`` has at each plan time of ``taus`` (ascending).
+
+    Followed by IK from the start of the program they are in (``starts``: (plan time, joints)
+    per program; before the first, ``q_ref``), so they are on the arm's branch (never a
+    turn-shifted solution). One IK pass covers every time of one program.
+    """
+    out: list[NDArray[np.float64]] = []
+    last = taus[-1]
+    t_b, q_b = next(((t, q) for t, q in reversed(starts) if t <= taus[0]), (0.0, q_ref))
+    n = int(min(max(np.ceil((last - t_b) * STOP_IK_SAMPLES_PER_S), 2), 20000))
+    grid = np.union1d(np.linspace(t_b, last, n), np.asarray(taus, dtype=np.float64))
+    T = plan.sample(grid).T_base_tool
+    try:
+        path = continuous_inverse_kinematics_along(T, q_b, model)
+        for tau in taus:
+            out.append(np.array(path[int(np.searchsorted(grid, tau))], dtype=np.float64))
+    except KinematicsError:
+        for tau in taus:
+            k = int(np.searchsorted(grid, tau))
+            out.append(np.array(inverse_kinematics(T[k], model, q_ref=q_b)[0],
+                                dtype=np.float64))
+    return out
+
+
 class PlannerRuntime:
     """The planner node's logic: call it with stamps and arrays, publish what it returns.
 
@@ -355,12 +482,21 @@ class PlannerRuntime:
             time of the call that starts it.
         sim_clock: the node clock is the sim's /clock (use_sim_time); in lockstep, joint
             states far behind it are then skipped as a backlog (:data:`LOCKSTEP_BACKLOG_NS`).
+        defer_replace: outside lockstep, a replace of a running motion is returned as a
+            :class:`ReplaceJob` for the node to plan in a thread, taking over
+            :data:`REPLACE_LEAD_S` later, so that the samples go on meanwhile.
     """
 
     def __init__(self, cfg: PlannerConfig, clock: Callable[[], int] | None = None,
-                 sim_clock: bool = False) -> None:
+                 sim_clock: bool = False, defer_replace: bool = False) -> None:
         self.cfg = cfg
         self._clock = clock
+        self.defer_replace = defer_replace and not cfg.lockstep
+        """Real time: a replace is planned in the node's thread (:class:`ReplaceJob`)."""
+        self._job: ReplaceJob | None = None     # a replace being planned in a thread
+        # a planned replace waiting for its takeover: (job, replaced plan, joints there)
+        self._switch: tuple[ReplaceJob, ReplacedPlan, NDArray[np.float64]] | None = None
+        self._after_switch: list[tuple[str, MotionProgram]] = []  # queued meanwhile
         self.sim_clock = sim_clock
         """The node clock is the sim's /clock (use_sim_time): lockstep skips backlogs."""
         self.skipped_joint_states = 0
@@ -401,6 +537,7 @@ class PlannerRuntime:
         self._goal_poses = 0  # goal_pose messages taken (their keys' numbers)
         self._start_pending = False  # real time: a new plan waits for start_plan
         self._param_goal_ns: int | None = None  # when the parameter goal is due
+        self._timeline: list[tuple[int, TimelineEvent]] = []  # (due ns, event), in order
         self._done_ns: int | None = None
         self._tick_ns: int | None = None        # the current tick (lockstep: the plan's clock)
         self._clock_ns = 0                      # the node clock at the current call
@@ -416,6 +553,19 @@ class PlannerRuntime:
     def started(self) -> bool:
         """True once the start pose is known (the first joint state arrived)."""
         return self.hold_T is not None
+
+    @property
+    def finished_ns(self) -> int | None:
+        """When the last motion ended (ns), once nothing more is due; else None.
+
+        Nothing more is due when the parameter goal and every timeline event have been taken
+        and no goal waits or runs.
+        """
+        if (self.state is not PlannerState.DONE or self._param_goal_ns is not None
+                or self._timeline or self._pending_goals or self._after_stop
+                or self.plan is not None or self._pending_replace() is not None):
+            return None
+        return self._done_ns
 
     @property
     def wants_joint_states(self) -> bool:
@@ -561,9 +711,14 @@ class PlannerRuntime:
         The program is planned whole (IK along the path, limits, blends) before it is taken;
         a refused goal changes nothing. Modes, when a motion runs: ``queue`` appends it (it
         starts when the motion before it is at rest); ``reject`` refuses it; ``replace``
-        stops the running motion on its path (as a cancel) and ends it and every goal queued
-        after it PREEMPTED, then plans this one from where the tool came to rest (at rest,
-        not blended into the running motion). When idle every mode starts it at once.
+        ends the running goal and every goal queued after it PREEMPTED at once and starts
+        this one without a stop (:meth:`_replace_running`): planned from where the running
+        motion would come to rest on its path, it runs added to that stop, so pose, twist
+        and acceleration are continuous. Where that cannot be (the plan's rate is changing
+        or 0, or the joints cannot follow the sum) the running motion is stopped on its path
+        first and the new one starts from rest there. In real time (``defer_replace``) it is
+        planned in the node's thread and takes over :data:`REPLACE_LEAD_S` later. When idle
+        every mode starts it at once.
 
         Args:
             key: the node's name for the goal (its action goal id), in its outcome.
@@ -582,12 +737,18 @@ class PlannerRuntime:
         self._take_action_goal(key, program, mode)
         return out
 
-    def _take_action_goal(self, key: str, program: MotionProgram, mode: str) -> None:
-        """The decision of :meth:`on_action_goal` and of a goal_pose.
+    def _take_action_goal(self, key: str, program: MotionProgram, mode: str,
+                          defer: bool = True) -> None:
+        """The decision of :meth:`on_action_goal`, of a goal_pose and of a timeline's send.
 
-        Into the outputs of the call in progress.
+        Into the outputs of the call in progress; ``defer``: a replace may be planned in a
+        thread (see ``defer_replace``).
         """
         source = goal_source(key)
+        pending = self._pending_replace()
+        if pending is not None and mode == 'replace' and self.exit is None:
+            self._drop_pending_replace('PREEMPTED', f'replaced by goal {key} before it started')
+            pending = None
         if self.exit is not None:
             self._outcome(key, 'INVALID_GOAL', 'the planner is exiting', None)
         elif mode not in MODES:
@@ -596,8 +757,13 @@ class PlannerRuntime:
         elif self.hold_T is None:
             self._pending_goals.append((key, program, mode))
             self._log(f'{source} goal {key}: waits for the first joint_states')
-        elif mode == 'reject' and (self.plan is not None or self._after_stop):
+        elif mode == 'reject' and (self.plan is not None or self._after_stop
+                                   or pending is not None):
             self._outcome(key, 'INVALID_GOAL', 'mode reject: a motion is running', None)
+        elif pending is not None:
+            self._after_switch.append((key, program))
+            self._log(f'{source} goal {key}: queued after goal {pending.key}, which is being '
+                      'planned')
         elif self._stopping:
             if mode == 'replace':
                 for other, _ in self._after_stop:
@@ -607,8 +773,7 @@ class PlannerRuntime:
             self._after_stop.append((key, program))
             self._log(f'{source} goal {key}: starts once the tool is at rest')
         elif mode == 'replace' and self.plan is not None:
-            self._begin_stop('PREEMPTED', f'replaced by goal {key}')
-            self._after_stop = [(key, program)]
+            self._replace_running(key, program, defer)
         else:
             self._add_action_program(key, program)
 
@@ -626,24 +791,37 @@ class PlannerRuntime:
             (whether the goal was found and is being cancelled, the outputs).
         """
         out = self._begin(now_ns)
+        return self._cancel(key), out
+
+    def _cancel(self, key: str) -> bool:
+        """The cancel of :meth:`on_action_cancel`, into the outputs of the call in progress."""
+        pending = self._pending_replace()
+        if pending is not None and pending.key == key:
+            self._drop_pending_replace('CANCELED', 'canceled before it started')
+            return True
+        for i, (other, _) in enumerate(self._after_switch):
+            if other == key:
+                del self._after_switch[i]
+                self._outcome(key, 'CANCELED', 'canceled before it started', None)
+                return True
         for i, (other, _, _) in enumerate(self._pending_goals):
             if other == key:
                 del self._pending_goals[i]
                 self._outcome(key, 'CANCELED', 'canceled while waiting for the first '
                               'joint_states', None)
-                return True, out
+                return True
         for i, (other, _) in enumerate(self._after_stop):
             if other == key:
                 del self._after_stop[i]
                 self._outcome(key, 'CANCELED', 'canceled before it started', None)
-                return True, out
+                return True
         index = next((i for i, g in enumerate(self.goals) if g.key == key), None)
         if index is None or self.plan is None:
-            return False, out
+            return False
         goal = self.goals[index]
         if self._stopping:
             self._stop_code, self._stop_message = 'CANCELED', 'canceled while stopping'
-            return True, out
+            return True
         tau = self._plan_time()[0]
         if self._start_pending or tau < goal.t_begin:
             later = self.goals[index:]
@@ -661,9 +839,9 @@ class PlannerRuntime:
             else:
                 self._out.events.append(self._path())
             self._publish_status()
-            return True, out
+            return True
         self._begin_stop('CANCELED', 'canceled')
-        return True, out
+        return True
 
     def on_abort(self, code: str, reason: str, now_ns: int) -> Outputs:
         """Abort the action goals with ``code``, stopping on the path.
@@ -675,6 +853,8 @@ class PlannerRuntime:
         pose held there. Nothing else happens while no action goal runs.
         """
         out = self._begin(now_ns)
+        if self._pending_replace() is not None:
+            self._drop_pending_replace(code, reason)
         for other, _, _ in self._pending_goals:
             self._outcome(other, code, reason, None)
         self._pending_goals = []
@@ -701,7 +881,11 @@ class PlannerRuntime:
         """Return the progress of an accepted goal (None when it is not in the plan)."""
         goal = next((g for g in self.goals if g.key == key), None)
         if goal is None or self.plan is None or self._last_T is None:
-            if any(k == key for k, _ in self._after_stop) and self._last_T is not None:
+            pending = self._pending_replace()
+            waiting = [k for k, _ in self._after_stop + self._after_switch]
+            if pending is not None:
+                waiting.append(pending.key)
+            if key in waiting and self._last_T is not None:
                 return GoalFeedback(0, '', 0.0, 0.0, self._last_T, self._rate)
             return None
         tau = self._plan_time()[0] if not self._start_pending else 0.0
@@ -787,6 +971,7 @@ class PlannerRuntime:
         if self.cfg.program is not None:
             # as rclpy's Duration(seconds=start_delay): truncated to whole ns
             self._param_goal_ns = now + int(self.cfg.start_delay * 1_000_000_000)
+        self._timeline = [(now + int(e.t * 1_000_000_000), e) for e in self.cfg.timeline]
         waiting, self._pending_goals = self._pending_goals, []
         for key, program, mode in waiting:
             self._take_action_goal(key, program, mode)
@@ -803,8 +988,16 @@ class PlannerRuntime:
                                goal_program(T_goal, self.cfg.duration or None, 'goal_pose'),
                                'replace')
 
-    def _add_program(self, program: MotionProgram, source: str) -> GoalRejectedError | None:
+    def _add_program(self, program: MotionProgram, source: str,
+                     planned: MotionPlan | None = None,
+                     start_ns: int | None = None) -> GoalRejectedError | None:
         """Append a checked program to the plan (a new plan when not moving), or reject it.
+
+        Args:
+            program: the program (targets in the planner frame).
+            source: what it came from, for messages.
+            planned: its plan, already checked, to start as a new plan (a replace).
+            start_ns: when that plan starts (None: now).
 
         Returns:
             None when it was taken, else the refusal (already logged and reported).
@@ -813,7 +1006,7 @@ class PlannerRuntime:
         moving = self.plan is not None
         T_from = self.plan.T_goal if self.plan is not None else self.hold_T
         try:
-            new = check_program(program, T_from, self.q_ref, self.cfg, source)
+            new = planned or check_program(program, T_from, self.q_ref, self.cfg, source)
         except GoalRejectedError as err:
             self._reject(str(err), source)
             return err
@@ -823,8 +1016,10 @@ class PlannerRuntime:
             # In real time the plan starts once the node has published it (planning and
             # encoding planned_path take a while on a slow machine), so that the first sample
             # published is its start and the next ones follow on time: see start_plan.
-            real_time = self._clock is not None and not self.cfg.lockstep
-            self.plan_start_ns = self._clock() if real_time and self._clock else self._now()
+            # A replace starts now, where the motion it takes over from is.
+            real_time = self._clock is not None and not self.cfg.lockstep and planned is None
+            self.plan_start_ns = self._clock() if real_time and self._clock else (
+                self._now() if start_ns is None else start_ns)
             self._start_pending = real_time
             self.plan = new
             self._ramp = self._steady_ramp()
@@ -867,15 +1062,21 @@ class PlannerRuntime:
             self._log(f'{goal_source(key)} goal {key}: {code}: {message}',
                       Level.OK if code in ('CANCELED', 'PREEMPTED') else Level.WARN)
 
-    def _add_action_program(self, key: str, program: MotionProgram) -> None:
-        """Plan an action goal's program after the plan (or as a new plan), or refuse it."""
+    def _add_action_program(self, key: str, program: MotionProgram,
+                            planned: MotionPlan | None = None,
+                            start_ns: int | None = None) -> None:
+        """Plan an action goal's program after the plan (or as a new plan), or refuse it.
+
+        ``planned``: its plan, already checked, started at ``start_ns`` (None: now) as a new
+        plan (a replace).
+        """
         assert self.q_ref is not None
         source = goal_source(key)
         plan_before = self.plan
         t_begin = plan_before.duration if plan_before is not None else 0.0
         first = len(plan_before.primitives) if plan_before is not None else 0
         q_begin = self.q_ref.copy()
-        err = self._add_program(program, source)
+        err = self._add_program(program, source, planned, start_ns)
         if err is not None:  # (_add_program logged it)
             self._outcome(key, REJECTION_CODES.get(err.kind, 'INVALID_GOAL'), str(err), None,
                           log=source != 'goal_pose')
@@ -896,23 +1097,126 @@ class PlannerRuntime:
     def _begin_stop(self, code: str, message: str) -> None:
         """Slow the running plan to rest on its path; the goals end with ``code`` then."""
         assert self.plan is not None and self.plan_start_ns is not None
-        t = max((self._now() - self.plan_start_ns) * 1e-9, 0.0)
-        tau, rate = self._plan_time(t)
-        s = self.plan.sample(tau)
-        cfg = self.cfg
-        T = stop_duration(rate * float(np.linalg.norm(s.twist[:3])),
-                          rate * float(np.linalg.norm(s.twist[3:])),
-                          cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION,
-                          cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION,
-                          2.0 / cfg.rate_hz,
-                          rate * rate * float(np.linalg.norm(s.linear_acceleration)),
-                          rate * rate * float(np.linalg.norm(s.angular_acceleration)))
-        self._ramp = RateRamp(t, tau, rate, 0.0, T)
+        self._ramp = self._stop_ramp()
         self._stopping = True
         self._stop_code, self._stop_message = code, message
-        self.detail = f'stopping on the path ({message}) in {T:.3f} s'
+        self.detail = f'stopping on the path ({message}) in {self._ramp.duration:.3f} s'
         self._log(self.detail)
         self._publish_status()
+
+    def _stop_ramp(self) -> RateRamp:
+        """The ramp that brings the running plan to rest from now (wall plan time axis)."""
+        assert self.plan is not None and self.plan_start_ns is not None
+        t = max((self._now() - self.plan_start_ns) * 1e-9, 0.0)
+        return stop_ramp_at(self.plan, self._ramp, t, self.cfg)
+
+    def _replace_running(self, key: str, program: MotionProgram, defer: bool) -> None:
+        """Mode replace while a plan runs (not stopping): take over from it without a stop.
+
+        The new program is checked from the pose where the running motion would come to rest
+        on its path; refused, nothing changes (the running goal goes on). Accepted, the
+        running goal and those queued after it end PREEMPTED and the new plan starts, added
+        to the stop (:class:`ur10_planner.replace.ReplacedPlan`; its start delayed as far as
+        the acceleration limits need, :func:`ur10_planner.replace.replace_plan`), when the
+        plan runs at the steady speed factor (> 0) and the joints follow the sum
+        continuously; otherwise the running motion stops on its path first (goals PREEMPTED
+        then) and the new one starts from rest there. With ``defer_replace`` (and
+        ``defer``) it is planned in a thread and takes over :data:`REPLACE_LEAD_S` later;
+        else now.
+        """
+        assert self.plan is not None and self.plan_start_ns is not None
+        assert self.q_ref is not None
+        now = self._now()
+        job = ReplaceJob(key, program, now, self.plan, self._ramp, self.plan_start_ns,
+                         tuple(self._starts), self.q_ref.copy(), self.speed_scaling,
+                         not self._start_pending, self.cfg)
+        if self.defer_replace and defer and job.blend:
+            lead = int(REPLACE_LEAD_S * 1_000_000_000)
+            self._job = dataclasses.replace(job, takeover_ns=now + lead)
+            self._out.events.append(self._job)
+            self._log(f'{goal_source(key)} goal {key}: planning the replacement; it takes over '
+                      f'in {REPLACE_LEAD_S:g} s')
+            return
+        self._install_replace(job, job.compute())
+
+    def _install_replace(self, job: ReplaceJob,
+                         result: tuple[MotionPlan | GoalRejectedError, ReplacedPlan | None,
+                                       NDArray[np.float64]]) -> None:
+        """Take a computed replace now (at its takeover): refuse it, stop first, or switch."""
+        key, program = job.key, job.program
+        source = goal_source(key)
+        new, blended, q_now = result
+        if isinstance(new, GoalRejectedError):
+            self._reject(str(new), source)
+            self._outcome(key, REJECTION_CODES.get(new.kind, 'INVALID_GOAL'), str(new), None,
+                          log=source != 'goal_pose')
+            return
+        if blended is None:
+            self._begin_stop('PREEMPTED', f'replaced by goal {key}')
+            self._after_stop = [(key, program)]
+            return
+        for goal in self.goals:
+            self._outcome(goal.key, 'PREEMPTED', f'replaced by goal {key}', self._last_T)
+        f = job.factor
+        self._log(f'{source} goal {key} replaces the running motion without a stop: it '
+                  f'brakes over {blended.stop.t_end / f:.3f} s, the new motion starts after '
+                  f'{blended.delay / f:.3f} s')
+        self.goals, self._starts = [], []
+        self.plan, self._ramp = None, None
+        self.q_ref = q_now
+        self._add_action_program(key, program, planned=blended, start_ns=job.takeover_ns)
+
+    def on_replace_planned(self, job: ReplaceJob,
+                           result: tuple[MotionPlan | GoalRejectedError, ReplacedPlan | None,
+                                         NDArray[np.float64]], now_ns: int) -> Outputs:
+        """Take the result of a :class:`ReplaceJob` the node computed in a thread.
+
+        A refusal is reported now (the running goal goes on). A replaced plan waits for its
+        takeover (the first tick at or after ``job.takeover_ns``). When the running plan has
+        changed meanwhile (a cancel, a speed change, its end), the result came after the
+        takeover, or the sum cannot be followed, the replace is decided again now, from the
+        present, without a thread. A job that was cancelled or replaced is dropped.
+        """
+        out = self._begin(now_ns)
+        if self._job is not job:
+            return out
+        self._job = None
+        new, blended, _ = result
+        if isinstance(new, GoalRejectedError):
+            self._install_replace(job, result)
+        elif blended is not None and self._unchanged(job) and self._now() < job.takeover_ns:
+            self._switch = (job, blended, result[2])
+            return out
+        else:
+            self._take_action_goal(job.key, job.program, 'replace', defer=False)
+        self._release_after_switch()
+        return out
+
+    def _unchanged(self, job: ReplaceJob) -> bool:
+        """The running plan, its rate and start are still those of ``job``."""
+        return (self.plan is job.plan and self._ramp is job.ramp and not self._stopping
+                and self.plan_start_ns == job.plan_start_ns)
+
+    def _pending_replace(self) -> ReplaceJob | None:
+        """The replace being planned or waiting for its takeover (None: none)."""
+        return self._job if self._job is not None else (
+            self._switch[0] if self._switch is not None else None)
+
+    def _drop_pending_replace(self, code: str, message: str) -> None:
+        """End the pending replace (and the goals queued after it) with ``code``."""
+        pending = self._pending_replace()
+        assert pending is not None
+        self._job = self._switch = None
+        self._outcome(pending.key, code, message, None)
+        for key, _ in self._after_switch:
+            self._outcome(key, code, f'the goal before it ({pending.key}): {message}', None)
+        self._after_switch = []
+
+    def _release_after_switch(self) -> None:
+        """The goals queued while a replace was planned: after it, as queued goals."""
+        waiting, self._after_switch = self._after_switch, []
+        for key, program in waiting:
+            self._take_action_goal(key, program, 'queue')
 
     def on_speed_scaling(self, factor: float, now_ns: int) -> Outputs:
         """Run the plan at ``factor`` (0..1) of its planned speed, from now on.
@@ -929,16 +1233,20 @@ class PlannerRuntime:
         out = self._begin(now_ns)
         if not (math.isfinite(factor) and 0.0 <= factor <= 1.0):
             raise ValueError(f'speed scaling must be a number in [0, 1], got {factor!r}')
-        factor = float(factor)
+        self._scale(float(factor))
+        return out
+
+    def _scale(self, factor: float) -> None:
+        """The change of :meth:`on_speed_scaling`, into the outputs of the call in progress."""
         if factor == self.speed_scaling:
-            return out
+            return
         self.speed_scaling = factor
         self._log(f'speed scaling {factor:g}')
         if self.plan is None or self._stopping:
-            return out
+            return
         if self._start_pending or self.plan_start_ns is None:
             self._ramp = self._steady_ramp()
-            return out
+            return
         t = (self._now() - self.plan_start_ns) * 1e-9
         tau, rate = self._plan_time(t)
         s = self.plan.sample(tau)
@@ -950,7 +1258,24 @@ class PlannerRuntime:
                           2.0 / cfg.rate_hz)
         self._ramp = RateRamp(t, tau, rate, factor, T)
         self._publish_status()
-        return out
+
+    def _apply(self, event: TimelineEvent) -> None:
+        """Apply a timeline event now (at the tick it is due): see :mod:`ur10_planner.timeline`."""
+        self._log(f'timeline event {event.index} at {event.t:g} s: {event.describe()}')
+        if event.kind == 'speed_scaling':
+            self._scale(event.factor)
+        elif event.kind == 'send':
+            assert event.program is not None
+            self._take_action_goal(event.key, event.program, event.mode)
+        else:
+            if self._pending_replace() is not None:
+                self._drop_pending_replace('CANCELED', 'canceled by the timeline')
+            for key in [k for k, _ in self._after_stop]:
+                self._cancel(key)
+            if self.goals:
+                self._cancel(self.goals[0].key)
+            if self.plan is not None and not self._stopping and not self._start_pending:
+                self._begin_stop('CANCELED', 'canceled by the timeline')
 
     def _steady_ramp(self) -> RateRamp | None:
         """The rate of a plan that starts now: the speed factor, constant (None for 1)."""
@@ -958,22 +1283,9 @@ class PlannerRuntime:
         return None if f == 1.0 else RateRamp(0.0, 0.0, f, f, 0.0)
 
     def _joints_at(self, tau: float) -> NDArray[np.float64]:
-        """Return the joints (6,) rad the plan has at plan time tau.
-
-        Followed by IK from its program's start, so they are on the arm's branch (never a
-        turn-shifted solution).
-        """
+        """Return the joints (6,) rad the plan has at plan time tau (:func:`joints_along`)."""
         assert self.plan is not None and self.q_ref is not None
-        t_b, q_b = next(((t, q) for t, q in reversed(self._starts) if t <= tau),
-                        (0.0, self.q_ref))
-        n = int(min(max(np.ceil((tau - t_b) * STOP_IK_SAMPLES_PER_S), 2), 20000))
-        T = self.plan.sample(np.linspace(t_b, tau, n)).T_base_tool
-        try:
-            path = continuous_inverse_kinematics_along(T, q_b, self.cfg.model)
-            return np.array(path[-1], dtype=np.float64)
-        except KinematicsError:
-            q = inverse_kinematics(T[-1], self.cfg.model, q_ref=q_b)[0]
-            return np.array(q, dtype=np.float64)
+        return joints_along(self.plan, self._starts, self.q_ref, [tau], self.cfg.model)[0]
 
     def _stopped(self, now_ns: int, T: NDArray[np.float64]) -> None:
         """The stop is over: hold where the tool rests, end the goals, start what waited."""
@@ -1028,6 +1340,17 @@ class PlannerRuntime:
             self._param_goal_ns = None
             assert self.cfg.program is not None
             self._add_program(self.cfg.program, 'parameter')
+        if self._switch is not None and now_ns >= self._switch[0].takeover_ns:
+            job, blended, q_now = self._switch
+            self._switch = None
+            if self._unchanged(job):
+                self._install_replace(job, (blended, blended, q_now))
+            else:
+                self._take_action_goal(job.key, job.program, 'replace', defer=False)
+            self._release_after_switch()
+        while (self._timeline and now_ns >= self._timeline[0][0]
+               and self._param_goal_ns is None and self._subscribers_ready(subscribers)):
+            self._apply(self._timeline.pop(0)[1])
         if self.plan is not None and self.plan_start_ns is not None:
             t = (now_ns - self.plan_start_ns) * 1e-9
             tau, self._rate = self._plan_time(t)
@@ -1053,6 +1376,7 @@ class PlannerRuntime:
             self._sample(now_ns, self.hold_T, _ZERO_TWIST, self._hold_quat)
         if (self.cfg.exit_when_done and self.state is PlannerState.DONE
                 and self._done_ns is not None and self._param_goal_ns is None
+                and not self._timeline and self._pending_replace() is None
                 and not self._pending_goals
                 and (now_ns - self._done_ns) * 1e-9 >= self.cfg.hold_time):
             self.exit = Exit(code=0, deliver=True, message='exit_when_done: exiting')

@@ -181,5 +181,30 @@ def _quaternions_continuous(R: Array, reference: Array) -> Array:
     return out
 
 
-Section = PathSection | SegmentSection | PtpSection
+class RestSection:
+    """One pose held at rest for ``duration`` s (a start delayed, ur10_planner.replace).
+
+    Args:
+        row: the (SAMPLE_WIDTH,) sample row of the pose; its twist and acceleration are set
+            to 0.
+        duration: s.
+    """
+
+    def __init__(self, row: ArrayLike, duration: float) -> None:
+        self._row = np.array(row, dtype=np.float64)
+        self._row[12:24] = 0.0  # twist and acceleration
+        self.duration = float(duration)
+
+    def rows(self, t: ArrayLike) -> Array:
+        """Return the (N, SAMPLE_WIDTH) rows at section times t (N,) (s): the pose, at rest."""
+        out: Array = np.tile(self._row, (np.size(t), 1))
+        return out
+
+    def row(self, t: float) -> Array:
+        """Return the (SAMPLE_WIDTH,) row at section time t (s)."""
+        out: Array = self._row.copy()
+        return out
+
+
+Section = PathSection | SegmentSection | PtpSection | RestSection
 """A part of a motion plan from rest to rest."""
