@@ -33,6 +33,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
 from ur10_analysis.errors import BagWriteError
+from ur10_analysis.own_types import register_own_types
 
 BAG_VERSION: Literal[9] = 9
 """rosbag2 metadata version written (Jazzy's: QoS policies serialized by name)."""
@@ -107,6 +108,7 @@ class BagRecorder:
             if not self.path.is_dir() or any(self.path.iterdir()):
                 raise BagWriteError(f'output folder {self.path} exists and is not empty')
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        register_own_types(self.typestore)  # the action's feedback, when installed
         self.topics: dict[str, TopicRecord] = {}
         self._writer: Writer | None = None
         self._closed = False

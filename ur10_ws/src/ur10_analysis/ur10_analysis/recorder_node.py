@@ -52,9 +52,12 @@ class RecorderConfig:
 
 
 def _message_class(msgtype: str) -> Any:
-    """Import the Python class of ``pkg/msg/Type``."""
-    pkg, _, name = msgtype.split('/')
+    """Import the Python class of ``pkg/msg/Type`` (or ``pkg/action/Action_FeedbackMessage``)."""
+    pkg, kind, name = msgtype.split('/')
     try:
+        if kind == 'action':
+            action, _, part = name.rpartition('_')
+            return getattr(getattr(importlib.import_module(f'{pkg}.action'), action).Impl, part)
         return getattr(importlib.import_module(f'{pkg}.msg'), name)
     except (ImportError, AttributeError) as err:
         raise ConfigurationError(f'message type {msgtype} is not installed') from err

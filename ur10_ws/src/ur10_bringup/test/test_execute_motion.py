@@ -383,3 +383,19 @@ def test_the_recorded_run_lists_the_goals(graph: tuple[Processes, Client]) -> No
     assert all(g['accepted_s'] <= g['end_s'] for g in goals)
     status = data.topics.get('execute_motion/_action/status')
     assert status is not None and status.count > 0
+    # The feedback too, our own type: the bag carries its definition (the feedback's fields
+    # after the goal id), so rosbags reads it with nothing but the standard typestore.
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import get_typestore, Stores
+    with AnyReader([procs.out / 'bag'],
+                   default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        (conn,) = [c for c in reader.connections
+                   if c.topic == '/execute_motion/_action/feedback']
+        assert conn.msgtype == 'ur10_msgs/action/ExecuteMotion_FeedbackMessage'
+        feedback = [reader.deserialize(raw, conn.msgtype)
+                    for _, _, raw in reader.messages(connections=[conn])]
+    by_goal = collections.Counter(bytes(f.goal_id.uuid).hex() for f in feedback)
+    print(f'[action] the bag has {len(feedback)} feedback messages of {len(by_goal)} goals')
+    assert set(by_goal) <= set(recorded) and len(by_goal) >= 5
+    assert all(0.0 <= f.progress <= 1.0 for f in feedback)
+    assert {f.primitive_name for f in feedback} >= {'out', 'across'}

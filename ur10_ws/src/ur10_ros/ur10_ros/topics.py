@@ -18,6 +18,7 @@ TRACKING_ERROR = 'tracking_error'
 LOCKSTEP_ANSWER = 'lockstep_answer'
 SPEED_SCALING = 'speed_scaling_state_broadcaster/speed_scaling'
 EXECUTE_MOTION_STATUS = 'execute_motion/_action/status'
+EXECUTE_MOTION_FEEDBACK = 'execute_motion/_action/feedback'
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 
@@ -32,6 +33,7 @@ DEFAULT_TOPIC_TYPES: dict[str, str] = {
     TRACKING_ERROR: 'geometry_msgs/msg/TwistStamped',
     SPEED_SCALING: 'std_msgs/msg/Float64',
     EXECUTE_MOTION_STATUS: 'action_msgs/msg/GoalStatusArray',
+    EXECUTE_MOTION_FEEDBACK: 'ur10_msgs/action/ExecuteMotion_FeedbackMessage',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 """Relative topic name -> ROS 2 message type of every topic of docs/design.md's graph."""
