@@ -22,7 +22,10 @@ Per run it prints and writes (benchmarks/results/budget.json):
   sees it (its receive time of the answer minus the joint state's stamp) and, where the
   controller reports it, its own (stamp to command sent);
 * largest tracking error during the motion and at the end (desired pose interpolated at the
-  joint-state stamps against forward kinematics of the joint states).
+  joint-state stamps against forward kinematics of the joint states);
+* CPU per answer of each process (its CPU per simulated second over the joint-state rate),
+  in us and as a ratio to the yardstick: the controller_node's (separate) and the
+  loop_container's (composed: sim, controller and planner together) are printed.
 
 A machine-speed yardstick is printed next to the figures: the median time of the project's
 forward kinematics + Jacobian for one configuration on this machine.
@@ -204,6 +207,13 @@ def run_once(design: str, load: str, args: argparse.Namespace, work: Path,
                for name in sorted(monitors[0].samples)}
         result['cpu_per_sim_s'] = cpu
         result['cpu_per_sim_s_total'] = float(sum(cpu.values()))
+    rate = m['joint_states_timing']['stamp']['rate_hz']
+    if 'cpu_per_sim_s' in result and rate:
+        # CPU per answer: a process's CPU per simulated second over the joint-state rate.
+        result['cpu_us_per_answer'] = {name: 1e6 * v / rate
+                                       for name, v in result['cpu_per_sim_s'].items()}
+        result['cpu_per_answer_over_yardstick'] = {
+            name: v / args.yardstick_us for name, v in result['cpu_us_per_answer'].items()}
     result['messages_per_cycle'] = {
         k: v['count'] / cycles for k, v in m['topics'].items()}
     result['messages_per_cycle_total'] = float(sum(result['messages_per_cycle'].values()))
@@ -234,9 +244,13 @@ def _fmt(r: dict[str, Any]) -> str:
     nan = float('nan')
     speed = (f" lockstep {r['lockstep_speed']:.2f}x real time" if 'lockstep_speed' in r
              else '')
+    loop = next((k for k in ('controller_node', 'loop_container')
+                 if k in r.get('cpu_us_per_answer', {})), None)
+    per = (f" {loop} {r['cpu_us_per_answer'][loop]:.0f} us CPU per answer "
+           f"({r['cpu_per_answer_over_yardstick'][loop]:.1f} x yardstick)" if loop else '')
     return (f"{r['design']:9s} {r['load']:4s}{speed} cpu/sim-s "
             f"{r.get('cpu_per_sim_s_total', nan):.2f} "
-            f"({cpu_txt}) msgs/cycle {r['messages_per_cycle_total']:.2f} "
+            f"({cpu_txt}){per} msgs/cycle {r['messages_per_cycle_total']:.2f} "
             f"js {r['joint_states_rate_hz']:.1f} Hz answered {r['answered_exactly_one']:.4f} "
             f"latency rec p50/p99 {rl.get('p50', nan):.2f}/{rl.get('p99', nan):.2f} ms "
             f"ctrl p99 {cl.get('answer_latency_p99_ms', nan):.2f} ms "
@@ -262,7 +276,7 @@ def main() -> int:
     if args.lockstep:
         designs += [f'{d}-lockstep' for d in args.designs]
     loads = ['idle'] + (['busy'] if args.busy else [])
-    yard = yardstick_us()
+    yard = args.yardstick_us = yardstick_us()
     print(f'yardstick: forward_kinematics_and_jacobian {yard:.2f} us per configuration '
           f'(numpy {np.__version__}, {os.cpu_count()} cores)', flush=True)
     results = []

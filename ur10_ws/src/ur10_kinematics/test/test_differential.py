@@ -152,3 +152,20 @@ def test_damped_solution_at_singularity_is_the_filtered_inverse(rng: np.random.G
     blocked = U[:, 5]
     sol = solve_inverse_differential(J_base, blocked)
     np.testing.assert_allclose(sol.q_dot, 0.0, atol=1e-6)
+
+
+def test_the_loops_lapack_calls_equal_numpys_public_functions() -> None:
+    from ur10_kinematics.differential import _singular_values, _solve, damped_solve
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        J = rng.normal(size=(6, 6))
+        x = rng.normal(size=6)
+        np.testing.assert_array_equal(_singular_values(J), np.linalg.svd(J, compute_uv=False))
+        np.testing.assert_array_equal(_solve(J, x), np.linalg.solve(J, x))
+    # Damped near a singularity: the full SVD path, unchanged.
+    J = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 1e-6])
+    q_dot, s, lam = damped_solve(J, np.ones(6), 0.04, 0.04)
+    assert lam > 0.0 and s[-1] == 1e-6 and abs(q_dot[-1]) < 1e3
+    # A singular J with a threshold of 0 (no damping): numpy's own error, as before.
+    with pytest.raises(np.linalg.LinAlgError), np.errstate(invalid='ignore'):
+        _solve(np.zeros((6, 6)), np.ones(6))

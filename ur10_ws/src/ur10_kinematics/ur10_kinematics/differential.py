@@ -11,12 +11,24 @@ above a threshold and grows smoothly (C1) as it falls below it (Nakamura / Macie
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ur10_kinematics.errors import InvalidInputError
 from ur10_kinematics.validation import as_finite_array
+
+_SVD_VALUES: Any
+_SOLVE_VECTOR: Any
+try:
+    # numpy.linalg's own LAPACK gufuncs: np.linalg.svd and solve call these after type checks
+    # and an errstate context that cost about twice the 6x6 work itself at the loop's rate.
+    from numpy.linalg import _umath_linalg
+    _SVD_VALUES = _umath_linalg.svd
+    _SOLVE_VECTOR = _umath_linalg.solve1
+except (ImportError, AttributeError):  # another numpy layout: the public functions
+    _SVD_VALUES = _SOLVE_VECTOR = None
 
 DEFAULT_SIGMA_THRESHOLD = 0.04
 """Smallest singular value of J (mixed m and rad units) below which damping starts."""
@@ -111,10 +123,10 @@ def damped_solve(J: NDArray[np.float64], twist: NDArray[np.float64], sigma_thres
     Inputs must already be valid (6, 6) and (6,) float arrays (no checks: this runs at the
     controller rate). Returns ``(q_dot, singular_values, damping)``.
     """
-    s = np.asarray(np.linalg.svd(J, compute_uv=False), dtype=np.float64)
+    s = _singular_values(J)
     if s[-1] >= sigma_threshold:
         # Well-conditioned: the exact inverse of eq 20 (an LU solve is cheaper than U, V).
-        exact = np.asarray(np.linalg.solve(J, twist), dtype=np.float64)
+        exact = _solve(J, twist)
         return exact, s, 0.0
     U, s_full, Vt = np.linalg.svd(J)
     s = np.asarray(s_full, dtype=np.float64)
@@ -122,3 +134,24 @@ def damped_solve(J: NDArray[np.float64], twist: NDArray[np.float64], sigma_thres
     gain = np.where(s > SINGULAR_RANK_TOLERANCE, s / (s * s + lam * lam), 0.0)
     damped: NDArray[np.float64] = Vt.T @ ((U.T @ twist) * gain)
     return damped, s, lam
+
+
+def _singular_values(J: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The singular values of a finite (6, 6) float64 J, descending (as np.linalg.svd)."""
+    if _SVD_VALUES is not None:
+        s: NDArray[np.float64] = _SVD_VALUES(J)
+        if np.isfinite(s[-1]):
+            return s
+    # No gufunc, or LAPACK did not converge: the public function (it raises LinAlgError).
+    return np.asarray(np.linalg.svd(J, compute_uv=False), dtype=np.float64)
+
+
+def _solve(J: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """J^-1 b for a well-conditioned (6, 6) float64 J (as np.linalg.solve)."""
+    if _SOLVE_VECTOR is not None:
+        x: NDArray[np.float64] = _SOLVE_VECTOR(J, b)
+        if np.isfinite(x).all():
+            return x
+    # (a singular J: numpy's error. The loop never gets here: it solves only when
+    # sigma_min >= sigma_threshold > 0.)
+    return np.asarray(np.linalg.solve(J, b), dtype=np.float64)
