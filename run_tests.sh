@@ -2,6 +2,10 @@
 # The whole test suite: lint (ruff), types (mypy on the ROS-free cores), then pytest over every
 # package's test/ folder (unit tests, real rclpy nodes over DDS on loopback, real bags).
 # Sets up .venv and builds the workspace on first use (see scripts/env.sh).
+#   ./run_tests.sh            everything
+#   ./run_tests.sh --fast     lint, types and the tests that need no ROS 2 graph (pytest -m
+#                             unit; the tiers are set in ur10_ws/src/conftest.py)
+#   ./run_tests.sh ARGS...    pytest ARGS (e.g. -m node, -k replace, a test file)
 set -euo pipefail
 cd "$(dirname "$0")"
 # shellcheck source=scripts/env.sh
@@ -16,4 +20,8 @@ ruff check ur10_ws/src scripts
 echo '== mypy (cores)'
 mypy --config-file mypy.ini
 echo '== pytest'
+if [ "${1:-}" = --fast ]; then
+  shift
+  exec python -m pytest -m unit "$@"
+fi
 exec python -m pytest "$@"
