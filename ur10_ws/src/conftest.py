@@ -12,7 +12,7 @@ anyone listing it. ``./run_tests.sh --fast`` runs the ``unit`` tier (``pytest -m
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 import re
 
@@ -23,7 +23,7 @@ _NODE = re.compile(r'^(import rclpy|from rclpy|from test_\w+_node import)|rclpy\
                    r'|testing_node|ros_env\(', re.M)
 
 
-@lru_cache(maxsize=None)
+@cache
 def tier_of(path: str) -> str:
     """The tier of the test module at ``path`` (see the module docstring)."""
     text = Path(path).read_text(errors='replace')
