@@ -82,11 +82,12 @@ EXPECTED_TOPICS = {
     '/tracking_error': 'geometry_msgs/msg/TwistStamped',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     '/execute_motion/_action/status': 'action_msgs/msg/GoalStatusArray',
+    '/execute_motion/_action/feedback': 'ur10_msgs/action/ExecuteMotion_FeedbackMessage',
 }
 """Every topic of the graph that has a publisher in report_4_3. goal_pose and the speed
 scaling topic have none there; the recorder adds a topic to the bag only when a publisher is
 discovered (or at its first message), so they are not in the bag (checked below)."""
-SILENT_TOPICS = {'/execute_motion/_action/status'}
+SILENT_TOPICS = {'/execute_motion/_action/status', '/execute_motion/_action/feedback'}
 """Topics with a publisher but no message in report_4_3: no action goal is sent."""
 
 

@@ -187,8 +187,10 @@ def test_timeline_events_act_on_the_desired_motion(runs: dict[str, Run]) -> None
     _, bag = timeline_run(runs)
     sc = timeline_scenario()
     events = sc.planner.timeline
-    t0 = int(bag.js_ns[0])  # the planner's first joint state (lockstep: the sim's first)
-    at = {e.index: t0 + int(e.t * 1e9) for e in events}  # due (ns); on the 10 ms grid here
+    # The timeline's origin: the parameter goal starts start_delay after it (on the 10 ms
+    # grid, as every event here).
+    t0 = bag.path_starts_ns[0] - int(sc.planner.start_delay * 1e9)
+    at = {e.index: t0 + int(e.t * 1e9) for e in events}  # due (ns)
     speed = np.linalg.norm(bag.tw[:, :3], axis=1)
     dt = 1.0 / sc.planner.rate_hz
     # 1: half speed. The line cruises at its 0.2 m/s limit, scaled to 0.1 m/s once the
@@ -219,13 +221,14 @@ def test_timeline_events_act_on_the_desired_motion(runs: dict[str, Run]) -> None
     k_c = int(np.searchsorted(bag.tw_ns, at[5]))
     rest = k_c + int(np.argmax(speed[k_c:] < 1e-12))
     assert rest > k_c + 5 and speed[k_c] > 0.05
-    a, b = bag.des_p[k_c], np.array(events[[e.index for e in events].index(4)].program
-                                     .motions[0].position)
+    stopping = [bag.des_p[des_at[int(t)]] for t in bag.tw_ns[k_c:rest + 1].tolist()]
+    a, b = stopping[0], np.array(events[[e.index for e in events].index(4)].program
+                                 .motions[0].position)
     line = (b - a) / np.linalg.norm(b - a)
-    for p in bag.des_p[k_c:rest + 1]:
+    for p in stopping:
         d = p - a
         assert np.linalg.norm(d - (d @ line) * line) < 1e-9
-    assert 0.0 < (bag.des_p[rest] - a) @ line < np.linalg.norm(b - a) - 0.01
+    assert 0.0 < (stopping[-1] - a) @ line < np.linalg.norm(b - a) - 0.01
     # 6: the last goal, reached by the arm within 1e-6 m / rad after settling.
     home = events[-1].program.motions[0]
     T = forward_kinematics(bag.js_q[-1], sc.model)

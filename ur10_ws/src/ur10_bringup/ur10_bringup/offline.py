@@ -186,6 +186,11 @@ def simulate(scenario: Scenario, config: ControllerConfig | None = None,
                             sigma_min=log.sigma, status=log.status)
 
 
+TIMELINE_GIVE_UP_S = 600.0
+"""s of simulated time after a timeline's last event after which the offline run stops with
+an error (its planner still had something to do)."""
+
+
 def _simulate_timeline(scenario: Scenario, cfg: ControllerConfig,
                        total_time: float | None) -> SimulationResult:
     """A scenario with a timeline: stepped until its planner is done, then hold + settle."""
@@ -197,9 +202,13 @@ def _simulate_timeline(scenario: Scenario, cfg: ControllerConfig,
     runner = _Stepper(scenario, cfg)
     start: float | None = None
     end: float | None = None
+    give_up = scenario.planner.timeline[-1].t + TIMELINE_GIVE_UP_S
     k = 0
     while fixed is None or k < fixed:
         if k == log.n:
+            if fixed is None and runner.t(k - 1) > give_up:
+                raise RuntimeError(f'the planner had not finished {TIMELINE_GIVE_UP_S:g} s '
+                                   'after the last timeline event (a goal that never ends?)')
             log.grow(chunk)
         runner.step(k, log)
         planner = runner.planner

@@ -52,7 +52,7 @@ planner_node:
     sigma_threshold: 0.04
     # the controller's max_damping, for the singular check
     max_damping: 0.04
-    # wait after the first joint_states before the parameter goal starts [s]
+    # wait after the first joint_states before the parameter goal starts (with an events_file: after the first tick with wait_for_subscribers subscribers, the timeline's origin) [s]
     start_delay: 0.0
     # exit when the motion is done (after hold_time)
     exit_when_done: false

@@ -401,3 +401,37 @@ def test_a_speed_change_before_the_takeover_decides_the_replace_again() -> None:
     np.testing.assert_allclose(run.T[-1][:3, 3], T0[:3, 3] + [0.3, -0.05, 0.0], atol=1e-9)
     v = np.array([tw[:3] for tw in run.twist])
     assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.05
+
+
+def test_a_replacement_shorter_than_the_stop_reaches_its_target() -> None:
+    for rt in (started(), deferred()):
+        run = Run(rt)
+        run.ticks(0.1)
+        run.take(rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+        run.ticks(1.0)
+        # The old line at 0.2 m/s stops about 8 cm further on: a target just past where it
+        # rests is a move far shorter than the stop.
+        here = run.T[-1][:3, 3] - T0[:3, 3]
+        out = run.take(rt.on_action_goal('new', program(lin(here[0] + 0.08, here[1])),
+                                         'replace', run.t_ns))
+        jobs = [e for e in out.events if isinstance(e, ReplaceJob)]
+        if jobs:
+            run.take(rt.on_replace_planned(jobs[0], jobs[0].compute(), run.t_ns))
+        run.ticks(4.0)
+        assert run.outcome('old').code == 'PREEMPTED'
+        assert run.outcome('new').code == 'SUCCEEDED'
+        np.testing.assert_allclose(run.T[-1][:3, 3], T0[:3, 3] + [here[0] + 0.08, here[1], 0.0],
+                                   atol=1e-9)
+
+
+def test_a_replacement_whose_planning_failed_stops_first_and_still_runs() -> None:
+    run = Run(deferred())
+    run.ticks(0.1)
+    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)
+    job = replace_job(run, 'new', program(lin(0.3, -0.05)))
+    run.take(run.rt.on_replace_planned(job, None, run.t_ns))  # the thread's planning raised
+    run.ticks(6.0)
+    assert run.outcome('old').code == 'PREEMPTED' and run.outcome('new').code == 'SUCCEEDED'
+    np.testing.assert_allclose(run.T[-1][:3, 3], T0[:3, 3] + [0.3, -0.05, 0.0], atol=1e-9)
+    assert run.rt.finished_ns is not None

@@ -35,8 +35,9 @@ def plan(T_from: np.ndarray, q_from: np.ndarray, *motions: dict[str, Any]) -> Mo
     return check_program(program, T_from, q_from, CFG)
 
 
-def replaced(tau_now: float, dp: list[float], delay: float | None = None) -> ReplacedPlan:
-    """The old plan (a lin with a turn) replaced at its time tau_now by a lin by dp."""
+def pieces(tau_now: float, dp: list[float]) -> tuple[MotionPlan, MotionPlan, RateRamp]:
+    """(new, old, stop): the old plan (a lin with a turn) stopped from its time tau_now, and
+    a lin by dp (turning about x) planned from where that stop rests."""
     old = plan(T0, Q0, target(T0, [-0.2, -0.1, -0.05], [0, 0, 1], 0.4))
     s = old.sample(tau_now)
     T = stop_duration(float(np.linalg.norm(s.linear_velocity)),
@@ -45,9 +46,15 @@ def replaced(tau_now: float, dp: list[float], delay: float | None = None) -> Rep
                       float(np.linalg.norm(s.angular_acceleration)))
     stop = stop_on_new_axis(RateRamp(tau_now, tau_now, 1.0, 0.0, T), 1.0)
     T_A = old.sample(stop.tau_end).T_base_tool
-    new = plan(T_A, Q0, target(T_A, dp, [1, 0, 0], -0.3))
+    return plan(T_A, Q0, target(T_A, dp, [1, 0, 0], -0.3)), old, stop
+
+
+def replaced(tau_now: float, dp: list[float], delay: float | None = None) -> ReplacedPlan:
+    """The replace of :func:`pieces`, its delay chosen (None) or given."""
+    new, old, stop = pieces(tau_now, dp)
     if delay is None:
-        return replace_plan(new, old, stop, 0.5, 1.0)
+        return replace_plan(new, old, stop, 0.5, 1.0, max_linear_speed=0.2,
+                            max_angular_speed=0.5)
     return ReplacedPlan(new, old, stop, delay)
 
 
@@ -140,3 +147,46 @@ def test_stop_on_the_new_axis_scales_with_the_new_rate() -> None:
     assert on_new.tau_end == pytest.approx(stop.tau_end)
     with pytest.raises(ValueError, match='rate > 0'):
         stop_on_new_axis(stop, 0.0)
+
+
+def test_a_new_plan_shorter_than_the_stop_is_delayed_until_it_ends_after_it() -> None:
+    old = plan(T0, Q0, target(T0, [-0.2, -0.1, -0.05], [0, 0, 1], 0.4))
+    s = old.sample(1.0)
+    T = stop_duration(float(np.linalg.norm(s.linear_velocity)),
+                      float(np.linalg.norm(s.angular_velocity)), 0.5, 1.0, 0.02,
+                      float(np.linalg.norm(s.linear_acceleration)),
+                      float(np.linalg.norm(s.angular_acceleration)))
+    stop = stop_on_new_axis(RateRamp(1.0, 1.0, 1.0, 0.0, T), 1.0)
+    T_A = old.sample(stop.tau_end).T_base_tool
+    short = plan(T_A, Q0, target(T_A, [0.005, 0.0, 0.0], [0, 0, 1], 0.0))
+    assert short.duration < stop.t_end  # a 5 mm move: shorter than the stop
+    p = replace_plan(short, old, stop, 0.5, 1.0)
+    assert p.duration >= stop.t_end and p.delay + short.duration >= stop.t_end
+    np.testing.assert_allclose(p.T_goal, short.T_goal, atol=1e-15)
+    np.testing.assert_allclose(p.sample(0.0).twist, old.sample(1.0).twist, atol=1e-9)
+
+
+def test_the_sum_keeps_the_speed_limit_where_the_new_motion_carries_on() -> None:
+    # The old line (no turn) cruises at its 0.2 m/s limit; the new one carries on the same
+    # way: the braking and the start cancel in acceleration, not in speed.
+    old = plan(T0, Q0, target(T0, [-0.2, -0.1, -0.05], [0, 0, 1], 0.0))
+    v = old.sample(1.0).linear_velocity
+    stop = stop_on_new_axis(RateRamp(1.0, 1.0, 1.0, 0.0,
+                                     stop_duration(float(np.linalg.norm(v)), 0.0, 0.5, 1.0,
+                                                   0.02)), 1.0)
+    T_A = old.sample(stop.tau_end).T_base_tool
+    new = plan(T_A, Q0, target(T_A, (0.2 * v / np.linalg.norm(v)).tolist(), [0, 0, 1], 0.0))
+    t = np.linspace(0.0, stop.t_end, 400)
+    limited = replace_plan(new, old, stop, 0.5, 1.0, max_linear_speed=0.2)
+    peak = np.max(np.linalg.norm(limited.sample(t).linear_velocity, axis=1))
+    print(f'\n[replace] carrying on: peak speed {peak:.4f} m/s over the overlap (delay '
+          f'{limited.delay:.3f} s)')
+    assert limited.delay == 0.0  # the whole overlap: both motions at once from the start
+    assert peak <= 0.2 * (1 + 1e-6)
+
+
+def test_the_quaternion_is_continuous_through_the_end_of_the_stop() -> None:
+    p = replaced(1.0, [0.1, -0.1, 0.05], 0.2)
+    eps = 1e-6
+    a, b = p.sample(p.stop.t_end - eps), p.sample(p.stop.t_end + eps)
+    assert np.linalg.norm(a.quaternion_xyzw - b.quaternion_xyzw) < 1e-4

@@ -153,3 +153,33 @@ def test_exit_waits_for_the_last_event(tmp_path: Path) -> None:
     run.run(3.0)
     assert run.rt.exit is not None
     assert [o.code for o in run.outcomes] == ['SUCCEEDED']
+
+
+def test_a_timeline_whose_only_goal_is_refused_ends(tmp_path: Path) -> None:
+    far = tmp_path / 'far.yaml'
+    far.write_text(yaml.safe_dump({'motions': [
+        {'type': 'lin', 'position': [5.0, 0.0, 0.0], 'orientation_xyzw': QUAT}]}))
+    run = Ticks(config(tmp_path, [{'t': 0.5, 'send': 'far.yaml'}], exit_when_done=True,
+                       hold_time=0.2))
+    run.run(0.6)
+    assert [o.code for o in run.outcomes] == ['UNREACHABLE']
+    assert run.rt.finished_ns == 500 * MS
+    run.run(0.3)
+    assert run.rt.exit is not None and run.rt.exit.code == 0
+
+
+def test_waiting_for_the_subscribers_shifts_the_parameter_goal_and_every_event(
+        tmp_path: Path) -> None:
+    program_file(tmp_path, 'a.yaml', 0.05)
+    cfg = config(tmp_path, [{'t': 0.3, 'send': 'a.yaml'}], wait_for_subscribers=1,
+                 start_delay=0.1, goal_position=T0[:3, 3].tolist(), goal_orientation_xyzw=QUAT)
+    rt = PlannerRuntime(cfg)
+    rt.on_joint_state(0, Q0, now_ns=0)
+    logs: list[tuple[int, str]] = []
+    for k in range(1, 120):
+        t = 10 * MS * k
+        out = rt.on_tick(t, 0 if t < 500 * MS else 1)  # the subscriber comes at 0.5 s
+        logs += [(t, line.text) for line in out.logs]
+    started = [t for t, text in logs if text.startswith('moving to parameter goal')]
+    sent = [t for t, text in logs if text.startswith('timeline event 1 at 0.3 s')]
+    assert started == [600 * MS] and sent == [800 * MS]  # 0.5 s + 0.1 s, 0.5 s + 0.3 s

@@ -98,7 +98,8 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     Param('max_damping', 0.04, '', "the controller's max_damping, for the singular check",
           low=0.0, high=1.0),
     Param('start_delay', 0.0, 's', 'wait after the first joint_states before the parameter '
-          'goal starts', low=0.0, high=3600.0),
+          'goal starts (with an events_file: after the first tick with wait_for_subscribers '
+          "subscribers, the timeline's origin)", low=0.0, high=3600.0),
     Param('exit_when_done', False, '', 'exit when the motion is done (after hold_time)'),
     Param('hold_time', 1.0, 's', 'final pose held this long before exit_when_done exits',
           low=0.0, high=3600.0),

@@ -68,6 +68,7 @@ from ur10_planner.runtime import (
     PlannedPath,
     PlannerRuntime,
     ReplaceJob,
+    ReplaceResult,
     Status,
 )
 from ur10_ros import topics
@@ -270,8 +271,16 @@ class PlannerNode(RuntimeNode):
                 self._log(event)
 
     def _plan_replace(self, job: ReplaceJob) -> None:
-        """Plan a replace outside the lock (the samples go on meanwhile), then hand it back."""
-        result = job.compute()
+        """Plan a replace outside the lock (the samples go on meanwhile), then hand it back.
+
+        A planning that fails is handed back as None (the runtime then stops first), so the
+        goal always gets its outcome.
+        """
+        try:
+            result: ReplaceResult | None = job.compute()
+        except Exception as err:  # noqa: BLE001 (any failure: the goal must still end)
+            self.get_logger().error(f'planning the replacement {job.key} failed: {err!r}')
+            result = None
         with self.lock:
             if not self.finished:
                 self.publish_outputs(self.runtime.on_replace_planned(job, result,

@@ -76,27 +76,31 @@ def delayed(plan: MotionPlan, delay: float) -> MotionPlan:
     if delay <= 0.0:
         return plan
     rest = MotionPlan([RestSection(plan.sample(0.0).data, delay)], plan.T_start, plan.q_goal,
-                      [], [])
+                      [], [], source=plan.source)
     return rest.then(plan)
 
 
-def _peaks(sample: PlanSample) -> tuple[float, float]:
-    """Largest |linear| (m/s^2) and |angular| (rad/s^2) acceleration over N samples."""
+def _peaks(sample: PlanSample) -> tuple[float, float, float, float]:
+    """Largest |linear| (m/s^2), |angular| (rad/s^2) acceleration, |v| (m/s), |w| (rad/s)."""
     return (float(np.max(np.linalg.norm(sample.linear_acceleration, axis=-1))),
-            float(np.max(np.linalg.norm(sample.angular_acceleration, axis=-1))))
+            float(np.max(np.linalg.norm(sample.angular_acceleration, axis=-1))),
+            float(np.max(np.linalg.norm(sample.linear_velocity, axis=-1))),
+            float(np.max(np.linalg.norm(sample.angular_velocity, axis=-1))))
 
 
 def replace_plan(new: MotionPlan, old: MotionPlan, stop: RateRamp, max_linear_acceleration: float,
                  max_angular_acceleration: float, samples_per_s: float = 200.0,
-                 steps: int = 8) -> ReplacedPlan:
+                 steps: int = 8, max_linear_speed: float | None = None,
+                 max_angular_speed: float | None = None) -> ReplacedPlan:
     """Return the least-delayed :class:`ReplacedPlan` whose overlap keeps the limits.
 
     Delays of k / steps of the stop (k = 0 .. steps) are tried in turn; one is taken when,
     over the overlap sampled at ``samples_per_s`` per s of plan time, the sum's peak linear
-    and angular accelerations are no larger than the limits or than the larger of its two
-    parts' peaks (a stop begun while the plan itself brakes may exceed the limits a little
-    on its own, :func:`ur10_planner.stopping.stop_duration`). The delay of the whole stop
-    always is.
+    and angular accelerations and speeds are no larger than the limits or than the larger of
+    its two parts' peaks (a stop begun while the plan itself brakes may exceed the
+    acceleration limits a little on its own, :func:`ur10_planner.stopping.stop_duration`),
+    and the delayed new plan lasts at least as long as the stop. The delay of the whole stop
+    always is taken.
 
     Args:
         new: the new program's plan from where the stop ends, at rest (new plan's axis).
@@ -105,20 +109,24 @@ def replace_plan(new: MotionPlan, old: MotionPlan, stop: RateRamp, max_linear_ac
         max_linear_acceleration: m/s^2 per (s of plan time)^2 (the wall limit over the new
             plan's rate squared).
         max_angular_acceleration: rad/s^2, the same.
+        max_linear_speed: m/s per s of plan time (None: only the parts' peaks bound it).
+        max_angular_speed: rad/s, the same.
         samples_per_s: samples of the overlap per s of plan time, for its peaks.
         steps: the delays tried are k / steps of the stop.
     """
     T = stop.t_end
     times = np.linspace(0.0, T, max(int(np.ceil(T * samples_per_s)), 2))
     stop_alone = _peaks(ReplacedPlan(new, old, stop, T).sample(times))
+    limits = (max_linear_acceleration, max_angular_acceleration,
+              max_linear_speed or 0.0, max_angular_speed or 0.0)
     for k in range(steps):
-        plan = ReplacedPlan(new, old, stop, T * k / steps)
-        if plan.duration < T:
-            continue
+        delay = T * k / steps
+        if new.duration + delay < T:
+            continue  # it would end before the stop does, off its goal
+        plan = ReplacedPlan(new, old, stop, delay)
         new_alone = _peaks(plan.new.sample(times))
         summed = _peaks(plan.sample(times))
-        bounds = (max(max_linear_acceleration, stop_alone[0], new_alone[0]),
-                  max(max_angular_acceleration, stop_alone[1], new_alone[1]))
+        bounds = [max(limit, a, b) for limit, a, b in zip(limits, stop_alone, new_alone)]
         if all(x <= b * (1.0 + 1e-9) + 1e-12 for x, b in zip(summed, bounds)):
             return plan
     return ReplacedPlan(new, old, stop, T)
@@ -158,11 +166,12 @@ class ReplacedPlan(MotionPlan):
         self._p_A = end.position.copy()
         self._R_A = end.rotation.copy()
         q_new_A = new.sample(0.0).quaternion_xyzw.copy()
-        if float(q_new_A @ end.quaternion_xyzw) < 0.0:
-            q_new_A = -q_new_A
-        # conj(q_new(0)), signed like the old plan's quaternion at A, so that the sum's
-        # quaternion is the old one's at t = 0 and the new one's once the stop is over.
+        # The sum's quaternion q_new conj(q_new(0)) q_stop is the old plan's at t = 0; at the
+        # stop's end it is +-q_new (q_stop there is the old plan's quaternion of A, of either
+        # sign): after the stop the new plan's quaternions are given that sign too, so the
+        # published quaternion never flips.
         self._q_A_inv = np.concatenate([-q_new_A[:3], q_new_A[3:]])
+        self._flip = float(q_new_A @ end.quaternion_xyzw) < 0.0
         T_start = old.sample(stop.tau_begin).T_base_tool
         super().__init__(new.sections, T_start, new.q_goal, new.primitives, new.blends,
                          new.notes, new.source)
@@ -182,10 +191,13 @@ class ReplacedPlan(MotionPlan):
         s = super().sample(t)
         times = np.atleast_1d(np.asarray(s.time, dtype=np.float64))
         inside = times < self.stop.t_end
-        if not inside.any():
+        if not inside.any() and not self._flip:
             return s
         data = np.array(s.data, dtype=np.float64).reshape(-1, SAMPLE_WIDTH)
-        data[inside] = self._overlay(data[inside], times[inside])
+        if self._flip:
+            data[~inside, 24:28] *= -1.0
+        if inside.any():
+            data[inside] = self._overlay(data[inside], times[inside])
         return PlanSample(s.time, data.reshape(np.shape(s.data)))
 
     def _overlay(self, rows: Array, t: Array) -> Array:

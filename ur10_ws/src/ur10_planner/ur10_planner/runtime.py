@@ -223,6 +223,10 @@ class Exit:
     message: str
 
 
+ReplaceResult = tuple['MotionPlan | GoalRejectedError', 'ReplacedPlan | None',
+                      NDArray[np.float64]]
+"""What :meth:`ReplaceJob.compute` returns (see there)."""
+
 REPLACE_LEAD_S = 0.3
 """s between a replace and its takeover in real time: the replacement is planned meanwhile
 in a thread (tens of ms, more on a slow machine) while the running motion goes on."""
@@ -259,8 +263,7 @@ class ReplaceJob:
     blend: bool
     cfg: PlannerConfig = field(repr=False)
 
-    def compute(self) -> tuple[MotionPlan | GoalRejectedError, ReplacedPlan | None,
-                               NDArray[np.float64]]:
+    def compute(self) -> ReplaceResult:
         """Plan it, from the running plan's state at the takeover.
 
         Returns:
@@ -280,17 +283,18 @@ class ReplaceJob:
         f = self.factor
         if not (self.blend and f > 0.0 and stop.rate_from == f):
             return new, None, q_now
-        blended = replace_plan(
-            new, self.plan, stop_on_new_axis(stop, f),
-            (cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION) / (f * f),
-            (cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION) / (f * f),
-            STOP_IK_SAMPLES_PER_S)
-        n = max(int(np.ceil(blended.stop.t_end * STOP_IK_SAMPLES_PER_S)), 2)
-        T = blended.sample(np.linspace(0.0, blended.stop.t_end, n)).T_base_tool
         try:
+            blended = replace_plan(
+                new, self.plan, stop_on_new_axis(stop, f),
+                (cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION) / (f * f),
+                (cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION) / (f * f),
+                STOP_IK_SAMPLES_PER_S, max_linear_speed=(cfg.max_linear_speed / f) or None,
+                max_angular_speed=(cfg.max_angular_speed / f) or None)
+            n = max(int(np.ceil(blended.stop.t_end * STOP_IK_SAMPLES_PER_S)), 2)
+            T = blended.sample(np.linspace(0.0, blended.stop.t_end, n)).T_base_tool
             continuous_inverse_kinematics_along(T, q_now, cfg.model)
-        except KinematicsError:
-            return new, None, q_now
+        except (KinematicsError, ValueError):
+            return new, None, q_now  # the joints cannot follow the sum: stop first
         return new, blended, q_now
 
 
@@ -538,6 +542,8 @@ class PlannerRuntime:
         self._start_pending = False  # real time: a new plan waits for start_plan
         self._param_goal_ns: int | None = None  # when the parameter goal is due
         self._timeline: list[tuple[int, TimelineEvent]] = []  # (due ns, event), in order
+        self._last_event_ns: int | None = None  # when the last timeline event was applied
+        self._origin_pending = False  # a timeline waits for its subscribers to start
         self._done_ns: int | None = None
         self._tick_ns: int | None = None        # the current tick (lockstep: the plan's clock)
         self._clock_ns = 0                      # the node clock at the current call
@@ -561,11 +567,15 @@ class PlannerRuntime:
         Nothing more is due when the parameter goal and every timeline event have been taken
         and no goal waits or runs.
         """
-        if (self.state is not PlannerState.DONE or self._param_goal_ns is not None
-                or self._timeline or self._pending_goals or self._after_stop
-                or self.plan is not None or self._pending_replace() is not None):
+        if (self._param_goal_ns is not None or self._timeline or self._origin_pending
+                or self._pending_goals
+                or self._after_stop or self.plan is not None
+                or self._pending_replace() is not None):
             return None
-        return self._done_ns
+        if self.state is PlannerState.DONE:
+            return self._done_ns
+        # A timeline whose last goals were refused (or that sent none) is over too.
+        return self._last_event_ns if self.cfg.timeline else None
 
     @property
     def wants_joint_states(self) -> bool:
@@ -968,14 +978,23 @@ class PlannerRuntime:
         now = self._now()
         self.detail = 'holding the start pose'
         self._log(f'start pose {np.round(T[:3, 3], 4).tolist()} m from joint_states')
-        if self.cfg.program is not None:
-            # as rclpy's Duration(seconds=start_delay): truncated to whole ns
-            self._param_goal_ns = now + int(self.cfg.start_delay * 1_000_000_000)
-        self._timeline = [(now + int(e.t * 1_000_000_000), e) for e in self.cfg.timeline]
+        if self.cfg.timeline and self.cfg.wait_for_subscribers > 0:
+            # The clock of a timeline (and of start_delay with it) starts at the first tick
+            # with the subscribers there, so that waiting for them shifts every event alike.
+            self._origin_pending = True
+        else:
+            self._arm(now)
         waiting, self._pending_goals = self._pending_goals, []
         for key, program, mode in waiting:
             self._take_action_goal(key, program, mode)
         self._publish_status()
+
+    def _arm(self, origin_ns: int) -> None:
+        """Set when the parameter goal and the timeline's events are due, from origin_ns."""
+        if self.cfg.program is not None:
+            # as rclpy's Duration(seconds=start_delay): truncated to whole ns
+            self._param_goal_ns = origin_ns + int(self.cfg.start_delay * 1_000_000_000)
+        self._timeline = [(origin_ns + int(e.t * 1_000_000_000), e) for e in self.cfg.timeline]
 
     def _take_goal_pose(self, T_goal: NDArray[np.float64]) -> None:
         """A goal_pose: a one-lin goal in mode replace (waits for the first joint state).
@@ -1137,15 +1156,20 @@ class PlannerRuntime:
             self._log(f'{goal_source(key)} goal {key}: planning the replacement; it takes over '
                       f'in {REPLACE_LEAD_S:g} s')
             return
-        self._install_replace(job, job.compute())
+        try:
+            result: ReplaceResult | None = job.compute()
+        except KinematicsError:  # no joints along the running plan: stop first
+            result = None
+        self._install_replace(job, result)
 
-    def _install_replace(self, job: ReplaceJob,
-                         result: tuple[MotionPlan | GoalRejectedError, ReplacedPlan | None,
-                                       NDArray[np.float64]]) -> None:
-        """Take a computed replace now (at its takeover): refuse it, stop first, or switch."""
+    def _install_replace(self, job: ReplaceJob, result: ReplaceResult | None) -> None:
+        """Take a computed replace now (at its takeover): refuse it, stop first, or switch.
+
+        ``result`` None (its planning failed): stop first, then plan it from rest.
+        """
         key, program = job.key, job.program
         source = goal_source(key)
-        new, blended, q_now = result
+        new, blended, q_now = result if result is not None else (None, None, job.q_ref)
         if isinstance(new, GoalRejectedError):
             self._reject(str(new), source)
             self._outcome(key, REJECTION_CODES.get(new.kind, 'INVALID_GOAL'), str(new), None,
@@ -1166,27 +1190,29 @@ class PlannerRuntime:
         self.q_ref = q_now
         self._add_action_program(key, program, planned=blended, start_ns=job.takeover_ns)
 
-    def on_replace_planned(self, job: ReplaceJob,
-                           result: tuple[MotionPlan | GoalRejectedError, ReplacedPlan | None,
-                                         NDArray[np.float64]], now_ns: int) -> Outputs:
+    def on_replace_planned(self, job: ReplaceJob, result: ReplaceResult | None,
+                           now_ns: int) -> Outputs:
         """Take the result of a :class:`ReplaceJob` the node computed in a thread.
 
-        A refusal is reported now (the running goal goes on). A replaced plan waits for its
-        takeover (the first tick at or after ``job.takeover_ns``). When the running plan has
-        changed meanwhile (a cancel, a speed change, its end), the result came after the
-        takeover, or the sum cannot be followed, the replace is decided again now, from the
-        present, without a thread. A job that was cancelled or replaced is dropped.
+        When the running plan is still the job's and the takeover is still to come: a
+        refusal is reported now (the running goal goes on), a replaced plan waits for its
+        takeover (the first tick at or after ``job.takeover_ns``), and one the joints cannot
+        follow stops the running motion first. ``result`` None (the planning failed) stops
+        the running motion first too; the new program is then planned from rest. When the
+        running plan has changed meanwhile (a cancel, a speed change, its end) or the result
+        came after the takeover, the replace is decided again now, from the present, without
+        a thread. A job that was cancelled or replaced is dropped.
         """
         out = self._begin(now_ns)
         if self._job is not job:
             return out
         self._job = None
-        new, blended, _ = result
-        if isinstance(new, GoalRejectedError):
-            self._install_replace(job, result)
-        elif blended is not None and self._unchanged(job) and self._now() < job.takeover_ns:
-            self._switch = (job, blended, result[2])
+        fresh = self._unchanged(job) and self._now() < job.takeover_ns
+        if result is not None and fresh and result[1] is not None:
+            self._switch = (job, result[1], result[2])
             return out
+        if fresh or (result is None and self.plan is not None and not self._stopping):
+            self._install_replace(job, result)
         else:
             self._take_action_goal(job.key, job.program, 'replace', defer=False)
         self._release_after_switch()
@@ -1262,6 +1288,7 @@ class PlannerRuntime:
     def _apply(self, event: TimelineEvent) -> None:
         """Apply a timeline event now (at the tick it is due): see :mod:`ur10_planner.timeline`."""
         self._log(f'timeline event {event.index} at {event.t:g} s: {event.describe()}')
+        self._last_event_ns = self._now()
         if event.kind == 'speed_scaling':
             self._scale(event.factor)
         elif event.kind == 'send':
@@ -1335,6 +1362,9 @@ class PlannerRuntime:
         """The desired sample for ``now_ns`` (and start / finish motions, and exit)."""
         assert self.hold_T is not None
         self._tick_ns = now_ns
+        if self._origin_pending and self._subscribers_ready(subscribers):
+            self._origin_pending = False
+            self._arm(now_ns)
         if (self._param_goal_ns is not None and now_ns >= self._param_goal_ns
                 and self._subscribers_ready(subscribers)):
             self._param_goal_ns = None
@@ -1374,11 +1404,8 @@ class PlannerRuntime:
                 self._publish_status()
         else:
             self._sample(now_ns, self.hold_T, _ZERO_TWIST, self._hold_quat)
-        if (self.cfg.exit_when_done and self.state is PlannerState.DONE
-                and self._done_ns is not None and self._param_goal_ns is None
-                and not self._timeline and self._pending_replace() is None
-                and not self._pending_goals
-                and (now_ns - self._done_ns) * 1e-9 >= self.cfg.hold_time):
+        finished = self.finished_ns if self.cfg.exit_when_done else None
+        if finished is not None and (now_ns - finished) * 1e-9 >= self.cfg.hold_time:
             self.exit = Exit(code=0, deliver=True, message='exit_when_done: exiting')
 
     def _subscribers_ready(self, subscribers: Subscribers) -> bool:

@@ -1,9 +1,12 @@
 """A scenario's timeline: goals, cancels and speed changes at set times, for repeatable runs.
 
 planner_node's ``events_file`` parameter names a YAML file of events; the planner applies
-each at the first of its ticks at or after ``t`` s from its first joint state (the start pose,
-the clock start_delay counts on), in the order of t (file order for equal t). The offline run
-and a lockstep graph therefore apply them at the same sample, so their runs are equal::
+each at the first of its ticks at or after ``t`` s from its origin, in the order of t (file
+order for equal t). The origin is the first tick after the first joint state at which
+desired_pose and desired_twist have ``wait_for_subscribers`` subscribers (with a timeline the
+parameter goal's start_delay counts from there too), so that a graph waiting for its
+recorder shifts every event alike. The offline run and a lockstep graph therefore apply them
+at the same sample, so their runs are equal::
 
     events:
       - {t: 2.0, speed_scaling: 0.3}            # the speed factor, 0..1, as the topic gives
