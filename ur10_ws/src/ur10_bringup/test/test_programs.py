@@ -168,8 +168,9 @@ def test_timeline_lockstep_graph_equals_offline_simulation(runs: dict[str, Run])
 
 
 def planner_alone(sc: Scenario, events: int, stamps_ns: np.ndarray, q0: np.ndarray) -> Any:
-    """The lockstep planner of the scenario with its first ``events`` events only, fed the
-    graph's joint-state stamps: its desired samples by stamp."""
+    """The lockstep planner of the scenario with its first ``events`` events only, fed joint
+    states at the stamps (its first one the timeline's origin): its desired samples by
+    stamp."""
     from dataclasses import replace
 
     from ur10_planner.runtime import PlannerRuntime
@@ -202,8 +203,11 @@ def test_timeline_events_act_on_the_desired_motion(runs: dict[str, Run]) -> None
     # (the same planner without events 2..), to 1e-9; then no step in the desired twist nor
     # in its rate of change larger than the path's own elsewhere.
     (send,) = [e for e in events if e.kind == 'send' and e.mode == 'replace' and e.index == 2]
-    old = planner_alone(sc, [e.index for e in events].index(send.index), bag.js_ns,
-                        bag.js_q[0])
+    # Fed from the graph's timeline origin on the sim's step grid (the arm holds its start
+    # until the parameter goal; the bag may lack early joint states on a loaded machine).
+    step_ns = int(round(1e9 / sc.sim.rate_hz))
+    old = planner_alone(sc, [e.index for e in events].index(send.index),
+                        np.arange(t0, int(bag.js_ns[-1]), step_ns), bag.js_q[0])
     k_r = int(np.searchsorted(bag.tw_ns, at[send.index]))
     assert bag.tw_ns[k_r] == at[send.index]
     des_at = {int(t): k for k, t in enumerate(bag.des_ns.tolist())}
