@@ -316,6 +316,15 @@ def deferred() -> PlannerRuntime:
     return rt
 
 
+def moving(rt: PlannerRuntime) -> Run:
+    """A run of ``rt`` 1 s into goal 'old', a 0.3 m lin (cruising at 0.2 m/s)."""
+    run = Run(rt)
+    run.ticks(0.1)
+    run.take(rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    run.ticks(1.0)
+    return run
+
+
 def replace_job(run: Run, key: str, prog: Any) -> Any:
     out = run.take(run.rt.on_action_goal(key, prog, 'replace', run.t_ns))
     (job,) = [e for e in out.events if isinstance(e, ReplaceJob)]
@@ -324,10 +333,7 @@ def replace_job(run: Run, key: str, prog: Any) -> Any:
 
 
 def test_a_deferred_replace_takes_over_at_its_time_without_a_step() -> None:
-    run = Run(deferred())
-    run.ticks(0.1)
-    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
-    run.ticks(1.0)
+    run = moving(deferred())
     job = replace_job(run, 'new', program(lin(0.3, -0.05)))
     run.ticks(0.1)  # the old motion goes on while the job is planned
     assert run.rt.running_goal() == 'old' and not run.outcomes
@@ -346,10 +352,7 @@ def test_a_deferred_replace_takes_over_at_its_time_without_a_step() -> None:
 
 
 def test_a_deferred_replace_planned_too_late_is_decided_again_at_once() -> None:
-    run = Run(deferred())
-    run.ticks(0.1)
-    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
-    run.ticks(1.0)
+    run = moving(deferred())
     job = replace_job(run, 'new', program(lin(0.3, -0.05)))
     result = job.compute()
     run.ticks(0.5)  # past the takeover
@@ -364,10 +367,7 @@ def test_a_deferred_replace_planned_too_late_is_decided_again_at_once() -> None:
 
 
 def test_a_pending_replace_can_be_cancelled_replaced_and_queued_after() -> None:
-    run = Run(deferred())
-    run.ticks(0.1)
-    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
-    run.ticks(1.0)
+    run = moving(deferred())
     first = replace_job(run, 'first', program(lin(0.3, -0.05)))
     ok, out = run.rt.on_action_cancel('first', run.t_ns)
     run.take(out)
@@ -389,10 +389,7 @@ def test_a_pending_replace_can_be_cancelled_replaced_and_queued_after() -> None:
 
 
 def test_a_speed_change_before_the_takeover_decides_the_replace_again() -> None:
-    run = Run(deferred())
-    run.ticks(0.1)
-    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
-    run.ticks(1.0)
+    run = moving(deferred())
     job = replace_job(run, 'new', program(lin(0.3, -0.05)))
     run.take(run.rt.on_replace_planned(job, job.compute(), run.t_ns))
     run.take(run.rt.on_speed_scaling(0.5, run.t_ns))
@@ -405,10 +402,7 @@ def test_a_speed_change_before_the_takeover_decides_the_replace_again() -> None:
 
 def test_a_replacement_shorter_than_the_stop_reaches_its_target() -> None:
     for rt in (started(), deferred()):
-        run = Run(rt)
-        run.ticks(0.1)
-        run.take(rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
-        run.ticks(1.0)
+        run = moving(rt)
         # The old line at 0.2 m/s stops about 8 cm further on: a target just past where it
         # rests is a move far shorter than the stop.
         here = run.T[-1][:3, 3] - T0[:3, 3]
@@ -425,10 +419,7 @@ def test_a_replacement_shorter_than_the_stop_reaches_its_target() -> None:
 
 
 def test_a_replacement_whose_planning_failed_stops_first_and_still_runs() -> None:
-    run = Run(deferred())
-    run.ticks(0.1)
-    run.take(run.rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
-    run.ticks(1.0)
+    run = moving(deferred())
     job = replace_job(run, 'new', program(lin(0.3, -0.05)))
     run.take(run.rt.on_replace_planned(job, None, run.t_ns))  # the thread's planning raised
     run.ticks(6.0)

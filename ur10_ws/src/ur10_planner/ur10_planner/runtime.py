@@ -474,6 +474,15 @@ def joints_along(plan: MotionPlan, starts: Sequence[tuple[float, NDArray[np.floa
     return out
 
 
+def _take_out(waiting: list[Any], key: str) -> bool:
+    """Remove the entry of goal ``key`` (its first item) from a list of waiting goals."""
+    for i, entry in enumerate(waiting):
+        if entry[0] == key:
+            del waiting[i]
+            return True
+    return False
+
+
 class PlannerRuntime:
     """The planner node's logic: call it with stamps and arrays, publish what it returns.
 
@@ -809,22 +818,13 @@ class PlannerRuntime:
         if pending is not None and pending.key == key:
             self._drop_pending_replace('CANCELED', 'canceled before it started')
             return True
-        for i, (other, _) in enumerate(self._after_switch):
-            if other == key:
-                del self._after_switch[i]
-                self._outcome(key, 'CANCELED', 'canceled before it started', None)
-                return True
-        for i, (other, _, _) in enumerate(self._pending_goals):
-            if other == key:
-                del self._pending_goals[i]
-                self._outcome(key, 'CANCELED', 'canceled while waiting for the first '
-                              'joint_states', None)
-                return True
-        for i, (other, _) in enumerate(self._after_stop):
-            if other == key:
-                del self._after_stop[i]
-                self._outcome(key, 'CANCELED', 'canceled before it started', None)
-                return True
+        if _take_out(self._after_switch, key) or _take_out(self._after_stop, key):
+            self._outcome(key, 'CANCELED', 'canceled before it started', None)
+            return True
+        if _take_out(self._pending_goals, key):
+            self._outcome(key, 'CANCELED', 'canceled while waiting for the first joint_states',
+                          None)
+            return True
         index = next((i for i, g in enumerate(self.goals) if g.key == key), None)
         if index is None or self.plan is None:
             return False
