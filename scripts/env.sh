@@ -87,6 +87,13 @@ ur10_env() {
   # Discovery stays on this machine unless the user chose otherwise. ROS_DOMAIN_ID is left
   # as it is (unset: ROS's default domain 0), so that another terminal sees the same graph.
   export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+  # A node killed with SIGKILL stays in discovery until its DDS participant's lease expires,
+  # and a node restarted meanwhile sees it as a second writer on its loop topic (it stops):
+  # ours announce a 3 s lease instead of Fast DDS's 20 s, unless a profile file is given.
+  if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] \
+     && [ "${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}" = rmw_fastrtps_cpp ]; then
+    export FASTRTPS_DEFAULT_PROFILES_FILE="$UR10_WS/src/ur10_bringup/config/fastdds_lease.xml"
+  fi
   export PYTHONUNBUFFERED=1
   _ur10_build || return 1
   # Make the install space visible without sourcing colcon's setup scripts (which vary with

@@ -28,6 +28,8 @@ controller_node:
     frame_id: 'base'
     # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
     tf_prefix: ''
+    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
+    writer_clear_time: 0.5
     # highest rate of tcp_pose, on the joint-state stamps (0: never) [Hz]
     state_publish_rate: 50.0
     # deterministic mode (with use_sim_time and sim_node lockstep): times are message stamps, and a joint state is answered once a complete desired pose + twist pair stamped after it has arrived

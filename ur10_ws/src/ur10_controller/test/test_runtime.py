@@ -387,3 +387,28 @@ def test_a_warning_after_a_recovery_is_reported_at_once() -> None:
     assert damped.output.status is CycleStatus.DAMPED and damped.report_now
     (again,) = js(rt, START + 3 * PERIOD, q_wrist)
     assert again.output.status is CycleStatus.DAMPED and not again.report_now
+
+
+def test_a_writer_conflict_answers_zero_with_an_error_until_it_ends() -> None:
+    rt, _ = runtime(kp=2.0, max_joint_acceleration=[1.0] * 6)
+    rt.on_desired_pose(START, goal(0.05), START / NS)
+    rt.on_desired_twist(START, np.zeros(6))
+    moving = [js(rt, START + k * PERIOD)[0].output.q_dot for k in range(1, 4)]
+    assert np.any(moving[-1] != 0.0)
+    reason = '2 publishers of /forward_velocity_controller/commands (1 allowed): /a, /b'
+    rt.set_writer_conflict(reason)
+    severity, message, values = rt.status()  # at once, before any joint state
+    assert severity == 2 and reason in message and values['writer_conflicts'] == 1
+    (answer,) = js(rt, START + 4 * PERIOD)
+    assert answer.output.status is CycleStatus.WRITER_CONFLICT
+    assert np.all(answer.output.q_dot == 0.0) and answer.output.message == reason
+    assert answer.report_now and not answer.publish_tracking_error
+    rt.set_writer_conflict(reason)  # the same conflict seen again: not a new one
+    rt.set_writer_conflict('')
+    assert 'writer' not in rt.status()[1]
+    # After the conflict the command ramps up again from rest (1 rad/s^2).
+    after = [js(rt, START + k * PERIOD)[0].output for k in range(5, 8)]
+    assert all(o.status is not CycleStatus.WRITER_CONFLICT for o in after)
+    steps = np.abs(np.diff([np.zeros(6)] + [o.q_dot for o in after], axis=0))
+    assert np.any(after[-1].q_dot != 0.0) and np.max(steps) <= 1.0 * PERIOD / NS + 1e-12
+    assert rt.writer_conflicts == 1 and rt.counts[CycleStatus.WRITER_CONFLICT] == 1

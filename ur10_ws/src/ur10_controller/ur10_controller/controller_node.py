@@ -26,7 +26,10 @@ Input failures: no desired pose yet -> zero velocity; desired input older than
 missing joint, inconsistent arrays) or older than ``max_joint_state_age`` -> zero velocity and
 a logged reason; no joint states for ``joint_state_timeout`` -> a zero command from the
 watchdog. A desired pose or twist with NaN or a bad quaternion is refused; the previous one
-stays.
+stays. A second publisher of the commands, of ``joint_states`` or of the desired stream
+(another commander, arm or planner; :mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming
+the nodes, zero commands (status writer_conflict) until it has been gone for
+``writer_clear_time``.
 
 Parameters: :data:`ur10_controller.parameters.CONTROLLER_PARAMETERS` (generated reference in
 docs/parameters.md, defaults in config/controller_node.yaml). Invalid values refuse to start
@@ -76,6 +79,7 @@ from ur10_ros.wire import (
     peek_stamp,
     TwistStampedEncoder,
 )
+from ur10_ros.writers import WriterGuard
 
 
 class ControllerNode(RuntimeNode):
@@ -148,6 +152,10 @@ class ControllerNode(RuntimeNode):
             f'Ko = {np.diag(law.Ko).tolist()} (diagonals), desired_timeout '
             f'{settings.desired_timeout} s')
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.writers = WriterGuard(
+            self, {COMMANDS: 1, JOINT_STATES: 1, DESIRED_POSE: 1, DESIRED_TWIST: 1},
+            values['writer_clear_time'], self._on_writers)
+        """Counts the publishers of the loop's topics (one each: the sim, the planner, us)."""
 
     @property
     def model_name(self) -> str:
@@ -280,6 +288,13 @@ class ControllerNode(RuntimeNode):
             answer = self.runtime.on_watchdog(self._now(), time.monotonic())
             if answer is not None:
                 self._publish([answer])
+
+    def _on_writers(self, blocked: bool, reason: str, line: tuple[int, str]) -> None:
+        """A second writer appeared on a loop topic (zero commands) or has been gone a while."""
+        with self._lock:
+            self.runtime.set_writer_conflict(reason if blocked else '')
+        ros_node.log_line(self.get_logger(), *line)
+        self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
         with self._lock:

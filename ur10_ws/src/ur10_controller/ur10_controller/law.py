@@ -47,6 +47,7 @@ class CycleStatus(enum.Enum):
     NO_DESIRED = 'no_desired'  # no desired pose received yet: zero velocity
     INPUT_STALE = 'input_stale'      # joint states too old: zero velocity
     INPUT_INVALID = 'input_invalid'  # joint states or desired input invalid: zero velocity
+    WRITER_CONFLICT = 'writer_conflict'  # a second writer on a loop topic: zero velocity
 
 
 @dataclass(frozen=True)

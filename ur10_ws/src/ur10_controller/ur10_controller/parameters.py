@@ -24,6 +24,7 @@ from ur10_ros.params import (
     ParameterSchema,
     tf_prefix_param,
 )
+from ur10_ros.writers import writer_clear_time_param
 
 CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
     model_param('joint_states'),
@@ -52,6 +53,7 @@ CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
     Param('frame_id', 'base', '', "frame of tcp_pose and tracking_error, without tf_prefix "
           "(the DH base frame, UR's base)"),
     tf_prefix_param(),
+    writer_clear_time_param(),
     Param('state_publish_rate', 50.0, 'Hz', 'highest rate of tcp_pose, on the joint-state '
           'stamps (0: never)', low=0.0, high=10000.0),
     Param('lockstep', False, '', 'deterministic mode (with use_sim_time and sim_node lockstep): '

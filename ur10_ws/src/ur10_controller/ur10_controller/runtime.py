@@ -35,6 +35,7 @@ SEVERITY = {
     CycleStatus.OK: 0, CycleStatus.ACCELERATION_LIMITED: 0, CycleStatus.HOLDING: 0,
     CycleStatus.DAMPED: 1, CycleStatus.SATURATED: 1,
     CycleStatus.NO_DESIRED: 1, CycleStatus.INPUT_STALE: 2, CycleStatus.INPUT_INVALID: 2,
+    CycleStatus.WRITER_CONFLICT: 2,
 }
 """Severity of each cycle status on /diagnostics: 0 OK, 1 WARN, 2 ERROR."""
 
@@ -177,6 +178,11 @@ class ControllerRuntime:
         """Joint-state stamp to command sent, s (the node adds them: real time only)."""
         self.last: ControlOutput = zero_output(CycleStatus.NO_DESIRED, 'no joint states yet')
         self._last_reported_severity = 0
+        self.writer_conflict = ''
+        """Why the loop's topics have a writer too many ('' : they do not); while set, every
+        answer is a zero command (set by the node from :mod:`ur10_ros.writers`)."""
+        self.writer_conflicts = 0
+        """Writer conflicts that started."""
 
     @property
     def lockstep(self) -> bool:
@@ -248,6 +254,18 @@ class ControllerRuntime:
         if self._epoch_ns is None:
             self._epoch_ns = stamp_ns - stamp_ns % NS
         return (stamp_ns - self._epoch_ns) * 1e-9
+
+    def set_writer_conflict(self, reason: str) -> None:
+        """A second writer on a loop topic (``reason`` names it), or none any more ('').
+
+        While it holds, every joint state is answered with a zero command (status
+        WRITER_CONFLICT, ERROR): with two commanders, or commands computed from another
+        arm's joint states or another planner's poses, no command of this one can be
+        trusted. The acceleration ramp starts again from rest when it ends.
+        """
+        if reason and not self.writer_conflict:
+            self.writer_conflicts += 1
+        self.writer_conflict = reason
 
     # --- desired input ---------------------------------------------------------------------
 
@@ -413,7 +431,10 @@ class ControllerRuntime:
             now = stamp
         age = now - js.stamp_ns * 1e-9
         max_age = self.settings.max_joint_state_age
-        if not self._outputs_ready and not self._subscribers_ready():
+        if self.writer_conflict:
+            out = zero_output(CycleStatus.WRITER_CONFLICT, self.writer_conflict)
+            self.controller.stopped(stamp, sent)
+        elif not self._outputs_ready and not self._subscribers_ready():
             out = zero_output(CycleStatus.NO_DESIRED, self._waiting_message())
             self.controller.stopped(stamp, sent)
         elif not self.lockstep and max_age > 0.0 and age > max_age:
@@ -486,6 +507,9 @@ class ControllerRuntime:
         """(severity 0 / 1 / 2, message, values) of the /diagnostics status, now reported."""
         out = self.last
         severity = SEVERITY[out.status]
+        message = out.message or out.status.value
+        if self.writer_conflict:  # also while no joint state comes to be answered
+            severity, message = 2, f'{CycleStatus.WRITER_CONFLICT.value}: {self.writer_conflict}'
         self._last_reported_severity = severity
         values: dict[str, object] = {
             'status': out.status.value, 'model': self.controller.config.model.name,
@@ -494,10 +518,12 @@ class ControllerRuntime:
             'orientation_error': float(np.linalg.norm(out.eo)), 'sigma_min': out.sigma_min,
             'damping': out.damping, 'velocity_scale_applied': out.scale}
         values.update({f'cycles_{s.value}': n for s, n in self.counts.items() if n})
+        if self.writer_conflicts:
+            values['writer_conflicts'] = self.writer_conflicts
         if self.lockstep:
             values['lockstep_releases'] = self.lockstep_releases
         if self.latency.total:
             values['answer_latency_p50_ms'] = self.latency.percentile(0.5) * 1e3
             values['answer_latency_p99_ms'] = self.latency.percentile(0.99) * 1e3
             values['answer_latency_max_ms'] = self.latency.max_s * 1e3
-        return severity, out.message or out.status.value, values
+        return severity, message, values

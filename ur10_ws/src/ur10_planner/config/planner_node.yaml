@@ -80,3 +80,5 @@ planner_node:
     goal_time_tolerance: 5.0
     # factor on the plan's speed, times the last value on speed_scaling_state_broadcaster/speed_scaling (a UR speed slider); 0 pauses on the path
     speed_scaling: 1.0
+    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
+    writer_clear_time: 0.5

@@ -426,3 +426,30 @@ def test_a_replacement_whose_planning_failed_stops_first_and_still_runs() -> Non
     assert run.outcome('old').code == 'PREEMPTED' and run.outcome('new').code == 'SUCCEEDED'
     np.testing.assert_allclose(run.T[-1][:3, 3], T0[:3, 3] + [0.3, -0.05, 0.0], atol=1e-9)
     assert run.rt.finished_ns is not None
+
+
+def test_a_second_planner_ends_the_goals_and_stops_a_parameter_motion_on_its_path() -> None:
+    quat = quaternion_from_rotation(T0[:3, :3]).tolist()
+    goal = (T0[:3, 3] + [0.3, 0.0, 0.0]).tolist()
+    for action in (True, False):
+        params = {} if action else {'goal_position': goal, 'goal_orientation_xyzw': quat,
+                                    'wait_for_subscribers': 0}
+        rt = PlannerRuntime(config(**params))
+        rt.on_joint_state(0, Q0, now_ns=0)
+        run = Run(rt)
+        run.ticks(0.1)
+        if action:
+            run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
+        run.ticks(0.5)
+        assert np.linalg.norm(run.twist[-1][:3]) > 0.05  # moving
+        run.take(rt.on_writer_conflict('2 publishers of /desired_pose (1 allowed): /a, /b',
+                                       run.t_ns))
+        run.ticks(1.5)
+        if action:
+            o = run.outcome('g')
+            assert o.code == 'CONTROLLER_FAULT' and '/a, /b' in o.message
+        assert np.array_equal(run.twist[-1], np.zeros(6)), action
+        v = np.array([tw[:3] for tw in run.twist])  # on the path, within the acceleration
+        assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.05
+        stop = run.T[-1][:3, 3]
+        assert 0.02 < stop[0] - T0[0, 3] < 0.29 and np.allclose(stop[1:], T0[1:3, 3], atol=1e-9)

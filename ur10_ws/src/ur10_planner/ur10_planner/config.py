@@ -40,6 +40,7 @@ from ur10_ros.params import (
     ParameterSchema,
     tf_prefix_param,
 )
+from ur10_ros.writers import writer_clear_time_param
 
 PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     model_param('joint_states'),
@@ -128,6 +129,7 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     Param('speed_scaling', 1.0, '', "factor on the plan's speed, times the last value on "
           'speed_scaling_state_broadcaster/speed_scaling (a UR speed slider); 0 pauses on the '
           'path', low=0.0, high=1.0, live=True),
+    writer_clear_time_param(),
 ])
 """Every planner_node parameter: the node declares these, :func:`build_config` parses them."""
 

@@ -22,6 +22,11 @@ publishes ``desired_pose`` (geometry_msgs/PoseStamped), ``desired_twist``
 reliable, depth 1: the whole queued plan, each pose stamped with the time it is desired at),
 ``/diagnostics`` (state idle / moving / done / rejected, on change and at 1 Hz).
 
+Another publisher of ``desired_pose`` / ``desired_twist`` (a second planner;
+:mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming it, the action goals end
+CONTROLLER_FAULT, a running motion is brought to rest on its path and no sample is published
+until the other has been gone for ``writer_clear_time`` (a parameter goal waits to start).
+
 Parameters: :data:`ur10_planner.config.PLANNER_PARAMETERS` (types, defaults, units, ranges;
 generated reference in docs/parameters.md, defaults in config/planner_node.yaml). The desired
 stream need not run at the loop rate: the controller carries each sample to the joint-state
@@ -63,6 +68,7 @@ from ur10_planner.goals import GoalOutcome
 from ur10_planner.planner_action_node import ExecuteMotionServer
 from ur10_planner.runtime import (
     DesiredSample,
+    Level,
     LogLine,
     Outputs,
     PlannedPath,
@@ -89,6 +95,7 @@ from ur10_ros.wire import (
     JointStateDecoder,
     peek_stamp,
 )
+from ur10_ros.writers import WriterGuard
 
 NODE_NAME = 'planner_node'
 
@@ -153,6 +160,11 @@ class PlannerNode(RuntimeNode):
         self.create_subscription(Float64, topics.SPEED_SCALING, self._on_speed_scaling, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._apply_speed_scaling()
+        self._writer_conflict = ''
+        self.writers = WriterGuard(
+            self, {topics.DESIRED_POSE: 1, topics.DESIRED_TWIST: 1},
+            float(self.get_parameter('writer_clear_time').value), self._on_writers)
+        """Counts the publishers of the desired stream (one each: this node)."""
         self.get_logger().info(self.runtime.describe())
 
     # -- inputs -------------------------------------------------------------------------------
@@ -229,6 +241,19 @@ class PlannerNode(RuntimeNode):
                 self._js_sub = None
         self._finish_if_exiting()
 
+    def _on_writers(self, blocked: bool, reason: str, line: tuple[int, str]) -> None:
+        """Another planner appeared (goals abort, no samples) or has been gone long enough."""
+        log_line(self.get_logger(), *line)
+        with self.lock:
+            if self.finished:
+                return
+            started = blocked and not self._writer_conflict
+            self._writer_conflict = reason if blocked else ''
+            if started:
+                self.publish_outputs(self.runtime.on_writer_conflict(
+                    f'another publisher of the desired stream: {reason}', self.clock_ns()))
+        self._publish_current_status()
+
     def _on_diag_timer(self) -> None:
         self._publish_current_status()
 
@@ -247,7 +272,12 @@ class PlannerNode(RuntimeNode):
         return int(self.get_clock().now().nanoseconds)
 
     def _subscribers(self) -> int:
-        """Subscribers of both desired_pose and desired_twist (the fewer)."""
+        """Subscribers of both desired_pose and desired_twist (the fewer).
+
+        None while another node publishes them too: a parameter goal waits to start.
+        """
+        if self._writer_conflict:
+            return 0
         return min(self.pose_pub.get_subscription_count(),
                    self.twist_pub.get_subscription_count())
 
@@ -287,6 +317,8 @@ class PlannerNode(RuntimeNode):
                                                                      self.clock_ns()))
 
     def _publish_sample(self, s: DesiredSample) -> None:
+        if self._writer_conflict:
+            return  # two streams mixed are nobody's: none of ours until the other is gone
         pose = encode_pose_stamped(s.stamp_ns, self.cfg.frame_id, s.T_base_tool[:3, 3],
                                    s.quaternion_xyzw)
         twist = encode_twist_stamped(s.stamp_ns, self.cfg.frame_id, s.twist)
@@ -321,6 +353,10 @@ class PlannerNode(RuntimeNode):
         self._publish_current_status({'goal': json.dumps(goal)})
 
     def _publish_status(self, status: Status) -> None:
+        if self._writer_conflict:
+            status = Status(status.stamp_ns, Level.ERROR,
+                            f'writer_conflict (not publishing): {self._writer_conflict}',
+                            status.values)
         self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)
 
     def _log(self, line: LogLine) -> None:

@@ -879,6 +879,19 @@ class PlannerRuntime:
             self.goals = []
         return out
 
+    def on_writer_conflict(self, reason: str, now_ns: int) -> Outputs:
+        """Another publisher of desired_pose / desired_twist (``reason`` names it).
+
+        The action goals end CONTROLLER_FAULT as in :meth:`on_abort`, and a running parameter
+        or program-file motion is brought to rest on its path as well: the node stops
+        publishing while the conflict lasts, and when it resumes the desired pose is the
+        rest pose, not a point further along a path nobody tracked meanwhile.
+        """
+        out = self.on_abort('CONTROLLER_FAULT', reason, now_ns)
+        if self.plan is not None and not self._stopping and not self._start_pending:
+            self._begin_stop('CONTROLLER_FAULT', reason)
+        return out
+
     def running_goal(self) -> str | None:
         """The key of the action goal the plan is running now (None: none, or only queued)."""
         if self.plan is None or not self.goals or self._start_pending:

@@ -30,3 +30,5 @@ sim_node:
     lockstep: false
     # lockstep: wall seconds to wait for that command before stepping without one [s]
     lockstep_timeout: 5.0
+    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
+    writer_clear_time: 0.5

@@ -273,3 +273,35 @@ def test_a_joint_held_at_its_position_limit_is_named_while_pushed_there() -> Non
     assert values['joints_at_limit'] == []
     assert log.lines[-1] == (0, 'elbow_joint (upper limit 3.1416 rad): no longer pushed into '
                                 'its position limit')
+
+
+def test_a_second_commander_stops_the_arm_and_commands_are_ignored_until_it_is_gone() -> None:
+    rt, _ = runtime(command_timeout=1.0)
+    rt.real_time_step(NS)
+    assert rt.on_command([0.1] * 6, 1.0)
+    rt.real_time_step(NS + 10_000_000)
+    reason = '2 publishers of /forward_velocity_controller/commands (1 allowed): /a, /b'
+    rt.set_writer_conflict(reason, 1.01)
+    q = rt.sim.q.copy()
+    assert not rt.on_command([0.3] * 6, 1.02)
+    sample = rt.real_time_step(NS + 50_000_000)
+    assert sample.q_dot == [0.0] * 6 and np.array_equal(rt.sim.q, q)
+    severity, message, values = rt.status()
+    assert severity == 2 and reason in message
+    assert values['commands_ignored'] == 1 and values['writer_conflicts'] == 1
+    assert values['commands_refused'] == 0  # ignored, not refused: the commands were valid
+    rt.set_writer_conflict('', 1.06)
+    assert rt.on_command([0.1] * 6, 1.07)
+    rt.real_time_step(NS + 80_000_000)
+    assert rt.sim.q_dot.any() and rt.status()[0] == 0
+
+
+def test_lockstep_steps_on_standing_still_during_a_writer_conflict() -> None:
+    rt, _ = runtime(lockstep=True)
+    rt.on_command(np.zeros(6), rt.command_time(0))
+    rt.set_writer_conflict('2 publishers of /c (1 allowed): /a, /b', rt.command_time(0))
+    q = rt.sim.q.copy()
+    for _ in range(3):
+        rt.on_answer(rt.sim_ns, [0.5] * 6)
+        rt.lockstep_step()
+    assert np.array_equal(rt.sim.q, q) and rt.sim_ns == LOCKSTEP_START_NS + 3 * rt.period_ns

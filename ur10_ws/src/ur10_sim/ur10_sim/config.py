@@ -28,6 +28,7 @@ from ur10_ros.params import (
     ParameterSchema,
     tf_prefix_param,
 )
+from ur10_ros.writers import writer_clear_time_param, WRITER_CLEAR_TIME_S
 
 DEFAULT_INITIAL_POSITIONS = (0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0)
 """rad, report convention: an elbow-bent pose well away from singularities. An unset
@@ -61,6 +62,7 @@ SIM_PARAMETERS = ParameterSchema('sim_node', 'ur10_sim', [
           'command answering the last joint_states has arrived'),
     Param('lockstep_timeout', 5.0, 's', 'lockstep: wall seconds to wait for that command before '
           'stepping without one', low=1e-3, high=60.0),
+    writer_clear_time_param(),
 ])
 """Every sim_node parameter: the node declares these, :func:`build_sim_config` parses them."""
 
@@ -80,6 +82,7 @@ class SimConfig:
         hardware_id: hardware_id of the /diagnostics status.
         lockstep: step on the controller's answers and publish /clock.
         lockstep_timeout: lockstep: wall seconds to wait for an answer.
+        writer_clear_time: s a second commander must be gone before commands count again.
     """
 
     model: DHModel
@@ -91,6 +94,7 @@ class SimConfig:
     lockstep: bool
     lockstep_timeout: float
     tf_prefix: str = ''
+    writer_clear_time: float = WRITER_CLEAR_TIME_S
 
 
 def build_sim_config(params: Mapping[str, Any]) -> SimConfig:
@@ -125,4 +129,5 @@ def build_sim_config(params: Mapping[str, Any]) -> SimConfig:
     return SimConfig(model=model, q_start=q0, rate_hz=v['rate_hz'],
                      command_timeout=v['command_timeout'], frame_id=frame_id,
                      hardware_id=v['hardware_id'], lockstep=v['lockstep'],
-                     lockstep_timeout=v['lockstep_timeout'], tf_prefix=v['tf_prefix'])
+                     lockstep_timeout=v['lockstep_timeout'], tf_prefix=v['tf_prefix'],
+                     writer_clear_time=v['writer_clear_time'])

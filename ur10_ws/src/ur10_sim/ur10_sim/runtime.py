@@ -94,6 +94,11 @@ class SimRuntime:
         self._answer_command: NDArray[np.float64] | None = None
         self._held: tuple[str, ...] = ()  # joints the last step stopped at a position limit
         self._held_mask = np.zeros(6, dtype=bool)  # the same, as a mask (model order)
+        self.writer_conflict = ''
+        """Why the commands have a writer too many ('' : they do not); while set, the arm
+        stands still and every command is ignored."""
+        self.writer_conflicts = 0
+        self.ignored = 0
 
     def joint_state(self, stamp_ns: int) -> JointSample:
         """The joint state of now, stamped ``stamp_ns``, counted as published."""
@@ -106,6 +111,19 @@ class SimRuntime:
         """s, the time a command counts from: sim time in lockstep, else ``now_ns``."""
         return (self.sim_ns if self.config.lockstep else now_ns) * 1e-9
 
+    def set_writer_conflict(self, reason: str, t: float) -> None:
+        """A second publisher of the commands (``reason`` names them), or none any more ('').
+
+        From ``t`` (s, :meth:`command_time`) the arm stands still and every command is
+        ignored until the conflict ends: two commanders' commands mixed are nobody's. A real
+        driver does not do this (ur_robot_driver takes whatever arrives); the controller
+        stops commanding as well (docs/security.md).
+        """
+        if reason and not self.writer_conflict:
+            self.writer_conflicts += 1
+            self.sim.set_command(np.zeros(6), t)
+        self.writer_conflict = reason
+
     def on_command(self, values: ArrayLike | None, t: float, error: str = '') -> bool:
         """Take a velocity command (rad/s, model order) received at ``t`` (s).
 
@@ -114,8 +132,11 @@ class SimRuntime:
         that emits garbage is not trusted.
 
         Returns:
-            True when it was accepted.
+            True when it was accepted (never while two writers publish commands).
         """
+        if self.writer_conflict:
+            self.ignored += 1
+            return False
         try:
             if values is None:
                 raise KinematicsError(error)
@@ -156,6 +177,8 @@ class SimRuntime:
             InvalidInputError: the command is not 6 finite values (the answer is ignored).
         """
         checked = None if command is None else self.sim.validate_command(command).copy()
+        if self.writer_conflict:
+            checked = np.zeros(6)  # the step runs on, the arm standing still
         self._answered_ns = int(stamp_ns)
         self._answer_command = checked
 
@@ -269,7 +292,9 @@ class SimRuntime:
     def status(self) -> tuple[int, str, dict[str, object]]:
         """(severity 0 / 1 / 2, message, values) of the /diagnostics status."""
         severity, message = 0, 'running'
-        if self.refused:
+        if self.writer_conflict:
+            severity, message = 2, f'writer_conflict (arm stopped): {self.writer_conflict}'
+        elif self.refused:
             severity, message = 2, f'{self.refused} command(s) refused: {self.last_refusal}'
         elif self._held:
             # A joint pinned at its limit leaves the tool short of the goal while every
@@ -283,6 +308,7 @@ class SimRuntime:
             'cycles': self.published,  # joint_states published
             'rate_hz': 1e9 / self.period_ns,
             'commands_accepted': self.accepted, 'commands_refused': self.refused,
+            'commands_ignored': self.ignored, 'writer_conflicts': self.writer_conflicts,
             'command_timeouts': self.timeouts, 'velocity_clamp_steps': self.velocity_clamps,
             'position_clamp_steps': self.position_clamps, 'model': self.config.model.name,
             'tf_prefix': self.config.tf_prefix, 'joints_at_limit': list(self._held),

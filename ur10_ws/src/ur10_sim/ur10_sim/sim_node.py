@@ -27,7 +27,11 @@ fast as it can.
 
 Refused commands (not 6 values, NaN or inf, bytes that are no Float64MultiArray) are logged
 (throttled), counted on /diagnostics, and stop the arm (the velocity becomes zero): a sender
-that emits garbage is not trusted.
+that emits garbage is not trusted. More than one publisher of the commands (a second
+controller or teleop node; :mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming them, the
+arm stops and commands are ignored until the extra one has been gone for
+``writer_clear_time``. A real driver does not check this; the stand-in does, so that the
+graph's tests see a second commander stop the arm.
 
 In a composed process (``ur10_bringup`` loop_container) the controller's commands and answers
 come by direct calls (:meth:`SimNode.on_command_bytes`, :meth:`SimNode.on_lockstep_answer`)
@@ -52,6 +56,7 @@ from ur10_ros import ros_node
 from ur10_ros.ros_node import ConfigurationError, RuntimeNode
 from ur10_ros.topics import CLOCK, COMMANDS, JOINT_STATES, LOCKSTEP_ANSWER
 from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
+from ur10_ros.writers import WriterGuard
 from ur10_sim.config import build_sim_config, SIM_PARAMETERS
 from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 
@@ -97,6 +102,8 @@ class SimNode(RuntimeNode):
                 Float64MultiArray, COMMANDS, self.on_command_bytes,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.create_timer(1.0, self._publish_diagnostics)
+        self.writers = WriterGuard(self, {COMMANDS: 1}, cfg.writer_clear_time, self._on_writers)
+        """Counts the publishers of the commands (one: the controller)."""
         if self._lockstep:
             self._clock_pub = self.create_publisher(Clock, CLOCK, 10)
             if not local_commands:
@@ -226,6 +233,15 @@ class SimNode(RuntimeNode):
                 self._cond.notify_all()
 
     # --- status -------------------------------------------------------------------------------
+
+    def _on_writers(self, blocked: bool, reason: str, line: tuple[int, str]) -> None:
+        """A second commander appeared (the arm stops) or has been gone long enough."""
+        with self._cond:
+            now_ns = 0 if self._lockstep else self._now_ns()
+            self.runtime.set_writer_conflict(reason if blocked else '',
+                                             self.runtime.command_time(now_ns))
+        ros_node.log_line(self.get_logger(), *line)
+        self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
         with self._cond:

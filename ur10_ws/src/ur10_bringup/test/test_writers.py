@@ -1,0 +1,326 @@
+"""One writer per loop topic over real DDS: a second commander, planner or arm stops the arm.
+
+One module fixture starts the installed sim_node, controller_node and planner_node as real
+processes in real time (the domain of test_execute_motion, which runs before this module;
+the UR convention). Each test adds an intruder, a node of this process (its own DDS
+participant) publishing on a loop topic, and checks from /diagnostics, the commands and the
+joint states what the loop does: the nodes that watch that topic report ERROR naming it within
+1 s, a running goal ends CONTROLLER_FAULT, the controller's commands are zero, the arm stands
+still; once the intruder is gone the loop resumes and a goal succeeds. The last test kills
+the controller with SIGKILL and restarts it at once: its dead predecessor stays in discovery
+until its lease expires (ur10_bringup/config/fastdds_lease.xml); the sim, which knew it,
+stands still until a lease plus 1 s after the kill at the latest, and the restarted
+controller then drives a goal to success.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+import math
+from pathlib import Path
+import re
+import signal
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from graph_harness import Processes, ros_env, wait_until
+import numpy as np
+import pytest
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from test_execute_motion import Client, CODES, DOMAIN, lin, Q_START
+import yaml
+
+COMMANDS = 'forward_velocity_controller/commands'
+INTRUDER_COMMAND = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0123]  # rad/s: tells its commands from ours
+LEASE_XML = Path(__file__).resolve().parents[1] / 'config' / 'fastdds_lease.xml'
+DETECTION_S = 1.0  # the issue's bound from the second writer's appearance to the ERROR
+
+
+def lease_s() -> float:
+    """The participant lease (s) our processes announce (the profile env.sh exports)."""
+    text = LEASE_XML.read_text()
+    m = re.search(r'<leaseDuration><sec>(\d+)</sec>', text)
+    assert m, f'no leaseDuration in {LEASE_XML}'
+    return float(m.group(1))
+
+
+class Watcher(Client):
+    """The action client plus what the tests read: /diagnostics, commands, joint states."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.statuses: list[tuple[float, str, int, str]] = []  # (wall s, node, level, msg)
+        self.commands: list[tuple[float, np.ndarray]] = []
+        self.js: list[tuple[float, np.ndarray, np.ndarray]] = []  # (wall s, q, q_dot)
+        self.errors: list[tuple[float, float]] = []  # (wall s, |ep| m) of each tracking_error
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.node.create_subscription(Float64MultiArray, COMMANDS, self._on_command, 1000)
+        self.node.create_subscription(JointState, 'joint_states', self._on_state, 1000)
+        self.node.create_subscription(TwistStamped, 'tracking_error', self._on_error, 1000)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        now = time.time()
+        with self.lock:
+            for s in msg.status:
+                node = s.name.split(':', 1)[0].rsplit('/', 1)[-1]
+                self.statuses.append((now, node, int.from_bytes(s.level, 'little')
+                                      if isinstance(s.level, bytes) else int(s.level),
+                                      s.message))
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        with self.lock:
+            self.commands.append((time.time(), np.array(msg.data)))
+
+    def _on_state(self, msg: JointState) -> None:
+        with self.lock:
+            self.js.append((time.time(), np.array(msg.position), np.array(msg.velocity)))
+
+    def _on_error(self, msg: TwistStamped) -> None:
+        v = msg.twist.linear
+        with self.lock:
+            self.errors.append((time.time(), math.sqrt(v.x ** 2 + v.y ** 2 + v.z ** 2)))
+
+    def status_since(self, node: str, since: float, timeout: float,
+                     match: Callable[[int, str], bool]) -> tuple[float, str]:
+        """(wall s, message) of the first status of ``node`` after ``since`` that matches."""
+        def found() -> tuple[float, str] | None:
+            with self.lock:
+                return next(((t, m) for t, n, level, m in self.statuses
+                             if n == node and t > since and match(level, m)), None)
+        return wait_until(found, timeout, f'a matching status of {node}')
+
+    def conflict(self, node: str, since: float) -> tuple[float, str]:
+        """The first writer_conflict ERROR of ``node`` after ``since``."""
+        return self.status_since(node, since, 10.0,
+                                 lambda level, m: level == 2 and 'writer_conflict' in m)
+
+    def cleared(self, node: str, since: float, timeout: float = 10.0) -> tuple[float, str]:
+        """The first status of ``node`` after ``since`` without a writer conflict."""
+        return self.status_since(node, since, timeout,
+                                 lambda level, m: 'writer_conflict' not in m)
+
+
+class Intruder:
+    """A node of this process (its own participant: context of the watcher's) publishing
+    ``make()``'s messages on ``topics`` at 100 Hz until :meth:`close`."""
+
+    def __init__(self, watcher: Watcher, topics: dict[str, type],
+                 make: Callable[[str], Any]) -> None:
+        self.watcher = watcher
+        self.node = Node('intruder', context=watcher.context)
+        self.pubs = {t: self.node.create_publisher(typ, t, 10) for t, typ in topics.items()}
+        self.make = make
+        self.started = time.time()
+        self.node.create_timer(0.01, self._tick)
+        watcher.executor.add_node(self.node)
+
+    def _tick(self) -> None:
+        for topic, pub in self.pubs.items():
+            pub.publish(self.make(topic))
+
+    def close(self) -> float:
+        """Remove it from the graph; the wall time it was gone."""
+        self.watcher.on_spin_thread(lambda: self.watcher.executor.remove_node(self.node))
+        self.node.destroy_node()
+        return time.time()
+
+
+@pytest.fixture(scope='module')
+def graph(tmp_path_factory: pytest.TempPathFactory
+          ) -> Iterator[tuple[Processes, Watcher, Path]]:
+    out = tmp_path_factory.mktemp('writers')
+    params = out / 'params.yaml'
+    params.write_text(yaml.safe_dump({
+        '/**': {'ros__parameters': {'model': 'ur'}},
+        'sim_node': {'ros__parameters': {'rate_hz': 500.0, 'command_timeout': 0.1,
+                                         'initial_positions': Q_START}},
+        'controller_node': {'ros__parameters': {'kp': [2.0] * 3, 'ko': [2.0] * 3}}}))
+    with Processes(out, ros_env(DOMAIN)) as procs:
+        nodes = [procs.node(exe, params=params)
+                 for exe in ('sim_node', 'controller_node', 'planner_node')]
+        watcher = Watcher()
+        try:
+            assert watcher.action.wait_for_server(timeout_sec=40.0), 'no execute_motion server'
+            wait_until(lambda: len(watcher.js) > 10, 20.0, 'joint_states', alive=nodes)
+            nodes[2].wait_log('start pose', 40.0)
+            yield procs, watcher, params
+        finally:
+            watcher.close()
+
+
+def still_after(w: Watcher, t: float) -> tuple[int, float]:
+    """(joint states, largest |q - q_first| rad) of the joint states received after ``t``;
+    asserts each has zero velocity."""
+    with w.lock:
+        after = [(q, qd) for ts, q, qd in w.js if ts > t]
+    assert len(after) > 50, 'too few joint states to tell'
+    moving = [k for k, (_, qd) in enumerate(after) if np.any(qd != 0.0)]
+    assert not moving, (f'the arm moved after the stop: {len(moving)} of {len(after)} joint '
+                        f'states, e.g. #{moving[0]}: {after[moving[0]][1].tolist()}')
+    return len(after), float(np.max(np.abs(np.array([q for q, _ in after]) - after[0][0])))
+
+
+def our_commands_after(w: Watcher, t: float) -> np.ndarray:
+    """The controller's commands received after ``t`` (the intruder's left out)."""
+    with w.lock:
+        return np.array([c for ts, c in w.commands
+                         if ts > t and not np.array_equal(c, INTRUDER_COMMAND)])
+
+
+def resume_and_succeed(w: Watcher, intruder: Intruder, nodes: tuple[str, ...]) -> float:
+    """Remove the intruder, wait until ``nodes`` report no conflict and the arm is back at
+    the planner's held pose (the controller brings it there, as after a restart); a goal
+    then succeeds.
+
+    Returns:
+        s from the intruder's removal to the last of those statuses.
+    """
+    gone = intruder.close()
+    last = max(w.cleared(n, gone)[0] for n in nodes)
+
+    def settled() -> bool | None:
+        with w.lock:
+            return bool(w.errors) and w.errors[-1][0] > last and w.errors[-1][1] < 1e-3 or None
+    wait_until(settled, 30.0, 'the arm back at the held pose')
+    result = w.result(w.send([lin(0.0)]))  # back to the start pose
+    assert result.error_code == CODES['SUCCEEDED'], result.message
+    return last - gone
+
+
+def test_a_second_commander_stops_the_arm_until_it_is_gone(
+        graph: tuple[Processes, Watcher, Path]) -> None:
+    _, w, _ = graph
+    handle = w.send([lin(0.0, 0.3)])
+    time.sleep(1.0)  # cruising
+    intruder = Intruder(w, {COMMANDS: Float64MultiArray},
+                        lambda _: Float64MultiArray(data=INTRUDER_COMMAND))
+    t_ctrl, message = w.conflict('controller_node', intruder.started)
+    t_sim, sim_message = w.conflict('sim_node', intruder.started)
+    result = w.result(handle)
+    time.sleep(0.5)
+    n, moved = still_after(w, t_sim + 0.02)  # a state stepped before it may come after
+    cmds = our_commands_after(w, t_ctrl + 0.05)
+    print(f'\n[writers] second commander: controller ERROR after '
+          f'{t_ctrl - intruder.started:.3f} s, sim after {t_sim - intruder.started:.3f} s; '
+          f'{n} joint states after it at rest (moved {moved:.1e} rad); {len(cmds)} of our '
+          f'commands, all zero; goal {result.error_code}: {result.message}')
+    assert 'intruder' in message and 'intruder' in sim_message and COMMANDS in message
+    assert t_ctrl - intruder.started < DETECTION_S and t_sim - intruder.started < DETECTION_S
+    assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
+    assert moved == 0.0
+    assert len(cmds) > 50 and np.all(cmds == 0.0)
+    resumed = resume_and_succeed(w, intruder, ('controller_node', 'sim_node'))
+    print(f'[writers] resumed {resumed:.3f} s after the intruder left')
+
+
+def test_a_second_planner_stops_the_stream_and_the_commands(
+        graph: tuple[Processes, Watcher, Path]) -> None:
+    _, w, _ = graph
+    handle = w.send([lin(0.0, 0.3)])
+    time.sleep(1.0)
+    with w.lock:
+        held = w.desired[-1].copy()
+
+    def sample(topic: str) -> Any:  # where our planner was: the other planner's "hold"
+        if topic == 'desired_pose':
+            msg = PoseStamped()
+            msg.header.frame_id = 'base'
+            p, o = msg.pose.position, msg.pose.orientation
+            p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(v) for v in held)
+        else:
+            msg = TwistStamped()
+            msg.header.frame_id = 'base'
+        msg.header.stamp = w.node.get_clock().now().to_msg()
+        return msg
+
+    intruder = Intruder(w, {'desired_pose': PoseStamped, 'desired_twist': TwistStamped}, sample)
+    t_planner, message = w.conflict('planner_node', intruder.started)
+    t_ctrl, ctrl_message = w.conflict('controller_node', intruder.started)
+    result = w.result(handle)
+    time.sleep(0.5)
+    cmds = our_commands_after(w, t_ctrl + 0.05)
+    n, moved = still_after(w, t_ctrl + 0.1)
+    print(f'\n[writers] second planner: planner ERROR after '
+          f'{t_planner - intruder.started:.3f} s, controller after '
+          f'{t_ctrl - intruder.started:.3f} s; {len(cmds)} commands after it, all zero; '
+          f'goal {result.error_code}: {result.message}')
+    assert 'intruder' in message and 'intruder' in ctrl_message
+    assert t_planner - intruder.started < DETECTION_S
+    assert t_ctrl - intruder.started < DETECTION_S
+    assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
+    assert len(cmds) > 50 and np.all(cmds == 0.0) and moved == 0.0
+    resumed = resume_and_succeed(w, intruder, ('controller_node', 'planner_node'))
+    print(f'[writers] resumed {resumed:.3f} s after the intruder left')
+
+
+def test_a_second_joint_state_source_stops_the_commands(
+        graph: tuple[Processes, Watcher, Path]) -> None:
+    _, w, _ = graph
+    handle = w.send([lin(0.0, 0.3)])
+    time.sleep(1.0)
+    with w.lock:
+        q = w.js[-1][1].copy()
+    names = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+             'wrist_2_joint', 'wrist_3_joint']
+
+    def state(_: str) -> JointState:  # another arm standing where ours is
+        msg = JointState(name=names, position=q.tolist(), velocity=[0.0] * 6)
+        msg.header.stamp = w.node.get_clock().now().to_msg()
+        return msg
+
+    intruder = Intruder(w, {'joint_states': JointState}, state)
+    t_ctrl, message = w.conflict('controller_node', intruder.started)
+    result = w.result(handle)
+    time.sleep(0.5)
+    cmds = our_commands_after(w, t_ctrl + 0.05)
+    print(f'\n[writers] second joint-state source: controller ERROR after '
+          f'{t_ctrl - intruder.started:.3f} s; {len(cmds)} commands after it, all zero; '
+          f'goal {result.error_code}')
+    assert 'intruder' in message and 'joint_states' in message
+    assert t_ctrl - intruder.started < DETECTION_S
+    assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
+    assert len(cmds) > 50 and np.all(cmds == 0.0)
+    resume_and_succeed(w, intruder, ('controller_node',))
+
+
+def test_a_controller_restarted_after_sigkill_commands_within_the_lease(
+        graph: tuple[Processes, Watcher, Path]) -> None:
+    procs, w, params = graph
+    old = next(p for p in procs.procs if p.name == 'controller_node' and p.alive())
+    killed = old.signal_and_wait(signal.SIGKILL)
+    new = procs.node('controller_node', params=params)
+    up = new.wait_log('model ', 40.0)  # its constructor's last line: it polls from here
+
+    def first_answer() -> float | None:
+        with w.lock:
+            return next((t for t, _ in w.errors if t > up), None)
+    answered = wait_until(first_answer, 30.0, 'an answer of the restarted controller',
+                          alive=[new])
+    # The sim knew the dead controller: it sees two writers of the commands (the dead one
+    # and the restarted one) until the dead one's lease expires, and stands still meanwhile.
+    # (The restarted controller never learns of the dead one: a dead participant announces
+    # nothing.)
+    t_conflict, message = w.conflict('sim_node', killed)
+    t_clear, _ = w.cleared('sim_node', t_conflict)
+    lease = lease_s()
+    print(f'\n[writers] controller SIGKILLed and restarted: up {up - killed:.2f} s after the '
+          f'kill, first answer {answered - killed:.2f} s; the sim saw two commanders '
+          f'{t_conflict - killed:.2f} - {t_clear - killed:.2f} s after the kill (lease '
+          f'{lease:g} s): {message!r}')
+    assert f'2 publishers of /{COMMANDS}' in message
+    # The dead one's writer is gone at the latest a lease after the kill; then
+    # writer_clear_time (0.5 s) and a poll. (When the restarted controller first answers
+    # depends on DDS matching it again after a SIGKILL, 2.5 - 3.5 s in a bare two-process
+    # rclpy probe whatever the lease; docs/security.md.)
+    assert t_clear - killed <= lease + 1.0
+
+    def settled() -> bool | None:
+        with w.lock:
+            return w.errors[-1][0] > t_clear and w.errors[-1][1] < 1e-3 or None
+    wait_until(settled, 30.0, 'the arm at the held pose')
+    result = w.result(w.send([lin(0.0, 0.05)]))
+    assert result.error_code == CODES['SUCCEEDED'], result.message
