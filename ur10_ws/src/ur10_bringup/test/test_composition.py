@@ -59,10 +59,14 @@ class Probe:
         self.subs = {t: self.node.create_subscription(m, t, self.raw[t].append, qos, raw=True)
                      for t, m in TOPICS.items()}
         self.diag_names: set[str] = set()
-        self.node.create_subscription(
-            DiagnosticArray, '/diagnostics',
-            lambda a: self.diag_names.update(s.name for s in a.status), 100)
+        self.conflicts: list[str] = []  # 'name: message' of every writer_conflict status
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.ros.start()
+
+    def _on_diag(self, arr: DiagnosticArray) -> None:
+        self.diag_names.update(s.name for s in arr.status)
+        self.conflicts += [f'{s.name}: {s.message}' for s in arr.status
+                           if 'writer_conflict' in s.message]
 
     def close(self) -> None:
         self.ros.close()
@@ -94,7 +98,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     yield {'finished': finished, 'alive_after_planner': alive_after_planner,
            'code': stopped.code, 'stopped_by': stopped.by, 'log': stopped.output,
            'raw': probe.raw, 'nodes': node_names, 'nodes_after': names_after,
-           'diag_names': probe.diag_names}
+           'diag_names': probe.diag_names, 'conflicts': probe.conflicts}
 
 
 def test_the_three_nodes_and_their_topics_are_visible_from_outside(run: dict) -> None:
@@ -103,6 +107,12 @@ def test_the_three_nodes_and_their_topics_are_visible_from_outside(run: dict) ->
         assert data, f'nothing received on {topic}'
     assert {'/sim_node: simulator', '/controller_node: eq 52 pose control',
             '/planner_node: state'} <= run['diag_names'], run['diag_names']
+
+
+def test_three_nodes_in_one_process_are_one_writer_each(run: dict) -> None:
+    # One participant for the three nodes: each loop topic still has one publisher.
+    assert run['conflicts'] == []
+    assert 'a second writer on a loop topic' not in run['log']
 
 
 def test_planner_finishes_the_loop_holds_and_sigint_exits_0(run: dict) -> None:

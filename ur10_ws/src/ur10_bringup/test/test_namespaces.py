@@ -84,6 +84,7 @@ class Probe:
                 PoseStamped, f'/{arm}/tcp_pose',
                 lambda m, arm=arm: self._add(arm, m), qos)
         self.statuses: dict[str, set[str]] = {}  # status name -> hardware_ids
+        self.conflicts: list[str] = []  # 'name: message' of every writer_conflict status
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.ros.start()
 
@@ -96,6 +97,8 @@ class Probe:
         with self.lock:
             for st in arr.status:
                 self.statuses.setdefault(st.name, set()).add(st.hardware_id)
+                if 'writer_conflict' in st.message:
+                    self.conflicts.append(f'{st.name}: {st.message}')
 
     def endpoints(self, topic: str) -> tuple[list[str], list[str]]:
         """Namespaces of the publishers and of the subscribers of ``topic`` (this probe's
@@ -147,6 +150,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     with probe.lock:
         result['tcp'] = {a: list(v) for a, v in probe.tcp.items()}
         result['statuses'] = dict(probe.statuses)
+        result['conflicts'] = list(probe.conflicts)
     result['codes'] = {a: s.code for a, s in stopped.items()}
     result['log_text'] = {a: s.output for a, s in stopped.items()}
     yield result
@@ -192,3 +196,8 @@ def test_statuses_are_told_apart_by_name_and_hardware_id(run: dict) -> None:
         for name in (f'/{arm}/sim_node: simulator', f'/{arm}/controller_node: eq 52 pose control',
                      f'/{arm}/planner_node: state'):
             assert statuses.get(name) == {f'ur10_{arm}'}, (name, sorted(statuses.items()))
+
+
+def test_no_node_sees_the_other_arms_writers(run: dict) -> None:
+    # Each arm's loop topics are namespaced: the one-writer check counts only its own.
+    assert run['conflicts'] == []

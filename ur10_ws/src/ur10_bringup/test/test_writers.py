@@ -312,6 +312,16 @@ def test_a_controller_restarted_after_sigkill_commands_within_the_lease(
           f'{t_conflict - killed:.2f} - {t_clear - killed:.2f} s after the kill (lease '
           f'{lease:g} s): {message!r}')
     assert f'2 publishers of /{COMMANDS}' in message
+    # The restarted controller follows the sim's report: zero commands meanwhile, then a
+    # ramp from rest (max_joint_acceleration 10 rad/s^2: 0.1 rad/s per 10 ms at most), never
+    # a command that grew while the arm stood still.
+    with w.lock:
+        first_moving = next((qd for t, _, qd in w.js if t > t_clear and np.any(qd != 0.0)),
+                            None)
+    assert first_moving is not None
+    print(f'[writers] first joint velocity after the sim resumed: '
+          f'{np.max(np.abs(first_moving)):.4f} rad/s')
+    assert np.max(np.abs(first_moving)) <= 0.1
     # The dead one's writer is gone at the latest a lease after the kill; then
     # writer_clear_time (0.5 s) and a poll. (When the restarted controller first answers
     # depends on DDS matching it again after a SIGKILL, 2.5 - 3.5 s in a bare two-process

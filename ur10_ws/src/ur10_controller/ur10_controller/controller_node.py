@@ -29,7 +29,9 @@ watchdog. A desired pose or twist with NaN or a bad quaternion is refused; the p
 stays. A second publisher of the commands, of ``joint_states`` or of the desired stream
 (another commander, arm or planner; :mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming
 the nodes, zero commands (status writer_conflict) until it has been gone for
-``writer_clear_time``.
+``writer_clear_time``; the same while another node (the sim) reports two writers of the
+commands on /diagnostics, since a node restarted after a SIGKILL cannot see its dead
+predecessor that the others still count (:class:`ur10_ros.writers.PeerReports`).
 
 Parameters: :data:`ur10_controller.parameters.CONTROLLER_PARAMETERS` (generated reference in
 docs/parameters.md, defaults in config/controller_node.yaml). Invalid values refuse to start
@@ -46,6 +48,7 @@ from collections.abc import Callable
 import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -64,6 +67,7 @@ from ur10_ros.topics import (
     COMMANDS,
     DESIRED_POSE,
     DESIRED_TWIST,
+    DIAGNOSTICS,
     JOINT_STATES,
     LOCKSTEP_ANSWER,
     TCP_POSE,
@@ -79,7 +83,7 @@ from ur10_ros.wire import (
     peek_stamp,
     TwistStampedEncoder,
 )
-from ur10_ros.writers import WriterGuard
+from ur10_ros.writers import PeerReports, WriterGuard
 
 
 class ControllerNode(RuntimeNode):
@@ -156,6 +160,10 @@ class ControllerNode(RuntimeNode):
             self, {COMMANDS: 1, JOINT_STATES: 1, DESIRED_POSE: 1, DESIRED_TWIST: 1},
             values['writer_clear_time'], self._on_writers)
         """Counts the publishers of the loop's topics (one each: the sim, the planner, us)."""
+        self._own_conflict = ''
+        self.peer_reports = PeerReports(self._cmd_pub.topic_name, self._status_name)
+        """Conflicts on the commands that other nodes (the sim) report on /diagnostics."""
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
 
     @property
     def model_name(self) -> str:
@@ -291,9 +299,28 @@ class ControllerNode(RuntimeNode):
 
     def _on_writers(self, blocked: bool, reason: str, line: tuple[int, str]) -> None:
         """A second writer appeared on a loop topic (zero commands) or has been gone a while."""
-        with self._lock:
-            self.runtime.set_writer_conflict(reason if blocked else '')
+        self._own_conflict = reason if blocked else ''
         ros_node.log_line(self.get_logger(), *line)
+        self._apply_conflicts()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """Follow another node's report of two writers of the commands (see PeerReports)."""
+        changed = False
+        for status in msg.status:
+            changed = self.peer_reports.update(status.name, status.message) or changed
+        if changed:
+            reason = self.peer_reports.reason
+            ros_node.log_line(self.get_logger(), 2 if reason else 0,
+                              f'{reason}: commanding zero' if reason else
+                              'no node reports two writers of the commands any more')
+            self._apply_conflicts()
+
+    def _apply_conflicts(self) -> None:
+        reason = '; '.join(r for r in (self._own_conflict, self.peer_reports.reason) if r)
+        with self._lock:
+            if reason == self.runtime.writer_conflict:
+                return
+            self.runtime.set_writer_conflict(reason)
         self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:

@@ -5,12 +5,14 @@ The node (test_execute_motion.py in ur10_bringup) only maps these outcomes onto 
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 import pytest
 
-from ur10_kinematics import forward_kinematics, quaternion_from_rotation
+from ur10_kinematics import forward_kinematics, get_model, quaternion_from_rotation
+from ur10_planner import runtime as runtime_module
 from ur10_planner.config import build_config, PlannerConfig
 from ur10_planner.goals import motion_document, program_document, RESULT_CODES
 from ur10_planner.program import program_from_mapping
@@ -453,3 +455,22 @@ def test_a_second_planner_ends_the_goals_and_stops_a_parameter_motion_on_its_pat
         assert np.max(np.linalg.norm(np.diff(v, axis=0), axis=1)) * RATE_HZ <= 0.5 * 1.05
         stop = run.T[-1][:3, 3]
         assert 0.02 < stop[0] - T0[0, 3] < 0.29 and np.allclose(stop[1:], T0[1:3, 3], atol=1e-9)
+
+
+def test_a_replace_whose_sum_passes_a_joint_limit_stops_first(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # Each part within the limits but the overlap's joints beyond them: no takeover on the
+    # move, the running motion stops first. The limits are narrowed around the takeover's
+    # joints for the sum's check only (the UR10's own leave this path far inside).
+    run = moving(deferred())
+    job = replace_job(run, 'new', program(lin(0.3, -0.05)))
+    new, blended, q_now = job.compute()
+    assert blended is not None
+    real = get_model(job.cfg.model)
+    narrow = dataclasses.replace(real, q_min=tuple(q_now - 1e-4), q_max=tuple(q_now + 1e-4))
+    monkeypatch.setattr(runtime_module, 'get_model', lambda _model: narrow)
+    new_again, none, _ = job.compute()
+    assert none is None and not isinstance(new_again, Exception)
+    run.take(run.rt.on_replace_planned(job, (new_again, none, q_now), run.t_ns))
+    run.ticks(5.0)
+    assert run.outcome('old').code == 'PREEMPTED' and run.outcome('new').code == 'SUCCEEDED'

@@ -95,7 +95,7 @@ from ur10_ros.wire import (
     JointStateDecoder,
     peek_stamp,
 )
-from ur10_ros.writers import WriterGuard
+from ur10_ros.writers import CONFLICT_STATUS, WriterGuard
 
 NODE_NAME = 'planner_node'
 
@@ -355,7 +355,7 @@ class PlannerNode(RuntimeNode):
     def _publish_status(self, status: Status) -> None:
         if self._writer_conflict:
             status = Status(status.stamp_ns, Level.ERROR,
-                            f'writer_conflict (not publishing): {self._writer_conflict}',
+                            f'{CONFLICT_STATUS} (not publishing): {self._writer_conflict}',
                             status.values)
         self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)
 

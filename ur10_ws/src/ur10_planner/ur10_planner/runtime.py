@@ -66,6 +66,7 @@ from numpy.typing import ArrayLike, NDArray
 from ur10_kinematics import (
     continuous_inverse_kinematics_along,
     forward_kinematics,
+    get_model,
     inverse_kinematics,
     KinematicsError,
 )
@@ -292,9 +293,12 @@ class ReplaceJob:
                 max_angular_speed=(cfg.max_angular_speed / f) or None)
             n = max(int(np.ceil(blended.stop.t_end * STOP_IK_SAMPLES_PER_S)), 2)
             T = blended.sample(np.linspace(0.0, blended.stop.t_end, n)).T_base_tool
-            continuous_inverse_kinematics_along(T, q_now, cfg.model)
+            q = continuous_inverse_kinematics_along(T, q_now, cfg.model)
         except (KinematicsError, ValueError):
             return new, None, q_now  # the joints cannot follow the sum: stop first
+        model = get_model(cfg.model)
+        if np.any(q < model.lower_limits) or np.any(q > model.upper_limits):
+            return new, None, q_now  # the sum passes a joint limit (each part alone does not)
         return new, blended, q_now
 
 

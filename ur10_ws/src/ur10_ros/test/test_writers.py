@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ur10_ros.writers import Conflict, WriterWatch
+from ur10_ros.writers import Conflict, PeerReports, WriterWatch
 
 CMD = '/forward_velocity_controller/commands'
 JS = '/joint_states'
@@ -62,3 +62,18 @@ def test_no_writer_yet_and_a_topic_not_counted_are_no_conflict() -> None:
     watch.update(0.2, {JS: ['/x', '/y']})
     line = watch.update(0.3, {JS: ['/x']})  # clear_time 0: at once
     assert line is not None and not watch.blocked
+
+
+def test_peer_reports_of_the_commands_count_until_that_node_reports_otherwise() -> None:
+    peers = PeerReports(CMD, '/controller_node: eq 52 pose control')
+    sim = '/sim_node: simulator'
+    report = (f'writer_conflict (arm stopped): 2 publishers of {CMD} (1 allowed): '
+              '(node unknown), /controller_node')
+    assert not peers.update(sim, 'running') and peers.reason == ''
+    assert peers.update(sim, report) and peers.reason == f'/sim_node reports: {report}'
+    assert not peers.update(sim, report)  # the same report again
+    # Its own status, and reports about other topics, do not count.
+    assert not peers.update('/controller_node: eq 52 pose control', report)
+    assert not peers.update('/planner_node: state', 'writer_conflict (not publishing): 2 '
+                            'publishers of /desired_pose (1 allowed): /a, /b')
+    assert peers.update(sim, 'running') and peers.reason == ''

@@ -28,9 +28,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import JointState
 
-from ur10_kinematics.errors import InvalidInputError, KinematicsError
+from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.rotations import (
     pose_from_position_and_orientation,
     quaternion_from_rotation,
@@ -38,10 +37,6 @@ from ur10_kinematics.rotations import (
 )
 from ur10_ros.params import ParameterError, ParameterSchema
 from ur10_ros.topics import DIAGNOSTICS
-
-OK = DiagnosticStatus.OK
-WARN = DiagnosticStatus.WARN
-ERROR = DiagnosticStatus.ERROR
 
 PUBLISHER_HISTORY_DEPTH = 1000
 """History (messages) of the reliable publishers of the loop topics in real time.
@@ -54,7 +49,6 @@ LOCKSTEP_PUBLISHER_HISTORY_DEPTH = 10000
 """History of the same publishers in lockstep: the loop runs as fast as it can there, so a
 reader in another process falls further behind, and no dead reader's backlog grows while time
 stands still."""
-STALE = DiagnosticStatus.STALE
 
 
 def loop_publisher_qos(lockstep: bool) -> QoSProfile:
@@ -70,44 +64,6 @@ def loop_publisher_qos(lockstep: bool) -> QoSProfile:
 
 class ConfigurationError(ValueError):
     """A node parameter is missing, out of range or inconsistent: the node refuses to start."""
-
-
-def declare(node: Node, name: str, default: Any, description: str,
-            low: float | None = None, high: float | None = None,
-            read_only: bool = True) -> Any:
-    """Declare a parameter with a description (and numeric range) and return its value.
-
-    Args:
-        node: the node.
-        name: parameter name.
-        default: default value; its type fixes the parameter type.
-        description: what it is, with its unit.
-        low: inclusive lower bound for int / float parameters (shown by ``ros2 param
-            describe`` and enforced by rclpy).
-        high: inclusive upper bound.
-        read_only: parameters are read once at start; changing them later has no effect.
-
-    Returns:
-        The value in force (default, or the override from the command line / params file).
-
-    Raises:
-        ConfigurationError: the override is of the wrong type or out of range.
-    """
-    desc = ParameterDescriptor(name=name, description=description, read_only=read_only)
-    if low is not None and high is not None:
-        if isinstance(default, bool):
-            pass
-        elif isinstance(default, int):
-            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
-        elif isinstance(default, float):
-            desc.floating_point_range = [FloatingPointRange(from_value=float(low),
-                                                            to_value=float(high), step=0.0)]
-    try:
-        value = node.declare_parameter(name, default, desc).value
-    except Exception as err:  # rclpy raises several exception types for bad overrides
-        rng = f' (allowed range [{low}, {high}])' if low is not None else ''
-        raise ConfigurationError(f'parameter {name!r}: {err}{rng}') from err
-    return value
 
 
 _ROS_TYPES = {'bool': Parameter.Type.BOOL, 'int': Parameter.Type.INTEGER,
@@ -268,53 +224,6 @@ def stamp_from_ns(stamp_ns: int) -> TimeMsg:
     return TimeMsg(sec=sec, nanosec=nanosec)
 
 
-def stamp_to_seconds(stamp: TimeMsg) -> float:
-    """Return a builtin_interfaces/Time as float seconds."""
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
-
-
-def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]
-                          ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """Map a JointState by name into (q, q_dot) arrays in ``joint_names`` order.
-
-    Extra joints (e.g. a gripper) are ignored; order in the message does not matter.
-
-    Returns:
-        ``(q, q_dot)`` in rad and rad/s; q_dot is None when the message has no velocities.
-
-    Raises:
-        InvalidInputError: a joint is missing or duplicated, the arrays have inconsistent
-            lengths, or a needed value is NaN / inf.
-    """
-    names = list(msg.name)
-    if len(msg.position) != len(names):
-        raise InvalidInputError(
-            f'joint_states has {len(names)} names but {len(msg.position)} positions')
-    index = {}
-    for i, n in enumerate(names):
-        if n in index:
-            raise InvalidInputError(f'joint_states names joint {n!r} twice')
-        index[n] = i
-    missing = [n for n in joint_names if n not in index]
-    if missing:
-        raise InvalidInputError(f'joint_states lacks joint(s) {missing} (got {names})')
-    idx = [index[n] for n in joint_names]
-    q = np.array([msg.position[i] for i in idx], dtype=np.float64)
-    if not np.all(np.isfinite(q)):
-        bad = [joint_names[k] for k in np.flatnonzero(~np.isfinite(q))]
-        raise InvalidInputError(f'joint_states position is NaN or inf for {bad}')
-    q_dot: NDArray[np.float64] | None = None
-    if len(msg.velocity) == len(names):
-        q_dot = np.array([msg.velocity[i] for i in idx], dtype=np.float64)
-        if not np.all(np.isfinite(q_dot)):
-            bad = [joint_names[k] for k in np.flatnonzero(~np.isfinite(q_dot))]
-            raise InvalidInputError(f'joint_states velocity is NaN or inf for {bad}')
-    elif len(msg.velocity) != 0:
-        raise InvalidInputError(
-            f'joint_states has {len(names)} names but {len(msg.velocity)} velocities')
-    return q, q_dot
-
-
 def pose_to_msg(T_base_tool: NDArray[np.float64], stamp: TimeMsg, frame_id: str,
                 msg: PoseStamped | None = None, trusted: bool = False) -> PoseStamped:
     """Return a PoseStamped (m, quaternion x y z w) of a (4, 4) pose in ``frame_id``.
@@ -359,19 +268,6 @@ def twist_to_msg(twist: NDArray[np.float64], stamp: TimeMsg, frame_id: str) -> T
     lin, ang = msg.twist.linear, msg.twist.angular
     lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = (float(v) for v in twist)
     return msg
-
-
-def twist_from_msg(msg: TwistStamped) -> NDArray[np.float64]:
-    """Return ``[v; w]`` (6,) of a TwistStamped.
-
-    Raises:
-        InvalidInputError: NaN or inf in it.
-    """
-    lin, ang = msg.twist.linear, msg.twist.angular
-    v = np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z], dtype=np.float64)
-    if not np.all(np.isfinite(v)):
-        raise InvalidInputError(f'twist is not finite: {v.tolist()}')
-    return v
 
 
 def diagnostic_array(stamp: TimeMsg, name: str, level: int, message: str,
@@ -427,11 +323,6 @@ class RuntimeNode(Node):
         self._diagnostics_pub.publish(diagnostic_array(
             stamp_from_ns(stamp_ns), self._status_name, level, message, values,
             hardware_id=self._hardware_id))
-
-
-def finite_list(values: Sequence[float]) -> bool:
-    """True when every value is a finite float."""
-    return all(math.isfinite(v) for v in values)
 
 
 NodeT = TypeVar('NodeT', bound=Node)

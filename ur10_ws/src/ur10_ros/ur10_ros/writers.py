@@ -134,6 +134,50 @@ UNKNOWN_NODE = '(node unknown)'
 """The name given to a publisher whose node the graph does not know (yet, or any more)."""
 
 
+CONFLICT_STATUS = 'writer_conflict'
+"""The word that starts the /diagnostics message of a loop node in a writer conflict."""
+
+
+class PeerReports:
+    """Writer conflicts on a topic that other nodes report on /diagnostics.
+
+    A node restarted after a SIGKILL never learns of its dead predecessor (a dead DDS
+    participant announces nothing), but the nodes that knew it do: sim_node then reports two
+    commanders and ignores the commands. controller_node follows such reports about its
+    command topic, so that it too commands zero and starts again from rest when the report
+    ends, instead of a command that grew while the arm stood still.
+
+    Args:
+        topic: the resolved topic whose conflicts count.
+        own_status: the status name of the node itself (its own reports do not count).
+    """
+
+    def __init__(self, topic: str, own_status: str) -> None:
+        """Start with no reports."""
+        self.topic = topic
+        self.own_status = own_status
+        self.reports: dict[str, str] = {}
+        """status name -> message of each node that reports a conflict on the topic now."""
+
+    def update(self, status_name: str, message: str) -> bool:
+        """Take one /diagnostics status; True when the set of reports changed."""
+        if status_name == self.own_status:
+            return False
+        conflict = (message.startswith(CONFLICT_STATUS)
+                    and f'publishers of {self.topic} ' in message)
+        if conflict:
+            changed = self.reports.get(status_name) != message
+            self.reports[status_name] = message
+            return changed
+        return self.reports.pop(status_name, None) is not None
+
+    @property
+    def reason(self) -> str:
+        """What the reports say ('' : none), e.g. ``'/sim_node reports: writer_conflict ...'``."""
+        return '; '.join(f'{name.split(":", 1)[0]} reports: {message}'
+                         for name, message in sorted(self.reports.items()))
+
+
 def publisher_names(node: Any, topic: str) -> list[str]:
     """Fully qualified node name of each publisher of the resolved ``topic`` in the graph.
 

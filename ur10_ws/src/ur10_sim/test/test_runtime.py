@@ -90,6 +90,12 @@ def test_next_deadline_sleeps_when_early_and_skips_whole_missed_periods() -> Non
     assert next_deadline(10.0, 10.003, 0.002) == pytest.approx((0.0, 10.002, 0))
     sleep, deadline, missed = next_deadline(10.0, 10.0175, 0.002)  # stalled 15.5 ms
     assert (sleep, missed) == (0.0, 7) and deadline == pytest.approx(10.016)
+    # Stalled while sleeping: the state taken on waking (0.4 ms ago) was the state of now,
+    # so the grid goes on a period after it instead of taking another at once.
+    sleep, deadline, missed = next_deadline(10.0, 10.0175, 0.002, stepped=10.0171)
+    assert missed == 7 and deadline == pytest.approx(10.0191) and sleep == pytest.approx(0.0016)
+    # Stalled in the step (taken 15 ms ago): the state of now is taken at once.
+    assert next_deadline(10.0, 10.0175, 0.002, stepped=10.0025)[:2] == (0.0, pytest.approx(10.016))
 
 
 def test_real_time_integrates_the_elapsed_time_and_follows_a_clock_stepping_back() -> None:

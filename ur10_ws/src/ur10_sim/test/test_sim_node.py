@@ -405,3 +405,41 @@ def test_default_start_and_clean_exit_on_signal(harness: Harness,
     assert code == 0, out
     assert 'Traceback' not in out, out
 
+
+
+def test_a_stalled_sim_skips_ahead_to_now_without_a_burst(
+        harness: Harness, sim_factory: Callable[..., subprocess.Popen[str]]) -> None:
+    # The process stopped (SIGSTOP) for whole periods: on SIGCONT it publishes the state of
+    # now once, integrated over the whole stall on the command in force, and goes on on its
+    # grid; the periods it missed are counted, never published late.
+    rate, stall = 250.0, 0.3
+    proc = sim_factory(f'rate_hz:={rate}', 'command_timeout:=2.0',
+                       f'initial_positions:={list_param(Q0)}')
+    j = joint_index('elbow_joint')
+    cmd = np.zeros(6)
+    cmd[j] = 0.1
+    harness.drive(cmd, 0.5)
+    os.kill(proc.pid, signal.SIGSTOP)
+    try:
+        harness.drive(cmd, stall)
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
+    harness.drive(cmd, 0.5)
+    s = [x for x in harness.probe.samples if x.qd[j] != 0.0]
+    t = np.array([x.t for x in s])
+    gaps = np.diff(t)
+    k = int(np.argmax(gaps))
+    after = gaps[k + 1:k + 20]
+    dq = s[k + 1].q[j] - s[k].q[j]
+    assert harness.spin_until(lambda: any(int(v.get('missed_ticks', '0')) > 0
+                                          for _, _, v in harness.probe.statuses()), 5.0)
+    missed = max(int(v.get('missed_ticks', '0')) for _, _, v in harness.probe.statuses())
+    print(f'\n[sim_node] stalled {stall} s: stamp gap {gaps[k] * 1e3:.1f} ms, joint moved '
+          f'{dq:.6f} rad over it (0.1 rad/s x gap = {0.1 * gaps[k]:.6f}), next intervals '
+          f'{np.median(after) * 1e3:.2f} ms (median of {len(after)}), missed_ticks {missed}')
+    assert gaps[k] >= 0.8 * stall
+    # The whole stall integrated (stamps as float s since 1970 resolve 2.4e-7 s).
+    assert dq == pytest.approx(0.1 * gaps[k], abs=1e-7)
+    # No burst: the states after the stall are a period apart, none stamped inside the gap.
+    assert len(after) > 10 and np.min(after) > 0.25 / rate
+    assert missed >= int(0.5 * stall * rate)

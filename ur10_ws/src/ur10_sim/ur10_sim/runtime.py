@@ -12,12 +12,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
+from ur10_ros.writers import CONFLICT_STATUS
 from ur10_sim.config import SimConfig
 
 LOCKSTEP_START_NS = 1_000_000_000
@@ -40,24 +42,30 @@ class JointSample:
     q_dot: list[float]
 
 
-def next_deadline(deadline: float, now: float, period: float) -> tuple[float, float, int]:
+def next_deadline(deadline: float, now: float, period: float,
+                  stepped: float = -math.inf) -> tuple[float, float, int]:
     """The real-time loop's next deadline on absolute times (s, monotonic clock).
 
     Args:
         deadline: the deadline just passed, s.
         now: s, now.
         period: s, the loop period.
+        stepped: s, when the last state was taken (-inf: unknown).
 
     Returns:
         ``(sleep, deadline, missed)``: how long to sleep (s, >= 0), the new deadline, and the
         whole periods skipped. After a stall of whole periods the state of now is published
         once and the grid is kept: a burst of stale states would only cost a late loop more.
+        When the stall came while sleeping, the state taken on waking (less than a period
+        ago) was that one: the grid then goes on a period after it.
     """
     deadline += period
     delay = deadline - now
     if delay > 0.0:
         return delay, deadline, 0
     missed = int(-delay // period) if delay < -period else 0
+    if missed and now - stepped < period:
+        return stepped + period - now, stepped + period, missed
     return 0.0, deadline + missed * period, missed
 
 
@@ -293,7 +301,7 @@ class SimRuntime:
         """(severity 0 / 1 / 2, message, values) of the /diagnostics status."""
         severity, message = 0, 'running'
         if self.writer_conflict:
-            severity, message = 2, f'writer_conflict (arm stopped): {self.writer_conflict}'
+            severity, message = 2, f'{CONFLICT_STATUS} (arm stopped): {self.writer_conflict}'
         elif self.refused:
             severity, message = 2, f'{self.refused} command(s) refused: {self.last_refusal}'
         elif self._held:

@@ -147,11 +147,12 @@ class SimNode(RuntimeNode):
         with self._cond:
             sample = self.runtime.real_time_step(self._now_ns())
         self._publish_joint_states(sample)
-        deadline = time.monotonic()
+        deadline = stepped = time.monotonic()
         while not self._stop.is_set():
-            delay, deadline, missed = next_deadline(deadline, time.monotonic(), period)
+            delay, deadline, missed = next_deadline(deadline, time.monotonic(), period, stepped)
             if delay > 0.0:
                 time.sleep(delay)
+            stepped = time.monotonic()
             with self._cond:
                 self.runtime.missed_ticks += missed
                 sample = self.runtime.real_time_step(self._now_ns())
