@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+import re
 import subprocess
 import sys
 
@@ -260,7 +261,18 @@ def test_analyze_pipeline_writes_everything(scenario_bag, tmp_path):
     report = (out / 'report.md').read_text()
     assert 'position.png' in report and 'animation.gif' in report
     assert 'Rz(yaw) Ry(pitch) Rx(roll)' in report
-    assert '<img src="path_3d.png">' in (out / 'report.html').read_text()
+    page = (out / 'report.html').read_text()
+    assert '<img src="path_3d.png">' in page
+    # The verdict table first, then the headline figures, then the numbers and the rest.
+    order = [report.index(h) for h in ('## Verdict', '## Headline figures', '## Summary',
+                                       '## Topics', '## More figures')]
+    assert order == sorted(order)
+    headline = report[order[1]:order[2]]
+    assert 'position_error.png' in headline and 'path_3d.png' in headline
+    assert headline.count('![') == 5 and 'sigma_min.png' in report[order[4]:]
+    assert page.index('<h2>Verdict</h2>') < page.index('<h2>Summary</h2>')
+    assert re.search(r'<td style="background:#(c6efce|ffc7ce);font-weight:bold">(PASS|FAIL)',
+                     page)
     assert read_csv(out / 'series.csv').q == pytest.approx(sc.q, abs=1e-8)
 
 

@@ -141,9 +141,22 @@ def topic_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
     return out
 
 
+HEADLINE_FIGURES = ('position_error', 'orientation_error', 'path_3d', 'tcp_speed',
+                    'latency_histogram', 'joint_velocities')
+"""The figures shown right after the verdict, the first five of these that the run has."""
+
+VERDICT_COLOURS = {'PASS': '#c6efce', 'FAIL': '#ffc7ce'}
+"""Background of a verdict cell in report.html ('n/a' stays white)."""
+
+
 def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path,
                  animation: Path | None = None) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` into ``out_dir``.
+
+    The page opens with what a reader looks for first: the verdict table (one row per
+    criterion, PASS / FAIL coloured in the HTML page), then five headline figures
+    (:data:`HEADLINE_FIGURES`), then the summary numbers, the per-primitive and per-goal
+    tables, the topics and the other figures.
 
     Args:
         values: the metrics dictionary (as in metrics.json).
@@ -158,76 +171,94 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
     topics = topic_rows(values)
     header = ('topic', 'type', 'messages', 'rate', 'largest gap', 'gap / median')
     rel = {k: p.name for k, p in figures.items()}
+    headline = [k for k in HEADLINE_FIGURES if k in rel][:5]
+    others = [k for k in rel if k not in headline]
     judged = verdicts(values)
     note = behind_note(values)
-    md = ['# UR10 run report', '', f"Bag: `{values.get('bag')}`", '',
-          f'Verdict (details at the end): {overall(judged)}', '', '## Summary', '',
-          '| metric | value |', '|---|---|']
+    segments = segment_rows(values)
+    goals = goal_rows(values)
+
     def cell(text: str) -> str:
         return text.replace('|', '\\|')  # a bare pipe would split the Markdown cell
 
-    md += [f'| {cell(a)} | {cell(b)} |' for a, b in rows]
-    segments = segment_rows(values)
+    def md_table(head: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
+        return (['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+                + ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in body])
+
+    def md_figures(names: Sequence[str]) -> list[str]:
+        out: list[str] = []
+        for name in names:
+            out += [f'### {name.replace("_", " ")}', '', f'![{name}]({rel[name]})', '']
+        return out
+
+    verdict_rows = [(j.criterion, j.word, j.measured, j.bound) for j in judged]
+    md = ['# UR10 run report', '', f"Bag: `{values.get('bag')}`", '',
+          f'**{overall(judged)}**', '', '## Verdict', '']
+    md += md_table(('criterion', 'result', 'measured', 'bound'),
+                   [(c, f'**{w}**', m, b) for c, w, m, b in verdict_rows])
+    if note:
+        md += ['', f'> {note}']
+    md += ['', '## Headline figures', ''] + md_figures(headline)
+    md += ['## Summary', ''] + md_table(('metric', 'value'), rows)
     if segments:
-        md += ['', '## Motion program: errors per primitive (vs FK of joint_states)', '',
-               '| ' + ' | '.join(SEGMENT_HEADER) + ' |', '|' + '---|' * len(SEGMENT_HEADER)]
-        md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in segments]
-    goals = goal_rows(values)
+        md += ['', '## Motion program: errors per primitive (vs FK of joint_states)', '']
+        md += md_table(SEGMENT_HEADER, segments)
     if goals:
-        md += ['', '## Goals (execute_motion)', '', '| ' + ' | '.join(GOAL_HEADER) + ' |',
-               '|' + '---|' * len(GOAL_HEADER)]
-        md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in goals]
-    md += ['', '## Topics', '', '| ' + ' | '.join(header) + ' |',
-           '|' + '---|' * len(header)]
-    md += ['| ' + ' | '.join(cell(c) for c in r) + ' |' for r in topics]
+        md += ['', '## Goals (execute_motion)', ''] + md_table(GOAL_HEADER, goals)
+    md += ['', '## Topics', ''] + md_table(header, topics)
     for w in values.get('warnings', []):
         md.append(f'\n> warning: {w}')
-    md += ['', '## Figures', '']
-    for name, fname in rel.items():
-        md += [f'### {name.replace("_", " ")}', '', f'![{name}]({fname})', '']
+    md += ['', '## More figures', ''] + md_figures(others)
     if animation is not None:
         md += ['### animation', '', f'![animation]({animation.name})', '']
     md += ['Definitions: see `metrics.json` and the ur10_analysis.metrics module docstring '
            '(latency = command log time - header stamp of the latest joint_states logged '
            'before it; Euler angles: R = Rz(yaw) Ry(pitch) Rx(roll)).', '']
-    md += ['## Verdict', '', '| criterion | result | measured | bound |', '|---|---|---|---|']
-    md += [f'| {cell(j.criterion)} | **{j.word}** | {cell(j.measured)} | {cell(j.bound)} |'
-           for j in judged]
-    if note:
-        md += ['', f'> {note}']
-    md.append('')
     md_path = out_dir / 'report.md'
     md_path.write_text('\n'.join(md), encoding='utf-8')
 
-    def table(head: tuple[str, ...], body: Sequence[tuple[str, ...]]) -> str:
+    def table(head: Sequence[str], body: Sequence[Sequence[str]],
+              colour_column: int | None = None) -> str:
         th = ''.join(f'<th>{html.escape(h)}</th>' for h in head)
-        trs = ''.join('<tr>' + ''.join(f'<td>{html.escape(c)}</td>' for c in r) + '</tr>'
+
+        def td(k: int, c: str) -> str:
+            colour = VERDICT_COLOURS.get(c) if k == colour_column else None
+            style = f' style="background:{colour};font-weight:bold"' if colour else ''
+            return f'<td{style}>{html.escape(c)}</td>'
+        trs = ''.join('<tr>' + ''.join(td(k, c) for k, c in enumerate(r)) + '</tr>'
                       for r in body)
         return f'<table><tr>{th}</tr>{trs}</table>'
 
-    imgs = ''.join(f'<h3>{html.escape(n.replace("_", " "))}</h3><img src="{html.escape(f)}">'
-                   for n, f in rel.items())
+    def imgs(names: Sequence[str]) -> str:
+        return ''.join(f'<h3>{html.escape(n.replace("_", " "))}</h3>'
+                       f'<img src="{html.escape(rel[n])}">' for n in names)
+
+    anim = ''
     if animation is not None:
-        if animation.suffix == '.mp4':
-            imgs += f'<h3>animation</h3><video controls src="{animation.name}"></video>'
-        else:
-            imgs += f'<h3>animation</h3><img src="{animation.name}">'
+        anim = (f'<h3>animation</h3><video controls src="{animation.name}"></video>'
+                if animation.suffix == '.mp4' else
+                f'<h3>animation</h3><img src="{animation.name}">')
     warn = ''.join(f'<p><b>warning:</b> {html.escape(w)}</p>'
                    for w in values.get('warnings', []))
-    verdict_rows = [(j.criterion, j.word, j.measured, j.bound) for j in judged]
     note_html = f'<p><b>{html.escape(note)}</b></p>' if note else ''
+    word = overall(judged).split(':', 1)[0]
+    headline_colour = VERDICT_COLOURS.get(word, '#eeeeee')
     page = ('<!DOCTYPE html><html><head><meta charset="utf-8"><title>UR10 run report</title>'
             '<style>body{font-family:sans-serif;max-width:900px;margin:auto}'
             'table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}'
             'img{max-width:100%}</style></head><body><h1>UR10 run report</h1>'
-            f'<p>Verdict (details at the end): {html.escape(overall(judged))}</p>'
+            f'<p>Bag: <code>{html.escape(str(values.get("bag")))}</code></p>'
+            f'<p style="background:{headline_colour};padding:6px"><b>'
+            f'{html.escape(overall(judged))}</b></p>'
+            f'<h2>Verdict</h2>'
+            f'{table(("criterion", "result", "measured", "bound"), verdict_rows, 1)}'
+            f'{note_html}<h2>Headline figures</h2>{imgs(headline)}'
             f'<h2>Summary</h2>{table(("metric", "value"), rows)}'
             + (f'<h2>Motion program: errors per primitive</h2>'
                f'{table(SEGMENT_HEADER, segments)}' if segments else '')
             + (f'<h2>Goals (execute_motion)</h2>{table(GOAL_HEADER, goals)}' if goals else '')
-            + f'<h2>Topics</h2>{table(header, topics)}{warn}<h2>Figures</h2>{imgs}'
-            f'<h2>Verdict</h2>{table(("criterion", "result", "measured", "bound"), verdict_rows)}'
-            f'{note_html}</body></html>')
+            + f'<h2>Topics</h2>{table(header, topics)}{warn}'
+            f'<h2>More figures</h2>{imgs(others)}{anim}</body></html>')
     html_path = out_dir / 'report.html'
     html_path.write_text(page, encoding='utf-8')
     return md_path, html_path
