@@ -60,7 +60,7 @@ from ur10_kinematics import (
 DOMAIN_BASE = ros_domain('end_to_end')  # and the next two, for the cleanup tests
 SETTLE = 15.0
 
-# SPEC section 5: X0 and Xf (position m, Euler xyz intrinsic rad: R = Rx Ry Rz).
+# requirements section 5: X0 and Xf (position m, Euler xyz intrinsic rad: R = Rx Ry Rz).
 X0 = ([1.06034935, 0.53317201, 0.56651503],
       [0.30910149216651917, -0.4955812096595764, 0.5295810699462891])
 XF = ([-0.22134912, 0.14831257, 1.37516093],

@@ -95,7 +95,7 @@ from ur10_kinematics import forward_kinematics, get_model, rotation_from_euler_x
 
 NODES = ('sim_node', 'controller_node', 'planner_node', 'recorder_node')
 
-# X0 and Xf of SPEC section 5 (position m, Euler xyz intrinsic rad: R = Rx Ry Rz).
+# X0 and Xf of requirements section 5 (position m, Euler xyz intrinsic rad: R = Rx Ry Rz).
 X0 = ([1.06034935, 0.53317201, 0.56651503],
       [0.30910149216651917, -0.4955812096595764, 0.5295810699462891])
 XF = ([-0.22134912, 0.14831257, 1.37516093],

@@ -287,6 +287,39 @@ def test_a_second_joint_state_source_stops_the_commands(
     resume_and_succeed(w, intruder, ('controller_node',))
 
 
+def test_a_second_controller_from_another_terminal_stops_both_until_it_is_stopped(
+        graph: tuple[Processes, Watcher, Path]) -> None:
+    # The classic case: the same executable started twice (the same node name). Both see two
+    # commanders, both command zero; the second one stopped with Ctrl-C, its last report
+    # (a conflict) expires and the loop goes on.
+    procs, w, params = graph
+    handle = w.send([lin(0.0, 0.3)])
+    time.sleep(1.0)
+    second = procs.node('controller_node', params=params)
+    t_conflict, message = w.conflict('controller_node', second.started)
+    t_sim, _ = w.conflict('sim_node', second.started)
+    result = w.result(handle)
+    time.sleep(0.5)
+    n, moved = still_after(w, t_sim + 0.02)
+    assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
+    assert moved == 0.0 and f'2 publishers of /{COMMANDS}' in message
+    stopped = second.stop(signal.SIGINT)
+    gone = time.time()
+    assert stopped.code == 0, stopped.output[-2000:]
+    # Our controller resumes once the second one's last report has expired.
+    t_resumed, _ = w.status_since(
+        'controller_node', gone, 15.0, lambda level, m: 'writer_conflict' not in m)
+    print(f'\n[writers] second controller_node: both in conflict {t_conflict - second.started:.2f}'
+          f' s after its start; {n} joint states at rest; after its Ctrl-C a controller '
+          f'without conflict reported {t_resumed - gone:.2f} s later')
+    def settled() -> bool | None:
+        with w.lock:
+            return w.errors[-1][0] > t_resumed and w.errors[-1][1] < 1e-3 or None
+    wait_until(settled, 30.0, 'the arm back at the held pose')
+    result = w.result(w.send([lin(0.0)]))
+    assert result.error_code == CODES['SUCCEEDED'], result.message
+
+
 def test_a_controller_restarted_after_sigkill_commands_within_the_lease(
         graph: tuple[Processes, Watcher, Path]) -> None:
     procs, w, params = graph

@@ -1,4 +1,5 @@
-"""The eq 52 core law against a direct numpy reading of SPEC section 5, and its safety margins.
+"""The eq 52 core law against a direct numpy reading of requirements section 5, and its safety
+margins.
 
 The reference below is written from the definitions (np.linalg.inv(J), eo from cross
 products, L from skew matrices) and deliberately shares no code with law.py except
@@ -36,7 +37,7 @@ def S(v: np.ndarray) -> np.ndarray:
 
 
 def eq52_reference(q, p_des, R_des, v_des, w_des, Kp, Ko, model='report'):
-    """q_dot = J^-1 [xd_dot + Kp ep ; L^-1 (L^T wd + Ko eo)] (SPEC section 5), plain numpy."""
+    """q_dot = J^-1 [xd_dot + Kp ep ; L^-1 (L^T wd + Ko eo)] (requirements section 5), numpy."""
     T = forward_kinematics(q, model)
     J = geometric_jacobian(q, model)
     ne, se, ae = T[:3, 0], T[:3, 1], T[:3, 2]

@@ -54,7 +54,7 @@ def S(v: np.ndarray) -> np.ndarray:
 
 
 def eq52_reference(q, T_des, Kp=0.5, Ko=1.0):
-    """Eq 52 with zero desired twist, from the definitions (SPEC section 5)."""
+    """Eq 52 with zero desired twist, from the definitions (requirements section 5)."""
     from ur10_kinematics import geometric_jacobian
     T = forward_kinematics(q)
     ne, se, ae = T[:3, :3].T

@@ -305,9 +305,9 @@ class ControllerNode(RuntimeNode):
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         """Follow another node's report of two writers of the commands (see PeerReports)."""
-        changed = False
+        changed, now = False, time.monotonic()
         for status in msg.status:
-            changed = self.peer_reports.update(status.name, status.message) or changed
+            changed = self.peer_reports.update(status.name, status.message, now) or changed
         if changed:
             reason = self.peer_reports.reason
             ros_node.log_line(self.get_logger(), 2 if reason else 0,

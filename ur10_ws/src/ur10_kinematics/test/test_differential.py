@@ -1,4 +1,4 @@
-"""Singularities and the damped inverse differential model (SPEC section 3)."""
+"""Singularities and the damped inverse differential model (requirements section 3)."""
 
 from __future__ import annotations
 

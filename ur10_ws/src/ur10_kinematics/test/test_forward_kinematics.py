@@ -1,4 +1,4 @@
-"""Forward kinematics and Jacobian: SPEC section 1 values, presets, closed form vs DH chain."""
+"""Forward kinematics and Jacobian: requirements section 1, presets, closed form vs DH chain."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ from ur10_kinematics import (
     UR_MODEL,
 )
 
-# SPEC section 1 (report eq 21-28), printed to 4 decimals.
-SPEC_LINKS_AT_ZERO = np.array([
+# requirements section 1 (report eq 21-28), printed to 4 decimals.
+REPORT_LINKS_AT_ZERO = np.array([
     [[0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0.1273], [0, 0, 0, 1]],
     [[0, 0, -1, -0.1639], [0, -1, 0, 0], [-1, 0, 0, 0.1273], [0, 0, 0, 1]],
     [[0, 0, -1, -0.1639], [0, -1, 0, 0], [-1, 0, 0, 0.7393], [0, 0, 0, 1]],
@@ -26,8 +26,8 @@ SPEC_LINKS_AT_ZERO = np.array([
     [[0, -1, 0, -0.1639], [1, 0, 0, 0], [0, 0, 1, 1.4273], [0, 0, 0, 1]],
     [[0, 0, -1, -0.1639], [1, 0, 0, 0], [0, -1, 0, 1.4273], [0, 0, 0, 1]],
 ], dtype=float)
-SPEC_R06_AT_ZERO = np.array([[0, 0, -1], [1, 0, 0], [0, -1, 0]], dtype=float)
-SPEC_TOOL_AT_ZERO = np.array([-0.2561, 0.0, 1.4273])
+REPORT_R06_AT_ZERO = np.array([[0, 0, -1], [1, 0, 0], [0, -1, 0]], dtype=float)
+REPORT_TOOL_AT_ZERO = np.array([-0.2561, 0.0, 1.4273])
 PRESETS = ('report', 'ur')
 
 
@@ -43,20 +43,20 @@ def vee(S: np.ndarray) -> np.ndarray:
                            S[..., 1, 0] - S[..., 0, 1]], axis=-1)
 
 
-# --- SPEC section 1 ------------------------------------------------------------------------
+# --- requirements section 1 ----------------------------------------------------------------------
 
 @pytest.mark.parametrize('i', range(6))
 def test_link_transforms_at_zero_match_spec(i: int) -> None:
     T_links = link_transforms(np.zeros(6))
     assert T_links.shape == (6, 4, 4)
-    np.testing.assert_allclose(T_links[i], SPEC_LINKS_AT_ZERO[i], atol=5e-5)
+    np.testing.assert_allclose(T_links[i], REPORT_LINKS_AT_ZERO[i], atol=5e-5)
 
 
 def test_tool_pose_at_zero_matches_spec() -> None:
     T_base_tool = forward_kinematics(np.zeros(6))
-    np.testing.assert_allclose(T_base_tool[:3, 3], SPEC_TOOL_AT_ZERO, atol=5e-5)
-    np.testing.assert_allclose(T_base_tool[:3, :3], SPEC_R06_AT_ZERO, atol=1e-12)
-    np.testing.assert_allclose(link_transforms(np.zeros(6))[5][:3, :3], SPEC_R06_AT_ZERO,
+    np.testing.assert_allclose(T_base_tool[:3, 3], REPORT_TOOL_AT_ZERO, atol=5e-5)
+    np.testing.assert_allclose(T_base_tool[:3, :3], REPORT_R06_AT_ZERO, atol=1e-12)
+    np.testing.assert_allclose(link_transforms(np.zeros(6))[5][:3, :3], REPORT_R06_AT_ZERO,
                                atol=1e-12)
     # Exact values from the table: the tool point is o6 + d6 z6 with z6 = (-1, 0, 0).
     np.testing.assert_allclose(T_base_tool[:3, 3],

@@ -25,7 +25,7 @@ from ur10_kinematics import (
     wrap_to_pi,
 )
 
-# SPEC section 5: position (m) then Euler angles (rad), R = Rx(a) Ry(b) Rz(g).
+# requirements section 5: position (m) then Euler angles (rad), R = Rx(a) Ry(b) Rz(g).
 X0 = (1.06034935, 0.53317201, 0.56651503,
       0.30910149216651917, -0.4955812096595764, 0.5295810699462891)
 XF = (-0.22134912, 0.14831257, 1.37516093,
@@ -243,7 +243,7 @@ def test_solution_count_matches_numerical_ik(name: str, rng: np.random.Generator
 
 
 def test_report_poses_have_four_solutions_not_eight() -> None:
-    """SPEC section 5 says 8 solutions each; the arm reaches X0 and Xf with 4 only.
+    """requirements section 5 says 8 solutions each; the arm reaches X0 and Xf with 4 only.
 
     In the other wrist branch (q5 -> -q5 for the same shoulder) the wrist-1 origin o3 lies
     about 1.39 m from the shoulder, beyond the 1.1843 m reach |a2| + |a3| of the upper arm and
@@ -258,7 +258,7 @@ def test_report_poses_have_four_solutions_not_eight() -> None:
 
 
 def test_xf_is_close_to_singular_for_every_solution() -> None:
-    # SPEC section 5: "condition number about 27-30 for every IK solution".
+    # requirements section 5: "condition number about 27-30 for every IK solution".
     for q in inverse_kinematics(pose_from_x(XF)):
         cond = np.linalg.cond(geometric_jacobian(q))
         assert 20.0 < cond < 35.0, cond

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from ur10_kinematics import InvalidInputError, InvalidQuaternionError, NotOrthonormalError
 from ur10_kinematics import rotations as rot
 
-# SPEC section 4: the report's Rf, printed to 4 digits.
+# requirements section 4: the report's Rf, printed to 4 digits.
 RF_4_DIGITS = np.array([[0.433, -0.75, 0.5], [0.6495, -0.125, -0.75], [0.625, 0.6495, 0.433]])
 
 
@@ -177,7 +177,7 @@ def test_gimbal_lock(c: EulerConvention, sign: float, rng: np.random.Generator) 
 
 
 def test_report_x0_orientation_convention() -> None:
-    # SPEC section 5: X0's angles are CoppeliaSim's, R = Rx(a) Ry(b) Rz(g).
+    # requirements section 5: X0's angles are CoppeliaSim's, R = Rx(a) Ry(b) Rz(g).
     a, b, g = 0.30910149216651917, -0.4955812096595764, 0.5295810699462891
     R = rot.rotation_from_euler_xyz_intrinsic(a, b, g)
     c, s = math.cos, math.sin

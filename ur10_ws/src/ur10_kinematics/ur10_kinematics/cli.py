@@ -1,8 +1,9 @@
 """Command-line tools ``fk`` and ``ik`` of ur10_kinematics (no ROS needed to run them).
 
 ``fk`` prints 0T1 ... 0T6, 0R6 and the tool point for given joint angles, like the report's
-part1.py (at q = 0 it reproduces SPEC section 1). ``ik`` prints every joint solution for a tool
-pose given as position plus quaternion (x, y, z, w) or plus Euler angles of a named convention.
+part1.py (at q = 0 it reproduces requirements section 1). ``ik`` prints every joint solution for
+a tool pose given as position plus quaternion (x, y, z, w) or plus Euler angles of a named
+convention.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Frames: every pose is the pose of a frame in the robot base frame (UR's ``base``); the
 Jacobian maps joint velocities (rad/s) to the twist of the tool point ``[v; w]`` (m/s, rad/s),
-both in base axes (SPEC section 2).
+both in base axes (requirements section 2).
 
 Two implementations, cross-checked by the tests:
 
@@ -96,7 +96,7 @@ def link_transforms(q: ArrayLike, model: ModelLike = 'report') -> NDArray[np.flo
         UnknownModelError: unknown preset name.
 
     Example: at ``q = 0`` with the report model, ``link_transforms(q)[5][:3, 3]`` is
-    ``[-0.1639, 0, 1.4273]`` (SPEC section 1).
+    ``[-0.1639, 0, 1.4273]`` (requirements section 1).
     """
     m = get_model(model)
     qa = as_joint_array(q)
@@ -283,7 +283,7 @@ def geometric_jacobian(q: ArrayLike, model: ModelLike = 'report') -> NDArray[np.
     """Return ``J_base``: (6, 6) (or (N, 6, 6)) geometric Jacobian of the tool point.
 
     Rows 0-2 give the linear velocity of the tool point (m/s), rows 3-5 the angular velocity
-    (rad/s), both in base axes, for joint velocities in rad/s (SPEC section 2, eq 10-19).
+    (rad/s), both in base axes, for joint velocities in rad/s (requirements section 2, eq 10-19).
 
     Raises:
         InvalidInputError: q of the wrong shape or not finite.

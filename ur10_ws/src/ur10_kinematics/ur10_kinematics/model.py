@@ -4,7 +4,7 @@ A :class:`DHModel` is a frozen table of numbers. Two presets describe the same p
 UR10 (same base frame, UR's ``base``; same tool frame, ``tool0``):
 
 * ``'report'`` (the default): the report's modified (Craig) DH table, zero pose upright, as in
-  CoppeliaSim (SPEC section 1).
+  CoppeliaSim (requirements section 1).
 * ``'ur'``: Universal Robots' own standard DH convention, zero pose horizontal, which is what a
   real UR controller reports on ``/joint_states``.
 
@@ -149,7 +149,7 @@ REPORT_MODEL = DHModel(
     ur_geometry=CB3_UR10,
     q_offset_to_ur=UR_FROM_REPORT_OFFSET,
 )
-"""The report's modified-DH UR10 (SPEC section 1); zero pose upright."""
+"""The report's modified-DH UR10 (requirements section 1); zero pose upright."""
 
 UR_MODEL = DHModel(
     name='ur',

@@ -1,7 +1,7 @@
 """ur10_planner: operational-space trajectories of the UR10 tool (numpy only, no ROS).
 
-SPEC section 4: a quintic time law, straight-line position and axis-angle orientation, sampled
-as pose, twist and acceleration in the base frame; multi-waypoint plans. The planner node
+requirements section 4: a quintic time law, straight-line position and axis-angle orientation,
+sampled as pose, twist and acceleration in the base frame; multi-waypoint plans. The planner node
 (:mod:`ur10_planner.planner_node`) publishes these samples to the controller.
 
 Public API (SI units, rad; poses are (4, 4) tool poses in the base frame)::

@@ -1,4 +1,4 @@
-"""``plan_report_test``: reproduce the report's section 3.3 trajectory test (SPEC section 4).
+"""``plan_report_test``: the report's section 3.3 trajectory test (requirements section 4).
 
 Plans the report's move (0 to 20 s, 100 samples, xi = 0, Ri = I to xf = (0.2, 0.1, 0.5) and
 the 4-digit Rf, repaired to the nearest rotation) and writes into the output directory:

@@ -1,4 +1,4 @@
-"""The report's section 3.3 trajectory test case (SPEC section 4), as data.
+"""The report's section 3.3 trajectory test case (requirements section 4), as data.
 
 ``t`` from 0 to 20 s, 100 samples, from ``xi = (0, 0, 0)``, ``Ri = I`` to
 ``xf = (0.2, 0.1, 0.5)`` and ``Rf`` below. The report prints Rf to 4 digits (and mislabels it

@@ -1,6 +1,6 @@
 """Cartesian segment: straight-line position and axis-angle orientation on a quintic time law.
 
-SPEC section 4 (report eq 31-40): from ``T_start = (Ri, xi)`` to ``T_goal = (Rf, xf)``,
+requirements section 4 (report eq 31-40): from ``T_start = (Ri, xi)`` to ``T_goal = (Rf, xf)``,
 
     xd(t) = xi + r(t) (xf - xi),        Rd(t) = Ri rot(u, r(t) theta),  rot(u, theta) = Ri^T Rf
     xd_dot = r_dot (xf - xi),           wd = r_dot theta (Ri u)          (base axes)

@@ -1,4 +1,4 @@
-"""The quintic time law of the report (SPEC section 4, eq 31) and its timing bounds.
+"""The quintic time law of the report (requirements section 4, eq 31) and its timing bounds.
 
 ``r(t) = 10 s^3 - 15 s^4 + 6 s^5`` with ``s = t / tf``: r goes from 0 to 1 with zero velocity
 and zero acceleration at both ends. The Cartesian segment scales its straight-line distance and

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ur10_ros.writers import Conflict, PeerReports, WriterWatch
+from ur10_ros.writers import Conflict, PeerReports, REPORT_TTL_S, WriterWatch
 
 CMD = '/forward_velocity_controller/commands'
 JS = '/joint_states'
@@ -69,11 +69,22 @@ def test_peer_reports_of_the_commands_count_until_that_node_reports_otherwise() 
     sim = '/sim_node: simulator'
     report = (f'writer_conflict (arm stopped): 2 publishers of {CMD} (1 allowed): '
               '(node unknown), /controller_node')
-    assert not peers.update(sim, 'running') and peers.reason == ''
-    assert peers.update(sim, report) and peers.reason == f'/sim_node reports: {report}'
-    assert not peers.update(sim, report)  # the same report again
+    assert not peers.update(sim, 'running', 0.0) and peers.reason == ''
+    assert peers.update(sim, report, 0.1) and peers.reason == f'/sim_node reports: {report}'
+    assert not peers.update(sim, report, 1.1)  # the same report again
     # Its own status, and reports about other topics, do not count.
-    assert not peers.update('/controller_node: eq 52 pose control', report)
+    assert not peers.update('/controller_node: eq 52 pose control', report, 1.2)
     assert not peers.update('/planner_node: state', 'writer_conflict (not publishing): 2 '
-                            'publishers of /desired_pose (1 allowed): /a, /b')
-    assert peers.update(sim, 'running') and peers.reason == ''
+                            'publishers of /desired_pose (1 allowed): /a, /b', 1.3)
+    assert peers.update(sim, 'running', 1.4) and peers.reason == ''
+
+
+def test_a_peer_report_not_repeated_expires() -> None:
+    # A node that ended (a second controller stopped with Ctrl-C) never says its conflict is
+    # over: its last report counts only for REPORT_TTL_S.
+    peers = PeerReports(CMD, '/controller_node: eq 52 pose control')
+    other = '/other/controller_node: eq 52 pose control'
+    peers.update(other, f'writer_conflict: 2 publishers of {CMD} (1 allowed): /a, /b', 0.0)
+    assert peers.reason and not peers.expire(REPORT_TTL_S)
+    assert peers.update('/sim_node: simulator', 'running', REPORT_TTL_S + 0.1)
+    assert peers.reason == ''

@@ -138,6 +138,11 @@ CONFLICT_STATUS = 'writer_conflict'
 """The word that starts the /diagnostics message of a loop node in a writer conflict."""
 
 
+REPORT_TTL_S = 2.5
+"""s a conflict report on /diagnostics counts without being repeated (the loop nodes repeat
+their status every 0.5 - 1 s; a node that ended never says that its conflict is over)."""
+
+
 class PeerReports:
     """Writer conflicts on a topic that other nodes report on /diagnostics.
 
@@ -145,7 +150,8 @@ class PeerReports:
     participant announces nothing), but the nodes that knew it do: sim_node then reports two
     commanders and ignores the commands. controller_node follows such reports about its
     command topic, so that it too commands zero and starts again from rest when the report
-    ends, instead of a command that grew while the arm stood still.
+    ends, instead of a command that grew while the arm stood still. A report ends when its
+    node reports otherwise, or after :data:`REPORT_TTL_S` without being repeated.
 
     Args:
         topic: the resolved topic whose conflicts count.
@@ -156,26 +162,38 @@ class PeerReports:
         """Start with no reports."""
         self.topic = topic
         self.own_status = own_status
-        self.reports: dict[str, str] = {}
-        """status name -> message of each node that reports a conflict on the topic now."""
+        self.reports: dict[str, tuple[str, float]] = {}
+        """status name -> (message, s when last seen) of each node that reports a conflict."""
 
-    def update(self, status_name: str, message: str) -> bool:
-        """Take one /diagnostics status; True when the set of reports changed."""
+    def update(self, status_name: str, message: str, now_s: float) -> bool:
+        """Take one /diagnostics status seen at ``now_s`` (s, monotonic).
+
+        Returns:
+            True when the set of reports changed (also by the expiry of an old one).
+        """
+        changed = self.expire(now_s)
         if status_name == self.own_status:
-            return False
+            return changed
         conflict = (message.startswith(CONFLICT_STATUS)
                     and f'publishers of {self.topic} ' in message)
         if conflict:
-            changed = self.reports.get(status_name) != message
-            self.reports[status_name] = message
+            changed = changed or self.reports.get(status_name, ('', 0.0))[0] != message
+            self.reports[status_name] = (message, now_s)
             return changed
-        return self.reports.pop(status_name, None) is not None
+        return self.reports.pop(status_name, None) is not None or changed
+
+    def expire(self, now_s: float) -> bool:
+        """Drop the reports not repeated for :data:`REPORT_TTL_S`; True when one went."""
+        old = [k for k, (_, t) in self.reports.items() if now_s - t > REPORT_TTL_S]
+        for k in old:
+            del self.reports[k]
+        return bool(old)
 
     @property
     def reason(self) -> str:
         """What the reports say ('' : none), e.g. ``'/sim_node reports: writer_conflict ...'``."""
         return '; '.join(f'{name.split(":", 1)[0]} reports: {message}'
-                         for name, message in sorted(self.reports.items()))
+                         for name, (message, _) in sorted(self.reports.items()))
 
 
 def publisher_names(node: Any, topic: str) -> list[str]:

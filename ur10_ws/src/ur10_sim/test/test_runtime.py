@@ -23,7 +23,7 @@ from ur10_sim.config import build_sim_config, DEFAULT_INITIAL_POSITIONS
 from ur10_sim.runtime import CLOCK_PERIOD_NS, LOCKSTEP_START_NS, next_deadline, SimRuntime
 
 NS = 1_000_000_000
-# The report's X0 (SPEC section 5) and the IK branch reference of the report_4_3 scenario.
+# The report's X0 (requirements section 5) and the IK branch reference of the report_4_3 scenario.
 X0_POSITION = [1.06034935, 0.53317201, 0.56651503]
 X0_EULER = [0.30910149216651917, -0.4955812096595764, 0.5295810699462891]
 X0_BRANCH = [-1.2, 1.2, 0.3, -0.5, 1.7, -1.5]

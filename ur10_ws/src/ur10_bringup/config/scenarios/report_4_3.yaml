@@ -1,4 +1,4 @@
-# The report's section 4.3 experiment (SPEC section 5), through the whole node graph.
+# The report's section 4.3 experiment (requirements section 5), through the whole node graph.
 # Start: X0, goal: Xf, both given as position (m) + Euler angles (rad) as CoppeliaSim reports
 # them: R = Rx(a) Ry(b) Rz(g) ('xyz_intrinsic'). Gains Kp = 0.5, Ko = 1 as in the report.
 # Motion: 10 s (quintic time law); the planner then holds Xf for 1 s and exits, and the graph
