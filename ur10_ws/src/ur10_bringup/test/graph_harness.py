@@ -54,6 +54,17 @@ INSTALL = WS / 'install'
 SCENARIOS = WS / 'src' / 'ur10_bringup' / 'config' / 'scenarios'
 SCENARIO = SCENARIOS / 'report_4_3.yaml'
 SCENARIO_MODEL = str(load_scenario(SCENARIO).model.name)
+
+LEASE_XML = WS / 'src' / 'ur10_bringup' / 'config' / 'fastdds_lease.xml'
+"""The Fast DDS profile scripts/env.sh exports: the participant lease of our processes."""
+
+
+def lease_s() -> float:
+    """The participant lease (s) of our processes: how long a SIGKILLed node's writers stay in
+    discovery for the nodes that knew it (docs/security.md)."""
+    m = re.search(r'<leaseDuration><sec>(\d+)</sec>', LEASE_XML.read_text())
+    assert m, f'no leaseDuration in {LEASE_XML}'
+    return float(m.group(1))
 """Joint convention of the scenario's joint states (its nodes' ``model``)."""
 PACKAGE_OF = {'sim_node': 'ur10_sim', 'controller_node': 'ur10_controller',
               'planner_node': 'ur10_planner', 'recorder_node': 'ur10_analysis',

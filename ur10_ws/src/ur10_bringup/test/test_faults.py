@@ -13,7 +13,8 @@ time:
 
 1. planner_node SIGKILLed 3 s into the motion X0 -> Xf; the controller holds; 7 s later the
    planner is started again (it starts from the actual pose and moves on to Xf: motion 2);
-2. controller_node SIGKILLed 3 s into motion 2 and started again at once; it converges;
+2. controller_node SIGKILLed 3 s into motion 2 and started again once its DDS lease (3 s) is
+   over; it converges;
 3. sim_node stopped with SIGINT, started again 1 s later at the last joint positions it
    published (read by a probe subscriber in this process);
 4. the recorder is stopped with SIGINT (its bag is the measurement of 1-3); a second recorder
@@ -53,6 +54,7 @@ from graph_harness import (
     EXES,
     fk_tracking_error,
     JointStateProbe,
+    lease_s,
     pair_commands,
     Paired,
     Proc,
@@ -135,9 +137,13 @@ def faults(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Faults]:
         ev['planner_restart'] = planner.started
         ev['moving_2'] = planner.wait_log('moving to', timeout=40.0)
 
-        # 2. The controller dies mid-motion and is started again at once.
+        # 2. The controller dies mid-motion and is started again.
         time.sleep(max(0.0, ev['moving_2'] + KILL_AFTER_MOVING - time.time()))
         ev['controller_kill'] = controller.signal_and_wait(signal.SIGKILL)
+        # Started again once the dead one's lease is over: before that the sim, which still
+        # counts its writer, sees two commanders and ignores the commands (the immediate
+        # restart is test_writers.py's case); this test follows the restarted one's tracking.
+        time.sleep(lease_s() + 0.5)
         # It moves nothing before the recorder is matched (sim_node + recorder = 2): a new
         # process can be heard by one peer seconds before another, and the bag must hold its
         # first commands and tracking errors. It refuses joint states stamped more than

@@ -18,14 +18,13 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 import math
 from pathlib import Path
-import re
 import signal
 import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from graph_harness import Processes, ros_env, wait_until
+from graph_harness import lease_s, Processes, ros_env, wait_until
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -36,16 +35,7 @@ import yaml
 
 COMMANDS = 'forward_velocity_controller/commands'
 INTRUDER_COMMAND = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0123]  # rad/s: tells its commands from ours
-LEASE_XML = Path(__file__).resolve().parents[1] / 'config' / 'fastdds_lease.xml'
 DETECTION_S = 1.0  # the issue's bound from the second writer's appearance to the ERROR
-
-
-def lease_s() -> float:
-    """The participant lease (s) our processes announce (the profile env.sh exports)."""
-    text = LEASE_XML.read_text()
-    m = re.search(r'<leaseDuration><sec>(\d+)</sec>', text)
-    assert m, f'no leaseDuration in {LEASE_XML}'
-    return float(m.group(1))
 
 
 class Watcher(Client):
@@ -253,6 +243,10 @@ def test_a_second_planner_stops_the_stream_and_the_commands(
     assert t_ctrl - intruder.started < DETECTION_S
     assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
     assert len(cmds) > 50 and np.all(cmds == 0.0) and moved == 0.0
+    # A goal sent while the other planner is still there ends at once; nothing moves.
+    during = w.result(w.send([lin(0.0, -0.1)]), timeout=10.0)
+    assert during.error_code == CODES['CONTROLLER_FAULT'], during.message
+    assert 'another publisher of the desired stream' in during.message
     resumed = resume_and_succeed(w, intruder, ('controller_node', 'planner_node'))
     print(f'[writers] resumed {resumed:.3f} s after the intruder left')
 

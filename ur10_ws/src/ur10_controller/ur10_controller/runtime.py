@@ -30,21 +30,23 @@ from ur10_controller.parameters import CONTROLLER_PARAMETERS, ControllerSettings
 from ur10_controller.pose_controller import PoseController
 from ur10_kinematics import KinematicsError
 from ur10_kinematics.rotations import pose_from_position_and_orientation
+from ur10_ros.severity import Severity
 
+_OK, _WARN, _ERROR = Severity.OK, Severity.WARN, Severity.ERROR
 SEVERITY = {
-    CycleStatus.OK: 0, CycleStatus.ACCELERATION_LIMITED: 0, CycleStatus.HOLDING: 0,
-    CycleStatus.DAMPED: 1, CycleStatus.SATURATED: 1,
-    CycleStatus.NO_DESIRED: 1, CycleStatus.INPUT_STALE: 2, CycleStatus.INPUT_INVALID: 2,
-    CycleStatus.WRITER_CONFLICT: 2,
+    CycleStatus.OK: _OK, CycleStatus.ACCELERATION_LIMITED: _OK, CycleStatus.HOLDING: _OK,
+    CycleStatus.DAMPED: _WARN, CycleStatus.SATURATED: _WARN, CycleStatus.NO_DESIRED: _WARN,
+    CycleStatus.INPUT_STALE: _ERROR, CycleStatus.INPUT_INVALID: _ERROR,
+    CycleStatus.WRITER_CONFLICT: _ERROR,
 }
-"""Severity of each cycle status on /diagnostics: 0 OK, 1 WARN, 2 ERROR."""
+"""Severity of each cycle status on /diagnostics."""
 
 NS = 1_000_000_000
 PENDING_TWISTS = 32
 """Twists kept while waiting for the pose of their stamp (older ones: poses refused or lost)."""
 
-Log = Callable[[int, str], None]
-"""Called with (severity 0 / 1 / 2, text) for each event worth a log line."""
+Log = Callable[[Severity, str], None]
+"""Called with (severity, text) for each event worth a log line."""
 SubscriberCounts = Callable[[], tuple[int, int, int]]
 """Matched subscriptions of (commands, tcp_pose, tracking_error)."""
 
@@ -177,7 +179,7 @@ class ControllerRuntime:
         self.latency = LatencyHistogram()
         """Joint-state stamp to command sent, s (the node adds them: real time only)."""
         self.last: ControlOutput = zero_output(CycleStatus.NO_DESIRED, 'no joint states yet')
-        self._last_reported_severity = 0
+        self._last_reported_severity = Severity.OK
         self.writer_conflict = ''
         """Why the loop's topics have a writer too many ('' : they do not); while set, every
         answer is a zero command (set by the node from :mod:`ur10_ros.writers`)."""
@@ -271,7 +273,7 @@ class ControllerRuntime:
 
     def refuse_desired(self, topic: str, reason: str) -> list[Answer]:
         """Refuse a desired sample that cannot be used (logged); the previous one stays."""
-        self._log(2, f'refused {topic}: {reason}')
+        self._log(_ERROR, f'refused {topic}: {reason}')
         return []
 
     def wrong_frame(self, frame_id: str) -> str:
@@ -414,7 +416,7 @@ class ControllerRuntime:
         self.lockstep_releases += 1
         if self.controller.has_desired:
             self._planner_alive = False
-        self._log(1, 'lockstep: no desired sample within lockstep_wait (planner done, stalled '
+        self._log(_WARN, 'lockstep: no desired sample within lockstep_wait (planner done, stalled '
                      'or not matched yet): answering with the last one')
         return [self._answer(pending, None, None)]
 
@@ -459,7 +461,7 @@ class ControllerRuntime:
         n_cmd, n_tcp, n_err = self._subscriber_counts()
         if n_cmd >= need and min(n_tcp, n_err) >= need - 1:
             self._outputs_ready = True
-            self._log(0, f'{n_cmd} subscribers of commands, {n_tcp} of tcp_pose, {n_err} of '
+            self._log(_OK, f'{n_cmd} subscribers of commands, {n_tcp} of tcp_pose, {n_err} of '
                          'tracking_error: controlling')
         return self._outputs_ready
 
@@ -491,7 +493,7 @@ class ControllerRuntime:
         self.counts[out.status] += 1
         previous, self.last = self.last, out
         if out.message and out.message != previous.message:
-            self._log(min(SEVERITY[out.status], 2) or 1,
+            self._log(max(SEVERITY[out.status], Severity.WARN),
                       f'{out.status.value}: {out.message} -> zero velocity')
         js = answer.answers_joint_state
         return replace(
@@ -503,13 +505,14 @@ class ControllerRuntime:
 
     # --- status ----------------------------------------------------------------------------
 
-    def status(self) -> tuple[int, str, dict[str, object]]:
-        """(severity 0 / 1 / 2, message, values) of the /diagnostics status, now reported."""
+    def status(self) -> tuple[Severity, str, dict[str, object]]:
+        """(severity, message, values) of the /diagnostics status, now reported."""
         out = self.last
         severity = SEVERITY[out.status]
         message = out.message or out.status.value
         if self.writer_conflict:  # also while no joint state comes to be answered
-            severity, message = 2, f'{CycleStatus.WRITER_CONFLICT.value}: {self.writer_conflict}'
+            severity = _ERROR
+            message = f'{CycleStatus.WRITER_CONFLICT.value}: {self.writer_conflict}'
         self._last_reported_severity = severity
         values: dict[str, object] = {
             'status': out.status.value, 'model': self.controller.config.model.name,

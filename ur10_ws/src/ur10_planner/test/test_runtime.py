@@ -18,13 +18,13 @@ from ur10_planner.runtime import (
     check_goal,
     Exit,
     goal_in_frame,
-    Level,
     LogLine,
     Outputs,
     PlannerRuntime,
     PlannerState,
     T_BASE_LINK_BASE,
 )
+from ur10_ros.severity import Severity
 
 MS = 1_000_000  # ns
 S = 1_000_000_000  # ns
@@ -71,7 +71,7 @@ def texts(out: Outputs) -> list[str]:
 def test_first_joint_state_is_the_start_pose_held_with_zero_twist() -> None:
     rt = PlannerRuntime(config())
     before = rt.status(5 * MS)
-    assert before.message == 'idle: waiting for joint_states' and before.level is Level.OK
+    assert before.message == 'idle: waiting for joint_states' and before.level is Severity.OK
     assert rt.on_tick(5 * MS).events == []  # nothing to publish before the start pose
     out = rt.on_joint_state(7 * MS, Q0, now_ns=8 * MS)
     assert rt.started and rt.state is PlannerState.IDLE
@@ -259,13 +259,13 @@ def test_bad_goals_are_rejected_with_a_message_and_no_motion(case: str) -> None:
     assert words in message, message
     assert out.paths == [] and rt.plan is None
     assert rt.state is PlannerState.REJECTED and rt.last_rejection == message
-    assert [(line.level, line.text) for line in out.logs] == [(Level.ERROR, message)]
+    assert [(line.level, line.text) for line in out.logs] == [(Severity.ERROR, message)]
     (status,) = out.statuses
-    assert status.level is Level.ERROR and status.message == message
+    assert status.level is Severity.ERROR and status.message == message
     assert status.values['state'] == 'rejected' and status.values['last_rejection'] == message
     # The 1 Hz status stays an ERROR while rejected; the pose held does not move.
     later = rt.status(2 * S)
-    assert later.level is Level.ERROR and later.message == f'rejected: {message}'
+    assert later.level is Severity.ERROR and later.message == f'rejected: {message}'
     for s in samples(run(rt, 60 * MS, 200 * MS)):
         np.testing.assert_allclose(s.T_base_tool, T0, atol=1e-12)
         assert not np.any(s.twist)
@@ -292,8 +292,8 @@ def test_a_rejected_goal_while_moving_keeps_the_motion() -> None:
     out = rt.on_goal(np.full((4, 4), np.nan), 'base', now_ns=200 * MS)
     (message,) = out.rejections
     assert message.startswith('invalid goal_pose: goal_pose contains NaN')
-    assert rt.state is PlannerState.MOVING and out.statuses[0].level is Level.ERROR
-    assert rt.status(300 * MS).level is Level.OK  # still moving, with the last rejection
+    assert rt.state is PlannerState.MOVING and out.statuses[0].level is Severity.ERROR
+    assert rt.status(300 * MS).level is Severity.OK  # still moving, with the last rejection
     assert rt.status(300 * MS).values['last_rejection'] == message
     got = samples(run(rt, 0, S))
     np.testing.assert_allclose(got[-1].T_base_tool, T1, atol=1e-12)
@@ -470,7 +470,7 @@ def test_lockstep_on_the_sim_clock_skips_a_backlog_and_starts_in_the_present() -
     out = rt.on_joint_state(15 * S, Q0, now_ns=now)
     assert not rt.started and out.samples == [] and rt.skipped_joint_states == 1
     (line,) = [e for e in out.events if isinstance(e, LogLine)]
-    assert line.level is Level.WARN and line.throttle_s == 1.0
+    assert line.level is Severity.WARN and line.throttle_s == 1.0
     assert line.text == 'lockstep: skipping joint_states 9.000 s behind the sim clock (a backlog)'
     fresh = now - 4 * MS  # within LOCKSTEP_BACKLOG_NS of the clock
     out = rt.on_joint_state(fresh, Q0, now_ns=now)
@@ -492,6 +492,6 @@ def test_lockstep_on_the_sim_clock_skips_a_backlog_and_starts_in_the_present() -
 def test_an_unreadable_joint_state_is_ignored_with_a_throttled_warning() -> None:
     rt = PlannerRuntime(config())
     out = rt.on_invalid_joint_state('joint elbow_joint missing', now_ns=0)
-    assert out.events == [LogLine(Level.WARN, 'ignoring joint_states: joint elbow_joint '
+    assert out.events == [LogLine(Severity.WARN, 'ignoring joint_states: joint elbow_joint '
                                               'missing', 2.0)]
     assert not rt.started

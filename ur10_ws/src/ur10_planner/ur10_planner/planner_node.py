@@ -24,8 +24,9 @@ reliable, depth 1: the whole queued plan, each pose stamped with the time it is 
 
 Another publisher of ``desired_pose`` / ``desired_twist`` (a second planner;
 :mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming it, the action goals end
-CONTROLLER_FAULT, a running motion is brought to rest on its path and no sample is published
-until the other has been gone for ``writer_clear_time`` (a parameter goal waits to start).
+CONTROLLER_FAULT, a running motion is brought to rest on its path (and one that starts
+meanwhile too) and no sample is published until the other has been gone for
+``writer_clear_time``.
 
 Parameters: :data:`ur10_planner.config.PLANNER_PARAMETERS` (types, defaults, units, ranges;
 generated reference in docs/parameters.md, defaults in config/planner_node.yaml). The desired
@@ -68,7 +69,6 @@ from ur10_planner.goals import GoalOutcome
 from ur10_planner.planner_action_node import ExecuteMotionServer
 from ur10_planner.runtime import (
     DesiredSample,
-    Level,
     LogLine,
     Outputs,
     PlannedPath,
@@ -89,6 +89,7 @@ from ur10_ros.ros_node import (
     RuntimeNode,
     stamp_from_ns,
 )
+from ur10_ros.severity import Severity
 from ur10_ros.wire import (
     encode_pose_stamped,
     encode_twist_stamped,
@@ -186,6 +187,7 @@ class PlannerNode(RuntimeNode):
             except KinematicsError as err:
                 self.publish_outputs(rt.on_invalid_joint_state(str(err), self.clock_ns()))
                 return
+            self._stop_while_conflict()
             self.publish_outputs(rt.on_joint_state(stamp_ns, q, self.clock_ns(),
                                                    self._subscribers))
         self._finish_if_exiting()
@@ -233,6 +235,7 @@ class PlannerNode(RuntimeNode):
         with self.lock:
             if self.finished:
                 return
+            self._stop_while_conflict()
             self.publish_outputs(self.runtime.on_tick(self.clock_ns(), self._subscribers))
             if self._js_sub is not None and not self.runtime.wants_joint_states:
                 # Only the start pose was needed: stop taking joint states (here, not in the
@@ -241,8 +244,8 @@ class PlannerNode(RuntimeNode):
                 self._js_sub = None
         self._finish_if_exiting()
 
-    def _on_writers(self, blocked: bool, reason: str, line: tuple[int, str]) -> None:
-        """Another planner appeared (goals abort, no samples) or has been gone long enough."""
+    def _on_writers(self, blocked: bool, reason: str, line: tuple[Severity, str]) -> None:
+        """Another planner appeared (goals abort, no samples) or has been gone a while."""
         log_line(self.get_logger(), *line)
         with self.lock:
             if self.finished:
@@ -253,6 +256,17 @@ class PlannerNode(RuntimeNode):
                 self.publish_outputs(self.runtime.on_writer_conflict(
                     f'another publisher of the desired stream: {reason}', self.clock_ns()))
         self._publish_current_status()
+
+    def _stop_while_conflict(self) -> None:
+        """While another node publishes the desired stream, no motion runs (under the lock).
+
+        A goal that arrives or a parameter goal that starts meanwhile is ended and stopped on
+        its path like the one that ran when the conflict began.
+        """
+        if self._writer_conflict and (self.runtime.goals or self.runtime.plan is not None):
+            self.publish_outputs(self.runtime.on_writer_conflict(
+                f'another publisher of the desired stream: {self._writer_conflict}',
+                self.clock_ns()))
 
     def _on_diag_timer(self) -> None:
         self._publish_current_status()
@@ -274,7 +288,8 @@ class PlannerNode(RuntimeNode):
     def _subscribers(self) -> int:
         """Subscribers of both desired_pose and desired_twist (the fewer).
 
-        None while another node publishes them too: a parameter goal waits to start.
+        None while another node publishes them too: a parameter goal that waits for
+        subscribers waits for the conflict to end as well.
         """
         if self._writer_conflict:
             return 0
@@ -354,7 +369,7 @@ class PlannerNode(RuntimeNode):
 
     def _publish_status(self, status: Status) -> None:
         if self._writer_conflict:
-            status = Status(status.stamp_ns, Level.ERROR,
+            status = Status(status.stamp_ns, Severity.ERROR,
                             f'{CONFLICT_STATUS} (not publishing): {self._writer_conflict}',
                             status.values)
         self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)

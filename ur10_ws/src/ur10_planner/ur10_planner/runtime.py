@@ -55,7 +55,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 import dataclasses
 from dataclasses import dataclass, field
-from enum import Enum, IntEnum
+from enum import Enum
 import json
 import math
 from typing import Any, Generic, overload, TypeVar
@@ -85,6 +85,7 @@ from ur10_planner.replace import replace_plan, ReplacedPlan, stop_on_new_axis
 from ur10_planner.segment import as_pose
 from ur10_planner.stopping import ramp_duration, RateRamp, stop_duration
 from ur10_planner.timeline import TIMELINE_KEY, TimelineEvent
+from ur10_ros.severity import Severity
 
 GOAL_POSE_KEY = 'goal_pose#'
 """Key prefix of the goals that came as goal_pose messages (``goal_pose#1``, ...): the
@@ -119,14 +120,6 @@ class PlannerState(Enum):
     """The plan ended: holding its goal."""
     REJECTED = 'rejected'
     """The last goal was refused while not moving: holding the last pose."""
-
-
-class Level(IntEnum):
-    """Severity of a status or log line; the numbers of diagnostic_msgs/DiagnosticStatus."""
-
-    OK = 0
-    WARN = 1
-    ERROR = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,7 +173,7 @@ class Status:
     """
 
     stamp_ns: int
-    level: Level
+    level: Severity
     message: str
     values: dict[str, Any]
 
@@ -202,7 +195,7 @@ class LogLine:
         throttle_s: s; > 0: at most one such line per this period (wall time).
     """
 
-    level: Level
+    level: Severity
     text: str
     throttle_s: float = 0.0
 
@@ -643,7 +636,7 @@ class PlannerRuntime:
         if self._backlog(now_ns - stamp_ns):
             self.skipped_joint_states += 1
             self._log(f'lockstep: skipping joint_states {(now_ns - stamp_ns) * 1e-9:.3f} s '
-                      'behind the sim clock (a backlog)', Level.WARN, throttle_s=1.0)
+                      'behind the sim clock (a backlog)', Severity.WARN, throttle_s=1.0)
             return out
         if self.hold_T is None:
             if q is None:
@@ -658,7 +651,7 @@ class PlannerRuntime:
     def on_invalid_joint_state(self, reason: str, now_ns: int) -> Outputs:
         """A joint state that could not be read: ignored (logged); the next one is taken."""
         out = self._begin(now_ns)
-        self._log(f'ignoring joint_states: {reason}', Level.WARN, throttle_s=2.0)
+        self._log(f'ignoring joint_states: {reason}', Severity.WARN, throttle_s=2.0)
         return out
 
     def _backlog(self, lag_ns: int) -> bool:
@@ -944,7 +937,7 @@ class PlannerRuntime:
             self._tick(now_ns, subscribers)
         return out
 
-    def status(self, now_ns: int, level: Level | None = None,
+    def status(self, now_ns: int, level: Severity | None = None,
                message: str | None = None) -> Status:
         """Return the current status (the 1 Hz ``/diagnostics`` publication).
 
@@ -969,10 +962,10 @@ class PlannerRuntime:
             return self._tick_ns
         return self._clock_ns
 
-    def _log(self, text: str, level: Level = Level.OK, throttle_s: float = 0.0) -> None:
+    def _log(self, text: str, level: Severity = Severity.OK, throttle_s: float = 0.0) -> None:
         self._out.events.append(LogLine(level, text, throttle_s))
 
-    def _publish_status(self, level: Level | None = None, message: str | None = None,
+    def _publish_status(self, level: Severity | None = None, message: str | None = None,
                         with_plan: bool = False) -> None:
         status = self._status(level, message)
         if with_plan:
@@ -1074,20 +1067,20 @@ class PlannerRuntime:
         if len(program.motions) > 1:
             self._log(new.table())
         for note in new.notes:
-            self._log(note, Level.WARN)
+            self._log(note, Severity.WARN)
         self._out.events.append(self._path())
         self._publish_status(with_plan=not self._start_pending)
         return None
 
     def _reject(self, message: str, source: str) -> None:
         """Refuse a goal: say why, and keep doing what was done (moving or holding)."""
-        self._log(message, Level.ERROR)
+        self._log(message, Severity.ERROR)
         self.last_rejection = message
         self._out.rejections.append(message)
         if self.plan is None:
             self.state = PlannerState.REJECTED
             self.detail = message
-        self._publish_status(Level.ERROR, message)
+        self._publish_status(Severity.ERROR, message)
         if source == 'parameter' and self.cfg.exit_when_done:
             self.exit = Exit(code=1, deliver=False, message='')
 
@@ -1096,7 +1089,7 @@ class PlannerRuntime:
         self._out.events.append(GoalOutcome(key, code, message, T_final, self._now()))
         if code != 'SUCCEEDED' and log:
             self._log(f'{goal_source(key)} goal {key}: {code}: {message}',
-                      Level.OK if code in ('CANCELED', 'PREEMPTED') else Level.WARN)
+                      Severity.OK if code in ('CANCELED', 'PREEMPTED') else Severity.WARN)
 
     def _add_action_program(self, key: str, program: MotionProgram,
                             planned: MotionPlan | None = None,
@@ -1476,9 +1469,9 @@ class PlannerRuntime:
                         'waypoint': list(b.waypoint), 'radius': b.radius}
                        for b in self.plan.blends]})
 
-    def _status(self, level: Level | None, message: str | None) -> Status:
+    def _status(self, level: Severity | None, message: str | None) -> Status:
         if level is None:
-            level = Level.ERROR if self.state is PlannerState.REJECTED else Level.OK
+            level = Severity.ERROR if self.state is PlannerState.REJECTED else Severity.OK
         now = self._now()
         values: dict[str, Any] = {
             'state': self.state.value, 'model': self.cfg.model, 'frame_id': self.cfg.frame_id,

@@ -36,6 +36,7 @@ from ur10_kinematics.rotations import (
     quaternion_from_rotation_unchecked,
 )
 from ur10_ros.params import ParameterError, ParameterSchema
+from ur10_ros.severity import Severity
 from ur10_ros.topics import DIAGNOSTICS
 
 PUBLISHER_HISTORY_DEPTH = 1000
@@ -187,11 +188,11 @@ _LAST_LOGGED: dict[tuple[str, str], float] = {}
 
 
 def log_line(logger: Any, severity: int, text: str, throttle_s: float = 0.0) -> None:
-    """Log a runtime's line at its severity (0 info, 1 warning, 2 error).
+    """Log a runtime's line at its severity: OK as info, WARN as a warning, ERROR as an error.
 
     Args:
         logger: the node's rclpy logger.
-        severity: 0, 1 or 2 (diagnostic_msgs levels).
+        severity: a :class:`ur10_ros.severity.Severity` (or its number, 0 / 1 / 2).
         text: the line.
         throttle_s: s; > 0: at most one line of its kind per period (monotonic wall time).
             The kind is the text before its first ':' (the whole text without one), so a
@@ -204,9 +205,9 @@ def log_line(logger: Any, severity: int, text: str, throttle_s: float = 0.0) -> 
         if now - _LAST_LOGGED.get(key, -math.inf) < throttle_s:
             return
         _LAST_LOGGED[key] = now
-    if severity >= 2:
+    if severity >= Severity.ERROR:
         logger.error(text)
-    elif severity == 1:
+    elif severity == Severity.WARN:
         logger.warning(text)
     else:
         logger.info(text)
@@ -314,7 +315,7 @@ class RuntimeNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
 
     def runtime_log(self, severity: int, text: str) -> None:
-        """Log a runtime's line (0 info, 1 warning, 2 error); one per kind a second at most."""
+        """Log a runtime's line at its severity; one per kind a second at most."""
         log_line(self.get_logger(), severity, text, 1.0)
 
     def publish_status(self, stamp_ns: int, level: int, message: str,

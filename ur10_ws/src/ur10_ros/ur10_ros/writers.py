@@ -28,6 +28,7 @@ import time
 from typing import Any
 
 from ur10_ros.params import Param
+from ur10_ros.severity import Severity
 
 POLL_PERIOD_S = 0.1
 """s between two counts of the publishers (a second writer is seen within this after DDS
@@ -92,7 +93,7 @@ class WriterWatch:
         return self._reason if self.blocked else ''
 
     def update(self, now_s: float, writers: Mapping[str, Sequence[str]]
-               ) -> tuple[int, str] | None:
+               ) -> tuple[Severity, str] | None:
         """Take a count of the publishers at ``now_s`` (s, a monotonic clock).
 
         Args:
@@ -117,7 +118,7 @@ class WriterWatch:
             if started:
                 self.detections += 1
             if started or changed:
-                return 2, f'{reason}: a second writer on a loop topic (stopping)'
+                return Severity.ERROR, f'{reason}: a second writer on a loop topic (stopping)'
             return None
         if not self.blocked:
             return None
@@ -125,7 +126,7 @@ class WriterWatch:
             self._clear_since = now_s
         if now_s - self._clear_since >= self.clear_time_s:
             previous, self.blocked, self._reason = self._reason, False, ''
-            return 0, (f'one writer per loop topic again for {self.clear_time_s:g} s '
+            return Severity.OK, (f'one writer per loop topic again for {self.clear_time_s:g} s '
                        f'(was: {previous}): resuming')
         return None
 
@@ -137,6 +138,9 @@ UNKNOWN_NODE = '(node unknown)'
 CONFLICT_STATUS = 'writer_conflict'
 """The word that starts the /diagnostics message of a loop node in a writer conflict."""
 
+
+CONFLICT_REPORT_PERIOD_S = 0.1
+"""s between two /diagnostics statuses of sim_node while its commands have two writers."""
 
 REPORT_TTL_S = 2.5
 """s a conflict report on /diagnostics counts without being repeated (the loop nodes repeat
@@ -224,7 +228,7 @@ class WriterGuard:
     """
 
     def __init__(self, node: Any, topics: Mapping[str, int], clear_time_s: float,
-                 on_change: Callable[[bool, str, tuple[int, str]], None]) -> None:
+                 on_change: Callable[[bool, str, tuple[Severity, str]], None]) -> None:
         """Resolve the topics and start the poll timer."""
         self._node = node
         self.watch = WriterWatch({node.resolve_topic_name(t): n for t, n in topics.items()},

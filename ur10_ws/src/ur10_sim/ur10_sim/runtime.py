@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
+from ur10_ros.severity import Severity
 from ur10_ros.writers import CONFLICT_STATUS
 from ur10_sim.config import SimConfig
 
@@ -29,8 +30,9 @@ CLOCK_PERIOD_NS = 10_000_000
 UNCOMMANDED_WAIT_S = 0.2
 """Lockstep: wall seconds between offers of the same joint state while nobody commands."""
 
-Log = Callable[[int, str], None]
-"""Called with (severity 0 / 1 / 2, text) for each event worth a log line."""
+_OK, _WARN, _ERROR = Severity.OK, Severity.WARN, Severity.ERROR
+Log = Callable[[Severity, str], None]
+"""Called with (severity, text) for each event worth a log line."""
 
 
 @dataclass(frozen=True)
@@ -155,7 +157,7 @@ class SimRuntime:
             self.refused += 1
             self.last_refusal = str(err)
             self.sim.set_command(np.zeros(6), t)
-            self._log(2, f'refused command (arm stopped): {err}')
+            self._log(_ERROR, f'refused command (arm stopped): {err}')
             return False
 
     # --- real time -------------------------------------------------------------------------
@@ -219,7 +221,7 @@ class SimRuntime:
 
     def refuse_answer(self, reason: str) -> None:
         """Lockstep: ignore an answer that cannot be used (logged)."""
-        self._log(2, f'ignoring lockstep_answer: {reason}')
+        self._log(_ERROR, f'ignoring lockstep_answer: {reason}')
 
     def status_stamp_ns(self, now_ns: int) -> int:
         """ns, the stamp of a /diagnostics status: sim time in lockstep, else ``now_ns``."""
@@ -249,7 +251,7 @@ class SimRuntime:
             return self.joint_state(self.sim_ns), False
         if not self.answered:
             self.lockstep_timeouts += 1
-            self._log(1, f'lockstep: no command for {self.config.lockstep_timeout} s; '
+            self._log(_WARN, f'lockstep: no command for {self.config.lockstep_timeout} s; '
                          'stepping without one')
         elif self._answer_command is not None:
             self.sim.set_command(self._answer_command, self.sim_ns * 1e-9)
@@ -265,7 +267,7 @@ class SimRuntime:
         """Count and log what a step reports."""
         if report.timed_out and not self._was_timed_out and self.accepted:
             self.timeouts += 1
-            self._log(1, 'no command for command_timeout: arm stopped')
+            self._log(_WARN, 'no command for command_timeout: arm stopped')
         self._was_timed_out = report.timed_out
         if report.velocity_clamped.any():
             self.velocity_clamps += 1
@@ -280,9 +282,9 @@ class SimRuntime:
         held = self._joints_at_limit(clamped)
         # The joints first: the node's log keeps one line per text before ':' a second.
         if held:
-            self._log(1, f'{", ".join(held)}: held at its position limit')
+            self._log(_WARN, f'{", ".join(held)}: held at its position limit')
         else:
-            self._log(0, f'{", ".join(self._held)}: no longer pushed into its position limit')
+            self._log(_OK, f'{", ".join(self._held)}: no longer pushed into its position limit')
         self._held = held
 
     def _joints_at_limit(self, clamped: NDArray[np.bool_]) -> tuple[str, ...]:
@@ -297,19 +299,19 @@ class SimRuntime:
                        f'{limit:.4f} rad)')
         return tuple(out)
 
-    def status(self) -> tuple[int, str, dict[str, object]]:
-        """(severity 0 / 1 / 2, message, values) of the /diagnostics status."""
-        severity, message = 0, 'running'
+    def status(self) -> tuple[Severity, str, dict[str, object]]:
+        """(severity, message, values) of the /diagnostics status."""
+        severity, message = _OK, 'running'
         if self.writer_conflict:
-            severity, message = 2, f'{CONFLICT_STATUS} (arm stopped): {self.writer_conflict}'
+            severity, message = _ERROR, f'{CONFLICT_STATUS} (arm stopped): {self.writer_conflict}'
         elif self.refused:
-            severity, message = 2, f'{self.refused} command(s) refused: {self.last_refusal}'
+            severity, message = _ERROR, f'{self.refused} command(s) refused: {self.last_refusal}'
         elif self._held:
             # A joint pinned at its limit leaves the tool short of the goal while every
             # command is valid: the status names it while the command pushes it there.
-            severity, message = 1, f'held at its position limit: {", ".join(self._held)}'
+            severity, message = _WARN, f'held at its position limit: {", ".join(self._held)}'
         elif self.position_clamps or self.velocity_clamps:
-            severity, message = 1, 'limits reached (see values)'
+            severity, message = _WARN, 'limits reached (see values)'
         elif self._was_timed_out:
             message = 'no recent command: holding still'
         values: dict[str, object] = {

@@ -30,8 +30,10 @@ Refused commands (not 6 values, NaN or inf, bytes that are no Float64MultiArray)
 that emits garbage is not trusted. More than one publisher of the commands (a second
 controller or teleop node; :mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming them, the
 arm stops and commands are ignored until the extra one has been gone for
-``writer_clear_time``. A real driver does not check this; the stand-in does, so that the
-graph's tests see a second commander stop the arm.
+``writer_clear_time``; the status is repeated every 0.1 s meanwhile, so that a controller
+restarted after a SIGKILL, which cannot see its dead predecessor, learns that its commands are
+ignored. A real driver does not check this; the stand-in does, so that the graph's tests see a
+second commander stop the arm.
 
 In a composed process (``ur10_bringup`` loop_container) the controller's commands and answers
 come by direct calls (:meth:`SimNode.on_command_bytes`, :meth:`SimNode.on_lockstep_answer`)
@@ -56,7 +58,7 @@ from ur10_ros import ros_node
 from ur10_ros.ros_node import ConfigurationError, RuntimeNode
 from ur10_ros.topics import CLOCK, COMMANDS, JOINT_STATES, LOCKSTEP_ANSWER
 from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
-from ur10_ros.writers import WriterGuard
+from ur10_ros.writers import CONFLICT_REPORT_PERIOD_S, WriterGuard
 from ur10_sim.config import build_sim_config, SIM_PARAMETERS
 from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 
@@ -104,6 +106,9 @@ class SimNode(RuntimeNode):
         self.create_timer(1.0, self._publish_diagnostics)
         self.writers = WriterGuard(self, {COMMANDS: 1}, cfg.writer_clear_time, self._on_writers)
         """Counts the publishers of the commands (one: the controller)."""
+        # While the commands have two writers the status is repeated ten times a second: a
+        # controller restarted meanwhile learns from it that its commands are ignored.
+        self.create_timer(CONFLICT_REPORT_PERIOD_S, self._repeat_conflict_status)
         if self._lockstep:
             self._clock_pub = self.create_publisher(Clock, CLOCK, 10)
             if not local_commands:
@@ -243,6 +248,10 @@ class SimNode(RuntimeNode):
                                              self.runtime.command_time(now_ns))
         ros_node.log_line(self.get_logger(), *line)
         self._publish_diagnostics()
+
+    def _repeat_conflict_status(self) -> None:
+        if self.runtime.writer_conflict:
+            self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
         with self._cond:
