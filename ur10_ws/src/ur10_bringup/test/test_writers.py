@@ -161,6 +161,22 @@ def our_commands_after(w: Watcher, t: float) -> np.ndarray:
                          if ts > t and not np.array_equal(c, INTRUDER_COMMAND)])
 
 
+def cruising(w: Watcher) -> Any:
+    """Send a 0.3 m lin and return its goal handle 1 s later, the tool cruising."""
+    handle = w.send([lin(0.0, 0.3)])
+    time.sleep(1.0)
+    return handle
+
+
+def wait_settled(w: Watcher, after: float) -> None:
+    """Wait until the controller's |ep|, in a tracking_error received after ``after`` (wall
+    s), is below 1 mm: the arm is back at the planner's held pose."""
+    def settled() -> bool | None:
+        with w.lock:
+            return bool(w.errors) and w.errors[-1][0] > after and w.errors[-1][1] < 1e-3 or None
+    wait_until(settled, 30.0, 'the arm at the held pose')
+
+
 def resume_and_succeed(w: Watcher, intruder: Intruder, nodes: tuple[str, ...]) -> float:
     """Remove the intruder, wait until ``nodes`` report no conflict and the arm is back at
     the planner's held pose (the controller brings it there, as after a restart); a goal
@@ -172,10 +188,7 @@ def resume_and_succeed(w: Watcher, intruder: Intruder, nodes: tuple[str, ...]) -
     gone = intruder.close()
     last = max(w.cleared(n, gone)[0] for n in nodes)
 
-    def settled() -> bool | None:
-        with w.lock:
-            return bool(w.errors) and w.errors[-1][0] > last and w.errors[-1][1] < 1e-3 or None
-    wait_until(settled, 30.0, 'the arm back at the held pose')
+    wait_settled(w, last)
     result = w.result(w.send([lin(0.0)]))  # back to the start pose
     assert result.error_code == CODES['SUCCEEDED'], result.message
     return last - gone
@@ -184,8 +197,7 @@ def resume_and_succeed(w: Watcher, intruder: Intruder, nodes: tuple[str, ...]) -
 def test_a_second_commander_stops_the_arm_until_it_is_gone(
         graph: tuple[Processes, Watcher, Path]) -> None:
     _, w, _ = graph
-    handle = w.send([lin(0.0, 0.3)])
-    time.sleep(1.0)  # cruising
+    handle = cruising(w)
     intruder = Intruder(w, {COMMANDS: Float64MultiArray},
                         lambda _: Float64MultiArray(data=INTRUDER_COMMAND))
     t_ctrl, message = w.conflict('controller_node', intruder.started)
@@ -210,8 +222,7 @@ def test_a_second_commander_stops_the_arm_until_it_is_gone(
 def test_a_second_planner_stops_the_stream_and_the_commands(
         graph: tuple[Processes, Watcher, Path]) -> None:
     _, w, _ = graph
-    handle = w.send([lin(0.0, 0.3)])
-    time.sleep(1.0)
+    handle = cruising(w)
     with w.lock:
         held = w.desired[-1].copy()
 
@@ -254,8 +265,7 @@ def test_a_second_planner_stops_the_stream_and_the_commands(
 def test_a_second_joint_state_source_stops_the_commands(
         graph: tuple[Processes, Watcher, Path]) -> None:
     _, w, _ = graph
-    handle = w.send([lin(0.0, 0.3)])
-    time.sleep(1.0)
+    handle = cruising(w)
     with w.lock:
         q = w.js[-1][1].copy()
     names = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
@@ -284,20 +294,20 @@ def test_a_second_joint_state_source_stops_the_commands(
 def test_a_second_controller_from_another_terminal_stops_both_until_it_is_stopped(
         graph: tuple[Processes, Watcher, Path]) -> None:
     # The classic case: the same executable started twice (the same node name). Both see two
-    # commanders, both command zero; the second one stopped with Ctrl-C, its last report
-    # (a conflict) expires and the loop goes on.
+    # commanders and command zero, and a goal sent meanwhile ends CONTROLLER_FAULT with the
+    # arm standing still; the second one stopped with Ctrl-C, its last report (a conflict)
+    # expires and the loop goes on.
     procs, w, params = graph
-    handle = w.send([lin(0.0, 0.3)])
-    time.sleep(1.0)
     second = procs.node('controller_node', params=params)
-    t_conflict, message = w.conflict('controller_node', second.started)
-    t_sim, _ = w.conflict('sim_node', second.started)
-    result = w.result(handle)
-    time.sleep(0.5)
-    n, moved = still_after(w, t_sim + 0.02)
-    assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
-    assert moved == 0.0 and f'2 publishers of /{COMMANDS}' in message
-    stopped = second.stop(signal.SIGINT)
+    try:
+        t_conflict, message = w.conflict('controller_node', second.started)
+        t_sim, _ = w.conflict('sim_node', second.started)
+        result = w.result(w.send([lin(0.0, 0.1)]))
+        n, moved = still_after(w, t_sim + 0.02)
+        assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
+        assert moved == 0.0 and f'2 publishers of /{COMMANDS}' in message
+    finally:
+        stopped = second.stop(signal.SIGINT)
     gone = time.time()
     assert stopped.code == 0, stopped.output[-2000:]
     # Our controller resumes once the second one's last report has expired.
@@ -306,10 +316,7 @@ def test_a_second_controller_from_another_terminal_stops_both_until_it_is_stoppe
     print(f'\n[writers] second controller_node: both in conflict {t_conflict - second.started:.2f}'
           f' s after its start; {n} joint states at rest; after its Ctrl-C a controller '
           f'without conflict reported {t_resumed - gone:.2f} s later')
-    def settled() -> bool | None:
-        with w.lock:
-            return w.errors[-1][0] > t_resumed and w.errors[-1][1] < 1e-3 or None
-    wait_until(settled, 30.0, 'the arm back at the held pose')
+    wait_settled(w, t_resumed)
     result = w.result(w.send([lin(0.0)]))
     assert result.error_code == CODES['SUCCEEDED'], result.message
 
@@ -355,9 +362,6 @@ def test_a_controller_restarted_after_sigkill_commands_within_the_lease(
     # rclpy probe whatever the lease; docs/security.md.)
     assert t_clear - killed <= lease + 1.0
 
-    def settled() -> bool | None:
-        with w.lock:
-            return w.errors[-1][0] > t_clear and w.errors[-1][1] < 1e-3 or None
-    wait_until(settled, 30.0, 'the arm at the held pose')
+    wait_settled(w, t_clear)
     result = w.result(w.send([lin(0.0, 0.05)]))
     assert result.error_code == CODES['SUCCEEDED'], result.message
