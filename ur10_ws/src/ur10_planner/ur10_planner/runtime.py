@@ -731,10 +731,10 @@ class PlannerRuntime:
         this one without a stop (:meth:`_replace_running`): planned from where the running
         motion would come to rest on its path, it runs added to that stop, so pose, twist
         and acceleration are continuous. Where that cannot be (the plan's rate is changing
-        or 0, or the joints cannot follow the sum) the running motion is stopped on its path
-        first and the new one starts from rest there. In real time (``defer_replace``) it is
-        planned in the node's thread and takes over :data:`REPLACE_LEAD_S` later. When idle
-        every mode starts it at once.
+        or 0, the joints cannot follow the sum, or it passes a joint limit) the running
+        motion is stopped on its path first and the new one starts from rest there. In real
+        time (``defer_replace``) it is planned in the node's thread and takes over
+        :data:`REPLACE_LEAD_S` later. When idle every mode starts it at once.
 
         Args:
             key: the node's name for the goal (its action goal id), in its outcome.

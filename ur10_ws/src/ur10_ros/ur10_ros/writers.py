@@ -15,9 +15,12 @@ and writes, from the ROS graph, several times a second:
   the node.
 
 What the graph cannot tell: a process killed with SIGKILL leaves its publishers in discovery
-until its DDS participant's lease expires (Fast DDS: 20 s by default), so a node restarted at
-once after a SIGKILL sees its dead predecessor as a second writer for up to that lease, and
-then resumes by itself. Publishers count by endpoint; two nodes of the same name are two.
+until its DDS participant's lease expires (Fast DDS: 20 s by default; 3 s in the profile that
+scripts/env.sh exports). The nodes that knew it count it as a second writer beside the node
+restarted in its place for up to that lease, then resume by themselves. The restarted node
+itself never sees it (a dead participant announces nothing), so controller_node also follows
+the others' reports (:class:`PeerReports`). Publishers count by endpoint; two nodes of the
+same name are two.
 """
 
 from __future__ import annotations
