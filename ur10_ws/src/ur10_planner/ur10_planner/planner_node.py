@@ -22,11 +22,9 @@ publishes ``desired_pose`` (geometry_msgs/PoseStamped), ``desired_twist``
 reliable, depth 1: the whole queued plan, each pose stamped with the time it is desired at),
 ``/diagnostics`` (state idle / moving / done / rejected, on change and at 1 Hz).
 
-Another publisher of ``desired_pose`` / ``desired_twist`` (a second planner;
-:mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming it, the action goals end
-CONTROLLER_FAULT, a running motion is brought to rest on its path (and one that starts
-meanwhile too) and no sample is published until the other has been gone for
-``writer_clear_time``.
+Another publisher of ``desired_pose`` / ``desired_twist`` (a second planner, seen by the
+writer watch of :mod:`ur10_ros.writers`): no sample is published until it has been gone for
+``writer_clear_time``; what the plan does meanwhile is the runtime's (its docstring).
 
 Parameters: :data:`ur10_planner.config.PLANNER_PARAMETERS` (types, defaults, units, ranges;
 generated reference in docs/parameters.md, defaults in config/planner_node.yaml). The desired
@@ -96,7 +94,7 @@ from ur10_ros.wire import (
     JointStateDecoder,
     peek_stamp,
 )
-from ur10_ros.writers import CONFLICT_STATUS, WriterGuard
+from ur10_ros.writers import WriterGuard
 
 NODE_NAME = 'planner_node'
 
@@ -161,7 +159,6 @@ class PlannerNode(RuntimeNode):
         self.create_subscription(Float64, topics.SPEED_SCALING, self._on_speed_scaling, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._apply_speed_scaling()
-        self._writer_conflict = ''
         self.writers = WriterGuard(
             self, {topics.DESIRED_POSE: 1, topics.DESIRED_TWIST: 1},
             float(self.get_parameter('writer_clear_time').value), self._on_writers)
@@ -187,7 +184,6 @@ class PlannerNode(RuntimeNode):
             except KinematicsError as err:
                 self.publish_outputs(rt.on_invalid_joint_state(str(err), self.clock_ns()))
                 return
-            self._stop_while_conflict()
             self.publish_outputs(rt.on_joint_state(stamp_ns, q, self.clock_ns(),
                                                    self._subscribers))
         self._finish_if_exiting()
@@ -235,7 +231,6 @@ class PlannerNode(RuntimeNode):
         with self.lock:
             if self.finished:
                 return
-            self._stop_while_conflict()
             self.publish_outputs(self.runtime.on_tick(self.clock_ns(), self._subscribers))
             if self._js_sub is not None and not self.runtime.wants_joint_states:
                 # Only the start pose was needed: stop taking joint states (here, not in the
@@ -248,25 +243,9 @@ class PlannerNode(RuntimeNode):
         """Another planner appeared (goals abort, no samples) or has been gone a while."""
         log_line(self.get_logger(), *line)
         with self.lock:
-            if self.finished:
-                return
-            started = blocked and not self._writer_conflict
-            self._writer_conflict = reason if blocked else ''
-            if started:
+            if not self.finished:
                 self.publish_outputs(self.runtime.on_writer_conflict(
-                    f'another publisher of the desired stream: {reason}', self.clock_ns()))
-        self._publish_current_status()
-
-    def _stop_while_conflict(self) -> None:
-        """While another node publishes the desired stream, no motion runs (under the lock).
-
-        A goal that arrives or a parameter goal that starts meanwhile is ended and stopped on
-        its path like the one that ran when the conflict began.
-        """
-        if self._writer_conflict and (self.runtime.goals or self.runtime.plan is not None):
-            self.publish_outputs(self.runtime.on_writer_conflict(
-                f'another publisher of the desired stream: {self._writer_conflict}',
-                self.clock_ns()))
+                    reason if blocked else '', self.clock_ns()))
 
     def _on_diag_timer(self) -> None:
         self._publish_current_status()
@@ -286,13 +265,7 @@ class PlannerNode(RuntimeNode):
         return int(self.get_clock().now().nanoseconds)
 
     def _subscribers(self) -> int:
-        """Subscribers of both desired_pose and desired_twist (the fewer).
-
-        None while another node publishes them too: a parameter goal that waits for
-        subscribers waits for the conflict to end as well.
-        """
-        if self._writer_conflict:
-            return 0
+        """Subscribers of both desired_pose and desired_twist (the fewer)."""
         return min(self.pose_pub.get_subscription_count(),
                    self.twist_pub.get_subscription_count())
 
@@ -332,7 +305,7 @@ class PlannerNode(RuntimeNode):
                                                                      self.clock_ns()))
 
     def _publish_sample(self, s: DesiredSample) -> None:
-        if self._writer_conflict:
+        if self.runtime.writer_conflict:
             return  # two streams mixed are nobody's: none of ours until the other is gone
         pose = encode_pose_stamped(s.stamp_ns, self.cfg.frame_id, s.T_base_tool[:3, 3],
                                    s.quaternion_xyzw)
@@ -368,10 +341,6 @@ class PlannerNode(RuntimeNode):
         self._publish_current_status({'goal': json.dumps(goal)})
 
     def _publish_status(self, status: Status) -> None:
-        if self._writer_conflict:
-            status = Status(status.stamp_ns, Severity.ERROR,
-                            f'{CONFLICT_STATUS} (not publishing): {self._writer_conflict}',
-                            status.values)
         self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)
 
     def _log(self, line: LogLine) -> None:

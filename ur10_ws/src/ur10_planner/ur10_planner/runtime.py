@@ -33,6 +33,12 @@ Behaviour:
 * After the motion the final pose is held with zero twist (the controller keeps converging);
   with exit_when_done the node exits with code 0 hold_time s after the motion ends, once its
   last samples are delivered (:attr:`PlannerRuntime.exit`).
+* Another publisher of desired_pose / desired_twist (from the node's writer watch,
+  :meth:`PlannerRuntime.on_writer_conflict`): the action goals end CONTROLLER_FAULT, a
+  running motion (a parameter or program-file one too) is brought to rest on its path, and so
+  is every goal or motion that starts while the conflict lasts; a parameter goal that waits
+  for subscribers waits for its end; the status is ERROR naming the writers. The node
+  publishes no sample meanwhile.
 * Lockstep: the samples lie on a grid of 1 / rate_hz from the first joint state's stamp, and
   each joint state triggers those up to two periods (of the grid or of the joint states,
   whichever is longer) after its stamp, so that the controller has the sample in force and
@@ -86,6 +92,7 @@ from ur10_planner.segment import as_pose
 from ur10_planner.stopping import ramp_duration, RateRamp, stop_duration
 from ur10_planner.timeline import TIMELINE_KEY, TimelineEvent
 from ur10_ros.severity import Severity
+from ur10_ros.writers import CONFLICT_STATUS
 
 GOAL_POSE_KEY = 'goal_pose#'
 """Key prefix of the goals that came as goal_pose messages (``goal_pose#1``, ...): the
@@ -549,6 +556,8 @@ class PlannerRuntime:
         self._param_goal_ns: int | None = None  # when the parameter goal is due
         self._timeline: list[tuple[int, TimelineEvent]] = []  # (due ns, event), in order
         self._last_event_ns: int | None = None  # when the last timeline event was applied
+        self.writer_conflict = ''
+        """Who else publishes the desired stream ('' : nobody; :meth:`on_writer_conflict`)."""
         self._origin_pending = False  # a timeline waits for its subscribers to start
         self._done_ns: int | None = None
         self._tick_ns: int | None = None        # the current tick (lockstep: the plan's clock)
@@ -860,6 +869,11 @@ class PlannerRuntime:
         pose held there. Nothing else happens while no action goal runs.
         """
         out = self._begin(now_ns)
+        self._abort(code, reason)
+        return out
+
+    def _abort(self, code: str, reason: str) -> None:
+        """:meth:`on_abort` within the current call."""
         if self._pending_replace() is not None:
             self._drop_pending_replace(code, reason)
         for other, _, _ in self._pending_goals:
@@ -874,20 +888,32 @@ class PlannerRuntime:
             for goal in self.goals:
                 self._outcome(goal.key, code, reason, self._last_T)
             self.goals = []
-        return out
 
     def on_writer_conflict(self, reason: str, now_ns: int) -> Outputs:
-        """Another publisher of desired_pose / desired_twist (``reason`` names it).
+        """Another publisher of desired_pose / desired_twist (``reason`` names it), or ''.
 
-        The action goals end CONTROLLER_FAULT as in :meth:`on_abort`, and a running parameter
-        or program-file motion is brought to rest on its path as well: the node stops
-        publishing while the conflict lasts, and when it resumes the desired pose is the
-        rest pose, not a point further along a path nobody tracked meanwhile.
+        While it lasts, the action goals end CONTROLLER_FAULT as in :meth:`on_abort`, and a
+        running parameter or program-file motion is brought to rest on its path as well, at
+        once and at every tick: the node publishes nothing meanwhile, and when it resumes
+        the desired pose is the rest pose, not a point further along a path nobody tracked.
         """
-        out = self.on_abort('CONTROLLER_FAULT', reason, now_ns)
-        if self.plan is not None and not self._stopping and not self._start_pending:
-            self._begin_stop('CONTROLLER_FAULT', reason)
+        out = self._begin(now_ns)
+        self.writer_conflict = reason
+        if reason:
+            self._stop_for_conflict()
+        self._publish_status()
         return out
+
+    def _stop_for_conflict(self) -> None:
+        """End the goals and stop the motion for :attr:`writer_conflict` (see above)."""
+        reason = f'another publisher of the desired stream: {self.writer_conflict}'
+        self._abort('CONTROLLER_FAULT', reason)
+        self._stop_running('CONTROLLER_FAULT', reason)
+
+    def _stop_running(self, code: str, message: str) -> None:
+        """Bring a running plan to rest on its path (not one that waits for its start)."""
+        if self.plan is not None and not self._stopping and not self._start_pending:
+            self._begin_stop(code, message)
 
     def running_goal(self) -> str | None:
         """The key of the action goal the plan is running now (None: none, or only queued)."""
@@ -1311,8 +1337,7 @@ class PlannerRuntime:
                 self._cancel(key)
             if self.goals:
                 self._cancel(self.goals[0].key)
-            if self.plan is not None and not self._stopping and not self._start_pending:
-                self._begin_stop('CANCELED', 'canceled by the timeline')
+            self._stop_running('CANCELED', 'canceled by the timeline')
 
     def _steady_ramp(self) -> RateRamp | None:
         """The rate of a plan that starts now: the speed factor, constant (None for 1)."""
@@ -1372,6 +1397,8 @@ class PlannerRuntime:
         """The desired sample for ``now_ns`` (and start / finish motions, and exit)."""
         assert self.hold_T is not None
         self._tick_ns = now_ns
+        if self.writer_conflict and (self.goals or self.plan is not None):
+            self._stop_for_conflict()
         if self._origin_pending and self._subscribers_ready(subscribers):
             self._origin_pending = False
             self._arm(now_ns)
@@ -1427,7 +1454,8 @@ class PlannerRuntime:
         need = self.cfg.wait_for_subscribers
         if need == 0:
             return True
-        have = subscribers() if callable(subscribers) else int(subscribers)
+        have = 0 if self.writer_conflict else (
+            subscribers() if callable(subscribers) else int(subscribers))
         if have >= need:
             return True
         self._log(f'waiting for {need} subscribers of desired_pose / desired_twist '
@@ -1492,4 +1520,7 @@ class PlannerRuntime:
         if self.last_rejection:
             values['last_rejection'] = self.last_rejection
         text = message or f'{self.state.value}: {self.detail}'
+        if self.writer_conflict:
+            level = Severity.ERROR
+            text = f'{CONFLICT_STATUS} (not publishing): {self.writer_conflict}'
         return Status(now, level, text, values)
