@@ -17,7 +17,7 @@ Per run it prints and writes (benchmarks/results/budget.json):
   planned motion (from the planner's 'moving to' to its 'motion done' log line) by sampling
   /proc (so start-up and settling do not count);
 * messages per control cycle (per joint state) in the bag, per topic and in total;
-* joint states: rate on their stamps, share answered by exactly one command (tracking_error
+* joint states: rate on their stamps, share answered by exactly one command (controller_state
   carries the stamp of the joint state it answers), answer latency p50 / p99 as the recorder
   sees it (its receive time of the answer minus the joint state's stamp) and, where the
   controller reports it, its own (stamp to command sent);

@@ -4,8 +4,8 @@ Runs the report's section 4.3 scenario through ``run_graph.sh`` (recorder, sim, 
 planner as real processes) once per executor and configuration, analyses each bag with
 ur10_analysis, and prints / writes (benchmarks/results/graph.json):
 
-* joint states answered by exactly one command (exact: tracking_error carries the stamp of
-  the joint state it answers) and the answer latency p50 / p99 / max (recorder receive time of
+* joint states answered by exactly one command (exact: controller_state carries the stamp
+  of the joint state it answers) and the answer latency p50 / p99 / max (recorder receive time of
   the answer minus the joint state's stamp);
 * tracking error during the motion (desired pose interpolated at the joint-state stamps vs
   forward kinematics of the joint states) and at the end;

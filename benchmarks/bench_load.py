@@ -12,11 +12,11 @@ PID in a finally). Each bag is analysed with ur10_analysis (``read_bag`` /
 ``compute_metrics``) plus a few numbers of its own; per condition it prints and writes
 (benchmarks/results/load.json) the medians over the repeats of:
 
-* ``latency_*_ms``: answer latency p50 / p99 / max = recorder receive time of tracking_error
+* ``latency_*_ms``: answer latency p50 / p99 / max = recorder receive time of controller_state
   minus the stamp of the joint state it answers (stamp-matched, as metrics.json's
   ``joint_states_answered``). It includes the recorder's own lag, so it also reports
   ``recorder_lag_*_ms`` (joint_states receive time minus stamp) and ``net_latency_*_ms``
-  (tracking_error receive time minus the receive time of the joint state it answers: the
+  (controller_state receive time minus the receive time of the joint state it answers: the
   controller's latency without the recorder's lag, when the recorder is FIFO);
 * ``answered_exactly_one`` and ``missed_cycles``: joint states (between the first and the last
   answered one) answered by exactly one command / by none (stamp-matched);

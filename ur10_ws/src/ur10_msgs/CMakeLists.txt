@@ -3,13 +3,16 @@ project(ur10_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ControllerState.msg"
   "msg/MotionPrimitive.msg"
   "action/ExecuteMotion.action"
-  DEPENDENCIES geometry_msgs action_msgs
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs action_msgs
 )
 
 # The message packages of ROS 2's Python wheels export CMake targets that name the Python

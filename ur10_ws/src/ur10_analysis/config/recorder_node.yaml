@@ -5,7 +5,7 @@ recorder_node:
     # bag folder to create (must not exist or be empty); '': ./ur10_bag_<date-time>
     output_dir: ''
     # topics to record, relative names resolved in the node's namespace; 'name' for the graph's topics, 'name:pkg/msg/Type' for others
-    topics: ['joint_states', 'forward_velocity_controller/commands', 'desired_pose', 'desired_twist', 'planned_path', 'goal_pose', 'tcp_pose', 'tracking_error', 'speed_scaling_state_broadcaster/speed_scaling', 'execute_motion/_action/status', 'execute_motion/_action/feedback', '/diagnostics']
+    topics: ['joint_states', 'forward_velocity_controller/commands', 'desired_pose', 'desired_twist', 'planned_path', 'goal_pose', 'tcp_pose', 'controller_node/controller_state', 'speed_scaling_state_broadcaster/speed_scaling', 'execute_motion/_action/status', 'execute_motion/_action/feedback', '/diagnostics']
     # time between forced writes of the pending data to disk (bounds the loss on SIGKILL) [s]
     flush_period: 0.5
     # bag storage plugin

@@ -9,6 +9,7 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
+from ur10_analysis.own_types import CONTROLLER_STATE_MESSAGE, register_own_types
 from ur10_kinematics import (
     forward_kinematics,
     get_model,
@@ -66,8 +67,8 @@ def _pose_msg(ts, t_s, T):
                                  orientation=Quat(x=qx, y=qy, z=qz, w=qw)))
 
 
-def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_error=False,
-              with_tcp_pose=True, namespace: str = '',
+def write_bag(path: Path, sc: Scenario, model: str = 'report',
+              with_controller_state=False, with_tcp_pose=True, namespace: str = '',
               other_statuses: tuple[tuple[str, str], ...] = (), tf_prefix: str = '',
               diag_tf_prefix: str | None = None) -> Path:
     """Write the scenario: joint_states, desired_pose (= actual + known error), commands,
@@ -78,7 +79,6 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_err
     F64 = ts.types['std_msgs/msg/Float64MultiArray']
     Layout = ts.types['std_msgs/msg/MultiArrayLayout']
     Twist = ts.types['geometry_msgs/msg/Twist']
-    TwistStamped = ts.types['geometry_msgs/msg/TwistStamped']
     Vector3 = ts.types['geometry_msgs/msg/Vector3']
     PathMsg = ts.types['nav_msgs/msg/Path']
     DiagArray = ts.types['diagnostic_msgs/msg/DiagnosticArray']
@@ -143,13 +143,29 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report', with_tracking_err
         for i in keep:
             add(sc.t[i] + 0.002, 'tcp_pose', 'geometry_msgs/msg/PoseStamped',
                 _pose_msg(ts, sc.t[i], T_act[i]))
-    if with_tracking_error:
-        for i in range(n):
-            ep = sc.pos_offset[i]
-            msg = TwistStamped(header=Header(stamp=_stamp(ts, sc.t[i]), frame_id='base_link'),
-                               twist=Twist(linear=Vector3(x=ep[0], y=ep[1], z=ep[2]),
-                                           angular=Vector3(x=0.0, y=0.0, z=sc.angle[i])))
-            add(sc.t[i] + 0.0025, 'tracking_error', 'geometry_msgs/msg/TwistStamped', msg)
+    if with_controller_state:
+        assert CONTROLLER_STATE_MESSAGE in register_own_types(ts), 'ur10_msgs is not installed'
+        State = ts.types[CONTROLLER_STATE_MESSAGE]
+        nan = float('nan')
+        for i in range(n + 1):
+            # The last one is the watchdog's stop: no joint state answered, no law run.
+            k, stop = min(i, n - 1), i == n
+            ep = np.full(3, nan) if stop else sc.pos_offset[k]
+            eo = np.full(3, nan) if stop else np.array([0.0, 0.0, sc.angle[k]])
+            msg = State(
+                header=Header(stamp=_stamp(ts, sc.t[k]), frame_id='base_link'),
+                status='input_stale' if stop else 'ok', answers_joint_state=not stop,
+                desired_stamp=_stamp(ts, sc.t[k]), desired_carry=0.0,
+                desired_pose=_pose_msg(ts, sc.t[k], T_act[k]).pose,
+                desired_twist=Twist(linear=Vector3(x=0.0, y=0.0, z=0.0),
+                                    angular=Vector3(x=0.0, y=0.0, z=0.0)),
+                position_error=Vector3(x=ep[0], y=ep[1], z=ep[2]),
+                orientation_error=Vector3(x=eo[0], y=eo[1], z=eo[2]),
+                command=np.zeros(6) if stop else np.full(6, 0.1), velocity_scale=1.0,
+                sigma_min=0.1, damping=0.0, acceleration_limited=False,
+                orientation_damped=False)
+            add(sc.t[k] + 0.0025 + 0.5 * stop, 'controller_node/controller_state',
+                CONTROLLER_STATE_MESSAGE, msg)
     path_msg = PathMsg(header=Header(stamp=_stamp(ts, 0.0), frame_id='base_link'),
                        poses=[_pose_msg(ts, sc.t[i], T_act[i]) for i in range(0, n, 50)])
     add(0.0, 'planned_path', 'nav_msgs/msg/Path', path_msg)

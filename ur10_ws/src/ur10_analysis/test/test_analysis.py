@@ -62,7 +62,7 @@ def test_read_bag_gives_every_time_as_the_integer_ns_stored(tmp_path):
     # of every message and the header stamp of every stamped one, in log order; the float
     # seconds are the same times relative to t0.
     sc = make_scenario(duration=1.0)
-    bag = write_bag(tmp_path / 'ns', sc, with_tracking_error=True)
+    bag = write_bag(tmp_path / 'ns', sc, with_controller_state=True)
     data = read_bag(bag)
     stored: dict[str, list[tuple[int, int | None]]] = {}
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
@@ -79,7 +79,7 @@ def test_read_bag_gives_every_time_as_the_integer_ns_stored(tmp_path):
         np.testing.assert_array_equal(data.topics[topic].t_log_ns, log_ns)
         assert data.topics[topic].t_log_ns.dtype == np.int64
     series = {'joint_states': data.joint_states, 'desired_pose': data.desired_pose,
-              'tcp_pose': data.tcp_pose, 'tracking_error': data.tracking_error}
+              'tcp_pose': data.tcp_pose, 'controller_node/controller_state': data.controller_state}
     for topic, s in series.items():
         log_ns = np.array([t for t, _ in stored[topic]], dtype=np.int64)
         stamp_ns = np.array([st for _, st in stored[topic]], dtype=np.int64)
@@ -158,14 +158,19 @@ def test_timing_saturation_singularity(scenario_bag):
     assert v['topics']['joint_states']['count'] == len(sc.t)
 
 
-def test_tracking_error_topic_is_preferred_and_fk_fallback(tmp_path):
+def test_controller_state_errors_are_preferred_and_fk_fallback(tmp_path):
     sc = make_scenario(duration=1.0)
-    bag = write_bag(tmp_path / 'te', sc, with_tracking_error=True, with_tcp_pose=False,
+    bag = write_bag(tmp_path / 'te', sc, with_controller_state=True, with_tcp_pose=False,
                     namespace='/robot1')
     data = read_bag(bag, namespace='/robot1')
     assert data.topics['joint_states'].name == '/robot1/joint_states'
     v = compute_metrics(data).values
-    assert v['tracking_error']['source'] == 'tracking_error topic'
+    assert v['tracking_error']['source'] == 'controller_state topic'
+    # The watchdog's stop (no law run: NaN errors) is left out of the errors, and it answers
+    # no joint state.
+    assert len(data.controller_state.t_stamp) == len(sc.t) + 1
+    assert len(data.tracking_error.t_stamp) == len(sc.t)
+    assert v['joint_states_answered']['exactly_one'] == 1.0
     pos = np.linalg.norm(sc.pos_offset, axis=1)
     assert v['tracking_error']['position_m']['max'] == pytest.approx(pos.max())
     assert v['tracking_error']['orientation_eo_rad']['max'] == pytest.approx(sc.angle.max())

@@ -10,7 +10,7 @@ relative to the bag's first log time ``t0_ns``; header stamps use the same origi
 
 Every series also carries its times as integer nanoseconds since the epoch (``t_log_ns``,
 ``t_stamp_ns``: int64, exactly as stored): what joins two topics on their stamps (a
-tracking_error answers the joint state of its stamp) needs them, since float seconds
+controller_state answers the joint state of its stamp) needs them, since float seconds
 since the epoch resolve only 2.4e-7 s and relative ones are rounded.
 """
 
@@ -37,6 +37,7 @@ from ur10_kinematics import (
 )
 from ur10_ros.topics import (
     COMMANDS,
+    CONTROLLER_STATE,
     DEFAULT_TOPIC_TYPES,
     DESIRED_POSE,
     DESIRED_TWIST,
@@ -48,7 +49,6 @@ from ur10_ros.topics import (
     status_namespace,
     status_node_name,
     TCP_POSE,
-    TRACKING_ERROR,
 )
 
 Array = NDArray[np.float64]
@@ -140,11 +140,48 @@ class PoseSeries(StampedSeries):
 class TwistSeries(StampedSeries):
     """A TwistStamped topic: ``linear`` and ``angular`` (N, 3) in the header frame's axes.
 
-    desired_twist: m/s and rad/s; tracking_error: the errors ep (m) and eo (rad).
+    desired_twist: m/s and rad/s; :attr:`BagData.tracking_error`: ep (m) and eo (rad).
     """
 
     linear: Array
     angular: Array
+
+
+@dataclass(frozen=True)
+class ControllerStates(StampedSeries):
+    """controller_node's ``~/controller_state`` (ur10_msgs/ControllerState), in log order.
+
+    The log order is the order of the commands (one publisher, both sent together), so the
+    i-th state is the i-th command's. ``t_stamp``: the joint state answered. Per state:
+    ``status`` (cycle status strings), ``answers`` (False: the watchdog's stop),
+    ``desired_stamp_ns`` (the desired sample used, 0: none), ``desired_carry`` (s),
+    ``desired_p`` (N, 3) m and ``desired_quat`` (N, 4) x y z w (NaN: the law did not run),
+    ``desired_twist`` (N, 6) m/s, rad/s, ``ep`` (N, 3) m, ``eo`` (N, 3) rad (NaN: not run),
+    ``command`` (N, 6) rad/s, ``velocity_scale``, ``sigma_min``, ``damping`` (N,),
+    ``acceleration_limited`` and ``orientation_damped`` (N,) bool; base frame.
+    """
+
+    status: NDArray[np.str_]
+    answers: NDArray[np.bool_]
+    desired_stamp_ns: Nanoseconds
+    desired_carry: Array
+    desired_p: Array
+    desired_quat: Array
+    desired_twist: Array
+    ep: Array
+    eo: Array
+    command: Array
+    velocity_scale: Array
+    sigma_min: Array
+    damping: Array
+    acceleration_limited: NDArray[np.bool_]
+    orientation_damped: NDArray[np.bool_]
+
+    @property
+    def law_ran(self) -> NDArray[np.bool_]:
+        """Bool per state: eq 52 ran (its errors and desired pose are finite)."""
+        ran: NDArray[np.bool_] = np.all(np.isfinite(np.hstack([self.ep, self.eo])), axis=1)
+        return ran
 
 
 @dataclass(frozen=True)
@@ -201,7 +238,7 @@ class BagData:
         duration: s from the first to the last log time.
         topics: every topic read, by name relative to the namespace.
         joint_states, commands, desired_pose, desired_twist, tcp_pose, goal_pose,
-            tracking_error: the series of the topics of those names (None: not in the bag,
+            controller_state: the series of the topics of those names (None: not in the bag,
             no message, or of another type).
         diagnostics: every status of the graph's nodes (those of other namespaces are left
             out: /diagnostics is ROS-wide) and of other systems, in log order.
@@ -222,12 +259,26 @@ class BagData:
     desired_twist: TwistSeries | None = None
     tcp_pose: PoseSeries | None = None
     goal_pose: PoseSeries | None = None
-    tracking_error: TwistSeries | None = None
+    controller_state: ControllerStates | None = None
     diagnostics: list[DiagnosticRecord] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     planned_paths: list[PlannedPath] = field(default_factory=list)
     namespace: str = ''
     tf_prefix: str = ''
+
+    @property
+    def tracking_error(self) -> TwistSeries | None:
+        """The controller's own ep and eo where its law ran (None: no controller_state).
+
+        ``linear``: ep (m), ``angular``: eo (rad), stamped with the joint state answered, in
+        log order.
+        """
+        cs = self.controller_state
+        if cs is None:
+            return None
+        ran = cs.law_ran
+        return TwistSeries(cs.t_log[ran], cs.t_stamp[ran], cs.ep[ran], cs.eo[ran],
+                           t_log_ns=cs.t_log_ns[ran], t_stamp_ns=cs.t_stamp_ns[ran])
 
     @property
     def planned_path(self) -> PlannedPath | None:
@@ -255,8 +306,12 @@ def _seconds(ns: Any, t0: int) -> Array:
     return out
 
 
+def _time_ns(time: Any) -> int:
+    return int(time.sec) * 1_000_000_000 + int(time.nanosec)
+
+
 def _stamp_ns(header: Any) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return _time_ns(header.stamp)
 
 
 def _pose_series(rows: list[tuple[int, Any]], t0: int) -> PoseSeries:
@@ -278,6 +333,34 @@ def _twist_series(rows: list[tuple[int, Any]], t0: int) -> TwistSeries:
     ang = np.array([[m.twist.angular.x, m.twist.angular.y, m.twist.angular.z] for _, m in rows])
     return TwistSeries(_seconds(t_log, t0), _seconds(stamps, t0), lin.reshape(-1, 3),
                        ang.reshape(-1, 3), t_log_ns=t_log, t_stamp_ns=stamps)
+
+
+def _controller_states(rows: list[tuple[int, Any]], t0: int) -> ControllerStates:
+    msgs = [m for _, m in rows]
+    t_log = np.array([t for t, _ in rows], dtype=np.int64)
+    stamps = np.array([_stamp_ns(m.header) for m in msgs], dtype=np.int64)
+
+    def vec(get: Any, width: int) -> Array:
+        return np.array([get(m) for m in msgs], dtype=np.float64).reshape(-1, width)
+
+    def flat(name: str, dtype: Any = np.float64) -> Any:
+        return np.array([getattr(m, name) for m in msgs], dtype=dtype)
+
+    def xyz(v: Any) -> list[float]:
+        return [v.x, v.y, v.z]
+
+    return ControllerStates(
+        _seconds(t_log, t0), _seconds(stamps, t0),
+        np.array([m.status for m in msgs], dtype=np.str_), flat('answers_joint_state', bool),
+        np.array([_time_ns(m.desired_stamp) for m in msgs], dtype=np.int64),
+        flat('desired_carry'),
+        vec(lambda m: xyz(m.desired_pose.position), 3),
+        vec(lambda m: [*xyz(m.desired_pose.orientation), m.desired_pose.orientation.w], 4),
+        vec(lambda m: xyz(m.desired_twist.linear) + xyz(m.desired_twist.angular), 6),
+        vec(lambda m: xyz(m.position_error), 3), vec(lambda m: xyz(m.orientation_error), 3),
+        vec(lambda m: list(m.command), 6), flat('velocity_scale'), flat('sigma_min'),
+        flat('damping'), flat('acceleration_limited', bool), flat('orientation_damped', bool),
+        t_log_ns=t_log, t_stamp_ns=stamps)
 
 
 def _joint_states(rows: list[tuple[int, Any]], t0: int, warnings: list[str],
@@ -422,9 +505,10 @@ def read_bag(path: str | Path, namespace: str = '', tf_prefix: str | None = None
                       (GOAL_POSE, 'goal_pose')):
         if has(rel):
             setattr(data, attr, _pose_series(rows[rel], t0))
-    for rel, attr in ((DESIRED_TWIST, 'desired_twist'), (TRACKING_ERROR, 'tracking_error')):
-        if has(rel):
-            setattr(data, attr, _twist_series(rows[rel], t0))
+    if has(DESIRED_TWIST):
+        data.desired_twist = _twist_series(rows[DESIRED_TWIST], t0)
+    if has(CONTROLLER_STATE):
+        data.controller_state = _controller_states(rows[CONTROLLER_STATE], t0)
     if has(PLANNED_PATH):
         for t_path, msg in rows[PLANNED_PATH]:
             poses = [(0, ps) for ps in msg.poses]

@@ -6,9 +6,10 @@ and a JSON-ready dictionary of numbers (``metrics.json``). Definitions:
 
 * actual pose: ``tcp_pose`` when recorded, else forward kinematics of ``joint_states`` with
   the model preset (the ground truth; both are reported, with their mutual difference);
-* tracking error: the ``tracking_error`` topic (ep = linear in m, eo = angular in rad) when
-  recorded; otherwise desired_pose (interpolated at the actual poses' stamps, held after its
-  last sample) against the actual pose. The error against FK(joint_states) is always given.
+* tracking error: controller_node's own ep (m) and eo (rad), from its ``controller_state``
+  topic, when recorded; otherwise desired_pose (interpolated at the actual poses' stamps,
+  held after its last sample) against the actual pose. The error against FK(joint_states)
+  is always given.
   Orientation error = Siciliano's ``|eo|`` and the angle of ``R_act^T R_des`` (rad);
 * saturation: a command with some ``|q_dot_i| >= qd_max_i`` of the model; each command lasts
   until the next one (the last one a median interval);
@@ -50,7 +51,7 @@ class ErrorSeries:
         ep: (N, 3) position error ``p_des - p_act``, m, base axes.
         eo: (N, 3) Siciliano orientation error, rad, base axes.
         angle: (N,) rotation angle of ``R_act^T R_des``, rad (NaN when unknown, e.g. from the
-            tracking_error topic).
+            controller_state topic).
         source: where it comes from.
     """
 
@@ -100,7 +101,7 @@ class Metrics:
         actual: tcp_pose when recorded, else ``fk`` (the same object).
         fk: forward kinematics of joint_states at its stamps.
         sigma_min: (N,) smallest singular value of the geometric Jacobian at ``fk``'s times.
-        error: the tracking error reported: the tracking_error topic's when recorded, else
+        error: the tracking error reported: controller_state's ep and eo when recorded, else
             ``error_computed``.
         error_computed: desired against actual, computed here.
         error_fk: desired against ``fk`` (``error_computed`` when actual is fk).
@@ -270,7 +271,7 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
         te = data.tracking_error
         order = np.argsort(te.t_stamp, kind='stable')
         m.error = ErrorSeries(te.t_stamp[order], te.linear[order], te.angular[order],
-                              np.full(len(order), np.nan), 'tracking_error topic')
+                              np.full(len(order), np.nan), 'controller_state topic')
         v['tracking_error_computed'] = _error_values(m.error_computed)
     v['tracking_error'] = _error_values(m.error)
     v['tracking_error_fk'] = _error_values(m.error_fk)
@@ -405,28 +406,28 @@ def _latency_metrics(data: BagData, v: dict[str, Any]) -> Array:
 
 
 def _answer_metrics(data: BagData, v: dict[str, Any]) -> None:
-    """Exact matching: controller_node stamps tracking_error with the joint state it answers.
+    """Exact matching: controller_node stamps controller_state with the joint state it answers.
 
     Over the joint states from the first to the last answered one, counts how many were
-    answered exactly once, never, or more than once, and the answer latency (tracking_error
-    log time - joint_states stamp; it is published right after the command).
+    answered exactly once, never, or more than once, and the answer latency (controller_state
+    log time - joint_states stamp; it is published right after the command). The watchdog's
+    stops answer no joint state and are left out.
     """
-    js, te = data.joint_states, data.tracking_error
-    if js is None or te is None or len(js.t_stamp) == 0 or len(te.t_stamp) == 0:
+    js, cs = data.joint_states, data.controller_state
+    if js is None or cs is None or len(js.t_stamp) == 0 or not np.any(cs.answers):
         return
-    # Stamps to integer ns so that equal stamps compare equal.
-    js_ns = np.round(js.t_stamp * 1e9).astype(np.int64)
-    te_ns = np.round(te.t_stamp * 1e9).astype(np.int64)
+    js_ns = js.t_stamp_ns
+    te_ns = cs.t_stamp_ns[cs.answers]
     window = (js_ns >= te_ns.min()) & (js_ns <= te_ns.max())
     stamps, counts = np.unique(te_ns, return_counts=True)
     pos = np.searchsorted(stamps, js_ns[window])
     pos = np.minimum(pos, len(stamps) - 1)
     found = stamps[pos] == js_ns[window]
     n_answers = np.where(found, counts[pos], 0)
-    lat = te.t_log - te.t_stamp
+    lat = cs.t_log[cs.answers] - cs.t_stamp[cs.answers]
     total = int(window.sum())
     v['joint_states_answered'] = {
-        'definition': 'joint_states whose stamp appears in tracking_error (controller_node '
+        'definition': 'joint_states whose stamp appears in controller_state (controller_node '
                       'stamps it with the joint state it answers), between the first and the '
                       'last answered one',
         'joint_states': total,

@@ -38,7 +38,7 @@ def summary_rows(v: dict[str, Any]) -> list[Row]:
         rows.insert(2, ('tf_prefix', str(v['tf_prefix'])))
     for key, label in (('tracking_error_fk', 'tracking error (desired at the joint-state stamps '
                                              'vs FK)'),
-                       ('tracking_error', "controller's view (tracking_error topic)")):
+                       ('tracking_error', "controller's view (controller_state topic)")):
         err = v.get(key)
         if err:
             rows.append((f'{label}: source', err['source']))

@@ -14,9 +14,10 @@ directory on ``sys.path``) instead of keeping launch, stop and bag-reading helpe
 * :func:`read_bag` reads a recorded bag with ur10_analysis's reader (the one the analysis
   uses, integer ns stamps) into arrays sorted for joins on stamps; :func:`stamp_index` is
   that join; :func:`desired_in_force` is the desired sample eq 52 uses at a stamp;
-* :func:`controller_answers` rebuilds what controller_node computed for each of its answers
-  (tracking_error joined on its stamp with the joint state, the desired sample it used found
-  by its own error) and :func:`pair_commands` gives each answer its command, exactly.
+* :func:`controller_states` reads controller_node's own report of each answer (its
+  ``controller_state``: the joint state, the desired sample used, the command) and checks it
+  against the bag's joint states and desired samples; :func:`block_in` finds a run of
+  commands in the commands topic.
 
 Processes are signalled by their process group id (the group of a process this harness
 started), never by name.
@@ -24,7 +25,7 @@ started), never by name.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 import contextlib
 from dataclasses import dataclass, field
 import os
@@ -606,7 +607,8 @@ class Bag:
     tw_ns: np.ndarray  # desired_twist stamps
     tw_log_ns: np.ndarray
     tw: np.ndarray  # (K, 6) [v; w], m/s, rad/s
-    err_ns: np.ndarray  # tracking_error stamps (= the joint state it answers), log order
+    err_ns: np.ndarray  # controller_state stamps (= the joint state answered) where the law
+    # ran, log order
     err_log_ns: np.ndarray
     err: np.ndarray  # (E, 6) [ep; eo], m, rad
     tcp_ns: np.ndarray  # tcp_pose stamps, log order
@@ -626,6 +628,8 @@ class Bag:
     err_t = property(lambda self: self.err_ns * 1e-9)
     err_log = property(lambda self: self.err_log_ns * 1e-9)
     tcp = property(lambda self: np.hstack([self.tcp_p, self.tcp_quat]))
+    states = property(lambda self: self.data.controller_state)
+    """controller_node's controller_state (ur10_analysis ControllerStates, log order)."""
 
     def status(self, node: str, by_stamp: bool = False
                ) -> list[tuple[float, str, str, dict[str, str]]]:
@@ -823,215 +827,115 @@ def desired_in_force(s: DesiredSamples, stamps_ns: np.ndarray, timeout: float
 
 
 # ---------------------------------------------------------------------------------------------
-# The controller's answers, rebuilt exactly from the bag
+# The controller's answers, as its controller_state reports them, checked against the bag
 
 MATCH = 1e-10
-"""m, rad: a desired pose rebuilt from the bag is the one the controller used when it gives
-the controller's own tracking error to this (float rounding: ~1e-16)."""
+"""m, rad: the desired pose a controller_state reports is the bag's sample carried (float
+rounding of the carry and of the quaternion: ~1e-15)."""
 EXACT = 1e-9
 """rad/s: a command equals what the law gives (float rounding of the inputs: ~1e-14)."""
 
 
 @dataclass(frozen=True)
 class Answers:
-    """What eq 52 gave for some of the controller's answers, rebuilt from the bag.
+    """Some of the controller's answers as its ``controller_state`` reports them.
 
-    Each answer is a tracking_error (its stamp: the joint state answered, joined on it) with
-    the desired sample the controller used there: among the bag's samples, the one whose pose
-    gives exactly the error the controller published (the newest stamped at or before the
-    joint state; an older one when the newest had not reached the controller yet; a pose
-    whose twist had not come yet, with the twist before; or, ``stale``, one carried the whole
-    desired_timeout: the controller holding it, or in force that long).
+    Each state names the joint state it answers (its stamp, joined exactly), the desired
+    sample it used (its stamp) and how far it carried it, the pose and twist that eq 52 took,
+    and the command it sent. ``sample`` says how that input relates to the bag's desired
+    samples: 'in force' (the newest one stamped at or before the joint state, carried by the
+    second-order hold), 'late sample' (an older one: the newest had not reached the
+    controller), 'late twist' (the pose came before its twist: the twist before it, first
+    order), 'held' (the newest, carried desired_timeout, no twist: the desired input stale),
+    'not in the bag' (the recorder lacks that sample), 'mismatch' (the reported pose is none
+    of these: a failure) or 'no law' (a stop: the law did not run).
     """
 
-    err: np.ndarray  # indices into the bag's tracking_error arrays
-    js: np.ndarray  # indices of the joint states answered (equal stamps)
+    rows: np.ndarray  # indices into the bag's controller_state (log order)
+    js: np.ndarray  # indices of the joint states answered (-1: a stop of the watchdog)
     stamps_ns: np.ndarray
-    kind: list[str]  # 'in force', 'late sample', 'late twist' or 'unknown'
-    stale: np.ndarray  # bool: carried desired_timeout (a hold is possible)
-    u_ff: np.ndarray  # (N, 6) eq 52 with the feed-forward twist, rad/s (NaN: unknown)
-    u_hold: np.ndarray  # (N, 6) eq 52 on the held pose without it (NaN unless stale)
-    ep: np.ndarray  # (N, 3) the controller's error, m
+    sample: list[str]
+    status: list[str]
+    law_ran: np.ndarray  # bool
+    limited: np.ndarray  # bool: the acceleration ramp changed the command
+    command: np.ndarray  # (N, 6) rad/s, what went out
+    u: np.ndarray  # (N, 6) eq 52 on the reported pose and twist, rad/s (NaN: no law)
+    ep: np.ndarray  # (N, 3) m, the controller's own error
     eo: np.ndarray  # (N, 3) rad
-
-    @property
-    def known(self) -> np.ndarray:
-        """bool: the controller's input was found in the bag."""
-        return np.all(np.isfinite(self.u_ff), axis=1)
+    twist: np.ndarray  # (N, 6) the feed-forward twist eq 52 took
 
 
-def controller_answers(b: Bag, err_index: np.ndarray, config: Any,
-                       desired_timeout: float) -> Answers:
-    """Rebuild eq 52 of the answers ``err_index`` (tracking_error rows) exactly.
+def controller_states(b: Bag, rows: np.ndarray, config: Any, desired_timeout: float
+                      ) -> Answers:
+    """Read the controller_state rows ``rows`` and check each against the bag.
 
     Args:
         b: the bag.
-        err_index: indices into ``b.err*``.
+        rows: indices into ``b.states`` (in log order).
         config: the controller's ur10_controller.ControllerConfig.
         desired_timeout: s, the controller's.
 
     Returns:
-        :class:`Answers` (see there); an answer whose input is not in the bag is 'unknown'.
+        :class:`Answers`; eq 52 is evaluated on each state's own reported input (``u``), and
+        the input is compared with the bag's desired samples (``sample``).
     """
     from ur10_controller import pose_control_law
-    err_index = np.asarray(err_index, dtype=np.int64)
-    stamps = b.err_ns[err_index]
-    js = stamp_index(b.js_ns, stamps, 'tracking_error')
-    q = b.js_q[js]
-    ep, eo = b.err[err_index, :3], b.err[err_index, 3:]
-    p_used = forward_kinematics(q, config.model)[:, :3, 3] + ep
+    cs = b.states
+    assert cs is not None, 'no controller_state in the bag'
+    rows = np.asarray(rows, dtype=np.int64)
+    n = len(rows)
+    stamps = cs.t_stamp_ns[rows]
+    answers = cs.answers[rows]
+    js = np.full(n, -1)
+    js[answers] = stamp_index(b.js_ns, stamps[answers], 'controller_state')
+    ran = cs.law_ran[rows] & answers
     s = desired_samples(b)
-    assert len(s.ns), 'no complete desired sample in the bag'
-    k_new = np.maximum(np.searchsorted(s.ns, stamps, side='right') - 1, 0)
-    n = len(stamps)
-    u_ff, u_hold = np.full((n, 6), np.nan), np.full((n, 6), np.nan)
-    kind, stale = ['unknown'] * n, np.zeros(n, dtype=bool)
-    zero = np.zeros(3)
-
-    def candidates(t: int, k0: int) -> Iterator[tuple[str, int, float, tuple[np.ndarray, ...]]]:
-        for k in [k0, *range(k0 - 1, max(k0 - 13, -1), -1), k0 + 1, k0 + 2]:
-            if not 0 <= k < len(s.ns):
-                continue
-            tau = min(max((t - int(s.ns[k])) * 1e-9, -desired_timeout), desired_timeout)
-            yield ('in force' if k == k0 else 'late sample'), k, tau, carried(
-                s, k, tau, desired_timeout)
-            # The pose came before its twist: it carries the twist the controller had, the
-            # one before (zero for the first sample a controller gets).
-            for twist in ([s.twist[k - 1]] if k > 0 else []) + [np.zeros(6)]:
-                yield 'late twist', k, tau, (s.p[k] + twist[:3] * tau,
-                                             _rotate(twist[3:] * tau) @ s.R[k], twist)
-
-    for i in range(n):
-        # The closest candidate (the newest sample's is nearly always exact: take it then).
-        best: tuple[float, str, float, tuple[np.ndarray, ...]] | None = None
-        for name, _, tau, (p, R, twist) in candidates(int(stamps[i]), int(k_new[i])):
-            d = float(np.abs(p - p_used[i]).max())
-            if best is None or d < best[0]:
-                best = (d, name, tau, (p, R, twist))
-            if d <= 1e-15:
-                break
-        if best is None or best[0] > MATCH:
+    where = {int(k): i for i, k in enumerate(s.ns)}
+    u = np.full((n, 6), np.nan)
+    sample = ['no law'] * n
+    status = [str(x) for x in cs.status[rows]]
+    for i in np.flatnonzero(ran):
+        r = int(rows[i])
+        p_used = cs.desired_p[r]
+        R_used = rotation_from_quaternion(cs.desired_quat[r])
+        twist = cs.desired_twist[r]
+        q = b.js_q[js[i]]
+        u[i] = pose_control_law(q, p_used, R_used, twist[:3], twist[3:], config).q_dot
+        k = where.get(int(cs.desired_stamp_ns[r]))
+        if k is None:
+            sample[i] = 'not in the bag'
             continue
-        _, name, tau, (p, R, twist) = best
-        out = pose_control_law(q[i], p, R, twist[:3], twist[3:], config)
-        if np.abs(out.eo - eo[i]).max() > MATCH:
-            continue
-        u_ff[i], kind[i] = out.q_dot, name
-        if tau >= desired_timeout:
-            stale[i] = True
-            u_hold[i] = pose_control_law(q[i], p, R, zero, zero, config).q_dot
-    return Answers(err_index, js, stamps, kind, stale, u_ff, u_hold, ep, eo)
+        tau = float(cs.desired_carry[r])
+        newest = max(int(np.searchsorted(s.ns, stamps[i], side='right')) - 1, 0)
+        if status[i] == 'holding':
+            options = [('held', carried(s, k, desired_timeout, desired_timeout)[:2])]
+        else:
+            options = [('in force' if k == newest else 'late sample',
+                        carried(s, k, tau, desired_timeout)[:2]),
+                       # The pose came before its twist: it carries the twist before it.
+                       ('late twist', (s.p[k] + twist[:3] * tau,
+                                       _rotate(twist[3:] * tau) @ s.R[k]))]
+        sample[i] = next((name for name, (p, R) in options
+                          if np.abs(p - p_used).max() <= MATCH
+                          and np.abs(R - R_used).max() <= MATCH), 'mismatch')
+    return Answers(rows, js, stamps, sample, status, ran, cs.acceleration_limited[rows],
+                   cs.command[rows], u, cs.ep[rows], cs.eo[rows], cs.desired_twist[rows])
 
 
-@dataclass(frozen=True)
-class Paired:
-    """The commands of a run of answers, each paired with its answer (see pair_commands)."""
+def block_in(commands: np.ndarray, block: np.ndarray, max_head: int = 100) -> tuple[int, int]:
+    """Where ``block`` (M, 6) sits in ``commands`` (K, 6), row for row, exactly.
 
-    command: np.ndarray  # (N,) index into the commands given, per answer (-1: none)
-    relation: list[str]  # 'eq 52', 'held', 'ramp', 'ramp to held', 'restart', 'unknown' or ''
-    previous: np.ndarray  # (N, 6) the command before each one (what the ramp starts from)
-    unpaired: list[int]  # commands with no answer: zero stops, or missing errors (leading)
-
-
-def pair_commands(a: Answers, commands: np.ndarray, q_dot_measured: np.ndarray,
-                  velocity_limits: np.ndarray) -> Paired:
-    """Pair each answer with its command, both in the order the controller sent them.
-
-    Per answered joint state the controller sends its command and then its tracking_error;
-    its stops (watchdog, waiting for subscribers, stale joint states) send a zero command
-    without one, and each topic reaches the bag in the order sent. So the i-th answer's
-    command is the next one after the previous answer's that is, exactly (EXACT): eq 52 on
-    the answer's input (with the twist; or without it on a held pose), a step of the
-    acceleration ramp from the command before it towards that (parallel to it, shorter), or
-    the start of a ramp: the measured joint velocity (clipped to the limits). A command that
-    is none of them has no answer in the bag: a zero stop, or (before the first pair) a
-    command whose tracking_error the bag lacks.
-
-    Args:
-        a: the answers, in log order.
-        commands: (M, 6) the commands, in log order, from before the first answer's.
-        q_dot_measured: (N, 6) the joint states' velocities at the answers' stamps.
-        velocity_limits: (6,) rad/s.
+    The recorder may match one topic a little after the other: up to ``max_head`` leading
+    rows of the block may be missing from ``commands``. Returns ``(head, start)``:
+    ``block[head:]`` equals ``commands[start:start + M - head]``; fails if none does.
     """
-    from ur10_controller.rate_limiter import RAMP_RESTART_GAP
-    n = len(a.stamps_ns)
-    command, relation = np.full(n, -1), [''] * n
-    previous = np.zeros((n, 6))
-    unpaired: list[int] = []
-
-    memo: dict[tuple[int, int], str] = {}
-
-    def related(i: int, j: int) -> str:
-        if (i, j) not in memo:
-            memo[i, j] = _related(i, j)
-        return memo[i, j]
-
-    def _related(i: int, j: int) -> str:
-        cmd, prev = commands[j], (commands[j - 1] if j > 0 else np.zeros(6))
-        # After RAMP_RESTART_GAP without a command the ramp starts again, from the measured
-        # velocity (exactly that, this once); only then (otherwise the measured velocity is
-        # often the command before, which the arm still runs).
-        if i == 0 or a.stamps_ns[i] - a.stamps_ns[i - 1] >= RAMP_RESTART_GAP * NS:
-            start = np.clip(q_dot_measured[i], -velocity_limits, velocity_limits)
-            if np.abs(cmd - start).max() <= EXACT:
-                return 'restart'
-        for name, target in (('eq 52', a.u_ff[i]), ('held', a.u_hold[i])):
-            if not np.all(np.isfinite(target)):
-                continue
-            if np.abs(cmd - target).max() <= EXACT:
-                return name
-            step, aim = cmd - prev, target - prev
-            lam = float(step @ aim) / max(float(aim @ aim), 1e-300)
-            if 0.0 < lam < 1.0 and np.abs(step - lam * aim).max() <= EXACT:
-                return 'ramp' if name == 'eq 52' else 'ramp to held'
-        return ''
-
-    def options(start: int) -> list[int]:
-        # The next non-zero command, and the zero just before it: zeros are stops, but the
-        # last one can be an answer (a ramp that starts from rest).
-        k = start
-        while k < len(commands) and not np.any(commands[k] != 0.0):
-            k += 1
-        return [j for j in (k, k - 1) if start <= j < len(commands)]
-
-    def fits(i: int, start: int) -> list[tuple[int, str]]:
-        found = [(j, rel) for j in options(start) for rel in [related(i, j)] if rel]
-        return sorted(found, key=lambda f: f[1] != 'restart')  # a restart must come first
-
-    def chain(i: int, start: int, depth: int = 8) -> int:
-        """How many answers from i on pair in a row from command ``start`` on."""
-        count = 0
-        while count < depth and i < n and known[i]:
-            found = fits(i, start)
-            if not found:
-                break
-            i, start, count = i + 1, found[0][0] + 1, count + 1
-        return count
-
-    known = a.known
-    c, skip, paired = 0, 0, False  # skip: non-zero commands whose answer the bag cannot check
-    for i in range(n):
-        if not known[i]:
-            relation[i], skip = 'unknown', skip + 1
-            continue
-        start = c
-        while True:
-            found = fits(i, start)
-            if len(found) > 1:
-                # Answers that (nearly) repeat (the arm at rest on one desired pose) fit either
-                # command: take the one after which the following answers fit longest.
-                found = sorted(found, key=lambda f: -chain(i + 1, f[0] + 1))
-            if found:
-                j, rel = found[0]
-                unpaired.extend(range(c, j))
-                command[i], relation[i], previous[i] = j, rel, (
-                    commands[j - 1] if j > 0 else np.zeros(6))
-                c, paired = j + 1, True
-                break
-            k = options(start)[0] if options(start) else len(commands)
-            if k >= len(commands) or (paired and skip == 0):
-                break
-            if paired:
-                skip -= 1
-            start = k + 1  # command k's tracking_error is not in the bag (or not checked)
-    return Paired(command, relation, previous, unpaired)
+    for head in range(min(max_head, len(block)) + 1):
+        rest = block[head:]
+        if not len(rest):
+            break
+        for start in np.flatnonzero(np.all(commands == rest[0], axis=1)):
+            if start + len(rest) <= len(commands) and np.array_equal(
+                    commands[start:start + len(rest)], rest):
+                return head, int(start)
+    raise AssertionError(f'the {len(block)} commands of the controller_states are not, in '
+                         'order, a run of the recorded commands')

@@ -31,7 +31,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from ur10_kinematics import get_model, JOINT_NAMES  # noqa: E402
+from ur10_msgs.msg import ControllerState  # noqa: E402
 from ur10_ros.wire import (  # noqa: E402
+    decode_controller_state,
     decode_float64_array,
     decode_pose_stamped,
     decode_twist_stamped,
@@ -43,8 +45,8 @@ DOMAIN = ros_domain('composition')
 VMAX = get_model('report').velocity_limits
 TOPICS = {
     'joint_states': JointState, 'forward_velocity_controller/commands': Float64MultiArray,
-    'tracking_error': TwistStamped, 'tcp_pose': PoseStamped, 'desired_pose': PoseStamped,
-    'desired_twist': TwistStamped,
+    'controller_node/controller_state': ControllerState, 'tcp_pose': PoseStamped,
+    'desired_pose': PoseStamped, 'desired_twist': TwistStamped,
 }
 
 
@@ -128,13 +130,18 @@ def test_every_joint_state_is_answered_once_before_the_next_is_due(run: dict) ->
     js = [decoder.decode(d) for d in run['raw']['joint_states']]
     stamps = np.array([s for s, _, _, _ in js])
     qd = np.array([v for _, _, v, _ in js])
-    answered = np.array([decode_twist_stamped(d)[0]
-                         for d in run['raw']['tracking_error']])
+    states = [decode_controller_state(d)
+              for d in run['raw']['controller_node/controller_state']]
+    answered = np.array([s.stamp_ns for s in states if s.answers_joint_state
+                         and np.all(np.isfinite(s.ep))])
     cmds = np.array([decode_float64_array(d) for d in run['raw']['forward_velocity_controller/'
                                                                'commands']])
     assert np.all(np.isfinite(cmds)) and np.all(np.abs(cmds) <= VMAX)
-    # Once the controller has a desired pose, each joint state's stamp is in tracking_error
-    # exactly once (before: zero commands without a receipt).
+    # Each command has its controller_state, in the same order, with the same values.
+    assert len(states) == len(cmds), (len(states), len(cmds))
+    np.testing.assert_array_equal(np.array([s.command for s in states]), cmds)
+    # Once the controller has a desired pose, each joint state's stamp is in controller_state
+    # exactly once with its law run (before: zero commands, no desired pose yet).
     window = (stamps >= answered.min()) & (stamps <= answered.max())
     values, counts = np.unique(answered, return_counts=True)
     assert np.all(counts == 1), 'a joint state answered twice'

@@ -79,7 +79,7 @@ EXPECTED_TOPICS = {
     '/desired_twist': 'geometry_msgs/msg/TwistStamped',
     '/planned_path': 'nav_msgs/msg/Path',
     '/tcp_pose': 'geometry_msgs/msg/PoseStamped',
-    '/tracking_error': 'geometry_msgs/msg/TwistStamped',
+    '/controller_node/controller_state': 'ur10_msgs/msg/ControllerState',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     '/execute_motion/_action/status': 'action_msgs/msg/GoalStatusArray',
     '/execute_motion/_action/feedback': 'ur10_msgs/action/ExecuteMotion_FeedbackMessage',
@@ -192,12 +192,12 @@ def test_convergence_fk_tracking_error(run: Run, bag: Bag) -> None:
     assert fk['orientation_eo_rad']['max'] == pytest.approx(eo.max(), rel=1e-3, abs=1e-7)
     assert fk['position_m']['final'] == pytest.approx(ep_final, abs=1e-9)
     assert fk['orientation_eo_rad']['final'] == pytest.approx(eo_final, abs=1e-9)
-    # The controller's own view (tracking_error topic: the latest desired pose it had against
-    # the joint state it answers, not time-aligned) is reported, not asserted: a late
-    # desired_pose on a loaded machine shows there as error.
+    # The controller's own view (controller_state: the desired sample it used, carried to the
+    # joint state it answers) is reported, not asserted: a late desired_pose on a loaded
+    # machine shows there as error.
     te = run.metrics['tracking_error']
-    assert te['source'] == 'tracking_error topic'
-    print(f'[e2e] tracking_error topic (controller view): max {te["position_m"]["max"] * 1e3:.4f}'
+    assert te['source'] == 'controller_state topic'
+    print(f'[e2e] controller_state (controller view): max {te["position_m"]["max"] * 1e3:.4f}'
           f' mm, {te["orientation_eo_rad"]["max"] * 1e3:.4f} mrad; final '
           f'{te["position_m"]["final"]:.3e} m')
     assert te['position_m']['final'] < FINAL_POSITION_ERROR
@@ -306,7 +306,8 @@ def test_bag_decodes_with_mcap_ros2_and_matches_rosbags(run: Run, bag: Bag) -> N
     js_q: list[list[float]] = []
     js_ns: list[int] = []
     js_log: list[int] = []
-    err_ns: list[int] = []
+    state_ns: list[int] = []
+    state_cmd: list[list[float]] = []
     cmd: list[list[float]] = []
     des_p: list[list[float]] = []
     with open(run.out / 'bag' / 'bag.mcap', 'rb') as f:
@@ -327,8 +328,9 @@ def test_bag_decodes_with_mcap_ros2_and_matches_rosbags(run: Run, bag: Bag) -> N
                 js_log.append(message.log_time)
             elif channel.topic == '/forward_velocity_controller/commands':
                 cmd.append(list(msg.data))
-            elif channel.topic == '/tracking_error':
-                err_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            elif channel.topic == '/controller_node/controller_state':
+                state_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+                state_cmd.append(list(msg.command))
             elif channel.topic == '/desired_pose':
                 p = msg.pose.position
                 des_p.append([p.x, p.y, p.z])
@@ -342,7 +344,12 @@ def test_bag_decodes_with_mcap_ros2_and_matches_rosbags(run: Run, bag: Bag) -> N
     np.testing.assert_array_equal(np.array(js_log)[order], bag.js_log_ns)
     np.testing.assert_array_equal(np.array(js_q)[order], bag.js_q)
     np.testing.assert_array_equal(np.array(cmd), bag.cmd)
-    np.testing.assert_array_equal(np.array(err_ns), bag.err_ns)
+    cs = bag.data.controller_state
+    assert cs is not None
+    np.testing.assert_array_equal(np.array(state_ns), cs.t_stamp_ns)
+    np.testing.assert_array_equal(np.array(state_cmd), cs.command)
+    # One state per command, with that command (lockstep: the recorder has both whole).
+    np.testing.assert_array_equal(np.array(state_cmd), np.array(cmd))
     np.testing.assert_array_equal(np.sort(np.array(des_p), axis=0), np.sort(bag.des_p, axis=0))
     print(f'\n[e2e] mcap + mcap_ros2 decoded {sum(counts.values())} messages on '
           f'{len(counts)} topics: the same counts, stamps, log times and values as '
@@ -471,7 +478,7 @@ def test_graph_equals_offline_simulation(run: Run, bag: Bag) -> None:
     closed-loop simulation of the same scenario (ur10_bringup.offline) to 1e-9 rad."""
     from ur10_bringup.offline import motion_start, simulate
     from ur10_bringup.scenario import load_scenario
-    assert bag.path_starts_ns and len(bag.err_ns), 'no planned_path or tracking_error'
+    assert bag.path_starts_ns and len(bag.err_ns), 'no planned_path or controller_state'
     path_start = bag.path_starts_ns[-1]  # = the plan's start time
     last_answer = int(bag.err_ns.max())
     scenario = load_scenario(run.out / 'scenario.yaml')

@@ -25,13 +25,13 @@ A restarted controller resumes without a velocity step: its acceleration limit
 them) to what eq 52 asks on the error accumulated meanwhile.
 
 The tests then assert on the recorded bag (ur10_analysis's reader), printing the measured
-numbers (``pytest -s``). The restarted controller's answers are rebuilt exactly
-(graph_harness.controller_answers, pair_commands): each tracking_error is joined on its stamp
-with the joint state it answers, the desired sample the controller used there is the bag's
-sample that gives exactly the error it published, and its command is the one that is, to
-1e-9 rad/s, eq 52 on that input or a step of the acceleration ramp towards it. Everything the
-fixture started is stopped when it ends (SIGINT to the process group, then SIGTERM, SIGKILL),
-by process group id, nothing else.
+numbers (``pytest -s``). The restarted controller's answers are read from its own
+controller_state (graph_harness.controller_states): each is joined on its stamp with the
+joint state it answers, the desired input it reports is checked against the bag's samples,
+and its command is, to 1e-9 rad/s, eq 52 on that input, a step of the acceleration ramp
+towards it, a ramp's start or a stop; the commands topic holds those commands in order.
+Everything the fixture started is stopped when it ends (SIGINT to the process group, then
+SIGTERM, SIGKILL), by process group id, nothing else.
 """
 
 from __future__ import annotations
@@ -48,15 +48,13 @@ import time
 from graph_harness import (
     Answers,
     Bag,
-    controller_answers,
-    desired_in_force,
-    desired_samples,
+    block_in,
+    controller_states,
+    EXACT,
     EXES,
     fk_tracking_error,
     JointStateProbe,
     lease_s,
-    pair_commands,
-    Paired,
     Proc,
     Processes,
     read_bag,
@@ -74,6 +72,7 @@ from ur10_controller import ControllerConfig, RAMP_MAX_DT
 from ur10_controller import (
     DEFAULT_MAX_JOINT_ACCELERATION as ACCELERATION,  # rad/s^2, report_4_3.yaml sets none
 )
+from ur10_controller.rate_limiter import RAMP_RESTART_GAP
 from ur10_kinematics import forward_kinematics, geometric_jacobian, get_model, JOINT_NAMES
 
 DOMAIN = ros_domain('faults')
@@ -281,8 +280,9 @@ def test_controller_sigkill_stops_the_arm_within_the_command_timeout(faults: Fau
     delay_stamp = b.js_t[i] - t_last
     # From then on the arm stands still until the restarted controller's first eq 52 answer:
     # on the sim's own clock (stamps), every joint state up to the one it answers first (the
-    # stamp of its first tracking_error; wait_for_subscribers makes the bag hold it) has zero
-    # velocity, and the first one that moves comes after it, at the ramp's first step.
+    # stamp of its first controller_state with its law run; wait_for_subscribers makes the
+    # bag hold it) has zero velocity, and the first one that moves comes after it, at the
+    # ramp's first step.
     t_answer = float(b.err_t[b.err_t > ev['controller_restart']].min())
     moves = np.flatnonzero((b.js_t > b.js_t[i]) & np.any(b.js_qd != 0.0, axis=1))
     assert len(moves), 'the arm never moved again'
@@ -358,27 +358,28 @@ def command_indices(b: Bag, t_after: float, q_dot: np.ndarray) -> list[int]:
 
 @dataclass
 class Restart:
-    """Every answer of the restarted controller up to the sim fault, rebuilt from the bag.
+    """Every answer of the restarted controller up to the sim fault, as it reported them.
 
-    ``answers`` joins each tracking_error on its stamp with the joint state it answers and
-    finds the desired sample the controller used (its own error says which); ``paired``
-    gives each answer its command (see graph_harness.pair_commands). Per answer: its command
-    ``cmd`` (rad/s), the command before it ``prev`` (where a ramp step starts), the step
-    ``|cmd - prev|`` and its bound ``a min(dt, 10 ms)`` (dt between the stamps of two
-    answers; 10 ms after a stop, whose stamp the bag does not hold).
+    ``answers`` are its controller_states (graph_harness.controller_states: each joined on
+    its stamp with the joint state it answers, its reported desired input checked against
+    the bag's samples, eq 52 evaluated on that input). Per state: ``relation`` says what its
+    command is, ``prev`` the command before it (where a ramp step starts: the state before,
+    or the measured velocity where a ramp starts again), the step ``|cmd - prev|`` and its
+    bound ``a min(dt, 10 ms)`` (dt between the stamps of two answers; 10 ms after a stop).
     """
 
     answers: Answers
-    paired: Paired
-    cmd: np.ndarray  # (N, 6) rad/s, each answer's command
+    relation: list[str]  # 'eq 52', 'held', 'ramp', 'ramp to held', 'restart', 'stop' or ''
+    cmd: np.ndarray  # (N, 6) rad/s, each state's command
     prev: np.ndarray  # (N, 6)
     step: np.ndarray  # (N,) rad/s
     bound: np.ndarray  # (N,) rad/s
     commands: np.ndarray  # every command of the restarted controller up to the sim fault
+    head: int  # leading states whose commands the bag's commands topic lacks
     t_first: float  # log time of its first command (maybe a zero), s
     t_run_end: float  # stamp of the last answer before its first stop or hold (or the fault)
     runs: int  # runs of answers between stops (> 1: a stop came in between)
-    ep0: float  # m, accumulated position error at its first answer (its own tracking_error)
+    ep0: float  # m, accumulated position error at its first answer (its own report)
     eo0: float  # rad
     qd_bound: float  # rad/s, (|v_des| + Kp |ep|, |w_des| + Ko |eo|) through J^-1
 
@@ -389,21 +390,37 @@ class Restart:
 
     @property
     def t_answer(self) -> float:
-        """Stamp of the first answered joint state, s."""
-        return float(self.stamps[0])
+        """Stamp of the first joint state answered with eq 52, s."""
+        return float(self.stamps[np.flatnonzero(self.answers.law_ran)[0]])
 
-    def relation(self, *names: str) -> np.ndarray:
-        """bool per answer: its command is one of ``names`` (pair_commands' relations)."""
-        return np.isin(np.array(self.paired.relation), names)
+    def relation_is(self, *names: str) -> np.ndarray:
+        """bool per state: its command is one of ``names``."""
+        return np.isin(np.array(self.relation), names)
+
+
+def _relation(cmd: np.ndarray, prev: np.ndarray, u: np.ndarray, held: bool, limited: bool,
+              ramp_start: np.ndarray | None) -> str:
+    """What a command is: eq 52 on its input, a ramp step towards that, or a ramp's start."""
+    if ramp_start is not None and np.abs(cmd - ramp_start).max() <= EXACT:
+        return 'restart'  # (after a stop the ramp starts from the measured velocity)
+    if not np.all(np.isfinite(u)):
+        return 'stop' if not np.any(cmd) else ''
+    if not limited:
+        return ('held' if held else 'eq 52') if np.abs(cmd - u).max() <= EXACT else ''
+    step, aim = cmd - prev, u - prev
+    lam = float(step @ aim) / max(float(aim @ aim), 1e-300)
+    if 0.0 < lam < 1.0 and np.abs(step - lam * aim).max() <= EXACT:
+        return 'ramp to held' if held else 'ramp'
+    return ''
 
 
 def restart_of(faults: Faults) -> Restart:
     """The restarted controller's answers, each with its command (cached per module).
 
-    Its answers are the tracking errors stamped after the kill (the killed controller
+    Its answers are the controller_states stamped after the kill (the killed controller
     answered nothing later) up to the stopped sim's last joint state in the bag; its commands
     are those logged from 0.1 s after the kill on (the killed one's last ones are in by then;
-    the restarted one needs > 0.3 s to start).
+    the restarted one needs > 0.3 s to start): the states' commands are a run of them.
     """
     if 'restart' in faults.cache:
         return faults.cache['restart']  # type: ignore[return-value]
@@ -413,52 +430,45 @@ def restart_of(faults: Faults) -> Restart:
     # Up to the stopped sim's last joint state in the bag: what it had sent but the recorder,
     # lagging under load, had not received yet died with it (its answers have no input here).
     last_js_ns = b.js_ns[b.js_ns < t_end * NS].max()
-    errors = np.flatnonzero((b.err_ns > t_kill * NS) & (b.err_ns <= last_js_ns))
-    assert len(errors) > 1000, 'the restarted controller answered (almost) nothing'
-    answers = controller_answers(b, errors, config, DESIRED_TIMEOUT)
+    cs = b.states
+    rows = np.flatnonzero((cs.t_stamp_ns > t_kill * NS) & (cs.t_stamp_ns <= last_js_ns))
+    assert len(rows) > 1000, 'the restarted controller answered (almost) nothing'
+    a = controller_states(b, rows, config, DESIRED_TIMEOUT)
     mine = (b.cmd_log > t_kill + 0.1) & (b.cmd_log < t_end + 1.0)
     commands = b.cmd[mine]
     assert np.any(commands != 0.0, axis=1).sum() > 1000, 'no (non-zero) commands'
-    paired = pair_commands(answers, commands, b.js_qd[answers.js], config.model.velocity_limits)
-    has = paired.command >= 0
-    cmd = np.where(has[:, None], commands[np.maximum(paired.command, 0)], np.nan)
-    # A run ends at a stop: a zero command without an answer (the watchdog after joint
-    # states paused: seen 0.33 s, 1-3 s after a SIGKILL, see RELIABILITY.md), after which the
-    # controller ramps from rest again.
-    # Between two answers whose commands are known, a stop is an unanswered zero command; an
-    # unanswered non-zero one is the command of an answer the bag cannot check (see below).
-    relation = np.array(paired.relation)
-    zeros_before = np.r_[0, np.cumsum(np.all(commands == 0.0, axis=1))]
-    known = np.where(has, paired.command, -1)
-    previous_known = np.r_[-1, np.maximum.accumulate(known)[:-1]]
-    zeros_between = zeros_before[np.maximum(known, 0)] - zeros_before[previous_known + 1]
-    stop_before = np.r_[True, (has & (previous_known >= 0) & (zeros_between > 0))[1:]] | (
-        relation == 'restart')
-    runs = int(np.sum(stop_before[has]))
-    dt = np.r_[RAMP_MAX_DT, np.diff(answers.stamps_ns) * 1e-9]
+    head, _ = block_in(commands, a.command)
+    n = len(rows)
+    cmd = a.command
+    prev = np.vstack([np.zeros((1, 6)), cmd[:-1]])
+    # After a stop (the watchdog's, or an answer that ran no law) or RAMP_RESTART_GAP without
+    # a command, the ramp starts again from the measured joint velocity, clipped to the limits.
+    stop_before = np.r_[True, ~a.law_ran[:-1]]
+    gap = np.r_[np.inf, np.diff(a.stamps_ns) * 1e-9]
+    restarts = stop_before | (gap >= RAMP_RESTART_GAP)
+    measured = np.where(a.js[:, None] >= 0, b.js_qd[np.maximum(a.js, 0)], np.nan)
+    starts = np.clip(measured, -VMAX, VMAX)
+    relation = [_relation(cmd[i], prev[i], a.u[i], a.status[i] == 'holding',
+                          bool(a.limited[i]), starts[i] if restarts[i] else None)
+                for i in range(n)]
+    prev = np.where(np.array(relation)[:, None] == 'restart', starts, prev)
+    step = np.abs(cmd - prev).max(axis=1)
     # (Stamps are integer ns: dt is exact; 1e-6 s of slack for the controller's float
     # seconds.)
-    dt = np.where(stop_before, RAMP_MAX_DT, np.minimum(dt, RAMP_MAX_DT)) + 1e-6
-    # A ramp that starts again (after RAMP_RESTART_GAP without a command) starts from the
-    # measured velocity, not from the command before: no change there.
-    prev = np.where(relation[:, None] == 'restart',
-                    np.clip(b.js_qd[answers.js], -VMAX, VMAX), paired.previous)
-    step = np.abs(cmd - prev).max(axis=1)
-    held = answers.stale & np.isin(relation, ('held', 'ramp to held'))
-    ends = np.flatnonzero((stop_before | held) & (np.arange(len(has)) > 0))
-    last = int(ends[0]) - 1 if len(ends) else len(has) - 1
-    # The accumulated error at the first answer whose input is known (an unchecked one may
-    # have used another desired sample: its own error is not the arm's).
-    k0 = int(np.flatnonzero(answers.known)[0])
-    q0 = b.js_q[answers.js[k0]]
-    ep0, eo0 = (float(np.linalg.norm(x)) for x in (answers.ep[k0], answers.eo[k0]))
-    _, _, v0, w0, _ = desired_in_force(desired_samples(b), answers.stamps_ns[k0:k0 + 1],
-                                       DESIRED_TIMEOUT)
-    J = geometric_jacobian(q0, 'report')
+    dt = np.where(stop_before, RAMP_MAX_DT, np.minimum(gap, RAMP_MAX_DT)) + 1e-6
+    answered = a.law_ran
+    runs = int(np.sum(np.array(relation)[answered] == 'restart'))
+    held = np.isin(relation, ('held', 'ramp to held'))
+    first = int(np.flatnonzero(answered)[0])
+    ends = np.flatnonzero((stop_before | held) & (np.arange(n) > first))
+    last = int(ends[0]) - 1 if len(ends) else n - 1
+    ep0, eo0 = (float(np.linalg.norm(x)) for x in (a.ep[first], a.eo[first]))
+    v0, w0 = a.twist[first, :3], a.twist[first, 3:]
+    J = geometric_jacobian(b.js_q[a.js[first]], 'report')
     qd_bound = float(np.hypot(np.linalg.norm(v0) + KP * ep0, np.linalg.norm(w0) + KO * eo0)
                      / np.linalg.svd(J, compute_uv=False)[-1])
-    restart = Restart(answers, paired, cmd, prev, step, ACCELERATION * dt, commands,
-                      float(b.cmd_log[mine].min()), float(answers.stamps_ns[last] * 1e-9), runs,
+    restart = Restart(a, relation, cmd, prev, step, ACCELERATION * dt, commands, head,
+                      float(b.cmd_log[mine].min()), float(a.stamps_ns[last] * 1e-9), runs,
                       ep0, eo0, qd_bound)
     faults.cache['restart'] = restart
     return restart
@@ -467,33 +477,31 @@ def restart_of(faults: Faults) -> Restart:
 def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     b, ev = faults.bag, faults.events
     r = restart_of(faults)
-    a, p = r.answers, r.paired
-    kinds = {k: a.kind.count(k) for k in sorted(set(a.kind))}
-    relations = {k: p.relation.count(k) for k in sorted(set(p.relation))}
-    non_zero_unpaired = [j for j in p.unpaired if np.any(r.commands[j] != 0.0)]
-    print(f'\n[faults] controller restart: {len(a.kind)} answers up to the sim fault; the '
-          f'desired sample each used (from its own tracking_error): {kinds}; its command: '
-          f'{relations}; {len(p.unpaired)} commands without an answer ('
-          f'{len(non_zero_unpaired)} non-zero: their tracking_error missing from the bag)')
-    # Every answer is exactly what the controller computes: its input is in the bag, and its
-    # command is eq 52 on it (with the feed-forward twist; on a held pose without), a step of
-    # the acceleration ramp towards that (exactly parallel), or the start of a ramp (the
-    # measured velocity). Only zero commands (stops) have no answer, and non-zero ones only
-    # before the first (the bag lacks their tracking_error: the recorder matched it late).
-    # A desired sample the controller used may, rarely, be missing from the bag: at most one
-    # answer in a thousand may be left unchecked, counted.
-    unknown = kinds.get('unknown', 0)
-    assert unknown <= max(1, len(a.kind) // 1000), f'answers without their input: {kinds}'
-    assert all(p.relation), (
-        f'{p.relation.count("")} answers have no command that is eq 52 on their input or a '
-        f'ramp step towards it, the first at stamp {r.stamps[p.relation.index("")]:.4f} s')
-    first = int(p.command[p.command >= 0][0])  # the first answer's may be unchecked
-    # Non-zero commands without an answer: before the first paired one (the recorder matched
-    # tracking_error late), or the commands of the answers left unchecked above.
-    late_unpaired = [j for j in non_zero_unpaired if j > first]
-    assert len(late_unpaired) <= unknown, 'a non-zero command without an answer'
-    is_ff = r.relation('eq 52')
-    is_ramp = r.relation('ramp', 'ramp to held', 'restart')
+    a = r.answers
+    samples = {k: a.sample.count(k) for k in sorted(set(a.sample))}
+    relations = {k: r.relation.count(k) for k in sorted(set(r.relation))}
+    print(f'\n[faults] controller restart: {len(a.sample)} controller_states up to the sim '
+          f'fault; the desired sample each used, against the bag: {samples}; its command: '
+          f'{relations}; the commands topic holds them in order (the first {r.head} before '
+          f'the recorder matched it)')
+    # Every answer is what the controller says it computed: the desired input it reports is
+    # a sample the planner sent, carried by the second-order hold to the joint state's stamp
+    # (or the twist before it, when the pose came first; or held), and its command is eq 52
+    # on that input (with the feed-forward twist; on a held pose without), a step of the
+    # acceleration ramp towards it (exactly parallel), the start of a ramp (the measured
+    # velocity) or a stop. A sample the controller used may, rarely, be missing from the bag:
+    # at most one answer in a thousand may be left unchecked, counted.
+    unknown = samples.get('not in the bag', 0)
+    assert unknown <= max(1, len(a.sample) // 1000), f'answers without their input: {samples}'
+    assert 'mismatch' not in samples, (
+        f'reported desired inputs that are no sample of the bag: {samples}, the first at stamp '
+        f'{r.stamps[a.sample.index("mismatch")]:.4f} s')
+    assert all(r.relation), (
+        f'{r.relation.count("")} answers have no command that is eq 52 on their input or a '
+        f'ramp step towards it, the first at stamp {r.stamps[r.relation.index("")]:.4f} s')
+    assert r.head <= 50
+    is_ff = r.relation_is('eq 52')
+    is_ramp = r.relation_is('ramp', 'ramp to held', 'restart')
     assert np.any(is_ff), 'no answer is eq 52 with the desired twist'
     k_ff = int(np.flatnonzero(is_ff)[0])  # the ramp has reached eq 52 with the twist
     peak = np.abs(r.commands).max(axis=0)
@@ -503,7 +511,7 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     # The law's own envelope: |ep| decays like exp(-Kp t) (feed-forward cancels the motion),
     # after the ramp (while the joints ramp up, the planner's motion goes on: the error
     # grows by at most |v_des| x the ramp time).
-    t_ramp = float(r.stamps[k_ff] - r.stamps[0])
+    t_ramp = float(r.stamps[k_ff] - r.t_answer)
     v_des = float(np.abs(np.linalg.norm(b.tw[:, :3], axis=1)).max())
     envelope = (1.2 * (r.ep0 + v_des * t_ramp) * np.exp(-0.9 * KP * np.maximum(
         t - t[0] - t_ramp, 0.0)) + 1e-3)
@@ -512,9 +520,10 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
           f' after the kill, first eq 52 answer {r.t_answer - ev["controller_kill"]:.2f} s after '
           f'it (stamp); accumulated error |ep| {r.ep0 * 1e3:.1f} mm, |eo| {r.eo0 * 1e3:.1f} mrad; '
           f'{int(is_ramp[:k_ff].sum())} ramp answers ({t_ramp * 1e3:.0f} ms) up to eq 52 '
-          f'{np.round(a.u_ff[k_ff], 3).tolist()} rad/s; after that '
-          f'{int(is_ff[after_ramp].sum())} of {len(is_ff) - k_ff} answers eq 52 with the twist '
-          f'({int(r.relation("held")[after_ramp].sum())} on a held pose: the planner late)')
+          f'{np.round(a.u[k_ff], 3).tolist()} rad/s; after that '
+          f'{int(is_ff[after_ramp].sum())} of {int(a.law_ran[after_ramp].sum())} answers eq 52 '
+          f'with the twist '
+          f'({int(r.relation_is("held")[after_ramp].sum())} on a held pose: the planner late)')
     print(f'[faults] max |q_dot| after restart {peak.max():.4f} rad/s = '
           f'{peak.max() / VMAX.min() * 100:.1f} % of the smallest limit (bound {r.qd_bound:.3f}); '
           f'largest step-to-step change {np.nanmax(r.step):.4f} rad/s (bound a min(dt, 10 ms): '
@@ -531,11 +540,12 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
                            f'{[round(float(x), 4) for x in r.stamps[over]]})')
     # After the ramp, eq 52 with the twist, but for holds while the planner's samples were
     # late (the controller's input was stale: it held the pose, exactly so, see above).
-    assert is_ff[after_ramp].mean() >= 0.9, 'the answers after the ramp are not eq 52 with ' \
-                                            'the twist'
+    answered = a.law_ran[after_ramp]
+    assert is_ff[after_ramp][answered].mean() >= 0.9, (
+        'the answers after the ramp are not eq 52 with the twist')
     # The ramp takes about what the acceleration limit needs (slack: the target moves, and a
     # late joint state counts as at most 10 ms).
-    need = float(np.abs(a.u_ff[k_ff]).max()) / ACCELERATION
+    need = float(np.abs(a.u[k_ff]).max()) / ACCELERATION
     assert t_ramp <= 4.0 * need + 0.2, f'ramp {t_ramp:.3f} s for a {need:.3f} s change'
     assert np.max(np.linalg.norm(r.commands, axis=1)) <= r.qd_bound * 1.05
     assert np.all(peak <= VMAX)  # never saturated
@@ -552,8 +562,8 @@ def test_restarted_controller_starts_without_a_velocity_step(faults: Faults) -> 
     # first answer; it ramps from zero at max_joint_acceleration (10 rad/s^2, 2 ms cycles:
     # 0.02 rad/s a cycle), also when desired_twist is matched after desired_pose.
     r = restart_of(faults)
-    is_ff = r.relation('eq 52')
-    wanted = float(np.abs(r.answers.u_ff[int(np.flatnonzero(is_ff)[0])]).max())
+    is_ff = r.relation_is('eq 52')
+    wanted = float(np.abs(r.answers.u[int(np.flatnonzero(is_ff)[0])]).max())
     # On the arm: the sim's joint velocity is, at every step, one of the controller's
     # commands, exactly, the newest it has received; so the arm's steps are the ramp's unless
     # commands reach it in a burst. That happens right after a restart (seen: 8 ramp steps at
@@ -573,8 +583,8 @@ def test_restarted_controller_starts_without_a_velocity_step(faults: Faults) -> 
           f'({arm_step / wanted * 100:.0f} % of the step; most commands skipped between two '
           f'steps of the sim: {skipped})')
     assert wanted > 0.2  # what a step would have been
-    # Steps next to an answer whose input is not in the bag are unknown (NaN): at most two each.
-    assert np.count_nonzero(np.isnan(r.step)) <= 2 * max(1, len(r.step) // 1000)
+    # Every step is known: each command has its controller_state, the one before it too.
+    assert not np.any(np.isnan(r.step))
     assert np.nanmax(r.step) <= ACCELERATION * RAMP_MAX_DT * (1 + 1e-6)  # 0.1 rad/s: 4.8 %
     assert len({k for k in ks if k > 0}) >= 10, 'the sim ran fewer than 10 of its commands'
 
@@ -687,7 +697,7 @@ def test_sim_restart_controller_waits_and_resumes(faults: Faults) -> None:
           f'{ep_b.max():.2e} m), |eo| max {eo.max():.2e} rad')
     # While the sim is down the controller waits: its watchdog sends zero, and the only
     # non-zero commands are answers to the old sim's joint states that a stalled delivery
-    # brought after the watchdog's zero (one tracking_error each); the last one is zero.
+    # brought after the watchdog's zero (one controller_state each); the last one is zero.
     assert len(down) >= 1, 'no watchdog command while the sim was down'
     assert b.cmd_log[down[0]] < t_restart, 'the first zero after the stop is no watchdog stop'
     window = (b.cmd_log > t_stop) & (b.cmd_log < t_restart)
@@ -738,5 +748,5 @@ def test_recorder_sigkill_salvage_recovers_the_bag(faults: Faults) -> None:
     assert rate > 0.8 * RATE_HZ
     # Every topic of the graph is in it (each recorded from its discovery on).
     for topic in ('/forward_velocity_controller/commands', '/desired_pose', '/desired_twist',
-                  '/tcp_pose', '/tracking_error', '/diagnostics'):
+                  '/tcp_pose', '/controller_node/controller_state', '/diagnostics'):
         assert counts.get(topic, 0) > 0, f'{topic} missing: {counts}'

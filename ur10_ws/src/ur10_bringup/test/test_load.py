@@ -131,7 +131,7 @@ def log_spans(bag: Bag) -> str:
     and the recorder's stop line: what a failure needs to tell a lost stretch from a late one."""
     t0 = bag.first_log_ns
     series = {'joint_states': bag.js_log_ns, 'commands': bag.cmd_log_ns,
-              'tracking_error': bag.err_log_ns, 'desired_pose': bag.des_log_ns}
+              'controller_state': bag.err_log_ns, 'desired_pose': bag.des_log_ns}
     parts = [f'{name} {len(t)} in [{(t.min() - t0) * 1e-9:.2f}, {(t.max() - t0) * 1e-9:.2f}] s'
              if len(t) else f'{name} none' for name, t in series.items()]
     return '; '.join(parts)
@@ -165,7 +165,7 @@ def degradation_numbers(bag: Bag, metrics: Any, wall_s: float, busy_cpu_s: float
     """The numbers this module reports (no assertion on them)."""
     v = metrics.values
     recorder_lag_ms = (bag.js_log_ns - bag.js_ns) * 1e-6
-    # Each tracking_error joined on its stamp with the joint state it answers.
+    # Each controller_state joined on its stamp with the joint state it answers.
     i_js = np.minimum(np.searchsorted(bag.js_ns, bag.err_ns), len(bag.js_ns) - 1)
     joined = bag.js_ns[i_js] == bag.err_ns
     net_ms = (bag.err_log_ns[joined] - bag.js_log_ns[i_js[joined]]) * 1e-6
@@ -180,11 +180,11 @@ def degradation_numbers(bag: Bag, metrics: Any, wall_s: float, busy_cpu_s: float
     return {
         'latency_p50_ms': ans['latency_ms']['p50'], 'latency_p99_ms': ans['latency_ms']['p99'],
         'latency_max_ms': ans['latency_ms']['max'],
-        'latency_definition': 'tracking_error receive time (recorder) - stamp of the joint '
+        'latency_definition': 'controller_state receive time (recorder) - stamp of the joint '
                               'state it answers; includes the recorder lag',
         'recorder_lag_p99_ms': float(np.percentile(recorder_lag_ms, 99)),
         'net_latency_p99_ms': float(np.percentile(net_ms, 99)),
-        'net_latency_definition': 'tracking_error receive time - receive time of the joint '
+        'net_latency_definition': 'controller_state receive time - receive time of the joint '
                                   'state it answers (both by the recorder)',
         'answered_exactly_one': ans['exactly_one'], 'missed_cycles': ans['missing'],
         'answered_window_joint_states': ans['joint_states'],

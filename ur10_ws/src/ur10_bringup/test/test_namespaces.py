@@ -46,7 +46,7 @@ ARMS = ('arm1', 'arm2')
 GOAL_SHIFT = np.array([0.04, 0.04, -0.04])  # m, arm2's goal from arm1's (6.9 cm)
 UNKNOWN = '_NODE_NAMESPACE_UNKNOWN_'  # rmw's namespace of a node not discovered yet
 LOOP_TOPICS = ('joint_states', 'forward_velocity_controller/commands', 'desired_pose',
-               'desired_twist', 'tcp_pose', 'tracking_error')
+               'desired_twist', 'tcp_pose', 'controller_node/controller_state')
 
 
 def params_file(arm: str, goal: np.ndarray, out: Path) -> Path:

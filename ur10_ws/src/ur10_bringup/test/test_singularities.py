@@ -24,7 +24,7 @@ the load). Per scenario, from the bag (ur10_analysis's reader, integer ns stamps
   > 0), and only there, and its damped-cycle count equals the recorded states below the
   threshold;
 * the tracking error (FK of joint_states against desired_pose of the same stamp, which equals
-  the controller's tracking_error topic) stays within a bound during the motion, is below
+  the controller's controller_state topic) stays within a bound during the motion, is below
   1e-4 m / rad at the end of the planner's hold and still falling at the end of the run;
 * in the same test, the plain (undamped, unlimited) eq 52: closed loop on the same scenario
   (ur10_bringup.offline.simulate) and evaluated at the recorded states and desired samples.
@@ -219,7 +219,7 @@ class SingularBag:
 
     bag: Bag
     samples: DesiredSamples  # the complete desired samples (pose and twist of one stamp)
-    te_ns: np.ndarray  # tracking_error stamps, sorted
+    te_ns: np.ndarray  # controller_state stamps where its law ran, sorted
     te: np.ndarray  # (K, 6) [ep; eo], in that order
     diag: list[tuple[int, dict[str, str]]]  # controller_node status: (stamp ns, values)
     path_start_ns: int  # the planned path's first stamp (= the motion's start)
@@ -358,8 +358,8 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
     ep_n, eo_n = np.linalg.norm(ep, axis=1), np.linalg.norm(eo, axis=1)
     t_s = s_ns * 1e-9
     in_pass = (t_s >= t_in) & (t_s <= t_out)
-    # The controller's own tracking_error (stamped with the joint state it answers) is the
-    # same error: compare where both exist.
+    # The controller's own errors (controller_state, stamped with the joint state it answers)
+    # are the same error: compare where both exist.
     te_index = {int(s): i for i, s in enumerate(bag.te_ns)}
     both = [i for i, s in enumerate(s_ns) if int(s) in te_index]
     te = bag.te[[te_index[int(s_ns[i])] for i in both]]
@@ -373,7 +373,7 @@ def test_singularity_pass(name: str, runs: dict[str, Run], recorded: dict[str, R
     print(f'{tag} tracking error: max |ep| {ep_n.max() * 1e3:.3f} mm (in the pass '
           f'{ep_n[in_pass].max() * 1e3:.3f} mm), max |eo| {eo_n.max() * 1e3:.3f} mrad (in the '
           f'pass {eo_n[in_pass].max() * 1e3:.3f} mrad); bounds {case.max_ep * 1e3:g} mm, '
-          f'{case.max_eo * 1e3:g} mrad; tracking_error topic vs FK: {te_diff:.1e} over '
+          f'{case.max_eo * 1e3:g} mrad; controller_state vs FK: {te_diff:.1e} over '
           f'{len(both)} states')
     print(f'{tag} recovery: end of hold |ep| {ep_n[hold_end]:.2e} m, |eo| {eo_n[hold_end]:.2e} '
           f'rad; last state (+{bag.js_t[-1] - des_ns[-1] * 1e-9:.2f} s) |ep| {ep_final:.2e} m, '

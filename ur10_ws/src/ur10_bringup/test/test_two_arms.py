@@ -55,7 +55,8 @@ UNPREFIXED = 'arm0'  # lockstep only: arm1's scenario without a tf_prefix
 GOAL_SHIFT = np.array([0.04, 0.04, -0.04])  # m, arm2's goal from arm1's
 EQUALITY = 1e-9  # rad
 PREFIX_EQUALITY = 1e-12  # rad, arm1 (prefixed) vs arm0 (not), both in lockstep
-HEADER_TOPICS = ('desired_pose', 'desired_twist', 'tcp_pose', 'tracking_error', 'planned_path')
+HEADER_TOPICS = ('desired_pose', 'desired_twist', 'tcp_pose', 'controller_node/controller_state',
+                 'planned_path')
 
 
 def scenario_file(arm: str, out: Path) -> Path:

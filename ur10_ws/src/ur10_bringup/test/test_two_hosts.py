@@ -245,7 +245,8 @@ def test_graph_converges_across_the_link(two_hosts: TwoHosts, mode: str) -> None
           f'{ep_final:.3e} m, |eo| {eo_final:.3e} rad; peak |q_dot| {peak.max():.3f} rad/s')
     # Every topic of host B reached host A's recorder.
     for topic in ('/joint_states', '/forward_velocity_controller/commands', '/desired_pose',
-                  '/desired_twist', '/planned_path', '/tcp_pose', '/tracking_error'):
+                  '/desired_twist', '/planned_path', '/tcp_pose',
+                  '/controller_node/controller_state'):
         assert bag.counts.get(topic, 0) > 0, f'{topic} missing: {bag.counts}'
     # The motion X0 -> Xf happened.
     np.testing.assert_allclose(T_first[:3, 3], T0[:3, 3], atol=1e-6)

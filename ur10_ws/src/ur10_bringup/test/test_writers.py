@@ -33,6 +33,9 @@ from std_msgs.msg import Float64MultiArray
 from test_execute_motion import Client, CODES, DOMAIN, lin, Q_START
 import yaml
 
+from ur10_msgs.msg import ControllerState
+from ur10_ros.topics import CONTROLLER_STATE
+
 COMMANDS = 'forward_velocity_controller/commands'
 INTRUDER_COMMAND = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0123]  # rad/s: tells its commands from ours
 DETECTION_S = 1.0  # the issue's bound from the second writer's appearance to the ERROR
@@ -46,11 +49,13 @@ class Watcher(Client):
         self.statuses: list[tuple[float, str, int, str]] = []  # (wall s, node, level, msg)
         self.commands: list[tuple[float, np.ndarray]] = []
         self.js: list[tuple[float, np.ndarray, np.ndarray]] = []  # (wall s, q, q_dot)
-        self.errors: list[tuple[float, float]] = []  # (wall s, |ep| m) of each tracking_error
+        # (wall s, |ep| m, status) of each controller_state (|ep| NaN: its law did not run)
+        self.states: list[tuple[float, float, str]] = []
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.node.create_subscription(Float64MultiArray, COMMANDS, self._on_command, 1000)
         self.node.create_subscription(JointState, 'joint_states', self._on_state, 1000)
-        self.node.create_subscription(TwistStamped, 'tracking_error', self._on_error, 1000)
+        self.node.create_subscription(ControllerState, CONTROLLER_STATE, self._on_controller,
+                                      1000)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.time()
@@ -69,10 +74,16 @@ class Watcher(Client):
         with self.lock:
             self.js.append((time.time(), np.array(msg.position), np.array(msg.velocity)))
 
-    def _on_error(self, msg: TwistStamped) -> None:
-        v = msg.twist.linear
+    def _on_controller(self, msg: ControllerState) -> None:
+        v = msg.position_error
         with self.lock:
-            self.errors.append((time.time(), math.sqrt(v.x ** 2 + v.y ** 2 + v.z ** 2)))
+            self.states.append((time.time(), math.sqrt(v.x ** 2 + v.y ** 2 + v.z ** 2),
+                                msg.status))
+
+    def statuses_after(self, since: float) -> set[str]:
+        """The statuses of the controller_states received after ``since`` (wall s)."""
+        with self.lock:
+            return {status for t, _, status in self.states if t > since}
 
     def status_since(self, node: str, since: float, timeout: float,
                      match: Callable[[int, str], bool]) -> tuple[float, str]:
@@ -169,11 +180,11 @@ def cruising(w: Watcher) -> Any:
 
 
 def wait_settled(w: Watcher, after: float) -> None:
-    """Wait until the controller's |ep|, in a tracking_error received after ``after`` (wall
+    """Wait until the controller's |ep|, in a controller_state received after ``after`` (wall
     s), is below 1 mm: the arm is back at the planner's held pose."""
     def settled() -> bool | None:
         with w.lock:
-            return bool(w.errors) and w.errors[-1][0] > after and w.errors[-1][1] < 1e-3 or None
+            return bool(w.states) and w.states[-1][0] > after and w.states[-1][1] < 1e-3 or None
     wait_until(settled, 30.0, 'the arm at the held pose')
 
 
@@ -213,8 +224,11 @@ def test_a_second_commander_stops_the_arm_until_it_is_gone(
     assert 'intruder' in message and 'intruder' in sim_message and COMMANDS in message
     assert t_ctrl - intruder.started < DETECTION_S and t_sim - intruder.started < DETECTION_S
     assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
+    # The planner names what the controller's state says (not only its silence).
+    assert 'writer_conflict' in result.message, result.message
     assert moved == 0.0
     assert len(cmds) > 50 and np.all(cmds == 0.0)
+    assert w.statuses_after(t_ctrl + 0.05) == {'writer_conflict'}
     resumed = resume_and_succeed(w, intruder, ('controller_node', 'sim_node'))
     print(f'[writers] resumed {resumed:.3f} s after the intruder left')
 
@@ -287,7 +301,9 @@ def test_a_second_joint_state_source_stops_the_commands(
     assert 'intruder' in message and 'joint_states' in message
     assert t_ctrl - intruder.started < DETECTION_S
     assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
+    assert 'writer_conflict' in result.message, result.message
     assert len(cmds) > 50 and np.all(cmds == 0.0)
+    assert w.statuses_after(t_ctrl + 0.05) == {'writer_conflict'}
     resume_and_succeed(w, intruder, ('controller_node',))
 
 
@@ -331,7 +347,9 @@ def test_a_controller_restarted_after_sigkill_commands_within_the_lease(
 
     def first_answer() -> float | None:
         with w.lock:
-            return next((t for t, _ in w.errors if t > up), None)
+            # (its first eq 52 answer: the zero answers while it follows the sim's report
+            # run no law)
+            return next((t for t, ep, _ in w.states if t > up and math.isfinite(ep)), None)
     answered = wait_until(first_answer, 30.0, 'an answer of the restarted controller',
                           alive=[new])
     # The sim knew the dead controller: it sees two writers of the commands (the dead one

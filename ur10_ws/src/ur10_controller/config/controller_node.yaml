@@ -24,7 +24,7 @@ controller_node:
     max_joint_state_age: 0.5
     # hardware_id of the /diagnostics status (the arm controlled)
     hardware_id: 'ur10'
-    # frame of tcp_pose and tracking_error, without tf_prefix (the DH base frame, UR's base)
+    # frame of tcp_pose and controller_state, without tf_prefix (the DH base frame, UR's base)
     frame_id: 'base'
     # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
     tf_prefix: ''
@@ -36,5 +36,5 @@ controller_node:
     lockstep: false
     # lockstep: wall seconds a joint state waits for its desired sample (the planner may have exited); keep it below sim_node's lockstep_timeout [s]
     lockstep_wait: 0.5
-    # zero velocity until commands has this many subscribers and tcp_pose and tracking_error this many minus one (0: do not wait)
+    # zero velocity until commands has this many subscribers and tcp_pose and controller_state this many minus one (0: do not wait)
     wait_for_subscribers: 0

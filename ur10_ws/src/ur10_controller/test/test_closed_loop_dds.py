@@ -23,16 +23,17 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from geometry_msgs.msg import TwistStamped  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from ur10_kinematics import convert_joint_positions, JOINT_NAMES  # noqa: E402
+from ur10_msgs.msg import ControllerState  # noqa: E402
 from ur10_ros.ros_node import make_executor  # noqa: E402
+from ur10_ros.topics import CONTROLLER_STATE  # noqa: E402
 from ur10_ros.wire import (  # noqa: E402
+    decode_controller_state,
     decode_float64_array,
-    decode_twist_stamped,
     JointStateDecoder,
 )
 
@@ -65,7 +66,7 @@ def graph_run(tmp_path_factory):
     # not load the machine it measures, nor drop messages (deep, reliable queues).
     raw: dict[str, list[bytes]] = {'err': [], 'js': [], 'cmd': []}
     qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
-    for key, msg_type, topic in (('err', TwistStamped, 'tracking_error'),
+    for key, msg_type, topic in (('err', ControllerState, CONTROLLER_STATE),
                                  ('js', JointState, 'joint_states'),
                                  ('cmd', Float64MultiArray,
                                   'forward_velocity_controller/commands')):
@@ -92,8 +93,11 @@ def graph_run(tmp_path_factory):
         rclpy.try_shutdown()
     decoder = JointStateDecoder(JOINT_NAMES)
     rec = {
-        'err': np.array([(stamp * 1e-9, *tw) for stamp, _, tw in
-                         map(decode_twist_stamped, raw['err'])]),
+        # The controller's own errors, where its law ran (before the first desired pose and
+        # in its stops they are NaN).
+        'err': np.array([(s.stamp_ns * 1e-9, *s.ep, *s.eo) for s in
+                         map(decode_controller_state, raw['err'])
+                         if np.all(np.isfinite(s.ep))]),
         'js': np.array([(stamp * 1e-9, *q, *qd) for stamp, q, qd, _ in
                         map(decoder.decode, raw['js'])]),
         'cmd': np.array([(0.0, *decode_float64_array(d)) for d in raw['cmd']]),
@@ -112,7 +116,7 @@ def test_graph_exits_cleanly(graph_run):
 def test_converges(graph_run):
     _, rec, _ = graph_run
     err = rec['err']
-    assert len(err) > 100 * 10, f'only {len(err)} tracking_error messages'
+    assert len(err) > 100 * 10, f'only {len(err)} controller states with errors'
     ep = np.linalg.norm(err[:, 1:4], axis=1)
     eo = np.linalg.norm(err[:, 4:7], axis=1)
     print(f'\nreal-time closed loop (separate processes): max |ep| {ep.max() * 1e3:.3f} mm, '

@@ -35,7 +35,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics import forward_kinematics, get_model, JOINT_NAMES
+from ur10_msgs.msg import ControllerState
 from ur10_ros.testing_node import node_env, ros_context, statuses, stop_process
+from ur10_ros.topics import CONTROLLER_STATE
 
 PKG = Path(__file__).resolve().parent.parent
 WS = PKG.parent.parent
@@ -74,7 +76,7 @@ class Peer(Node):
         self.lock = threading.Lock()
         self.cmds: list[np.ndarray] = []
         self.tcp: list[PoseStamped] = []
-        self.err: list[TwistStamped] = []
+        self.err: list[ControllerState] = []  # ~/controller_state
         self.diags: list[tuple[int, str, dict[str, str]]] = []
         self.logs: list[Log] = []
         self.js_pub = self.create_publisher(JointState, 'joint_states', RELIABLE)
@@ -85,7 +87,7 @@ class Peer(Node):
             lambda m: self._add(self.cmds, np.array(m.data)), RELIABLE)
         self.tcp_sub = self.create_subscription(PoseStamped, 'tcp_pose',
                                                 lambda m: self._add(self.tcp, m), RELIABLE)
-        self.err_sub = self.create_subscription(TwistStamped, 'tracking_error',
+        self.err_sub = self.create_subscription(ControllerState, CONTROLLER_STATE,
                                                 lambda m: self._add(self.err, m), RELIABLE)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.create_subscription(Log, '/rosout', lambda m: self._add(self.logs, m), 100)
@@ -123,6 +125,7 @@ class Peer(Node):
     def send_desired(self, T: np.ndarray, quat: list[float] | None = None,
                      frame: str = 'base') -> None:
         stamp = self.get_clock().now().to_msg()
+        self.desired_stamp = stamp
         pose = PoseStamped()
         pose.header.stamp, pose.header.frame_id = stamp, frame
         p, o = pose.pose.position, pose.pose.orientation
@@ -312,10 +315,28 @@ def test_command_is_eq52_and_tcp_pose_is_forward_kinematics(harness: Harness) ->
                                    T[:3, :3], atol=1e-9)
     stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in tcp}
     assert len(stamps) == 5  # each carries its own joint state's stamp
-    for m in err:
-        lin, ang = m.twist.linear, m.twist.angular
+    # Each controller_state says what the law did: its joint state (the stamp tcp_pose has
+    # too), the desired sample it used (the one sent, carried from its stamp to the joint
+    # state's with a zero twist), the errors and the command, which went out with it.
+    sample = harness.peer.desired_stamp
+    sample_ns = sample.sec * 10 ** 9 + sample.nanosec
+    for m, c, t in zip(err, cmds, tcp):
+        js_ns = m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+        assert m.status == 'ok' and m.answers_joint_state and m.header.frame_id == 'base'
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (t.header.stamp.sec,
+                                                                t.header.stamp.nanosec)
+        assert m.desired_stamp.sec * 10 ** 9 + m.desired_stamp.nanosec == sample_ns
+        assert m.desired_carry == pytest.approx((js_ns - sample_ns) * 1e-9, abs=1e-9)
+        p, o = m.desired_pose.position, m.desired_pose.orientation
+        np.testing.assert_allclose([p.x, p.y, p.z], T_des[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(Rotation.from_quat([o.x, o.y, o.z, o.w]).as_matrix(),
+                                   T_des[:3, :3], atol=1e-9)
+        lin, ang = m.position_error, m.orientation_error
         np.testing.assert_allclose([lin.x, lin.y, lin.z], ep, atol=1e-12)
         np.testing.assert_allclose([ang.x, ang.y, ang.z], eo, atol=1e-12)
+        np.testing.assert_array_equal(np.array(m.command), c)
+        assert m.velocity_scale == 1.0 and not m.acceleration_limited
+        assert m.sigma_min > 0.0 and m.damping == 0.0
 
 
 def test_joint_order_and_extra_joints_do_not_matter(harness: Harness) -> None:
@@ -378,7 +399,7 @@ def test_a_prefixed_controller_drives_only_its_own_arms_names_and_frame() -> Non
         h = Harness(peer, proc)
         T_des = desired_1cm()
         ref, _, _ = eq52_reference(Q, T_des)
-        # Its own names and frame: eq 52, and tcp_pose / tracking_error in arm1_base.
+        # Its own names and frame: eq 52, and tcp_pose / controller_state in arm1_base.
         ok = False
         deadline = time.monotonic() + 10.0
         while not ok and time.monotonic() < deadline:

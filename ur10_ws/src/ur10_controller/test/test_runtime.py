@@ -114,14 +114,14 @@ def test_zero_velocity_until_the_outputs_have_their_subscribers() -> None:
     (wait,) = js(rt, START + PERIOD)
     assert wait.output.status is CycleStatus.NO_DESIRED and not wait.output.q_dot.any()
     assert wait.output.message == ('waiting for subscribers (wait_for_subscribers 2): '
-                                   'commands 0/2, tcp_pose 0/1, tracking_error 0/1')
+                                   'commands 0/2, tcp_pose 0/1, controller_state 0/1')
     counts[:] = [2, 1, 0]
     assert js(rt, START + 2 * PERIOD)[0].output.status is CycleStatus.NO_DESIRED
     counts[:] = [2, 1, 1]
     assert np.abs(js(rt, START + 3 * PERIOD)[0].output.q_dot).max() > 0.0
     counts[:] = [0, 0, 0]  # met once: latched
     assert np.abs(js(rt, START + 4 * PERIOD)[0].output.q_dot).max() > 0.0
-    assert (0, '2 subscribers of commands, 1 of tcp_pose, 1 of tracking_error: '
+    assert (0, '2 subscribers of commands, 1 of tcp_pose, 1 of controller_state: '
                'controlling') in log.lines
 
 
@@ -323,21 +323,30 @@ def test_live_parameters_change_all_or_none_and_a_refusal_names_the_value() -> N
 def test_what_goes_out_with_each_answer_real_time_and_lockstep() -> None:
     rt, _ = runtime()
     (no_pose,) = js(rt, START)
-    assert no_pose.measure_latency and not no_pose.publish_tracking_error
+    # Every answer carries what its controller_state says of the desired sample used: none
+    # before the first one, in a stop or for invalid joint states (stamp 0).
+    assert no_pose.measure_latency and no_pose.desired_stamp_ns == 0
+    twist = np.array([0.1, 0.0, -0.2, 0.0, 0.3, 0.0])
     rt.on_desired_pose(START, goal(0.01), START / NS)
-    rt.on_desired_twist(START, np.zeros(6))
+    rt.on_desired_twist(START, twist)
     (answer,) = js(rt, START + PERIOD)
-    assert answer.publish_tracking_error and answer.measure_latency
-    assert not answer.publish_lockstep_answer
+    assert answer.measure_latency and not answer.publish_lockstep_answer
+    assert answer.desired_stamp_ns == START
+    assert answer.desired_carry_s == pytest.approx(PERIOD / NS, abs=1e-12)
+    np.testing.assert_array_equal(answer.desired_twist, twist)  # the first: no twist rate
     (bad,) = rt.on_joint_state(START + 2 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')
-    assert not (bad.publish_tracking_error or bad.measure_latency or bad.publish_tcp_pose)
+    assert not (bad.measure_latency or bad.publish_tcp_pose) and bad.desired_stamp_ns == 0
     stop = rt.on_watchdog(START / NS + 1.0, 0.0)
-    assert stop is not None and not (stop.publish_tracking_error or stop.measure_latency)
+    assert stop is not None and not stop.measure_latency and not stop.answers_joint_state
+    assert stop.desired_stamp_ns == 0
     rt_lockstep, _ = lockstep_runtime()
     sample(rt_lockstep, START + 10 * PERIOD)
     (answer,) = js(rt_lockstep, START + PERIOD)
-    assert answer.publish_lockstep_answer and answer.publish_tracking_error
+    assert answer.publish_lockstep_answer
     assert not answer.measure_latency  # lockstep: stamps are sim time, no wall latency
+    # The only sample is newer than the joint state: it is carried back to it.
+    assert answer.desired_stamp_ns == START + 10 * PERIOD
+    assert answer.desired_carry_s == pytest.approx(-9 * PERIOD / NS, abs=1e-12)
 
 
 def test_status_stamp_and_periods() -> None:
@@ -402,7 +411,7 @@ def test_a_writer_conflict_answers_zero_with_an_error_until_it_ends() -> None:
     (answer,) = js(rt, START + 4 * PERIOD)
     assert answer.output.status is CycleStatus.WRITER_CONFLICT
     assert np.all(answer.output.q_dot == 0.0) and answer.output.message == reason
-    assert answer.report_now and not answer.publish_tracking_error
+    assert answer.report_now and answer.desired_stamp_ns == 0
     rt.set_writer_conflict(reason)  # the same conflict seen again: not a new one
     rt.set_writer_conflict('')
     assert 'writer' not in rt.status()[1]

@@ -1,8 +1,9 @@
 """controller_node's wait_for_subscribers over real DDS: no motion until the recorder listens.
 
 The installed executable runs with ``wait_for_subscribers:=2``. A test node plays the sim and
-the planner and subscribes to commands, tcp_pose and tracking_error (one subscriber each):
-every joint state is answered with zero velocity and a 'waiting for subscribers' status. A
+the planner and subscribes to commands, tcp_pose and controller_state (one subscriber each):
+every joint state is answered with zero velocity and a 'waiting for subscribers' status
+(and a controller_state that says no_desired, its law not run). A
 second subscription on commands (the recorder's) makes the counts 2 / 1 / 1: from then on the
 controller answers with eq 52 (the reference of test_control_law.py, via
 test_controller_node.py), and it keeps doing so when that subscription goes away again.
@@ -11,6 +12,7 @@ test_controller_node.py), and it keeps doing so when that subscription goes away
 from __future__ import annotations
 
 from collections.abc import Iterator
+import math
 from pathlib import Path
 import sys
 import time
@@ -54,15 +56,16 @@ def test_zero_velocity_until_the_recorder_subscribes(waiting: Harness) -> None:
     assert wait_for(lambda: bool(h.burst(peer.joint_state(), n=1, settle=0.05)), 10.0)
     cmds = h.burst(peer.joint_state(), n=30, settle=0.6)  # 0.6 s: one 2 Hz diagnostic
     with peer.lock:
-        diags, n_err = list(peer.diags), len(peer.err)
+        diags, states = list(peer.diags), list(peer.err)
     print(f'\n[wait_for_subscribers] 1 subscriber of commands: {len(cmds)} commands, max |q_dot|'
           f' {np.abs(cmds).max():.1e}; status {diags[-1][2]["status"] if diags else None}: '
           f'{diags[-1][1] if diags else None!r}')
     assert len(cmds) == 30
     assert all(np.array_equal(c, np.zeros(6)) for c in cmds), 'moved while waiting'
-    assert n_err == 0, 'tracking_error while waiting'
+    assert states and {m.status for m in states} == {'no_desired'}
+    assert all(math.isnan(m.position_error.x) and not any(m.command) for m in states)
     assert diags and all(d[2]['status'] == 'no_desired' for d in diags), diags
-    assert 'commands 1/2, tcp_pose 1/1, tracking_error 1/1' in diags[-1][1], diags[-1][1]
+    assert 'commands 1/2, tcp_pose 1/1, controller_state 1/1' in diags[-1][1], diags[-1][1]
 
     recorder = peer.create_subscription(Float64MultiArray, 'forward_velocity_controller/commands',
                                         lambda m: None, RELIABLE)

@@ -4,9 +4,12 @@ Data flow: every ``joint_states`` message it takes (sensor_msgs/JointState, join
 name) produces exactly one command on ``forward_velocity_controller/commands``
 (std_msgs/Float64MultiArray: six joint velocities, rad/s, in the order shoulder_pan_joint ...
 wrist_3_joint, what ur_robot_driver's forward_velocity_controller accepts), computed from the
-``desired_pose`` (PoseStamped) and ``desired_twist`` (TwistStamped, base axes) samples, and a
-``tracking_error`` (TwistStamped: linear = ep in m, angular = eo, base axes; stamped with the
-joint state it answers: the receipt of each answer). It also publishes ``tcp_pose``
+``desired_pose`` (PoseStamped) and ``desired_twist`` (TwistStamped, base axes) samples. With
+every command it publishes ``~/controller_state`` (ur10_msgs/ControllerState: the joint state
+answered, the desired sample used and how far it was carried, ep / eo, the command, which
+limits acted, the status), in the commands' order, so that a reader joins each command with
+its inputs without guessing (the planner's goal checks, the analysis, the tests). It also
+publishes ``tcp_pose``
 (PoseStamped, the actual tool pose from forward kinematics) at ``state_publish_rate`` and a
 status on ``/diagnostics`` (twice a second, and at once when the status becomes worse).
 
@@ -61,19 +64,21 @@ from ur10_controller.parameters import build_controller_settings, CONTROLLER_PAR
 from ur10_controller.runtime import Answer, ControllerRuntime
 from ur10_kinematics import KinematicsError
 from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
+from ur10_msgs.msg import ControllerState
 from ur10_ros import ros_node
 from ur10_ros.ros_node import ConfigurationError, RuntimeNode
 from ur10_ros.topics import (
     COMMANDS,
+    CONTROLLER_STATE_PRIVATE,
     DESIRED_POSE,
     DESIRED_TWIST,
     DIAGNOSTICS,
     JOINT_STATES,
     LOCKSTEP_ANSWER,
     TCP_POSE,
-    TRACKING_ERROR,
 )
 from ur10_ros.wire import (
+    ControllerStateEncoder,
     decode_pose_stamped,
     decode_twist_stamped,
     encode_float64_array,
@@ -81,9 +86,11 @@ from ur10_ros.wire import (
     encode_pose_stamped,
     JointStateDecoder,
     peek_stamp,
-    TwistStampedEncoder,
 )
 from ur10_ros.writers import PeerReports, WriterGuard
+
+_NAN3 = [float('nan')] * 3
+_NAN7 = [float('nan')] * 7
 
 
 class ControllerNode(RuntimeNode):
@@ -112,7 +119,7 @@ class ControllerNode(RuntimeNode):
         self.start_status('eq 52 pose control', settings.hardware_id)
         self._joint_names = tuple(settings.law.model.joint_names)
         self._decoder = JointStateDecoder(self._joint_names)
-        self._err_encoder = TwistStampedEncoder(self._frame_id)
+        self._state_encoder = ControllerStateEncoder(self._frame_id)
         self.command_sinks: list[Callable[[bytes], None]] = []
         """Called with each command's bytes right after it is published (composition)."""
         self.answer_sinks: list[Callable[[int, np.ndarray], None]] = []
@@ -124,7 +131,8 @@ class ControllerNode(RuntimeNode):
         self._cmd_pub = self.create_publisher(
             Float64MultiArray, COMMANDS, pub_qos)
         self._tcp_pub = self.create_publisher(PoseStamped, TCP_POSE, pub_qos)
-        self._err_pub = self.create_publisher(TwistStamped, TRACKING_ERROR, pub_qos)
+        self._state_pub = self.create_publisher(ControllerState, CONTROLLER_STATE_PRIVATE,
+                                                pub_qos)
         self.runtime = ControllerRuntime(settings, self._subscriber_counts, self.runtime_log,
                                          self._now())
         """Every decision of the node (:class:`ControllerRuntime`); call it under the lock."""
@@ -262,7 +270,7 @@ class ControllerNode(RuntimeNode):
                 stamp_ns, q, q_dot, self._now(), monotonic, monotonic, error))
 
     def _publish(self, answers: list[Answer]) -> None:
-        """Publish the command (and lockstep answer, tracking_error, tcp_pose) of each answer."""
+        """Publish the command and its controller_state (and lockstep answer, tcp_pose) of each."""
         for answer in answers:
             out, stamp_ns = answer.output, answer.stamp_ns
             data = encode_float64_array(out.q_dot)
@@ -278,18 +286,30 @@ class ControllerNode(RuntimeNode):
                     answered(stamp_ns, out.q_dot)
             if answer.measure_latency:
                 self.runtime.latency.add(time.time() - stamp_ns * 1e-9)
-            if answer.publish_tracking_error:
-                self._err_pub.publish(self._err_encoder.encode(stamp_ns, out.ep.tolist(),
-                                                               out.eo.tolist()))
+            self._publish_state(answer)
             if answer.publish_tcp_pose and out.T_base_tool is not None:
                 T = out.T_base_tool
                 self._tcp_pub.publish(encode_pose_stamped(
                     stamp_ns, self._frame_id, T[:3, 3],
                     quaternion_from_rotation_unchecked(T[:3, :3])))
 
+    def _publish_state(self, answer: Answer) -> None:
+        """Publish ~/controller_state of one answer (NaN pose and errors: the law did not run)."""
+        out = answer.output
+        if out.T_base_tool is not None and out.p_des is not None and out.R_des is not None:
+            pose = [*out.p_des.tolist(), *quaternion_from_rotation_unchecked(out.R_des)]
+            ep, eo = out.ep.tolist(), out.eo.tolist()
+        else:
+            pose, ep, eo = _NAN7, _NAN3, _NAN3
+        self._state_pub.publish(self._state_encoder.encode(
+            answer.stamp_ns, out.status.value, answer.answers_joint_state,
+            answer.desired_stamp_ns, answer.desired_carry_s, pose,
+            answer.desired_twist.tolist(), ep, eo, out.q_dot.tolist(), out.scale,
+            out.sigma_min, out.damping, out.acceleration_limited, out.L_damped))
+
     def _subscriber_counts(self) -> tuple[int, int, int]:
         return (self._cmd_pub.get_subscription_count(), self._tcp_pub.get_subscription_count(),
-                self._err_pub.get_subscription_count())
+                self._state_pub.get_subscription_count())
 
     def _watchdog(self) -> None:
         with self._lock:

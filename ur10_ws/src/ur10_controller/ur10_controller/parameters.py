@@ -50,7 +50,7 @@ CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
           'on our clock (0: off, for unsynchronized clocks; not in lockstep)', low=0.0,
           high=10.0),
     hardware_id_param('controlled'),
-    Param('frame_id', 'base', '', "frame of tcp_pose and tracking_error, without tf_prefix "
+    Param('frame_id', 'base', '', "frame of tcp_pose and controller_state, without tf_prefix "
           "(the DH base frame, UR's base)"),
     tf_prefix_param(),
     writer_clear_time_param(),
@@ -63,7 +63,7 @@ CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
           "desired sample (the planner may have exited); keep it below sim_node's "
           'lockstep_timeout', low=1e-3, high=60.0),
     Param('wait_for_subscribers', 0, '', 'zero velocity until commands has this many '
-          'subscribers and tcp_pose and tracking_error this many minus one (0: do not wait)',
+          'subscribers and tcp_pose and controller_state this many minus one (0: do not wait)',
           low=0, high=100),
 ])
 """Every controller_node parameter: the node declares these, the settings parse them."""
@@ -80,7 +80,7 @@ class ControllerSettings:
         joint_state_timeout: s without joint states before the watchdog's zero command.
         max_joint_state_age: s; older joint states are refused (0: off).
         hardware_id: hardware_id of the /diagnostics status.
-        frame_id: frame of tcp_pose and tracking_error (tf_prefix included).
+        frame_id: frame of tcp_pose and controller_state (tf_prefix included).
         tf_prefix: the prefix of the joint and frame names.
         state_publish_rate: Hz, highest tcp_pose rate (0: never).
         lockstep: deterministic mode.

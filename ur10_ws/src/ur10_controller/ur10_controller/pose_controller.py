@@ -26,6 +26,9 @@ DESIRED_BUFFER = 8
 """Desired samples kept by :class:`PoseController`: a measurement takes the newest one stamped
 at or before it, so samples that arrive a little ahead of the joint states are kept until
 their time comes (a few are enough: they arrive at the planner's rate, in order)."""
+_ZERO_TWIST = np.zeros(6)
+_ZERO_TWIST.flags.writeable = False
+
 
 
 @dataclass
@@ -90,6 +93,12 @@ class PoseController:
         self._limiter = AccelerationLimiter(config.max_joint_acceleration, config.speed_limits)
         self._t_previous = -math.inf       # s, stamp of the previous command (stops included)
         self._t_sent_previous = -math.inf  # s, when it was sent (-inf: not known)
+        self.used_stamp: float | None = None
+        """s: stamp of the desired sample the last cycle's law used (None: none used)."""
+        self.used_carry = 0.0
+        """s: how far that sample was carried to the measurement (holding: desired_timeout)."""
+        self.used_twist = _ZERO_TWIST
+        """(6,) the feed-forward twist ``[v; w]`` the last cycle's law took (m/s, rad/s)."""
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Use new law parameters from the next cycle on (live tuning).
@@ -292,11 +301,15 @@ class PoseController:
             else:
                 qa = as_finite_array(q, 'joint positions', shape=(6,))
         except KinematicsError as err:
+            self.used_stamp, self.used_carry, self.used_twist = None, 0.0, _ZERO_TWIST
             return zero_output(CycleStatus.INPUT_INVALID, str(err))
         if not self._samples:
+            self.used_stamp, self.used_carry, self.used_twist = None, 0.0, _ZERO_TWIST
             return zero_output(CycleStatus.NO_DESIRED, 'no desired pose received yet')
         newest = self._samples[-1]
         if t - newest.t_received > self.desired_timeout:
+            self.used_stamp, self.used_carry = newest.stamp, self.desired_timeout
+            self.used_twist = _ZERO_TWIST
             if self._hold is None:
                 # The desired stream stopped (planner stalled or gone): hold the desired pose
                 # carried along its twist to the timeout, so a stall shorter than the timeout
@@ -310,6 +323,7 @@ class PoseController:
         if stamp is not None and sample.stamp is not None:
             tau = min(max(stamp - sample.stamp, -self.desired_timeout), self.desired_timeout)
         p_des, R_des, twist = _carried(sample, tau)
+        self.used_stamp, self.used_carry, self.used_twist = sample.stamp, tau, twist
         return pose_control_law(qa, p_des, R_des, twist[:3], twist[3:], self.config)
 
 

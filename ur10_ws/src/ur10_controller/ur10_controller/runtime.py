@@ -42,13 +42,15 @@ SEVERITY = {
 """Severity of each cycle status on /diagnostics."""
 
 NS = 1_000_000_000
+_ZERO6 = np.zeros(6)
+_ZERO6.flags.writeable = False
 PENDING_TWISTS = 32
 """Twists kept while waiting for the pose of their stamp (older ones: poses refused or lost)."""
 
 Log = Callable[[Severity, str], None]
 """Called with (severity, text) for each event worth a log line."""
 SubscriberCounts = Callable[[], tuple[int, int, int]]
-"""Matched subscriptions of (commands, tcp_pose, tracking_error)."""
+"""Matched subscriptions of (commands, tcp_pose, ~/controller_state)."""
 
 
 class LatencyHistogram:
@@ -90,8 +92,10 @@ class Answer:
         report_now: the status became worse than the last one reported, or than the cycle
             before (a warning seen between two reports is not hidden by an earlier one):
             publish /diagnostics now.
-        publish_tracking_error: publish tracking_error (ep, eo) stamped with the joint
-            state: every answer to a joint state that the law's pose was computed for.
+        desired_stamp_ns: the stamp of the desired sample the law used (0: the law did not
+            run, or used none); for ~/controller_state, published with every answer.
+        desired_carry_s: s that sample was carried to ``stamp_ns`` (holding: desired_timeout).
+        desired_twist: (6,) the feed-forward twist the law took, m/s and rad/s, base axes.
         publish_lockstep_answer: lockstep: send the answer (stamp + command) on
             lockstep_answer, after the command.
         measure_latency: real time and a valid stamp: count the stamp-to-sent latency.
@@ -103,7 +107,9 @@ class Answer:
     decoded: bool = True
     publish_tcp_pose: bool = False
     report_now: bool = False
-    publish_tracking_error: bool = False
+    desired_stamp_ns: int = 0
+    desired_carry_s: float = 0.0
+    desired_twist: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
     publish_lockstep_answer: bool = False
     measure_latency: bool = False
 
@@ -445,12 +451,19 @@ class ControllerRuntime:
             self.controller.stopped(stamp, sent)
         else:
             out = self.controller.update(now, js.q, stamp, js.q_dot, t_sent=sent)
+        used_ns, carry, twist = 0, 0.0, _ZERO6
+        used = self.controller.used_stamp
+        if out.T_base_tool is not None and used is not None and self._epoch_ns is not None:
+            used_ns = self._epoch_ns + int(round(used * 1e9))
+            carry, twist = self.controller.used_carry, self.controller.used_twist
         tcp_due = False
         if out.T_base_tool is not None and self._state_period_ns > 0 and not (
                 0 <= js.stamp_ns - self._last_state_ns < self._state_period_ns):
             self._last_state_ns = js.stamp_ns
             tcp_due = True
-        return self._finish(Answer(js.stamp_ns, out, publish_tcp_pose=tcp_due))
+        return self._finish(Answer(js.stamp_ns, out, publish_tcp_pose=tcp_due,
+                                   desired_stamp_ns=used_ns, desired_carry_s=carry,
+                                   desired_twist=twist))
 
     def _last_valid_time(self) -> float:
         return self.seconds(self.prev_js_stamp_ns) if self._epoch_ns is not None else -math.inf
@@ -462,14 +475,14 @@ class ControllerRuntime:
         if n_cmd >= need and min(n_tcp, n_err) >= need - 1:
             self._outputs_ready = True
             self._log(_OK, f'{n_cmd} subscribers of commands, {n_tcp} of tcp_pose, {n_err} of '
-                         'tracking_error: controlling')
+                         'controller_state: controlling')
         return self._outputs_ready
 
     def _waiting_message(self) -> str:
         need = self.settings.wait_for_subscribers
         n_cmd, n_tcp, n_err = self._subscriber_counts()
         return (f'waiting for subscribers (wait_for_subscribers {need}): commands {n_cmd}/'
-                f'{need}, tcp_pose {n_tcp}/{need - 1}, tracking_error {n_err}/{need - 1}')
+                f'{need}, tcp_pose {n_tcp}/{need - 1}, controller_state {n_err}/{need - 1}')
 
     def on_watchdog(self, now: float, sent: float) -> Answer | None:
         """A zero command when no joint state came for joint_state_timeout (once per gap).
@@ -499,7 +512,6 @@ class ControllerRuntime:
         return replace(
             answer, report_now=SEVERITY[out.status] > min(self._last_reported_severity,
                                                           SEVERITY[previous.status]),
-            publish_tracking_error=js and out.T_base_tool is not None,
             publish_lockstep_answer=js and self.lockstep,
             measure_latency=js and answer.decoded and not self.lockstep)
 

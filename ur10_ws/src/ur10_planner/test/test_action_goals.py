@@ -206,10 +206,10 @@ def test_controller_fault_stops_and_ends_the_goal() -> None:
     run.ticks(0.1)
     run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
     run.ticks(0.5)
-    run.take(rt.on_abort('CONTROLLER_FAULT', 'no tracking_error for 1.0 s', run.t_ns))
+    run.take(rt.on_abort('CONTROLLER_FAULT', 'no controller_state for 1.0 s', run.t_ns))
     run.ticks(1.5)
     o = run.outcome('g')
-    assert o.code == 'CONTROLLER_FAULT' and 'tracking_error' in o.message
+    assert o.code == 'CONTROLLER_FAULT' and 'controller_state' in o.message
     assert np.array_equal(run.twist[-1], np.zeros(6))
 
 

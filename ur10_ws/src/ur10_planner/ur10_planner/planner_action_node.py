@@ -6,17 +6,18 @@ runtime plans it whole and accepts, queues, replaces or refuses it
 (:meth:`~ur10_planner.runtime.PlannerRuntime.on_action_goal`) -> its outcome comes back as a
 :class:`~ur10_planner.goals.GoalOutcome` among the runtime's outputs -> the goal's result.
 Feedback is published at FEEDBACK_HZ from the runtime's progress and the controller's last
-``tracking_error``. The action name is relative, so a namespaced planner serves its own.
+``controller_state``. The action name is relative, so a namespaced planner serves its own.
 
 A goal the program checks or the planner refuse is accepted by the action protocol and ends
 at once (aborted) with its error code and the reason, so that a client always gets a
 result that says why. A cancel request is accepted for a goal the runtime holds and the
 goal ends CANCELED once the tool is at rest on its path. While an action goal runs, a
-controller silent for longer than CONTROLLER_SILENCE_S (no ``tracking_error``) aborts it
-(CONTROLLER_FAULT), and so does a tracking error beyond a path tolerance for longer than
-path_tolerance_time (PATH_TOLERANCE); the planner then stops on the path and holds. A goal
-whose plan reached its end is SUCCEEDED once the tracking error is within its goal
-tolerances, GOAL_TOLERANCE if it is not goal_time_tolerance later.
+controller that has not tracked for longer than CONTROLLER_SILENCE_S (no ``controller_state``
+whose law ran: it is gone, or it commands zero, e.g. in a writer conflict) aborts it
+(CONTROLLER_FAULT, naming its last status), and so does a tracking error beyond a path
+tolerance for longer than path_tolerance_time (PATH_TOLERANCE); the planner then stops on
+the path and holds. A goal whose plan reached its end is SUCCEEDED once the tracking error
+is within its goal tolerances, GOAL_TOLERANCE if it is not goal_time_tolerance later.
 
 Each goal's end is also published on ``/diagnostics`` (planner_node's status with a ``goal``
 value: JSON with its id, result code, message, when it came and ended, final errors), so that
@@ -35,7 +36,6 @@ import threading
 import time
 from typing import Any, Protocol
 
-from geometry_msgs.msg import TwistStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.clock import Clock, ClockType
@@ -43,13 +43,14 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from ur10_msgs.action import ExecuteMotion
+from ur10_msgs.msg import ControllerState
 from ur10_planner.config import PlannerConfig
 from ur10_planner.goals import code_value, GoalOutcome, MODES, program_document
 from ur10_planner.program import program_from_mapping, ProgramError
 from ur10_planner.runtime import Outputs, PlannerRuntime
 from ur10_ros import topics
 from ur10_ros.ros_node import pose_to_msg, stamp_from_ns
-from ur10_ros.wire import decode_twist_stamped, WireFormatError
+from ur10_ros.wire import decode_controller_state, WireFormatError
 
 
 class PlannerHost(Protocol):
@@ -77,8 +78,8 @@ FEEDBACK_HZ = 10.0
 POLL_HZ = 50.0
 """How often outcomes are handed to their goals and the controller is watched."""
 CONTROLLER_SILENCE_S = 0.5
-"""s without a ``tracking_error`` from the controller that abort a running goal (it answers
-every joint state, hundreds a second)."""
+"""s without a ``controller_state`` whose law ran that abort a running goal (the controller
+answers every joint state, hundreds a second)."""
 
 
 TOLERANCES = ('path_position_tolerance', 'path_orientation_tolerance', 'path_tolerance_time',
@@ -143,16 +144,19 @@ class ExecuteMotionServer:
         self._over_since: float | None = None  # the running goal is beyond a path tolerance
         # Outcomes are appended by any thread and taken by the poll timer (deque: atomic).
         self._outcomes: deque[GoalOutcome] = deque()
-        # tracking_error as raw bytes, decoded only when used: the 500 Hz callback in the
+        # controller_state as raw bytes, decoded only when used: the 500 Hz callback in the
         # loop's process stores a reference and a time, nothing more.
-        self._error_raw: bytes | None = None
-        self._error_at = time.monotonic()
+        self._state_raw: bytes | None = None
+        self._state_at = time.monotonic()
+        self._error_at = self._state_at  # when the newest state read had run the law
+        self._errors = (math.nan, math.nan)
+        self._controller_status = ''
         self._watch_since: float | None = None
         self._feedback_every = max(1, int(round(POLL_HZ / FEEDBACK_HZ)))
         self._polls = 0
         # Best effort: only the newest error matters, and a reliable reader that dies (a killed
         # planner) leaves the controller's writer holding a backlog for it.
-        node.create_subscription(TwistStamped, topics.TRACKING_ERROR, self._on_error,
+        node.create_subscription(ControllerState, topics.CONTROLLER_STATE, self._on_state,
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
                                  raw=True)
         self.server = ActionServer(node, ExecuteMotion, ACTION_NAME,
@@ -169,21 +173,36 @@ class ExecuteMotionServer:
 
     # -- callbacks ----------------------------------------------------------------------------
 
-    def _on_error(self, data: bytes) -> None:
-        self._error_raw = data
-        self._error_at = time.monotonic()
+    def _on_state(self, data: bytes) -> None:
+        self._state_raw = data
+        self._state_at = time.monotonic()
+
+    def _read_state(self) -> None:
+        """Decode the newest controller_state: its errors count when the law ran."""
+        raw, self._state_raw = self._state_raw, None
+        if raw is None:
+            return
+        try:
+            state = decode_controller_state(raw)
+        except WireFormatError:
+            return
+        self._controller_status = state.status
+        ep, eo = state.ep.tolist(), state.eo.tolist()
+        if all(math.isfinite(x) for x in ep + eo):
+            self._errors = (math.hypot(*ep), math.hypot(*eo))
+            self._error_at = self._state_at
 
     @property
     def _error(self) -> tuple[float, float]:
-        """(|ep| m, |eo| rad) of the controller's last tracking_error (NaN: none yet)."""
-        if self._error_raw is None:
-            return math.nan, math.nan
-        try:
-            twist = decode_twist_stamped(self._error_raw)[2]
-        except WireFormatError:
-            return math.nan, math.nan
-        return (math.hypot(twist[0], twist[1], twist[2]),
-                math.hypot(twist[3], twist[4], twist[5]))
+        """(|ep| m, |eo| rad) of the controller's last state whose law ran (NaN: none yet)."""
+        return self._errors
+
+    def _silence(self, seconds: float) -> str:
+        """Why the controller counts as silent for ``seconds`` s (for CONTROLLER_FAULT)."""
+        if time.monotonic() - self._state_at <= CONTROLLER_SILENCE_S:
+            return (f'the controller has not tracked for {seconds:.2f} s (its status: '
+                    f'{self._controller_status})')
+        return f'no controller_state from the controller for {seconds:.2f} s'
 
 
     async def _execute(self, goal_handle: ServerGoalHandle) -> ExecuteMotion.Result:
@@ -235,6 +254,7 @@ class ExecuteMotionServer:
         if not self._goals:
             self._watch_since = None
             return
+        self._read_state()
         self._check_goal_tolerances(now)
         self._check_path_tolerance(now)
         node = self.node
@@ -242,8 +262,7 @@ class ExecuteMotionServer:
         if silent > CONTROLLER_SILENCE_S and node.runtime.goals:
             with node.lock:
                 node.publish_outputs(node.runtime.on_abort(
-                    'CONTROLLER_FAULT', f'no tracking_error from the controller for '
-                    f'{silent:.2f} s', node.clock_ns()))
+                    'CONTROLLER_FAULT', self._silence(silent), node.clock_ns()))
             self._watch_since = now
         self._polls += 1
         if self._polls % self._feedback_every == 0:
@@ -271,8 +290,7 @@ class ExecuteMotionServer:
                 self._resolve(outcome)
             elif not fresh:
                 self._resolve(replace(outcome, code='CONTROLLER_FAULT', message=(
-                    f'no tracking_error from the controller for {now - self._error_at:.1f} s '
-                    'after the planned end')))
+                    f'{self._silence(now - self._error_at)} after the planned end')))
             elif now >= deadline:
                 self._resolve(replace(outcome, code='GOAL_TOLERANCE', message=(
                     f'{tol.goal_time:g} s after the planned end |ep| {ep * 1e3:.3f} mm, |eo| '

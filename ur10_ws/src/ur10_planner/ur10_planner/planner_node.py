@@ -12,8 +12,9 @@ code 0 when done, or 1 when its parameter goal is rejected; an invalid parameter
 refuse to start (code 2).
 
 Topics: subscribes ``joint_states`` (sensor_msgs/JointState, until the start pose is known;
-in lockstep all of them), ``goal_pose`` (geometry_msgs/PoseStamped), ``tracking_error``
-(geometry_msgs/TwistStamped, for the action's feedback) and
+in lockstep all of them), ``goal_pose`` (geometry_msgs/PoseStamped),
+``controller_node/controller_state`` (ur10_msgs/ControllerState, for the action's feedback and
+goal checks) and
 ``speed_scaling_state_broadcaster/speed_scaling`` (std_msgs/Float64, 0..1: the plan runs at
 that factor times the live ``speed_scaling`` parameter); serves the action
 ``execute_motion`` (ur10_msgs/action/ExecuteMotion, :mod:`ur10_planner.planner_action_node`);

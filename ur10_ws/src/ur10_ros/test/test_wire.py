@@ -9,6 +9,8 @@ import pytest
 
 from ur10_kinematics import InvalidInputError, JOINT_NAMES
 from ur10_ros.wire import (
+    ControllerStateEncoder,
+    decode_controller_state,
     decode_float64_array,
     decode_header,
     decode_joint_state,
@@ -263,3 +265,59 @@ def test_fixed_layout_twist_encoder_and_peek_stamp(frame):
         assert data == encode_twist_stamped(stamp, frame, tw)
         assert peek_stamp(data) == stamp
     assert peek_stamp(b'\x00\x01\x00') == 0
+
+
+STATUSES = ['ok', 'acceleration_limited', 'input_invalid', 'writer_conflict', '']
+
+
+@pytest.mark.parametrize('frame', FRAMES)
+@pytest.mark.parametrize('status', STATUSES)
+def test_controller_state_bytes_and_fields_equal_rclpy(frame, status):
+    controller_state = pytest.importorskip('ur10_msgs.msg')
+    encoder = ControllerStateEncoder(frame)
+    for stamp in STAMPS:
+        for answers, limited, damped in ((True, False, True), (False, True, False)):
+            v = RNG.normal(size=29)
+            desired_ns = STAMPS[(STAMPS.index(stamp) + 1) % len(STAMPS)]
+            ours = encoder.encode(stamp, status, answers, desired_ns, v[0], v[1:8], v[8:14],
+                                  v[14:17], v[17:20], v[20:26], v[26], v[27], v[28],
+                                  limited, damped)
+            msg = controller_state.ControllerState()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 10 ** 9)
+            msg.header.frame_id = frame
+            msg.status, msg.answers_joint_state = status, answers
+            msg.desired_stamp.sec, msg.desired_stamp.nanosec = divmod(desired_ns, 10 ** 9)
+            msg.desired_carry = v[0]
+            p, o = msg.desired_pose.position, msg.desired_pose.orientation
+            p.x, p.y, p.z, o.x, o.y, o.z, o.w = v[1:8].tolist()
+            tw = msg.desired_twist
+            (tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x, tw.angular.y,
+             tw.angular.z) = v[8:14].tolist()
+            e, f = msg.position_error, msg.orientation_error
+            e.x, e.y, e.z, f.x, f.y, f.z = v[14:20].tolist()
+            msg.command = v[20:26].tolist()
+            msg.velocity_scale, msg.sigma_min, msg.damping = v[26:29].tolist()
+            msg.acceleration_limited, msg.orientation_damped = limited, damped
+            _assert_same_bytes(ours, msg)
+            got = decode_controller_state(serialization.serialize_message(msg))
+            assert (got.stamp_ns, got.frame_id, got.status, got.answers_joint_state,
+                    got.desired_stamp_ns) == (stamp, frame, status, answers, desired_ns)
+            np.testing.assert_array_equal(np.r_[
+                got.desired_carry_s, got.desired_position, got.desired_quaternion,
+                got.desired_twist, got.ep, got.eo, got.command, got.velocity_scale,
+                got.sigma_min, got.damping], v)
+            assert (got.acceleration_limited, got.orientation_damped) == (limited, damped)
+
+
+def test_controller_state_keeps_nan_and_refuses_truncated_bytes_and_bad_bools():
+    nan3 = [np.nan] * 3  # the law did not run: NaN travels as a value
+    data = ControllerStateEncoder('base').encode(
+        5, 'input_invalid', True, 3, 0.0, [np.nan] * 7, np.zeros(6), nan3, nan3,
+        np.zeros(6), 1.0, 0.1, 0.0, False, False)
+    got = decode_controller_state(data)
+    assert np.all(np.isnan(np.r_[got.desired_position, got.desired_quaternion, got.ep, got.eo]))
+    assert got.status == 'input_invalid' and got.desired_stamp_ns == 3
+    with pytest.raises(WireFormatError, match='truncated in orientation_damped'):
+        decode_controller_state(data[:-1])
+    with pytest.raises(WireFormatError, match='acceleration_limited is 7'):
+        decode_controller_state(data[:-2] + b'\x07\x00')

@@ -14,7 +14,11 @@ DESIRED_TWIST = 'desired_twist'
 PLANNED_PATH = 'planned_path'
 GOAL_POSE = 'goal_pose'
 TCP_POSE = 'tcp_pose'
-TRACKING_ERROR = 'tracking_error'
+CONTROLLER_STATE_PRIVATE = '~/controller_state'
+"""controller_node's state topic, as it publishes it (private: one per controller)."""
+CONTROLLER_STATE = 'controller_node/controller_state'
+"""The same topic as the graph's other nodes name it (relative: a namespaced graph has its
+own; a controller started under another node name needs a remap for them)."""
 LOCKSTEP_ANSWER = 'lockstep_answer'
 SPEED_SCALING = 'speed_scaling_state_broadcaster/speed_scaling'
 EXECUTE_MOTION_STATUS = 'execute_motion/_action/status'
@@ -30,7 +34,7 @@ DEFAULT_TOPIC_TYPES: dict[str, str] = {
     PLANNED_PATH: 'nav_msgs/msg/Path',
     GOAL_POSE: 'geometry_msgs/msg/PoseStamped',
     TCP_POSE: 'geometry_msgs/msg/PoseStamped',
-    TRACKING_ERROR: 'geometry_msgs/msg/TwistStamped',
+    CONTROLLER_STATE: 'ur10_msgs/msg/ControllerState',
     SPEED_SCALING: 'std_msgs/msg/Float64',
     EXECUTE_MOTION_STATUS: 'action_msgs/msg/GoalStatusArray',
     EXECUTE_MOTION_FEEDBACK: 'ur10_msgs/action/ExecuteMotion_FeedbackMessage',

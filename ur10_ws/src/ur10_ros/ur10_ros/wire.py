@@ -1,11 +1,11 @@
 """The loop's messages as CDR bytes, encoded and decoded with struct from their fixed layout.
 
 The loop nodes publish ``joint_states``, the commands, the desired pose and twist and the
-tracking error as serialized bytes and take them with ``raw=True``: converting a Python
+controller's state as serialized bytes and take them with ``raw=True``: converting a Python
 message to and from CDR costs more than the control law, while packing a known layout costs a
 few microseconds. This module is that layout and nothing else (no ROS import), for
 sensor_msgs/JointState, std_msgs/Float64MultiArray, std_msgs/Header,
-geometry_msgs/PoseStamped and geometry_msgs/TwistStamped.
+geometry_msgs/PoseStamped, geometry_msgs/TwistStamped and ur10_msgs/ControllerState.
 
 Format: a 4-byte encapsulation header (``00 01 00 00``: plain CDR, little endian; ``00 00``
 big endian is decoded too), then the fields in declaration order, each primitive aligned to
@@ -175,6 +175,14 @@ class _Reader:
 
     def double_sequence(self, field: str) -> NDArray[np.float64]:
         return self.doubles(self.u32(field + ' count'), field)
+
+    def boolean(self, field: str) -> bool:
+        self._need(1, field)
+        value = self.data[self.pos]
+        self.pos += 1
+        if value > 1:
+            raise WireFormatError(f'{self.what}: {field} is {value}, not a bool (0 or 1)')
+        return bool(value)
 
 
 # --- sensor_msgs/JointState -------------------------------------------------------------------
@@ -560,3 +568,121 @@ def decode_twist_stamped(data: bytes | bytearray | memoryview
     r = _Reader(data, 'TwistStamped')
     stamp, frame = r.stamp('header.stamp'), r.string('header.frame_id')
     return stamp, frame, r.doubles(6, 'twist')
+
+
+# --- ur10_msgs/ControllerState ----------------------------------------------------------------
+
+_STATE_DOUBLES = struct.Struct('<26d')
+"""desired_carry, desired_pose (7), desired_twist (6), position_error, orientation_error (3
+each), command (6): the doubles after the desired stamp; velocity_scale, sigma_min and damping
+follow in a second run (:data:`_STATE_TAIL`) with the two bools."""
+_STATE_TAIL = struct.Struct('<3d??')
+
+
+@dataclass(frozen=True)
+class ControllerStateData:
+    """A decoded ur10_msgs/ControllerState (see its .msg file for every field's meaning).
+
+    Attributes:
+        stamp_ns: the joint state answered, ns.
+        frame_id: the law's base frame.
+        status: the cycle status (ur10_controller CycleStatus value).
+        answers_joint_state: False for the watchdog's stop.
+        desired_stamp_ns: stamp of the desired sample used, ns (0: none).
+        desired_carry_s: s the sample was carried to ``stamp_ns``.
+        desired_position: (3,) m; desired_quaternion: (4,) x y z w (NaN: law not run).
+        desired_twist: (6,) [v; w], m/s and rad/s.
+        ep: (3,) m; eo: (3,) rad (NaN: law not run).
+        command: (6,) rad/s.
+        velocity_scale, sigma_min, damping: the law's (see the .msg file).
+        acceleration_limited, orientation_damped: which limits acted.
+    """
+
+    stamp_ns: int
+    frame_id: str
+    status: str
+    answers_joint_state: bool
+    desired_stamp_ns: int
+    desired_carry_s: float
+    desired_position: NDArray[np.float64]
+    desired_quaternion: NDArray[np.float64]
+    desired_twist: NDArray[np.float64]
+    ep: NDArray[np.float64]
+    eo: NDArray[np.float64]
+    command: NDArray[np.float64]
+    velocity_scale: float
+    sigma_min: float
+    damping: float
+    acceleration_limited: bool
+    orientation_damped: bool
+
+
+class ControllerStateEncoder:
+    """Encodes ControllerState messages of one frame.
+
+    The bytes between the stamp and the desired stamp (frame, status, the bool, padding)
+    depend on the status only: they are built once per status, so a message costs one pack.
+    """
+
+    def __init__(self, frame_id: str) -> None:
+        """Create an encoder for states in ``frame_id`` (the law's base frame)."""
+        self._frame_id = frame_id
+        self._middle: dict[tuple[str, bool], tuple[bytes, bytes]] = {}
+
+    def _parts(self, status: str, answers_joint_state: bool) -> tuple[bytes, bytes]:
+        key = (status, answers_joint_state)
+        parts = self._middle.get(key)
+        if parts is None:
+            w = _Writer()
+            w.stamp(0)
+            w.string(self._frame_id)
+            w.string(status)
+            w.buf += b'\x01' if answers_joint_state else b'\x00'
+            w.align(4)
+            before = bytes(w.buf[12:])
+            w.buf += bytes(8)  # desired stamp
+            at = len(w.buf)
+            w.align(8)
+            parts = self._middle[key] = (before, bytes(w.buf[at:]))
+        return parts
+
+    def encode(self, stamp_ns: int, status: str, answers_joint_state: bool,
+               desired_stamp_ns: int, desired_carry_s: float,
+               desired_pose: Sequence[float], desired_twist: Sequence[float],
+               ep: Sequence[float], eo: Sequence[float], command: Sequence[float],
+               velocity_scale: float, sigma_min: float, damping: float,
+               acceleration_limited: bool, orientation_damped: bool) -> bytes:
+        """Return the CDR bytes of one state (units and frames: :class:`ControllerStateData`).
+
+        ``desired_pose`` is (7,): position m, quaternion x y z w.
+        """
+        before, pad = self._parts(status, answers_joint_state)
+        sec, nanosec = _split_stamp(stamp_ns)
+        d_sec, d_nanosec = _split_stamp(desired_stamp_ns)
+        return b''.join((
+            ENCAPSULATION_LE, struct.pack('<iI', sec, nanosec), before,
+            struct.pack('<iI', d_sec, d_nanosec), pad,
+            _STATE_DOUBLES.pack(desired_carry_s, *desired_pose, *desired_twist, *ep, *eo,
+                                *command),
+            _STATE_TAIL.pack(velocity_scale, sigma_min, damping, acceleration_limited,
+                             orientation_damped)))
+
+
+def decode_controller_state(data: bytes | bytearray | memoryview) -> ControllerStateData:
+    """Decode a serialized ur10_msgs/ControllerState.
+
+    Raises:
+        WireFormatError: the bytes are not a valid ControllerState.
+    """
+    r = _Reader(data, 'ControllerState')
+    stamp, frame = r.stamp('header.stamp'), r.string('header.frame_id')
+    status = r.string('status')
+    answers = r.boolean('answers_joint_state')
+    desired_stamp = r.stamp('desired_stamp')
+    v = r.doubles(29, 'desired_carry .. damping')
+    acceleration_limited = r.boolean('acceleration_limited')
+    orientation_damped = r.boolean('orientation_damped')
+    return ControllerStateData(
+        stamp, frame, status, answers, desired_stamp, float(v[0]), v[1:4], v[4:8], v[8:14],
+        v[14:17], v[17:20], v[20:26], float(v[26]), float(v[27]), float(v[28]),
+        acceleration_limited, orientation_damped)
