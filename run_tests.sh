@@ -4,7 +4,7 @@
 # Sets up .venv and builds the workspace on first use (see scripts/env.sh).
 #   ./run_tests.sh            everything
 #   ./run_tests.sh --fast     lint, types and the tests that need no ROS 2 graph (pytest -m
-#                             unit; the tiers are set in ur10_ws/src/conftest.py)
+#                             unit, on every core; the tiers are set in ur10_ws/src/conftest.py)
 #   ./run_tests.sh ARGS...    pytest ARGS (e.g. -m node, -k replace, a test file)
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -20,8 +20,17 @@ ruff check ur10_ws/src scripts
 echo '== mypy (cores)'
 mypy --config-file mypy.ini
 echo '== pytest'
+# The unit tier starts no ROS process and shares no domain, clock or file: it runs on every
+# core (pytest-xdist). The node and graph tiers measure real time, so they run one at a time.
 if [ "${1:-}" = --fast ]; then
   shift
-  exec python -m pytest -m unit "$@"
+  exec python -m pytest -m unit -n auto "$@"
+fi
+if [ $# -eq 0 ]; then
+  rc=0
+  python -m pytest -m unit -n auto || rc=$?
+  echo '== pytest (node and graph tiers, one test at a time)'
+  python -m pytest -m 'not unit' || rc=$?
+  exit "$rc"
 fi
 exec python -m pytest "$@"

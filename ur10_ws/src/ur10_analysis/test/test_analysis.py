@@ -20,7 +20,9 @@ from ur10_analysis.compare import compare_series, motion_start, read_csv, TimeSe
 from ur10_analysis.errors import BagReadError
 from ur10_analysis.metrics import compute_metrics
 from ur10_analysis.recorder_params import TF_PREFIX_KEY
+from ur10_analysis.run_metrics import RunMetrics
 from ur10_analysis.so3 import interpolate_poses, log_so3
+from ur10_analysis.verdict import verdicts
 from ur10_kinematics import (
     forward_kinematics,
     rotation_from_axis_angle,
@@ -279,6 +281,16 @@ def test_analyze_pipeline_writes_everything(scenario_bag, tmp_path):
     assert re.search(r'<td style="background:#(c6efce|ffc7ce);font-weight:bold">(PASS|FAIL)',
                      page)
     assert read_csv(out / 'series.csv').q == pytest.approx(sc.q, abs=1e-8)
+    # metrics.json is the typed metrics written out: read back, they are the same run (NaN
+    # is written as null, and the verdict is added at the edge).
+    assert [v['criterion'] for v in metrics.pop('verdict')] == [
+        v.criterion for v in verdicts(res.run)]
+    again = RunMetrics.from_json(metrics)
+    assert again.joint_states_answered == res.run.joint_states_answered
+    assert again.topics == res.run.topics and again.program == res.run.program
+    assert again.to_json() == metrics
+    with pytest.raises(ValueError, match=r'metrics\.joint_velocity: expected a table'):
+        RunMetrics.from_json({**metrics, 'joint_velocity': 3.0})
 
 
 def test_joint_convention_from_the_bag_and_a_disagreement_is_reported(scenario_bag, tmp_path):
@@ -286,12 +298,12 @@ def test_joint_convention_from_the_bag_and_a_disagreement_is_reported(scenario_b
     # The synthetic sim reported model 'report': without a model the analysis reads the joint
     # angles in that convention and has nothing to warn about.
     auto = analyze(bag, tmp_path / 'auto', animation=False)
-    assert auto.values['model'] == 'report'
-    assert auto.values['reported_models'] == {'sim_node': 'report'}
-    assert not [w for w in auto.values['warnings'] if 'convention' in w]
+    assert auto.run.model == 'report'
+    assert auto.run.reported_models == {'sim_node': 'report'}
+    assert not [w for w in auto.run.warnings if 'convention' in w]
     # Told another convention, it says that the sim disagrees (and the poses are then wrong).
     forced = analyze(bag, tmp_path / 'forced', model='ur', animation=False)
-    warnings = [w for w in forced.values['warnings'] if 'convention' in w]
+    warnings = [w for w in forced.run.warnings if 'convention' in w]
     assert len(warnings) == 1 and "sim_node reported 'report'" in warnings[0], warnings
     assert warnings[0] in (tmp_path / 'forced' / 'report.md').read_text()
 

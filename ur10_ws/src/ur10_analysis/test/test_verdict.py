@@ -7,7 +7,23 @@ from typing import Any
 
 import pytest
 
-from ur10_analysis.verdict import behind_note, overall, verdict_lines, verdicts
+from ur10_analysis import verdict
+from ur10_analysis.run_metrics import RunMetrics
+from ur10_analysis.verdict import overall, Verdict
+
+
+# The tests write runs as metrics.json dictionaries: each is read back as the typed metrics
+# (RunMetrics.from_json), as a metrics.json of an earlier run would be.
+def verdicts(values: dict[str, Any]) -> list[Verdict]:
+    return verdict.verdicts(RunMetrics.from_json(values))
+
+
+def behind_note(values: dict[str, Any]) -> str | None:
+    return verdict.behind_note(RunMetrics.from_json(values))
+
+
+def verdict_lines(values: dict[str, Any]) -> list[str]:
+    return verdict.verdict_lines(RunMetrics.from_json(values))
 
 
 def good_run() -> dict[str, Any]:

@@ -11,10 +11,8 @@ from collections.abc import Callable
 import dataclasses
 from dataclasses import dataclass, field
 import json
-import math
 from pathlib import Path
 import time
-from typing import Any
 
 from ur10_analysis.animation import write_animation
 from ur10_analysis.bag_reader import BagData, read_bag
@@ -22,6 +20,7 @@ from ur10_analysis.compare import compare_series, read_csv, TimeSeries, write_cs
 from ur10_analysis.metrics import compute_metrics, Metrics
 from ur10_analysis.plots import make_all_plots
 from ur10_analysis.report import write_report
+from ur10_analysis.run_metrics import RunMetrics
 from ur10_analysis.verdict import verdict_lines, verdicts
 
 
@@ -29,7 +28,7 @@ from ur10_analysis.verdict import verdict_lines, verdicts
 class AnalysisResult:
     """Files written by :func:`analyze` and the metrics."""
 
-    values: dict[str, Any]
+    run: RunMetrics
     metrics_json: Path
     report_md: Path
     report_html: Path
@@ -44,16 +43,6 @@ def bag_time_series(data: BagData, metrics: Metrics) -> TimeSeries | None:
     if data.joint_states is None or metrics.fk is None or len(metrics.fk.t) < 2:
         return None
     return TimeSeries(metrics.fk.t, metrics.fk.p, metrics.fk.R, data.joint_states.q)
-
-
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    return x
 
 
 def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
@@ -91,7 +80,8 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
     data = read_bag(bag_dir, namespace, tf_prefix)
     say('computing metrics')
     metrics = compute_metrics(data, model)
-    model = str(metrics.values['model'])
+    run = metrics.run
+    model = run.model
     say(f"joint angles read in the '{model}' convention")
     series = bag_time_series(data, metrics)
     csv_path = None
@@ -100,12 +90,11 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
         write_csv(series, csv_path)
     if reference_csv is not None:
         if series is None:
-            metrics.values['comparison'] = None
-            metrics.values['warnings'].append('no joint_states: nothing to compare')
+            run.warnings.append('no joint_states: nothing to compare')
         else:
             say(f'comparing with {reference_csv}')
-            metrics.values['comparison'] = compare_series(series, read_csv(reference_csv))
-            metrics.values['comparison']['reference'] = str(reference_csv)
+            run.comparison = {**compare_series(series, read_csv(reference_csv)),
+                              'reference': str(reference_csv)}
     say('plotting')
     figures = make_all_plots(metrics, data, out, model)
     anim_path = None
@@ -114,12 +103,13 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, model: str | None = None,
         anim_path = write_animation(data.joint_states.t_stamp, data.joint_states.q,
                                     out / 'animation.gif', model, metrics.desired,
                                     max_frames=max_frames, use_mp4=mp4)
-    metrics.values['verdict'] = [dataclasses.asdict(j) for j in verdicts(metrics.values)]
+    # JSON at the edge: the run's schema, and the verdict it gives.
+    values = run.to_json()
+    values['verdict'] = [dataclasses.asdict(j) for j in verdicts(run)]
     metrics_json = out / 'metrics.json'
-    metrics_json.write_text(json.dumps(_json_safe(metrics.values), indent=2), encoding='utf-8')
-    (out / 'verdict.txt').write_text('\n'.join(verdict_lines(metrics.values)) + '\n',
-                                     encoding='utf-8')
+    metrics_json.write_text(json.dumps(values, indent=2), encoding='utf-8')
+    (out / 'verdict.txt').write_text('\n'.join(verdict_lines(run)) + '\n', encoding='utf-8')
     say('writing report')
-    md, page = write_report(metrics.values, figures, out, anim_path)
-    return AnalysisResult(metrics.values, metrics_json, md, page, csv_path, figures, anim_path,
+    md, page = write_report(run, figures, out, anim_path)
+    return AnalysisResult(run, metrics_json, md, page, csv_path, figures, anim_path,
                           time.monotonic() - start)

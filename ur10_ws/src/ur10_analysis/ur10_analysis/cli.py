@@ -53,40 +53,36 @@ def analyze_main(argv: list[str] | None = None) -> int:
     except AnalysisError as err:
         print(f'analyze_bag: error: {err}', file=sys.stderr)
         return 1
-    v = res.values
-    for key in ('tracking_error_fk', 'tracking_error'):
-        err = v.get(key) or {}
+    v = res.run
+    for err in (v.tracking_error_fk, v.tracking_error):
         if err:
-            print(f"tracking error ({err['source']}): position final "
-                  f"{_num(err['position_m']['final'], 1e3, ' mm')}, max "
-                  f"{_num(err['position_m']['max'], 1e3, ' mm')}; orientation |eo| final "
-                  f"{_num(err['orientation_eo_rad']['final'], 1e3, ' mrad')}, max "
-                  f"{_num(err['orientation_eo_rad']['max'], 1e3, ' mrad')}")
-    ans = v.get('joint_states_answered')
-    lockstep = bool(v.get('lockstep'))
+            print(f'tracking error ({err.source}): position final '
+                  f"{_num(err.position_m.final, 1e3, ' mm')}, max "
+                  f"{_num(err.position_m.max, 1e3, ' mm')}; orientation |eo| final "
+                  f"{_num(err.orientation_eo_rad.final, 1e3, ' mrad')}, max "
+                  f"{_num(err.orientation_eo_rad.max, 1e3, ' mrad')}")
+    ans, lockstep = v.joint_states_answered, v.lockstep
     if ans:
         latency = ('' if lockstep else
-                   f"; answer latency p50 / p99 / max {percentiles_ms(ans['latency_ms'], _num)}")
-        print(f"joint_states answered by exactly one command: {ans['exactly_one'] * 100:.2f} % "
-              f"of {ans['joint_states']} ({ans['missing']} missing){latency}")
-    own = v.get('controller_latency_ms')
-    if own and not lockstep:
-        print(f"controller's own answer latency (stamp to command sent) p50 / p99 / max: "
-              f'{percentiles_ms(own, _num)}')
-    timing = (v.get('joint_states_timing') or {}).get('stamp')
+                   f'; answer latency p50 / p99 / max {percentiles_ms(ans.latency_ms, _num)}')
+        print(f'joint_states answered by exactly one command: {ans.exactly_one * 100:.2f} % '
+              f'of {ans.joint_states} ({ans.missing} missing){latency}')
+    if v.controller_latency_ms and not lockstep:
+        print("controller's own answer latency (stamp to command sent) p50 / p99 / max: "
+              f'{percentiles_ms(v.controller_latency_ms, _num)}')
+    timing = v.joint_states_timing.stamp if v.joint_states_timing else None
     if timing:
-        print(f"joint_states: {_num(timing['rate_hz'], 1, ' Hz')}, jitter std "
-              f"{_num(timing['jitter_std_ms'], 1, ' ms')}")
-    lat = v.get('command_latency_ms')
-    if lat and not lockstep:
-        print(f'command latency p50 / p99 / max: {percentiles_ms(lat, _num)}')
+        print(f"joint_states: {_num(timing.rate_hz, 1, ' Hz')}, jitter std "
+              f"{_num(timing.jitter_std_ms, 1, ' ms')}")
+    if v.command_latency_ms and not lockstep:
+        print(f'command latency p50 / p99 / max: {percentiles_ms(v.command_latency_ms, _num)}')
     if lockstep:
         print('lockstep run: latencies are in sim time and not shown')
-    if v.get('comparison'):
-        c = v['comparison']
+    if v.comparison:
+        c = v.comparison
         print(f"vs reference: position max {_num(c['position_m']['max'], 1e3, ' mm')}, "
               f"orientation max {_num(c['orientation_rad']['max'], 1e3, ' mrad')}")
-    for w in v.get('warnings', []):
+    for w in v.warnings:
         print(f'warning: {w}')
     print(f'wrote {res.metrics_json}, {res.report_md}, {res.report_html}, '
           f'{len(res.figures)} figures'

@@ -2,7 +2,8 @@
 
 Second stage of the replay analysis: :func:`compute_metrics` takes the :class:`BagData` of
 :func:`ur10_analysis.bag_reader.read_bag` and returns the derived time series (for the plots)
-and a JSON-ready dictionary of numbers (``metrics.json``). Definitions:
+and the run's numbers, a :class:`ur10_analysis.run_metrics.RunMetrics` (written as
+``metrics.json``). Definitions:
 
 * actual pose: ``tcp_pose`` when recorded, else forward kinematics of ``joint_states`` with
   the model preset (the ground truth; both are reported, with their mutual difference);
@@ -34,6 +35,23 @@ from ur10_analysis.program_timing import (
     recorded_plan,
     RecordedPlan,
     tcp_speed,
+)
+from ur10_analysis.run_metrics import (
+    CommandsPerJointState,
+    ErrorValues,
+    Intervals,
+    JointStatesAnswered,
+    JointStatesTiming,
+    JointVelocity,
+    Motion,
+    Percentiles,
+    Program,
+    RunMetrics,
+    Saturation,
+    SigmaMin,
+    Stats,
+    TcpPoseVsFk,
+    TopicStats,
 )
 from ur10_analysis.so3 import interpolate_poses, relative_angle
 from ur10_kinematics import forward_kinematics_and_jacobian, get_model, orientation_error
@@ -90,13 +108,13 @@ def _no_samples() -> Array:
 
 @dataclass
 class Metrics:
-    """Output of :func:`compute_metrics`: JSON-ready ``values`` and the derived series.
+    """Output of :func:`compute_metrics`: the run's numbers and the derived series.
 
     Times are s since the bag's t0; poses and errors are in the base frame (m, rad). A pose
     track or error is None when its topics are missing; an array series is then empty.
 
     Attributes:
-        values: the metrics.json dictionary.
+        run: the numbers (:class:`RunMetrics`, written as metrics.json).
         desired: desired_pose.
         actual: tcp_pose when recorded, else ``fk`` (the same object).
         fk: forward kinematics of joint_states at its stamps.
@@ -111,7 +129,7 @@ class Metrics:
             bag's /diagnostics).
     """
 
-    values: dict[str, Any]
+    run: RunMetrics
     desired: PoseTrack | None = None
     actual: PoseTrack | None = None
     fk: PoseTrack | None = None
@@ -122,14 +140,18 @@ class Metrics:
     latency: Array = field(default_factory=_no_samples)
     plan: RecordedPlan | None = None
 
+    @property
+    def values(self) -> dict[str, Any]:
+        """The metrics.json dictionary of :attr:`run`."""
+        return self.run.to_json()
 
-def _stats(x: Array) -> dict[str, float]:
+
+def _stats(x: Array) -> Stats:
     """Final / max / RMS of a non-negative series (NaN-free part)."""
     x = x[np.isfinite(x)]
     if len(x) == 0:
-        return {'final': float('nan'), 'max': float('nan'), 'rms': float('nan')}
-    return {'final': float(x[-1]), 'max': float(np.max(x)),
-            'rms': float(np.sqrt(np.mean(x * x)))}
+        return Stats()
+    return Stats(float(x[-1]), float(np.max(x)), float(np.sqrt(np.mean(x * x))))
 
 
 def error_between(desired: PoseTrack, actual: PoseTrack, source: str) -> ErrorSeries | None:
@@ -154,27 +176,23 @@ def error_between(desired: PoseTrack, actual: PoseTrack, source: str) -> ErrorSe
                        relative_angle(R_act, R_des[valid]), source)
 
 
-def _error_values(err: ErrorSeries | None) -> dict[str, Any] | None:
+def _error_values(err: ErrorSeries | None) -> ErrorValues | None:
     if err is None:
         return None
-    out: dict[str, Any] = {'source': err.source, 'samples': int(len(err.t)),
-                           'position_m': _stats(err.position_norm),
-                           'orientation_eo_rad': _stats(err.orientation_norm)}
-    if np.any(np.isfinite(err.angle)):
-        out['orientation_angle_rad'] = _stats(err.angle)
-    return out
+    return ErrorValues(err.source, int(len(err.t)), _stats(err.position_norm),
+                       _stats(err.orientation_norm),
+                       _stats(err.angle) if np.any(np.isfinite(err.angle)) else None)
 
 
-def _intervals(t: Array) -> dict[str, float] | None:
+def _intervals(t: Array) -> Intervals | None:
     if len(t) < 3:
         return None
     dt = np.diff(t)
     med = float(np.median(dt))
     dev = np.abs(dt - med)
-    return {'rate_hz': float((len(t) - 1) / (t[-1] - t[0])) if t[-1] > t[0] else float('nan'),
-            'median_interval_ms': med * 1e3, 'jitter_std_ms': float(np.std(dt)) * 1e3,
-            'jitter_p99_ms': float(np.percentile(dev, 99)) * 1e3,
-            'max_interval_ms': float(np.max(dt)) * 1e3}
+    return Intervals(float((len(t) - 1) / (t[-1] - t[0])) if t[-1] > t[0] else float('nan'),
+                     med * 1e3, float(np.std(dt)) * 1e3, float(np.percentile(dev, 99)) * 1e3,
+                     float(np.max(dt)) * 1e3)
 
 
 def _pose_track(series: PoseSeries, source: str) -> PoseTrack:
@@ -208,29 +226,23 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
             ``warnings``: poses computed from the angles are then wrong.
 
     Returns:
-        A :class:`Metrics`; ``values`` holds, when the topics are there: ``tracking_error``
-        (final / max / RMS position m and orientation rad), ``tracking_error_fk``,
-        ``motion`` and ``tracking_error_fk_motion`` (the same while the desired pose moves),
-        ``tcp_pose_vs_fk``, ``joint_velocity``, ``saturation``, ``sigma_min``,
-        ``joint_states_timing``, ``command_latency_ms``, ``command_per_joint_state``,
-        ``goals`` (the execute_motion goals: result code, start, end, final errors) and
-        ``topics`` (count, rate, largest gap vs median interval).
+        A :class:`Metrics`; its ``run`` has every section of :class:`RunMetrics` that the
+        bag's topics give.
 
     Raises:
         UnknownModelError: unknown preset.
     """
     models = reported_models(data)
     dh = get_model(models.get('sim_node', 'ur') if model is None else model)
-    v: dict[str, Any] = {'bag': str(data.path), 'model': dh.name, 'reported_models': models,
-                         'tf_prefix': data.tf_prefix,
-                         'duration_s': data.duration, 'warnings': list(data.warnings)}
+    v = RunMetrics(str(data.path), dh.name, models, data.tf_prefix, data.duration,
+                   list(data.warnings))
     disagree = {node: m for node, m in models.items() if m != dh.name}
     if disagree:
-        v['warnings'].append(
+        v.warnings.append(
             f"the joint angles are read in the '{dh.name}' convention, but "
             + ', '.join(f"{node} reported '{m}'" for node, m in sorted(disagree.items()))
             + ': poses computed from them are wrong; give every node the same model')
-    m = Metrics(values=v)
+    m = Metrics(run=v)
     js = data.joint_states
     if js is not None and len(js.t_log):
         T, J = forward_kinematics_and_jacobian(js.q, dh)
@@ -240,11 +252,9 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
         sigma: Array = np.asarray(sv[:, -1], dtype=np.float64)
         m.sigma_min = sigma
         k = int(np.argmin(sigma))
-        v['sigma_min'] = {'min': float(sigma[k]), 't_s': float(js.t_stamp[k]),
-                          'final': float(sigma[-1])}
-        v['joint_states_timing'] = {'count': int(len(js.t_log)),
-                                    'stamp': _intervals(js.t_stamp),
-                                    'log': _intervals(js.t_log)}
+        v.sigma_min = SigmaMin(float(sigma[k]), float(js.t_stamp[k]), float(sigma[-1]))
+        v.joint_states_timing = JointStatesTiming(int(len(js.t_log)), _intervals(js.t_stamp),
+                                                  _intervals(js.t_log))
     if data.desired_pose is not None:
         m.desired = _pose_track(data.desired_pose, 'desired_pose')
     if data.tcp_pose is not None:
@@ -257,8 +267,7 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
             assert m.actual is not None
             dp = np.linalg.norm(p_fk[ok] - m.actual.p[ok], axis=1)
             da = relative_angle(m.actual.R[ok], R_fk[ok])
-            v['tcp_pose_vs_fk'] = {'position_max_m': float(np.max(dp)),
-                                   'angle_max_rad': float(np.max(da))}
+            v.tcp_pose_vs_fk = TcpPoseVsFk(float(np.max(dp)), float(np.max(da)))
     if m.desired is not None and m.actual is not None:
         m.error_computed = error_between(m.desired, m.actual,
                                          f'desired_pose vs {m.actual.source}')
@@ -272,65 +281,61 @@ def compute_metrics(data: BagData, model: str | None = None) -> Metrics:
         order = np.argsort(te.t_stamp, kind='stable')
         m.error = ErrorSeries(te.t_stamp[order], te.linear[order], te.angular[order],
                               np.full(len(order), np.nan), 'controller_state topic')
-        v['tracking_error_computed'] = _error_values(m.error_computed)
-    v['tracking_error'] = _error_values(m.error)
-    v['tracking_error_fk'] = _error_values(m.error_fk)
+        v.tracking_error_computed = _error_values(m.error_computed)
+    v.tracking_error = _error_values(m.error)
+    v.tracking_error_fk = _error_values(m.error_fk)
     span = motion_span(data)
     if span is not None:
-        v['motion'] = {'start_s': span[0], 'end_s': span[1],
-                       'definition': 'first to last desired_twist sample that is not zero'}
+        v.motion = Motion(span[0], span[1], 'first to last desired_twist sample that is not zero')
         if m.error_fk is not None:
             e = m.error_fk
             sel = (e.t >= span[0]) & (e.t <= span[1])
             if np.any(sel):
-                v['tracking_error_fk_motion'] = _error_values(ErrorSeries(
+                v.tracking_error_fk_motion = _error_values(ErrorSeries(
                     e.t[sel], e.ep[sel], e.eo[sel], e.angle[sel], f'{e.source}, during motion'))
     _joint_speed_metrics(data, dh.velocity_limits, v)
     _diagnostic_metrics(data, v)
     m.plan = recorded_plan(data)
     if m.plan is not None:
-        v['program'] = _program_values(m)
-    goals = recorded_goals(data)
-    if goals:
-        v['goals'] = goals
+        v.program = _program_values(m)
+    v.goals = recorded_goals(data) or None
     m.latency = _latency_metrics(data, v)
-    v['topics'] = _topic_metrics(data)
+    v.topics = _topic_metrics(data)
     return m
 
 
-def _program_values(m: Metrics) -> dict[str, Any]:
+def _program_values(m: Metrics) -> Program:
     """The recorded plan's primitives with the tracking error (vs FK) and TCP speed in each."""
     assert m.plan is not None
-    out: dict[str, Any] = {'source': m.plan.source, 'primitives': [],
-                           'blends': [{'after': b.after, 't_start_s': b.t_start,
-                                       't_end_s': b.t_end, 'waypoint_m': list(b.waypoint),
-                                       'radius_m': b.radius} for b in m.plan.blends]}
+    blends = [{'after': b.after, 't_start_s': b.t_start, 't_end_s': b.t_end,
+               'waypoint_m': list(b.waypoint), 'radius_m': b.radius} for b in m.plan.blends]
+    primitives: list[dict[str, Any]] = []
     if m.error_fk is not None:
         t_v, v_act = tcp_speed(m.fk.t, m.fk.p) if m.fk is not None else (None, None)
         e = m.error_fk
-        out['primitives'] = primitive_errors(m.plan, e.t, e.ep, e.eo, t_v, v_act)
-    return out
+        primitives = primitive_errors(m.plan, e.t, e.ep, e.eo, t_v, v_act)
+    return Program(m.plan.source, primitives, blends)
 
 
-def _diagnostic_metrics(data: BagData, v: dict[str, Any]) -> None:
+def _diagnostic_metrics(data: BagData, v: RunMetrics) -> None:
     """From /diagnostics: lockstep or not, the sim's rate, the controller's own latency."""
     sim = [d for d in data.diagnostics if status_node_name(d.name) == 'sim_node']
-    v['lockstep'] = any('lockstep_sim_time_s' in d.values for d in sim)
+    v.lockstep = any('lockstep_sim_time_s' in d.values for d in sim)
     rates = [d.values['rate_hz'] for d in sim if 'rate_hz' in d.values]
     if rates:
         try:
-            v['sim_rate_hz'] = float(rates[-1])
+            v.sim_rate_hz = float(rates[-1])
         except ValueError:
             pass
     for d in reversed(data.diagnostics):
         if status_node_name(d.name) == 'controller_node' and 'answer_latency_p99_ms' in d.values:
             try:
-                v['controller_latency_ms'] = {
-                    'definition': "controller_node's own: joint-state stamp to command sent, "
-                                  'over the whole run (its last /diagnostics)',
-                    'p50': float(d.values['answer_latency_p50_ms']),
-                    'p99': float(d.values['answer_latency_p99_ms']),
-                    'max': float(d.values['answer_latency_max_ms'])}
+                v.controller_latency_ms = Percentiles(
+                    float(d.values['answer_latency_p50_ms']),
+                    float(d.values['answer_latency_p99_ms']),
+                    float(d.values['answer_latency_max_ms']),
+                    "controller_node's own: joint-state stamp to command sent, over the "
+                    'whole run (its last /diagnostics)')
             except (KeyError, ValueError):
                 pass
             break
@@ -348,34 +353,32 @@ def motion_span(data: BagData) -> tuple[float, float] | None:
     return float(np.min(t)), float(np.max(t))
 
 
-def _joint_speed_metrics(data: BagData, qd_max: Array, v: dict[str, Any]) -> None:
-    out: dict[str, Any] = {'limit_rad_s': qd_max.tolist()}
+def _joint_speed_metrics(data: BagData, qd_max: Array, v: RunMetrics) -> None:
+    from_js = from_fd = from_cmd = None
     js = data.joint_states
     if js is not None and np.any(np.isfinite(js.qd)):
-        out['max_abs_joint_states_rad_s'] = np.nanmax(np.abs(js.qd), axis=0).tolist()
+        from_js = np.nanmax(np.abs(js.qd), axis=0).tolist()
     if js is not None and len(js.t_stamp) > 2:
         dt = np.diff(js.t_stamp)
         good = dt > 0
         if np.any(good):
             fd = np.abs(np.diff(js.q, axis=0)[good] / dt[good, None])
-            out['max_abs_finite_difference_rad_s'] = fd.max(axis=0).tolist()
+            from_fd = fd.max(axis=0).tolist()
     cmd = data.commands
     if cmd is not None and len(cmd.t_log):
-        out['max_abs_command_rad_s'] = np.max(np.abs(cmd.qd), axis=0).tolist()
+        from_cmd = np.max(np.abs(cmd.qd), axis=0).tolist()
         sat = np.any(np.abs(cmd.qd) >= qd_max * (1.0 - 1e-9), axis=1)
         dt = np.diff(cmd.t_log)
         last = float(np.median(dt)) if len(dt) else 0.0
         hold = np.append(dt, last)
-        v['saturation'] = {'commands_saturated': int(np.sum(sat)),
-                           'time_saturated_s': float(np.sum(hold[sat])),
-                           'fraction_of_commands': float(np.mean(sat))}
-    out['max_abs_rad_s'] = float(max(
-        (max(out[k]) for k in ('max_abs_joint_states_rad_s', 'max_abs_command_rad_s')
-         if k in out), default=float('nan')))
-    v['joint_velocity'] = out
+        v.saturation = Saturation(int(np.sum(sat)), float(np.sum(hold[sat])),
+                                  float(np.mean(sat)))
+    peak = float(max((max(x) for x in (from_js, from_cmd) if x is not None),
+                     default=float('nan')))
+    v.joint_velocity = JointVelocity(qd_max.tolist(), peak, from_js, from_fd, from_cmd)
 
 
-def _latency_metrics(data: BagData, v: dict[str, Any]) -> Array:
+def _latency_metrics(data: BagData, v: RunMetrics) -> Array:
     js, cmd = data.joint_states, data.commands
     if js is None or cmd is None or len(js.t_log) == 0 or len(cmd.t_log) == 0:
         return _no_samples()
@@ -385,12 +388,11 @@ def _latency_metrics(data: BagData, v: dict[str, Any]) -> Array:
     ok = idx >= 0
     lat: Array = cmd.t_log[ok] - t_js_stamp[idx[ok]]
     if len(lat):
-        v['command_latency_ms'] = {
-            'definition': 'command log time - header stamp of the latest joint_states logged '
-                          'before it',
-            'count': int(len(lat)), 'p50': float(np.percentile(lat, 50)) * 1e3,
-            'p99': float(np.percentile(lat, 99)) * 1e3, 'max': float(np.max(lat)) * 1e3,
-            'min': float(np.min(lat)) * 1e3}
+        v.command_latency_ms = Percentiles(
+            float(np.percentile(lat, 50)) * 1e3, float(np.percentile(lat, 99)) * 1e3,
+            float(np.max(lat)) * 1e3,
+            'command log time - header stamp of the latest joint_states logged before it',
+            int(len(lat)), float(np.min(lat)) * 1e3)
     # commands per joint_states interval [t_i, t_{i+1}) (log times), while the controller runs
     if len(t_js_log) > 1:
         cmd_idx = np.searchsorted(t_js_log, cmd.t_log, side='right') - 1
@@ -398,14 +400,14 @@ def _latency_metrics(data: BagData, v: dict[str, Any]) -> Array:
         first, last = max(int(cmd_idx[0]), 0), min(int(cmd_idx[-1]), len(t_js_log) - 2)
         per = counts[first:last + 1]
         if len(per):
-            v['command_per_joint_state'] = {
-                'intervals': int(len(per)), 'exactly_one': float(np.mean(per == 1)),
-                'none': float(np.mean(per == 0)), 'more_than_one': float(np.mean(per > 1))}
+            v.command_per_joint_state = CommandsPerJointState(
+                int(len(per)), float(np.mean(per == 1)), float(np.mean(per == 0)),
+                float(np.mean(per > 1)))
     _answer_metrics(data, v)
     return lat
 
 
-def _answer_metrics(data: BagData, v: dict[str, Any]) -> None:
+def _answer_metrics(data: BagData, v: RunMetrics) -> None:
     """Exact matching: controller_node stamps controller_state with the joint state it answers.
 
     Over the joint states from the first to the last answered one, counts how many were
@@ -426,33 +428,28 @@ def _answer_metrics(data: BagData, v: dict[str, Any]) -> None:
     n_answers = np.where(found, counts[pos], 0)
     lat = cs.t_log[cs.answers] - cs.t_stamp[cs.answers]
     total = int(window.sum())
-    v['joint_states_answered'] = {
-        'definition': 'joint_states whose stamp appears in controller_state (controller_node '
-                      'stamps it with the joint state it answers), between the first and the '
-                      'last answered one',
-        'joint_states': total,
-        'exactly_one': float(np.mean(n_answers == 1)) if total else float('nan'),
-        'missing': int(np.sum(n_answers == 0)),
-        'more_than_one': int(np.sum(n_answers > 1)),
-        'latency_ms': {'p50': float(np.percentile(lat, 50)) * 1e3,
-                       'p99': float(np.percentile(lat, 99)) * 1e3,
-                       'max': float(np.max(lat)) * 1e3},
-    }
+    v.joint_states_answered = JointStatesAnswered(
+        'joint_states whose stamp appears in controller_state (controller_node stamps it with '
+        'the joint state it answers), between the first and the last answered one',
+        total, float(np.mean(n_answers == 1)) if total else float('nan'),
+        int(np.sum(n_answers == 0)), int(np.sum(n_answers > 1)),
+        Percentiles(float(np.percentile(lat, 50)) * 1e3, float(np.percentile(lat, 99)) * 1e3,
+                    float(np.max(lat)) * 1e3))
 
 
-def _topic_metrics(data: BagData) -> dict[str, Any]:
-    out: dict[str, Any] = {}
+def _topic_metrics(data: BagData) -> dict[str, TopicStats]:
+    out: dict[str, TopicStats] = {}
     for rel, info in sorted(data.topics.items()):
-        entry: dict[str, Any] = {'name': info.name, 'type': info.msgtype, 'count': info.count}
+        entry = TopicStats(info.name, info.msgtype, info.count)
         if info.count >= 3:
             dt = np.diff(info.t_log)
             k = int(np.argmax(dt))
             med = float(np.median(dt))
-            entry.update({'rate_hz': float((info.count - 1) / (info.t_log[-1] - info.t_log[0]))
-                          if info.t_log[-1] > info.t_log[0] else float('nan'),
-                          'median_interval_ms': med * 1e3,
-                          'largest_gap_ms': float(dt[k]) * 1e3,
-                          'largest_gap_at_s': float(info.t_log[k]),
-                          'gap_over_median': float(dt[k] / med) if med > 0 else float('inf')})
+            entry = TopicStats(
+                info.name, info.msgtype, info.count,
+                float((info.count - 1) / (info.t_log[-1] - info.t_log[0]))
+                if info.t_log[-1] > info.t_log[0] else float('nan'),
+                med * 1e3, float(dt[k]) * 1e3, float(info.t_log[k]),
+                float(dt[k] / med) if med > 0 else float('inf'))
         out[rel] = entry
     return out

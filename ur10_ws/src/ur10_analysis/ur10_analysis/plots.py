@@ -111,7 +111,7 @@ def mark_goals(ax: Axes, metrics: Metrics) -> None:
     Its span is shaded and its end is a line labelled with its result code (green for
     SUCCEEDED, red otherwise).
     """
-    for g in metrics.values.get('goals', []):
+    for g in metrics.run.goals or []:
         color = 'g' if g['code'] == 'SUCCEEDED' else 'r'
         ax.axvspan(g['accepted_s'], g['end_s'], color=color, alpha=0.05)
         ax.axvline(g['end_s'], color=color, lw=0.8, ls=':')

@@ -1,8 +1,9 @@
 """One page putting the numbers and the figures of a run together: report.md and report.html.
 
-Last stage of the replay analysis (ROS-free): takes the ``metrics.json`` dictionary and the
-figure files and writes a Markdown page and the same content as a standalone HTML page
-(figures referenced by relative path, next to the page).
+Last stage of the replay analysis (ROS-free): takes the run's
+:class:`~ur10_analysis.run_metrics.RunMetrics` and the figure files and writes a Markdown
+page and the same content as a standalone HTML page (figures referenced by relative path,
+next to the page).
 """
 
 from __future__ import annotations
@@ -12,14 +13,15 @@ import html
 from pathlib import Path
 from typing import Any
 
+from ur10_analysis.run_metrics import ErrorValues, Percentiles, RunMetrics
 from ur10_analysis.verdict import behind_note, overall, verdicts
 
 Row = tuple[str, str]
 
 
-def percentiles_ms(stats: dict[str, Any], fmt: Any) -> str:
+def percentiles_ms(stats: Percentiles, fmt: Any) -> str:
     """``'p50 / p99 / max ms'`` of a latency summary (ms), each value written by ``fmt``."""
-    return f"{fmt(stats['p50'])} / {fmt(stats['p99'])} / {fmt(stats['max'])} ms"
+    return f'{fmt(stats.p50)} / {fmt(stats.p99)} / {fmt(stats.max)} ms'
 
 
 def _fmt(x: Any, unit: str = '', scale: float = 1.0, digits: int = 4) -> str:
@@ -30,63 +32,59 @@ def _fmt(x: Any, unit: str = '', scale: float = 1.0, digits: int = 4) -> str:
     return f'{x}{(" " + unit) if unit else ""}'
 
 
-def summary_rows(v: dict[str, Any]) -> list[Row]:
-    """The key numbers of a metrics dictionary as (label, value) rows."""
-    rows: list[Row] = [('bag', str(v.get('bag'))), ('model preset', str(v.get('model'))),
-                       ('duration', _fmt(v.get('duration_s'), 's'))]
-    if v.get('tf_prefix'):
-        rows.insert(2, ('tf_prefix', str(v['tf_prefix'])))
-    for key, label in (('tracking_error_fk', 'tracking error (desired at the joint-state stamps '
-                                             'vs FK)'),
-                       ('tracking_error', "controller's view (controller_state topic)")):
-        err = v.get(key)
+def summary_rows(v: RunMetrics) -> list[Row]:
+    """The key numbers of a run as (label, value) rows."""
+    rows: list[Row] = [('bag', v.bag), ('model preset', v.model),
+                       ('duration', _fmt(v.duration_s, 's'))]
+    if v.tf_prefix:
+        rows.insert(2, ('tf_prefix', v.tf_prefix))
+    errors: tuple[tuple[ErrorValues | None, str], ...] = (
+        (v.tracking_error_fk, 'tracking error (desired at the joint-state stamps vs FK)'),
+        (v.tracking_error, "controller's view (controller_state topic)"))
+    for err, label in errors:
         if err:
-            rows.append((f'{label}: source', err['source']))
+            rows.append((f'{label}: source', err.source))
             for q in ('final', 'max', 'rms'):
                 rows.append((f'{label}: position {q}',
-                             _fmt(err['position_m'][q], 'mm', 1e3)))
+                             _fmt(getattr(err.position_m, q), 'mm', 1e3)))
             for q in ('final', 'max', 'rms'):
                 rows.append((f'{label}: orientation |eo| {q}',
-                             _fmt(err['orientation_eo_rad'][q], 'mrad', 1e3)))
-            if 'orientation_angle_rad' in err:
+                             _fmt(getattr(err.orientation_eo_rad, q), 'mrad', 1e3)))
+            if err.orientation_angle_rad is not None:
                 rows.append((f'{label}: orientation angle max',
-                             _fmt(err['orientation_angle_rad']['max'], 'mrad', 1e3)))
-    if v.get('tcp_pose_vs_fk'):
+                             _fmt(err.orientation_angle_rad.max, 'mrad', 1e3)))
+    if v.tcp_pose_vs_fk:
         rows.append(('tcp_pose vs FK: max position difference',
-                     _fmt(v['tcp_pose_vs_fk']['position_max_m'], 'mm', 1e3)))
-    jv = v.get('joint_velocity', {})
-    rows.append(('max joint speed', _fmt(jv.get('max_abs_rad_s'), 'rad/s')))
-    if v.get('saturation'):
+                     _fmt(v.tcp_pose_vs_fk.position_max_m, 'mm', 1e3)))
+    rows.append(('max joint speed',
+                 _fmt(v.joint_velocity.max_abs_rad_s if v.joint_velocity else None, 'rad/s')))
+    if v.saturation:
         rows.append(('time with a joint at its speed limit',
-                     _fmt(v['saturation']['time_saturated_s'], 's')))
-    if v.get('sigma_min'):
+                     _fmt(v.saturation.time_saturated_s, 's')))
+    if v.sigma_min:
         rows.append(('smallest singular value of J',
-                     f"{_fmt(v['sigma_min']['min'])} at t = {_fmt(v['sigma_min']['t_s'], 's')}"))
-    timing = (v.get('joint_states_timing') or {}).get('stamp')
+                     f'{_fmt(v.sigma_min.min)} at t = {_fmt(v.sigma_min.t_s, "s")}'))
+    timing = v.joint_states_timing.stamp if v.joint_states_timing else None
     if timing:
-        rows.append(('joint_states rate', _fmt(timing['rate_hz'], 'Hz')))
+        rows.append(('joint_states rate', _fmt(timing.rate_hz, 'Hz')))
         rows.append(('joint_states jitter (std / p99)',
-                     f"{_fmt(timing['jitter_std_ms'], 'ms')} / "
-                     f"{_fmt(timing['jitter_p99_ms'], 'ms')}"))
-    own = v.get('controller_latency_ms')
-    if own:
+                     f'{_fmt(timing.jitter_std_ms, "ms")} / {_fmt(timing.jitter_p99_ms, "ms")}'))
+    if v.controller_latency_ms:
         rows.append(("controller's own answer latency p50 / p99 / max (stamp to command sent)",
-                     percentiles_ms(own, _fmt)))
-    lat = v.get('command_latency_ms')
-    if lat:
+                     percentiles_ms(v.controller_latency_ms, _fmt)))
+    if v.command_latency_ms:
         rows.append(('command latency p50 / p99 / max',
-                     percentiles_ms(lat, _fmt)))
-    ans = v.get('joint_states_answered')
-    cpj = v.get('command_per_joint_state')
+                     percentiles_ms(v.command_latency_ms, _fmt)))
+    ans, cpj = v.joint_states_answered, v.command_per_joint_state
     if ans:
         rows.append(('joint_states answered by exactly one command (stamp-matched)',
-                     f"{_fmt(ans['exactly_one'] * 100.0, '%')} of {ans['joint_states']} "
-                     f"({ans['missing']} missing)"))
-        rows.append(('answer latency p50 / p99 / max', percentiles_ms(ans['latency_ms'], _fmt)))
+                     f"{_fmt(ans.exactly_one * 100.0, '%')} of {ans.joint_states} "
+                     f'({ans.missing} missing)'))
+        rows.append(('answer latency p50 / p99 / max', percentiles_ms(ans.latency_ms, _fmt)))
     elif cpj:
         rows.append(('one command per joint_states interval (log times)',
-                     _fmt(cpj['exactly_one'] * 100.0, '%')))
-    cmp_ = v.get('comparison')
+                     _fmt(cpj.exactly_one * 100.0, '%')))
+    cmp_ = v.comparison
     if cmp_:
         rows.append(('vs reference: position max / rms',
                      f"{_fmt(cmp_['position_m']['max'], 'mm', 1e3)} / "
@@ -102,10 +100,10 @@ SEGMENT_HEADER = ('#', 'primitive', 'span', 'max position error', 'rms position 
 """Columns of the per-primitive table of a recorded motion program."""
 
 
-def segment_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
+def segment_rows(v: RunMetrics) -> list[tuple[str, ...]]:
     """Per primitive of the recorded program: its span, errors and TCP speed against limit."""
     rows: list[tuple[str, ...]] = []
-    for p in (v.get('program') or {}).get('primitives', []):
+    for p in v.program.primitives if v.program else []:
         stretch = p.get('stretch')
         rows.append((str(p['index']), p['label'], f"{_fmt(p['t_start_s'], 's', digits=3)} - "
                      f"{_fmt(p['t_end_s'], 's', digits=3)}",
@@ -122,23 +120,19 @@ GOAL_HEADER = ('goal', 'result', 'came at', 'ended at', 'motions', 'final positi
 """Columns of the table of execute_motion goals."""
 
 
-def goal_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
+def goal_rows(v: RunMetrics) -> list[tuple[str, ...]]:
     """Per execute_motion goal of the run: id, result, times, final errors, message."""
     return [(g['id'][:8], g['code'], _fmt(g['accepted_s'], 's', digits=3),
              _fmt(g['end_s'], 's', digits=3), str(g['motions']),
              _fmt(g.get('final_position_error_m'), 'mm', 1e3),
              _fmt(g.get('final_orientation_error_rad'), 'mrad', 1e3), g['message'])
-            for g in v.get('goals', [])]
+            for g in v.goals or []]
 
 
-def topic_rows(v: dict[str, Any]) -> list[tuple[str, ...]]:
+def topic_rows(v: RunMetrics) -> list[tuple[str, ...]]:
     """Per-topic rows: name, type, count, rate, largest gap, gap / median."""
-    out: list[tuple[str, ...]] = []
-    for entry in v.get('topics', {}).values():
-        out.append((entry['name'], entry['type'], str(entry['count']),
-                    _fmt(entry.get('rate_hz'), 'Hz'), _fmt(entry.get('largest_gap_ms'), 'ms'),
-                    _fmt(entry.get('gap_over_median'))))
-    return out
+    return [(t.name, t.type, str(t.count), _fmt(t.rate_hz, 'Hz'), _fmt(t.largest_gap_ms, 'ms'),
+             _fmt(t.gap_over_median)) for t in v.topics.values()]
 
 
 HEADLINE_FIGURES = ('position_error', 'orientation_error', 'path_3d', 'tcp_speed',
@@ -149,7 +143,7 @@ VERDICT_COLOURS = {'PASS': '#c6efce', 'FAIL': '#ffc7ce'}
 """Background of a verdict cell in report.html ('n/a' stays white)."""
 
 
-def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path,
+def write_report(values: RunMetrics, figures: dict[str, Path], out_dir: Path,
                  animation: Path | None = None) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` into ``out_dir``.
 
@@ -159,7 +153,7 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
     tables, the topics and the other figures.
 
     Args:
-        values: the metrics dictionary (as in metrics.json).
+        values: the run's metrics.
         figures: figure name -> PNG path (inside ``out_dir``).
         out_dir: destination folder.
         animation: the GIF / MP4, if any.
@@ -192,7 +186,7 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
         return out
 
     verdict_rows = [(j.criterion, j.word, j.measured, j.bound) for j in judged]
-    md = ['# UR10 run report', '', f"Bag: `{values.get('bag')}`", '',
+    md = ['# UR10 run report', '', f'Bag: `{values.bag}`', '',
           f'**{overall(judged)}**', '', '## Verdict', '']
     md += md_table(('criterion', 'result', 'measured', 'bound'),
                    [(c, f'**{w}**', m, b) for c, w, m, b in verdict_rows])
@@ -206,7 +200,7 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
     if goals:
         md += ['', '## Goals (execute_motion)', ''] + md_table(GOAL_HEADER, goals)
     md += ['', '## Topics', ''] + md_table(header, topics)
-    for w in values.get('warnings', []):
+    for w in values.warnings:
         md.append(f'\n> warning: {w}')
     md += ['', '## More figures', ''] + md_figures(others)
     if animation is not None:
@@ -239,7 +233,7 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
                 if animation.suffix == '.mp4' else
                 f'<h3>animation</h3><img src="{animation.name}">')
     warn = ''.join(f'<p><b>warning:</b> {html.escape(w)}</p>'
-                   for w in values.get('warnings', []))
+                   for w in values.warnings)
     note_html = f'<p><b>{html.escape(note)}</b></p>' if note else ''
     word = overall(judged).split(':', 1)[0]
     headline_colour = VERDICT_COLOURS.get(word, '#eeeeee')
@@ -247,7 +241,7 @@ def write_report(values: dict[str, Any], figures: dict[str, Path], out_dir: Path
             '<style>body{font-family:sans-serif;max-width:900px;margin:auto}'
             'table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}'
             'img{max-width:100%}</style></head><body><h1>UR10 run report</h1>'
-            f'<p>Bag: <code>{html.escape(str(values.get("bag")))}</code></p>'
+            f'<p>Bag: <code>{html.escape(values.bag)}</code></p>'
             f'<p style="background:{headline_colour};padding:6px"><b>'
             f'{html.escape(overall(judged))}</b></p>'
             f'<h2>Verdict</h2>'

@@ -1,7 +1,8 @@
 """Verdicts of a run against its criteria: tracking, convergence and the loop's health.
 
-Part of the replay analysis (ROS-free): :func:`verdicts` reads the ``metrics.json``
-dictionary of :func:`ur10_analysis.metrics.compute_metrics` and says, criterion by criterion,
+Part of the replay analysis (ROS-free): :func:`verdicts` reads the
+:class:`~ur10_analysis.run_metrics.RunMetrics` of :func:`ur10_analysis.metrics.compute_metrics`
+(or of a metrics.json, read back with ``RunMetrics.from_json``) and says, criterion by criterion,
 whether the run met it, with the measured value and the bound, and (:func:`behind_note`) when
 the real-time loop fell behind, by how much and what to do about it. The bounds are the
 project's targets for the report's experiment; a lockstep run is judged on tracking and
@@ -12,7 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Any
+
+from ur10_analysis.run_metrics import ErrorValues, RunMetrics
 
 MAX_ERROR_MOTION_M = 1e-3
 """Largest position error while the desired pose moves, m."""
@@ -46,44 +48,45 @@ class Verdict:
         return {True: 'PASS', False: 'FAIL', None: 'n/a'}[self.passed]
 
 
-def _get(v: dict[str, Any], *keys: str) -> Any:
-    for key in keys:
-        if not isinstance(v, dict) or key not in v:
-            return None
-        v = v[key]
-    return v
+@dataclass(frozen=True)
+class LoopHealth:
+    """The real-time loop's figures (None: not in the bag).
 
-
-def is_lockstep(values: dict[str, Any]) -> bool:
-    """True when the bag comes from a lockstep run (the sim reported its sim time)."""
-    return bool(values.get('lockstep'))
-
-
-def loop_health(values: dict[str, Any]) -> dict[str, float | None]:
-    """The loop's figures: rate and nominal rate (Hz), share answered, latency p99 (ms).
-
-    The latency is the controller's own (joint-state stamp to command sent, from its
-    /diagnostics) when the bag has it, else the recorder's view (receipt of the answer).
+    Attributes:
+        rate_hz: joint_states rate on their stamps.
+        nominal_hz: the sim's configured rate (its /diagnostics), else the rate of the joint
+            states' median interval.
+        answered: share of the joint states answered by exactly one command.
+        latency_p99_ms: the controller's own answer latency p99 (joint-state stamp to
+            command sent, its /diagnostics) when the bag has it, else the recorder's view
+            (receipt of the answer).
     """
-    timing = _get(values, 'joint_states_timing', 'stamp') or {}
-    # The sim's configured rate (its /diagnostics), else the joint states' median interval.
-    nominal = values.get('sim_rate_hz')
-    if nominal is None:
-        median = timing.get('median_interval_ms')
-        nominal = 1e3 / median if median else None
-    latency = _get(values, 'controller_latency_ms', 'p99')
-    if latency is None:
-        latency = _get(values, 'joint_states_answered', 'latency_ms', 'p99')
-    return {'rate_hz': timing.get('rate_hz'), 'nominal_hz': nominal,
-            'answered': _get(values, 'joint_states_answered', 'exactly_one'),
-            'latency_p99_ms': latency}
+
+    rate_hz: float | None
+    nominal_hz: float | None
+    answered: float | None
+    latency_p99_ms: float | None
 
 
-def verdicts(values: dict[str, Any]) -> list[Verdict]:
+def loop_health(run: RunMetrics) -> LoopHealth:
+    """The loop's figures of a run (see :class:`LoopHealth`)."""
+    timing = run.joint_states_timing.stamp if run.joint_states_timing else None
+    nominal = run.sim_rate_hz
+    if nominal is None and timing is not None and timing.median_interval_ms:
+        nominal = 1e3 / timing.median_interval_ms
+    answered = run.joint_states_answered
+    latency = run.controller_latency_ms.p99 if run.controller_latency_ms else None
+    if latency is None and answered is not None:
+        latency = answered.latency_ms.p99
+    return LoopHealth(timing.rate_hz if timing else None, nominal,
+                      answered.exactly_one if answered else None, latency)
+
+
+def verdicts(run: RunMetrics) -> list[Verdict]:
     """Judge a run's metrics against the criteria (see the module constants).
 
     Args:
-        values: the metrics dictionary (as in metrics.json).
+        run: the run's metrics.
 
     Returns:
         One :class:`Verdict` per criterion: tracking (position, orientation), convergence
@@ -91,8 +94,8 @@ def verdicts(values: dict[str, Any]) -> list[Verdict]:
         latency.
     """
     out: list[Verdict] = []
-    motion = values.get('tracking_error_fk_motion') or values.get('tracking_error_fk') or {}
-    final = values.get('tracking_error_fk') or {}
+    motion = run.tracking_error_fk_motion or run.tracking_error_fk
+    final = run.tracking_error_fk
 
     def check(name: str, x: float | None, bound: float, scale: float, unit: str,
               below: bool = True) -> None:
@@ -104,25 +107,29 @@ def verdicts(values: dict[str, Any]) -> list[Verdict]:
                            _bound(bound, scale, unit, below)))
 
     check('tracking: position error during the motion',
-          _get(motion, 'position_m', 'max'), MAX_ERROR_MOTION_M, 1e3, 'mm')
+          _of(motion, 'position_m', 'max'), MAX_ERROR_MOTION_M, 1e3, 'mm')
     check('tracking: orientation error during the motion',
-          _get(motion, 'orientation_eo_rad', 'max'), MAX_ERROR_MOTION_RAD, 1e3, 'mrad')
+          _of(motion, 'orientation_eo_rad', 'max'), MAX_ERROR_MOTION_RAD, 1e3, 'mrad')
     check('convergence: final position error',
-          _get(final, 'position_m', 'final'), FINAL_ERROR_M, 1.0, 'm')
+          _of(final, 'position_m', 'final'), FINAL_ERROR_M, 1.0, 'm')
     check('convergence: final orientation error',
-          _get(final, 'orientation_eo_rad', 'final'), FINAL_ERROR_RAD, 1.0, 'rad')
-    if is_lockstep(values):
+          _of(final, 'orientation_eo_rad', 'final'), FINAL_ERROR_RAD, 1.0, 'rad')
+    if run.lockstep:
         out.append(Verdict('loop health', None, 'lockstep run: every joint state answered '
                            'in sim time by construction', '-'))
         return out
-    h = loop_health(values)
-    nominal = h['nominal_hz']
-    rate_bound = MIN_RATE_FRACTION * nominal if nominal else math.nan
-    check('loop health: joint_states rate', h['rate_hz'], rate_bound, 1.0, 'Hz', below=False)
-    check('loop health: joint states answered by exactly one command', h['answered'],
+    h = loop_health(run)
+    rate_bound = MIN_RATE_FRACTION * h.nominal_hz if h.nominal_hz else math.nan
+    check('loop health: joint_states rate', h.rate_hz, rate_bound, 1.0, 'Hz', below=False)
+    check('loop health: joint states answered by exactly one command', h.answered,
           MIN_ANSWERED, 100.0, '%', below=False)
-    check('loop health: answer latency p99', h['latency_p99_ms'], MAX_LATENCY_P99_MS, 1.0, 'ms')
+    check('loop health: answer latency p99', h.latency_p99_ms, MAX_LATENCY_P99_MS, 1.0, 'ms')
     return out
+
+
+def _of(error: ErrorValues | None, kind: str, which: str) -> float | None:
+    """``error.<kind>.<which>`` (e.g. position_m.max), None without the error."""
+    return None if error is None else getattr(getattr(error, kind), which)
 
 
 def overall(judged: list[Verdict]) -> str:
@@ -136,12 +143,12 @@ def overall(judged: list[Verdict]) -> str:
     return f'PASS: all {known} criteria met'
 
 
-def verdict_lines(values: dict[str, Any]) -> list[str]:
+def verdict_lines(run: RunMetrics) -> list[str]:
     """The verdict as text lines: one per criterion, the overall line, the note if any."""
-    judged = verdicts(values)
+    judged = verdicts(run)
     lines = [f'  {j.word:4s}  {j.criterion}: {j.measured} (bound {j.bound})' for j in judged]
     lines.append(f'verdict: {overall(judged)}')
-    note = behind_note(values)
+    note = behind_note(run)
     if note:
         lines.append(note)
     return lines
@@ -153,22 +160,22 @@ def _bound(bound: float, scale: float, unit: str, below: bool) -> str:
     return f'{"<=" if below else ">="} {bound * scale:.4g} {unit}'.strip()
 
 
-def behind_note(values: dict[str, Any]) -> str | None:
+def behind_note(run: RunMetrics) -> str | None:
     """A sentence when the real-time loop fell behind (None when it kept up or in lockstep)."""
-    if is_lockstep(values):
+    if run.lockstep:
         return None
-    failed = [v for v in verdicts(values)
+    failed = [v for v in verdicts(run)
               if v.criterion.startswith('loop health') and v.passed is False]
     if not failed:
         return None
-    h = loop_health(values)
+    h = loop_health(run)
     parts = []
-    if h['answered'] is not None:
-        parts.append(f'{(1.0 - h["answered"]) * 100:.2f} % of the joint states unanswered')
-    if h['rate_hz'] is not None and h['nominal_hz']:
-        parts.append(f'joint_states at {h["rate_hz"]:.1f} Hz of {h["nominal_hz"]:.0f}')
-    if h['latency_p99_ms'] is not None:
-        parts.append(f'answer latency p99 {h["latency_p99_ms"]:.2f} ms')
+    if h.answered is not None:
+        parts.append(f'{(1.0 - h.answered) * 100:.2f} % of the joint states unanswered')
+    if h.rate_hz is not None and h.nominal_hz:
+        parts.append(f'joint_states at {h.rate_hz:.1f} Hz of {h.nominal_hz:.0f}')
+    if h.latency_p99_ms is not None:
+        parts.append(f'answer latency p99 {h.latency_p99_ms:.2f} ms')
     return ('The loop fell behind (' + ', '.join(parts) + '): the machine could not keep the '
             'real-time loop fed, so the tracking figures include scheduling delays. For '
             'exact numbers run ./run_experiment.sh --lockstep (deterministic, equal to the '

@@ -400,11 +400,11 @@ class Restart:
 
 def _relation(cmd: np.ndarray, prev: np.ndarray, u: np.ndarray, held: bool, limited: bool,
               ramp_start: np.ndarray | None) -> str:
-    """What a command is: eq 52 on its input, a ramp step towards that, or a ramp's start."""
+    """What a command is: a stop, eq 52 on its input, a ramp step towards it, a ramp's start."""
+    if not np.all(np.isfinite(u)):
+        return 'stop' if not np.any(cmd) else ''  # (the law did not run: a zero command)
     if ramp_start is not None and np.abs(cmd - ramp_start).max() <= EXACT:
         return 'restart'  # (after a stop the ramp starts from the measured velocity)
-    if not np.all(np.isfinite(u)):
-        return 'stop' if not np.any(cmd) else ''
     if not limited:
         return ('held' if held else 'eq 52') if np.abs(cmd - u).max() <= EXACT else ''
     step, aim = cmd - prev, u - prev

@@ -200,7 +200,7 @@ def test_lockstep_release_after_lockstep_wait_is_counted_and_logged() -> None:
     sample(rt, START + 10 * PERIOD)
     assert len(js(rt, START + 3 * PERIOD)) == 1     # the sample is ahead of it
     assert js(rt, START + 10 * PERIOD) == []        # waits again
-    assert rt.status()[2]['lockstep_releases'] == 1
+    assert rt.status(0).values['lockstep_releases'] == 1
 
 
 def test_status_reports_the_worst_news_at_once_and_the_counts() -> None:
@@ -209,11 +209,13 @@ def test_status_reports_the_worst_news_at_once_and_the_counts() -> None:
     rt.on_desired_twist(START, np.zeros(6))
     first = js(rt, START + PERIOD)[0]
     assert not first.report_now
-    severity, message, values = rt.status()
+    st = rt.status(0)
+    severity, message, values = st.level, st.message, st.values
     assert severity == 0 and values['cycles'] == 1 and values['model'] == 'ur'
     bad = rt.on_joint_state(START + 2 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')[0]
     assert bad.report_now
-    severity, message, values = rt.status()
+    st = rt.status(0)
+    severity, message, values = st.level, st.message, st.values
     assert severity == 2 and message == 'invalid joint_states: NaN'
     assert values['cycles_input_invalid'] == 1 and values['cycles'] == 2
     again = rt.on_joint_state(START + 3 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')[0]
@@ -361,6 +363,7 @@ def test_status_stamp_and_periods() -> None:
     js(rt_lockstep, START + PERIOD)
     # Lockstep: the last joint state answered (the node's /clock may lag it).
     assert rt_lockstep.status_stamp_ns(123) == START + PERIOD
+    assert rt_lockstep.status(123).stamp_ns == START + PERIOD  # the status carries it
     assert rt_lockstep.release_poll_period_s == 0.025
     assert rt_lockstep.joint_state_queue_depth == 10
     assert runtime()[0].watchdog_period_s == 0.05
@@ -385,7 +388,7 @@ def test_a_warning_after_a_recovery_is_reported_at_once() -> None:
     rt, _ = runtime()
     (waiting,) = js(rt, START)
     assert waiting.output.status is CycleStatus.NO_DESIRED and waiting.report_now
-    assert rt.status()[0] == 1
+    assert rt.status(0).level == 1
     rt.on_desired_pose(START, goal(0.0), START / NS)
     rt.on_desired_twist(START, np.zeros(6))
     (ok,) = js(rt, START + PERIOD)
@@ -406,7 +409,8 @@ def test_a_writer_conflict_answers_zero_with_an_error_until_it_ends() -> None:
     assert np.any(moving[-1] != 0.0)
     reason = '2 publishers of /forward_velocity_controller/commands (1 allowed): /a, /b'
     rt.set_writer_conflict(reason)
-    severity, message, values = rt.status()  # at once, before any joint state
+    st = rt.status(0)
+    severity, message, values = st.level, st.message, st.values  # at once, before any joint state
     assert severity == 2 and reason in message and values['writer_conflicts'] == 1
     (answer,) = js(rt, START + 4 * PERIOD)
     assert answer.output.status is CycleStatus.WRITER_CONFLICT
@@ -414,7 +418,7 @@ def test_a_writer_conflict_answers_zero_with_an_error_until_it_ends() -> None:
     assert answer.report_now and answer.desired_stamp_ns == 0
     rt.set_writer_conflict(reason)  # the same conflict seen again: not a new one
     rt.set_writer_conflict('')
-    assert 'writer' not in rt.status()[1]
+    assert 'writer' not in rt.status(0).message
     # After the conflict the command ramps up again from rest (1 rad/s^2).
     after = [js(rt, START + k * PERIOD)[0].output for k in range(5, 8)]
     assert all(o.status is not CycleStatus.WRITER_CONFLICT for o in after)

@@ -345,9 +345,8 @@ class ControllerNode(RuntimeNode):
 
     def _publish_diagnostics(self) -> None:
         with self._lock:
-            severity, message, values = self.runtime.status()
-            stamp_ns = self.runtime.status_stamp_ns(self.get_clock().now().nanoseconds)
-        self.publish_status(stamp_ns, severity, message, values)
+            status = self.runtime.status(self.get_clock().now().nanoseconds)
+        self.publish_status(status)
 
 
 def main(args: list[str] | None = None) -> int:

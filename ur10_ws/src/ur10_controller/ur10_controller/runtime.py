@@ -30,7 +30,7 @@ from ur10_controller.parameters import CONTROLLER_PARAMETERS, ControllerSettings
 from ur10_controller.pose_controller import PoseController
 from ur10_kinematics import KinematicsError
 from ur10_kinematics.rotations import pose_from_position_and_orientation
-from ur10_ros.severity import Severity
+from ur10_ros.status import Severity, Status
 
 _OK, _WARN, _ERROR = Severity.OK, Severity.WARN, Severity.ERROR
 SEVERITY = {
@@ -517,8 +517,8 @@ class ControllerRuntime:
 
     # --- status ----------------------------------------------------------------------------
 
-    def status(self) -> tuple[Severity, str, dict[str, object]]:
-        """(severity, message, values) of the /diagnostics status, now reported."""
+    def status(self, now_ns: int) -> Status:
+        """The /diagnostics status, now reported (``now_ns``: the node's clock, ns)."""
         out = self.last
         severity = SEVERITY[out.status]
         message = out.message or out.status.value
@@ -541,4 +541,4 @@ class ControllerRuntime:
             values['answer_latency_p50_ms'] = self.latency.percentile(0.5) * 1e3
             values['answer_latency_p99_ms'] = self.latency.percentile(0.99) * 1e3
             values['answer_latency_max_ms'] = self.latency.max_s * 1e3
-        return severity, message, values
+        return Status(self.status_stamp_ns(now_ns), severity, message, values)

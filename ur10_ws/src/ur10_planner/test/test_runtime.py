@@ -24,7 +24,7 @@ from ur10_planner.runtime import (
     PlannerState,
     T_BASE_LINK_BASE,
 )
-from ur10_ros.severity import Severity
+from ur10_ros.status import Severity
 
 MS = 1_000_000  # ns
 S = 1_000_000_000  # ns

@@ -88,7 +88,7 @@ from ur10_ros.ros_node import (
     RuntimeNode,
     stamp_from_ns,
 )
-from ur10_ros.severity import Severity
+from ur10_ros.status import Severity
 from ur10_ros.wire import (
     encode_pose_stamped,
     encode_twist_stamped,
@@ -342,7 +342,7 @@ class PlannerNode(RuntimeNode):
         self._publish_current_status({'goal': json.dumps(goal)})
 
     def _publish_status(self, status: Status) -> None:
-        self.publish_status(status.stamp_ns, int(status.level), status.message, status.values)
+        self.publish_status(status)
 
     def _log(self, line: LogLine) -> None:
         log_line(self.get_logger(), int(line.level), line.text, line.throttle_s)

@@ -91,7 +91,7 @@ from ur10_planner.replace import replace_plan, ReplacedPlan, stop_on_new_axis
 from ur10_planner.segment import as_pose
 from ur10_planner.stopping import ramp_duration, RateRamp, stop_duration
 from ur10_planner.timeline import TIMELINE_KEY, TimelineEvent
-from ur10_ros.severity import Severity
+from ur10_ros.status import LogLine, Severity, Status
 from ur10_ros.writers import CONFLICT_STATUS
 
 GOAL_POSE_KEY = 'goal_pose#'
@@ -167,44 +167,11 @@ class PlannedPath:
     start_pending: bool = False
 
 
-@dataclass(frozen=True, slots=True)
-class Status:
-    """The planner's ``/diagnostics`` status.
-
-    Attributes:
-        stamp_ns: the header stamp (ns).
-        level: OK, or ERROR when rejected (or for the status of a rejection).
-        message: ``'<state>: <detail>'``, or the rejection's text.
-        values: key -> value details (state, model, frame_id, rate_hz, published,
-            queued_waypoints, and progress / duration while moving, last_rejection).
-    """
-
-    stamp_ns: int
-    level: Severity
-    message: str
-    values: dict[str, Any]
-
-
 LOCKSTEP_BACKLOG_NS = 500_000_000
 """Lockstep: 0.5 s of sim time; a joint state this far behind the sim's clock is a backlog.
 
 In a lockstep loop with the planner in it, the controller waits for the planner's samples,
 so its joint states lag the clock by a few periods at most (tens of ms)."""
-
-
-@dataclass(frozen=True, slots=True)
-class LogLine:
-    """A line for the node's logger.
-
-    Attributes:
-        level: OK (info) or ERROR (error).
-        text: the line.
-        throttle_s: s; > 0: at most one such line per this period (wall time).
-    """
-
-    level: Severity
-    text: str
-    throttle_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -966,6 +933,11 @@ class PlannerRuntime:
     def status(self, now_ns: int, level: Severity | None = None,
                message: str | None = None) -> Status:
         """Return the current status (the 1 Hz ``/diagnostics`` publication).
+
+        Its level is OK, or ERROR when rejected (or for the status of a rejection); its
+        message ``'<state>: <detail>'`` or the rejection's text; its values: state, model,
+        frame_id, rate_hz, published, queued_waypoints, and progress / duration while
+        moving, last_rejection.
 
         Args:
             now_ns: the node clock (ns); in lockstep the last tick's stamp is used instead.

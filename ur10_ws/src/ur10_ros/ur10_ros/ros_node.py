@@ -36,7 +36,7 @@ from ur10_kinematics.rotations import (
     quaternion_from_rotation_unchecked,
 )
 from ur10_ros.params import ParameterError, ParameterSchema
-from ur10_ros.severity import Severity
+from ur10_ros.status import Severity, Status
 from ur10_ros.topics import DIAGNOSTICS
 
 PUBLISHER_HISTORY_DEPTH = 1000
@@ -192,7 +192,7 @@ def log_line(logger: Any, severity: int, text: str, throttle_s: float = 0.0) -> 
 
     Args:
         logger: the node's rclpy logger.
-        severity: a :class:`ur10_ros.severity.Severity` (or its number, 0 / 1 / 2).
+        severity: a :class:`ur10_ros.status.Severity` (or its number, 0 / 1 / 2).
         text: the line.
         throttle_s: s; > 0: at most one line of its kind per period (monotonic wall time).
             The kind is the text before its first ':' (the whole text without one), so a
@@ -318,12 +318,11 @@ class RuntimeNode(Node):
         """Log a runtime's line at its severity; one per kind a second at most."""
         log_line(self.get_logger(), severity, text, 1.0)
 
-    def publish_status(self, stamp_ns: int, level: int, message: str,
-                       values: dict[str, Any]) -> None:
-        """Publish one /diagnostics status stamped ``stamp_ns`` (ns, the node's clock)."""
+    def publish_status(self, status: Status) -> None:
+        """Publish a runtime's status on /diagnostics (stamped with its ``stamp_ns``)."""
         self._diagnostics_pub.publish(diagnostic_array(
-            stamp_from_ns(stamp_ns), self._status_name, level, message, values,
-            hardware_id=self._hardware_id))
+            stamp_from_ns(status.stamp_ns), self._status_name, int(status.level),
+            status.message, status.values, hardware_id=self._hardware_id))
 
 
 NodeT = TypeVar('NodeT', bound=Node)

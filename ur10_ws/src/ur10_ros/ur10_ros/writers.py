@@ -31,7 +31,7 @@ import time
 from typing import Any
 
 from ur10_ros.params import Param
-from ur10_ros.severity import Severity
+from ur10_ros.status import Severity
 
 POLL_PERIOD_S = 0.1
 """s between two counts of the publishers (a second writer is seen within this after DDS

@@ -122,7 +122,8 @@ def test_a_bad_command_is_refused_counted_logged_and_stops_the_arm() -> None:
     assert log.lines[-1] == (2, 'refused command (arm stopped): not a Float64MultiArray')
     sample = rt.real_time_step(NS + 10_000_000)
     assert sample.q_dot == [0.0] * 6
-    severity, message, values = rt.status()
+    st = rt.status(0)
+    severity, message, values = st.level, st.message, st.values
     assert severity == 2 and message.startswith('2 command(s) refused')
     assert values['commands_refused'] == 2 and values['missed_ticks'] == 0
 
@@ -136,7 +137,7 @@ def test_the_arm_stops_after_command_timeout_once_logged() -> None:
     rt.real_time_step(NS + 300_000_000)
     assert not rt.sim.q_dot.any() and rt.timeouts == 1
     assert (1, 'no command for command_timeout: arm stopped') in log.lines
-    assert rt.status()[1] == 'no recent command: holding still'
+    assert rt.status(0).message == 'no recent command: holding still'
 
 
 def test_lockstep_stands_still_until_commanded_then_steps_with_each_answer() -> None:
@@ -163,7 +164,7 @@ def test_lockstep_stands_still_until_commanded_then_steps_with_each_answer() -> 
     # No answer within the wait: one step with the command in force, counted and logged.
     assert not rt.answered
     rt.lockstep_step()
-    assert rt.lockstep_timeouts == 1 and rt.status()[2]['lockstep_timeouts'] == 1
+    assert rt.lockstep_timeouts == 1 and rt.status(0).values['lockstep_timeouts'] == 1
     assert log.lines[-1] == (1, 'lockstep: no command for 5.0 s; stepping without one')
     with pytest.raises(InvalidInputError):
         rt.on_answer(rt.sim_ns, [np.nan] * 6)
@@ -199,6 +200,7 @@ def test_status_is_stamped_with_sim_time_in_lockstep_else_the_node_clock() -> No
     assert rt.status_stamp_ns(5 * NS + 3) == 5 * NS + 3
     rt_lockstep, _ = runtime(lockstep=True)
     assert rt_lockstep.status_stamp_ns(5 * NS + 3) == LOCKSTEP_START_NS
+    assert rt_lockstep.status(5 * NS + 3).stamp_ns == LOCKSTEP_START_NS
 
 
 @pytest.mark.parametrize('convention,R_fn,euler,reference,position', [
@@ -248,7 +250,8 @@ def test_a_command_above_the_speed_limit_is_clamped_and_warned() -> None:
     rt.on_command(command, 0.0)
     sample = rt.real_time_step(NS // 100)
     assert sample.q_dot[0] == -vmax[0] and vmax[0] == pytest.approx(2.094)
-    severity, message, values = rt.status()
+    st = rt.status(0)
+    severity, message, values = st.level, st.message, st.values
     assert severity == 1 and message == 'limits reached (see values)'
     assert values['velocity_clamp_steps'] >= 1
 
@@ -265,7 +268,8 @@ def test_a_joint_held_at_its_position_limit_is_named_while_pushed_there() -> Non
         t_ns += NS // 100
         sample = rt.real_time_step(t_ns)
     assert sample.q[2] == pytest.approx(upper)
-    severity, message, values = rt.status()
+    st = rt.status(0)
+    severity, message, values = st.level, st.message, st.values
     assert severity == 1
     assert message == 'held at its position limit: elbow_joint (upper limit 3.1416 rad)'
     assert values['joints_at_limit'] == ['elbow_joint (upper limit 3.1416 rad)']
@@ -274,7 +278,8 @@ def test_a_joint_held_at_its_position_limit_is_named_while_pushed_there() -> Non
     command[2] = -1.0  # away from it
     rt.on_command(command, t_ns * 1e-9)
     rt.real_time_step(t_ns + NS // 100)
-    severity, message, values = rt.status()
+    st = rt.status(0)
+    severity, message, values = st.level, st.message, st.values
     assert (severity, message) == (1, 'limits reached (see values)')
     assert values['joints_at_limit'] == []
     assert log.lines[-1] == (0, 'elbow_joint (upper limit 3.1416 rad): no longer pushed into '
@@ -292,14 +297,15 @@ def test_a_second_commander_stops_the_arm_and_commands_are_ignored_until_it_is_g
     assert not rt.on_command([0.3] * 6, 1.02)
     sample = rt.real_time_step(NS + 50_000_000)
     assert sample.q_dot == [0.0] * 6 and np.array_equal(rt.sim.q, q)
-    severity, message, values = rt.status()
+    st = rt.status(0)
+    severity, message, values = st.level, st.message, st.values
     assert severity == 2 and reason in message
     assert values['commands_ignored'] == 1 and values['writer_conflicts'] == 1
     assert values['commands_refused'] == 0  # ignored, not refused: the commands were valid
     rt.set_writer_conflict('', 1.06)
     assert rt.on_command([0.1] * 6, 1.07)
     rt.real_time_step(NS + 80_000_000)
-    assert rt.sim.q_dot.any() and rt.status()[0] == 0
+    assert rt.sim.q_dot.any() and rt.status(0).level == 0
 
 
 def test_lockstep_steps_on_standing_still_during_a_writer_conflict() -> None:

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
-from ur10_ros.severity import Severity
+from ur10_ros.status import Severity, Status
 from ur10_ros.writers import CONFLICT_STATUS
 from ur10_sim.config import SimConfig
 
@@ -299,8 +299,8 @@ class SimRuntime:
                        f'{limit:.4f} rad)')
         return tuple(out)
 
-    def status(self) -> tuple[Severity, str, dict[str, object]]:
-        """(severity, message, values) of the /diagnostics status."""
+    def status(self, now_ns: int) -> Status:
+        """The /diagnostics status now (``now_ns``: the node's clock, see status_stamp_ns)."""
         severity, message = _OK, 'running'
         if self.writer_conflict:
             severity, message = _ERROR, f'{CONFLICT_STATUS} (arm stopped): {self.writer_conflict}'
@@ -329,4 +329,4 @@ class SimRuntime:
             values['lockstep_timeouts'] = self.lockstep_timeouts
         else:
             values['missed_ticks'] = self.missed_ticks
-        return severity, message, values
+        return Status(self.status_stamp_ns(now_ns), severity, message, values)

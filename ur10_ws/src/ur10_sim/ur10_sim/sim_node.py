@@ -255,9 +255,8 @@ class SimNode(RuntimeNode):
 
     def _publish_diagnostics(self) -> None:
         with self._cond:
-            severity, message, values = self.runtime.status()
-            stamp_ns = self.runtime.status_stamp_ns(self._now_ns())
-        self.publish_status(stamp_ns, severity, message, values)
+            status = self.runtime.status(self._now_ns())
+        self.publish_status(status)
 
     def destroy_node(self) -> None:
         """Stop the loop thread, then destroy the node."""
