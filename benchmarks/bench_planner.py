@@ -22,7 +22,7 @@ from bench_common import yardstick_us  # benchmarks/, the folder of this script
 import numpy as np
 
 from ur10_planner import CartesianPlan, CartesianSegment
-from ur10_planner.config import build_config
+from ur10_planner.config import build_planner_settings
 from ur10_planner.planning import plan_program
 from ur10_planner.program import parse_program
 from ur10_planner.report_case import report_poses
@@ -101,7 +101,7 @@ def main() -> None:
     except ImportError:
         pass
     program = parse_program(blended_program(20), 'bench_20_waypoints.yaml')
-    cfg = build_config({'model': 'ur'})
+    cfg = build_planner_settings({'model': 'ur'})
     settings = cfg.planning_settings()
     plan = plan_program(program, Q_HOME, settings)
     plan_s = median_time(lambda: plan_program(program, Q_HOME, settings), 7)

@@ -38,7 +38,7 @@ just before the stop reach the queue within it on one machine)."""
 
 
 @dataclass(frozen=True)
-class RecorderConfig:
+class RecorderSettings:
     """The recorder's parameters, validated."""
 
     output_dir: str
@@ -105,7 +105,7 @@ class RecorderNode(Node):
             f'{self.config.flush_period:g} s): '
             + ', '.join(t.resolved for t in self._topics))
 
-    def _read_parameters(self) -> RecorderConfig:
+    def _read_parameters(self) -> RecorderSettings:
         stamp = datetime.now().strftime('%Y_%m_%d-%H_%M_%S')
         v = declare_schema(self, RECORDER_PARAMETERS)
         output_dir, topics, flush_period = v['output_dir'], list(v['topics']), v['flush_period']
@@ -132,7 +132,7 @@ class RecorderNode(Node):
         names = [n for n, _ in parsed]
         require(len(set(names)) == len(names), f'topics: duplicate entries in {names}')
         output_dir = str(output_dir) or f'ur10_bag_{stamp}'
-        return RecorderConfig(output_dir, tuple(parsed), float(flush_period), str(storage),
+        return RecorderSettings(output_dir, tuple(parsed), float(flush_period), str(storage),
                               int(queue_depth), float(discovery_period), stop_drain_time,
                               tf_prefix)
 

@@ -12,7 +12,7 @@ import yaml
 
 from ur10_bringup.scenario import InvalidScenarioError, load_scenario
 from ur10_kinematics import forward_kinematics
-from ur10_planner.config import build_config
+from ur10_planner.config import build_planner_settings
 from ur10_planner.runtime import PlannerRuntime
 
 SCENARIO = (Path(__file__).resolve().parent / '../../ur10_bringup/config/scenarios/'
@@ -141,7 +141,7 @@ def test_a_refused_goal_has_the_planner_runtimes_message(tmp_path: Path) -> None
     # The planner itself, given the same parameters and the sim's first joint state.
     q_start = load_scenario(write(tmp_path, BASE, 'base.yaml')).sim.q_start
     params = {**doc['/**']['ros__parameters'], **doc['planner_node']['ros__parameters']}
-    rt = PlannerRuntime(build_config(params))
+    rt = PlannerRuntime(build_planner_settings(params))
     rt.on_joint_state(0, q_start, now_ns=0)
     (message,) = rt.on_tick(int(rt.cfg.start_delay * 1e9)).rejections
     assert str(info.value) == f'{path}: planner_node: {message}'

@@ -42,17 +42,19 @@ DETECTION_S = 1.0  # the issue's bound from the second writer's appearance to th
 
 
 class Watcher(Client):
-    """The action client plus what the tests read: /diagnostics, commands, joint states."""
+    """The action client plus what the tests read: /diagnostics, joint states and the
+    controller's states (each with the command it sent)."""
 
     def __init__(self) -> None:
         super().__init__()
         self.statuses: list[tuple[float, str, int, str]] = []  # (wall s, node, level, msg)
-        self.commands: list[tuple[float, np.ndarray]] = []
         self.js: list[tuple[float, np.ndarray, np.ndarray]] = []  # (wall s, q, q_dot)
-        # (wall s, |ep| m, status) of each controller_state (|ep| NaN: its law did not run)
-        self.states: list[tuple[float, float, str]] = []
+        self.js_stamps: list[float] = []  # s, each joint state's header stamp
+        self.status_stamps: list[float] = []  # s, the header stamp of each status's array
+        # (wall s, |ep| m, status, stamp s, command rad/s) of each controller_state (|ep|
+        # NaN: its law did not run; stamp: the joint state it answers)
+        self.states: list[tuple[float, float, str, float, np.ndarray]] = []
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
-        self.node.create_subscription(Float64MultiArray, COMMANDS, self._on_command, 1000)
         self.node.create_subscription(JointState, 'joint_states', self._on_state, 1000)
         self.node.create_subscription(ControllerState, CONTROLLER_STATE, self._on_controller,
                                       1000)
@@ -65,25 +67,25 @@ class Watcher(Client):
                 self.statuses.append((now, node, int.from_bytes(s.level, 'little')
                                       if isinstance(s.level, bytes) else int(s.level),
                                       s.message))
-
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        with self.lock:
-            self.commands.append((time.time(), np.array(msg.data)))
+                self.status_stamps.append(_seconds(msg.header.stamp))
 
     def _on_state(self, msg: JointState) -> None:
         with self.lock:
             self.js.append((time.time(), np.array(msg.position), np.array(msg.velocity)))
+            self.js_stamps.append(_seconds(msg.header.stamp))
 
     def _on_controller(self, msg: ControllerState) -> None:
         v = msg.position_error
         with self.lock:
             self.states.append((time.time(), math.sqrt(v.x ** 2 + v.y ** 2 + v.z ** 2),
-                                msg.status))
+                                msg.status, _seconds(msg.header.stamp), np.array(msg.command)))
 
-    def statuses_after(self, since: float) -> set[str]:
-        """The statuses of the controller_states received after ``since`` (wall s)."""
+    def answers_stamped_after(self, stamp: float) -> tuple[np.ndarray, set[str]]:
+        """The commands (rad/s) and the statuses of the controller_states that answer joint
+        states stamped after ``stamp`` (s): each state carries the command sent with it."""
         with self.lock:
-            return {status for t, _, status in self.states if t > since}
+            chosen = [(c, status) for _, _, status, ts, c in self.states if ts > stamp]
+        return np.array([c for c, _ in chosen]).reshape(-1, 6), {st for _, st in chosen}
 
     def status_since(self, node: str, since: float, timeout: float,
                      match: Callable[[int, str], bool]) -> tuple[float, str]:
@@ -93,6 +95,15 @@ class Watcher(Client):
                 return next(((t, m) for t, n, level, m in self.statuses
                              if n == node and t > since and match(level, m)), None)
         return wait_until(found, timeout, f'a matching status of {node}')
+
+    def conflict_stamp(self, node: str, since: float) -> float:
+        """s, the header stamp (the node's clock) of its first writer_conflict ERROR after
+        ``since`` (wall s)."""
+        self.conflict(node, since)
+        with self.lock:
+            return next(stamp for (t, n, level, m), stamp in zip(self.statuses,
+                                                                 self.status_stamps)
+                        if n == node and t > since and level == 2 and 'writer_conflict' in m)
 
     def conflict(self, node: str, since: float) -> tuple[float, str]:
         """The first writer_conflict ERROR of ``node`` after ``since``."""
@@ -105,12 +116,22 @@ class Watcher(Client):
                                  lambda level, m: 'writer_conflict' not in m)
 
 
+def _seconds(stamp: Any) -> float:
+    """A builtin_interfaces/Time as float s."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
 class Intruder:
     """A node of this process (its own participant: context of the watcher's) publishing
-    ``make()``'s messages on ``topics`` at 100 Hz until :meth:`close`."""
+    ``make()``'s messages on ``topics`` at 100 Hz until :meth:`close` (at the latest when its
+    test ends: :func:`no_intruder_left`)."""
+
+    open: list[Intruder] = []
+    """The intruders not closed yet."""
 
     def __init__(self, watcher: Watcher, topics: dict[str, type],
                  make: Callable[[str], Any]) -> None:
+        Intruder.open.append(self)
         self.watcher = watcher
         self.node = Node('intruder', context=watcher.context)
         self.pubs = {t: self.node.create_publisher(typ, t, 10) for t, typ in topics.items()}
@@ -125,9 +146,20 @@ class Intruder:
 
     def close(self) -> float:
         """Remove it from the graph; the wall time it was gone."""
-        self.watcher.on_spin_thread(lambda: self.watcher.executor.remove_node(self.node))
-        self.node.destroy_node()
+        if self in Intruder.open:
+            Intruder.open.remove(self)
+            self.watcher.on_spin_thread(lambda: self.watcher.executor.remove_node(self.node))
+            self.node.destroy_node()
         return time.time()
+
+
+@pytest.fixture(autouse=True)
+def no_intruder_left() -> Iterator[None]:
+    """Close the intruders a failed test left: a node that is not destroyed keeps its
+    participant (and its publishers) in the domain for the modules that come after."""
+    yield
+    for intruder in list(Intruder.open):
+        intruder.close()
 
 
 @pytest.fixture(scope='module')
@@ -153,23 +185,20 @@ def graph(tmp_path_factory: pytest.TempPathFactory
             watcher.close()
 
 
-def still_after(w: Watcher, t: float) -> tuple[int, float]:
-    """(joint states, largest |q - q_first| rad) of the joint states received after ``t``;
-    asserts each has zero velocity."""
+def still_stamped_after(w: Watcher, stamp: float) -> tuple[int, float]:
+    """(joint states, largest |q - q_first| rad) of the joint states stamped (the sim's
+    clock) after ``stamp`` plus one 2 ms step; asserts each has zero velocity.
+
+    By stamp, not by arrival: a state stepped just before ``stamp`` can reach this process
+    after the report that carries it.
+    """
     with w.lock:
-        after = [(q, qd) for ts, q, qd in w.js if ts > t]
+        after = [(q, qd) for (_, q, qd), ts in zip(w.js, w.js_stamps) if ts > stamp + 0.002]
     assert len(after) > 50, 'too few joint states to tell'
     moving = [k for k, (_, qd) in enumerate(after) if np.any(qd != 0.0)]
     assert not moving, (f'the arm moved after the stop: {len(moving)} of {len(after)} joint '
                         f'states, e.g. #{moving[0]}: {after[moving[0]][1].tolist()}')
     return len(after), float(np.max(np.abs(np.array([q for q, _ in after]) - after[0][0])))
-
-
-def our_commands_after(w: Watcher, t: float) -> np.ndarray:
-    """The controller's commands received after ``t`` (the intruder's left out)."""
-    with w.lock:
-        return np.array([c for ts, c in w.commands
-                         if ts > t and not np.array_equal(c, INTRUDER_COMMAND)])
 
 
 def cruising(w: Watcher) -> Any:
@@ -213,10 +242,13 @@ def test_a_second_commander_stops_the_arm_until_it_is_gone(
                         lambda _: Float64MultiArray(data=INTRUDER_COMMAND))
     t_ctrl, message = w.conflict('controller_node', intruder.started)
     t_sim, sim_message = w.conflict('sim_node', intruder.started)
+    stopped_at = w.conflict_stamp('sim_node', intruder.started)
     result = w.result(handle)
     time.sleep(0.5)
-    n, moved = still_after(w, t_sim + 0.02)  # a state stepped before it may come after
-    cmds = our_commands_after(w, t_ctrl + 0.05)
+    n, moved = still_stamped_after(w, stopped_at)
+    # Every answer to a joint state stamped after the controller's report is a zero command.
+    cmds, statuses = w.answers_stamped_after(w.conflict_stamp('controller_node',
+                                                              intruder.started))
     print(f'\n[writers] second commander: controller ERROR after '
           f'{t_ctrl - intruder.started:.3f} s, sim after {t_sim - intruder.started:.3f} s; '
           f'{n} joint states after it at rest (moved {moved:.1e} rad); {len(cmds)} of our '
@@ -228,7 +260,7 @@ def test_a_second_commander_stops_the_arm_until_it_is_gone(
     assert 'writer_conflict' in result.message, result.message
     assert moved == 0.0
     assert len(cmds) > 50 and np.all(cmds == 0.0)
-    assert w.statuses_after(t_ctrl + 0.05) == {'writer_conflict'}
+    assert statuses == {'writer_conflict'}
     resumed = resume_and_succeed(w, intruder, ('controller_node', 'sim_node'))
     print(f'[writers] resumed {resumed:.3f} s after the intruder left')
 
@@ -255,10 +287,13 @@ def test_a_second_planner_stops_the_stream_and_the_commands(
     intruder = Intruder(w, {'desired_pose': PoseStamped, 'desired_twist': TwistStamped}, sample)
     t_planner, message = w.conflict('planner_node', intruder.started)
     t_ctrl, ctrl_message = w.conflict('controller_node', intruder.started)
+    ctrl_stopped_at = w.conflict_stamp('controller_node', intruder.started)
     result = w.result(handle)
     time.sleep(0.5)
-    cmds = our_commands_after(w, t_ctrl + 0.05)
-    n, moved = still_after(w, t_ctrl + 0.1)
+    cmds, _ = w.answers_stamped_after(ctrl_stopped_at)
+    # The controller's zero commands reach the sim, or its command_timeout (0.1 s) stops the
+    # arm: on the sim's clock, at rest from then on.
+    n, moved = still_stamped_after(w, ctrl_stopped_at + 0.1)
     print(f'\n[writers] second planner: planner ERROR after '
           f'{t_planner - intruder.started:.3f} s, controller after '
           f'{t_ctrl - intruder.started:.3f} s; {len(cmds)} commands after it, all zero; '
@@ -294,7 +329,8 @@ def test_a_second_joint_state_source_stops_the_commands(
     t_ctrl, message = w.conflict('controller_node', intruder.started)
     result = w.result(handle)
     time.sleep(0.5)
-    cmds = our_commands_after(w, t_ctrl + 0.05)
+    cmds, statuses = w.answers_stamped_after(w.conflict_stamp('controller_node',
+                                                              intruder.started))
     print(f'\n[writers] second joint-state source: controller ERROR after '
           f'{t_ctrl - intruder.started:.3f} s; {len(cmds)} commands after it, all zero; '
           f'goal {result.error_code}')
@@ -303,7 +339,7 @@ def test_a_second_joint_state_source_stops_the_commands(
     assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
     assert 'writer_conflict' in result.message, result.message
     assert len(cmds) > 50 and np.all(cmds == 0.0)
-    assert w.statuses_after(t_ctrl + 0.05) == {'writer_conflict'}
+    assert statuses == {'writer_conflict'}
     resume_and_succeed(w, intruder, ('controller_node',))
 
 
@@ -317,9 +353,9 @@ def test_a_second_controller_from_another_terminal_stops_both_until_it_is_stoppe
     second = procs.node('controller_node', params=params)
     try:
         t_conflict, message = w.conflict('controller_node', second.started)
-        t_sim, _ = w.conflict('sim_node', second.started)
+        stopped_at = w.conflict_stamp('sim_node', second.started)
         result = w.result(w.send([lin(0.0, 0.1)]))
-        n, moved = still_after(w, t_sim + 0.02)
+        n, moved = still_stamped_after(w, stopped_at)
         assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
         assert moved == 0.0 and f'2 publishers of /{COMMANDS}' in message
     finally:
@@ -349,7 +385,7 @@ def test_a_controller_restarted_after_sigkill_commands_within_the_lease(
         with w.lock:
             # (its first eq 52 answer: the zero answers while it follows the sim's report
             # run no law)
-            return next((t for t, ep, _ in w.states if t > up and math.isfinite(ep)), None)
+            return next((t for t, ep, *_ in w.states if t > up and math.isfinite(ep)), None)
     answered = wait_until(first_answer, 30.0, 'an answer of the restarted controller',
                           alive=[new])
     # The sim knew the dead controller: it sees two writers of the commands (the dead one

@@ -26,12 +26,12 @@ from ur10_controller.parameters import (
     ControllerSettings,
 )
 from ur10_kinematics import DHModel, forward_kinematics, KinematicsError
-from ur10_planner.config import build_config, PLANNER_PARAMETERS, PlannerConfig
+from ur10_planner.config import build_planner_settings, PLANNER_PARAMETERS, PlannerSettings
 from ur10_planner.errors import PlannerError
 from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.runtime import check_program
 from ur10_ros.params import closest_name, IGNORED, ParameterSchema
-from ur10_sim.config import build_sim_config, SIM_PARAMETERS, SimConfig
+from ur10_sim.config import build_sim_settings, SIM_PARAMETERS, SimSettings
 
 DEFAULT_SETTLE_TIME = 10.0
 """s the graph runs after the planner finished, when ``ur10_scenario`` does not say."""
@@ -60,8 +60,8 @@ class Scenario:
     """
 
     name: str
-    sim: SimConfig
-    planner: PlannerConfig
+    sim: SimSettings
+    planner: PlannerSettings
     controller: ControllerSettings
     settle_time: float
     source: Path | None = None
@@ -170,11 +170,11 @@ def load_scenario(path: str | Path, settle_time: float | None = None) -> Scenari
         ('sim_node', SIM_PARAMETERS), ('planner_node', PLANNER_PARAMETERS),
         ('controller_node', CONTROLLER_PARAMETERS))}
     try:
-        sim = build_sim_config(sections['sim_node'])
+        sim = build_sim_settings(sections['sim_node'])
     except ValueError as err:
         raise InvalidScenarioError(f'{p}: sim_node: {err}') from err
     try:
-        planner = build_config(sections['planner_node'])
+        planner = build_planner_settings(sections['planner_node'])
     except (PlannerError, KinematicsError) as err:
         raise InvalidScenarioError(f'{p}: planner_node: {err}') from err
     try:

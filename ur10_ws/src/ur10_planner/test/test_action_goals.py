@@ -13,7 +13,7 @@ import pytest
 
 from ur10_kinematics import forward_kinematics, get_model, quaternion_from_rotation
 from ur10_planner import runtime as runtime_module
-from ur10_planner.config import build_config, PlannerConfig
+from ur10_planner.config import build_planner_settings, PlannerSettings
 from ur10_planner.goals import motion_document, program_document, RESULT_CODES
 from ur10_planner.program import program_from_mapping
 from ur10_planner.runtime import PlannerRuntime, PlannerState, REPLACE_LEAD_S, ReplaceJob
@@ -25,8 +25,8 @@ T0 = forward_kinematics(Q0)
 RATE_HZ = 100.0
 
 
-def config(**params: Any) -> PlannerConfig:
-    return build_config({'model': 'report', 'rate_hz': RATE_HZ, 'duration': 0.0,
+def config(**params: Any) -> PlannerSettings:
+    return build_planner_settings({'model': 'report', 'rate_hz': RATE_HZ, 'duration': 0.0,
                          'max_linear_speed': 0.2, 'max_linear_acceleration': 0.5, **params})
 
 

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from ur10_planner.cli import CSV_COLUMNS, report_test_main
-from ur10_planner.config import build_config, goal_pose_from_values, time_segment
+from ur10_planner.config import build_planner_settings, goal_pose_from_values, time_segment
 from ur10_planner.errors import InvalidConfigError
 
 YAML = Path(__file__).resolve().parent.parent / 'config' / 'planner_node.yaml'
@@ -22,7 +22,7 @@ def yaml_params() -> dict:
 
 
 def test_yaml_builds_config() -> None:
-    cfg = build_config(yaml_params())
+    cfg = build_planner_settings(yaml_params())
     assert cfg.rate_hz == 100.0 and cfg.frame_id == 'base' and cfg.model == 'ur'
     assert cfg.goal_T_base_tool is None and cfg.duration == 0.0
     T0 = np.eye(4)
@@ -37,7 +37,7 @@ def test_report_goal_euler_xyz_intrinsic() -> None:
     params = yaml_params()
     params.update(goal_position=[-0.22134912, 0.14831257, 1.37516093],
                   goal_euler=[1.218836784362793, -1.554880142211914, 1.5740549564361572])
-    cfg = build_config(params)
+    cfg = build_planner_settings(params)
     assert cfg.goal_T_base_tool is not None
     np.testing.assert_allclose(cfg.goal_T_base_tool[:3, 3], params['goal_position'])
     R_rpy = goal_pose_from_values([0, 0, 0], euler=[0.1, 0.2, 0.3], euler_convention='rpy')
@@ -64,7 +64,7 @@ def test_bad_settings_are_refused(change: dict, match: str) -> None:
     params = yaml_params()
     params.update(change)
     with pytest.raises(InvalidConfigError, match=match):
-        build_config(params)
+        build_planner_settings(params)
 
 
 def test_cli_writes_csv_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -9,7 +9,7 @@ import pytest
 
 from ur10_kinematics import forward_kinematics, quaternion_from_rotation
 from ur10_kinematics.rotations import rotation_from_axis_angle
-from ur10_planner.config import build_config
+from ur10_planner.config import build_planner_settings
 from ur10_planner.goals import program_document
 from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.program import program_from_mapping
@@ -19,7 +19,7 @@ from ur10_planner.stopping import RateRamp, stop_duration
 
 Q0 = np.array([0.0, -1.2, 1.4, -1.7, -1.57, 0.0])
 T0 = forward_kinematics(Q0)
-CFG = build_config({'model': 'report', 'rate_hz': 100.0, 'duration': 0.0,
+CFG = build_planner_settings({'model': 'report', 'rate_hz': 100.0, 'duration': 0.0,
                     'max_linear_speed': 0.2, 'max_angular_speed': 0.5,
                     'max_linear_acceleration': 0.5, 'max_angular_acceleration': 1.0})
 

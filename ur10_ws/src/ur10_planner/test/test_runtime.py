@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from ur10_kinematics import forward_kinematics, KinematicsError, quaternion_from_rotation
-from ur10_planner.config import build_config, PlannerConfig
+from ur10_planner.config import build_planner_settings, PlannerSettings
 from ur10_planner.errors import InvalidConfigError
 from ur10_planner.runtime import (
     check_goal,
@@ -36,9 +36,9 @@ T1 = forward_kinematics(Q1)
 T2 = forward_kinematics(Q2)
 
 
-def config(**params: Any) -> PlannerConfig:
+def config(**params: Any) -> PlannerSettings:
     """A report-model planner at 100 Hz timing each move to 1 s unless overridden."""
-    return build_config({'model': 'report', 'rate_hz': 100.0, 'duration': 1.0, **params})
+    return build_planner_settings({'model': 'report', 'rate_hz': 100.0, 'duration': 1.0, **params})
 
 
 def goal_params(T: np.ndarray) -> dict[str, Any]:
@@ -46,7 +46,7 @@ def goal_params(T: np.ndarray) -> dict[str, Any]:
             'goal_orientation_xyzw': quaternion_from_rotation(T[:3, :3]).tolist()}
 
 
-def started(cfg: PlannerConfig, t_ns: int = 0) -> PlannerRuntime:
+def started(cfg: PlannerSettings, t_ns: int = 0) -> PlannerRuntime:
     rt = PlannerRuntime(cfg)
     rt.on_joint_state(t_ns, Q0, now_ns=t_ns)
     return rt

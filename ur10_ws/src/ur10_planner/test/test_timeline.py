@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from ur10_kinematics import forward_kinematics, quaternion_from_rotation
-from ur10_planner.config import build_config, PlannerConfig
+from ur10_planner.config import build_planner_settings, PlannerSettings
 from ur10_planner.errors import InvalidConfigError
 from ur10_planner.runtime import goal_source, PlannerRuntime, PlannerState
 from ur10_planner.timeline import load_timeline, TimelineError
@@ -38,8 +38,8 @@ def events_file(folder: Path, events: Any) -> Path:
     return path
 
 
-def config(tmp_path: Path, events: list[dict[str, Any]], **params: Any) -> PlannerConfig:
-    return build_config({'model': 'report', 'rate_hz': 100.0, 'duration': 0.0,
+def config(tmp_path: Path, events: list[dict[str, Any]], **params: Any) -> PlannerSettings:
+    return build_planner_settings({'model': 'report', 'rate_hz': 100.0, 'duration': 0.0,
                          'max_linear_speed': 0.2, 'max_linear_acceleration': 0.5,
                          'events_file': str(events_file(tmp_path, {'events': events})),
                          **params})
@@ -85,13 +85,13 @@ def test_events_file_is_a_planner_parameter(tmp_path: Path) -> None:
     cfg = config(tmp_path, [{'t': 1.0, 'send': 'a.yaml'}])
     assert len(cfg.timeline) == 1 and cfg.program is None
     with pytest.raises(InvalidConfigError, match='events_file: cannot read events file'):
-        build_config({'events_file': str(tmp_path / 'none.yaml')})
+        build_planner_settings({'events_file': str(tmp_path / 'none.yaml')})
 
 
 class Ticks:
     """A started runtime ticked at 100 Hz; samples and outcomes kept."""
 
-    def __init__(self, cfg: PlannerConfig) -> None:
+    def __init__(self, cfg: PlannerSettings) -> None:
         self.rt = PlannerRuntime(cfg)
         self.t_ns = 0
         self.samples: list[Any] = []

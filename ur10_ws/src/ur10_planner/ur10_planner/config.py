@@ -1,10 +1,11 @@
 """Settings of the planner node as a frozen dataclass, validated without ROS.
 
 :data:`PLANNER_PARAMETERS` describes every parameter once; the node
-(:mod:`ur10_planner.planner_node`) declares them from it and calls :func:`build_config` on
-their values, as the scenario loader and the unit tests do on plain mappings. Also here:
-turning a goal given as position + quaternion or position + Euler angles into a pose, timing
-a segment by the configured duration or limits, and checking that a path is reachable.
+(:mod:`ur10_planner.planner_node`) declares them from it and calls
+:func:`build_planner_settings` on their values, as the scenario loader and the unit tests do
+on plain mappings. Also here: turning a goal given as position + quaternion or position +
+Euler angles into a pose, timing a segment by the configured duration or limits, and
+checking that a path is reachable.
 """
 
 from __future__ import annotations
@@ -131,12 +132,12 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
           'path', low=0.0, high=1.0, live=True),
     writer_clear_time_param(),
 ])
-"""Every planner_node parameter: the node declares these, :func:`build_config` parses them."""
+"""Every planner_node parameter: the node declares these, build_planner_settings parses them."""
 
 
 @dataclass(frozen=True)
-class PlannerConfig:
-    """Validated planner node settings (SI units, rad), as :func:`build_config` returns them.
+class PlannerSettings:
+    """Validated planner node settings (SI units, rad), as build_planner_settings returns them.
 
     Every attribute but ``goal_T_base_tool`` is the planner_node parameter of its name; their
     meanings, units, ranges and defaults are in :data:`PLANNER_PARAMETERS`. ``frame_id`` is the
@@ -234,8 +235,8 @@ def goal_pose_from_values(position: Sequence[float], orientation_xyzw: Sequence[
         raise InvalidConfigError(str(err)) from err
 
 
-def build_config(params: Mapping[str, Any]) -> PlannerConfig:
-    """Return the validated :class:`PlannerConfig` of a parameter-name -> value mapping.
+def build_planner_settings(params: Mapping[str, Any]) -> PlannerSettings:
+    """Return the validated :class:`PlannerSettings` of a parameter-name -> value mapping.
 
     Values are checked by :data:`PLANNER_PARAMETERS` (missing names take their defaults; an
     unset goal means the node waits for goal_pose messages), then for consistency.
@@ -293,8 +294,8 @@ def build_config(params: Mapping[str, Any]) -> PlannerConfig:
                 raise InvalidConfigError(
                     f'max_joint_speed {values[j]:g} rad/s for {model.joint_names[j]} is above '
                     f"the model's limit {model.velocity_limits[j]:g} rad/s")
-    fields = set(PlannerConfig.__dataclass_fields__)
-    cfg = PlannerConfig(goal_T_base_tool=goal, program=program, timeline=timeline,
+    fields = set(PlannerSettings.__dataclass_fields__)
+    cfg = PlannerSettings(goal_T_base_tool=goal, program=program, timeline=timeline,
                         **{k: val for k, val in v.items() if k in fields})
     zero = [k for k in ('max_linear_speed', 'max_linear_acceleration', 'max_angular_speed',
                         'max_angular_acceleration') if not getattr(cfg, k)]
@@ -349,7 +350,7 @@ def resolve_program_path(name: str, what: str = 'program_file') -> Path:
                              'AMENT_PREFIX_PATH (source the workspace)')
 
 
-def time_segment(T_start: ArrayLike, T_goal: ArrayLike, cfg: PlannerConfig) -> CartesianSegment:
+def time_segment(T_start: ArrayLike, T_goal: ArrayLike, cfg: PlannerSettings) -> CartesianSegment:
     """Return the segment from T_start to T_goal timed by ``cfg`` (duration, else limits).
 
     Raises:

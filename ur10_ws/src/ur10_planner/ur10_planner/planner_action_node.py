@@ -44,7 +44,7 @@ from rclpy.task import Future
 
 from ur10_msgs.action import ExecuteMotion
 from ur10_msgs.msg import ControllerState
-from ur10_planner.config import PlannerConfig
+from ur10_planner.config import PlannerSettings
 from ur10_planner.goals import code_value, GoalOutcome, MODES, program_document
 from ur10_planner.program import program_from_mapping, ProgramError
 from ur10_planner.runtime import Outputs, PlannerRuntime
@@ -57,7 +57,7 @@ class PlannerHost(Protocol):
     """What the server needs of its node: planner_node's PlannerNode, an rclpy Node."""
 
     runtime: PlannerRuntime
-    cfg: PlannerConfig
+    cfg: PlannerSettings
     lock: threading.RLock
 
     def clock_ns(self) -> int:
@@ -151,6 +151,11 @@ class ExecuteMotionServer:
         self._error_at = self._state_at  # when the newest state read had run the law
         self._errors = (math.nan, math.nan)
         self._controller_status = ''
+        # The newest state read ran the law: its errors are the arm's. A state that did not
+        # (the controller commands zero: writer conflict, stale or invalid input) says
+        # nothing of the path, and the last errors before it may come from a joint state of
+        # another writer.
+        self._tracking = False
         self._watch_since: float | None = None
         self._feedback_every = max(1, int(round(POLL_HZ / FEEDBACK_HZ)))
         self._polls = 0
@@ -188,7 +193,8 @@ class ExecuteMotionServer:
             return
         self._controller_status = state.status
         ep, eo = state.ep.tolist(), state.eo.tolist()
-        if all(math.isfinite(x) for x in ep + eo):
+        self._tracking = all(math.isfinite(x) for x in ep + eo)
+        if self._tracking:
             self._errors = (math.hypot(*ep), math.hypot(*eo))
             self._error_at = self._state_at
 
@@ -286,7 +292,8 @@ class ExecuteMotionServer:
         fresh = now - self._error_at <= CONTROLLER_SILENCE_S
         for key, (outcome, deadline) in list(self._settling.items()):
             tol = self._tolerances[key]
-            if fresh and ep <= tol.goal_position and eo <= tol.goal_orientation:
+            if (fresh and self._tracking and ep <= tol.goal_position
+                    and eo <= tol.goal_orientation):
                 self._resolve(outcome)
             elif not fresh:
                 self._resolve(replace(outcome, code='CONTROLLER_FAULT', message=(
@@ -300,15 +307,16 @@ class ExecuteMotionServer:
     def _check_path_tolerance(self, now: float) -> None:
         """Abort the running goal (PATH_TOLERANCE) beyond a path tolerance too long.
 
-        Too long: the tracking error stayed beyond one for path_tolerance_time.
+        Too long: the tracking error stayed beyond one for path_tolerance_time, while the
+        controller tracked (a controller that commands zero ends the goal CONTROLLER_FAULT).
         """
         node = self.node
         with node.lock:
             key = node.runtime.running_goal()
         tol = self._tolerances.get(key) if key is not None else None
         ep, eo = self._error
-        if tol is None or now - self._error_at > CONTROLLER_SILENCE_S or not (
-                ep > tol.path_position or eo > tol.path_orientation):
+        if tol is None or not self._tracking or now - self._error_at > CONTROLLER_SILENCE_S or \
+                not (ep > tol.path_position or eo > tol.path_orientation):
             self._over_since = None
             return
         self._over_since = self._over_since or now

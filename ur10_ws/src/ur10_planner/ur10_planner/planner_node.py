@@ -62,7 +62,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ur10_kinematics import KinematicsError, prefixed_joint_names
-from ur10_planner.config import build_config, PLANNER_PARAMETERS
+from ur10_planner.config import build_planner_settings, PLANNER_PARAMETERS
 from ur10_planner.errors import PlannerError
 from ur10_planner.goals import GoalOutcome
 from ur10_planner.planner_action_node import ExecuteMotionServer
@@ -116,7 +116,7 @@ class PlannerNode(RuntimeNode):
         """
         super().__init__(NODE_NAME)
         try:
-            self.cfg = build_config(declare_schema(self, PLANNER_PARAMETERS))
+            self.cfg = build_planner_settings(declare_schema(self, PLANNER_PARAMETERS))
         except PlannerError as err:
             raise ConfigurationError(str(err)) from err
         self.runtime = PlannerRuntime(self.cfg, self.clock_ns,

@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 
 from ur10_kinematics import forward_kinematics, KinematicsError
-from ur10_planner.config import build_config, PLANNER_PARAMETERS, resolve_program_path
+from ur10_planner.config import build_planner_settings, PLANNER_PARAMETERS, resolve_program_path
 from ur10_planner.errors import PlannerError
 from ur10_planner.program import load_program
 from ur10_planner.runtime import check_program
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
                                                            'goal_orientation_xyzw',
                                                            'program_file')}
     try:
-        cfg = build_config(params)
+        cfg = build_planner_settings(params)
         program = load_program(resolve_program_path(str(name)))
         q = np.array(joints, dtype=np.float64)
         plan = check_program(program, forward_kinematics(q, cfg.model), q, cfg, '')

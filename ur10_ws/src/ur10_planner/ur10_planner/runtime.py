@@ -50,7 +50,7 @@ Behaviour:
 
 Example::
 
-    rt = PlannerRuntime(build_config({'model': 'report', 'duration': 2.0}))
+    rt = PlannerRuntime(build_planner_settings({'model': 'report', 'duration': 2.0}))
     rt.on_joint_state(0, q0, now_ns=0)              # the start pose: FK(q0)
     out = rt.on_goal(T_goal, 'base', now_ns=10**8)  # out.paths[0]: the 2 s plan to T_goal
     out = rt.on_tick(3 * 10**8)                     # out.samples[0]: 0.2 s into the move
@@ -80,7 +80,7 @@ from ur10_kinematics.rotations import (
     pose_from_position_and_orientation,
     quaternion_from_rotation_unchecked,
 )
-from ur10_planner.config import goal_program, PlannerConfig
+from ur10_planner.config import goal_program, PlannerSettings
 from ur10_planner.errors import GoalRejectedError, InvalidPoseError, PlannerError, rejection_kind
 from ur10_planner.frames import goal_in_frame, T_BASE_LINK_BASE  # noqa: F401
 from ur10_planner.goals import ActionGoal, GoalFeedback, GoalOutcome, MODES, REJECTION_CODES
@@ -229,7 +229,7 @@ class ReplaceJob:
     q_ref: NDArray[np.float64]
     factor: float
     blend: bool
-    cfg: PlannerConfig = field(repr=False)
+    cfg: PlannerSettings = field(repr=False)
 
     def compute(self) -> ReplaceResult:
         """Plan it, from the running plan's state at the takeover.
@@ -344,7 +344,7 @@ def pose_from_position_quaternion(position: Sequence[float] | NDArray[np.float64
 
 
 def check_program(program: MotionProgram, T_from: NDArray[np.float64], q_ref: ArrayLike,
-                  cfg: PlannerConfig, source: str = 'parameter') -> MotionPlan:
+                  cfg: PlannerSettings, source: str = 'parameter') -> MotionPlan:
     """Plan a program from T_from / q_ref by ``cfg``, or refuse it with the reason.
 
     The planner accepts a program (or a goal: a one-lin program) only when this passes, and
@@ -386,7 +386,7 @@ def _what(program: MotionProgram, source: str) -> str:
 
 
 def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: ArrayLike,
-               cfg: PlannerConfig, source: str = 'parameter') -> MotionPlan:
+               cfg: PlannerSettings, source: str = 'parameter') -> MotionPlan:
     """:func:`check_program` of the one-lin program T_from -> T_goal (cfg's duration or limits).
 
     Raises:
@@ -397,7 +397,7 @@ def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: 
 
 
 def stop_ramp_at(plan: MotionPlan, ramp: RateRamp | None, t: float,
-                 cfg: PlannerConfig) -> RateRamp:
+                 cfg: PlannerSettings) -> RateRamp:
     """Return the ramp that brings ``plan`` to rest on its path from wall plan time t (s).
 
     Args:
@@ -461,7 +461,7 @@ class PlannerRuntime:
     outputs once :attr:`exit` is set.
 
     Args:
-        cfg: the validated settings (:func:`ur10_planner.config.build_config`).
+        cfg: the validated settings (:func:`ur10_planner.config.build_planner_settings`).
         clock: the node clock (ns), read when a new plan starts outside lockstep; None: the
             time of the call that starts it.
         sim_clock: the node clock is the sim's /clock (use_sim_time); in lockstep, joint
@@ -471,7 +471,7 @@ class PlannerRuntime:
             :data:`REPLACE_LEAD_S` later, so that the samples go on meanwhile.
     """
 
-    def __init__(self, cfg: PlannerConfig, clock: Callable[[], int] | None = None,
+    def __init__(self, cfg: PlannerSettings, clock: Callable[[], int] | None = None,
                  sim_clock: bool = False, defer_replace: bool = False) -> None:
         self.cfg = cfg
         self._clock = clock

@@ -1,4 +1,4 @@
-"""SimRuntime and build_sim_config without rclpy: commands, stepping, lockstep, status.
+"""SimRuntime and build_sim_settings without rclpy: commands, stepping, lockstep, status.
 
 The node tests (test_sim_node.py) check that sim_node wires these to its topics over DDS.
 """
@@ -19,7 +19,7 @@ from ur10_kinematics import (
 )
 from ur10_kinematics.errors import InvalidInputError, KinematicsError
 from ur10_kinematics.model import convert_joint_positions
-from ur10_sim.config import build_sim_config, DEFAULT_INITIAL_POSITIONS
+from ur10_sim.config import build_sim_settings, DEFAULT_INITIAL_POSITIONS
 from ur10_sim.runtime import CLOCK_PERIOD_NS, LOCKSTEP_START_NS, next_deadline, SimRuntime
 
 NS = 1_000_000_000
@@ -43,11 +43,11 @@ class Log:
 
 def runtime(**params: Any) -> tuple[SimRuntime, Log]:
     log = Log()
-    return SimRuntime(build_sim_config(params), log), log
+    return SimRuntime(build_sim_settings(params), log), log
 
 
 def test_default_start_is_the_same_arm_pose_in_both_conventions() -> None:
-    ur, report = build_sim_config({}), build_sim_config({'model': 'report'})
+    ur, report = build_sim_settings({}), build_sim_settings({'model': 'report'})
     np.testing.assert_allclose(report.q_start, DEFAULT_INITIAL_POSITIONS)
     np.testing.assert_allclose(ur.q_start, convert_joint_positions(
         np.asarray(DEFAULT_INITIAL_POSITIONS), 'report', 'ur'))
@@ -56,9 +56,9 @@ def test_default_start_is_the_same_arm_pose_in_both_conventions() -> None:
 
 
 def test_start_from_a_tool_pose_on_the_branch_of_the_reference() -> None:
-    q_ref = build_sim_config({}).q_start
+    q_ref = build_sim_settings({}).q_start
     T = forward_kinematics(q_ref, 'ur')
-    cfg = build_sim_config({'initial_tool_position': T[:3, 3].tolist(),
+    cfg = build_sim_settings({'initial_tool_position': T[:3, 3].tolist(),
                             'initial_tool_orientation_xyzw': [0.0, 0.0, 0.0, 1.0]})
     assert np.allclose(forward_kinematics(cfg.q_start, 'ur')[:3, 3], T[:3, 3], atol=1e-9)
 
@@ -76,7 +76,7 @@ def test_start_from_a_tool_pose_on_the_branch_of_the_reference() -> None:
 def test_bad_parameters_are_refused_with_the_reason(params: dict[str, Any],
                                                     message: str) -> None:
     with pytest.raises(ValueError) as err:
-        build_sim_config(params)
+        build_sim_settings(params)
     assert message in str(err.value)
 
 
@@ -216,7 +216,7 @@ def test_status_is_stamped_with_sim_time_in_lockstep_else_the_node_clock() -> No
 def test_initial_tool_pose_starts_at_the_ik_solution_closest_to_the_reference(
         convention: str, R_fn: Callable[..., np.ndarray], euler: list[float],
         reference: list[float], position: list[float]) -> None:
-    cfg = build_sim_config({'model': 'report', 'initial_tool_position': position,
+    cfg = build_sim_settings({'model': 'report', 'initial_tool_position': position,
                             'initial_tool_euler': euler,
                             'initial_tool_euler_convention': convention,
                             'initial_branch_reference': reference})

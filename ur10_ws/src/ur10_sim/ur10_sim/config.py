@@ -1,8 +1,8 @@
 """sim_node's parameters, described once, and the validated start of the simulated arm.
 
 :data:`SIM_PARAMETERS` is the only description of sim_node's parameters (the node declares
-them, the scenario loader and the tests parse plain mappings with it); :func:`build_sim_config`
-turns their values into a :class:`SimConfig` with the start configuration resolved, without
+them, the scenario loader and the tests parse plain mappings with it); :func:`build_sim_settings`
+turns their values into a :class:`SimSettings` with the start configuration resolved, without
 ROS.
 """
 
@@ -64,11 +64,11 @@ SIM_PARAMETERS = ParameterSchema('sim_node', 'ur10_sim', [
           'stepping without one', low=1e-3, high=60.0),
     writer_clear_time_param(),
 ])
-"""Every sim_node parameter: the node declares these, :func:`build_sim_config` parses them."""
+"""Every sim_node parameter: the node declares these, :func:`build_sim_settings` parses them."""
 
 
 @dataclass(frozen=True)
-class SimConfig:
+class SimSettings:
     """Validated sim_node settings (SI units, rad, the model's joint convention).
 
     Attributes:
@@ -97,8 +97,8 @@ class SimConfig:
     writer_clear_time: float = WRITER_CLEAR_TIME_S
 
 
-def build_sim_config(params: Mapping[str, Any]) -> SimConfig:
-    """Return the :class:`SimConfig` of a parameter-name -> value mapping.
+def build_sim_settings(params: Mapping[str, Any]) -> SimSettings:
+    """Return the :class:`SimSettings` of a parameter-name -> value mapping.
 
     The start is ``initial_tool_position`` + one orientation through inverse kinematics (the
     solution closest to ``initial_branch_reference``) when given, else ``initial_positions``.
@@ -126,7 +126,7 @@ def build_sim_config(params: Mapping[str, Any]) -> SimConfig:
                              'is not')
     except (ParameterError, KinematicsError) as err:
         raise ValueError(str(err)) from err
-    return SimConfig(model=model, q_start=q0, rate_hz=v['rate_hz'],
+    return SimSettings(model=model, q_start=q0, rate_hz=v['rate_hz'],
                      command_timeout=v['command_timeout'], frame_id=frame_id,
                      hardware_id=v['hardware_id'], lockstep=v['lockstep'],
                      lockstep_timeout=v['lockstep_timeout'], tf_prefix=v['tf_prefix'],

@@ -21,7 +21,7 @@ from ur10_kinematics.errors import KinematicsError
 from ur10_kinematics.simulator import KinematicSimulator, StepReport
 from ur10_ros.status import Severity, Status
 from ur10_ros.writers import CONFLICT_STATUS
-from ur10_sim.config import SimConfig
+from ur10_sim.config import SimSettings
 
 LOCKSTEP_START_NS = 1_000_000_000
 """Sim time of the first lockstep joint state: 1 s (0 means 'unset' to some ROS tools)."""
@@ -79,7 +79,7 @@ class SimRuntime:
         log: receives the log lines (severity, text).
     """
 
-    def __init__(self, config: SimConfig, log: Log) -> None:
+    def __init__(self, config: SimSettings, log: Log) -> None:
         """Start at ``config.q_start``, at rest, with no command."""
         self.config = config
         self.sim = KinematicSimulator.from_joint_positions(config.q_start, config.model,

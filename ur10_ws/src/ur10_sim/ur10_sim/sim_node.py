@@ -59,7 +59,7 @@ from ur10_ros.ros_node import ConfigurationError, RuntimeNode
 from ur10_ros.topics import CLOCK, COMMANDS, JOINT_STATES, LOCKSTEP_ANSWER
 from ur10_ros.wire import decode_float64_array, decode_joint_state, JointStateEncoder
 from ur10_ros.writers import CONFLICT_REPORT_PERIOD_S, WriterGuard
-from ur10_sim.config import build_sim_config, SIM_PARAMETERS
+from ur10_sim.config import build_sim_settings, SIM_PARAMETERS
 from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 
 
@@ -80,7 +80,7 @@ class SimNode(RuntimeNode):
         """
         super().__init__('sim_node')
         try:
-            cfg = build_sim_config(ros_node.declare_schema(self, SIM_PARAMETERS))
+            cfg = build_sim_settings(ros_node.declare_schema(self, SIM_PARAMETERS))
             self.runtime = SimRuntime(cfg, self.runtime_log)
             """Every decision of the node (:class:`SimRuntime`); call it under ``_cond``."""
         except (ValueError, KinematicsError) as err:
