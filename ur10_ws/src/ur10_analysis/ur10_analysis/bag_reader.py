@@ -50,6 +50,7 @@ from ur10_ros.topics import (
     status_node_name,
     TCP_POSE,
 )
+from ur10_ros.wire import stamp_to_ns
 
 Array = NDArray[np.float64]
 
@@ -307,7 +308,7 @@ def _seconds(ns: Any, t0: int) -> Array:
 
 
 def _time_ns(time: Any) -> int:
-    return int(time.sec) * 1_000_000_000 + int(time.nanosec)
+    return stamp_to_ns(time.sec, time.nanosec)
 
 
 def _stamp_ns(header: Any) -> int:

@@ -35,6 +35,7 @@ import yaml
 
 from ur10_msgs.msg import ControllerState
 from ur10_ros.topics import CONTROLLER_STATE
+from ur10_ros.wire import stamp_to_ns
 
 COMMANDS = 'forward_velocity_controller/commands'
 INTRUDER_COMMAND = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0123]  # rad/s: tells its commands from ours
@@ -118,7 +119,7 @@ class Watcher(Client):
 
 def _seconds(stamp: Any) -> float:
     """A builtin_interfaces/Time as float s."""
-    return stamp.sec + stamp.nanosec * 1e-9
+    return stamp_to_ns(stamp.sec, stamp.nanosec) * 1e-9
 
 
 class Intruder:

@@ -109,7 +109,7 @@ class Answer:
     report_now: bool = False
     desired_stamp_ns: int = 0
     desired_carry_s: float = 0.0
-    desired_twist: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
+    desired_twist: NDArray[np.float64] = field(default_factory=lambda: _ZERO6)
     publish_lockstep_answer: bool = False
     measure_latency: bool = False
 

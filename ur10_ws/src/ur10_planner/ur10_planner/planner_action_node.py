@@ -149,7 +149,7 @@ class ExecuteMotionServer:
         self._state_raw: bytes | None = None
         self._state_at = time.monotonic()
         self._error_at = self._state_at  # when the newest state read had run the law
-        self._errors = (math.nan, math.nan)
+        self._errors = (math.nan, math.nan)  # |ep| m, |eo| rad of that state (NaN: none yet)
         self._controller_status = ''
         # The newest state read ran the law: its errors are the arm's. A state that did not
         # (the controller commands zero: writer conflict, stale or invalid input) says
@@ -197,11 +197,6 @@ class ExecuteMotionServer:
         if self._tracking:
             self._errors = (math.hypot(*ep), math.hypot(*eo))
             self._error_at = self._state_at
-
-    @property
-    def _error(self) -> tuple[float, float]:
-        """(|ep| m, |eo| rad) of the controller's last state whose law ran (NaN: none yet)."""
-        return self._errors
 
     def _silence(self, seconds: float) -> str:
         """Why the controller counts as silent for ``seconds`` s (for CONTROLLER_FAULT)."""
@@ -288,7 +283,7 @@ class ExecuteMotionServer:
         SUCCEEDED once within them, else GOAL_TOLERANCE after goal_time_tolerance
         (CONTROLLER_FAULT if the errors stop coming).
         """
-        ep, eo = self._error
+        ep, eo = self._errors
         fresh = now - self._error_at <= CONTROLLER_SILENCE_S
         for key, (outcome, deadline) in list(self._settling.items()):
             tol = self._tolerances[key]
@@ -314,7 +309,7 @@ class ExecuteMotionServer:
         with node.lock:
             key = node.runtime.running_goal()
         tol = self._tolerances.get(key) if key is not None else None
-        ep, eo = self._error
+        ep, eo = self._errors
         if tol is None or not self._tracking or now - self._error_at > CONTROLLER_SILENCE_S or \
                 not (ep > tol.path_position or eo > tol.path_orientation):
             self._over_since = None
@@ -343,7 +338,7 @@ class ExecuteMotionServer:
             msg.time_left = fb.time_left
             msg.desired_pose = pose_to_msg(fb.T_desired, stamp_from_ns(node.clock_ns()),
                                            node.cfg.frame_id)
-            msg.position_error, msg.orientation_error = self._error
+            msg.position_error, msg.orientation_error = self._errors
             msg.speed_scaling = fb.speed_scaling
             goal_handle.publish_feedback(msg)
 
@@ -354,7 +349,7 @@ class ExecuteMotionServer:
         result.error_code = code_value(outcome.code)
         result.message = outcome.message
         result.final_position_error, result.final_orientation_error = (
-            self._error if outcome.T_final is not None else (math.nan, math.nan))
+            self._errors if outcome.T_final is not None else (math.nan, math.nan))
         T = outcome.T_final if outcome.T_final is not None else self.node.runtime.hold_T
         if T is not None:
             result.final_desired_pose = pose_to_msg(T, stamp_from_ns(outcome.stamp_ns),

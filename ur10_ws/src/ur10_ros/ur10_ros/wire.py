@@ -572,11 +572,10 @@ def decode_twist_stamped(data: bytes | bytearray | memoryview
 
 # --- ur10_msgs/ControllerState ----------------------------------------------------------------
 
-_STATE_DOUBLES = struct.Struct('<26d')
-"""desired_carry, desired_pose (7), desired_twist (6), position_error, orientation_error (3
-each), command (6): the doubles after the desired stamp; velocity_scale, sigma_min and damping
-follow in a second run (:data:`_STATE_TAIL`) with the two bools."""
-_STATE_TAIL = struct.Struct('<3d??')
+_STATE_VALUES = struct.Struct('<29d??')
+"""What follows the desired stamp (8-aligned): desired_carry, desired_pose (7), desired_twist
+(6), position_error and orientation_error (3 each), command (6), velocity_scale, sigma_min,
+damping, then the two bools."""
 
 
 @dataclass(frozen=True)
@@ -662,10 +661,9 @@ class ControllerStateEncoder:
         return b''.join((
             ENCAPSULATION_LE, struct.pack('<iI', sec, nanosec), before,
             struct.pack('<iI', d_sec, d_nanosec), pad,
-            _STATE_DOUBLES.pack(desired_carry_s, *desired_pose, *desired_twist, *ep, *eo,
-                                *command),
-            _STATE_TAIL.pack(velocity_scale, sigma_min, damping, acceleration_limited,
-                             orientation_damped)))
+            _STATE_VALUES.pack(desired_carry_s, *desired_pose, *desired_twist, *ep, *eo,
+                               *command, velocity_scale, sigma_min, damping,
+                               acceleration_limited, orientation_damped)))
 
 
 def decode_controller_state(data: bytes | bytearray | memoryview) -> ControllerStateData:
