@@ -29,6 +29,7 @@ from typing import Any
 
 from graph_harness import (
     Bag,
+    block_in,
     EXES,
     offline_steps,
     pid_alive,
@@ -348,8 +349,13 @@ def test_bag_decodes_with_mcap_ros2_and_matches_rosbags(run: Run, bag: Bag) -> N
     assert cs is not None
     np.testing.assert_array_equal(np.array(state_ns), cs.t_stamp_ns)
     np.testing.assert_array_equal(np.array(state_cmd), cs.command)
-    # One state per command, with that command (lockstep: the recorder has both whole).
-    np.testing.assert_array_equal(np.array(state_cmd), np.array(cmd))
+    # One state per command, with that command: the states' commands are, in order, a run of
+    # the recorded commands (the recorder may match one of the two topics a little later).
+    # (block_in fails unless it finds them, at most 100 states at the head unmatched)
+    head, start = block_in(np.array(cmd), np.array(state_cmd))
+    print(f'\n[e2e] {len(state_cmd)} controller_states: their commands are recorded commands '
+          f'{start} - {start + len(state_cmd) - head - 1} of {len(cmd)} (the first {head} '
+          'states before the recorder had matched the commands)')
     np.testing.assert_array_equal(np.sort(np.array(des_p), axis=0), np.sort(bag.des_p, axis=0))
     print(f'\n[e2e] mcap + mcap_ros2 decoded {sum(counts.values())} messages on '
           f'{len(counts)} topics: the same counts, stamps, log times and values as '
