@@ -176,7 +176,10 @@ def test_goal_succeeds_with_feedback_at_10_hz(graph: tuple[Processes, Client]) -
     p = result.final_desired_pose.pose.position
     assert np.allclose([p.x, p.y, p.z], T_START[:3, 3] + [0.05, 0.05, 0.0], atol=1e-9)
     assert result.final_position_error < 2e-3
-    times = np.array([t for t, _ in feedback])
+    # The planner's rate, judged by the stamps it puts on the feedback (when it published),
+    # not by when this process's executor got around to each message.
+    times = np.array([f.desired_pose.header.stamp.sec + f.desired_pose.header.stamp.nanosec
+                      * 1e-9 for _, f in feedback])
     rate = (len(times) - 1) / (times[-1] - times[0])
     print(f'\n[action] {len(feedback)} feedback messages at {rate:.1f} Hz; final |ep| '
           f'{result.final_position_error * 1e3:.3f} mm')

@@ -75,6 +75,7 @@ class PlannerHost(Protocol):
 ACTION_NAME = 'execute_motion'
 FEEDBACK_HZ = 10.0
 """Feedback messages per second of each running goal."""
+FEEDBACK_PERIOD_S = 1.0 / FEEDBACK_HZ
 POLL_HZ = 50.0
 """How often outcomes are handed to their goals and the controller is watched."""
 CONTROLLER_SILENCE_S = 0.5
@@ -157,8 +158,9 @@ class ExecuteMotionServer:
         # another writer.
         self._tracking = False
         self._watch_since: float | None = None
-        self._feedback_every = max(1, int(round(POLL_HZ / FEEDBACK_HZ)))
-        self._polls = 0
+        # Feedback is due by the steady clock, not by a count of polls: a poll the executor
+        # runs late (rcl then skips the timer's missed periods) must not lower its rate.
+        self._feedback_due = time.monotonic()
         # Best effort: only the newest error matters, and a reliable reader that dies (a killed
         # planner) leaves the controller's writer holding a backlog for it.
         node.create_subscription(ControllerState, topics.CONTROLLER_STATE, self._on_state,
@@ -254,6 +256,7 @@ class ExecuteMotionServer:
                 self._resolve(outcome)
         if not self._goals:
             self._watch_since = None
+            self._feedback_due = now
             return
         self._read_state()
         self._check_goal_tolerances(now)
@@ -265,8 +268,11 @@ class ExecuteMotionServer:
                 node.publish_outputs(node.runtime.on_abort(
                     'CONTROLLER_FAULT', self._silence(silent), node.clock_ns()))
             self._watch_since = now
-        self._polls += 1
-        if self._polls % self._feedback_every == 0:
+        if now >= self._feedback_due:
+            # Due one period after the last due time (catching up a late poll), never more
+            # than one period behind now (no burst after a stall).
+            self._feedback_due = max(self._feedback_due, now - FEEDBACK_PERIOD_S) + \
+                FEEDBACK_PERIOD_S
             self._publish_feedback()
 
     def _resolve(self, outcome: GoalOutcome) -> None:
