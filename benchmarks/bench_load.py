@@ -67,6 +67,8 @@ from typing import Any
 from graph_run import run_script  # benchmarks/, the folder of this script
 import numpy as np
 
+from ur10_ros.processes import cpu_seconds
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SCENARIOS = ROOT / 'ur10_ws/src/ur10_bringup/config/scenarios'
@@ -84,12 +86,6 @@ def find_run_graph() -> Path:
         if prefix and candidate.exists():
             return candidate
     return ROOT / 'ur10_ws/install/ur10_bringup/lib/ur10_bringup/run_graph.sh'
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a running process, s (from /proc)."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def start_busy() -> subprocess.Popen[bytes]:

@@ -25,12 +25,7 @@ from synthetic import make_scenario, write_bag  # noqa: E402
 from test_recorder import read_with_rosbags, start_recorder, stop, Talker  # noqa: E402
 
 from ur10_analysis.analyze import analyze  # noqa: E402
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process, s."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+from ur10_ros.processes import cpu_seconds  # noqa: E402
 
 
 def bench_throughput(tmp: Path, rate: float, seconds: float) -> dict[str, float]:

@@ -11,7 +11,7 @@ import subprocess
 import threading
 import time
 
-TICK = os.sysconf('SC_CLK_TCK')
+from ur10_ros.processes import cpu_seconds, descendants
 
 
 def run_script(cmd: list[str], env: dict[str, str],
@@ -37,13 +37,6 @@ def run_script(cmd: list[str], env: dict[str, str],
             proc.communicate()
         raise
     return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
-
-
-def _stat(pid: str) -> list[str] | None:
-    try:
-        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    except OSError:
-        return None
 
 
 def node_name(pid: int) -> str:
@@ -85,36 +78,21 @@ class CpuMonitor:
         if self._thread is not None:
             self._thread.join()
 
-    def _descendants(self) -> dict[int, int]:
-        """pid -> parent pid of every live process below root_pid."""
-        parent: dict[int, int] = {}
-        for pid in os.listdir('/proc'):
-            if pid.isdigit():
-                st = _stat(pid)
-                if st is not None:
-                    parent[int(pid)] = int(st[1])
-        below: dict[int, int] = {}
-        for pid in parent:
-            p = pid
-            while p in parent and p != self.root_pid and p > 1:
-                p = parent[p]
-            if p == self.root_pid and pid != self.root_pid:
-                below[pid] = parent[pid]
-        return below
-
     def _run(self) -> None:
         names: dict[int, str] = {}
         while not self._stop.is_set():
             now = time.time()
             per_node: dict[str, float] = {}
-            for pid in self._descendants():
+            for pid in descendants(self.root_pid):
                 if pid not in names:
                     names[pid] = node_name(pid)
                 name = names[pid]
-                st = _stat(str(pid))
-                if not name or st is None:
+                if not name:
                     continue
-                per_node[name] = per_node.get(name, 0.0) + (int(st[11]) + int(st[12])) / TICK
+                try:
+                    per_node[name] = per_node.get(name, 0.0) + cpu_seconds(pid)
+                except ProcessLookupError:
+                    continue
             for name, cpu in per_node.items():
                 self.samples.setdefault(name, []).append((now, cpu))
             self._stop.wait(self.period)

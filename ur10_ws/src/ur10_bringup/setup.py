@@ -30,6 +30,7 @@ setup(
         'console_scripts': [
             'loop_container = ur10_bringup.loop_container:main',
             'offline_experiment = ur10_bringup.offline_cli:main',
+            'run_graph = ur10_bringup.run_graph:main',
         ],
     },
 )

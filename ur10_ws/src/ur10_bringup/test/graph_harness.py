@@ -32,11 +32,9 @@ import os
 from pathlib import Path
 import re
 import signal
-import subprocess
 import sys
 import threading
 import time
-from types import TracebackType
 from typing import Any, TypeVar
 
 import numpy as np
@@ -45,9 +43,18 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from ur10_analysis.bag_reader import BagData
 from ur10_analysis.bag_reader import read_bag as read_bag_data
+from ur10_bringup.run_graph import loop_priority as run_graph_priority
 from ur10_bringup.scenario import load_scenario
 from ur10_kinematics import forward_kinematics
 from ur10_kinematics.rotations import rotation_from_quaternion
+from ur10_ros.processes import (  # noqa: F401 (the tests import them from here)
+    cpu_seconds,
+    GraphProcess,
+    pid_alive,
+    processes_in_groups,
+    ProcessSet,
+    Stopped,
+)
 from ur10_ros.topics import status_node_name
 
 WS = Path(__file__).resolve().parents[3]
@@ -148,76 +155,17 @@ def ros_env(domain: int, base: dict[str, str] | None = None) -> dict[str, str]:
 
 
 def loop_priority() -> list[str]:
-    """``nice -n -10`` for the loop nodes when allowed (as run_graph.sh does), else nothing."""
-    try:
-        got = subprocess.run(['nice', '-n', '-10', 'nice'], capture_output=True, text=True,
-                             timeout=10)
-    except (OSError, subprocess.TimeoutExpired):
-        return []
-    if got.returncode != 0 or not got.stdout.strip().lstrip('-').isdigit():
-        return []
-    return ['nice', '-n', '-10'] if int(got.stdout) < os.nice(0) else []
+    """The loop nodes' ``nice`` prefix, as run_graph gives them (real time: not lockstep)."""
+    return run_graph_priority(lockstep=False)
 
 
 # ---------------------------------------------------------------------------------------------
 # Processes
 
 
-@dataclass(frozen=True)
-class Stopped:
-    """How a process ended: exit code (negative: the signal), its output, and the signal
-    that ended it (``'SIGINT'``, ``'SIGTERM'``, ``'SIGKILL'``; '' if it had exited)."""
-
-    code: int
-    output: str
-    by: str
-
-
-def _sigint_default() -> list[str]:
-    """``env --default-signal=INT`` when this process ignores SIGINT, else nothing.
-
-    A process inherits an ignored SIGINT (pytest started as a background job of a
-    non-interactive shell has one), and a shell script cannot trap a signal ignored at its
-    start: run_graph.sh would not stop on SIGINT. (coreutils' env since 8.31.)
-    """
-    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-        return []
-    return ['env', '--default-signal=INT']
-
-
-class Proc:
-    """One process started by :class:`Processes`, leader of a process group of its own, its
-    output (stdout and stderr) in its log file."""
-
-    def __init__(self, name: str, popen: subprocess.Popen[bytes], log: Path) -> None:
-        """Wrap a started process (see :meth:`Processes.start`)."""
-        self.name = name
-        self.popen = popen
-        self.log = log
-        self.started = time.time()
-        """Wall time it was started, s."""
-        self.code: int | None = None
-        """Exit code once it ended (negative: the signal)."""
-
-    @property
-    def pid(self) -> int:
-        """Its pid (= its process group id)."""
-        return self.popen.pid
-
-    def text(self) -> str:
-        """Its output so far."""
-        return self.log.read_text(errors='replace') if self.log.exists() else ''
-
-    def tail(self, chars: int = 3000) -> str:
-        """The end of its output (for failure messages)."""
-        return self.text()[-chars:]
-
-    def alive(self) -> bool:
-        """True while it runs (reaps it when it has ended)."""
-        if self.popen.poll() is None:
-            return True
-        self.code = self.popen.returncode
-        return False
+class Proc(GraphProcess):
+    """One process started by :class:`Processes` (ur10_ros.processes' GraphProcess), with the
+    waits of a test: each fails the test, with the process's log, instead of returning."""
 
     def line_time(self, needle: str) -> float | None:
         """Wall time (s) of its first ROS log line whose message contains ``needle``."""
@@ -247,7 +195,7 @@ class Proc:
         """Send ``sig`` to its process group (or to its pid only); the wall time of the send."""
         assert self.alive(), f'{self.name} is not running ({self.code}):\n{self.tail()}'
         t = time.time()
-        (os.killpg if group else os.kill)(self.pid, sig)
+        self.kill(sig, group)
         return t
 
     def signal_and_wait(self, sig: int, timeout: float = 20.0) -> float:
@@ -257,9 +205,7 @@ class Proc:
             The wall time of the send, s.
         """
         t = self.send(sig)
-        try:
-            self.code = self.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
+        if self.wait(timeout) is None:
             self.stop(signal.SIGKILL, timeout=10.0)
             pytest.fail(f'{self.name} ignored {signal.Signals(sig).name} for {timeout} s:\n'
                         f'{self.tail()}')
@@ -268,53 +214,22 @@ class Proc:
     def wait_exit(self, timeout: float) -> int:
         """Wait for it to exit by itself; its exit code (a test fails after ``timeout`` s,
         and it is stopped)."""
-        try:
-            self.code = self.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
+        code = self.wait(timeout)
+        if code is None:
             self.stop()
             pytest.fail(f'{self.name} still running after {timeout} s:\n{self.tail()}')
-        return self.code
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0,
-             term_timeout: float = 5.0) -> Stopped:
-        """Stop it: ``sig`` to its group, then SIGTERM, then SIGKILL, each after its timeout.
-
-        Args:
-            sig: the first signal (SIGINT: what Ctrl-C and run_graph.sh send).
-            timeout: s to wait after ``sig``.
-            term_timeout: s to wait after SIGTERM (SIGKILL then; 10 s after that it must be
-                gone).
-
-        Returns:
-            Its exit code, output and the signal that ended it.
-        """
-        by = ''
-        for s, wait in ((sig, timeout), (signal.SIGTERM, term_timeout),
-                        (signal.SIGKILL, 10.0)):
-            if not self.alive():
-                break
-            try:
-                os.killpg(self.pid, s)
-            except ProcessLookupError:
-                pass
-            try:
-                self.popen.wait(timeout=wait)
-                by = signal.Signals(s).name
-            except subprocess.TimeoutExpired:
-                continue
-        self.alive()
-        assert self.code is not None, f'{self.name} (pid {self.pid}) survived SIGKILL'
-        return Stopped(self.code, self.text(), by)
+        return code
 
     def started_nodes(self) -> dict[str, int]:
-        """The processes a run_graph.sh reported starting (``started <exe> (pid <pid>)``):
+        """The processes a run_graph reported starting (``started <exe> (pid <pid>)``):
         exe -> pid (each the leader of a process group of its own)."""
         return {m.group(1): int(m.group(2)) for m in STARTED.finditer(self.text())}
 
 
-class Processes:
-    """The processes a fixture or test starts; every one still running when the ``with``
-    block ends (or at :meth:`stop_all`) is stopped by its process group id.
+class Processes(ProcessSet):
+    """The processes a fixture or test starts (ur10_ros.processes' ProcessSet, its logs in
+    ``<out>/logs``); every one still running when the ``with`` block ends (or at
+    :meth:`stop_all`) is stopped by its process group id.
 
     Args:
         out: folder of the logs (``<out>/logs/<name>.log``, ``<name>.1.log`` for a second
@@ -327,42 +242,23 @@ class Processes:
     def __init__(self, out: Path, env: dict[str, str] | None = None, cwd: Path | None = None,
                  prefix: Sequence[str] = ()) -> None:
         """Nothing is started yet; the log folder is made."""
+        super().__init__(out / 'logs', env, cwd, prefix)
         self.out = out
-        self.logs = out / 'logs'
-        self.logs.mkdir(parents=True, exist_ok=True)
-        self.env = env
-        self.cwd = cwd
-        self.prefix = list(prefix)
         self.nice = loop_priority()
         """Put before the loop nodes' commands by :meth:`node` (``[]`` to run them as is)."""
-        self.procs: list[Proc] = []
+        self.procs: list[Proc] = []  # type: ignore[assignment]  (start makes Procs)
 
     def __enter__(self) -> Processes:
         """Start using it (``with Processes(...) as procs:``)."""
         return self
 
-    def __exit__(self, kind: type[BaseException] | None, err: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        """Stop every process still running."""
-        self.stop_all()
-
     def start(self, name: str, cmd: Sequence[str], env: dict[str, str] | None = None,
               log_name: str | None = None, nice: Sequence[str] = (),
               prefix: Sequence[str] | None = None) -> Proc:
-        """Start ``cmd`` (after ``prefix``, default :attr:`prefix`, and ``nice``) in a process
-        group of its own, stdin from /dev/null, stdout and stderr into its log file, SIGINT
-        not ignored."""
-        n = sum(p.name == name for p in self.procs)
-        log = self.logs / f'{log_name or (name if n == 0 else f"{name}.{n}")}.log'
-        first = self.prefix if prefix is None else list(prefix)
-        with open(log, 'wb') as f:
-            popen = subprocess.Popen([*first, *_sigint_default(), *nice, *cmd],
-                                     stdin=subprocess.DEVNULL,
-                                     stdout=f, stderr=subprocess.STDOUT,
-                                     env=self.env if env is None else env, cwd=self.cwd,
-                                     start_new_session=True)
-        proc = Proc(name, popen, log)
-        self.procs.append(proc)
+        """Start ``cmd`` as :meth:`ProcessSet.start` does; a :class:`Proc`."""
+        started = super().start(name, cmd, env, log_name, nice, prefix)
+        proc = Proc(started.name, started.popen, started.log)
+        self.procs[-1] = proc
         return proc
 
     def node(self, exe: str, *ros_args: str, params: Path | None = SCENARIO,
@@ -382,26 +278,10 @@ class Processes:
         return self.start(name, [str(RUN_GRAPH), *args], env)
 
     def stop_all(self, grace: float = 10.0) -> None:
-        """SIGINT every process group still running; SIGTERM what is left after ``grace``
-        seconds, SIGKILL 5 s later. Then SIGKILL the node groups a run_graph.sh reported if
-        one of them still runs a program of this workspace (a script killed before its trap
-        ran leaves them)."""
-        running = [p for p in self.procs if p.alive()]
-        for s, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 5.0), (signal.SIGKILL, 10.0)):
-            for p in running:
-                try:
-                    os.killpg(p.pid, s)
-                except ProcessLookupError:
-                    pass
-            deadline = time.monotonic() + wait
-            for p in running:
-                try:
-                    p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
-            running = [p for p in running if p.alive()]
-            if not running:
-                break
+        """Stop every process still running (:meth:`ProcessSet.stop_all`). Then SIGKILL the
+        node groups a run_graph reported if one of them still runs a program of this
+        workspace (a supervisor killed before it could stop them leaves them)."""
+        super().stop_all(grace)
         for p in self.procs:
             for pgid in p.started_nodes().values():
                 if our_group_alive(pgid):
@@ -409,38 +289,6 @@ class Processes:
                         os.killpg(pgid, signal.SIGKILL)
                     except ProcessLookupError:
                         pass
-
-
-def _proc_stat(pid_dir: Path) -> list[str] | None:
-    try:
-        return pid_dir.joinpath('stat').read_text().rsplit(')', 1)[1].split()
-    except (OSError, IndexError):
-        return None
-
-
-def pid_alive(pid: int) -> bool:
-    """True while process ``pid`` exists and is not a zombie."""
-    fields = _proc_stat(Path(f'/proc/{pid}'))
-    return fields is not None and fields[0] != 'Z'
-
-
-def processes_in_groups(pgids: Iterable[int]) -> list[str]:
-    """Command lines of the live (not zombie) processes of the process groups ``pgids``."""
-    groups, out = set(pgids), []
-    for d in Path('/proc').glob('[0-9]*'):
-        fields = _proc_stat(d)
-        if fields is not None and fields[0] != 'Z' and int(fields[2]) in groups:
-            try:
-                out.append((d / 'cmdline').read_text().replace('\0', ' '))
-            except OSError:
-                continue
-    return out
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a running process, s (from /proc)."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def our_group_alive(pgid: int) -> bool:
