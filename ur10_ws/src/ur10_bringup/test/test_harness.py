@@ -80,8 +80,10 @@ def test_a_shell_script_gets_sigint_even_when_pytest_ignores_it(tmp_path: Path) 
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         with Processes(tmp_path) as procs:
-            script = procs.start('script', ['bash', '-c', 'trap "echo got SIGINT; exit 3" INT; '
-                                                          'echo up; sleep 30 & wait'])
+            # (Its trap ends the background sleep too: a shell's background job ignores
+            # SIGINT, and the harness would wait for it to end.)
+            script = procs.start('script', ['bash', '-c', 'trap "echo got SIGINT; kill %1; '
+                                                          'exit 3" INT; echo up; sleep 30 & wait'])
             script.wait_log('up', timeout=10.0)
             script.send(signal.SIGINT, group=False)
             assert script.wait_exit(timeout=10.0) == 3

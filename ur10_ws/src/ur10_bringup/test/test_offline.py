@@ -25,7 +25,7 @@ from ur10_kinematics import (
     wrap_to_pi,
 )
 from ur10_planner.errors import GoalRejectedError
-from ur10_planner.runtime import check_program
+from ur10_planner.goal_checks import check_program
 
 SCENARIO = (Path(__file__).resolve().parent / '../../ur10_bringup/config/scenarios/'
             'report_4_3.yaml').resolve()

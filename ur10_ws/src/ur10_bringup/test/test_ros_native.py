@@ -62,7 +62,7 @@ EXECUTABLES = {
     'ur10_planner': {'planner_node', 'plan_report_test', 'plan_program', 'execute_motion'},
     'ur10_controller': {'controller_node'},
     'ur10_analysis': {'recorder_node', 'salvage_bag', 'analyze_bag'},
-    'ur10_bringup': {'run_graph.sh', 'loop_container', 'offline_experiment'},
+    'ur10_bringup': {'run_graph.sh', 'run_graph', 'loop_container', 'offline_experiment'},
 }
 # Declared by rclpy itself, not by our nodes.
 BUILTIN_PARAMETERS = {'use_sim_time', 'start_type_description_service'}

@@ -245,7 +245,7 @@ class _Stepper:
         settings = replace(scenario.controller, law=law, lockstep=True, wait_for_subscribers=0)
         self.first_ns = self.sim.sim_ns
         self.controller = ControllerRuntime(settings, lambda: (1, 1, 1), _ignore,
-                                            self.first_ns * 1e-9)
+                                            self.first_ns)
         self.state = self.sim.joint_state(self.first_ns)
         self.stamps: list[int] = []
 
@@ -258,15 +258,15 @@ class _Stepper:
         state = self.state
         q, q_dot = np.array(state.q), np.array(state.q_dot)
         for sample in self.planner.on_joint_state(state.stamp_ns, q, state.stamp_ns).samples:
-            self.controller.on_desired_pose(sample.stamp_ns, sample.T_base_tool, 0.0)
+            self.controller.on_desired_pose(sample.stamp_ns, sample.T_base_tool, 0)
             self.controller.on_desired_twist(sample.stamp_ns, sample.twist)
-        answers = self.controller.on_joint_state(state.stamp_ns, q, q_dot, 0.0, None, 0.0)
+        answers = self.controller.on_joint_state(state.stamp_ns, q, q_dot, 0, None, 0)
         if len(answers) != 1:
             raise RuntimeError(f'joint state {k} at {state.stamp_ns} ns was not answered')
         out = answers[0].output
         self.stamps.append(state.stamp_ns)
         log.record(k, q, out)
-        self.sim.on_command(out.q_dot, self.sim.command_time(0))
+        self.sim.on_command(out.q_dot, 0)  # lockstep: it counts on sim time
         self.sim.on_answer(state.stamp_ns, out.q_dot)
         self.state, _ = self.sim.lockstep_step()
 

@@ -28,8 +28,8 @@ from ur10_controller.parameters import (
 from ur10_kinematics import DHModel, forward_kinematics, KinematicsError
 from ur10_planner.config import build_planner_settings, PLANNER_PARAMETERS, PlannerSettings
 from ur10_planner.errors import PlannerError
+from ur10_planner.goal_checks import check_program
 from ur10_planner.motion_plan import MotionPlan
-from ur10_planner.runtime import check_program
 from ur10_ros.params import closest_name, IGNORED, ParameterSchema
 from ur10_sim.config import build_sim_settings, SIM_PARAMETERS, SimSettings
 

@@ -22,6 +22,7 @@ Q0 = np.array([-1.5707963267948966, -1.0707963267948966, 1.2, -1.870796326794896
 T0 = forward_kinematics(Q0, MODEL)
 NS = 1_000_000_000
 START = 1_700_000_000 * NS  # a wall-clock-like stamp, ns
+MS = 1_000_000
 PERIOD = 2_000_000  # 500 Hz joint states
 
 
@@ -37,7 +38,7 @@ def runtime(counts: tuple[int, int, int] = (1, 1, 1), **params: Any
             ) -> tuple[ControllerRuntime, Log]:
     log = Log()
     return ControllerRuntime(build_controller_settings(params), lambda: counts, log,
-                             START / NS), log
+                             START), log
 
 
 def goal(offset_m: float) -> np.ndarray:
@@ -47,15 +48,15 @@ def goal(offset_m: float) -> np.ndarray:
 
 
 def js(rt: ControllerRuntime, stamp_ns: int, q: np.ndarray = Q0, **kw: Any) -> list[Answer]:
-    now = kw.pop('now', stamp_ns / NS)
-    return rt.on_joint_state(stamp_ns, q, None, now, kw.pop('sent', now), kw.pop('mono', 0.0),
+    now = kw.pop('now', stamp_ns)
+    return rt.on_joint_state(stamp_ns, q, None, now, kw.pop('sent', now), kw.pop('mono', 0),
                              **kw)
 
 
 def test_each_joint_state_gets_one_answer_equal_to_the_pose_controller() -> None:
     rt, _ = runtime(kp=2.0)
     twist = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.02])
-    assert rt.on_desired_pose(START, goal(0.01), START / NS) == []
+    assert rt.on_desired_pose(START, goal(0.01), START) == []
     assert rt.on_desired_twist(START, twist) == []
     ref = PoseController(build_controller_settings({'kp': 2.0}).law, 0.1)
     ref.set_desired(START / NS, goal(0.01), twist, stamp=0.0)
@@ -73,9 +74,9 @@ def test_a_twist_is_paired_with_the_pose_of_its_stamp_whichever_comes_first() ->
     twist_b = np.array([0.0, 0.0, 0.03, 0.0, 0.0, 0.0])
     rt, _ = runtime()
     rt.on_desired_twist(START, twist_a)                 # twist before its pose
-    rt.on_desired_pose(START, goal(0.0), START / NS)
+    rt.on_desired_pose(START, goal(0.0), START)
     np.testing.assert_array_equal(rt.controller.twist_des, twist_a)
-    rt.on_desired_pose(START + 10 * PERIOD, goal(0.0), START / NS)
+    rt.on_desired_pose(START + 10 * PERIOD, goal(0.0), START)
     rt.on_desired_twist(START, twist_b)                 # late twist of the older pose
     # The newer pose keeps the newest twist until its own comes; the old one got twist_b.
     np.testing.assert_array_equal(rt.controller.twist_des, twist_a)
@@ -85,22 +86,22 @@ def test_a_twist_is_paired_with_the_pose_of_its_stamp_whichever_comes_first() ->
 
 def test_invalid_and_stale_joint_states_give_zero_velocity() -> None:
     rt, log = runtime(max_joint_state_age=0.5)
-    rt.on_desired_pose(START, goal(0.05), START / NS)
+    rt.on_desired_pose(START, goal(0.05), START)
     rt.on_desired_twist(START, np.zeros(6))
-    (bad,) = rt.on_joint_state(START + PERIOD, None, None, START / NS, 0.0, 0.0,
+    (bad,) = rt.on_joint_state(START + PERIOD, None, None, START, 0, 0,
                                'joint wrist_3_joint missing')
     assert bad.output.status is CycleStatus.INPUT_INVALID and not bad.decoded
     assert not bad.output.q_dot.any() and bad.report_now
     assert log.lines[-1] == (2, 'input_invalid: invalid joint_states: joint wrist_3_joint '
                                 'missing -> zero velocity')
-    (old,) = js(rt, START + 2 * PERIOD, now=START / NS + 0.9)
+    (old,) = js(rt, START + 2 * PERIOD, now=START + 900 * MS)
     assert old.output.status is CycleStatus.INPUT_STALE and not old.output.q_dot.any()
     assert 'joint_states stamp is 0.896 s old (max_joint_state_age 0.5 s)' in (
         old.output.message)
-    (fresh,) = js(rt, START + 3 * PERIOD, sent=START / NS + 0.902)
+    (fresh,) = js(rt, START + 3 * PERIOD, sent=START + 902 * MS)
     assert fresh.output.status not in (CycleStatus.INPUT_STALE, CycleStatus.INPUT_INVALID)
     # The ramp restarts from zero after the stop, then moves.
-    (moving,) = js(rt, START + 4 * PERIOD, sent=START / NS + 0.904)
+    (moving,) = js(rt, START + 4 * PERIOD, sent=START + 904 * MS)
     assert np.abs(moving.output.q_dot).max() > 0.0
 
 
@@ -108,8 +109,8 @@ def test_zero_velocity_until_the_outputs_have_their_subscribers() -> None:
     counts = [0, 0, 0]
     log = Log()
     rt = ControllerRuntime(build_controller_settings({'wait_for_subscribers': 2}),
-                           lambda: (counts[0], counts[1], counts[2]), log, START / NS)
-    rt.on_desired_pose(START, goal(0.05), START / NS)
+                           lambda: (counts[0], counts[1], counts[2]), log, START)
+    rt.on_desired_pose(START, goal(0.05), START)
     rt.on_desired_twist(START, np.zeros(6))
     (wait,) = js(rt, START + PERIOD)
     assert wait.output.status is CycleStatus.NO_DESIRED and not wait.output.q_dot.any()
@@ -127,29 +128,29 @@ def test_zero_velocity_until_the_outputs_have_their_subscribers() -> None:
 
 def test_tcp_pose_is_due_at_state_publish_rate_on_the_stamps() -> None:
     rt, _ = runtime(state_publish_rate=50.0)
-    rt.on_desired_pose(START, goal(0.0), START / NS)
+    rt.on_desired_pose(START, goal(0.0), START)
     due = [js(rt, START + k * PERIOD)[0].publish_tcp_pose for k in range(1, 21)]
     assert due == [k % 10 == 1 for k in range(1, 21)]
     rt_never, _ = runtime(state_publish_rate=0.0)
-    rt_never.on_desired_pose(START, goal(0.0), START / NS)
+    rt_never.on_desired_pose(START, goal(0.0), START)
     assert not any(js(rt_never, START + k * PERIOD)[0].publish_tcp_pose for k in range(5))
 
 
 def test_watchdog_sends_one_zero_command_per_gap_and_none_in_lockstep() -> None:
     rt, _ = runtime(joint_state_timeout=0.1)
-    t0 = START / NS
-    assert rt.on_watchdog(t0 + 0.05, 0.0) is None
-    stop = rt.on_watchdog(t0 + 0.15, 0.0)
+    t0 = START
+    assert rt.on_watchdog(t0 + 50 * MS, 0) is None
+    stop = rt.on_watchdog(t0 + 150 * MS, 0)
     assert stop is not None and not stop.answers_joint_state
     assert stop.output.status is CycleStatus.INPUT_STALE
     assert stop.output.message == 'no joint_states for 0.1 s'
-    assert rt.on_watchdog(t0 + 0.3, 0.0) is None  # once per gap
-    js(rt, START + PERIOD, now=t0 + 0.31)
-    assert rt.on_watchdog(t0 + 0.35, 0.0) is None
-    assert rt.on_watchdog(t0 + 0.45, 0.0) is not None
+    assert rt.on_watchdog(t0 + 300 * MS, 0) is None  # once per gap
+    js(rt, START + PERIOD, now=t0 + 310 * MS)
+    assert rt.on_watchdog(t0 + 350 * MS, 0) is None
+    assert rt.on_watchdog(t0 + 450 * MS, 0) is not None
     assert rt.cycles == 1  # watchdog commands answer no joint state
     rt_lockstep, _ = runtime(lockstep=True, joint_state_timeout=0.1)
-    assert rt_lockstep.on_watchdog(t0 + 10.0, 0.0) is None
+    assert rt_lockstep.on_watchdog(t0 + 10 * NS, 0) is None
 
 
 def lockstep_runtime(**params: Any) -> tuple[ControllerRuntime, Log]:
@@ -159,8 +160,8 @@ def lockstep_runtime(**params: Any) -> tuple[ControllerRuntime, Log]:
 def sample(rt: ControllerRuntime, stamp_ns: int, twist_first: bool = False) -> list[Answer]:
     if twist_first:
         out = rt.on_desired_twist(stamp_ns, np.zeros(6))
-        return out + rt.on_desired_pose(stamp_ns, goal(0.01), 0.0)
-    out = rt.on_desired_pose(stamp_ns, goal(0.01), 0.0)
+        return out + rt.on_desired_pose(stamp_ns, goal(0.01), 0)
+    out = rt.on_desired_pose(stamp_ns, goal(0.01), 0)
     return out + rt.on_desired_twist(stamp_ns, np.zeros(6))
 
 
@@ -174,7 +175,7 @@ def test_lockstep_joint_state_waits_for_a_complete_pair_stamped_after_it() -> No
     assert [a.stamp_ns for a in js(rt, START + PERIOD)] == [START + PERIOD]
     # A pose alone does not release a joint state at or after the newest pair.
     assert js(rt, START + 10 * PERIOD) == []
-    assert rt.on_desired_pose(START + 20 * PERIOD, goal(0.01), 0.0) == []
+    assert rt.on_desired_pose(START + 20 * PERIOD, goal(0.01), 0) == []
     (answer,) = rt.on_desired_twist(START + 20 * PERIOD, np.zeros(6))
     assert answer.stamp_ns == START + 10 * PERIOD
     assert rt.lockstep_releases == 0
@@ -190,13 +191,13 @@ def test_lockstep_superseded_joint_state_is_answered_as_it_is() -> None:
 def test_lockstep_release_after_lockstep_wait_is_counted_and_logged() -> None:
     rt, log = lockstep_runtime()
     sample(rt, START + PERIOD)
-    assert js(rt, START + PERIOD, mono=10.0) == []
-    assert rt.release_if_waited(10.4) == []
-    (released,) = rt.release_if_waited(10.5)
+    assert js(rt, START + PERIOD, mono=10 * NS) == []
+    assert rt.release_if_waited(10_400 * MS) == []
+    (released,) = rt.release_if_waited(10_500 * MS)
     assert released.stamp_ns == START + PERIOD and rt.lockstep_releases == 1
     assert log.lines[-1][0] == 1 and 'no desired sample within lockstep_wait' in log.lines[-1][1]
     # The planner seems gone: the next joint states no longer wait, until a new sample.
-    assert len(js(rt, START + 2 * PERIOD, mono=11.0)) == 1
+    assert len(js(rt, START + 2 * PERIOD, mono=11 * NS)) == 1
     sample(rt, START + 10 * PERIOD)
     assert len(js(rt, START + 3 * PERIOD)) == 1     # the sample is ahead of it
     assert js(rt, START + 10 * PERIOD) == []        # waits again
@@ -205,20 +206,20 @@ def test_lockstep_release_after_lockstep_wait_is_counted_and_logged() -> None:
 
 def test_status_reports_the_worst_news_at_once_and_the_counts() -> None:
     rt, _ = runtime()
-    rt.on_desired_pose(START, goal(0.01), START / NS)
+    rt.on_desired_pose(START, goal(0.01), START)
     rt.on_desired_twist(START, np.zeros(6))
     first = js(rt, START + PERIOD)[0]
     assert not first.report_now
     st = rt.status(0)
     severity, message, values = st.level, st.message, st.values
     assert severity == 0 and values['cycles'] == 1 and values['model'] == 'ur'
-    bad = rt.on_joint_state(START + 2 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')[0]
+    bad = rt.on_joint_state(START + 2 * PERIOD, None, None, START, 0, 0, 'NaN')[0]
     assert bad.report_now
     st = rt.status(0)
     severity, message, values = st.level, st.message, st.values
     assert severity == 2 and message == 'invalid joint_states: NaN'
     assert values['cycles_input_invalid'] == 1 and values['cycles'] == 2
-    again = rt.on_joint_state(START + 3 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')[0]
+    again = rt.on_joint_state(START + 3 * PERIOD, None, None, START, 0, 0, 'NaN')[0]
     assert not again.report_now  # reported already
 
 
@@ -237,14 +238,14 @@ def test_settings_refuse_bad_parameters(params: dict[str, Any], message: str) ->
 def test_desired_fields_with_nan_or_a_bad_quaternion_are_refused_and_the_last_stays() -> None:
     rt, log = runtime()
     position, quaternion = T0[:3, 3], np.array([0.0, 0.0, 0.0, 1.0])
-    assert rt.on_desired_pose_fields(START, position, quaternion, START / NS) == []
+    assert rt.on_desired_pose_fields(START, position, quaternion, START) == []
     assert rt.controller.newest_desired_stamp == 0.0  # s since the epoch: START
     for bad_position, bad_quaternion, needle in [
             (np.array([np.nan, 0.0, 0.0]), quaternion, 'pose position'),
             (position, np.array([0.0, 0.0, 0.5, 0.5]), 'quaternion'),
             (position, np.zeros(4), 'quaternion')]:
         assert rt.on_desired_pose_fields(START + PERIOD, bad_position, bad_quaternion,
-                                         START / NS) == []
+                                         START) == []
         severity, text = log.lines[-1]
         assert severity == 2 and text.startswith('refused desired_pose: ') and needle in text
         assert rt.controller.newest_desired_stamp == 0.0  # the refused one was not taken
@@ -263,7 +264,7 @@ def test_desired_samples_in_another_frame_are_refused_naming_both_frames() -> No
     assert rt.settings.law.model.joint_names[0] == 'arm1_shoulder_pan_joint'
     position, quaternion = T0[:3, 3], np.array([0.0, 0.0, 0.0, 1.0])
     for frame in ('arm2_base', 'base', 'arm1_base_link'):
-        assert rt.on_desired_pose_fields(START, position, quaternion, START / NS, frame) == []
+        assert rt.on_desired_pose_fields(START, position, quaternion, START, frame) == []
         severity, text = log.lines[-1]
         assert severity == 2 and text.startswith('refused desired_pose: '), text
         assert repr(frame) in text and "'arm1_base'" in text, text
@@ -272,7 +273,7 @@ def test_desired_samples_in_another_frame_are_refused_naming_both_frames() -> No
         assert log.lines[-1][1].startswith('refused desired_twist: ')
     for frame in ('arm1_base', ''):  # its own frame, or none (the controller's)
         n = len(log.lines)
-        rt.on_desired_pose_fields(START, position, quaternion, START / NS, frame)
+        rt.on_desired_pose_fields(START, position, quaternion, START, frame)
         rt.on_desired_twist_fields(START, np.zeros(6), frame)
         assert not [line for line in log.lines[n:] if line[0] == 2], log.lines[n:]
     assert rt.controller.newest_desired_stamp == 0.0
@@ -329,16 +330,16 @@ def test_what_goes_out_with_each_answer_real_time_and_lockstep() -> None:
     # before the first one, in a stop or for invalid joint states (stamp 0).
     assert no_pose.measure_latency and no_pose.desired_stamp_ns == 0
     twist = np.array([0.1, 0.0, -0.2, 0.0, 0.3, 0.0])
-    rt.on_desired_pose(START, goal(0.01), START / NS)
+    rt.on_desired_pose(START, goal(0.01), START)
     rt.on_desired_twist(START, twist)
     (answer,) = js(rt, START + PERIOD)
     assert answer.measure_latency and not answer.publish_lockstep_answer
     assert answer.desired_stamp_ns == START
     assert answer.desired_carry_s == pytest.approx(PERIOD / NS, abs=1e-12)
     np.testing.assert_array_equal(answer.desired_twist, twist)  # the first: no twist rate
-    (bad,) = rt.on_joint_state(START + 2 * PERIOD, None, None, START / NS, 0.0, 0.0, 'NaN')
+    (bad,) = rt.on_joint_state(START + 2 * PERIOD, None, None, START, 0, 0, 'NaN')
     assert not (bad.measure_latency or bad.publish_tcp_pose) and bad.desired_stamp_ns == 0
-    stop = rt.on_watchdog(START / NS + 1.0, 0.0)
+    stop = rt.on_watchdog(START + NS, 0)
     assert stop is not None and not stop.measure_latency and not stop.answers_joint_state
     assert stop.desired_stamp_ns == 0
     rt_lockstep, _ = lockstep_runtime()
@@ -353,7 +354,7 @@ def test_what_goes_out_with_each_answer_real_time_and_lockstep() -> None:
 
 def test_status_stamp_and_periods() -> None:
     rt, _ = runtime(joint_state_timeout=0.02)
-    rt.on_desired_pose(START, goal(0.0), START / NS)
+    rt.on_desired_pose(START, goal(0.0), START)
     js(rt, START + PERIOD)
     assert rt.status_stamp_ns(START + 7) == START + 7  # real time: the node's clock
     assert rt.watchdog_period_s == 0.02 and rt.joint_state_queue_depth == 1
@@ -376,8 +377,8 @@ def test_lockstep_answers_do_not_depend_on_wall_times() -> None:
     for sent_times in ([0.0] * 8, [0.0, 0.5, 0.51, 3.0, 3.0, 7.2, 7.3, 9.9]):
         rt, _ = lockstep_runtime()
         sample(rt, START + 20 * PERIOD)
-        runs.append([js(rt, START + k * PERIOD, sent=t, mono=t)[0].output.q_dot
-                     for k, t in enumerate(sent_times)])
+        runs.append([js(rt, START + k * PERIOD, sent=round(t * NS), mono=round(t * NS))[0]
+                     .output.q_dot for k, t in enumerate(sent_times)])
     assert np.abs(runs[0][-1]).max() > 0.0
     np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
 
@@ -389,7 +390,7 @@ def test_a_warning_after_a_recovery_is_reported_at_once() -> None:
     (waiting,) = js(rt, START)
     assert waiting.output.status is CycleStatus.NO_DESIRED and waiting.report_now
     assert rt.status(0).level == 1
-    rt.on_desired_pose(START, goal(0.0), START / NS)
+    rt.on_desired_pose(START, goal(0.0), START)
     rt.on_desired_twist(START, np.zeros(6))
     (ok,) = js(rt, START + PERIOD)
     assert ok.output.status is CycleStatus.OK and not ok.report_now
@@ -403,7 +404,7 @@ def test_a_warning_after_a_recovery_is_reported_at_once() -> None:
 
 def test_a_writer_conflict_answers_zero_with_an_error_until_it_ends() -> None:
     rt, _ = runtime(kp=2.0, max_joint_acceleration=[1.0] * 6)
-    rt.on_desired_pose(START, goal(0.05), START / NS)
+    rt.on_desired_pose(START, goal(0.05), START)
     rt.on_desired_twist(START, np.zeros(6))
     moving = [js(rt, START + k * PERIOD)[0].output.q_dot for k in range(1, 4)]
     assert np.any(moving[-1] != 0.0)

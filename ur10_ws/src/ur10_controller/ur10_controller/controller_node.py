@@ -134,7 +134,7 @@ class ControllerNode(RuntimeNode):
         self._state_pub = self.create_publisher(ControllerState, CONTROLLER_STATE_PRIVATE,
                                                 pub_qos)
         self.runtime = ControllerRuntime(settings, self._subscriber_counts, self.runtime_log,
-                                         self._now())
+                                         self._now_ns())
         """Every decision of the node (:class:`ControllerRuntime`); call it under the lock."""
         if not local_inputs:
             self.create_subscription(
@@ -194,11 +194,11 @@ class ControllerNode(RuntimeNode):
                               change.describe())
         return SetParametersResult(successful=change.successful, reason=change.reason)
 
-    def _now(self) -> float:
-        """s, on the node's clock (sim time with use_sim_time, else the system clock)."""
+    def _now_ns(self) -> int:
+        """ns, on the node's clock (sim time with use_sim_time, else the system clock)."""
         if self._system_clock:
-            return time.time()  # what the ROS clock reads without sim time, 20x cheaper
-        return self.get_clock().now().nanoseconds * 1e-9
+            return time.time_ns()  # what the ROS clock reads without sim time, 20x cheaper
+        return int(self.get_clock().now().nanoseconds)
 
     # --- desired input -------------------------------------------------------------------
 
@@ -208,8 +208,8 @@ class ControllerNode(RuntimeNode):
             stamp_ns, frame, position, quaternion = decode_pose_stamped(data)
         except KinematicsError as err:
             return self.runtime.refuse_desired(DESIRED_POSE, str(err))
-        return self.runtime.on_desired_pose_fields(stamp_ns, position, quaternion, self._now(),
-                                                   frame)
+        return self.runtime.on_desired_pose_fields(stamp_ns, position, quaternion,
+                                                   self._now_ns(), frame)
 
     def _take_twist(self, data: bytes) -> list[Answer]:
         """Decode a serialized desired_twist and hand it to the runtime (under the lock)."""
@@ -248,7 +248,7 @@ class ControllerNode(RuntimeNode):
         while self.context.ok():
             time.sleep(period)
             with self._lock:
-                self._publish(self.runtime.release_if_waited(time.monotonic()))
+                self._publish(self.runtime.release_if_waited(time.monotonic_ns()))
 
     # --- joint states ----------------------------------------------------------------------
 
@@ -265,9 +265,9 @@ class ControllerNode(RuntimeNode):
         with self._lock:
             # When the command goes out, on the wall's monotonic clock (the arm takes the
             # newest command when it arrives, whatever the ROS clock says).
-            monotonic = time.monotonic()
+            monotonic_ns = time.monotonic_ns()
             self._publish(self.runtime.on_joint_state(
-                stamp_ns, q, q_dot, self._now(), monotonic, monotonic, error))
+                stamp_ns, q, q_dot, self._now_ns(), monotonic_ns, monotonic_ns, error))
 
     def _publish(self, answers: list[Answer]) -> None:
         """Publish the command and its controller_state (and lockstep answer, tcp_pose) of each."""
@@ -313,7 +313,7 @@ class ControllerNode(RuntimeNode):
 
     def _watchdog(self) -> None:
         with self._lock:
-            answer = self.runtime.on_watchdog(self._now(), time.monotonic())
+            answer = self.runtime.on_watchdog(self._now_ns(), time.monotonic_ns())
             if answer is not None:
                 self._publish([answer])
 

@@ -9,8 +9,9 @@ publishes, so unit tests drive every rule here without rclpy.
 
 Time bases: joint-state and desired stamps are integer nanoseconds (the messages' header
 stamps); the law sees them as float seconds since an epoch, the whole second before the
-first stamp (float seconds since 1970 resolve only 2.4e-7 s). ``now`` is the node's clock in
-s (the system clock, or sim time); ``sent`` and ``monotonic`` are a monotonic wall clock in s.
+first stamp (float seconds since 1970 resolve only 2.4e-7 s). ``now_ns`` is the node's clock
+(the system clock, or sim time); ``sent_ns`` and ``monotonic_ns`` are a monotonic wall clock.
+Every time the runtime takes is an integer of ns.
 """
 
 from __future__ import annotations
@@ -152,12 +153,12 @@ class ControllerRuntime:
         subscriber_counts: the outputs' matched subscriptions (read until
             ``wait_for_subscribers`` is met once).
         log: receives the log lines (severity, text).
-        now: s, the node's clock at start.
+        now_ns: the node's clock at start, ns.
     """
 
     def __init__(self, settings: ControllerSettings, subscriber_counts: SubscriberCounts,
-                 log: Log, now: float) -> None:
-        """Build the pose controller; the watchdog's first gap counts from ``now`` (s)."""
+                 log: Log, now_ns: int) -> None:
+        """Build the pose controller; the watchdog's first gap counts from ``now_ns``."""
         self.settings = settings
         self.controller = PoseController(settings.law, settings.desired_timeout)
         self._subscriber_counts = subscriber_counts
@@ -171,12 +172,12 @@ class ControllerRuntime:
         self._planner_alive = True       # lockstep: the planner has been sending samples
         self._newest_pair_ns = -1        # stamp of the newest complete pose + twist pair
         self._pending: _JointState | None = None  # lockstep: waiting for its sample
-        self._pending_since = 0.0
+        self._pending_since_ns = 0
         self.lockstep_releases = 0
         """Lockstep: joint states answered after lockstep_wait without their sample."""
         self.prev_js_stamp_ns = 0
         """Stamp (ns) of the last valid joint state answered."""
-        self._last_js_time = now
+        self._last_js_ns = now_ns
         self._watchdog_fired = False
         self.counts = {s: 0 for s in CycleStatus}
         """Cycles per status."""
@@ -298,10 +299,11 @@ class ControllerRuntime:
 
     def on_desired_pose_fields(self, stamp_ns: int, position: NDArray[np.float64],
                                quaternion_xyzw: NDArray[np.float64],
-                               now: float, frame_id: str = '') -> list[Answer]:
+                               now_ns: int, frame_id: str = '') -> list[Answer]:
         """Take a desired pose as a message carries it: position (m) and quaternion.
 
-        ``frame_id`` is the message's ('' = the controller's frame). A pose with NaN / inf,
+        ``now_ns`` is the node's clock (ns), ``frame_id`` the message's ('' = the controller's
+        frame). A pose with NaN / inf,
         a quaternion that is not unit (beyond 1e-3) or another frame is refused.
         """
         wrong = self.wrong_frame(frame_id)
@@ -311,7 +313,7 @@ class ControllerRuntime:
             T = pose_from_position_and_orientation(position, quaternion_xyzw, prefix='pose ')
         except KinematicsError as err:
             return self.refuse_desired('desired_pose', str(err))
-        return self.on_desired_pose(stamp_ns, T, now)
+        return self.on_desired_pose(stamp_ns, T, now_ns)
 
     def on_desired_twist_fields(self, stamp_ns: int, twist: NDArray[np.float64],
                                 frame_id: str = '') -> list[Answer]:
@@ -328,8 +330,10 @@ class ControllerRuntime:
         return self.on_desired_twist(stamp_ns, twist)
 
     def on_desired_pose(self, stamp_ns: int, T_base_des: NDArray[np.float64],
-                        now: float) -> list[Answer]:
+                        now_ns: int) -> list[Answer]:
         """Take a desired pose (base frame); returns the answers it releases (lockstep).
+
+        ``now_ns`` is the node's clock, ns.
 
         Until the twist of its stamp arrives, the newest twist is kept with it (the desired
         twist changes smoothly); a twist that came first is attached at once.
@@ -337,7 +341,7 @@ class ControllerRuntime:
         stamp = self.seconds(stamp_ns)
         twist = self._pending_twists.pop(stamp_ns, None)
         try:
-            self.controller.set_desired(stamp if self.lockstep else now, T_base_des,
+            self.controller.set_desired(stamp if self.lockstep else now_ns / NS, T_base_des,
                                         twist if twist is not None
                                         else self.controller.twist_des, stamp=stamp)
         except KinematicsError as err:
@@ -373,28 +377,28 @@ class ControllerRuntime:
     # --- joint states ----------------------------------------------------------------------
 
     def on_joint_state(self, stamp_ns: int, q: NDArray[np.float64] | None,
-                       q_dot: NDArray[np.float64] | None, now: float, sent: float | None,
-                       monotonic: float, error: str = '') -> list[Answer]:
+                       q_dot: NDArray[np.float64] | None, now_ns: int, sent_ns: int | None,
+                       monotonic_ns: int, error: str = '') -> list[Answer]:
         """Answer one joint state, or (lockstep) hold it until its desired sample comes.
 
         Args:
             stamp_ns: its header stamp, ns.
             q: (6,) joint positions, rad, model order; None when it was invalid.
             q_dot: (6,) measured joint velocities, rad/s (None: not given).
-            now: s, the node's clock.
-            sent: s, monotonic wall time the command goes out (ignored in lockstep, where
+            now_ns: ns, the node's clock.
+            sent_ns: ns, monotonic wall time the command goes out (ignored in lockstep, where
                 the ramp counts on the stamps only, for a deterministic run).
-            monotonic: s, monotonic wall time now (the lockstep wait counts on it).
+            monotonic_ns: ns, monotonic wall time now (the lockstep wait counts on it).
             error: why it was invalid (when ``q`` is None).
 
         Returns:
             The answers to publish, in order: none while it waits (lockstep), one, or two
             (a superseded waiting joint state is answered as it is, then this one waits).
         """
-        self._last_js_time = now
+        self._last_js_ns = now_ns
         self._watchdog_fired = False
         if self.lockstep:
-            sent = None
+            sent_ns = None
         js = _JointState(stamp_ns, q, q_dot, error)
         if self.lockstep and (not self.controller.has_desired
                               or (self._planner_alive and self._newest_pair_ns <= stamp_ns)):
@@ -404,19 +408,22 @@ class ControllerRuntime:
             # all yet (start, restart), wait at every joint state: sim time then advances by
             # at most a step per lockstep_wait until the planner is matched.
             answers = [self._answer(self._pending, None, None)] if self._pending else []
-            self._pending, self._pending_since = js, monotonic
+            self._pending, self._pending_since_ns = js, monotonic_ns
             return answers
-        return [self._answer(js, now, sent)]
+        return [self._answer(js, now_ns, sent_ns)]
 
-    def release_if_waited(self, monotonic: float) -> list[Answer]:
+    def release_if_waited(self, monotonic_ns: int) -> list[Answer]:
         """Lockstep: answer a joint state that waited lockstep_wait for its sample.
+
+        The wait counts on the monotonic clock (``monotonic_ns``, ns).
 
         The planner may have finished, stalled or not be matched yet; the run then depends on
         timing, so each release is counted and logged, and (once a desired pose exists) the
         next joint states no longer wait until a new sample comes.
         """
         pending = self._pending
-        if pending is None or monotonic - self._pending_since < self.settings.lockstep_wait:
+        waited_s = (monotonic_ns - self._pending_since_ns) / NS
+        if pending is None or waited_s < self.settings.lockstep_wait:
             return []
         self._pending = None
         self.lockstep_releases += 1
@@ -426,8 +433,9 @@ class ControllerRuntime:
                      'or not matched yet): answering with the last one')
         return [self._answer(pending, None, None)]
 
-    def _answer(self, js: _JointState, now: float | None, sent: float | None) -> Answer:
-        """The command for one joint state (lockstep: ``now`` is its stamp, nothing sent)."""
+    def _answer(self, js: _JointState, now_ns: int | None, sent_ns: int | None) -> Answer:
+        """The command for one joint state (lockstep: now is its stamp, nothing sent)."""
+        sent = None if sent_ns is None else sent_ns / NS
         if js.q is None:
             # No stamp to trust: the stop counts at the last valid joint state's time.
             out = zero_output(CycleStatus.INPUT_INVALID, f'invalid joint_states: {js.error}')
@@ -435,9 +443,10 @@ class ControllerRuntime:
             return self._finish(Answer(js.stamp_ns, out, decoded=False))
         self.prev_js_stamp_ns = js.stamp_ns
         stamp = self.seconds(js.stamp_ns)
-        if self.lockstep or now is None:
-            now = stamp
-        age = now - js.stamp_ns * 1e-9
+        if self.lockstep or now_ns is None:
+            now, age = stamp, 0.0
+        else:
+            now, age = now_ns / NS, (now_ns - js.stamp_ns) / NS
         max_age = self.settings.max_joint_state_age
         if self.writer_conflict:
             out = zero_output(CycleStatus.WRITER_CONFLICT, self.writer_conflict)
@@ -484,18 +493,21 @@ class ControllerRuntime:
         return (f'waiting for subscribers (wait_for_subscribers {need}): commands {n_cmd}/'
                 f'{need}, tcp_pose {n_tcp}/{need - 1}, controller_state {n_err}/{need - 1}')
 
-    def on_watchdog(self, now: float, sent: float) -> Answer | None:
+    def on_watchdog(self, now_ns: int, sent_ns: int) -> Answer | None:
         """A zero command when no joint state came for joint_state_timeout (once per gap).
+
+        ``now_ns`` is the node's clock, ``sent_ns`` the monotonic time the stop goes out (ns).
 
         Not in lockstep: the lockstep sim waits for every answer and stops on its own after
         command_timeout of sim time, so no arm runs on an old command there.
         """
         timeout = self.settings.joint_state_timeout
-        if self.lockstep or self._watchdog_fired or now - self._last_js_time <= timeout:
+        quiet_s = (now_ns - self._last_js_ns) / NS
+        if self.lockstep or self._watchdog_fired or quiet_s <= timeout:
             return None
         self._watchdog_fired = True
         out = zero_output(CycleStatus.INPUT_STALE, f'no joint_states for {timeout} s')
-        self.controller.stopped(self._last_valid_time(), sent)
+        self.controller.stopped(self._last_valid_time(), sent_ns / NS)
         return self._finish(Answer(self.prev_js_stamp_ns, out, answers_joint_state=False))
 
     def _finish(self, answer: Answer) -> Answer:

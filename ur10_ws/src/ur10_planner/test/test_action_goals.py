@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 
 from ur10_kinematics import forward_kinematics, get_model, quaternion_from_rotation
-from ur10_planner import runtime as runtime_module
+from ur10_planner import replace_job as replace_job_module
 from ur10_planner.config import build_planner_settings, PlannerSettings
 from ur10_planner.goals import motion_document, program_document, RESULT_CODES
 from ur10_planner.program import program_from_mapping
-from ur10_planner.runtime import PlannerRuntime, PlannerState, REPLACE_LEAD_S, ReplaceJob
+from ur10_planner.replace_job import REPLACE_LEAD_S, ReplaceJob
+from ur10_planner.runtime import PlannerRuntime, PlannerState
 from ur10_planner.stopping import RateRamp, stop_duration
 
 MS = 1_000_000  # ns
@@ -468,7 +469,7 @@ def test_a_replace_whose_sum_passes_a_joint_limit_stops_first(
     assert blended is not None
     real = get_model(job.cfg.model)
     narrow = dataclasses.replace(real, q_min=tuple(q_now - 1e-4), q_max=tuple(q_now + 1e-4))
-    monkeypatch.setattr(runtime_module, 'get_model', lambda _model: narrow)
+    monkeypatch.setattr(replace_job_module, 'get_model', lambda _model: narrow)
     new_again, none, _ = job.compute()
     assert none is None and not isinstance(new_again, Exception)
     run.take(run.rt.on_replace_planned(job, (new_again, none, q_now), run.t_ns))

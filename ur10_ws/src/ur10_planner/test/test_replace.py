@@ -10,11 +10,11 @@ import pytest
 from ur10_kinematics import forward_kinematics, quaternion_from_rotation
 from ur10_kinematics.rotations import rotation_from_axis_angle
 from ur10_planner.config import build_planner_settings
+from ur10_planner.goal_checks import check_program
 from ur10_planner.goals import program_document
 from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.program import program_from_mapping
 from ur10_planner.replace import delayed, replace_plan, ReplacedPlan, stop_on_new_axis
-from ur10_planner.runtime import check_program
 from ur10_planner.stopping import RateRamp, stop_duration
 
 Q0 = np.array([0.0, -1.2, 1.4, -1.7, -1.57, 0.0])

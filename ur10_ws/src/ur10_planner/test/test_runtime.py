@@ -14,17 +14,11 @@ import pytest
 from ur10_kinematics import forward_kinematics, KinematicsError, quaternion_from_rotation
 from ur10_planner.config import build_planner_settings, PlannerSettings
 from ur10_planner.errors import InvalidConfigError
-from ur10_planner.runtime import (
-    check_goal,
-    Exit,
-    goal_in_frame,
-    LogLine,
-    Outputs,
-    PlannerRuntime,
-    PlannerState,
-    T_BASE_LINK_BASE,
-)
-from ur10_ros.status import Severity
+from ur10_planner.frames import goal_in_frame, T_BASE_LINK_BASE
+from ur10_planner.goal_checks import check_goal
+from ur10_planner.outputs import Exit, Outputs
+from ur10_planner.runtime import PlannerRuntime, PlannerState
+from ur10_ros.status import LogLine, Severity
 
 MS = 1_000_000  # ns
 S = 1_000_000_000  # ns

@@ -12,7 +12,8 @@ import yaml
 from ur10_kinematics import forward_kinematics, quaternion_from_rotation
 from ur10_planner.config import build_planner_settings, PlannerSettings
 from ur10_planner.errors import InvalidConfigError
-from ur10_planner.runtime import goal_source, PlannerRuntime, PlannerState
+from ur10_planner.goals import goal_source
+from ur10_planner.runtime import PlannerRuntime, PlannerState
 from ur10_planner.timeline import load_timeline, TimelineError
 
 MS = 1_000_000

@@ -21,6 +21,20 @@ from numpy.typing import NDArray
 from ur10_planner.motion_plan import MotionPlan
 from ur10_planner.program import Motion, MotionProgram
 
+TIMELINE_KEY = 'event#'
+"""Key prefix of the goals a timeline sends (``event#1`` for its first event, ...)."""
+GOAL_POSE_KEY = 'goal_pose#'
+"""Key prefix of the goals that came as goal_pose messages (``goal_pose#1``, ...): the
+outcomes of these have no action goal to go to."""
+
+
+def goal_source(key: str) -> str:
+    """Say where the goal of ``key`` came from: goal_pose, timeline or execute_motion."""
+    if key.startswith(GOAL_POSE_KEY):
+        return 'goal_pose'
+    return 'timeline' if key.startswith(TIMELINE_KEY) else 'execute_motion'
+
+
 MODES = ('replace', 'queue', 'reject')
 """What a goal does to a running motion (ExecuteMotion.Goal.mode 0, 1, 2)."""
 

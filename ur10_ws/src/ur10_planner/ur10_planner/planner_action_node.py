@@ -46,8 +46,9 @@ from ur10_msgs.action import ExecuteMotion
 from ur10_msgs.msg import ControllerState
 from ur10_planner.config import PlannerSettings
 from ur10_planner.goals import code_value, GoalOutcome, MODES, program_document
+from ur10_planner.outputs import Outputs
 from ur10_planner.program import program_from_mapping, ProgramError
-from ur10_planner.runtime import Outputs, PlannerRuntime
+from ur10_planner.runtime import PlannerRuntime
 from ur10_ros import topics
 from ur10_ros.ros_node import pose_to_msg, stamp_from_ns
 from ur10_ros.wire import decode_controller_state, WireFormatError

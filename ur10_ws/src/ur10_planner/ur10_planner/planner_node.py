@@ -30,8 +30,8 @@ writer watch of :mod:`ur10_ros.writers`): no sample is published until it has be
 Parameters: :data:`ur10_planner.config.PLANNER_PARAMETERS` (types, defaults, units, ranges;
 generated reference in docs/parameters.md, defaults in config/planner_node.yaml). The desired
 stream need not run at the loop rate: the controller carries each sample to the joint-state
-stamps (second-order hold). In lockstep the samples lie on a grid of 1 / rate_hz from the first
-joint state's stamp, each published up to two periods ahead of the joint state that triggers it.
+stamps (second-order hold). In lockstep the joint states are the planner's clock
+(:mod:`ur10_planner.lockstep_grid`).
 
 Example::
 
@@ -65,17 +65,10 @@ from ur10_kinematics import KinematicsError, prefixed_joint_names
 from ur10_planner.config import build_planner_settings, PLANNER_PARAMETERS
 from ur10_planner.errors import PlannerError
 from ur10_planner.goals import GoalOutcome
+from ur10_planner.outputs import DesiredSample, Outputs, PlannedPath
 from ur10_planner.planner_action_node import ExecuteMotionServer
-from ur10_planner.runtime import (
-    DesiredSample,
-    LogLine,
-    Outputs,
-    PlannedPath,
-    PlannerRuntime,
-    ReplaceJob,
-    ReplaceResult,
-    Status,
-)
+from ur10_planner.replace_job import ReplaceJob, ReplaceResult
+from ur10_planner.runtime import PlannerRuntime
 from ur10_ros import topics
 from ur10_ros.params import ParameterError
 from ur10_ros.ros_node import (
@@ -88,7 +81,7 @@ from ur10_ros.ros_node import (
     RuntimeNode,
     stamp_from_ns,
 )
-from ur10_ros.status import Severity
+from ur10_ros.status import LogLine, Severity, Status
 from ur10_ros.wire import (
     encode_pose_stamped,
     encode_twist_stamped,

@@ -1,6 +1,6 @@
 """``plan_program``: plan a motion program and print its timing table, or why it is refused.
 
-The same planning as planner_node's (:func:`ur10_planner.runtime.check_program`), from given
+The same planning as planner_node's (:func:`ur10_planner.goal_checks.check_program`), from given
 joints, with the planner parameters of a ROS parameters file (a scenario's ``/**`` and
 ``planner_node`` sections) or the defaults. Per primitive the table gives its type, length,
 turn, duration, peak TCP speed against its limit, the peak joint speed as a share of its
@@ -26,8 +26,8 @@ import yaml
 from ur10_kinematics import forward_kinematics, KinematicsError
 from ur10_planner.config import build_planner_settings, PLANNER_PARAMETERS, resolve_program_path
 from ur10_planner.errors import PlannerError
+from ur10_planner.goal_checks import check_program
 from ur10_planner.program import load_program
-from ur10_planner.runtime import check_program
 
 
 def _planner_params(path: Path) -> tuple[dict[str, Any], list[float] | None]:

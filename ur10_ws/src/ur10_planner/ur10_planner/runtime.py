@@ -1,12 +1,18 @@
 r"""The planner node's decisions without ROS: goals, states, the lockstep grid, gating, exit.
 
 Data flow (docs/design.md): planner_node turns each input message into numbers and calls one
-method of :class:`PlannerRuntime`; the method returns an :class:`Outputs` listing, in order,
-what to publish (:class:`DesiredSample` on ``desired_pose`` / ``desired_twist``,
-:class:`PlannedPath` on ``planned_path``, :class:`Status` on ``/diagnostics``) and what to log
-(:class:`LogLine`); the node encodes and publishes them. Times are int nanoseconds of the node
-clock (in lockstep, of the joint states' stamps); poses are (4, 4) tool poses in the
-configured ``frame_id`` (m); twists ``[v; w]`` (m/s, rad/s) in its axes.
+method of :class:`PlannerRuntime`; the method returns an :class:`~ur10_planner.outputs.Outputs`
+listing, in order, what to publish (desired samples on ``desired_pose`` / ``desired_twist``,
+planned paths on ``planned_path``, statuses on ``/diagnostics``) and what to log; the node
+encodes and publishes them. Times are int nanoseconds of the node clock (in lockstep, of the
+joint states' stamps); poses are (4, 4) tool poses in the configured ``frame_id`` (m);
+twists ``[v; w]`` (m/s, rad/s) in its axes.
+
+The parts it is built from, each ROS-free: the goal checks (:mod:`ur10_planner.goal_checks`),
+the goals' modes, outcomes and feedback (:mod:`ur10_planner.goals`), the stop and the replace
+of a running plan (:mod:`ur10_planner.replace_job`), the lockstep tick source
+(:mod:`ur10_planner.lockstep_grid`) and the outputs (:mod:`ur10_planner.outputs`). This module
+is the state machine that joins them.
 
 Behaviour:
 
@@ -26,10 +32,10 @@ Behaviour:
   turn about z, since ur_description's base_link is base turned by pi about z; any other frame
   than frame_id is refused (no TF lookup here), another arm's (another tf_prefix) by name.
 * Invalid goals (NaN, zero or non-unit quaternion, a wrong frame) and goals the planner
-  refuses (:func:`check_program`: unreachable, a joint limit crossed along the continuous
-  joint path, a singular pass the damping cannot follow) are rejected with an error line
-  naming the problem and an ERROR status; nothing moves toward them. With exit_when_done a
-  rejected parameter goal ends the node with exit code 1.
+  refuses (:func:`~ur10_planner.goal_checks.check_program`: unreachable, a joint limit
+  crossed along the continuous joint path, a singular pass the damping cannot follow) are
+  rejected with an error line naming the problem and an ERROR status; nothing moves toward
+  them. With exit_when_done a rejected parameter goal ends the node with exit code 1.
 * After the motion the final pose is held with zero twist (the controller keeps converging);
   with exit_when_done the node exits with code 0 hold_time s after the motion ends, once its
   last samples are delivered (:attr:`PlannerRuntime.exit`).
@@ -39,14 +45,8 @@ Behaviour:
   is every goal or motion that starts while the conflict lasts; a parameter goal that waits
   for subscribers waits for its end; the status is ERROR naming the writers. The node
   publishes no sample meanwhile.
-* Lockstep: the samples lie on a grid of 1 / rate_hz from the first joint state's stamp, and
-  each joint state triggers those up to two periods (of the grid or of the joint states,
-  whichever is longer) after its stamp, so that the controller has the sample in force and
-  the one after it before it answers; the grid's stamps are then the plan's clock.
-* Lockstep on the sim's clock (``sim_clock``): joint states stamped more than
-  :data:`LOCKSTEP_BACKLOG_NS` before the clock are a backlog (a planner that joined, or
-  stalled, while the loop ran on without it) and are skipped, and the grid jumps over such a
-  gap, so that the planner starts and goes on from the loop's present, never from its past.
+* Lockstep: the joint states are the plan's clock; which samples each one makes due, and
+  how a backlog on the sim's clock is skipped, is :mod:`ur10_planner.lockstep_grid`'s rule.
 
 Example::
 
@@ -60,60 +60,55 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 import dataclasses
-from dataclasses import dataclass, field
 from enum import Enum
 import json
 import math
-from typing import Any, Generic, overload, TypeVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ur10_kinematics import (
-    continuous_inverse_kinematics_along,
-    forward_kinematics,
-    get_model,
-    inverse_kinematics,
-    KinematicsError,
-)
-from ur10_kinematics.rotations import (
-    pose_from_position_and_orientation,
-    quaternion_from_rotation_unchecked,
-)
+from ur10_kinematics import forward_kinematics, KinematicsError
+from ur10_kinematics.rotations import quaternion_from_rotation_unchecked
 from ur10_planner.config import goal_program, PlannerSettings
-from ur10_planner.errors import GoalRejectedError, InvalidPoseError, PlannerError, rejection_kind
-from ur10_planner.frames import goal_in_frame, T_BASE_LINK_BASE  # noqa: F401
-from ur10_planner.goals import ActionGoal, GoalFeedback, GoalOutcome, MODES, REJECTION_CODES
+from ur10_planner.errors import GoalRejectedError, PlannerError
+from ur10_planner.frames import goal_in_frame
+from ur10_planner.goal_checks import check_program, pose_from_position_quaternion
+from ur10_planner.goals import (
+    ActionGoal,
+    GOAL_POSE_KEY,
+    goal_source,
+    GoalFeedback,
+    GoalOutcome,
+    MODES,
+    REJECTION_CODES,
+)
+from ur10_planner.lockstep_grid import LockstepGrid
 from ur10_planner.motion_plan import MotionPlan
-from ur10_planner.planning import plan_program
+from ur10_planner.outputs import DesiredSample, Exit, Outputs, PlannedPath
 from ur10_planner.program import MotionProgram
-from ur10_planner.replace import replace_plan, ReplacedPlan, stop_on_new_axis
+from ur10_planner.replace import ReplacedPlan
+from ur10_planner.replace_job import (
+    DEFAULT_STOP_ANGULAR_ACCELERATION,
+    DEFAULT_STOP_LINEAR_ACCELERATION,
+    joints_along,
+    REPLACE_LEAD_S,
+    ReplaceJob,
+    ReplaceResult,
+    stop_ramp_at,
+)
 from ur10_planner.segment import as_pose
-from ur10_planner.stopping import ramp_duration, RateRamp, stop_duration
-from ur10_planner.timeline import TIMELINE_KEY, TimelineEvent
+from ur10_planner.stopping import ramp_duration, RateRamp
+from ur10_planner.timeline import TimelineEvent
 from ur10_ros.status import LogLine, Severity, Status
 from ur10_ros.writers import CONFLICT_STATUS
 
-GOAL_POSE_KEY = 'goal_pose#'
-"""Key prefix of the goals that came as goal_pose messages (``goal_pose#1``, ...): the
-outcomes of these have no action goal to go to."""
-
-
-def goal_source(key: str) -> str:
-    """Say where the goal of ``key`` came from: goal_pose, timeline or execute_motion."""
-    if key.startswith(GOAL_POSE_KEY):
-        return 'goal_pose'
-    return 'timeline' if key.startswith(TIMELINE_KEY) else 'execute_motion'
+Subscribers = int | Callable[[], int]
+"""Subscribers of both desired_pose and desired_twist (the fewer), or a function returning it
+(called only when the parameter goal is due and wait_for_subscribers > 0)."""
 
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.flags.writeable = False
-
-DEFAULT_STOP_LINEAR_ACCELERATION = 0.5
-"""m/s^2: the deceleration of a stop when max_linear_acceleration is 0 (duration-timed)."""
-DEFAULT_STOP_ANGULAR_ACCELERATION = 1.0
-"""rad/s^2: the same for max_angular_acceleration."""
-STOP_IK_SAMPLES_PER_S = 200.0
-"""Poses per second of plan time followed by IK to the joints where a stop ends."""
 
 
 class PlannerState(Enum):
@@ -127,322 +122,6 @@ class PlannerState(Enum):
     """The plan ended: holding its goal."""
     REJECTED = 'rejected'
     """The last goal was refused while not moving: holding the last pose."""
-
-
-@dataclass(frozen=True, slots=True)
-class DesiredSample:
-    """One desired sample: ``desired_pose`` and ``desired_twist`` with one stamp.
-
-    Attributes:
-        stamp_ns: the time it is desired at (ns, node clock or lockstep grid).
-        T_base_tool: (4, 4) desired tool pose in frame_id (m), rotation exact.
-        twist: (6,) desired ``[v; w]`` (m/s, rad/s) in frame_id axes.
-        quaternion_xyzw: (4,) the pose's orientation.
-    """
-
-    stamp_ns: int
-    T_base_tool: NDArray[np.float64]
-    twist: NDArray[np.float64]
-    quaternion_xyzw: NDArray[np.float64]
-
-
-@dataclass(frozen=True, slots=True)
-class PlannedPath:
-    """The whole queued plan for ``planned_path``.
-
-    Attributes:
-        stamp_ns: the header stamp (ns): when the plan changed.
-        stamps_ns: (N,) the time each pose is desired at (ns).
-        T_base_tool: (N, 4, 4) the poses in frame_id (m), path_samples per primitive.
-        start_ns: the plan's start the stamps are counted from (ns).
-        start_pending: the plan starts only when the node calls
-            :meth:`PlannerRuntime.start_plan`, after it has encoded this path (real time):
-            the stamps then move with the start.
-    """
-
-    stamp_ns: int
-    stamps_ns: tuple[int, ...]
-    T_base_tool: NDArray[np.float64]
-    start_ns: int = 0
-    start_pending: bool = False
-
-
-LOCKSTEP_BACKLOG_NS = 500_000_000
-"""Lockstep: 0.5 s of sim time; a joint state this far behind the sim's clock is a backlog.
-
-In a lockstep loop with the planner in it, the controller waits for the planner's samples,
-so its joint states lag the clock by a few periods at most (tens of ms)."""
-
-
-@dataclass(frozen=True, slots=True)
-class Exit:
-    """The node should end.
-
-    Attributes:
-        code: the process exit code (0: done after hold_time; 1: the parameter goal was
-            rejected).
-        deliver: wait for the subscribers to acknowledge the samples sent so far first (the
-            final pose must reach a recorder before the process ends).
-        message: a line to log when exiting ('' for none).
-    """
-
-    code: int
-    deliver: bool
-    message: str
-
-
-ReplaceResult = tuple['MotionPlan | GoalRejectedError', 'ReplacedPlan | None',
-                      NDArray[np.float64]]
-"""What :meth:`ReplaceJob.compute` returns (see there)."""
-
-REPLACE_LEAD_S = 0.3
-"""s between a replace and its takeover in real time: the replacement is planned meanwhile
-in a thread (tens of ms, more on a slow machine) while the running motion goes on."""
-
-
-@dataclass(frozen=True)
-class ReplaceJob:
-    """A replace to plan: the running plan as it is when the new program takes over.
-
-    The runtime returns one (an output) in real time (``defer_replace``); the node runs
-    :meth:`compute` in a thread (it reads only these fields) and hands the result back with
-    :meth:`PlannerRuntime.on_replace_planned`. In lockstep and offline the runtime computes
-    it at once.
-
-    Attributes:
-        key, program: the new goal.
-        takeover_ns: when the new program takes over (node clock, ns).
-        plan, ramp, plan_start_ns, starts, q_ref: the running plan and its rate, start and
-            joints (the runtime's, at the time of the replace).
-        factor: the speed factor the new plan runs at.
-        blend: the running motion may be taken over without a stop (steady rate > 0).
-        cfg: the planner settings.
-    """
-
-    key: str
-    program: MotionProgram
-    takeover_ns: int
-    plan: MotionPlan
-    ramp: RateRamp | None
-    plan_start_ns: int
-    starts: tuple[tuple[float, NDArray[np.float64]], ...]
-    q_ref: NDArray[np.float64]
-    factor: float
-    blend: bool
-    cfg: PlannerSettings = field(repr=False)
-
-    def compute(self) -> ReplaceResult:
-        """Plan it, from the running plan's state at the takeover.
-
-        Returns:
-            (the new plan from where the stop rests, or its refusal; the replaced plan, or
-            None where it must stop first; the joints (6,) rad at the takeover).
-        """
-        cfg = self.cfg
-        t = max((self.takeover_ns - self.plan_start_ns) * 1e-9, 0.0)
-        stop = stop_ramp_at(self.plan, self.ramp, t, cfg)
-        q_now, q_A = joints_along(self.plan, self.starts, self.q_ref,
-                                  [stop.tau_begin, stop.tau_end], cfg.model)
-        T_A = self.plan.sample(stop.tau_end).T_base_tool
-        try:
-            new = check_program(self.program, T_A, q_A, cfg, goal_source(self.key))
-        except GoalRejectedError as err:
-            return err, None, q_now
-        f = self.factor
-        if not (self.blend and f > 0.0 and stop.rate_from == f):
-            return new, None, q_now
-        try:
-            blended = replace_plan(
-                new, self.plan, stop_on_new_axis(stop, f),
-                (cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION) / (f * f),
-                (cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION) / (f * f),
-                STOP_IK_SAMPLES_PER_S, max_linear_speed=(cfg.max_linear_speed / f) or None,
-                max_angular_speed=(cfg.max_angular_speed / f) or None)
-            n = max(int(np.ceil(blended.stop.t_end * STOP_IK_SAMPLES_PER_S)), 2)
-            T = blended.sample(np.linspace(0.0, blended.stop.t_end, n)).T_base_tool
-            q = continuous_inverse_kinematics_along(T, q_now, cfg.model)
-        except (KinematicsError, ValueError):
-            return new, None, q_now  # the joints cannot follow the sum: stop first
-        model = get_model(cfg.model)
-        if np.any(q < model.lower_limits) or np.any(q > model.upper_limits):
-            return new, None, q_now  # the sum passes a joint limit (each part alone does not)
-        return new, blended, q_now
-
-
-Output = DesiredSample | PlannedPath | Status | LogLine | GoalOutcome | ReplaceJob
-"""One thing to publish or log (or, a :class:`ReplaceJob`, to plan in a thread)."""
-Subscribers = int | Callable[[], int]
-"""Subscribers of both desired_pose and desired_twist (the fewer), or a function returning it
-(called only when the parameter goal is due and wait_for_subscribers > 0)."""
-
-
-_Event = TypeVar('_Event', bound=Output)
-
-
-class _EventsOf(Generic[_Event]):
-    """A read-only attribute of :class:`Outputs`: its events of one type, in their order.
-
-    On the class it is the descriptor itself, whose ``__doc__`` documents the attribute.
-    """
-
-    def __init__(self, kind: type[_Event], doc: str) -> None:
-        self.kind = kind
-        self.__doc__ = doc
-
-    @overload
-    def __get__(self, out: None, owner: type[Outputs]) -> _EventsOf[_Event]: ...
-
-    @overload
-    def __get__(self, out: Outputs, owner: type[Outputs]) -> list[_Event]: ...
-
-    def __get__(self, out: Outputs | None,
-                owner: type[Outputs]) -> list[_Event] | _EventsOf[_Event]:
-        if out is None:
-            return self
-        return [e for e in out.events if isinstance(e, self.kind)]
-
-
-class Outputs:
-    """What one call of :class:`PlannerRuntime` asks the node to publish and log, in order.
-
-    Attributes:
-        events: every output in the order it arose (publish them in that order).
-        rejections: the messages of the goals rejected by this call.
-    """
-
-    __slots__ = ('events', 'rejections')
-
-    samples = _EventsOf(DesiredSample, 'The desired samples, in time order.')
-    paths = _EventsOf(PlannedPath, 'The planned paths (one per accepted goal); empty: the plan '
-                      'did not change.')
-    statuses = _EventsOf(Status, 'The statuses (on each change of state, and each rejection).')
-    logs = _EventsOf(LogLine, 'The log lines.')
-    outcomes = _EventsOf(GoalOutcome, 'The action goals that ended (or were refused).')
-
-    def __init__(self) -> None:
-        self.events: list[Output] = []
-        self.rejections: list[str] = []
-
-
-def pose_from_position_quaternion(position: Sequence[float] | NDArray[np.float64],
-                                  quaternion_xyzw: Sequence[float] | NDArray[np.float64]
-                                  ) -> NDArray[np.float64]:
-    """Return the (4, 4) pose of a position (m) and a quaternion (x, y, z, w), checked.
-
-    The fields of a PoseStamped are checked here, not trusted: the planner must never move
-    toward a malformed goal.
-
-    Raises:
-        InvalidPoseError: NaN / inf in the position.
-        KinematicsError: NaN, zero or non-unit quaternion (beyond 1e-3; a nearly unit one is
-            normalized).
-    """
-    pos = np.asarray(position, dtype=np.float64)
-    if pos.shape != (3,) or not np.all(np.isfinite(pos)):
-        raise InvalidPoseError(f'pose position is not finite: {pos.tolist()}')
-    return pose_from_position_and_orientation(pos, quaternion_xyzw, prefix='pose ')
-
-
-def check_program(program: MotionProgram, T_from: NDArray[np.float64], q_ref: ArrayLike,
-                  cfg: PlannerSettings, source: str = 'parameter') -> MotionPlan:
-    """Plan a program from T_from / q_ref by ``cfg``, or refuse it with the reason.
-
-    The planner accepts a program (or a goal: a one-lin program) only when this passes, and
-    the offline run and the scenario loader refuse a scenario with the same check and
-    message, so that all of them run the same experiment.
-
-    Args:
-        program: the motions.
-        T_from: (4, 4) pose it starts at (m, frame_id): the start pose, or the last queued
-            plan's goal.
-        q_ref: (6,) joint positions (rad, cfg.model's convention) at T_from: the joint path
-            is followed continuously from there.
-        cfg: the planner settings (limits, model, damping).
-        source: where it came from (``'parameter'``, ``'goal_pose'``), for the message.
-
-    Returns:
-        The :class:`MotionPlan`; its ``q_goal`` is the next q_ref.
-
-    Raises:
-        GoalRejectedError: ``'<source> goal [x, y, z] m rejected: <reason>'`` (a one-goal
-            program) or ``'<source> program <file> rejected: <reason>'``, with the kind of
-            refusal (invalid, unreachable, joint_limit, singular).
-    """
-    try:
-        return plan_program(program, q_ref, cfg.planning_settings(), T_start=T_from)
-    except PlannerError as err:
-        raise GoalRejectedError(f'{_what(program, source)} rejected: {err}',
-                                rejection_kind(err)) from err
-
-
-def _what(program: MotionProgram, source: str) -> str:
-    """How a rejection names a program: its goal for a one-goal program, else its file."""
-    m = program.motions[0]
-    if len(program.motions) == 1 and m.pose is not None and m.position is not None:
-        what = f'goal {np.round(np.asarray(m.position), 4).tolist()} m'
-    else:
-        what = f'program {program.source or "(unnamed)"}'
-    return f'{source} {what}' if source else what
-
-
-def check_goal(T_from: NDArray[np.float64], T_goal: NDArray[np.float64], q_ref: ArrayLike,
-               cfg: PlannerSettings, source: str = 'parameter') -> MotionPlan:
-    """:func:`check_program` of the one-lin program T_from -> T_goal (cfg's duration or limits).
-
-    Raises:
-        GoalRejectedError: ``'<source> goal [x, y, z] m rejected: <reason>'``.
-    """
-    return check_program(goal_program(T_goal, cfg.duration or None, source), T_from, q_ref,
-                         cfg, source)
-
-
-def stop_ramp_at(plan: MotionPlan, ramp: RateRamp | None, t: float,
-                 cfg: PlannerSettings) -> RateRamp:
-    """Return the ramp that brings ``plan`` to rest on its path from wall plan time t (s).
-
-    Args:
-        plan: the running plan.
-        ramp: its rate (None: 1).
-        t: s since the plan started (>= 0).
-        cfg: the planner's acceleration limits and rate.
-    """
-    tau, rate = (t, 1.0) if ramp is None else ramp.warp(t)
-    s = plan.sample(tau)
-    T = stop_duration(rate * float(np.linalg.norm(s.twist[:3])),
-                      rate * float(np.linalg.norm(s.twist[3:])),
-                      cfg.max_linear_acceleration or DEFAULT_STOP_LINEAR_ACCELERATION,
-                      cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION,
-                      2.0 / cfg.rate_hz,
-                      rate * rate * float(np.linalg.norm(s.linear_acceleration)),
-                      rate * rate * float(np.linalg.norm(s.angular_acceleration)))
-    return RateRamp(t, tau, rate, 0.0, T)
-
-
-def joints_along(plan: MotionPlan, starts: Sequence[tuple[float, NDArray[np.float64]]],
-                 q_ref: NDArray[np.float64], taus: Sequence[float],
-                 model: str) -> list[NDArray[np.float64]]:
-    """Return the joints (6,) rad ``plan`` has at each plan time of ``taus`` (ascending).
-
-    Followed by IK from the start of the program they are in (``starts``: (plan time, joints)
-    per program; before the first, ``q_ref``), so they are on the arm's branch (never a
-    turn-shifted solution). One IK pass covers every time of one program.
-    """
-    out: list[NDArray[np.float64]] = []
-    last = taus[-1]
-    t_b, q_b = next(((t, q) for t, q in reversed(starts) if t <= taus[0]), (0.0, q_ref))
-    n = int(min(max(np.ceil((last - t_b) * STOP_IK_SAMPLES_PER_S), 2), 20000))
-    grid = np.union1d(np.linspace(t_b, last, n), np.asarray(taus, dtype=np.float64))
-    T = plan.sample(grid).T_base_tool
-    try:
-        path = continuous_inverse_kinematics_along(T, q_b, model)
-        for tau in taus:
-            out.append(np.array(path[int(np.searchsorted(grid, tau))], dtype=np.float64))
-    except KinematicsError:
-        for tau in taus:
-            k = int(np.searchsorted(grid, tau))
-            out.append(np.array(inverse_kinematics(T[k], model, q_ref=q_b)[0],
-                                dtype=np.float64))
-    return out
 
 
 def _take_out(waiting: list[Any], key: str) -> bool:
@@ -465,10 +144,12 @@ class PlannerRuntime:
         clock: the node clock (ns), read when a new plan starts outside lockstep; None: the
             time of the call that starts it.
         sim_clock: the node clock is the sim's /clock (use_sim_time); in lockstep, joint
-            states far behind it are then skipped as a backlog (:data:`LOCKSTEP_BACKLOG_NS`).
+            states far behind it are then skipped as a backlog
+            (:data:`~ur10_planner.lockstep_grid.LOCKSTEP_BACKLOG_NS`).
         defer_replace: outside lockstep, a replace of a running motion is returned as a
             :class:`ReplaceJob` for the node to plan in a thread, taking over
-            :data:`REPLACE_LEAD_S` later, so that the samples go on meanwhile.
+            :data:`~ur10_planner.replace_job.REPLACE_LEAD_S` later, so that the samples go
+            on meanwhile.
     """
 
     def __init__(self, cfg: PlannerSettings, clock: Callable[[], int] | None = None,
@@ -484,7 +165,8 @@ class PlannerRuntime:
         self.sim_clock = sim_clock
         """The node clock is the sim's /clock (use_sim_time): lockstep skips backlogs."""
         self.skipped_joint_states = 0
-        """Lockstep: joint states skipped as a backlog (see :data:`LOCKSTEP_BACKLOG_NS`)."""
+        """Lockstep: joint states skipped as a backlog (see
+        :data:`~ur10_planner.lockstep_grid.LOCKSTEP_BACKLOG_NS`)."""
         self.state = PlannerState.IDLE
         """The current state."""
         self.detail = 'waiting for joint_states'
@@ -529,10 +211,7 @@ class PlannerRuntime:
         self._done_ns: int | None = None
         self._tick_ns: int | None = None        # the current tick (lockstep: the plan's clock)
         self._clock_ns = 0                      # the node clock at the current call
-        self._period_ns = int(round(1e9 / cfg.rate_hz))
-        self._next_grid_ns: int | None = None   # lockstep: the next sample's stamp
-        self._js_period_ns = 0                  # lockstep: the joint states' period
-        self._last_js_ns: int | None = None
+        self._grid = LockstepGrid(int(round(1e9 / cfg.rate_hz)), cfg.lockstep and sim_clock)
         self._out = Outputs()
 
     # -- properties ---------------------------------------------------------------------------
@@ -632,7 +311,7 @@ class PlannerRuntime:
 
     def _backlog(self, lag_ns: int) -> bool:
         """Lockstep on the sim's clock: is a lag (ns of sim time) that of a backlog?"""
-        return self.cfg.lockstep and self.sim_clock and lag_ns > LOCKSTEP_BACKLOG_NS
+        return self._grid.is_backlog(lag_ns)
 
     def on_goal(self, T_goal: ArrayLike, frame_id: str, now_ns: int) -> Outputs:
         """Take a goal pose (a ``goal_pose`` message): start it, replace with it, or reject it.
@@ -710,7 +389,8 @@ class PlannerRuntime:
         or 0, the joints cannot follow the sum, or it passes a joint limit) the running
         motion is stopped on its path first and the new one starts from rest there. In real
         time (``defer_replace``) it is planned in the node's thread and takes over
-        :data:`REPLACE_LEAD_S` later. When idle every mode starts it at once.
+        :data:`~ur10_planner.replace_job.REPLACE_LEAD_S` later. When idle every mode starts
+        it at once.
 
         Args:
             key: the node's name for the goal (its action goal id), in its outcome.
@@ -982,7 +662,7 @@ class PlannerRuntime:
         self.q_ref = q_start
         if self.cfg.lockstep:
             self._tick_ns = stamp_ns
-            self._next_grid_ns = stamp_ns
+            self._grid.start(stamp_ns)
         now = self._now()
         self.detail = 'holding the start pose'
         self._log(f'start pose {np.round(T[:3, 3], 4).tolist()} m from joint_states')
@@ -1148,8 +828,8 @@ class PlannerRuntime:
         plan runs at the steady speed factor (> 0) and the joints follow the sum
         continuously; otherwise the running motion stops on its path first (goals PREEMPTED
         then) and the new one starts from rest there. With ``defer_replace`` (and
-        ``defer``) it is planned in a thread and takes over :data:`REPLACE_LEAD_S` later;
-        else now.
+        ``defer``) it is planned in a thread and takes over
+        :data:`~ur10_planner.replace_job.REPLACE_LEAD_S` later; else now.
         """
         assert self.plan is not None and self.plan_start_ns is not None
         assert self.q_ref is not None
@@ -1352,18 +1032,10 @@ class PlannerRuntime:
 
     def _lockstep_ticks(self, stamp_ns: int, subscribers: Subscribers) -> None:
         """Lockstep: the grid samples up to two periods after this joint state."""
-        assert self._next_grid_ns is not None
-        gap = stamp_ns - self._next_grid_ns
-        if self._backlog(gap):
-            # Over a skipped backlog: on to the grid point at or before this joint state.
-            self._next_grid_ns += gap - gap % self._period_ns
-        elif self._last_js_ns is not None and stamp_ns > self._last_js_ns:
-            self._js_period_ns = stamp_ns - self._last_js_ns
-        self._last_js_ns = stamp_ns
-        horizon = stamp_ns + 2 * max(self._period_ns, self._js_period_ns)
-        while self._next_grid_ns <= horizon and self.exit is None:
-            self._tick(self._next_grid_ns, subscribers)
-            self._next_grid_ns += self._period_ns
+        grid = self._grid
+        horizon = grid.horizon(stamp_ns)
+        while grid.next_ns is not None and grid.next_ns <= horizon and self.exit is None:
+            self._tick(grid.take(), subscribers)
 
     def _tick(self, now_ns: int, subscribers: Subscribers) -> None:
         """The desired sample for ``now_ns`` (and start / finish motions, and exit)."""

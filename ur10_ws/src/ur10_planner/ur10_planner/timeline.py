@@ -30,11 +30,8 @@ from typing import Any
 import yaml
 
 from ur10_planner.errors import PlannerError
-from ur10_planner.goals import MODES
+from ur10_planner.goals import MODES, TIMELINE_KEY
 from ur10_planner.program import load_program, MotionProgram
-
-TIMELINE_KEY = 'event#'
-"""Key prefix of the goals a timeline sends (``event#1`` for its first event, ...)."""
 
 _KINDS = ('send', 'cancel', 'speed_scaling')
 

@@ -86,16 +86,19 @@ def test_a_start_outside_the_joint_limits_is_refused() -> None:
 
 
 def test_next_deadline_sleeps_when_early_and_skips_whole_missed_periods() -> None:
-    assert next_deadline(10.0, 10.0005, 0.002) == pytest.approx((0.0015, 10.002, 0))
-    assert next_deadline(10.0, 10.003, 0.002) == pytest.approx((0.0, 10.002, 0))
-    sleep, deadline, missed = next_deadline(10.0, 10.0175, 0.002)  # stalled 15.5 ms
-    assert (sleep, missed) == (0.0, 7) and deadline == pytest.approx(10.016)
+    us = 1_000  # ns
+    t0, period = 10 * NS, 2_000 * us
+    assert next_deadline(t0, t0 + 500 * us, period) == (1_500 * us, t0 + period, 0)
+    assert next_deadline(t0, t0 + 3_000 * us, period) == (0, t0 + period, 0)
+    # Stalled 15.5 ms: 7 whole periods skipped, the grid kept.
+    assert next_deadline(t0, t0 + 17_500 * us, period) == (0, t0 + 16_000 * us, 7)
     # Stalled while sleeping: the state taken on waking (0.4 ms ago) was the state of now,
     # so the grid goes on a period after it instead of taking another at once.
-    sleep, deadline, missed = next_deadline(10.0, 10.0175, 0.002, stepped=10.0171)
-    assert missed == 7 and deadline == pytest.approx(10.0191) and sleep == pytest.approx(0.0016)
+    assert next_deadline(t0, t0 + 17_500 * us, period, stepped_ns=t0 + 17_100 * us) == (
+        1_600 * us, t0 + 19_100 * us, 7)
     # Stalled in the step (taken 15 ms ago): the state of now is taken at once.
-    assert next_deadline(10.0, 10.0175, 0.002, stepped=10.0025)[:2] == (0.0, pytest.approx(10.016))
+    assert next_deadline(t0, t0 + 17_500 * us, period, stepped_ns=t0 + 2_500 * us) == (
+        0, t0 + 16_000 * us, 7)
 
 
 def test_real_time_integrates_the_elapsed_time_and_follows_a_clock_stepping_back() -> None:
@@ -103,7 +106,7 @@ def test_real_time_integrates_the_elapsed_time_and_follows_a_clock_stepping_back
     q0 = rt.sim.q.copy()
     first = rt.real_time_step(100 * NS)
     assert first.stamp_ns == 100 * NS and first.q == q0.tolist()
-    assert rt.on_command([0.1, 0.0, 0.0, 0.0, 0.0, -0.2], 100.0)
+    assert rt.on_command([0.1, 0.0, 0.0, 0.0, 0.0, -0.2], 100 * NS)
     rt.real_time_step(100 * NS + 50_000_000)  # 50 ms
     np.testing.assert_allclose(rt.sim.q - q0, [0.005, 0, 0, 0, 0, -0.01], atol=1e-12)
     back = rt.real_time_step(99 * NS)
@@ -115,9 +118,9 @@ def test_real_time_integrates_the_elapsed_time_and_follows_a_clock_stepping_back
 def test_a_bad_command_is_refused_counted_logged_and_stops_the_arm() -> None:
     rt, log = runtime()
     rt.real_time_step(NS)
-    assert rt.on_command([0.1] * 6, 1.0)
-    assert not rt.on_command([0.1] * 5, 1.001)
-    assert not rt.on_command(None, 1.002, 'not a Float64MultiArray')
+    assert rt.on_command([0.1] * 6, NS)
+    assert not rt.on_command([0.1] * 5, NS + 1_000_000)
+    assert not rt.on_command(None, NS + 2_000_000, 'not a Float64MultiArray')
     assert rt.refused == 2 and rt.accepted == 1
     assert log.lines[-1] == (2, 'refused command (arm stopped): not a Float64MultiArray')
     sample = rt.real_time_step(NS + 10_000_000)
@@ -131,7 +134,7 @@ def test_a_bad_command_is_refused_counted_logged_and_stops_the_arm() -> None:
 def test_the_arm_stops_after_command_timeout_once_logged() -> None:
     rt, log = runtime(command_timeout=0.1)
     rt.real_time_step(NS)
-    rt.on_command([0.2] * 6, 1.0)
+    rt.on_command([0.2] * 6, NS)
     rt.real_time_step(NS + 50_000_000)
     assert rt.sim.q_dot.any()
     rt.real_time_step(NS + 300_000_000)
@@ -149,7 +152,7 @@ def test_lockstep_stands_still_until_commanded_then_steps_with_each_answer() -> 
     q0 = rt.sim.q.copy()
     stamps, clocks = [], []
     for _ in range(10):
-        rt.on_command(np.zeros(6), rt.command_time(0))  # the commands topic, any order
+        rt.on_command(np.zeros(6), 0)  # the commands topic, any order (lockstep: sim time)
         rt.on_answer(rt.sim_ns, command)                 # the answer carries the command
         assert rt.answered
         sample, clock_due = rt.lockstep_step()
@@ -175,7 +178,7 @@ def test_an_answer_by_joint_name_is_mapped_to_model_order_or_ignored_and_logged(
     rt, log = runtime(lockstep=True)
     names = list(rt.config.model.joint_names)
     command = np.arange(1.0, 7.0) * 0.01
-    rt.on_command(np.zeros(6), rt.command_time(0))
+    rt.on_command(np.zeros(6), 0)
     shuffled = names[::-1] + ['gripper_joint']
     velocity = np.append(command[::-1], 9.0)
     assert rt.on_answer_by_name(rt.sim_ns, shuffled, velocity) and rt.answered
@@ -247,7 +250,7 @@ def test_a_command_above_the_speed_limit_is_clamped_and_warned() -> None:
     command = np.zeros(6)
     command[0] = -3.0  # shoulder_pan limit 2.094 rad/s
     rt.real_time_step(0)
-    rt.on_command(command, 0.0)
+    rt.on_command(command, 0)
     sample = rt.real_time_step(NS // 100)
     assert sample.q_dot[0] == -vmax[0] and vmax[0] == pytest.approx(2.094)
     st = rt.status(0)
@@ -264,7 +267,7 @@ def test_a_joint_held_at_its_position_limit_is_named_while_pushed_there() -> Non
     command[2] = 3.0  # rad/s towards the upper limit, within the speed limit
     t_ns = 0
     for _ in range(200):  # 2 s at 100 Hz: the elbow reaches pi from DEFAULT_INITIAL_POSITIONS
-        rt.on_command(command, t_ns * 1e-9)
+        rt.on_command(command, t_ns)
         t_ns += NS // 100
         sample = rt.real_time_step(t_ns)
     assert sample.q[2] == pytest.approx(upper)
@@ -276,7 +279,7 @@ def test_a_joint_held_at_its_position_limit_is_named_while_pushed_there() -> Non
     assert [text for s, text in log.lines if 'held at' in text] == [
         'elbow_joint (upper limit 3.1416 rad): held at its position limit'], log.lines
     command[2] = -1.0  # away from it
-    rt.on_command(command, t_ns * 1e-9)
+    rt.on_command(command, t_ns)
     rt.real_time_step(t_ns + NS // 100)
     st = rt.status(0)
     severity, message, values = st.level, st.message, st.values
@@ -289,12 +292,12 @@ def test_a_joint_held_at_its_position_limit_is_named_while_pushed_there() -> Non
 def test_a_second_commander_stops_the_arm_and_commands_are_ignored_until_it_is_gone() -> None:
     rt, _ = runtime(command_timeout=1.0)
     rt.real_time_step(NS)
-    assert rt.on_command([0.1] * 6, 1.0)
+    assert rt.on_command([0.1] * 6, NS)
     rt.real_time_step(NS + 10_000_000)
     reason = '2 publishers of /forward_velocity_controller/commands (1 allowed): /a, /b'
-    rt.set_writer_conflict(reason, 1.01)
+    rt.set_writer_conflict(reason, NS + 10_000_000)
     q = rt.sim.q.copy()
-    assert not rt.on_command([0.3] * 6, 1.02)
+    assert not rt.on_command([0.3] * 6, NS + 20_000_000)
     sample = rt.real_time_step(NS + 50_000_000)
     assert sample.q_dot == [0.0] * 6 and np.array_equal(rt.sim.q, q)
     st = rt.status(0)
@@ -302,16 +305,16 @@ def test_a_second_commander_stops_the_arm_and_commands_are_ignored_until_it_is_g
     assert severity == 2 and reason in message
     assert values['commands_ignored'] == 1 and values['writer_conflicts'] == 1
     assert values['commands_refused'] == 0  # ignored, not refused: the commands were valid
-    rt.set_writer_conflict('', 1.06)
-    assert rt.on_command([0.1] * 6, 1.07)
+    rt.set_writer_conflict('', NS + 60_000_000)
+    assert rt.on_command([0.1] * 6, NS + 70_000_000)
     rt.real_time_step(NS + 80_000_000)
     assert rt.sim.q_dot.any() and rt.status(0).level == 0
 
 
 def test_lockstep_steps_on_standing_still_during_a_writer_conflict() -> None:
     rt, _ = runtime(lockstep=True)
-    rt.on_command(np.zeros(6), rt.command_time(0))
-    rt.set_writer_conflict('2 publishers of /c (1 allowed): /a, /b', rt.command_time(0))
+    rt.on_command(np.zeros(6), 0)
+    rt.set_writer_conflict('2 publishers of /c (1 allowed): /a, /b', 0)
     q = rt.sim.q.copy()
     for _ in range(3):
         rt.on_answer(rt.sim_ns, [0.5] * 6)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,31 +43,31 @@ class JointSample:
     q_dot: list[float]
 
 
-def next_deadline(deadline: float, now: float, period: float,
-                  stepped: float = -math.inf) -> tuple[float, float, int]:
-    """The real-time loop's next deadline on absolute times (s, monotonic clock).
+def next_deadline(deadline_ns: int, now_ns: int, period_ns: int,
+                  stepped_ns: int | None = None) -> tuple[int, int, int]:
+    """The real-time loop's next deadline on absolute times (ns, monotonic clock).
 
     Args:
-        deadline: the deadline just passed, s.
-        now: s, now.
-        period: s, the loop period.
-        stepped: s, when the last state was taken (-inf: unknown).
+        deadline_ns: the deadline just passed.
+        now_ns: now.
+        period_ns: the loop period.
+        stepped_ns: when the last state was taken (None: unknown).
 
     Returns:
-        ``(sleep, deadline, missed)``: how long to sleep (s, >= 0), the new deadline, and the
-        whole periods skipped. After a stall of whole periods the state of now is published
-        once and the grid is kept: a burst of stale states would only cost a late loop more.
-        When the stall came while sleeping, the state taken on waking (less than a period
-        ago) was that one: the grid then goes on a period after it.
+        ``(sleep_ns, deadline_ns, missed)``: how long to sleep (>= 0), the new deadline, and
+        the whole periods skipped. After a stall of whole periods the state of now is
+        published once and the grid is kept: a burst of stale states would only cost a late
+        loop more. When the stall came while sleeping, the state taken on waking (less than a
+        period ago) was that one: the grid then goes on a period after it.
     """
-    deadline += period
-    delay = deadline - now
-    if delay > 0.0:
-        return delay, deadline, 0
-    missed = int(-delay // period) if delay < -period else 0
-    if missed and now - stepped < period:
-        return stepped + period - now, stepped + period, missed
-    return 0.0, deadline + missed * period, missed
+    deadline_ns += period_ns
+    delay = deadline_ns - now_ns
+    if delay > 0:
+        return delay, deadline_ns, 0
+    missed = -delay // period_ns if delay < -period_ns else 0
+    if missed and stepped_ns is not None and now_ns - stepped_ns < period_ns:
+        return stepped_ns + period_ns - now_ns, stepped_ns + period_ns, missed
+    return 0, deadline_ns + missed * period_ns, missed
 
 
 class SimRuntime:
@@ -117,25 +116,28 @@ class SimRuntime:
 
     # --- commands --------------------------------------------------------------------------
 
-    def command_time(self, now_ns: int) -> float:
+    def _command_s(self, now_ns: int) -> float:
         """s, the time a command counts from: sim time in lockstep, else ``now_ns``."""
         return (self.sim_ns if self.config.lockstep else now_ns) * 1e-9
 
-    def set_writer_conflict(self, reason: str, t: float) -> None:
+    def set_writer_conflict(self, reason: str, now_ns: int) -> None:
         """A second publisher of the commands (``reason`` names them), or none any more ('').
 
-        From ``t`` (s, :meth:`command_time`) the arm stands still and every command is
-        ignored until the conflict ends: two commanders' commands mixed are nobody's. A real
+        From ``now_ns`` (the node's clock, ns; sim time in lockstep) the arm stands still and
+        every command is ignored until the conflict ends: two commanders' commands mixed are
+        nobody's. A real
         driver does not do this (ur_robot_driver takes whatever arrives); the controller
         stops commanding as well (docs/security.md).
         """
         if reason and not self.writer_conflict:
             self.writer_conflicts += 1
-            self.sim.set_command(np.zeros(6), t)
+            self.sim.set_command(np.zeros(6), self._command_s(now_ns))
         self.writer_conflict = reason
 
-    def on_command(self, values: ArrayLike | None, t: float, error: str = '') -> bool:
-        """Take a velocity command (rad/s, model order) received at ``t`` (s).
+    def on_command(self, values: ArrayLike | None, now_ns: int, error: str = '') -> bool:
+        """Take a velocity command (rad/s, model order) received at ``now_ns``.
+
+        ``now_ns`` is the node's clock (ns); in lockstep the command counts from sim time.
 
         A command that is not 6 finite values (or that could not be decoded: ``values`` None
         and ``error`` saying why) is refused, counted and logged, and stops the arm: a sender
@@ -147,6 +149,7 @@ class SimRuntime:
         if self.writer_conflict:
             self.ignored += 1
             return False
+        t = self._command_s(now_ns)
         try:
             if values is None:
                 raise KinematicsError(error)

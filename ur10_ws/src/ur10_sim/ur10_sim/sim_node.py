@@ -148,16 +148,17 @@ class SimNode(RuntimeNode):
 
     def _run_real_time(self) -> None:
         """Step at rate_hz on absolute deadlines (monotonic clock) until the node stops."""
-        period = self.runtime.period_ns * 1e-9
+        period_ns = self.runtime.period_ns
         with self._cond:
             sample = self.runtime.real_time_step(self._now_ns())
         self._publish_joint_states(sample)
-        deadline = stepped = time.monotonic()
+        deadline_ns = stepped_ns = time.monotonic_ns()
         while not self._stop.is_set():
-            delay, deadline, missed = next_deadline(deadline, time.monotonic(), period, stepped)
-            if delay > 0.0:
-                time.sleep(delay)
-            stepped = time.monotonic()
+            delay_ns, deadline_ns, missed = next_deadline(deadline_ns, time.monotonic_ns(),
+                                                          period_ns, stepped_ns)
+            if delay_ns > 0:
+                time.sleep(delay_ns / 1e9)
+            stepped_ns = time.monotonic_ns()
             with self._cond:
                 self.runtime.missed_ticks += missed
                 sample = self.runtime.real_time_step(self._now_ns())
@@ -212,7 +213,7 @@ class SimNode(RuntimeNode):
         with self._cond:
             # The clock is read only where the runtime counts on it (lockstep: sim time).
             now_ns = 0 if self._lockstep else self._now_ns()
-            self.runtime.on_command(values, self.runtime.command_time(now_ns), error)
+            self.runtime.on_command(values, now_ns, error)
 
     def on_lockstep_answer(self, stamp_ns: int, command: np.ndarray | None = None) -> None:
         """Lockstep: the controller answered the joint state of ``stamp_ns`` (ns).
@@ -244,8 +245,7 @@ class SimNode(RuntimeNode):
         """A second commander appeared (the arm stops) or has been gone long enough."""
         with self._cond:
             now_ns = 0 if self._lockstep else self._now_ns()
-            self.runtime.set_writer_conflict(reason if blocked else '',
-                                             self.runtime.command_time(now_ns))
+            self.runtime.set_writer_conflict(reason if blocked else '', now_ns)
         ros_node.log_line(self.get_logger(), *line)
         self._publish_diagnostics()
 
