@@ -46,8 +46,7 @@ def compose() -> list[ControllerNode | PlannerNode | SimNode]:
         built.append(planner)
         planner.finish_keeps_process = True
         planner.desired_sinks.append(controller.on_desired_bytes)
-        # The sim starts its loop thread when it is built: connect it last, fully wired.
-        sim = SimNode(local_commands=True, start=False)
+        sim = SimNode(local_commands=True)
         built.append(sim)
         models = {'sim_node': sim.model_name, 'controller_node': controller.model_name,
                   'planner_node': planner.cfg.model}
@@ -73,7 +72,8 @@ def compose() -> list[ControllerNode | PlannerNode | SimNode]:
     # The planner first: in lockstep it sends the samples this joint state needs before the
     # controller answers it.
     sim.joint_state_sinks.extend([planner.on_joint_state_bytes, controller.on_joint_state_bytes])
-    sim.start()
+    # The sim's loop starts once everything is wired and the process is set up (run_nodes
+    # calls its start_loop).
     # Destroyed in reverse order: the sim (and its loop thread, which calls the others) first.
     return [controller, planner, sim]
 

@@ -29,10 +29,13 @@ graphs share one ROS domain (two arms in one cell): the scenario's node sections
 to the nodes' full names (/NS/sim_node) in ``DIR/scenario_ns.yaml``, and in ``--lockstep`` the
 sim clock is /NS/clock (every node's /clock is remapped), so each graph keeps its own sim time.
 
-The loop's processes get CPU priority ``nice -n -10`` when allowed (as a real ros2_control /
-ur_robot_driver setup would; on a busy 2-core machine this keeps every joint state answered);
-``UR10_NICE`` sets another value, ``UR10_NICE=`` disables it. In ``--lockstep`` nothing is
-real time and the loop runs flat out: no priority, so that the recorder keeps up.
+The loop's processes get CPU priority ``nice -n -10`` when allowed (``UR10_NICE`` sets another
+value, ``UR10_NICE=`` disables it), and with ``--separate``, where the system allows SCHED_FIFO,
+the loop threads of the sim and the controller run at real-time priority 50 once set up
+(``UR10_RT_PRIORITY``;
+:func:`ur10_ros.ros_node.raise_thread_priority`), as ros2_control / ur_robot_driver run
+theirs. In ``--lockstep`` nothing is real time and the loop runs flat out: no priority, so
+that the recorder keeps up.
 
 Output: ``DIR/bag`` (rosbag2, MCAP), ``DIR/logs/<node>.log``, ``DIR/scenario.yaml`` (the
 file used), ``DIR/graph.json`` (exit codes, CPU seconds per process, timing). Exit status 0
@@ -63,9 +66,16 @@ from typing import Any, NoReturn
 import yaml
 
 from ur10_ros.processes import GraphProcess, ProcessSet
+from ur10_ros.ros_node import RT_PRIORITY_ENV
 
 LOOP_EXES = ('sim_node', 'controller_node', 'planner_node', 'loop_container')
 """The loop's executables (they get the CPU priority)."""
+REALTIME_EXES = ('sim_node', 'controller_node')
+"""The executables whose loop thread runs SCHED_FIFO where allowed: the separate sim and
+controller, whose answers cross processes. Not the planner (the controller carries its
+samples, so they may wait), nor the composed loop_container: it answers by direct calls
+within 2 ms without it, and with its threads at SCHED_FIFO its shutdown after the planner's
+exit can abort (heap corruption inside rclpy)."""
 STOP_ORDER = ('controller_node', 'sim_node', 'loop_container', 'recorder_node')
 """The controller first (the sim then stops on its command timeout), the recorder last."""
 PACKAGE_OF = {'sim_node': 'ur10_sim', 'controller_node': 'ur10_controller',
@@ -134,7 +144,7 @@ def loop_priority(lockstep: bool) -> list[str]:
     """The loop nodes' ``nice -n N`` prefix (N: UR10_NICE, default -10), or nothing.
 
     Nothing when it would not raise their priority here (no permission), when UR10_NICE is
-    empty, and in ``lockstep``.
+    empty, and in ``lockstep`` (not real time).
     """
     value = os.environ.get('UR10_NICE', '-10')
     if lockstep or not value:
@@ -147,6 +157,27 @@ def loop_priority(lockstep: bool) -> list[str]:
     except (OSError, ValueError, subprocess.SubprocessError):
         pass
     return []
+
+
+def realtime_priority(lockstep: bool) -> str:
+    """The SCHED_FIFO priority the sim and the controller give their loop threads ('' none).
+
+    UR10_RT_PRIORITY (default 50, as ros2_control's controller manager uses), when this
+    machine allows it (CAP_SYS_NICE: ``chrt`` can set it); never in ``lockstep``. An empty
+    UR10_RT_PRIORITY disables it.
+    """
+    value = os.environ.get(RT_PRIORITY_ENV, '50')
+    if lockstep or not value or not _allowed(['chrt', '-f', value, 'true']):
+        return ''
+    return value
+
+
+def _allowed(cmd: list[str]) -> bool:
+    """True when ``cmd`` runs and exits 0 (a priority this process may give)."""
+    try:
+        return subprocess.run(cmd, capture_output=True, timeout=10).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
@@ -249,6 +280,7 @@ class Graph:
     overrides: Path
     node_args: list[str]
     nice: list[str]
+    rt_priority: str
     by_exe: dict[str, GraphProcess] = field(default_factory=dict)
     cpu_s: dict[str, float] = field(default_factory=dict)
 
@@ -257,7 +289,10 @@ class Graph:
         cmd = [*node_command(PACKAGE_OF[exe], exe), '--ros-args',
                '--params-file', str(self.scenario_file), '--params-file', str(self.overrides),
                *self.node_args, *extra]
-        proc = self.procs.start(exe, cmd, nice=self.nice if exe in LOOP_EXES else ())
+        env = {k: v for k, v in os.environ.items() if k != RT_PRIORITY_ENV}
+        if self.rt_priority and exe in REALTIME_EXES:
+            env[RT_PRIORITY_ENV] = self.rt_priority
+        proc = self.procs.start(exe, cmd, env, nice=self.nice if exe in LOOP_EXES else ())
         self.by_exe[exe] = proc
         log(f'started {exe} (pid {proc.pid})')
         return proc
@@ -405,7 +440,10 @@ def run(opt: Options) -> int:
         f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]} ROS_AUTOMATIC_DISCOVERY_RANGE='
         f'{env["ROS_AUTOMATIC_DISCOVERY_RANGE"]} ros2 topic echo {opt.namespace}/joint_states')
     graph = Graph(opt, ProcessSet(out / 'logs'), scenario_file, overrides, node_args,
-                  loop_priority(opt.lockstep))
+                  loop_priority(opt.lockstep), realtime_priority(opt.lockstep))
+    if graph.rt_priority and not opt.composed:
+        log(f'--separate: the loop threads of sim_node and controller_node at SCHED_FIFO '
+            f'priority {graph.rt_priority} ({RT_PRIORITY_ENV}= disables it)')
     try:
         return _run(graph, given, settle)
     except GraphError as err:

@@ -7,6 +7,7 @@ these helpers so that they stay thin shells around the numpy cores. No core modu
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import gc
 import math
 import os
 from pathlib import Path
@@ -361,6 +362,58 @@ def _log_refusal(err: Exception) -> None:
         print(f'[ERROR] [{name}]: refusing to start: {err}', file=sys.stderr, flush=True)
 
 
+def freeze_startup_objects(collect: bool = True) -> None:
+    """Take every object alive now out of the garbage collector's scans (``gc.freeze``).
+
+    A full collection walks every tracked object: the modules, message types and nodes of a
+    node process are about 40,000, which takes 15 - 20 ms on a machine of this project's kind,
+    and at 500 Hz such a pause drops the joint states that arrive meanwhile. Frozen after
+    start-up, they are never scanned again (they live as long as the process anyway); the
+    collector then walks only what the loop allocated since. ``collect``: collect the garbage
+    first (a pause of that length: only before any loop runs). ``UR10_GC_FREEZE=0`` disables
+    it.
+    """
+    if os.environ.get('UR10_GC_FREEZE', '1') == '0':
+        return
+    if collect:
+        gc.collect()
+    gc.freeze()
+
+
+LOOP_SWITCH_INTERVAL_S = 0.0005
+"""The GIL switch interval of a process with a real-time loop thread, s."""
+RT_PRIORITY_ENV = 'UR10_RT_PRIORITY'
+"""The SCHED_FIFO priority (1..99) a loop node gives its loop thread, when set (run_graph sets
+it for the sim and the controller where the system allows it)."""
+
+
+def raise_thread_priority() -> int:
+    """Give the calling thread the SCHED_FIFO priority of ``$UR10_RT_PRIORITY``, if set.
+
+    As ros2_control's controller manager and ur_robot_driver do for their control loops: a
+    joint state then wakes the thread at once, whatever else the machine runs. Only the
+    thread that answers (or ticks) gets it, after start-up, so that a node's imports and
+    discovery never run ahead of the other processes' loops.
+
+    The process's GIL switch interval is then LOOP_SWITCH_INTERVAL_S.
+
+    Returns:
+        The priority now in force (0: none; unset, invalid or not allowed here).
+    """
+    value = os.environ.get(RT_PRIORITY_ENV, '')
+    if not value:
+        return 0
+    try:
+        priority = int(value)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (ValueError, OSError):
+        return 0
+    # A woken thread waits for the GIL until its holder's switch interval ends (5 ms by
+    # default): more than the loop's period. 0.5 ms keeps that wait under a quarter of it.
+    sys.setswitchinterval(LOOP_SWITCH_INTERVAL_S)
+    return priority
+
+
 def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int:
     """Run a node until SIGINT / SIGTERM, the Jazzy way; return the process exit code.
 
@@ -380,7 +433,8 @@ def run_node(factory: Callable[[], NodeT], args: list[str] | None = None) -> int
 def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = None) -> int:
     """Run several nodes in one process and one executor (composition); return the exit code.
 
-    As :func:`run_node`, for the nodes ``factory`` returns (built after ``rclpy.init``). The
+    As :func:`run_node`, for the nodes ``factory`` returns (built after ``rclpy.init``); a
+    node's ``start_loop()`` (if it has one) is called once the executor holds them all. The
     process ends on SIGINT / SIGTERM, or when a node sets ``finished``: with its
     ``exit_code`` if that is not 0 or the node does not set ``finish_keeps_process`` (then
     the others go on and only that node is destroyed). Once the loop ends, a node's
@@ -403,10 +457,19 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
     nodes: list[Node] = []
     code = 0
     try:
+        # Before the nodes, whose loops may start in their constructors (the sim's thread):
+        # the collection's pause then delays nothing; their own objects are frozen after.
+        freeze_startup_objects()
         nodes = list(factory())
         executor = make_executor()
         for node in nodes:
             executor.add_node(node)
+        freeze_startup_objects(collect=False)
+        raise_thread_priority()  # this thread spins the executor: the separate answer path
+        for node in nodes:  # loops of their own (the sim's) start once all is set up
+            start_loop = getattr(node, 'start_loop', None)
+            if callable(start_loop):
+                start_loop()
         running = list(nodes)
         while rclpy.ok() and not stopped and running:
             executor.spin_once(timeout_sec=0.1)

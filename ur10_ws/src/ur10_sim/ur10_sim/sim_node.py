@@ -66,14 +66,12 @@ from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 class SimNode(RuntimeNode):
     """Kinematic simulator node (see the module docstring)."""
 
-    def __init__(self, local_commands: bool = False, start: bool = True) -> None:
-        """Declare the parameters, build the simulator and start the loop thread.
+    def __init__(self, local_commands: bool = False) -> None:
+        """Declare the parameters and build the simulator; :meth:`start_loop` starts it.
 
         Args:
             local_commands: True in a composed process: commands and lockstep answers come
                 by direct calls, not by subscriptions.
-            start: start the loop thread now; False leaves it to :meth:`start` (a composed
-                process connects the sinks first).
 
         Raises:
             ConfigurationError: a parameter is invalid (the node refuses to start).
@@ -127,11 +125,14 @@ class SimNode(RuntimeNode):
             f'{np.round(self.runtime.sim.q, 6).tolist()} rad')
         self._thread = threading.Thread(target=self._run, args=(target,), name='sim_loop',
                                         daemon=True)
-        if start:
-            self._thread.start()
 
-    def start(self) -> None:
-        """Start the loop thread (once; the constructor does it unless told not to)."""
+    def start_loop(self) -> None:
+        """Start the loop thread (once).
+
+        :func:`ur10_ros.ros_node.run_nodes` calls it once the process is set up (executor,
+        frozen start-up objects): set-up work after the first joint state would hold the GIL
+        and stall the loop for hundreds of ms.
+        """
         if not self._thread.is_alive():
             self._thread.start()
 
@@ -148,6 +149,7 @@ class SimNode(RuntimeNode):
 
     def _run_real_time(self) -> None:
         """Step at rate_hz on absolute deadlines (monotonic clock) until the node stops."""
+        ros_node.raise_thread_priority()
         period_ns = self.runtime.period_ns
         with self._cond:
             sample = self.runtime.real_time_step(self._now_ns())
