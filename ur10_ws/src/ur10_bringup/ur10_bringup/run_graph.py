@@ -50,6 +50,7 @@ discovery on this machine only.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from dataclasses import dataclass, field
 import json
 import os
@@ -445,13 +446,7 @@ def run(opt: Options) -> int:
         log(f'--separate: the loop threads of sim_node and controller_node at SCHED_FIFO '
             f'priority {graph.rt_priority} ({RT_PRIORITY_ENV}= disables it)')
     try:
-        return _run(graph, given, settle)
-    except GraphError as err:
-        log(f'error: {err}')
-        return err.code
-    except SignalledError:
-        log('interrupted: stopping every node')
-        return 130
+        return exit_status(lambda: _run(graph, given, settle))
     finally:
         # No second signal may cut the stopping short: each node has its own timeouts.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -534,6 +529,22 @@ def _run(graph: Graph, given: Path, settle: float) -> int:
     return status
 
 
+def exit_status(call: Callable[[], int]) -> int:
+    """What ``call`` returns, or the exit status of its failure, said on stderr.
+
+    2 (bad arguments or setup) or 1 (a node failed) for a :class:`GraphError`, 130 when
+    SIGINT or SIGTERM came.
+    """
+    try:
+        return call()
+    except GraphError as err:
+        log(f'error: {err}')
+        return err.code
+    except SignalledError:
+        log('interrupted: stopping every node')
+        return 130
+
+
 def _interrupt(signum: int, _frame: FrameType | None) -> NoReturn:
     raise SignalledError(signal.Signals(signum).name)
 
@@ -549,14 +560,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
-        opt = parse_args(argv)
-        return run(opt)
-    except GraphError as err:
-        log(f'error: {err}')
-        return err.code
-    except SignalledError:
-        log('interrupted: stopping every node')
-        return 130
+        return exit_status(lambda: run(parse_args(argv)))
     finally:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
