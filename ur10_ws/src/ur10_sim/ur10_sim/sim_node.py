@@ -130,8 +130,7 @@ class SimNode(RuntimeNode):
         """Start the loop thread (once).
 
         :func:`ur10_ros.ros_node.run_nodes` calls it once the process is set up (executor,
-        frozen start-up objects): set-up work after the first joint state would hold the GIL
-        and stall the loop for hundreds of ms.
+        frozen start-up objects), so that no set-up work holds the GIL while the loop runs.
         """
         if not self._thread.is_alive():
             self._thread.start()
