@@ -457,8 +457,8 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
     nodes: list[Node] = []
     code = 0
     try:
-        # Before the nodes, whose loops may start in their constructors (the sim's thread):
-        # the collection's pause then delays nothing; their own objects are frozen after.
+        # Before the nodes: no loop runs yet, so the collection's pause delays nothing; the
+        # nodes' own objects are frozen after, without a collection.
         freeze_startup_objects()
         nodes = list(factory())
         executor = make_executor()
