@@ -165,8 +165,12 @@ def check_complete(bag: Path, n: int) -> None:
             list(range(n))
         assert [int(m.pose.position.x) for _, m in msgs['/desired_pose']] == \
             list(range(0, n, 10))
-        assert [m.status[0].message for _, m in msgs['/diagnostics']] == \
+        statuses = [m.status[0] for _, m in msgs['/diagnostics']]
+        assert [x.message for x in statuses if x.name == 'test: talker'] == \
             [str(i) for i in range(0, n, 100)]
+        # The recorder's own status (recorded too: /diagnostics is one of its topics).
+        own = [x for x in statuses if x.name == '/recorder_node: recorder']
+        assert own and all(x.message.startswith('recording ') for x in own)
         (path_t, path), = msgs['/planned_path']  # the latched path, published before start
         assert [p.pose.position.x for p in path.poses] == pytest.approx([0, .1, .2, .3, .4])
         stamps = [t for t, _ in js]
@@ -178,20 +182,30 @@ def check_complete(bag: Path, n: int) -> None:
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_recorder_complete_on_signal(ros, tmp_path, sig):
+    from ur10_ros.status_watch import StatusWatch
     talker = Talker(f'talker_{sig.name.lower()}')
     talker.publish_path()  # before the recorder exists: it must get it (transient local)
     bag = tmp_path / 'bag'
     log = tmp_path / 'recorder.log'
+    watch = StatusWatch(f'watch_{sig.name.lower()}')
     proc = start_recorder(bag, log)
     try:
         talker.wait_for_recorder(proc)
+        # What a supervisor reads on /diagnostics: the bag and the messages per topic.
+        first = watch.wait_for('/recorder_node', lambda s: True, 10.0)
+        assert first is not None, 'no /diagnostics status of the recorder'
+        assert first.values['bag'] == str(bag) and first.count('/joint_states') == 0
         n = 1000
         t0 = time.monotonic()
         t1 = talker.publish_stream(n, 500.0)
         print(f'published {n} joint_states in {t1 - t0:.2f} s ({n / (t1 - t0):.0f} Hz)')
-        time.sleep(1.5)
+        done = watch.wait_for('/recorder_node', lambda s: s.count('/joint_states') == n, 5.0)
+        assert done is not None, f'the recorder reported {watch.latest("/recorder_node")}'
+        assert done.level == 0 and done.count('/forward_velocity_controller/commands') == n
+        time.sleep(0.5)
         assert stop(proc, sig) == 0, log.read_text()
     finally:
+        watch.close()
         if proc.poll() is None:
             proc.kill()
             proc.wait()

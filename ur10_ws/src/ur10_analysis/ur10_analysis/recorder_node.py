@@ -10,6 +10,12 @@ SIGTERM, after the messages still queued in the subscriptions are recorded (a re
 lags behind its publishers keeps their last messages); after SIGKILL run ``salvage_bag`` on
 it. The bag logic lives in
 :mod:`ur10_analysis.bag_writer` (ROS-free).
+
+Its ``/diagnostics`` status ``'<node>: recorder'`` (level OK) has the bag's path and, per
+topic (its resolved name), the messages recorded so far. It goes out once the subscriptions
+exist, at the first message of each topic and every STATUS_PERIOD_S: a supervisor
+(run_graph) starts the next node once the recorder reports the topic before it, so that the
+bag holds the whole motion.
 """
 
 from __future__ import annotations
@@ -18,9 +24,11 @@ from dataclasses import dataclass
 from datetime import datetime
 import importlib
 import sys
+import threading
 import time
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
@@ -29,12 +37,26 @@ from ur10_analysis.bag_writer import BagRecorder, make_qos
 from ur10_analysis.errors import BagWriteError
 from ur10_analysis.recorder_params import RECORDER_PARAMETERS, TF_PREFIX_KEY
 from ur10_kinematics import check_tf_prefix, KinematicsError
-from ur10_ros.ros_node import ConfigurationError, declare_schema, require, run_node
-from ur10_ros.topics import parse_topic_spec, TRANSIENT_LOCAL_TOPICS
+from ur10_ros.ros_node import (
+    ConfigurationError,
+    declare_schema,
+    diagnostic_array,
+    require,
+    run_node,
+    stamp_from_ns,
+)
+from ur10_ros.status import Severity
+from ur10_ros.topics import DIAGNOSTICS, parse_topic_spec, TRANSIENT_LOCAL_TOPICS
 
 DRAIN_QUIET_S = 0.1
 """s: at the stop, a subscription whose queue stays empty this long is drained (messages sent
 just before the stop reach the queue within it on one machine)."""
+
+STATUS_PERIOD_S = 0.5
+"""s between the recorder's /diagnostics statuses (as the graph's other nodes)."""
+
+STATUS_WHAT = 'recorder'
+"""The recorder's status is named ``'<node's full name>: recorder'``."""
 
 
 @dataclass(frozen=True)
@@ -100,6 +122,13 @@ class RecorderNode(Node):
             self._subscribe(topic, transient_local=transient, reliable=True)
         self.create_timer(self.config.flush_period, self._flush)
         self.create_timer(self.config.discovery_period, self._discover)
+        self._status_name = f'{self.get_fully_qualified_name()}: {STATUS_WHAT}'
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        # A thread on the wall clock, not a timer: with use_sim_time the node's timers wait for
+        # /clock, and a supervisor waits for this status before it starts the sim.
+        self._status_stop = threading.Event()
+        self._status_lock = threading.Lock()  # no status goes out once destroy_node began
+        threading.Thread(target=self._status_loop, name='recorder_status', daemon=True).start()
         self.get_logger().info(
             f'recording {len(self._topics)} topics to {self.bag.path} (mcap, flush every '
             f'{self.config.flush_period:g} s): '
@@ -158,10 +187,10 @@ class RecorderNode(Node):
         if not self.bag.has_topic(topic.resolved):
             self._add_connection(topic)
         self.bag.write(topic.resolved, now_ns, data)
-        if topic.received == 0:
-            # Graph scripts wait for these lines before they start the motion.
-            self.get_logger().info(f'first message on {topic.resolved}')
         topic.received += 1
+        if topic.received == 1:
+            self.get_logger().info(f'first message on {topic.resolved}')
+            self.publish_status()  # a supervisor waits for it before it starts the next node
 
     def _add_connection(self, topic: _Topic) -> None:
         infos = self.get_publishers_info_by_topic(topic.resolved)
@@ -203,6 +232,28 @@ class RecorderNode(Node):
 
     def _flush(self) -> None:
         self.bag.flush()
+
+    def _status_loop(self) -> None:
+        self.publish_status()
+        while not self._status_stop.wait(STATUS_PERIOD_S):
+            self.publish_status()
+
+    def publish_status(self) -> None:
+        """Publish the recorder's /diagnostics status: the bag, and messages per topic.
+
+        Values: ``bag`` (its folder) and, per recorded topic, its resolved name -> the number
+        of messages recorded so far.
+        """
+        with self._status_lock:
+            if self._status_stop.is_set() or not self.context.ok():
+                return
+            values: dict[str, Any] = {'bag': str(self.bag.path)}
+            values.update((t.resolved, t.received) for t in self._topics)
+            message = (f'recording {len(self._topics)} topics' if self.bag.is_open
+                       else 'bag closed')
+            self._diagnostics_pub.publish(diagnostic_array(
+                stamp_from_ns(self.get_clock().now().nanoseconds), self._status_name,
+                int(Severity.OK), message, values))
 
     def drain_on_stop(self) -> None:
         """Record what was sent before the stop and is still queued (``stop_drain_time`` at most).
@@ -271,6 +322,8 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node."""
+        with self._status_lock:
+            self._status_stop.set()
         self.close_bag()
         super().destroy_node()
 

@@ -18,7 +18,7 @@ time:
 3. sim_node stopped with SIGINT, started again 1 s later at the last joint positions it
    published (read by a probe subscriber in this process);
 4. the recorder is stopped with SIGINT (its bag is the measurement of 1-3); a second recorder
-   records the still running graph for 5 s and is SIGKILLed; salvage_bag recovers its bag.
+   records the still running graph for 3.5 s and is SIGKILLed; salvage_bag recovers its bag.
 
 A restarted controller resumes without a velocity step: its acceleration limit
 (max_joint_acceleration, 10 rad/s^2 by default) ramps the joints from rest (the sim stopped
@@ -92,7 +92,7 @@ PLANNER_DOWN = 7.0  # the planner's SIGKILL -> its restart (the arm comes to res
 CONTROLLER_SETTLE = 22.0  # the restarted controller's first motion -> the sim fault
 SIM_DOWN = 1.0  # the sim's exit -> its restart
 SIM_UP = 5.0  # the sim's restart -> the recorder's SIGINT
-RECORD_BEFORE_KILL = 5.0  # the second recorder's first joint_states -> its SIGKILL
+RECORD_BEFORE_KILL = 3.5  # the second recorder's first joint_states -> its SIGKILL
 
 
 @dataclass
@@ -366,6 +366,9 @@ class Restart:
     command is, ``prev`` the command before it (where a ramp step starts: the state before,
     or the measured velocity where a ramp starts again), the step ``|cmd - prev|`` and its
     bound ``a min(dt, 10 ms)`` (dt between the stamps of two answers; 10 ms after a stop).
+    A stop itself has no bound (inf): the controller sends it as it is, never ramped, since
+    stopping is the safe action (the watchdog's stop carries the stamp of the last answer,
+    so its dt is 0).
     """
 
     answers: Answers
@@ -392,6 +395,11 @@ class Restart:
     def t_answer(self) -> float:
         """Stamp of the first joint state answered with eq 52, s."""
         return float(self.stamps[np.flatnonzero(self.answers.law_ran)[0]])
+
+    @property
+    def ramped_steps(self) -> np.ndarray:
+        """The steps (rad/s) of the commands the acceleration limit applies to (no stops)."""
+        return self.step[~self.relation_is('stop')]
 
     def relation_is(self, *names: str) -> np.ndarray:
         """bool per state: its command is one of ``names``."""
@@ -467,7 +475,8 @@ def restart_of(faults: Faults) -> Restart:
     J = geometric_jacobian(b.js_q[a.js[first]], 'report')
     qd_bound = float(np.hypot(np.linalg.norm(v0) + KP * ep0, np.linalg.norm(w0) + KO * eo0)
                      / np.linalg.svd(J, compute_uv=False)[-1])
-    restart = Restart(a, relation, cmd, prev, step, ACCELERATION * dt, commands, head,
+    bound = np.where(np.array(relation) == 'stop', np.inf, ACCELERATION * dt)
+    restart = Restart(a, relation, cmd, prev, step, bound, commands, head,
                       float(b.cmd_log[mine].min()), float(a.stamps_ns[last] * 1e-9), runs,
                       ep0, eo0, qd_bound)
     faults.cache['restart'] = restart
@@ -526,8 +535,8 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
           f'({int(r.relation_is("held")[after_ramp].sum())} on a held pose: the planner late)')
     print(f'[faults] max |q_dot| after restart {peak.max():.4f} rad/s = '
           f'{peak.max() / VMAX.min() * 100:.1f} % of the smallest limit (bound {r.qd_bound:.3f}); '
-          f'largest step-to-step change {np.nanmax(r.step):.4f} rad/s (bound a min(dt, 10 ms): '
-          f'{r.bound[np.argmax(r.step)]:.4f})')
+          f'largest step-to-step change but for stops {np.nanmax(r.ramped_steps):.4f} rad/s '
+          f'(bound a min(dt, 10 ms): {r.bound[r.step == np.nanmax(r.ramped_steps)].min():.4f})')
     print(f'[faults] FK tracking error after restart: start {ep[0] * 1e3:.2f} mm, max '
           f'{ep.max() * 1e3:.2f} mm, final {ep[-1]:.2e} m / {eo[-1]:.2e} rad after '
           f'{t[-1] - t[0]:.1f} s; below 1e-4 m for good after {t_conv:.1f} s; envelope checked '
@@ -577,15 +586,16 @@ def test_restarted_controller_starts_without_a_velocity_step(faults: Faults) -> 
     moving = [k for k in ks if k > 0]
     skipped = int(np.max(np.diff(moving))) - 1 if len(moving) > 1 else 0
     print(f'\n[faults] restarted controller: eq 52 asked {wanted:.3f} rad/s at once; largest '
-          f'change from one command to the next {np.nanmax(r.step):.4f} rad/s '
-          f'({np.nanmax(r.step) / VMAX.min() * 100:.2f} % of the smallest limit); of the joint '
+          f'change from one command to the next (stops aside) {np.nanmax(r.ramped_steps):.4f} '
+          f'rad/s ({np.nanmax(r.ramped_steps) / VMAX.min() * 100:.2f} % of the smallest limit); '
+          f'of the joint '
           f'velocities of sim_node from one joint state to the next {arm_step:.4f} rad/s '
           f'({arm_step / wanted * 100:.0f} % of the step; most commands skipped between two '
           f'steps of the sim: {skipped})')
     assert wanted > 0.2  # what a step would have been
     # Every step is known: each command has its controller_state, the one before it too.
     assert not np.any(np.isnan(r.step))
-    assert np.nanmax(r.step) <= ACCELERATION * RAMP_MAX_DT * (1 + 1e-6)  # 0.1 rad/s: 4.8 %
+    assert np.nanmax(r.ramped_steps) <= ACCELERATION * RAMP_MAX_DT * (1 + 1e-6)  # 0.1 rad/s
     assert len({k for k in ks if k > 0}) >= 10, 'the sim ran fewer than 10 of its commands'
 
 

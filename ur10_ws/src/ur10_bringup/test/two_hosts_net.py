@@ -36,10 +36,10 @@ VETH = {'a': 'ur10veth-a', 'b': 'ur10veth-b'}
 PREFIX = NETWORK.prefixlen
 MODES = ('lockstep', 'real_time')
 
-HOLD_TIME = {'lockstep': 11.0, 'real_time': 16.0}
+HOLD_TIME = {'lockstep': 11.0, 'real_time': 11.0}
 """s, the planner's hold after the motion. Lockstep: |ep| = 4.7e-7 m when it exits (as offline).
-Real time: |ep| decays as exp(-Kp t) from its value at the motion's end, up to the 3 mm bound
-there: 16 s bring 3 mm to 1e-6 m."""
+Real time: |ep| decays as exp(-Kp t) (Kp = 0.5 / s) from its value at the motion's end: 11 s
+bring the 20 mm bound of the motion below the final bound, 1e-4 m (ln(200) / Kp = 10.6 s)."""
 AFTER_PLANNER = 1.0  # s of wall time between the planner's exit and the stop
 GRAPH_TIMEOUT = 150.0  # s, a run's planner must have exited by then
 SOCKET_BUFFER = 4 << 20

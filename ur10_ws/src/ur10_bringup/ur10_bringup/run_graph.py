@@ -14,7 +14,9 @@ each of them as a process of its own, talking over DDS only. Every node gets the
 parameter file and ``DIR/graph_overrides.yaml`` (the parameters this supervisor adds: the
 planner exits when done and waits for its subscribers; ``--lockstep`` switches the loop to the
 sim clock). A node is started only once the recorder has the first message of the topic
-before it (the recorder's own report in its log), so the bag holds the whole motion.
+before it, so the bag holds the whole motion: the recorder says so on /diagnostics (its
+status counts the messages per topic), which this supervisor watches from a node of its own,
+``run_graph`` in the graph's namespace (:class:`ur10_ros.status_watch.StatusWatch`).
 
 It waits until the planner has finished its motion, lets the controller settle for
 ``--settle-time`` seconds (default: the scenario's ``ur10_scenario`` ``settle_time``; in
@@ -68,6 +70,8 @@ import yaml
 
 from ur10_ros.processes import GraphProcess, ProcessSet
 from ur10_ros.ros_node import RT_PRIORITY_ENV
+from ur10_ros.status_watch import NodeStatus, StatusWatch
+from ur10_ros.topics import COMMANDS, JOINT_STATES
 
 LOOP_EXES = ('sim_node', 'controller_node', 'planner_node', 'loop_container')
 """The loop's executables (they get the CPU priority)."""
@@ -85,7 +89,7 @@ PACKAGE_OF = {'sim_node': 'ur10_sim', 'controller_node': 'ur10_controller',
 POLL_S = 0.2
 """How often the nodes are checked while the graph runs, s."""
 RECORDER_READY_S = 15.0
-"""s to wait for the recorder's 'recording' line (its subscriptions exist)."""
+"""s to wait for the recorder's first /diagnostics status (its subscriptions exist)."""
 FIRST_MESSAGE_S = 10.0
 """s to wait for the recorder's first message of a topic before starting the next node."""
 PLANNER_LINE = re.compile(r'\[([a-zA-Z0-9_]*\.)*planner_node\]')
@@ -282,6 +286,7 @@ class Graph:
     node_args: list[str]
     nice: list[str]
     rt_priority: str
+    watch: StatusWatch | None = None  # the nodes' /diagnostics (with a recorder)
     by_exe: dict[str, GraphProcess] = field(default_factory=dict)
     cpu_s: dict[str, float] = field(default_factory=dict)
 
@@ -298,26 +303,31 @@ class Graph:
         log(f'started {exe} (pid {proc.pid})')
         return proc
 
-    def recorder_log(self) -> str:
-        """What the recorder printed so far ('' without one)."""
-        rec = self.by_exe.get('recorder_node')
-        return rec.text() if rec is not None else ''
+    def recorder_status(self, ready: Callable[[NodeStatus], bool], timeout_s: float
+                        ) -> NodeStatus | None:
+        """Wait for a /diagnostics status of the recorder that satisfies ``ready``.
+
+        Returns None after ``timeout_s`` s without one.
+
+        Raises:
+            GraphError: the recorder (or another node) exited meanwhile.
+        """
+        assert self.watch is not None
+        return self.watch.wait_for(f'{self.opt.namespace}/recorder_node', ready, timeout_s,
+                                   lambda: self.check_alive('at start'))
 
     def wait_recorded(self, topic: str) -> None:
-        """Wait until the recorder has its first message on ``topic``.
+        """Wait until the recorder reports a message of ``topic`` on /diagnostics.
 
-        After FIRST_MESSAGE_S s it goes on with a warning: the bag may then miss the start.
+        ``topic`` is relative to the graph's namespace. After FIRST_MESSAGE_S s it goes on
+        with a warning: the bag may then miss the start.
         """
         if not self.opt.record:
             return
-        first = re.compile(rf'first message on .*{re.escape(topic)}$', re.MULTILINE)
-        deadline = time.monotonic() + FIRST_MESSAGE_S
-        while time.monotonic() < deadline:
-            if first.search(self.recorder_log()):
-                return
-            time.sleep(0.05)
-        log(f'warning: the recorder got no {topic} within {FIRST_MESSAGE_S:g} s; the bag may '
-            'miss the start')
+        resolved = f'{self.opt.namespace}/{topic}'
+        if self.recorder_status(lambda s: s.count(resolved) > 0, FIRST_MESSAGE_S) is None:
+            log(f'warning: the recorder reported no {resolved} within {FIRST_MESSAGE_S:g} s; '
+                'the bag may miss the start')
 
     def check_alive(self, during: str) -> None:
         """Raise if a node other than the separate planner has exited.
@@ -446,12 +456,16 @@ def run(opt: Options) -> int:
         log(f'--separate: the loop threads of sim_node and controller_node at SCHED_FIFO '
             f'priority {graph.rt_priority} ({RT_PRIORITY_ENV}= disables it)')
     try:
+        if opt.record:
+            graph.watch = StatusWatch('run_graph', opt.namespace)
         return exit_status(lambda: _run(graph, given, settle))
     finally:
         # No second signal may cut the stopping short: each node has its own timeouts.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         graph.stop_every_node()
+        if graph.watch is not None:
+            graph.watch.close()
 
 
 def _run(graph: Graph, given: Path, settle: float) -> int:
@@ -461,24 +475,26 @@ def _run(graph: Graph, given: Path, settle: float) -> int:
         rec = graph.start('recorder_node', '-p', f'output_dir:={out / "bag"}',
                           '-p', 'queue_depth:=20000',
                           *(['-p', 'use_sim_time:=true'] if opt.lockstep else []))
-        # The recorder prints 'recording' once its subscriptions exist: start nothing before.
-        deadline = time.monotonic() + RECORDER_READY_S
-        while 'recording' not in rec.text() and time.monotonic() < deadline:
-            if not rec.alive():
-                print(rec.text(), file=sys.stderr)
-                raise GraphError('recorder_node exited at start', 2)
-            time.sleep(0.1)
+        # Its first status goes out once its subscriptions exist: start nothing before.
+        try:
+            ready = graph.recorder_status(lambda s: True, RECORDER_READY_S)
+        except GraphError:
+            print(rec.text(), file=sys.stderr)
+            raise GraphError('recorder_node exited at start', 2) from None
+        if ready is None:
+            log(f'warning: no /diagnostics status of the recorder within {RECORDER_READY_S:g} '
+                's; starting the loop all the same')
     # DDS discovery among processes started together can take seconds: the recorder hears the
     # sim (and the controller) before the planner starts, and the planner waits for its
     # subscribers (the controller, and the recorder) before it moves.
     if opt.composed:
         graph.start('loop_container')
-        graph.wait_recorded('joint_states')
+        graph.wait_recorded(JOINT_STATES)
     else:
         graph.start('sim_node')
-        graph.wait_recorded('joint_states')
+        graph.wait_recorded(JOINT_STATES)
         graph.start('controller_node')
-        graph.wait_recorded('commands')
+        graph.wait_recorded(COMMANDS)
         graph.start('planner_node')
 
     deadline = time.monotonic() + opt.timeout_s
