@@ -4,7 +4,9 @@ Data flow (docs/design.md): planner_node turns each input message into numbers a
 method of :class:`PlannerRuntime`; the method returns an :class:`~ur10_planner.outputs.Outputs`
 listing, in order, what to publish (desired samples on ``desired_pose`` / ``desired_twist``,
 planned paths on ``planned_path``, statuses on ``/diagnostics``) and what to log; the node
-encodes and publishes them. Times are int nanoseconds of the node clock (in lockstep, of the
+encodes and publishes them. The method makes that Outputs and hands it, as the argument
+``out``, to each private step that adds to it: nothing is collected in the runtime's state
+between calls. Times are int nanoseconds of the node clock (in lockstep, of the
 joint states' stamps); poses are (4, 4) tool poses in the configured ``frame_id`` (m);
 twists ``[v; w]`` (m/s, rad/s) in its axes.
 
@@ -212,7 +214,6 @@ class PlannerRuntime:
         self._tick_ns: int | None = None        # the current tick (lockstep: the plan's clock)
         self._clock_ns = 0                      # the node clock at the current call
         self._grid = LockstepGrid(int(round(1e9 / cfg.rate_hz)), cfg.lockstep and sim_clock)
-        self._out = Outputs()
 
     # -- properties ---------------------------------------------------------------------------
 
@@ -290,23 +291,23 @@ class PlannerRuntime:
             return out
         if self._backlog(now_ns - stamp_ns):
             self.skipped_joint_states += 1
-            self._log(f'lockstep: skipping joint_states {(now_ns - stamp_ns) * 1e-9:.3f} s '
+            self._log(out, f'lockstep: skipping joint_states {(now_ns - stamp_ns) * 1e-9:.3f} s '
                       'behind the sim clock (a backlog)', Severity.WARN, throttle_s=1.0)
             return out
         if self.hold_T is None:
             if q is None:
                 raise ValueError('the first joint state needs its positions q')
-            self._start(stamp_ns, q)
+            self._start(out, stamp_ns, q)
         elif not self.cfg.lockstep:
             return out  # outside lockstep only the start pose comes from joint states
         if self.cfg.lockstep:
-            self._lockstep_ticks(stamp_ns, subscribers)
+            self._lockstep_ticks(out, stamp_ns, subscribers)
         return out
 
     def on_invalid_joint_state(self, reason: str, now_ns: int) -> Outputs:
         """A joint state that could not be read: ignored (logged); the next one is taken."""
         out = self._begin(now_ns)
-        self._log(f'ignoring joint_states: {reason}', Severity.WARN, throttle_s=2.0)
+        self._log(out, f'ignoring joint_states: {reason}', Severity.WARN, throttle_s=2.0)
         return out
 
     def _backlog(self, lag_ns: int) -> bool:
@@ -336,9 +337,9 @@ class PlannerRuntime:
             T = goal_in_frame(np.array(T_goal, dtype=np.float64), frame_id, self.cfg.frame_id,
                               self.cfg.tf_prefix)
         except (KinematicsError, PlannerError) as err:
-            self._reject(f'invalid goal_pose: {err}', 'goal_pose')
+            self._reject(out, f'invalid goal_pose: {err}', 'goal_pose')
             return out
-        self._take_goal_pose(T)
+        self._take_goal_pose(out, T)
         return out
 
     def on_goal_pose(self, position: Sequence[float] | NDArray[np.float64],
@@ -356,9 +357,9 @@ class PlannerRuntime:
             T = goal_in_frame(pose_from_position_quaternion(position, quaternion_xyzw),
                               frame_id, self.cfg.frame_id, self.cfg.tf_prefix)
         except (KinematicsError, PlannerError) as err:
-            self._reject(f'invalid goal_pose: {err}', 'goal_pose')
+            self._reject(out, f'invalid goal_pose: {err}', 'goal_pose')
             return out
-        self._take_goal_pose(T)
+        self._take_goal_pose(out, T)
         return out
 
     def start_plan(self, now_ns: int) -> Outputs:
@@ -372,7 +373,7 @@ class PlannerRuntime:
         if self._start_pending and self.plan is not None:
             self._start_pending = False
             self.plan_start_ns = now_ns
-            self._publish_status(with_plan=True)
+            self._publish_status(out, with_plan=True)
         return out
 
     def on_action_goal(self, key: str, program: MotionProgram, mode: str,
@@ -406,10 +407,10 @@ class PlannerRuntime:
             or SINGULAR) with the reason, and the error line and status of a rejection.
         """
         out = self._begin(now_ns)
-        self._take_action_goal(key, program, mode)
+        self._take_action_goal(out, key, program, mode)
         return out
 
-    def _take_action_goal(self, key: str, program: MotionProgram, mode: str,
+    def _take_action_goal(self, out: Outputs, key: str, program: MotionProgram, mode: str,
                           defer: bool = True) -> None:
         """The decision of :meth:`on_action_goal`, of a goal_pose and of a timeline's send.
 
@@ -419,35 +420,36 @@ class PlannerRuntime:
         source = goal_source(key)
         pending = self._pending_replace()
         if pending is not None and mode == 'replace' and self.exit is None:
-            self._drop_pending_replace('PREEMPTED', f'replaced by goal {key} before it started')
+            self._drop_pending_replace(out, 'PREEMPTED',
+                                       f'replaced by goal {key} before it started')
             pending = None
         if self.exit is not None:
-            self._outcome(key, 'INVALID_GOAL', 'the planner is exiting', None)
+            self._outcome(out, key, 'INVALID_GOAL', 'the planner is exiting', None)
         elif mode not in MODES:
-            self._outcome(key, 'INVALID_GOAL', f'mode must be one of {list(MODES)}, got '
+            self._outcome(out, key, 'INVALID_GOAL', f'mode must be one of {list(MODES)}, got '
                           f'{mode!r}', None)
         elif self.hold_T is None:
             self._pending_goals.append((key, program, mode))
-            self._log(f'{source} goal {key}: waits for the first joint_states')
+            self._log(out, f'{source} goal {key}: waits for the first joint_states')
         elif mode == 'reject' and (self.plan is not None or self._after_stop
                                    or pending is not None):
-            self._outcome(key, 'INVALID_GOAL', 'mode reject: a motion is running', None)
+            self._outcome(out, key, 'INVALID_GOAL', 'mode reject: a motion is running', None)
         elif pending is not None:
             self._after_switch.append((key, program))
-            self._log(f'{source} goal {key}: queued after goal {pending.key}, which is being '
+            self._log(out, f'{source} goal {key}: queued after goal {pending.key}, which is being '
                       'planned')
         elif self._stopping:
             if mode == 'replace':
                 for other, _ in self._after_stop:
-                    self._outcome(other, 'PREEMPTED', f'replaced by goal {key} before it '
+                    self._outcome(out, other, 'PREEMPTED', f'replaced by goal {key} before it '
                                   'started', None)
                 self._after_stop = []
             self._after_stop.append((key, program))
-            self._log(f'{source} goal {key}: starts once the tool is at rest')
+            self._log(out, f'{source} goal {key}: starts once the tool is at rest')
         elif mode == 'replace' and self.plan is not None:
-            self._replace_running(key, program, defer)
+            self._replace_running(out, key, program, defer)
         else:
-            self._add_action_program(key, program)
+            self._add_action_program(out, key, program)
 
     def on_action_cancel(self, key: str, now_ns: int) -> tuple[bool, Outputs]:
         """Cancel an ``execute_motion`` goal.
@@ -463,20 +465,20 @@ class PlannerRuntime:
             (whether the goal was found and is being cancelled, the outputs).
         """
         out = self._begin(now_ns)
-        return self._cancel(key), out
+        return self._cancel(out, key), out
 
-    def _cancel(self, key: str) -> bool:
+    def _cancel(self, out: Outputs, key: str) -> bool:
         """The cancel of :meth:`on_action_cancel`, into the outputs of the call in progress."""
         pending = self._pending_replace()
         if pending is not None and pending.key == key:
-            self._drop_pending_replace('CANCELED', 'canceled before it started')
+            self._drop_pending_replace(out, 'CANCELED', 'canceled before it started')
             return True
         if _take_out(self._after_switch, key) or _take_out(self._after_stop, key):
-            self._outcome(key, 'CANCELED', 'canceled before it started', None)
+            self._outcome(out, key, 'CANCELED', 'canceled before it started', None)
             return True
         if _take_out(self._pending_goals, key):
-            self._outcome(key, 'CANCELED', 'canceled while waiting for the first joint_states',
-                          None)
+            self._outcome(out, key, 'CANCELED',
+                          'canceled while waiting for the first joint_states', None)
             return True
         index = next((i for i, g in enumerate(self.goals) if g.key == key), None)
         if index is None or self.plan is None:
@@ -493,17 +495,17 @@ class PlannerRuntime:
             self.plan = goal.plan_before
             self.q_ref = goal.q_begin
             for g in later:
-                self._outcome(g.key, 'CANCELED', 'canceled before it started' if g is goal
+                self._outcome(out, g.key, 'CANCELED', 'canceled before it started' if g is goal
                               else f'the goal before it ({key}) was canceled', None)
             if self.plan is None:
                 self._start_pending = False
                 self.state = PlannerState.DONE
                 self.detail = 'canceled before it started'
             else:
-                self._out.events.append(self._path())
-            self._publish_status()
+                out.events.append(self._path())
+            self._publish_status(out)
             return True
-        self._begin_stop('CANCELED', 'canceled')
+        self._begin_stop(out, 'CANCELED', 'canceled')
         return True
 
     def on_abort(self, code: str, reason: str, now_ns: int) -> Outputs:
@@ -516,24 +518,24 @@ class PlannerRuntime:
         pose held there. Nothing else happens while no action goal runs.
         """
         out = self._begin(now_ns)
-        self._abort(code, reason)
+        self._abort(out, code, reason)
         return out
 
-    def _abort(self, code: str, reason: str) -> None:
+    def _abort(self, out: Outputs, code: str, reason: str) -> None:
         """:meth:`on_abort` within the current call."""
         if self._pending_replace() is not None:
-            self._drop_pending_replace(code, reason)
+            self._drop_pending_replace(out, code, reason)
         for other, _, _ in self._pending_goals:
-            self._outcome(other, code, reason, None)
+            self._outcome(out, other, code, reason, None)
         self._pending_goals = []
         for other, _ in self._after_stop:
-            self._outcome(other, code, reason, None)
+            self._outcome(out, other, code, reason, None)
         self._after_stop = []
         if self.goals and self.plan is not None:
             if not self._stopping:
-                self._begin_stop(code, reason)
+                self._begin_stop(out, code, reason)
             for goal in self.goals:
-                self._outcome(goal.key, code, reason, self._last_T)
+                self._outcome(out, goal.key, code, reason, self._last_T)
             self.goals = []
 
     def on_writer_conflict(self, reason: str, now_ns: int) -> Outputs:
@@ -547,20 +549,20 @@ class PlannerRuntime:
         out = self._begin(now_ns)
         self.writer_conflict = reason
         if reason:
-            self._stop_for_conflict()
-        self._publish_status()
+            self._stop_for_conflict(out)
+        self._publish_status(out)
         return out
 
-    def _stop_for_conflict(self) -> None:
+    def _stop_for_conflict(self, out: Outputs) -> None:
         """End the goals and stop the motion for :attr:`writer_conflict` (see above)."""
         reason = f'another publisher of the desired stream: {self.writer_conflict}'
-        self._abort('CONTROLLER_FAULT', reason)
-        self._stop_running('CONTROLLER_FAULT', reason)
+        self._abort(out, 'CONTROLLER_FAULT', reason)
+        self._stop_running(out, 'CONTROLLER_FAULT', reason)
 
-    def _stop_running(self, code: str, message: str) -> None:
+    def _stop_running(self, out: Outputs, code: str, message: str) -> None:
         """Bring a running plan to rest on its path (not one that waits for its start)."""
         if self.plan is not None and not self._stopping and not self._start_pending:
-            self._begin_stop(code, message)
+            self._begin_stop(out, code, message)
 
     def running_goal(self) -> str | None:
         """The key of the action goal the plan is running now (None: none, or only queued)."""
@@ -607,7 +609,7 @@ class PlannerRuntime:
         """
         out = self._begin(now_ns)
         if self.exit is None and self.hold_T is not None:
-            self._tick(now_ns, subscribers)
+            self._tick(out, now_ns, subscribers)
         return out
 
     def status(self, now_ns: int, level: Severity | None = None,
@@ -630,9 +632,9 @@ class PlannerRuntime:
     # -- the state machine --------------------------------------------------------------------
 
     def _begin(self, now_ns: int) -> Outputs:
+        """Start a public call at the node clock ``now_ns`` (ns): the Outputs it returns."""
         self._clock_ns = now_ns
-        self._out = Outputs()
-        return self._out
+        return Outputs()
 
     def _now(self) -> int:
         """The time of the current tick in lockstep mode, else the node clock (ns)."""
@@ -640,21 +642,23 @@ class PlannerRuntime:
             return self._tick_ns
         return self._clock_ns
 
-    def _log(self, text: str, level: Severity = Severity.OK, throttle_s: float = 0.0) -> None:
-        self._out.events.append(LogLine(level, text, throttle_s))
+    def _log(self, out: Outputs, text: str, level: Severity = Severity.OK,
+             throttle_s: float = 0.0) -> None:
+        out.events.append(LogLine(level, text, throttle_s))
 
-    def _publish_status(self, level: Severity | None = None, message: str | None = None,
+    def _publish_status(self, out: Outputs, level: Severity | None = None,
+                        message: str | None = None,
                         with_plan: bool = False) -> None:
         status = self._status(level, message)
         if with_plan:
             status.values['plan'] = self._plan_json()
-        self._out.events.append(status)
+        out.events.append(status)
 
     def _hold(self, T: NDArray[np.float64]) -> None:
         self.hold_T = T
         self._hold_quat = quaternion_from_rotation_unchecked(T[:3, :3])
 
-    def _start(self, stamp_ns: int, q: ArrayLike) -> None:
+    def _start(self, out: Outputs, stamp_ns: int, q: ArrayLike) -> None:
         """The start pose from the first joint state; then the goals that waited for it."""
         q_start = np.array(q, dtype=np.float64)
         T = forward_kinematics(q_start, self.cfg.model)
@@ -665,7 +669,7 @@ class PlannerRuntime:
             self._grid.start(stamp_ns)
         now = self._now()
         self.detail = 'holding the start pose'
-        self._log(f'start pose {np.round(T[:3, 3], 4).tolist()} m from joint_states')
+        self._log(out, f'start pose {np.round(T[:3, 3], 4).tolist()} m from joint_states')
         if self.cfg.timeline and self.cfg.wait_for_subscribers > 0:
             # The clock of a timeline (and of start_delay with it) starts at the first tick
             # with the subscribers there, so that waiting for them shifts every event alike.
@@ -674,8 +678,8 @@ class PlannerRuntime:
             self._arm(now)
         waiting, self._pending_goals = self._pending_goals, []
         for key, program, mode in waiting:
-            self._take_action_goal(key, program, mode)
-        self._publish_status()
+            self._take_action_goal(out, key, program, mode)
+        self._publish_status(out)
 
     def _arm(self, origin_ns: int) -> None:
         """Set when the parameter goal and the timeline's events are due, from origin_ns."""
@@ -684,23 +688,25 @@ class PlannerRuntime:
             self._param_goal_ns = origin_ns + int(self.cfg.start_delay * 1_000_000_000)
         self._timeline = [(origin_ns + int(e.t * 1_000_000_000), e) for e in self.cfg.timeline]
 
-    def _take_goal_pose(self, T_goal: NDArray[np.float64]) -> None:
+    def _take_goal_pose(self, out: Outputs, T_goal: NDArray[np.float64]) -> None:
         """A goal_pose: a one-lin goal in mode replace (waits for the first joint state).
 
         Args:
+            out: what this call publishes (the goal's outcome, its path, log lines).
             T_goal: (4, 4) goal tool pose (m) in cfg.frame_id (tf_prefix included).
         """
         self._goal_poses += 1
-        self._take_action_goal(f'{GOAL_POSE_KEY}{self._goal_poses}',
+        self._take_action_goal(out, f'{GOAL_POSE_KEY}{self._goal_poses}',
                                goal_program(T_goal, self.cfg.duration or None, 'goal_pose'),
                                'replace')
 
-    def _add_program(self, program: MotionProgram, source: str,
+    def _add_program(self, out: Outputs, program: MotionProgram, source: str,
                      planned: MotionPlan | None = None,
                      start_ns: int | None = None) -> GoalRejectedError | None:
         """Append a checked program to the plan (a new plan when not moving), or reject it.
 
         Args:
+            out: what this call publishes (the new path, or the rejection and its status).
             program: the program (targets in the planner frame).
             source: what it came from, for messages.
             planned: its plan, already checked, to start as a new plan (a replace).
@@ -715,7 +721,7 @@ class PlannerRuntime:
         try:
             new = planned or check_program(program, T_from, self.q_ref, self.cfg, source)
         except GoalRejectedError as err:
-            self._reject(str(err), source)
+            self._reject(out, str(err), source)
             return err
         self._starts.append((self.plan.duration if self.plan is not None else 0.0,
                              self.q_ref.copy()))
@@ -741,35 +747,35 @@ class PlannerRuntime:
                 f'{source} program {program.source} ({len(program.motions)} motions, to {goal})')
         self.detail = (f'{"queued" if moving else "moving to"} {what} in '
                        f'{new.duration:.3f} s')
-        self._log(self.detail)
+        self._log(out, self.detail)
         if len(program.motions) > 1:
-            self._log(new.table())
+            self._log(out, new.table())
         for note in new.notes:
-            self._log(note, Severity.WARN)
-        self._out.events.append(self._path())
-        self._publish_status(with_plan=not self._start_pending)
+            self._log(out, note, Severity.WARN)
+        out.events.append(self._path())
+        self._publish_status(out, with_plan=not self._start_pending)
         return None
 
-    def _reject(self, message: str, source: str) -> None:
+    def _reject(self, out: Outputs, message: str, source: str) -> None:
         """Refuse a goal: say why, and keep doing what was done (moving or holding)."""
-        self._log(message, Severity.ERROR)
+        self._log(out, message, Severity.ERROR)
         self.last_rejection = message
-        self._out.rejections.append(message)
+        out.rejections.append(message)
         if self.plan is None:
             self.state = PlannerState.REJECTED
             self.detail = message
-        self._publish_status(Severity.ERROR, message)
+        self._publish_status(out, Severity.ERROR, message)
         if source == 'parameter' and self.cfg.exit_when_done:
             self.exit = Exit(code=1, deliver=False, message='')
 
-    def _outcome(self, key: str, code: str, message: str,
+    def _outcome(self, out: Outputs, key: str, code: str, message: str,
                  T_final: NDArray[np.float64] | None, log: bool = True) -> None:
-        self._out.events.append(GoalOutcome(key, code, message, T_final, self._now()))
+        out.events.append(GoalOutcome(key, code, message, T_final, self._now()))
         if code != 'SUCCEEDED' and log:
-            self._log(f'{goal_source(key)} goal {key}: {code}: {message}',
+            self._log(out, f'{goal_source(key)} goal {key}: {code}: {message}',
                       Severity.OK if code in ('CANCELED', 'PREEMPTED') else Severity.WARN)
 
-    def _add_action_program(self, key: str, program: MotionProgram,
+    def _add_action_program(self, out: Outputs, key: str, program: MotionProgram,
                             planned: MotionPlan | None = None,
                             start_ns: int | None = None) -> None:
         """Plan an action goal's program after the plan (or as a new plan), or refuse it.
@@ -783,9 +789,9 @@ class PlannerRuntime:
         t_begin = plan_before.duration if plan_before is not None else 0.0
         first = len(plan_before.primitives) if plan_before is not None else 0
         q_begin = self.q_ref.copy()
-        err = self._add_program(program, source, planned, start_ns)
+        err = self._add_program(out, program, source, planned, start_ns)
         if err is not None:  # (_add_program logged it)
-            self._outcome(key, REJECTION_CODES.get(err.kind, 'INVALID_GOAL'), str(err), None,
+            self._outcome(out, key, REJECTION_CODES.get(err.kind, 'INVALID_GOAL'), str(err), None,
                           log=source != 'goal_pose')
             return
         assert self.plan is not None
@@ -801,15 +807,15 @@ class PlannerRuntime:
             return t, 1.0
         return self._ramp.warp(t)
 
-    def _begin_stop(self, code: str, message: str) -> None:
+    def _begin_stop(self, out: Outputs, code: str, message: str) -> None:
         """Slow the running plan to rest on its path; the goals end with ``code`` then."""
         assert self.plan is not None and self.plan_start_ns is not None
         self._ramp = self._stop_ramp()
         self._stopping = True
         self._stop_code, self._stop_message = code, message
         self.detail = f'stopping on the path ({message}) in {self._ramp.duration:.3f} s'
-        self._log(self.detail)
-        self._publish_status()
+        self._log(out, self.detail)
+        self._publish_status(out)
 
     def _stop_ramp(self) -> RateRamp:
         """The ramp that brings the running plan to rest from now (wall plan time axis)."""
@@ -817,7 +823,8 @@ class PlannerRuntime:
         t = max((self._now() - self.plan_start_ns) * 1e-9, 0.0)
         return stop_ramp_at(self.plan, self._ramp, t, self.cfg)
 
-    def _replace_running(self, key: str, program: MotionProgram, defer: bool) -> None:
+    def _replace_running(self, out: Outputs, key: str, program: MotionProgram,
+                         defer: bool) -> None:
         """Mode replace while a plan runs (not stopping): take over from it without a stop.
 
         The new program is checked from the pose where the running motion would come to rest
@@ -840,17 +847,18 @@ class PlannerRuntime:
         if self.defer_replace and defer and job.blend:
             lead = int(REPLACE_LEAD_S * 1_000_000_000)
             self._job = dataclasses.replace(job, takeover_ns=now + lead)
-            self._out.events.append(self._job)
-            self._log(f'{goal_source(key)} goal {key}: planning the replacement; it takes over '
-                      f'in {REPLACE_LEAD_S:g} s')
+            out.events.append(self._job)
+            self._log(out, f'{goal_source(key)} goal {key}: planning the replacement; it takes '
+                      f'over in {REPLACE_LEAD_S:g} s')
             return
         try:
             result: ReplaceResult | None = job.compute()
         except KinematicsError:  # no joints along the running plan: stop first
             result = None
-        self._install_replace(job, result)
+        self._install_replace(out, job, result)
 
-    def _install_replace(self, job: ReplaceJob, result: ReplaceResult | None) -> None:
+    def _install_replace(self, out: Outputs, job: ReplaceJob,
+                         result: ReplaceResult | None) -> None:
         """Take a computed replace now (at its takeover): refuse it, stop first, or switch.
 
         ``result`` None (its planning failed): stop first, then plan it from rest.
@@ -859,24 +867,24 @@ class PlannerRuntime:
         source = goal_source(key)
         new, blended, q_now = result if result is not None else (None, None, job.q_ref)
         if isinstance(new, GoalRejectedError):
-            self._reject(str(new), source)
-            self._outcome(key, REJECTION_CODES.get(new.kind, 'INVALID_GOAL'), str(new), None,
+            self._reject(out, str(new), source)
+            self._outcome(out, key, REJECTION_CODES.get(new.kind, 'INVALID_GOAL'), str(new), None,
                           log=source != 'goal_pose')
             return
         if blended is None:
-            self._begin_stop('PREEMPTED', f'replaced by goal {key}')
+            self._begin_stop(out, 'PREEMPTED', f'replaced by goal {key}')
             self._after_stop = [(key, program)]
             return
         for goal in self.goals:
-            self._outcome(goal.key, 'PREEMPTED', f'replaced by goal {key}', self._last_T)
+            self._outcome(out, goal.key, 'PREEMPTED', f'replaced by goal {key}', self._last_T)
         f = job.factor
-        self._log(f'{source} goal {key} replaces the running motion without a stop: it '
+        self._log(out, f'{source} goal {key} replaces the running motion without a stop: it '
                   f'brakes over {blended.stop.t_end / f:.3f} s, the new motion starts after '
                   f'{blended.delay / f:.3f} s')
         self.goals, self._starts = [], []
         self.plan, self._ramp = None, None
         self.q_ref = q_now
-        self._add_action_program(key, program, planned=blended, start_ns=job.takeover_ns)
+        self._add_action_program(out, key, program, planned=blended, start_ns=job.takeover_ns)
 
     def on_replace_planned(self, job: ReplaceJob, result: ReplaceResult | None,
                            now_ns: int) -> Outputs:
@@ -900,10 +908,10 @@ class PlannerRuntime:
             self._switch = (job, result[1], result[2])
             return out
         if fresh or (result is None and self.plan is not None and not self._stopping):
-            self._install_replace(job, result)
+            self._install_replace(out, job, result)
         else:
-            self._take_action_goal(job.key, job.program, 'replace', defer=False)
-        self._release_after_switch()
+            self._take_action_goal(out, job.key, job.program, 'replace', defer=False)
+        self._release_after_switch(out)
         return out
 
     def _unchanged(self, job: ReplaceJob) -> bool:
@@ -916,21 +924,21 @@ class PlannerRuntime:
         return self._job if self._job is not None else (
             self._switch[0] if self._switch is not None else None)
 
-    def _drop_pending_replace(self, code: str, message: str) -> None:
+    def _drop_pending_replace(self, out: Outputs, code: str, message: str) -> None:
         """End the pending replace (and the goals queued after it) with ``code``."""
         pending = self._pending_replace()
         assert pending is not None
         self._job = self._switch = None
-        self._outcome(pending.key, code, message, None)
+        self._outcome(out, pending.key, code, message, None)
         for key, _ in self._after_switch:
-            self._outcome(key, code, f'the goal before it ({pending.key}): {message}', None)
+            self._outcome(out, key, code, f'the goal before it ({pending.key}): {message}', None)
         self._after_switch = []
 
-    def _release_after_switch(self) -> None:
+    def _release_after_switch(self, out: Outputs) -> None:
         """The goals queued while a replace was planned: after it, as queued goals."""
         waiting, self._after_switch = self._after_switch, []
         for key, program in waiting:
-            self._take_action_goal(key, program, 'queue')
+            self._take_action_goal(out, key, program, 'queue')
 
     def on_speed_scaling(self, factor: float, now_ns: int) -> Outputs:
         """Run the plan at ``factor`` (0..1) of its planned speed, from now on.
@@ -947,15 +955,15 @@ class PlannerRuntime:
         out = self._begin(now_ns)
         if not (math.isfinite(factor) and 0.0 <= factor <= 1.0):
             raise ValueError(f'speed scaling must be a number in [0, 1], got {factor!r}')
-        self._scale(float(factor))
+        self._scale(out, float(factor))
         return out
 
-    def _scale(self, factor: float) -> None:
+    def _scale(self, out: Outputs, factor: float) -> None:
         """The change of :meth:`on_speed_scaling`, into the outputs of the call in progress."""
         if factor == self.speed_scaling:
             return
         self.speed_scaling = factor
-        self._log(f'speed scaling {factor:g}')
+        self._log(out, f'speed scaling {factor:g}')
         if self.plan is None or self._stopping:
             return
         if self._start_pending or self.plan_start_ns is None:
@@ -971,25 +979,25 @@ class PlannerRuntime:
                           cfg.max_angular_acceleration or DEFAULT_STOP_ANGULAR_ACCELERATION,
                           2.0 / cfg.rate_hz)
         self._ramp = RateRamp(t, tau, rate, factor, T)
-        self._publish_status()
+        self._publish_status(out)
 
-    def _apply(self, event: TimelineEvent) -> None:
+    def _apply(self, out: Outputs, event: TimelineEvent) -> None:
         """Apply a timeline event now (at the tick it is due): see :mod:`ur10_planner.timeline`."""
-        self._log(f'timeline event {event.index} at {event.t:g} s: {event.describe()}')
+        self._log(out, f'timeline event {event.index} at {event.t:g} s: {event.describe()}')
         self._last_event_ns = self._now()
         if event.kind == 'speed_scaling':
-            self._scale(event.factor)
+            self._scale(out, event.factor)
         elif event.kind == 'send':
             assert event.program is not None
-            self._take_action_goal(event.key, event.program, event.mode)
+            self._take_action_goal(out, event.key, event.program, event.mode)
         else:
             if self._pending_replace() is not None:
-                self._drop_pending_replace('CANCELED', 'canceled by the timeline')
+                self._drop_pending_replace(out, 'CANCELED', 'canceled by the timeline')
             for key in [k for k, _ in self._after_stop]:
-                self._cancel(key)
+                self._cancel(out, key)
             if self.goals:
-                self._cancel(self.goals[0].key)
-            self._stop_running('CANCELED', 'canceled by the timeline')
+                self._cancel(out, self.goals[0].key)
+            self._stop_running(out, 'CANCELED', 'canceled by the timeline')
 
     def _steady_ramp(self) -> RateRamp | None:
         """The rate of a plan that starts now: the speed factor, constant (None for 1)."""
@@ -1001,14 +1009,14 @@ class PlannerRuntime:
         assert self.plan is not None and self.q_ref is not None
         return joints_along(self.plan, self._starts, self.q_ref, [tau], self.cfg.model)[0]
 
-    def _stopped(self, now_ns: int, T: NDArray[np.float64]) -> None:
+    def _stopped(self, out: Outputs, now_ns: int, T: NDArray[np.float64]) -> None:
         """The stop is over: hold where the tool rests, end the goals, start what waited."""
         assert self._ramp is not None
         q = self._joints_at(self._ramp.tau_end)
         code, message = self._stop_code, self._stop_message
         where = f'stopped on the path at {np.round(T[:3, 3], 4).tolist()} m'
         for i, goal in enumerate(self.goals):
-            self._outcome(goal.key, code, f'{message}: {where}' if i == 0 else
+            self._outcome(out, goal.key, code, f'{message}: {where}' if i == 0 else
                           f'{message}: the goal before it {where}', T)
         self.goals, self._starts = [], []
         self._hold(T)
@@ -1017,63 +1025,63 @@ class PlannerRuntime:
         self.state = PlannerState.DONE
         self._done_ns = now_ns
         self.detail = f'stopped at {np.round(T[:3, 3], 4).tolist()} m ({message})'
-        self._log(f'motion {self.detail}')
-        self._publish_status()
+        self._log(out, f'motion {self.detail}')
+        self._publish_status(out)
         waiting, self._after_stop = self._after_stop, []
         for key, program in waiting:
-            self._add_action_program(key, program)
+            self._add_action_program(out, key, program)
 
-    def _finish_goals(self, tau: float, T: NDArray[np.float64]) -> None:
+    def _finish_goals(self, out: Outputs, tau: float, T: NDArray[np.float64]) -> None:
         """End SUCCEEDED the action goals whose planned end tau has reached."""
         while self.goals and tau >= self.goals[0].t_end:
             goal = self.goals.pop(0)
-            self._outcome(goal.key, 'SUCCEEDED',
+            self._outcome(out, goal.key, 'SUCCEEDED',
                           f'reached {np.round(T[:3, 3], 4).tolist()} m', T)
 
-    def _lockstep_ticks(self, stamp_ns: int, subscribers: Subscribers) -> None:
+    def _lockstep_ticks(self, out: Outputs, stamp_ns: int, subscribers: Subscribers) -> None:
         """Lockstep: the grid samples up to two periods after this joint state."""
         grid = self._grid
         horizon = grid.horizon(stamp_ns)
         while grid.next_ns is not None and grid.next_ns <= horizon and self.exit is None:
-            self._tick(grid.take(), subscribers)
+            self._tick(out, grid.take(), subscribers)
 
-    def _tick(self, now_ns: int, subscribers: Subscribers) -> None:
+    def _tick(self, out: Outputs, now_ns: int, subscribers: Subscribers) -> None:
         """The desired sample for ``now_ns`` (and start / finish motions, and exit)."""
         assert self.hold_T is not None
         self._tick_ns = now_ns
         if self.writer_conflict and (self.goals or self.plan is not None):
-            self._stop_for_conflict()
-        if self._origin_pending and self._subscribers_ready(subscribers):
+            self._stop_for_conflict(out)
+        if self._origin_pending and self._subscribers_ready(out, subscribers):
             self._origin_pending = False
             self._arm(now_ns)
         if (self._param_goal_ns is not None and now_ns >= self._param_goal_ns
-                and self._subscribers_ready(subscribers)):
+                and self._subscribers_ready(out, subscribers)):
             self._param_goal_ns = None
             assert self.cfg.program is not None
-            self._add_program(self.cfg.program, 'parameter')
+            self._add_program(out, self.cfg.program, 'parameter')
         if self._switch is not None and now_ns >= self._switch[0].takeover_ns:
             job, blended, q_now = self._switch
             self._switch = None
             if self._unchanged(job):
-                self._install_replace(job, (blended, blended, q_now))
+                self._install_replace(out, job, (blended, blended, q_now))
             else:
-                self._take_action_goal(job.key, job.program, 'replace', defer=False)
-            self._release_after_switch()
+                self._take_action_goal(out, job.key, job.program, 'replace', defer=False)
+            self._release_after_switch(out)
         while (self._timeline and now_ns >= self._timeline[0][0]
-               and self._param_goal_ns is None and self._subscribers_ready(subscribers)):
-            self._apply(self._timeline.pop(0)[1])
+               and self._param_goal_ns is None and self._subscribers_ready(out, subscribers)):
+            self._apply(out, self._timeline.pop(0)[1])
         if self.plan is not None and self.plan_start_ns is not None:
             t = (now_ns - self.plan_start_ns) * 1e-9
             tau, self._rate = self._plan_time(t)
             s = self.plan.sample(tau)
             twist = s.twist if self._ramp is None else s.twist * self._rate
-            self._sample(now_ns, s.T_base_tool, twist, s.quaternion_xyzw)
+            self._sample(out, now_ns, s.T_base_tool, twist, s.quaternion_xyzw)
             if self.goals:
-                self._finish_goals(tau, s.T_base_tool)
+                self._finish_goals(out, tau, s.T_base_tool)
             if self._stopping:
                 assert self._ramp is not None
                 if t >= self._ramp.t_end:
-                    self._stopped(now_ns, s.T_base_tool)
+                    self._stopped(out, now_ns, s.T_base_tool)
             elif tau >= self.plan.duration:
                 self._hold(self.plan.T_goal)
                 self.plan, self._ramp = None, None
@@ -1081,15 +1089,15 @@ class PlannerRuntime:
                 self.state = PlannerState.DONE
                 self._done_ns = now_ns
                 self.detail = f'reached {np.round(self.hold_T[:3, 3], 4).tolist()} m'
-                self._log(f'motion done: {self.detail}')
-                self._publish_status()
+                self._log(out, f'motion done: {self.detail}')
+                self._publish_status(out)
         else:
-            self._sample(now_ns, self.hold_T, _ZERO_TWIST, self._hold_quat)
+            self._sample(out, now_ns, self.hold_T, _ZERO_TWIST, self._hold_quat)
         finished = self.finished_ns if self.cfg.exit_when_done else None
         if finished is not None and (now_ns - finished) * 1e-9 >= self.cfg.hold_time:
             self.exit = Exit(code=0, deliver=True, message='exit_when_done: exiting')
 
-    def _subscribers_ready(self, subscribers: Subscribers) -> bool:
+    def _subscribers_ready(self, out: Outputs, subscribers: Subscribers) -> bool:
         """True when desired_pose and desired_twist have wait_for_subscribers subscribers.
 
         DDS discovery between processes started together can take seconds; a graph script
@@ -1102,13 +1110,13 @@ class PlannerRuntime:
             subscribers() if callable(subscribers) else int(subscribers))
         if have >= need:
             return True
-        self._log(f'waiting for {need} subscribers of desired_pose / desired_twist '
+        self._log(out, f'waiting for {need} subscribers of desired_pose / desired_twist '
                   f'(have {have})', throttle_s=1.0)
         return False
 
-    def _sample(self, stamp_ns: int, T_base_tool: NDArray[np.float64],
+    def _sample(self, out: Outputs, stamp_ns: int, T_base_tool: NDArray[np.float64],
                 twist: NDArray[np.float64], quaternion_xyzw: NDArray[np.float64]) -> None:
-        self._out.events.append(DesiredSample(stamp_ns, T_base_tool, twist, quaternion_xyzw))
+        out.events.append(DesiredSample(stamp_ns, T_base_tool, twist, quaternion_xyzw))
         self._last_T = T_base_tool
         self.published += 1
 
