@@ -36,7 +36,8 @@ from std_msgs.msg import Float64MultiArray
 
 from ur10_kinematics import forward_kinematics, get_model, JOINT_NAMES
 from ur10_msgs.msg import ControllerState
-from ur10_ros.testing_node import node_env, ros_context, statuses, stop_process
+from ur10_ros.processes import stop_piped
+from ur10_ros.testing_node import node_env, ros_context, statuses
 from ur10_ros.topics import CONTROLLER_STATE
 
 PKG = Path(__file__).resolve().parent.parent
@@ -158,7 +159,7 @@ def start_controller(*params: str, domain: str = DOMAIN) -> subprocess.Popen[str
                             env=node_env(domain), start_new_session=True)
 
 
-stop = stop_process
+stop = stop_piped
 
 
 class Harness:

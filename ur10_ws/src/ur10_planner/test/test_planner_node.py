@@ -26,8 +26,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ur10_kinematics import forward_kinematics, JOINT_NAMES, quaternion_from_rotation
+from ur10_ros.processes import stop_piped
 from ur10_ros.ros_node import pose_from_msg
-from ur10_ros.testing_node import node_env, ros_context, statuses, stop_process
+from ur10_ros.testing_node import node_env, ros_context, statuses
 
 DOMAIN = os.getpid() % 100 + 101
 
@@ -108,7 +109,7 @@ def start_planner(*params: str) -> subprocess.Popen[str]:
                             env=node_env(DOMAIN), start_new_session=True)
 
 
-stop = stop_process
+stop = stop_piped
 
 
 def goal_pose_params(T: np.ndarray) -> list[str]:

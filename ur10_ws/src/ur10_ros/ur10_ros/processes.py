@@ -2,7 +2,8 @@
 
 One place for what every supervisor of the node graph needs: ``run_graph`` (ur10_bringup),
 the graph tests' harness and the benchmarks start their processes with :class:`ProcessSet`
-and read ``/proc`` through the functions here. No ROS: a process is a command line.
+and read ``/proc`` through the functions here; the node tests, which read a node's output
+through pipes, stop it with :func:`stop_piped`. No ROS: a process is a command line.
 
 Each process leads a session (so a process group) of its own, with stdin from /dev/null and
 stdout and stderr in a log file. It is signalled by its process group id, so a node started
@@ -112,6 +113,27 @@ def sigint_default() -> list[str]:
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
         return []
     return ['env', '--default-signal=INT']
+
+
+def stop_piped(proc: subprocess.Popen[str], sig: int = signal.SIGINT,
+               timeout: float = 15.0) -> tuple[int, str]:
+    """Stop a process whose output is piped to the caller: ``sig``, then SIGKILL.
+
+    For a node a test starts by itself with :class:`subprocess.Popen` and reads the output
+    of: the pipes are drained while it waits (a full pipe would block the process). Sends
+    ``sig`` unless it has exited, waits ``timeout`` s, then sends SIGKILL.
+
+    Returns:
+        (exit code, its stdout followed by its stderr when that was piped separately).
+    """
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+    return proc.returncode, (out or '') + (err or '')
 
 
 @dataclass(frozen=True)

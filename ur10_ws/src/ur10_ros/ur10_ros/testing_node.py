@@ -2,10 +2,11 @@
 
 A node test starts the installed executable as a process in a ROS domain of its own and talks
 to it from an rclpy node in the test process. These helpers are that common part: the
-domain and localhost-only discovery for the test process (:func:`ros_context`), stopping a
-node process as Ctrl-C does (:func:`stop_process`), and reading the /diagnostics statuses a
-test collected (:func:`statuses`). The bringup graph tests have a larger harness of their own
-(ur10_bringup/test/graph_harness.py); these are for one node at a time.
+domain and localhost-only discovery for the test process (:func:`ros_context`) and reading
+the /diagnostics statuses a test collected (:func:`statuses`); a node process is stopped as
+Ctrl-C does with :func:`ur10_ros.processes.stop_piped`. The bringup graph tests have a
+larger harness of their own (ur10_bringup/test/graph_harness.py); these are for one node at a
+time.
 """
 
 from __future__ import annotations
@@ -13,8 +14,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 import contextlib
 import os
-import signal
-import subprocess
 
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
@@ -51,22 +50,6 @@ def ros_context(domain: int | str) -> Iterator[Context]:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
-
-
-def stop_process(proc: subprocess.Popen[str], sig: int = signal.SIGINT,
-                 timeout: float = 15.0) -> tuple[int, str]:
-    """Signal a node process, wait ``timeout`` s (then SIGKILL); return (exit code, output).
-
-    The output is its stdout and, when it was piped separately, its stderr after it.
-    """
-    if proc.poll() is None:
-        proc.send_signal(sig)
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-    return proc.returncode, (out or '') + (err or '')
 
 
 def statuses(arrays: Iterable[DiagnosticArray], node: str = ''

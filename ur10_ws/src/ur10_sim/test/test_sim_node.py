@@ -34,7 +34,8 @@ from ur10_kinematics import (
     JOINT_NAMES,
     rotation_from_euler_xyz_intrinsic,
 )
-from ur10_ros.testing_node import node_env, ros_context, statuses, stop_process
+from ur10_ros.processes import stop_piped
+from ur10_ros.testing_node import node_env, ros_context, statuses
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_runtime import X0_BRANCH, X0_EULER, X0_POSITION  # noqa: E402
@@ -153,7 +154,7 @@ def start_sim(*params: str) -> subprocess.Popen[str]:
                             env=sim_env(), start_new_session=True)
 
 
-stop = stop_process
+stop = stop_piped
 
 
 @pytest.fixture
