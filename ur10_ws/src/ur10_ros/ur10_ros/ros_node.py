@@ -434,7 +434,8 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
     """Run several nodes in one process and one executor (composition); return the exit code.
 
     As :func:`run_node`, for the nodes ``factory`` returns (built after ``rclpy.init``); a
-    node's ``start_loop()`` (if it has one) is called once the executor holds them all. The
+    node's ``start_loop()`` (if it has one) is called once the executor holds them all, and
+    the process's GIL switch interval is then LOOP_SWITCH_INTERVAL_S. The
     process ends on SIGINT / SIGTERM, or when a node sets ``finished``: with its
     ``exit_code`` if that is not 0 or the node does not set ``finish_keeps_process`` (then
     the others go on and only that node is destroyed). Once the loop ends, a node's
@@ -466,10 +467,17 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
             executor.add_node(node)
         freeze_startup_objects(collect=False)
         raise_thread_priority()  # this thread spins the executor: the separate answer path
+        loops = 0
         for node in nodes:  # loops of their own (the sim's) start once all is set up
             start_loop = getattr(node, 'start_loop', None)
             if callable(start_loop):
                 start_loop()
+                loops += 1
+        if loops:
+            # The loop thread shares the GIL with this one: woken at its deadline, it waits
+            # for the GIL until the holder's switch interval ends (5 ms by default, more than
+            # the loop's period).
+            sys.setswitchinterval(LOOP_SWITCH_INTERVAL_S)
         running = list(nodes)
         while rclpy.ok() and not stopped and running:
             executor.spin_once(timeout_sec=0.1)
