@@ -168,7 +168,9 @@ class MotionPlan:
         index = np.clip(np.searchsorted(self.start_times, flat, side='right') - 1, 0,
                         len(self.sections) - 1)
         rows = np.empty((flat.size, SAMPLE_WIDTH))
-        for k in np.unique(index).tolist():
+        # The sections present, ascending (bincount: np.unique would import numpy.ma at its
+        # first call, 18 ms in the planner's first tick of a motion).
+        for k in np.flatnonzero(np.bincount(index)).tolist():
             sel = index == k
             rows[sel] = self.sections[k].rows(flat[sel] - self.start_times[k])
         return PlanSample(tv, rows.reshape(tt.shape + (SAMPLE_WIDTH,)))

@@ -48,7 +48,7 @@ class PlannedPath:
         T_base_tool: (N, 4, 4) the poses in frame_id (m), path_samples per primitive.
         start_ns: the plan's start the stamps are counted from (ns).
         start_pending: the plan starts only when the node calls
-            :meth:`PlannerRuntime.start_plan`, after it has encoded this path (real time):
+            :meth:`PlannerRuntime.start_plan`, just before it sends this path (real time):
             the stamps then move with the start.
     """
 

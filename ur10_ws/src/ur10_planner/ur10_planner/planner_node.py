@@ -50,6 +50,7 @@ from typing import Any
 
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
@@ -61,7 +62,7 @@ from rclpy.qos import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ur10_kinematics import KinematicsError, prefixed_joint_names
+from ur10_kinematics import KinematicsError, prefixed_joint_names, quaternion_from_rotation
 from ur10_planner.config import build_planner_settings, PLANNER_PARAMETERS
 from ur10_planner.errors import PlannerError
 from ur10_planner.goals import GoalOutcome
@@ -76,13 +77,12 @@ from ur10_ros.ros_node import (
     declare_schema,
     log_line,
     loop_publisher_qos,
-    pose_to_msg,
     run_node,
     RuntimeNode,
-    stamp_from_ns,
 )
 from ur10_ros.status import LogLine, Severity, Status
 from ur10_ros.wire import (
+    encode_path,
     encode_pose_stamped,
     encode_twist_stamped,
     JointStateDecoder,
@@ -310,23 +310,27 @@ class PlannerNode(RuntimeNode):
             sink(pose, twist)
 
     def _publish_path(self, path: PlannedPath) -> None:
-        msg = Path()
-        msg.header.stamp = stamp_from_ns(path.stamp_ns)
-        msg.header.frame_id = self.cfg.frame_id
-        for stamp_ns, T in zip(path.stamps_ns, path.T_base_tool):
-            msg.poses.append(pose_to_msg(T, stamp_from_ns(stamp_ns), self.cfg.frame_id))
+        """Publish ``planned_path``; a plan that starts only now starts just before (real time).
+
+        The orientations are computed first (the slow part: 17 us a pose), then such a plan
+        starts, its stamps move with its start, and the path is encoded to CDR and sent
+        (about 2 us a pose), so that its first samples follow at once. The encoding is
+        :func:`ur10_ros.wire.encode_path`, pose by pose: rclpy's conversion of a Path message
+        holds the GIL in one call for the whole path, which a composed sim's loop thread
+        would wait for.
+        """
+        T = path.T_base_tool
+        quaternions = np.array([quaternion_from_rotation(R) for R in T[:, :3, :3]])
         started = None
+        header_ns, stamps_ns = path.stamp_ns, list(path.stamps_ns)
         if path.start_pending:
-            # Encoding the poses takes a while (tens of ms for a long program): the plan
-            # starts after it, and the stamps move with its start.
             started = self.runtime.start_plan(self.clock_ns())
             start_ns = self.runtime.plan_start_ns
             assert start_ns is not None
             shift = start_ns - path.start_ns
-            msg.header.stamp = stamp_from_ns(start_ns)
-            for stamp_ns, pose in zip(path.stamps_ns, msg.poses):
-                pose.header.stamp = stamp_from_ns(stamp_ns + shift)
-        self.path_pub.publish(msg)
+            header_ns, stamps_ns = start_ns, [s + shift for s in stamps_ns]
+        self.path_pub.publish(encode_path(header_ns, self.cfg.frame_id, stamps_ns,
+                                          T[:, :3, 3].reshape(-1, 3), quaternions.reshape(-1, 4)))
         if started is not None:
             self.publish_outputs(started)
 

@@ -57,7 +57,8 @@ class PathSection:
         out = {name: np.empty((n, w)) for name, w in (('p', 3), ('p_s', 3), ('p_ss', 3),
                                                       ('quat', 4), ('quat_s', 4),
                                                       ('quat_ss', 4))}
-        for j in np.unique(k).tolist():
+        # The pieces present, ascending (bincount: np.unique imports numpy.ma at its first call).
+        for j in np.flatnonzero(np.bincount(k)).tolist():
             sel = k == j
             pts = self.pieces[j].evaluate(ss[sel] - self.boundaries[j])
             for name, arr in out.items():

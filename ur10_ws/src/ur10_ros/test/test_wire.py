@@ -19,6 +19,7 @@ from ur10_ros.wire import (
     encode_float64_array,
     encode_header,
     encode_joint_state,
+    encode_path,
     encode_pose_stamped,
     encode_twist_stamped,
     JointStateDecoder,
@@ -30,6 +31,7 @@ from ur10_ros.wire import (
 
 serialization = pytest.importorskip('rclpy.serialization')
 from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
+from nav_msgs.msg import Path  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension  # noqa: E402
 
@@ -321,3 +323,29 @@ def test_controller_state_keeps_nan_and_refuses_truncated_bytes_and_bad_bools():
         decode_controller_state(data[:-1])
     with pytest.raises(WireFormatError, match='acceleration_limited is 7'):
         decode_controller_state(data[:-2] + b'\x07\x00')
+
+
+@pytest.mark.parametrize('frame', FRAMES)
+@pytest.mark.parametrize('n', [0, 1, 2, 7])
+def test_path_equals_rclpy(frame, n):
+    stamps = [STAMPS[k % len(STAMPS)] + k for k in range(n)]
+    p, quat = RNG.normal(size=(n, 3)), RNG.normal(size=(n, 4))
+    msg = Path()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(STAMPS[-1], 10 ** 9)
+    msg.header.frame_id = frame
+    for k in range(n):
+        pose = PoseStamped()
+        pose.header.stamp.sec, pose.header.stamp.nanosec = divmod(stamps[k], 10 ** 9)
+        pose.header.frame_id = frame
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = p[k].tolist()
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = quat[k].tolist()
+        msg.poses.append(pose)
+    ours = encode_path(STAMPS[-1], frame, stamps, p, quat)
+    _assert_same_bytes(ours, msg)
+    assert serialization.deserialize_message(ours, Path) == msg
+
+
+def test_path_refuses_arrays_of_other_lengths():
+    with pytest.raises(WireFormatError, match='Path: 2 stamps'):
+        encode_path(0, 'base', [0, 1], np.zeros((3, 3)), np.zeros((2, 4)))

@@ -519,6 +519,38 @@ def encode_pose_stamped(stamp_ns: int, frame_id: str,
     return bytes(w.buf)
 
 
+def encode_path(stamp_ns: int, frame_id: str, stamps_ns: Sequence[int],
+                positions: NDArray[np.float64], quaternions_xyzw: NDArray[np.float64]) -> bytes:
+    """Return the CDR bytes of a nav_msgs/Path: one PoseStamped per pose, all in ``frame_id``.
+
+    Encoded here rather than by rclpy's message conversion, which holds the GIL for the whole
+    path in one call (about 6 ms for 1000 poses on the project's machine) and so delays a loop
+    thread of the same process; this Python loop hands the GIL over at every switch interval.
+
+    Args:
+        stamp_ns: the path's header stamp, ns.
+        frame_id: the frame of the header and of every pose.
+        stamps_ns: (N,) each pose's stamp, ns.
+        positions: (N, 3) m, in frame_id.
+        quaternions_xyzw: (N, 4) orientations (x, y, z, w).
+    """
+    n = len(stamps_ns)
+    if positions.shape != (n, 3) or quaternions_xyzw.shape != (n, 4):
+        raise WireFormatError(f'Path: {n} stamps, positions {positions.shape}, quaternions '
+                              f'{quaternions_xyzw.shape}')
+    w = _Writer()
+    w.stamp(stamp_ns)
+    w.string(frame_id)
+    w.u32(n)
+    values = np.hstack([positions, quaternions_xyzw]).astype('<f8')
+    for stamp, row in zip(stamps_ns, values):
+        w.stamp(int(stamp))
+        w.string(frame_id)
+        w.align(8)
+        w.buf += row.tobytes()
+    return bytes(w.buf)
+
+
 def decode_pose_stamped(data: bytes | bytearray | memoryview
                         ) -> tuple[int, str, NDArray[np.float64], NDArray[np.float64]]:
     """Return ``(stamp_ns, frame_id, position (3,) m, quaternion (4,) x y z w)``.
