@@ -35,6 +35,15 @@ def test_bad_arguments_exit_2_with_the_reason(tmp_path: Path, args: list[str],
                                                                .iterdir())
 
 
+@pytest.mark.parametrize('domain', ['abc', '233', '-1'])
+def test_a_bad_ros_domain_id_exits_2_before_any_node(tmp_path: Path, domain: str) -> None:
+    got = supervise('--scenario', 'report_4_3', '--output-dir', str(tmp_path / 'run'),
+                    env=dict(os.environ, ROS_DOMAIN_ID=domain))
+    assert got.returncode == 2, got.stderr
+    assert f"ROS_DOMAIN_ID must be an integer from 0 to 232, got '{domain}'" in got.stderr
+    assert 'started' not in got.stderr and not (tmp_path / 'run').exists()
+
+
 def test_an_existing_bag_is_never_overwritten(tmp_path: Path) -> None:
     (tmp_path / 'bag').mkdir()
     (tmp_path / 'bag' / 'keep').write_text('recorded before')

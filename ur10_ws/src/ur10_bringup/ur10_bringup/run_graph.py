@@ -88,6 +88,8 @@ PACKAGE_OF = {'sim_node': 'ur10_sim', 'controller_node': 'ur10_controller',
               'loop_container': 'ur10_bringup'}
 POLL_S = 0.2
 """How often the nodes are checked while the graph runs, s."""
+MAX_DOMAIN_ID = 232
+"""The largest ROS_DOMAIN_ID Fast DDS maps to UDP ports (its port formula's limit)."""
 RECORDER_READY_S = 15.0
 """s to wait for the recorder's first /diagnostics status (its subscriptions exist)."""
 FIRST_MESSAGE_S = 10.0
@@ -456,8 +458,6 @@ def run(opt: Options) -> int:
         log(f'--separate: the loop threads of sim_node and controller_node at SCHED_FIFO '
             f'priority {graph.rt_priority} ({RT_PRIORITY_ENV}= disables it)')
     try:
-        if opt.record:
-            graph.watch = StatusWatch('run_graph', opt.namespace)
         return exit_status(lambda: _run(graph, given, settle))
     finally:
         # No second signal may cut the stopping short: each node has its own timeouts.
@@ -471,6 +471,10 @@ def run(opt: Options) -> int:
 def _run(graph: Graph, given: Path, settle: float) -> int:
     opt, out = graph.opt, graph.opt.output_dir
     if opt.record:
+        try:
+            graph.watch = StatusWatch('run_graph', opt.namespace)
+        except Exception as err:  # noqa: BLE001 - rcl refuses the environment (e.g. the domain)
+            raise GraphError(f'cannot join the ROS graph to watch /diagnostics: {err}', 2) from err
         # A deep queue: in --lockstep the loop runs flat out and the recorder may lag seconds.
         rec = graph.start('recorder_node', '-p', f'output_dir:={out / "bag"}',
                           '-p', 'queue_depth:=20000',
@@ -570,6 +574,10 @@ def main(argv: list[str] | None = None) -> int:
     for name, default in (('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'), ('ROS_DOMAIN_ID', '0')):
         if not os.environ.get(name):
             os.environ[name] = default
+    domain = os.environ['ROS_DOMAIN_ID']
+    if not (domain.isdigit() and int(domain) <= MAX_DOMAIN_ID):
+        log(f'error: ROS_DOMAIN_ID must be an integer from 0 to {MAX_DOMAIN_ID}, got {domain!r}')
+        return 2
     # Set even when SIGINT was ignored at the start (a background job of a script): Ctrl-C
     # and a supervisor's SIGINT must stop the graph. The nodes start with the default action
     # (exec resets a handled signal).
