@@ -124,7 +124,8 @@ def test_each_bag_holds_its_own_graph_and_finds_its_own_convention(
         assert all(n.startswith(f'/{arm}/') or n == '/diagnostics' for n in names), names
         assert data.joint_states is not None and len(data.joint_states.t_stamp) > 1000
         assert {d.name.split(':')[0] for d in data.diagnostics} == {
-            f'/{arm}/sim_node', f'/{arm}/controller_node', f'/{arm}/planner_node'}
+            f'/{arm}/sim_node', f'/{arm}/controller_node', f'/{arm}/planner_node',
+            f'/{arm}/recorder_node'}
         other = next(a for a in ARMS if a != arm)
         assert any('other namespaces too (' in w and f'/{other}' in w
                    for w in data.warnings), data.warnings
