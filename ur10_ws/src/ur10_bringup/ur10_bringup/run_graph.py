@@ -33,8 +33,8 @@ sim clock is /NS/clock (every node's /clock is remapped), so each graph keeps it
 
 The loop's processes get CPU priority ``nice -n -10`` when allowed (``UR10_NICE`` sets another
 value, ``UR10_NICE=`` disables it), and with ``--separate``, where the system allows SCHED_FIFO,
-the loop threads of the sim and the controller run at real-time priority 50 once set up
-(``UR10_RT_PRIORITY``;
+the loop threads of the sim and the controller, and their processes' DDS threads, run at
+real-time priority 50 once set up (``UR10_RT_PRIORITY``;
 :func:`ur10_ros.ros_node.raise_thread_priority`), as ros2_control / ur_robot_driver run
 theirs. In ``--lockstep`` nothing is real time and the loop runs flat out: no priority, so
 that the recorder keeps up.

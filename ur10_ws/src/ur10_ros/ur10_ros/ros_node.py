@@ -382,12 +382,14 @@ def freeze_startup_objects(collect: bool = True) -> None:
 
 LOOP_SWITCH_INTERVAL_S = 0.0005
 """The GIL switch interval of a process with a real-time loop thread, s."""
+DDS_THREAD_PREFIX = 'dds.'
+"""How Fast DDS (rmw_fastrtps, Jazzy's default) names its threads (dds.shm.<port>, dds.ev.0)."""
 RT_PRIORITY_ENV = 'UR10_RT_PRIORITY'
 """The SCHED_FIFO priority (1..99) a loop node gives its loop thread, when set (run_graph sets
 it for the sim and the controller where the system allows it)."""
 
 
-def raise_thread_priority() -> int:
+def raise_thread_priority(dds_threads: bool = False) -> int:
     """Give the calling thread the SCHED_FIFO priority of ``$UR10_RT_PRIORITY``, if set.
 
     As ros2_control's controller manager and ur_robot_driver do for their control loops: a
@@ -395,7 +397,11 @@ def raise_thread_priority() -> int:
     thread that answers (or ticks) gets it, after start-up, so that a node's imports and
     discovery never run ahead of the other processes' loops.
 
-    The process's GIL switch interval is then LOOP_SWITCH_INTERVAL_S.
+    The process's GIL switch interval is then LOOP_SWITCH_INTERVAL_S. With ``dds_threads``
+    the middleware's threads get the same priority (Fast DDS names them ``dds.*``: the
+    receive threads that hand a joint state to the executor, the event thread of its
+    acknowledgements), so that a message wakes the loop at once; the process's other threads
+    (numpy's, the loggers') keep theirs.
 
     Returns:
         The priority now in force (0: none; unset, invalid or not allowed here).
@@ -408,6 +414,14 @@ def raise_thread_priority() -> int:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except (ValueError, OSError):
         return 0
+    if dds_threads:
+        for task in Path('/proc/self/task').iterdir():
+            try:
+                if task.joinpath('comm').read_text().startswith(DDS_THREAD_PREFIX):
+                    os.sched_setscheduler(int(task.name), os.SCHED_FIFO,
+                                          os.sched_param(priority))
+            except OSError:  # the thread ended meanwhile
+                continue
     # A woken thread waits for the GIL until its holder's switch interval ends (5 ms by
     # default): more than the loop's period. 0.5 ms keeps that wait under a quarter of it.
     sys.setswitchinterval(LOOP_SWITCH_INTERVAL_S)
@@ -466,7 +480,7 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
         for node in nodes:
             executor.add_node(node)
         freeze_startup_objects(collect=False)
-        raise_thread_priority()  # this thread spins the executor: the separate answer path
+        raise_thread_priority(dds_threads=True)  # this thread spins the executor
         loops = 0
         for node in nodes:  # loops of their own (the sim's) start once all is set up
             start_loop = getattr(node, 'start_loop', None)
