@@ -394,14 +394,14 @@ def raise_thread_priority(dds_threads: bool = False) -> int:
 
     As ros2_control's controller manager and ur_robot_driver do for their control loops: a
     joint state then wakes the thread at once, whatever else the machine runs. Only the
-    thread that answers (or ticks) gets it, after start-up, so that a node's imports and
-    discovery never run ahead of the other processes' loops.
+    thread that answers (or ticks) gets it, and only after start-up, so that a node's imports
+    and first discovery never run ahead of the other processes' loops.
 
     The process's GIL switch interval is then LOOP_SWITCH_INTERVAL_S. With ``dds_threads``
     the middleware's threads get the same priority (Fast DDS names them ``dds.*``: the
     receive threads that hand a joint state to the executor, the event thread of its
     acknowledgements), so that a message wakes the loop at once; the process's other threads
-    (numpy's, the loggers') keep theirs.
+    keep theirs.
 
     Returns:
         The priority now in force (0: none; unset, invalid or not allowed here).
