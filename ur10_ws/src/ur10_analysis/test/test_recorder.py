@@ -182,7 +182,7 @@ def check_complete(bag: Path, n: int) -> None:
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_recorder_complete_on_signal(ros, tmp_path, sig):
-    from ur10_ros.status_watch import StatusWatch
+    from ur10_ros.status_watch_node import StatusWatch
     talker = Talker(f'talker_{sig.name.lower()}')
     talker.publish_path()  # before the recorder exists: it must get it (transient local)
     bag = tmp_path / 'bag'

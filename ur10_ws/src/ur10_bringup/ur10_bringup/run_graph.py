@@ -16,7 +16,7 @@ planner exits when done and waits for its subscribers; ``--lockstep`` switches t
 sim clock). A node is started only once the recorder has the first message of the topic
 before it, so the bag holds the whole motion: the recorder says so on /diagnostics (its
 status counts the messages per topic), which this supervisor watches from a node of its own,
-``run_graph`` in the graph's namespace (:class:`ur10_ros.status_watch.StatusWatch`).
+``run_graph`` in the graph's namespace (:class:`ur10_ros.status_watch_node.StatusWatch`).
 
 It waits until the planner has finished its motion, lets the controller settle for
 ``--settle-time`` seconds (default: the scenario's ``ur10_scenario`` ``settle_time``; in
@@ -70,7 +70,7 @@ import yaml
 
 from ur10_ros.processes import GraphProcess, ProcessSet
 from ur10_ros.ros_node import RT_PRIORITY_ENV
-from ur10_ros.status_watch import NodeStatus, StatusWatch
+from ur10_ros.status_watch_node import NodeStatus, StatusWatch
 from ur10_ros.topics import COMMANDS, JOINT_STATES
 
 LOOP_EXES = ('sim_node', 'controller_node', 'planner_node', 'loop_container')
