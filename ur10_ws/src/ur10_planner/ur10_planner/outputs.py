@@ -46,6 +46,7 @@ class PlannedPath:
         stamp_ns: the header stamp (ns): when the plan changed.
         stamps_ns: (N,) the time each pose is desired at (ns).
         T_base_tool: (N, 4, 4) the poses in frame_id (m), path_samples per primitive.
+        quaternions_xyzw: (N, 4) their orientations, as the desired samples carry them.
         start_ns: the plan's start the stamps are counted from (ns).
         start_pending: the plan starts only when the node calls
             :meth:`PlannerRuntime.start_plan`, just before it sends this path (real time):
@@ -55,6 +56,7 @@ class PlannedPath:
     stamp_ns: int
     stamps_ns: tuple[int, ...]
     T_base_tool: NDArray[np.float64]
+    quaternions_xyzw: NDArray[np.float64]
     start_ns: int = 0
     start_pending: bool = False
 

@@ -50,7 +50,6 @@ from typing import Any
 
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
@@ -62,7 +61,7 @@ from rclpy.qos import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ur10_kinematics import KinematicsError, prefixed_joint_names, quaternion_from_rotation
+from ur10_kinematics import KinematicsError, prefixed_joint_names
 from ur10_planner.config import build_planner_settings, PLANNER_PARAMETERS
 from ur10_planner.errors import PlannerError
 from ur10_planner.goals import GoalOutcome
@@ -312,15 +311,12 @@ class PlannerNode(RuntimeNode):
     def _publish_path(self, path: PlannedPath) -> None:
         """Publish ``planned_path``; a plan that starts only now starts just before (real time).
 
-        The orientations are computed first (the slow part: 17 us a pose), then such a plan
-        starts, its stamps move with its start, and the path is encoded to CDR and sent
-        (about 2 us a pose), so that its first samples follow at once. The encoding is
+        Such a plan's stamps move with its start; the path is encoded to CDR and sent right
+        after (about 2 us a pose), so that its first samples follow at once. The encoding is
         :func:`ur10_ros.wire.encode_path`, pose by pose: rclpy's conversion of a Path message
         holds the GIL in one call for the whole path, which a composed sim's loop thread
         would wait for.
         """
-        T = path.T_base_tool
-        quaternions = np.array([quaternion_from_rotation(R) for R in T[:, :3, :3]])
         started = None
         header_ns, stamps_ns = path.stamp_ns, list(path.stamps_ns)
         if path.start_pending:
@@ -330,7 +326,8 @@ class PlannerNode(RuntimeNode):
             shift = start_ns - path.start_ns
             header_ns, stamps_ns = start_ns, [s + shift for s in stamps_ns]
         self.path_pub.publish(encode_path(header_ns, self.cfg.frame_id, stamps_ns,
-                                          T[:, :3, 3].reshape(-1, 3), quaternions.reshape(-1, 4)))
+                                          path.T_base_tool[:, :3, 3].reshape(-1, 3),
+                                          path.quaternions_xyzw))
         if started is not None:
             self.publish_outputs(started)
 

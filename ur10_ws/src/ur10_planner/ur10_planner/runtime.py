@@ -1124,10 +1124,12 @@ class PlannerRuntime:
         """The whole plan, path_samples poses per primitive, each stamped when desired."""
         assert self.plan is not None and self.plan_start_ns is not None
         times = self.plan.path_times(self.cfg.path_samples)
-        T_all = self.plan.sample(times).T_base_tool
+        sample = self.plan.sample(times)
         start_ns = self.plan_start_ns
         stamps = tuple(start_ns + int(round(t * 1e9)) for t in times.tolist())
-        return PlannedPath(self._now(), stamps, T_all, start_ns, self._start_pending)
+        return PlannedPath(self._now(), stamps, sample.T_base_tool,
+                           sample.quaternion_xyzw.reshape(-1, 4).copy(), start_ns,
+                           self._start_pending)
 
     def _plan_json(self) -> str:
         """The plan's timing table as JSON, for the analysis of a recorded run.

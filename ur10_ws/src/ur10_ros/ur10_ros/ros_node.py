@@ -397,11 +397,10 @@ def raise_thread_priority(dds_threads: bool = False) -> int:
     thread that answers (or ticks) gets it, and only after start-up, so that a node's imports
     and first discovery never run ahead of the other processes' loops.
 
-    The process's GIL switch interval is then LOOP_SWITCH_INTERVAL_S. With ``dds_threads``
-    the middleware's threads get the same priority (Fast DDS names them ``dds.*``: the
-    receive threads that hand a joint state to the executor, the event thread of its
-    acknowledgements), so that a message wakes the loop at once; the process's other threads
-    keep theirs.
+    With ``dds_threads`` the middleware's threads get the same priority (Fast DDS names
+    them ``dds.*``: the receive threads that hand a joint state to the executor, the event
+    thread of its acknowledgements), so that a message wakes the loop at once; the process's
+    other threads keep theirs. (The GIL switch interval is :func:`run_nodes`'.)
 
     Returns:
         The priority now in force (0: none; unset, invalid or not allowed here).
@@ -422,9 +421,6 @@ def raise_thread_priority(dds_threads: bool = False) -> int:
                                           os.sched_param(priority))
             except OSError:  # the thread ended meanwhile
                 continue
-    # A woken thread waits for the GIL until its holder's switch interval ends (5 ms by
-    # default): more than the loop's period. 0.5 ms keeps that wait under a quarter of it.
-    sys.setswitchinterval(LOOP_SWITCH_INTERVAL_S)
     return priority
 
 
@@ -490,7 +486,7 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: list[str] | None = No
         if loops:
             # The loop thread shares the GIL with this one: woken at its deadline, it waits
             # for the GIL until the holder's switch interval ends (5 ms by default, more than
-            # the loop's period).
+            # the loop's period); 0.5 ms keeps that wait under a quarter of it.
             sys.setswitchinterval(LOOP_SWITCH_INTERVAL_S)
         running = list(nodes)
         while rclpy.ok() and not stopped and running:
