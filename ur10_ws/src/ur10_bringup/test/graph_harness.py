@@ -40,6 +40,7 @@ from typing import Any, TypeVar
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
+import yaml
 
 from ur10_analysis.bag_reader import BagData
 from ur10_analysis.bag_reader import read_bag as read_bag_data
@@ -340,6 +341,26 @@ def wait_for_node(node: Any, name: str, timeout: float = 40.0, alive: Iterable[P
     """Wait until the rclpy node ``node`` sees a node ``namespace``/``name`` in its graph."""
     wait_until(lambda: (name, namespace) in node.get_node_names_and_namespaces(), timeout,
                f'node {name!r} in the graph', alive)
+
+
+def write_ur_params(path: Path, sections: dict[str, dict[str, Any]]) -> Path:
+    """Write a params file at ``path``: each node section (name -> parameters) and a ``/**``
+    section that sets the UR joint convention for every node; return ``path``."""
+    doc: dict[str, Any] = {'/**': {'ros__parameters': {'model': 'ur'}}}
+    doc.update({node: {'ros__parameters': values} for node, values in sections.items()})
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def wait_for_action_graph(server: Any, joint_states: Callable[[], int], planner: Proc,
+                          alive: Iterable[Proc], what: str = '') -> None:
+    """Wait until a graph takes motion goals: ``server`` (an rclpy ActionClient) sees its
+    execute_motion server, more than 10 joint states have come (``joint_states()`` counts
+    them) and ``planner`` has logged its start pose (it plans from it)."""
+    watched = list(alive)
+    assert server.wait_for_server(timeout_sec=40.0), f'no {what}execute_motion server'
+    wait_until(lambda: joint_states() > 10, 20.0, f'{what}joint_states', alive=watched)
+    planner.wait_log('start pose', 40.0)
 
 
 class ContextNode:

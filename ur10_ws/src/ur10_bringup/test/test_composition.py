@@ -184,31 +184,25 @@ def test_desired_samples_at_the_planner_rate_and_tcp_pose_at_its_own(run: dict) 
     assert len(tcp) < js / 5
 
 
-def test_nodes_that_disagree_on_the_joint_convention_refuse_to_start(tmp_path: Path) -> None:
-    # joint_states cannot show which convention they are in: the container compares its nodes'
-    # model parameters and refuses to start rather than move the arm to wrong poses.
-    with Processes(tmp_path, ros_env(DOMAIN)) as procs:
-        proc = procs.node('loop_container', '-p', 'controller_node:model:=report')
-        code = proc.wait_exit(timeout=60)
-    out = proc.text()
-    assert code == 2, out
-    lines = [ln for ln in out.splitlines() if 'refusing to start' in ln]
-    assert len(lines) == 1, out
-    assert "sim_node 'ur'" in lines[0] and "controller_node 'report'" in lines[0], lines[0]
-    assert "planner_node 'ur'" in lines[0] and 'Traceback' not in out, out
-    print(f'\n[composition] {lines[0]}')
-
-
-def test_nodes_that_disagree_on_the_tf_prefix_refuse_to_start(tmp_path: Path) -> None:
+@pytest.mark.parametrize(('override', 'named'), [
+    # joint_states cannot show which convention they are in: the container compares its
+    # nodes' model parameters and refuses to start rather than move the arm to wrong poses.
+    ('controller_node:model:=report',
+     "parameter model): sim_node 'ur', controller_node 'report', planner_node 'ur'"),
     # The controller would refuse every joint state of a sim with another prefix: nothing
     # would move, so the container refuses to start and names each node's prefix.
+    ('sim_node:tf_prefix:=arm1_',
+     "parameter tf_prefix): sim_node 'arm1_', controller_node '', planner_node ''"),
+], ids=['model', 'tf_prefix'])
+def test_nodes_that_disagree_on_an_arm_parameter_refuse_to_start(
+        tmp_path: Path, override: str, named: str) -> None:
     with Processes(tmp_path, ros_env(DOMAIN)) as procs:
-        proc = procs.node('loop_container', '-p', 'sim_node:tf_prefix:=arm1_')
+        proc = procs.node('loop_container', '-p', override)
         code = proc.wait_exit(timeout=60)
     out = proc.text()
     assert code == 2, out
     lines = [ln for ln in out.splitlines() if 'refusing to start' in ln]
     assert len(lines) == 1, out
-    assert "parameter tf_prefix): sim_node 'arm1_', controller_node '', planner_node ''" in \
-        lines[0], lines[0]
+    assert named in lines[0], lines[0]
     assert 'Traceback' not in out, out
+    print(f'\n[composition] {lines[0]}')

@@ -21,7 +21,15 @@ import time
 from typing import Any, TypeVar
 
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from graph_harness import INSTALL, Processes, ros_domain, ros_env, wait_until
+from graph_harness import (
+    INSTALL,
+    Processes,
+    ros_domain,
+    ros_env,
+    wait_for_action_graph,
+    wait_until,
+    write_ur_params,
+)
 import numpy as np
 import pytest
 import rclpy
@@ -143,14 +151,10 @@ class Client:
 @pytest.fixture(scope='module')
 def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Processes, Client]]:
     out = tmp_path_factory.mktemp('execute_motion')
-    params = out / 'params.yaml'
-    params.write_text(yaml.safe_dump({
-        '/**': {'ros__parameters': {'model': 'ur'}},
-        'sim_node': {'ros__parameters': {'rate_hz': 500.0, 'command_timeout': 0.1,
-                                         'initial_positions': Q_START}},
-        'planner_node': {'ros__parameters': {'rate_hz': PLANNER_RATE_HZ}},
-        'controller_node': {'ros__parameters': {'kp': [2.0] * 3, 'ko': [2.0] * 3,
-                                                'desired_timeout': 0.1}}}))
+    params = write_ur_params(out / 'params.yaml', {
+        'sim_node': {'rate_hz': 500.0, 'command_timeout': 0.1, 'initial_positions': Q_START},
+        'planner_node': {'rate_hz': PLANNER_RATE_HZ},
+        'controller_node': {'kp': [2.0] * 3, 'ko': [2.0] * 3, 'desired_timeout': 0.1}})
     with Processes(out, ros_env(DOMAIN)) as procs:
         recorder = procs.node('recorder_node', '-p', f'output_dir:={out / "bag"}', params=None)
         recorder.wait_log('recording', 40.0)
@@ -158,9 +162,7 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Processes,
                  for exe in ('sim_node', 'controller_node', 'planner_node')]
         client = Client()
         try:
-            assert client.action.wait_for_server(timeout_sec=40.0), 'no execute_motion server'
-            wait_until(lambda: len(client.q) > 10, 20.0, 'joint_states', alive=nodes)
-            nodes[2].wait_log('start pose', 40.0)
+            wait_for_action_graph(client.action, lambda: len(client.q), nodes[2], nodes)
             yield procs, client
         finally:
             client.close()

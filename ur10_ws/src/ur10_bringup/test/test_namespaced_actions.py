@@ -21,7 +21,14 @@ import threading
 import time
 from typing import Any
 
-from graph_harness import Processes, ros_domain, ros_env, wait_until
+from graph_harness import (
+    Processes,
+    ros_domain,
+    ros_env,
+    wait_for_action_graph,
+    wait_until,
+    write_ur_params,
+)
 import numpy as np
 import pytest
 import rclpy
@@ -30,7 +37,6 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-import yaml
 
 from ur10_kinematics import forward_kinematics, quaternion_from_rotation
 from ur10_msgs.action import ExecuteMotion
@@ -102,14 +108,13 @@ class Client:
 @pytest.fixture(scope='module')
 def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     out = tmp_path_factory.mktemp('namespaced_actions')
-    params = out / 'params.yaml'
-    doc: dict[str, Any] = {'/**': {'ros__parameters': {'model': 'ur'}}}
+    sections: dict[str, dict[str, Any]] = {}
     for arm in ARMS:
         for node in ('sim_node', 'controller_node', 'planner_node'):
-            doc[f'/{arm}/{node}'] = {'ros__parameters': {'tf_prefix': f'{arm}_'}}
-        doc[f'/{arm}/sim_node']['ros__parameters']['initial_positions'] = list(Q_START)
-        doc[f'/{arm}/controller_node']['ros__parameters'].update(kp=[2.0] * 3, ko=[2.0] * 3)
-    params.write_text(yaml.safe_dump(doc))
+            sections[f'/{arm}/{node}'] = {'tf_prefix': f'{arm}_'}
+        sections[f'/{arm}/sim_node']['initial_positions'] = list(Q_START)
+        sections[f'/{arm}/controller_node'].update(kp=[2.0] * 3, ko=[2.0] * 3)
+    params = write_ur_params(out / 'params.yaml', sections)
     result: dict[str, Any] = {}
     with Processes(out, ros_env(DOMAIN)) as procs:
         graphs = {arm: procs.node('loop_container', '-r', f'__ns:=/{arm}', params=params)
@@ -117,10 +122,9 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
         client = Client()
         try:
             for arm in ARMS:
-                assert client.actions[f'/{arm}'].wait_for_server(timeout_sec=40.0), arm
-                graphs[arm].wait_log('start pose', 40.0)
-                wait_until(lambda a=arm: len(client.joints(a)) > 10, 20.0,
-                           f'{arm} joint_states', alive=graphs.values())
+                wait_for_action_graph(client.actions[f'/{arm}'],
+                                      lambda a=arm: len(client.joints(a)),
+                                      graphs[arm], graphs.values(), f'/{arm} ')
             result['root_server'] = client.actions[''].wait_for_server(timeout_sec=2.0)
             for arm in ARMS:
                 other = next(a for a in ARMS if a != arm)

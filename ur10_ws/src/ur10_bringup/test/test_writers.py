@@ -24,14 +24,20 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from graph_harness import lease_s, Processes, ros_env, wait_until
+from graph_harness import (
+    lease_s,
+    Processes,
+    ros_env,
+    wait_for_action_graph,
+    wait_until,
+    write_ur_params,
+)
 import numpy as np
 import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from test_execute_motion import Client, CODES, DOMAIN, lin, Q_START
-import yaml
 
 from ur10_msgs.msg import ControllerState
 from ur10_ros.topics import CONTROLLER_STATE
@@ -167,20 +173,15 @@ def no_intruder_left() -> Iterator[None]:
 def graph(tmp_path_factory: pytest.TempPathFactory
           ) -> Iterator[tuple[Processes, Watcher, Path]]:
     out = tmp_path_factory.mktemp('writers')
-    params = out / 'params.yaml'
-    params.write_text(yaml.safe_dump({
-        '/**': {'ros__parameters': {'model': 'ur'}},
-        'sim_node': {'ros__parameters': {'rate_hz': 500.0, 'command_timeout': 0.1,
-                                         'initial_positions': Q_START}},
-        'controller_node': {'ros__parameters': {'kp': [2.0] * 3, 'ko': [2.0] * 3}}}))
+    params = write_ur_params(out / 'params.yaml', {
+        'sim_node': {'rate_hz': 500.0, 'command_timeout': 0.1, 'initial_positions': Q_START},
+        'controller_node': {'kp': [2.0] * 3, 'ko': [2.0] * 3}})
     with Processes(out, ros_env(DOMAIN)) as procs:
         nodes = [procs.node(exe, params=params)
                  for exe in ('sim_node', 'controller_node', 'planner_node')]
         watcher = Watcher()
         try:
-            assert watcher.action.wait_for_server(timeout_sec=40.0), 'no execute_motion server'
-            wait_until(lambda: len(watcher.js) > 10, 20.0, 'joint_states', alive=nodes)
-            nodes[2].wait_log('start pose', 40.0)
+            wait_for_action_graph(watcher.action, lambda: len(watcher.js), nodes[2], nodes)
             yield procs, watcher, params
         finally:
             watcher.close()

@@ -48,21 +48,21 @@ def compose() -> list[ControllerNode | PlannerNode | SimNode]:
         planner.desired_sinks.append(controller.on_desired_bytes)
         sim = SimNode(local_commands=True)
         built.append(sim)
-        models = {'sim_node': sim.model_name, 'controller_node': controller.model_name,
-                  'planner_node': planner.cfg.model}
-        if len(set(models.values())) > 1:
-            # joint_states cannot show the convention: the arm would move to wrong poses.
-            raise ConfigurationError(
-                'the nodes disagree on the joint convention (parameter model): '
-                + ', '.join(f"{node} '{m}'" for node, m in models.items()))
-        prefixes = {'sim_node': sim.runtime.config.tf_prefix,
-                    'controller_node': controller.runtime.settings.tf_prefix,
-                    'planner_node': planner.cfg.tf_prefix}
-        if len(set(prefixes.values())) > 1:
-            # The controller would refuse every joint state: nothing would move.
-            raise ConfigurationError(
-                'the nodes disagree on the joint and frame names (parameter tf_prefix): '
-                + ', '.join(f"{node} '{p}'" for node, p in prefixes.items()))
+        # Neither can be seen in joint_states: with different conventions the arm would move to
+        # wrong poses, with different prefixes the controller would refuse every joint state.
+        agreed = {
+            'the joint convention (parameter model)': {
+                'sim_node': sim.model_name, 'controller_node': controller.model_name,
+                'planner_node': planner.cfg.model},
+            'the joint and frame names (parameter tf_prefix)': {
+                'sim_node': sim.runtime.config.tf_prefix,
+                'controller_node': controller.runtime.settings.tf_prefix,
+                'planner_node': planner.cfg.tf_prefix},
+        }
+        for what, values in agreed.items():
+            if len(set(values.values())) > 1:
+                raise ConfigurationError(f'the nodes disagree on {what}: ' + ', '.join(
+                    f"{node} '{value}'" for node, value in values.items()))
     except Exception:
         for node in reversed(built):
             node.destroy_node()

@@ -4,6 +4,12 @@ controller_node:
   ros__parameters:
     # joint convention (DH preset) of joint_states: 'ur' (UR's, as ur_robot_driver) or 'report' (the report's); every node of a graph must agree
     model: 'ur'
+    # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
+    tf_prefix: ''
+    # hardware_id of the /diagnostics status (the arm controlled)
+    hardware_id: 'ur10'
+    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
+    writer_clear_time: 0.5
     # position gain Kp: a scalar, 3 diagonal values or a row-major 3x3 matrix, positive (semi-)definite [1/s]
     kp: 0.5
     # orientation gain Ko: a scalar, 3 diagonal values or a row-major 3x3 matrix, positive (semi-)definite [1/s]
@@ -22,14 +28,8 @@ controller_node:
     joint_state_timeout: 0.1
     # refuse joint states stamped longer ago than this on our clock (0: off, for unsynchronized clocks; not in lockstep) [s]
     max_joint_state_age: 0.5
-    # hardware_id of the /diagnostics status (the arm controlled)
-    hardware_id: 'ur10'
     # frame of tcp_pose and controller_state, without tf_prefix (the DH base frame, UR's base)
     frame_id: 'base'
-    # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
-    tf_prefix: ''
-    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
-    writer_clear_time: 0.5
     # highest rate of tcp_pose, on the joint-state stamps (0: never) [Hz]
     state_publish_rate: 50.0
     # deterministic mode (with use_sim_time and sim_node lockstep): times are message stamps, and a joint state is answered once a complete desired pose + twist pair stamped after it has arrived

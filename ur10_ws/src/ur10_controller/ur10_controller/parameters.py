@@ -16,18 +16,10 @@ from typing import Any
 from ur10_controller.controller_config import ControllerConfig, DEFAULT_MAX_JOINT_ACCELERATION
 from ur10_controller.errors import ControllerError
 from ur10_kinematics import DHModel, get_model, KinematicsError, prefixed_frame, with_tf_prefix
-from ur10_ros.params import (
-    hardware_id_param,
-    model_param,
-    Param,
-    ParameterError,
-    ParameterSchema,
-    tf_prefix_param,
-)
-from ur10_ros.writers import writer_clear_time_param
+from ur10_ros.params import loop_node_params, Param, ParameterError, ParameterSchema
 
 CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
-    model_param('joint_states'),
+    *loop_node_params('joint_states', 'controlled'),
     Param('kp', 0.5, '1/s', 'position gain Kp: a scalar, 3 diagonal values or a row-major 3x3 '
           'matrix, positive (semi-)definite', kind='float|float[]', lengths=(1, 3, 9), live=True),
     Param('ko', 1.0, '1/s', 'orientation gain Ko: a scalar, 3 diagonal values or a row-major '
@@ -49,11 +41,8 @@ CONTROLLER_PARAMETERS = ParameterSchema('controller_node', 'ur10_controller', [
     Param('max_joint_state_age', 0.5, 's', 'refuse joint states stamped longer ago than this '
           'on our clock (0: off, for unsynchronized clocks; not in lockstep)', low=0.0,
           high=10.0),
-    hardware_id_param('controlled'),
     Param('frame_id', 'base', '', "frame of tcp_pose and controller_state, without tf_prefix "
           "(the DH base frame, UR's base)"),
-    tf_prefix_param(),
-    writer_clear_time_param(),
     Param('state_publish_rate', 50.0, 'Hz', 'highest rate of tcp_pose, on the joint-state '
           'stamps (0: never)', low=0.0, high=10000.0),
     Param('lockstep', False, '', 'deterministic mode (with use_sim_time and sim_node lockstep): '

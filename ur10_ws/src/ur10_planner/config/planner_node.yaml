@@ -4,12 +4,14 @@ planner_node:
   ros__parameters:
     # joint convention (DH preset) of joint_states: 'ur' (UR's, as ur_robot_driver) or 'report' (the report's); every node of a graph must agree
     model: 'ur'
-    # frame of the published poses and of goal_position, without tf_prefix (the DH base frame, UR's 'base'; goals may also use 'base_link')
-    frame_id: 'base'
     # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
     tf_prefix: ''
     # hardware_id of the /diagnostics status (the arm planned for)
     hardware_id: 'ur10'
+    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
+    writer_clear_time: 0.5
+    # frame of the published poses and of goal_position, without tf_prefix (the DH base frame, UR's 'base'; goals may also use 'base_link')
+    frame_id: 'base'
     # publishing rate of desired_pose / desired_twist; keep it well above 1 / the controller's desired_timeout [Hz]
     rate_hz: 100.0
     # goal [x, y, z] in frame_id; unset: wait for goal_pose messages [m]
@@ -80,5 +82,3 @@ planner_node:
     goal_time_tolerance: 5.0
     # factor on the plan's speed, times the last value on speed_scaling_state_broadcaster/speed_scaling (a UR speed slider); 0 pauses on the path
     speed_scaling: 1.0
-    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
-    writer_clear_time: 0.5

@@ -33,22 +33,12 @@ from ur10_planner.planning import PlanningSettings
 from ur10_planner.program import LIMIT_KEYS, load_program, MotionProgram, single_lin_pose_program
 from ur10_planner.segment import as_pose, CartesianSegment
 from ur10_planner.timeline import load_timeline, TimelineEvent
-from ur10_ros.params import (
-    hardware_id_param,
-    model_param,
-    Param,
-    ParameterError,
-    ParameterSchema,
-    tf_prefix_param,
-)
-from ur10_ros.writers import writer_clear_time_param
+from ur10_ros.params import loop_node_params, Param, ParameterError, ParameterSchema
 
 PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
-    model_param('joint_states'),
+    *loop_node_params('joint_states', 'planned for'),
     Param('frame_id', 'base', '', 'frame of the published poses and of goal_position, without '
           "tf_prefix (the DH base frame, UR's 'base'; goals may also use 'base_link')"),
-    tf_prefix_param(),
-    hardware_id_param('planned for'),
     Param('rate_hz', 100.0, 'Hz', 'publishing rate of desired_pose / desired_twist; keep it '
           "well above 1 / the controller's desired_timeout", low=1.0, high=2000.0),
     Param('goal_position', (), 'm', 'goal [x, y, z] in frame_id; unset: wait for goal_pose '
@@ -130,7 +120,6 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
     Param('speed_scaling', 1.0, '', "factor on the plan's speed, times the last value on "
           'speed_scaling_state_broadcaster/speed_scaling (a UR speed slider); 0 pauses on the '
           'path', low=0.0, high=1.0, live=True),
-    writer_clear_time_param(),
 ])
 """Every planner_node parameter: the node declares these, build_planner_settings parses them."""
 

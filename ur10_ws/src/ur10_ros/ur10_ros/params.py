@@ -188,6 +188,28 @@ def hardware_id_param(role: str) -> Param:
                  f'{role})')
 
 
+WRITER_CLEAR_TIME_S = 0.5
+"""s a topic must be back within its allowance before the node resumes (default)."""
+
+
+def writer_clear_time_param() -> Param:
+    """The ``writer_clear_time`` parameter of every loop node (s)."""
+    return Param('writer_clear_time', WRITER_CLEAR_TIME_S, 's',
+                 'a second publisher on a loop topic stops this node; it resumes once the '
+                 'extra publisher has been gone this long (docs/security.md)',
+                 low=0.0, high=60.0)
+
+
+def loop_node_params(reads: str, role: str) -> list[Param]:
+    """The parameters every loop node shares, in the order the reference lists them.
+
+    ``model`` (the joint convention of what the node ``reads``), ``tf_prefix``,
+    ``hardware_id`` (the arm the node ``role``) and ``writer_clear_time``.
+    """
+    return [model_param(reads), tf_prefix_param(), hardware_id_param(role),
+            writer_clear_time_param()]
+
+
 def _fmt(bound: float | None, missing: str) -> str:
     return missing if bound is None else f'{bound:g}'
 

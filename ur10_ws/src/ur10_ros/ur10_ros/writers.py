@@ -30,24 +30,11 @@ from dataclasses import dataclass
 import time
 from typing import Any
 
-from ur10_ros.params import Param
 from ur10_ros.status import Severity
 
 POLL_PERIOD_S = 0.1
 """s between two counts of the publishers (a second writer is seen within this after DDS
 discovery matched it)."""
-
-WRITER_CLEAR_TIME_S = 0.5
-"""s a topic must be back within its allowance before the node resumes (default)."""
-
-
-def writer_clear_time_param() -> Param:
-    """The ``writer_clear_time`` parameter of every loop node (s)."""
-    return Param('writer_clear_time', WRITER_CLEAR_TIME_S, 's',
-                 'a second publisher on a loop topic stops this node; it resumes once the '
-                 'extra publisher has been gone this long (docs/security.md)',
-                 low=0.0, high=60.0)
-
 
 @dataclass(frozen=True)
 class Conflict:

@@ -4,6 +4,12 @@ sim_node:
   ros__parameters:
     # joint convention (DH preset) of the joint states it publishes: 'ur' (UR's, as ur_robot_driver) or 'report' (the report's); every node of a graph must agree
     model: 'ur'
+    # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
+    tf_prefix: ''
+    # hardware_id of the /diagnostics status (the arm simulated)
+    hardware_id: 'ur10'
+    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
+    writer_clear_time: 0.5
     # joint_states and integration rate [Hz]
     rate_hz: 500.0
     # the arm stops after this long without a command [s]
@@ -22,13 +28,7 @@ sim_node:
     # initial_branch_reference: []
     # header frame_id of joint_states, without tf_prefix (empty, as ur_robot_driver)
     frame_id: ''
-    # prefix of the joint and frame names, as ur_robot_driver's tf_prefix (e.g. 'arm1_': arm1_shoulder_pan_joint, arm1_base, arm1_tool0); every node of one arm must agree
-    tf_prefix: ''
-    # hardware_id of the /diagnostics status (the arm simulated)
-    hardware_id: 'ur10'
     # deterministic mode: publish /clock and step only when the command answering the last joint_states has arrived
     lockstep: false
     # lockstep: wall seconds to wait for that command before stepping without one [s]
     lockstep_timeout: 5.0
-    # a second publisher on a loop topic stops this node; it resumes once the extra publisher has been gone this long (docs/security.md) [s]
-    writer_clear_time: 0.5

@@ -21,21 +21,19 @@ from ur10_kinematics.model import convert_joint_positions, DHModel, get_model
 from ur10_kinematics.names import prefixed_frame, with_tf_prefix
 from ur10_kinematics.rotations import pose_from_position_and_orientation
 from ur10_ros.params import (
-    hardware_id_param,
-    model_param,
+    loop_node_params,
     Param,
     ParameterError,
     ParameterSchema,
-    tf_prefix_param,
+    WRITER_CLEAR_TIME_S,
 )
-from ur10_ros.writers import writer_clear_time_param, WRITER_CLEAR_TIME_S
 
 DEFAULT_INITIAL_POSITIONS = (0.0, 0.5, 1.2, -0.3, 1.5707963267948966, 0.0)
 """rad, report convention: an elbow-bent pose well away from singularities. An unset
 initial_positions is this pose in the node's convention (the same arm pose in both)."""
 
 SIM_PARAMETERS = ParameterSchema('sim_node', 'ur10_sim', [
-    model_param('the joint states it publishes'),
+    *loop_node_params('the joint states it publishes', 'simulated'),
     Param('rate_hz', 500.0, 'Hz', 'joint_states and integration rate', low=1.0, high=5000.0),
     Param('command_timeout', 0.1, 's', 'the arm stops after this long without a command',
           low=1e-3, high=10.0),
@@ -56,13 +54,10 @@ SIM_PARAMETERS = ParameterSchema('sim_node', 'ur10_sim', [
           lengths=(0, 6)),
     Param('frame_id', '', '', 'header frame_id of joint_states, without tf_prefix (empty, as '
           'ur_robot_driver)'),
-    tf_prefix_param(),
-    hardware_id_param('simulated'),
     Param('lockstep', False, '', 'deterministic mode: publish /clock and step only when the '
           'command answering the last joint_states has arrived'),
     Param('lockstep_timeout', 5.0, 's', 'lockstep: wall seconds to wait for that command before '
           'stepping without one', low=1e-3, high=60.0),
-    writer_clear_time_param(),
 ])
 """Every sim_node parameter: the node declares these, :func:`build_sim_settings` parses them."""
 
