@@ -1,7 +1,8 @@
 """Benchmark of the real-time graph at 500 Hz and 1 kHz, idle and with a busy process on a core.
 
-The issue: "1 kHz rates; a second process busy on one core while the graph runs: report the
-degradation (latency, missed cycles, tracking error) instead of hiding it."
+What it is for: at 1 kHz, and with a second process busy on one core, the graph degrades,
+and the degradation (latency, missed cycles, tracking error) is measured and reported rather
+than hidden.
 
 Runs the report's section 4.3 experiment through ``run_graph.sh`` (recorder, sim, controller,
 planner as real processes, REAL TIME, not lockstep) in four conditions, interleaved and
@@ -21,8 +22,9 @@ PID in a finally). Each bag is analysed with ur10_analysis (``read_bag`` /
 * ``answered_exactly_one`` and ``missed_cycles``: joint states (between the first and the last
   answered one) answered by exactly one command / by none (stamp-matched);
 * ``sim_cycles`` vs ``sim_cycles_expected`` (rate x span of the joint_states stamps): the
-  sim's timer skips periods when its process is late; ``sim_cycles`` counts the distinct
-  joint-state stamps in the bag plus answered stamps the bag lacks; ``js_max_interval_ms``;
+  sim skips periods when its process is late (:func:`ur10_sim.runtime.next_deadline`);
+  ``sim_cycles`` counts the distinct joint-state stamps in the bag plus answered stamps the
+  bag lacks; ``js_max_interval_ms``;
 * ``max_ep_motion_mm`` / ``max_eo_motion_mrad``: largest |ep| / |eo| while the desired pose
   moves (desired_pose interpolated at the joint-state stamps vs forward kinematics of the
   joint states, the ground truth), and ``final_ep_mm`` / ``final_eo_mrad`` at the end;

@@ -4,7 +4,10 @@ Subscribes with ``raw=True`` (the stored bytes are the wire bytes; nothing is re
 to every topic of the configured list, from the start, even before publishers exist, with
 transient-local durability where the graph publishes latched (``planned_path``). Each topic's
 connection is added to the bag when its publishers are discovered (or at its first message)
-with the publishers' offered QoS profiles. Log time = receive time on the node clock (ns).
+with the publishers' offered QoS profiles, and a subscription whose QoS cannot match the
+offered one is made again to match it, as rosbag2 adapts. Each subscription keeps
+``queue_depth`` messages (10000: 20 s at 500 Hz), which bounds how far the recorder may lag
+behind without dropping. Log time = receive time on the node clock (ns).
 The bag is flushed every ``flush_period`` and finished (summary + metadata.yaml) on SIGINT /
 SIGTERM, after the messages still queued in the subscriptions are recorded (a recorder that
 lags behind its publishers keeps their last messages); after SIGKILL run ``salvage_bag`` on
@@ -13,9 +16,11 @@ it. The bag logic lives in
 
 Its ``/diagnostics`` status ``'<node>: recorder'`` (level OK) has the bag's path and, per
 topic (its resolved name), the messages recorded so far. It goes out once the subscriptions
-exist, at the first message of each topic and every STATUS_PERIOD_S: a supervisor
-(run_graph) starts the next node once the recorder reports the topic before it, so that the
-bag holds the whole motion.
+exist, at the first message of each topic and every STATUS_PERIOD_S on the wall clock (a
+thread, so also with ``use_sim_time``): a supervisor (run_graph) starts the next node once the
+recorder reports the topic before it, so that the bag holds the whole motion. It logs
+``recording`` once its subscriptions exist, ``first message on <topic>`` per topic, and the
+count per topic when it closes the bag.
 """
 
 from __future__ import annotations

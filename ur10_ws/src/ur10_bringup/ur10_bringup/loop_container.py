@@ -15,6 +15,11 @@ commands only from its controller, and the controller joint states only from its
 isolation needs separate processes (``ros2 run`` each node), which is also how the controller
 drives a real arm through ur_robot_driver.
 
+It refuses to start (exit 2) when the three nodes' ``model`` or ``tf_prefix`` differ, naming
+each node's value (:func:`compose`): joint_states cannot show a joint convention, so nodes
+that disagree on it would move the arm to wrong poses, smoothly, and with different prefixes
+the controller would refuse every joint state.
+
 When the planner finishes (``exit_when_done``) with code 0, it is destroyed and the loop goes
 on holding the last desired pose; with any other code the process exits with it.
 

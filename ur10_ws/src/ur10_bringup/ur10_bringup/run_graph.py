@@ -12,11 +12,13 @@ controller_node and planner_node composed in one process (ur10_bringup's loop_co
 executor, the loop's hops by direct calls, every topic still published); with ``--separate``
 each of them as a process of its own, talking over DDS only. Every node gets the scenario's
 parameter file and ``DIR/graph_overrides.yaml`` (the parameters this supervisor adds: the
-planner exits when done and waits for its subscribers; ``--lockstep`` switches the loop to the
-sim clock). A node is started only once the recorder has the first message of the topic
-before it, so the bag holds the whole motion: the recorder says so on /diagnostics (its
-status counts the messages per topic), which this supervisor watches from a node of its own,
-``run_graph`` in the graph's namespace (:class:`ur10_ros.status_watch_node.StatusWatch`).
+planner exits when done and waits for its subscribers; ``--lockstep`` gives the three loop
+nodes ``lockstep: true`` and the controller, the planner and the recorder
+``use_sim_time: true``, so that the loop runs on the sim clock sim_node publishes). A node is
+started only once the recorder has the first message of the topic before it, so the bag holds
+the whole motion: the recorder says so on /diagnostics (its status counts the messages per
+topic), which this supervisor watches from a node of its own, ``run_graph`` in the graph's
+namespace (:class:`ur10_ros.status_watch_node.StatusWatch`).
 
 It waits until the planner has finished its motion, lets the controller settle for
 ``--settle-time`` seconds (default: the scenario's ``ur10_scenario`` ``settle_time``; in
@@ -46,7 +48,9 @@ only if every node exited 0; 1 if a node failed, 2 for bad arguments, 130 when i
 It runs ``ros2 run <pkg> <exe>`` when ``ros2`` is on PATH and the installed executable
 (``<prefix>/lib/<pkg>/<exe>``, which is what ``ros2 run`` runs) otherwise. The caller's
 ROS_DOMAIN_ID and discovery range are used when set; else ROS's default domain (0), with
-discovery on this machine only.
+discovery on this machine only. A ROS_DOMAIN_ID that is not an integer from 0 to
+:data:`MAX_DOMAIN_ID` is refused (exit 2) before anything starts, because Fast DDS maps no
+UDP ports to a larger one.
 """
 
 from __future__ import annotations

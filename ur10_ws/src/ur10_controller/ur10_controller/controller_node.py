@@ -13,36 +13,31 @@ publishes ``tcp_pose``
 (PoseStamped, the actual tool pose from forward kinematics) at ``state_publish_rate`` and a
 status on ``/diagnostics`` (twice a second, and at once when the status becomes worse).
 
-The loop's budget: the joint-state subscription keeps only the newest message (a controller
-that fell behind answers the newest state, never a backlog), and the loop's messages are
-taken and published as CDR bytes (:mod:`ur10_ros.wire`). The desired stream may be
-slower than the joint states (planner_node: 100 Hz): each joint state takes the newest
-desired sample stamped at or before it and carries it to its stamp (second-order hold, see
-:class:`ur10_controller.pose_controller.PoseController`).
+The loop's budget: the joint-state subscription keeps only the newest message in real time
+(its depth is :attr:`ur10_controller.runtime.ControllerRuntime.joint_state_queue_depth`), the
+outputs are published reliable with the deep history of
+:func:`ur10_ros.ros_node.loop_publisher_qos`, and the loop's messages are taken and published
+as CDR bytes (:mod:`ur10_ros.wire`).
 
-Every decision (pairing, gates, lockstep wait, watchdog, severities, diagnostics values) is
-:class:`ur10_controller.runtime.ControllerRuntime`'s; this module declares the parameters,
-decodes the messages, calls the runtime under one lock and publishes what it returns.
-
-Input failures: no desired pose yet -> zero velocity; desired input older than
-``desired_timeout`` -> hold the last desired pose, feedback only; joint states invalid (NaN,
-missing joint, inconsistent arrays) or older than ``max_joint_state_age`` -> zero velocity and
-a logged reason; no joint states for ``joint_state_timeout`` -> a zero command from the
-watchdog. A desired pose or twist with NaN or a bad quaternion is refused; the previous one
-stays. A second publisher of the commands, of ``joint_states`` or of the desired stream
-(another commander, arm or planner; :mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming
-the nodes, zero commands (status writer_conflict) until it has been gone for
-``writer_clear_time``; the same while another node (the sim) reports two writers of the
-commands on /diagnostics, since a node restarted after a SIGKILL cannot see its dead
-predecessor that the others still count (:class:`ur10_ros.writers.PeerReports`).
+Every decision is :class:`ur10_controller.runtime.ControllerRuntime`'s, whose docstring
+states the rules (the gates on a joint state: invalid, writer conflict, waiting for
+subscribers, too old; the watchdog; the lockstep wait; refused desired samples), and the
+pose control itself :class:`ur10_controller.pose_controller.PoseController`'s (the desired
+sample carried to each stamp, missing and stale desired input, the acceleration ramp). This
+module declares the parameters, decodes the messages, calls the runtime under one lock and
+publishes what it returns. The publishers of the commands, of ``joint_states`` and of the
+desired stream are counted by :class:`ur10_ros.writers.WriterGuard`; the node also follows
+another node's report of two writers of its commands on /diagnostics
+(:class:`ur10_ros.writers.PeerReports`), since a node restarted after a SIGKILL cannot see
+the dead predecessor that the others still count.
 
 Parameters: :data:`ur10_controller.parameters.CONTROLLER_PARAMETERS` (generated reference in
 docs/parameters.md, defaults in config/controller_node.yaml). Invalid values refuse to start
-with exit code 2. The live ones (kp, ko, max_joint_acceleration, sigma_threshold, max_damping,
-velocity_scale) can be changed with ``ros2 param set`` while running, validated the same way:
-a refused request changes nothing and says why. In lockstep each answer is also sent on
-``lockstep_answer`` (sensor_msgs/JointState: the joint state's stamp, velocity = the command)
-right after the command, and sim_node steps with it (docs/design.md, the lockstep protocol).
+with exit code 2. The live ones can be changed with ``ros2 param set`` while running
+(:meth:`ur10_controller.runtime.ControllerRuntime.set_live_parameters`). In lockstep each
+answer is also sent on ``lockstep_answer`` (sensor_msgs/JointState: the joint state's stamp,
+velocity = the command) right after the command, and sim_node steps with it
+(:meth:`ur10_sim.runtime.SimRuntime.on_answer`).
 """
 
 from __future__ import annotations

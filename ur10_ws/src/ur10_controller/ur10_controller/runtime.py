@@ -7,6 +7,42 @@ zero command, the severity of each cycle and the /diagnostics values. Its method
 (int ns) and arrays and return :class:`Answer` objects: the node only decodes, calls and
 publishes, so unit tests drive every rule here without rclpy.
 
+The rules, in the order a joint state meets them (every joint state taken gets exactly one
+answer, and only a valid one under none of these gates runs the law):
+
+* A joint state that could not be read (NaN, a missing joint, inconsistent arrays) is answered
+  with a zero command (INPUT_INVALID, the reason logged), so no command is ever computed from
+  NaN.
+* While a loop topic has a second writer (:meth:`ControllerRuntime.set_writer_conflict`,
+  decided by :class:`ur10_ros.writers.WriterWatch`), every answer is a zero command
+  (WRITER_CONFLICT).
+* With ``wait_for_subscribers`` N > 0, every answer is a zero command (NO_DESIRED, "waiting
+  for subscribers") until the commands have N matched subscribers and tcp_pose and
+  controller_state N - 1 (2: the arm or sim_node, and a recorder), because DDS discovery of a
+  new process can take seconds and a restarted controller must move nothing the bag misses;
+  once met it is not checked again.
+* Outside lockstep, a joint state stamped more than ``max_joint_state_age`` (0.5 s) before the
+  node's clock is answered with a zero command (INPUT_STALE, its age in the message), because
+  DDS can hand a restarted controller a burst of seconds-old joint states from the writer's
+  history; 0 turns the check off, for joint states from a machine whose clock is not
+  synchronized with this one.
+* Every other joint state is answered by
+  :class:`~ur10_controller.pose_controller.PoseController` (eq 52 on the desired sample
+  carried to its stamp, the rules for missing and stale desired input, the acceleration ramp).
+* Outside lockstep, no joint state for ``joint_state_timeout`` gives one zero command from the
+  watchdog (:meth:`ControllerRuntime.on_watchdog`).
+* In lockstep a joint state waits for the desired sample after it
+  (:meth:`ControllerRuntime.on_joint_state`, :meth:`ControllerRuntime.release_if_waited`);
+  the joint-state subscription's depth is :attr:`ControllerRuntime.joint_state_queue_depth`.
+* A desired pose or twist with NaN, a bad quaternion or another frame is refused and the
+  previous one stays (:meth:`ControllerRuntime.on_desired_pose_fields`,
+  :meth:`ControllerRuntime.wrong_frame`); a twist joins the pose of its stamp, whichever
+  topic comes first (:meth:`ControllerRuntime.on_desired_twist`).
+* A change of the live parameters is validated as at start and applied whole, or refused with
+  the reason (:meth:`ControllerRuntime.set_live_parameters`).
+* The /diagnostics severity of each cycle status is :data:`SEVERITY`; a status worse than the
+  last one reported goes out at once (:attr:`Answer.report_now`).
+
 Time bases: joint-state and desired stamps are integer nanoseconds (the messages' header
 stamps); the law sees them as float seconds since an epoch, the whole second before the
 first stamp (float seconds since 1970 resolve only 2.4e-7 s). ``now_ns`` is the node's clock
@@ -419,7 +455,9 @@ class ControllerRuntime:
 
         The planner may have finished, stalled or not be matched yet; the run then depends on
         timing, so each release is counted and logged, and (once a desired pose exists) the
-        next joint states no longer wait until a new sample comes.
+        next joint states no longer wait until a new sample comes. Keep lockstep_wait below
+        sim_node's lockstep_timeout, so that a missing planner costs a release here and never
+        a sim step without an answer, which would break the equality with the offline run.
         """
         pending = self._pending
         waited_s = (monotonic_ns - self._pending_since_ns) / NS

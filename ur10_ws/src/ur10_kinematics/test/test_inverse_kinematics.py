@@ -258,7 +258,7 @@ def test_report_poses_have_four_solutions_not_eight() -> None:
 
 
 def test_xf_is_close_to_singular_for_every_solution() -> None:
-    # requirements section 5: "condition number about 27-30 for every IK solution".
+    # requirements section 5: condition number 28-30 (28.4 - 29.7) for every IK solution.
     for q in inverse_kinematics(pose_from_x(XF)):
         cond = np.linalg.cond(geometric_jacobian(q))
         assert 20.0 < cond < 35.0, cond

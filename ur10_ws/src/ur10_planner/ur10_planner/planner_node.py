@@ -16,7 +16,9 @@ in lockstep all of them), ``goal_pose`` (geometry_msgs/PoseStamped),
 ``controller_node/controller_state`` (ur10_msgs/ControllerState, for the action's feedback and
 goal checks) and
 ``speed_scaling_state_broadcaster/speed_scaling`` (std_msgs/Float64, 0..1: the plan runs at
-that factor times the live ``speed_scaling`` parameter); serves the action
+that factor times the live ``speed_scaling`` parameter, as
+:meth:`ur10_planner.runtime.PlannerRuntime.on_speed_scaling` states; a value outside [0, 1]
+is ignored with a warning); serves the action
 ``execute_motion`` (ur10_msgs/action/ExecuteMotion, :mod:`ur10_planner.planner_action_node`);
 publishes ``desired_pose`` (geometry_msgs/PoseStamped), ``desired_twist``
 (geometry_msgs/TwistStamped, base axes), ``planned_path`` (nav_msgs/Path, transient-local,
@@ -29,9 +31,9 @@ writer watch of :mod:`ur10_ros.writers`): no sample is published until it has be
 
 Parameters: :data:`ur10_planner.config.PLANNER_PARAMETERS` (types, defaults, units, ranges;
 generated reference in docs/parameters.md, defaults in config/planner_node.yaml). The desired
-stream need not run at the loop rate: the controller carries each sample to the joint-state
-stamps (second-order hold). In lockstep the joint states are the planner's clock
-(:mod:`ur10_planner.lockstep_grid`).
+stream need not run at the loop rate, since the controller carries each sample to the
+joint-state stamps (:class:`ur10_controller.pose_controller.PoseController`). In lockstep the
+joint states are the planner's clock (:mod:`ur10_planner.lockstep_grid`).
 
 Example::
 

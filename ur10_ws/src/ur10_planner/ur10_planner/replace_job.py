@@ -130,6 +130,12 @@ class ReplaceJob:
     def compute(self) -> ReplaceResult:
         """Plan it, from the running plan's state at the takeover.
 
+        The new program is planned on its own path as any goal is (IK, the joint position
+        limits, its timing stretched for the joint speed and acceleration limits:
+        :func:`check_program`); the sum with the braking only needs joints that follow it
+        continuously within the position limits, else the running motion stops first and the
+        new one starts from rest.
+
         Returns:
             (the new plan from where the stop rests, or its refusal; the replaced plan, or
             None where it must stop first; the joints (6,) rad at the takeover).

@@ -20,7 +20,8 @@ Behaviour:
 
 * The start pose is the forward kinematics of the first joint state, so the first desired
   pose equals the actual tool pose: no jump. From then on a sample is due at each tick
-  (rate_hz); while idle it holds that pose with zero twist.
+  (rate_hz); while idle it holds that pose with zero twist. Outside lockstep no later joint
+  state matters (:attr:`PlannerRuntime.wants_joint_states`).
 * A goal comes from the goal_* parameters (started start_delay s after the first joint state,
   and only once desired_pose and desired_twist have wait_for_subscribers subscribers) and/or
   from ``goal_pose`` messages at any time. A goal_pose is a one-motion ``execute_motion`` goal
@@ -390,8 +391,9 @@ class PlannerRuntime:
         or 0, the joints cannot follow the sum, or it passes a joint limit) the running
         motion is stopped on its path first and the new one starts from rest there. In real
         time (``defer_replace``) it is planned in the node's thread and takes over
-        :data:`~ur10_planner.replace_job.REPLACE_LEAD_S` later. When idle every mode starts
-        it at once.
+        :data:`~ur10_planner.replace_job.REPLACE_LEAD_S` later; goals queued meanwhile run
+        after it, and a cancel or a new replace before its takeover ends it CANCELED or
+        PREEMPTED. When idle every mode starts it at once.
 
         Args:
             key: the node's name for the goal (its action goal id), in its outcome.

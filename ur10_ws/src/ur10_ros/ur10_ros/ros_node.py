@@ -336,9 +336,10 @@ def make_executor() -> Executor:
     """Return the executor named by ``$UR10_EXECUTOR``: ``events`` (default) or ``single``.
 
     ``events`` is rclpy.experimental.EventsExecutor; ``single`` is SingleThreadedExecutor.
-    Measured on the 500 Hz graph on a 2-core machine (README, "Executor"): the events executor
-    needs about a third less CPU, answers every joint state (single: 93-98 %) and its latency
-    is several times lower, so it is the default although rclpy still calls it experimental.
+    Measured on the 500 Hz graph on a 2-core machine (docs/performance.md, "Executor"): the
+    events executor needs about a third less CPU, answers every joint state (single: 93-98 %)
+    and its latency is several times lower, so it is the default although rclpy still calls it
+    experimental.
     """
     choice = os.environ.get(EXECUTOR_ENV, 'events').strip().lower()
     if choice in ('', 'events'):

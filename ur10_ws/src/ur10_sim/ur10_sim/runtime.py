@@ -6,6 +6,17 @@ periods after a stall, the lockstep step (with the command of the answer to the 
 state, or on lockstep_timeout without one), when /clock is due, and the /diagnostics values.
 Its methods take stamps (int ns) and arrays and return what to publish; the node owns the
 thread, the lock and the publishers, so unit tests drive every rule here without rclpy.
+
+The arm itself is :class:`~ur10_kinematics.simulator.KinematicSimulator`'s: it clamps each
+command to the speed limits, stops a joint at its position limit, and stops the arm once the
+command is older than ``command_timeout`` (0.1 s, as ur_robot_driver's
+``robot_receive_timeout``), in real time and in sim time alike. The rules this class adds:
+a refused command stops the arm (:meth:`SimRuntime.on_command`); real time integrates the
+whole elapsed time (:meth:`SimRuntime.real_time_step`) and skips missed periods after a stall
+(:func:`next_deadline`); a second writer of the commands stops the arm and every command is
+ignored until it has gone (:meth:`SimRuntime.set_writer_conflict`); lockstep steps one period
+per answer (:meth:`SimRuntime.lockstep_step`, with sim time starting at
+:data:`LOCKSTEP_START_NS` and /clock due every :data:`CLOCK_PERIOD_NS`).
 """
 
 from __future__ import annotations
@@ -127,7 +138,8 @@ class SimRuntime:
         every command is ignored until the conflict ends: two commanders' commands mixed are
         nobody's. A real
         driver does not do this (ur_robot_driver takes whatever arrives); the controller
-        stops commanding as well (docs/security.md).
+        stops commanding as well
+        (:meth:`ur10_controller.runtime.ControllerRuntime.set_writer_conflict`).
         """
         if reason and not self.writer_conflict:
             self.writer_conflicts += 1
@@ -243,8 +255,12 @@ class SimRuntime:
         """Lockstep: one step after the wait for the answer (it came, or the wait ended).
 
         While nobody has commanded yet, time stands still and the same state is offered
-        again. Without the answer, the step runs on (counted, logged) with the command in
-        force: a stalled controller cannot stop the sim forever.
+        again (every :data:`UNCOMMANDED_WAIT_S` wall seconds). Without the answer within
+        lockstep_timeout, the step runs on (counted, logged) with the command in force, which
+        then stops the arm after command_timeout of sim time as in real time: a stalled
+        controller cannot stop the sim forever. Such a step breaks the equality with the
+        offline simulation, so lockstep_timeout (5 s by default) is kept long, above the
+        controller's lockstep_wait.
 
         Returns:
             The joint state to publish, and whether /clock is due (sim time crossed a 10 ms
@@ -303,7 +319,13 @@ class SimRuntime:
         return tuple(out)
 
     def status(self, now_ns: int) -> Status:
-        """The /diagnostics status now (``now_ns``: the node's clock, see status_stamp_ns)."""
+        """The /diagnostics status now (``now_ns``: the node's clock, see status_stamp_ns).
+
+        ERROR while two writers publish commands or once a command was refused; WARN while a
+        joint is held at its position limit (named, with the limit, in the message and in
+        ``joints_at_limit``), because an arm pinned there is short of its goal while every
+        command is valid, and once any limit was reached; OK otherwise.
+        """
         severity, message = _OK, 'running'
         if self.writer_conflict:
             severity, message = _ERROR, f'{CONFLICT_STATUS} (arm stopped): {self.writer_conflict}'

@@ -2,38 +2,33 @@
 
 Data flow: subscribes ``forward_velocity_controller/commands`` (std_msgs/Float64MultiArray,
 six joint velocities in rad/s, joint order of the model: the interface of ur_robot_driver's
-forward_velocity_controller), integrates them with :class:`KinematicSimulator` and publishes
-``joint_states`` (sensor_msgs/JointState: names, positions, velocities, stamp) at ``rate_hz``.
-Status on ``/diagnostics`` once a second.
+forward_velocity_controller), integrates them and publishes ``joint_states``
+(sensor_msgs/JointState: names, positions, velocities, stamp) at ``rate_hz``. Status on
+``/diagnostics`` once a second (``'<node>: simulator'``). Every decision (which commands it
+takes, the command timeout and limits, the skip after a stall, the lockstep step, the
+/diagnostics values) is :class:`ur10_sim.runtime.SimRuntime`'s, whose docstring states the
+rules; this module declares the parameters, owns the loop thread and the publishers.
 
 The loop runs in a thread of its own that sleeps to absolute deadlines on the monotonic
-clock, so the rate does not depend on the executor (an rclpy timer skips a period whenever a
-callback starts late). When the process was stalled for whole periods, it publishes the
-state of now once and skips the periods it missed (counted as ``missed_ticks`` on
-/diagnostics): never a burst of stale states. Messages are
-published and taken as CDR bytes (:mod:`ur10_ros.wire`); the command subscription
-keeps only the newest command, as a velocity interface does.
+clock (:func:`ur10_sim.runtime.next_deadline`), so the rate does not depend on the executor
+(an rclpy timer skips a period whenever a callback starts late). Messages are published and
+taken as CDR bytes (:mod:`ur10_ros.wire`); the command subscription keeps only the newest
+command (reliable, depth 1), as a velocity interface does, and ``joint_states`` is published
+reliable with the deep history of :func:`ur10_ros.ros_node.loop_publisher_qos`.
 
 Parameters: :data:`ur10_sim.config.SIM_PARAMETERS` (types, defaults, units, ranges; generated
-reference in docs/parameters.md, defaults in config/sim_node.yaml), all read once at start.
-In lockstep the node publishes ``/clock`` (sim time, starting at 1 s, every 10 ms of sim time)
-and advances one step only when the answer to the latest joint_states has arrived
-(controller_node in lockstep sends each answer on ``lockstep_answer``: a
-sensor_msgs/JointState stamped with the joint state it answers whose velocity is the command;
-the step runs with that command, whatever order the two topics arrive in), or after
-``lockstep_timeout`` wall seconds without one (which breaks the exact equality with the
-offline simulation). The other nodes run with ``use_sim_time:=true``; the graph then runs as
-fast as it can.
+reference in docs/parameters.md, defaults in config/sim_node.yaml), all read once at start;
+the start pose is resolved by :func:`ur10_sim.config.build_sim_settings`. In lockstep the node
+publishes ``/clock`` and subscribes ``lockstep_answer`` (sensor_msgs/JointState from
+controller_node, stamped with the joint state it answers, velocity = the command); the other
+nodes run with ``use_sim_time:=true`` and the graph runs as fast as it can.
 
-Refused commands (not 6 values, NaN or inf, bytes that are no Float64MultiArray) are logged
-(throttled), counted on /diagnostics, and stop the arm (the velocity becomes zero): a sender
-that emits garbage is not trusted. More than one publisher of the commands (a second
-controller or teleop node; :mod:`ur10_ros.writers`) -> ERROR on /diagnostics naming them, the
-arm stops and commands are ignored until the extra one has been gone for
-``writer_clear_time``; the status is repeated every 0.1 s meanwhile, so that a controller
-restarted after a SIGKILL, which cannot see its dead predecessor, learns that its commands are
-ignored. A real driver does not check this; the stand-in does, so that the graph's tests see a
-second commander stop the arm.
+The publishers of the commands are counted by :class:`ur10_ros.writers.WriterGuard` (one
+allowed: the controller); while there are more, the status is repeated every
+:data:`ur10_ros.writers.CONFLICT_REPORT_PERIOD_S`, so that a controller restarted after a
+SIGKILL, which cannot see its dead predecessor, learns that its commands are ignored. A real
+driver does not check this; the stand-in does, so that the graph's tests see a second
+commander stop the arm.
 
 In a composed process (``ur10_bringup`` loop_container) the controller's commands and answers
 come by direct calls (:meth:`SimNode.on_command_bytes`, :meth:`SimNode.on_lockstep_answer`)
