@@ -41,7 +41,7 @@ def compose() -> list[ControllerNode | PlannerNode | SimNode]:
 
     Raises:
         ConfigurationError: a node's parameters are invalid, or the nodes' ``model`` (joint
-            convention) differ (the nodes built so far are destroyed).
+            convention) or ``tf_prefix`` differ (the nodes built so far are destroyed).
     """
     built: list[ControllerNode | PlannerNode | SimNode] = []
     try:
@@ -53,8 +53,6 @@ def compose() -> list[ControllerNode | PlannerNode | SimNode]:
         planner.desired_sinks.append(controller.on_desired_bytes)
         sim = SimNode(local_commands=True)
         built.append(sim)
-        # Neither can be seen in joint_states: with different conventions the arm would move to
-        # wrong poses, with different prefixes the controller would refuse every joint state.
         agreed = {
             'the joint convention (parameter model)': {
                 'sim_node': sim.model_name, 'controller_node': controller.model_name,
