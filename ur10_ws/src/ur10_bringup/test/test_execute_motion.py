@@ -294,12 +294,12 @@ def test_speed_scaling_halves_the_speed_and_zero_pauses(graph: tuple[Processes, 
     _, client = graph
     client.result(client.send([lin(0.0)]))  # back to the start
     speeds = {}
-    for factor in (1.0, 0.5):
+    for factor in (1.0, 0.5):  # the factor scales time: any path's peak speed halves
         client.scaling.publish(Float64(data=factor))
         time.sleep(0.3)
         with client.lock:
             client.twist.clear()
-        client.result(client.send([lin(0.0, 0.3)]))
+        client.result(client.send([lin(0.0, 0.1)]))
         with client.lock:
             speeds[factor] = max(float(np.linalg.norm(v)) for _, v in client.twist)
         client.result(client.send([lin(0.0)]))

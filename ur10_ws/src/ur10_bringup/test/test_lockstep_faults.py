@@ -11,7 +11,7 @@ stamps, exact), that a fault does not break that clock or make anything unsafe:
    is started again and moves on to Xf from where the arm is.
 2. controller_node SIGKILLed 2 s into that motion: the sim steps on its lockstep timeout
    (2 s here, 5 s by default) with the last command in force, and the arm stops exactly
-   ``command_timeout`` of sim time (10 ms here, 5 steps) after that command, as it would in
+   ``command_timeout`` of sim time (6 ms here, 3 steps) after that command, as it would in
    real time; the
    controller is started again after the arm stopped; until it is matched with the planner
    it holds every joint state up to ``lockstep_wait`` (0.5 s), so sim time almost stands
@@ -46,7 +46,7 @@ DOMAIN = gh.ros_domain('lockstep_faults')
 RATE_HZ = 500.0  # report_4_3.yaml
 DT_NS = 2_000_000
 DESIRED_TIMEOUT = 0.1  # s, controller_node in report_4_3.yaml
-COMMAND_TIMEOUT = 0.01  # s of sim time, set for sim_node here (5 steps; the scenario: 0.1)
+COMMAND_TIMEOUT = 0.006  # s of sim time, set for sim_node here (3 steps; the scenario: 0.1)
 LOCKSTEP_TIMEOUT = 2.0  # s (wall), set for sim_node here (default 5 s): well above the
 # controller's lockstep_wait (0.5 s), so the sim steps without an answer only with no controller
 VMAX = get_model('report').velocity_limits
@@ -99,7 +99,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
         finally:
             probe.close()
         ev['controller_kill'] = controller.signal_and_wait(signal.SIGKILL)
-        # The sim steps on its lockstep timeout until the command times out (5 steps).
+        # The sim steps on its lockstep timeout until the command times out (3 steps).
         ev['sim_stopped'] = sim.wait_log('arm stopped', timeout=30.0)
         time.sleep(0.5)
         controller = g.node('controller_node', *CONTROLLER)

@@ -59,22 +59,25 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Run]]:
     root = tmp_path_factory.mktemp('programs')
     result = {}
     with Processes(root / 'harness', ros_env(DOMAIN)) as procs:
+        analyses = {}
+        # Each bag is analysed while the next graph runs: lockstep does not depend on timing.
         for name in (*NAMES, TIMELINE):
             t0 = time.monotonic()
             graph = procs.run_graph('--lockstep', '--scenario',
                                     name if name == TIMELINE else f'program_{name}',
                                     '--output-dir', str(root / name), name=f'run_graph_{name}')
             code = graph.wait_exit(timeout=GRAPH_TIMEOUT)
-            metrics: dict[str, Any] = {}
             if code == 0:
-                ana = procs.start(f'analyze_{name}', [
+                analyses[name] = procs.start(f'analyze_{name}', [
                     str(EXES['analyze_bag']), str(root / name / 'bag'), '--output-dir',
                     str(root / name / 'analysis'), '--no-animation'])
-                assert ana.wait_exit(timeout=300) == 0, f'analyze_bag failed:\n{ana.text()}'
-                metrics = json.loads((root / name / 'analysis' / 'metrics.json').read_text())
             print(f'\n[programs] {name}: run_graph.sh --lockstep {time.monotonic() - t0:.1f} s '
                   f'(exit {code})')
-            result[name] = Run(root / name, code, graph.text(), metrics)
+            result[name] = Run(root / name, code, graph.text(), {})
+        for name, ana in analyses.items():
+            assert ana.wait_exit(timeout=300) == 0, f'analyze_bag failed:\n{ana.text()}'
+            result[name].metrics.update(
+                json.loads((root / name / 'analysis' / 'metrics.json').read_text()))
         yield result
 
 

@@ -97,11 +97,11 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, dict[st
                 assert code == 0, (f'{mode} {arm}: run_graph.sh exited {code}:\n'
                                    f'{graphs[arm].text()[-3000:]}')
             wall = time.monotonic() - t0
-            for arm in arms:
+            analyses = {arm: procs.start(f'analyze_{mode}_{arm}', [  # at once: bags read only
+                str(EXES['analyze_bag']), str(root / mode / arm / 'bag'), '--output-dir',
+                str(root / mode / arm / 'analysis'), '--no-animation']) for arm in arms}
+            for arm, ana in analyses.items():
                 out = root / mode / arm
-                ana = procs.start(f'analyze_{mode}_{arm}', [
-                    str(EXES['analyze_bag']), str(out / 'bag'), '--output-dir',
-                    str(out / 'analysis'), '--no-animation'])
                 assert ana.wait_exit(timeout=300) == 0, f'analyze_bag failed:\n{ana.text()}'
                 result.setdefault(mode, {})[arm] = {
                     'out': out,

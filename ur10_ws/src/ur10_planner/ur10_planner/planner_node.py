@@ -360,9 +360,10 @@ class PlannerNode(RuntimeNode):
 
         Waits at most ``timeout_s`` (s) for every reliable subscriber to acknowledge them;
         without it the last pose / twist pair can die with the process before a recorder
-        has it. Fast DDS confirms deliveries at its writers' heartbeats (every 3 s), so the
-        wait often ends at the timeout with the data long delivered: that is logged, not
-        warned. It polls in 1 ms waits: rclpy holds the GIL while it waits, and in a
+        has it. Fast DDS confirms deliveries at its writers' heartbeats (every 0.1 s with the
+        project's profile, config/fastdds_lease.xml; 3 s without it, when the wait ends at the
+        timeout with the data long delivered: that is logged, not warned). It polls in 1 ms
+        waits: rclpy holds the GIL while it waits, and in a
         composed process the sim's loop thread must go on meanwhile.
         """
         deadline = time.monotonic() + timeout_s

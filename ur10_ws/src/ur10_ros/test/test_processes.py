@@ -87,7 +87,7 @@ def test_cpu_time_of_a_process_and_of_its_group(tmp_path: Path) -> None:
 
 
 def test_the_block_stops_every_process_even_on_an_error(tmp_path: Path) -> None:
-    procs = ProcessSet(tmp_path / 'logs')
+    procs = ProcessSet(tmp_path / 'logs', grace_s=0.5)  # 'stubborn' waits it out
     with pytest.raises(RuntimeError, match='in the block'):
         with procs:
             for _ in range(3):

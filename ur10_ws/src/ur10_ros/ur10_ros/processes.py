@@ -277,16 +277,19 @@ class ProcessSet:
         env: environment of the processes (default: this process's).
         cwd: their working directory (default: this process's).
         prefix: put before every command (e.g. ``ip netns exec <ns>``).
+        grace_s: s between the SIGINT and the SIGTERM of the stop at the end (a node's clean
+            shutdown, a recorder's last flush, takes seconds on a loaded machine).
     """
 
     def __init__(self, logs: Path, env: dict[str, str] | None = None, cwd: Path | None = None,
-                 prefix: Sequence[str] = ()) -> None:
+                 prefix: Sequence[str] = (), grace_s: float = 10.0) -> None:
         """Nothing is started yet; the log folder is made."""
         self.logs = logs
         self.logs.mkdir(parents=True, exist_ok=True)
         self.env = env
         self.cwd = cwd
         self.prefix = list(prefix)
+        self.grace_s = grace_s
         self.procs: list[GraphProcess] = []
         """Every process started, in order."""
 
@@ -296,8 +299,8 @@ class ProcessSet:
 
     def __exit__(self, kind: type[BaseException] | None, err: BaseException | None,
                  tb: TracebackType | None) -> None:
-        """Stop every process still running."""
-        self.stop_all()
+        """Stop every process still running (:meth:`stop_all` with ``grace_s``)."""
+        self.stop_all(self.grace_s)
 
     def start(self, name: str, cmd: Sequence[str], env: dict[str, str] | None = None,
               log_name: str | None = None, nice: Sequence[str] = (),
