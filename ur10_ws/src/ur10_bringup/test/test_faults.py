@@ -11,7 +11,7 @@ a process group of its own (graph_harness.Processes; ROS domain ``ros_domain('fa
 discovery on localhost only), and performs the faults in sequence on that one graph, in real
 time:
 
-1. planner_node SIGKILLed 3 s into the motion X0 -> Xf; the controller holds; 7 s later the
+1. planner_node SIGKILLed 3 s into the motion X0 -> Xf; the controller holds; 5 s later the
    planner is started again (it starts from the actual pose and moves on to Xf: motion 2);
 2. controller_node SIGKILLed 3 s into motion 2 and started again once its DDS lease (3 s) is
    over; it converges;
@@ -88,7 +88,7 @@ NS = 1_000_000_000
 
 # Timeline (s)
 KILL_AFTER_MOVING = 3.0  # the planner's 'moving to' line -> the SIGKILL
-PLANNER_DOWN = 7.0  # the planner's SIGKILL -> its restart (the arm comes to rest)
+PLANNER_DOWN = 5.0  # the planner's SIGKILL -> its restart (the arm comes to rest)
 CONTROLLER_SETTLE = 22.0  # the restarted controller's first motion -> the sim fault
 SIM_DOWN = 1.0  # the sim's exit -> its restart
 SIM_UP = 5.0  # the sim's restart -> the recorder's SIGINT
@@ -653,7 +653,7 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     assert holding, f'no holding status after the planner died: {status}'
     assert holding[0] - t_kill < DESIRED_TIMEOUT + 0.5 + pause + 0.5
     assert all(s in allowed for _, s, _ in status), status
-    assert t_rest - t_kill < 6.0
+    assert t_rest - t_kill < PLANNER_DOWN - 0.5
     assert d_last <= np.linalg.norm(v_last) * DESIRED_TIMEOUT + 1e-3
     assert d_hold <= 1e-3, 'the arm did not settle at the carried pose'
     assert jump < 1e-3

@@ -63,8 +63,10 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Run]]:
         # Each bag is analysed while the next graph runs: lockstep does not depend on timing.
         for name in (*NAMES, TIMELINE):
             t0 = time.monotonic()
+            # A program's checks end with its motion: 1 s of sim time after it is enough.
+            settle = () if name == TIMELINE else ('--settle-time', '1')
             graph = procs.run_graph('--lockstep', '--scenario',
-                                    name if name == TIMELINE else f'program_{name}',
+                                    name if name == TIMELINE else f'program_{name}', *settle,
                                     '--output-dir', str(root / name), name=f'run_graph_{name}')
             code = graph.wait_exit(timeout=GRAPH_TIMEOUT)
             if code == 0:
