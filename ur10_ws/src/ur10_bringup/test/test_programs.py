@@ -60,7 +60,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Run]]:
     result = {}
     with Processes(root / 'harness', ros_env(DOMAIN)) as procs:
         analyses = {}
-        # Each bag is analysed while the next graph runs: lockstep does not depend on timing.
+        # Each bag is analysed while the next graph runs (a lockstep graph moves on its own
+        # sim clock; its recorder drains what it lags behind at the stop).
         for name in (*NAMES, TIMELINE):
             t0 = time.monotonic()
             # A program's checks end with its motion: 1 s of sim time after it is enough.
