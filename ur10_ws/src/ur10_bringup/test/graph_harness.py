@@ -656,20 +656,23 @@ def _rotate(rotation_vector: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(rotation_vector).as_matrix()
 
 
-def carried(s: DesiredSamples, k: int, tau: float, timeout: float
+def carried(s: DesiredSamples, k: int, tau: float, timeout: float, before: int = 1
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample k carried ``tau`` s on, the controller's second-order hold: ``p + v tau + a
     tau^2 / 2``, ``rot(w tau + alpha tau^2 / 2) R``, ``[v + a tau; w + alpha tau]``, the twist
-    rate ``[a; alpha]`` from sample k - 1 when that one is at most ``timeout`` older (else 0).
+    rate ``[a; alpha]`` from sample k - ``before`` (the controller's previous complete sample;
+    k - 1 unless the ones between reached it after sample k) when that one is at most
+    ``timeout`` older (else 0).
 
     Returns:
         (p_des (3,), R_des (3, 3), twist (6,)).
     """
     accel = np.zeros(6)
-    if k > 0:
-        gap = (int(s.ns[k]) - int(s.ns[k - 1])) * 1e-9
+    j = k - before
+    if j >= 0:
+        gap = (int(s.ns[k]) - int(s.ns[j])) * 1e-9
         if 0.0 < gap <= timeout:
-            accel = (s.twist[k] - s.twist[k - 1]) / gap
+            accel = (s.twist[k] - s.twist[j]) / gap
     moved = s.twist[k] * tau + 0.5 * tau * tau * accel
     return s.p[k] + moved[:3], _rotate(moved[3:]) @ s.R[k], s.twist[k] + accel * tau
 
@@ -779,11 +782,17 @@ def controller_states(b: Bag, rows: np.ndarray, config: Any, desired_timeout: fl
         if status[i] == 'holding':
             options = [('held', carried(s, k, desired_timeout, desired_timeout)[:2])]
         else:
-            options = [('in force' if k == newest else 'late sample',
-                        carried(s, k, tau, desired_timeout)[:2]),
-                       # The pose came before its twist: it carries the twist before it.
-                       ('late twist', (s.p[k] + twist[:3] * tau,
-                                       _rotate(twist[3:] * tau) @ s.R[k]))]
+            # The twist rate is from the controller's previous complete sample: k - 1, or an
+            # older one when those between reached it after k (a late process), none older
+            # than desired_timeout. Each candidate is checked exactly.
+            name = 'in force' if k == newest else 'late sample'
+            options = [(name, carried(s, k, tau, desired_timeout, before)[:2])
+                       for before in range(1, k + 1)
+                       if int(s.ns[k]) - int(s.ns[k - before]) <= desired_timeout * 1e9]
+            options.append((name, carried(s, k, tau, desired_timeout, k + 1)[:2]))  # no rate
+            # The pose came before its twist: it carries the twist before it.
+            options.append(('late twist', (s.p[k] + twist[:3] * tau,
+                                           _rotate(twist[3:] * tau) @ s.R[k])))
         sample[i] = next((name for name, (p, R) in options
                           if np.abs(p - p_used).max() <= MATCH
                           and np.abs(R - R_used).max() <= MATCH), 'mismatch')
