@@ -117,6 +117,15 @@ class Watcher(Client):
         return self.status_since(node, since, 10.0,
                                  lambda level, m: level == 2 and 'writer_conflict' in m)
 
+    def conflict_naming(self, node: str, since: float, who: str = 'intruder') -> str:
+        """The first writer_conflict ERROR of ``node`` after ``since`` that names ``who``.
+
+        A node's first report can name a writer '(node unknown)': the graph may know a new
+        endpoint before its node's name. The node reports again once it knows the name.
+        """
+        return self.status_since(node, since, 10.0, lambda level, m: (
+            level == 2 and 'writer_conflict' in m and who in m))[1]
+
     def cleared(self, node: str, since: float, timeout: float = 10.0) -> tuple[float, str]:
         """The first status of ``node`` after ``since`` without a writer conflict."""
         return self.status_since(node, since, timeout,
@@ -242,8 +251,10 @@ def test_a_second_commander_stops_the_arm_until_it_is_gone(
     handle = cruising(w)
     intruder = Intruder(w, {COMMANDS: Float64MultiArray},
                         lambda _: Float64MultiArray(data=INTRUDER_COMMAND))
-    t_ctrl, message = w.conflict('controller_node', intruder.started)
-    t_sim, sim_message = w.conflict('sim_node', intruder.started)
+    t_ctrl, _ = w.conflict('controller_node', intruder.started)
+    t_sim, _ = w.conflict('sim_node', intruder.started)
+    message = w.conflict_naming('controller_node', intruder.started)
+    sim_message = w.conflict_naming('sim_node', intruder.started)
     stopped_at = w.conflict_stamp('sim_node', intruder.started)
     result = w.result(handle)
     time.sleep(0.5)
@@ -287,8 +298,10 @@ def test_a_second_planner_stops_the_stream_and_the_commands(
         return msg
 
     intruder = Intruder(w, {'desired_pose': PoseStamped, 'desired_twist': TwistStamped}, sample)
-    t_planner, message = w.conflict('planner_node', intruder.started)
-    t_ctrl, ctrl_message = w.conflict('controller_node', intruder.started)
+    t_planner, _ = w.conflict('planner_node', intruder.started)
+    t_ctrl, _ = w.conflict('controller_node', intruder.started)
+    message = w.conflict_naming('planner_node', intruder.started)
+    ctrl_message = w.conflict_naming('controller_node', intruder.started)
     ctrl_stopped_at = w.conflict_stamp('controller_node', intruder.started)
     result = w.result(handle)
     time.sleep(0.5)
@@ -328,7 +341,8 @@ def test_a_second_joint_state_source_stops_the_commands(
         return msg
 
     intruder = Intruder(w, {'joint_states': JointState}, state)
-    t_ctrl, message = w.conflict('controller_node', intruder.started)
+    t_ctrl, _ = w.conflict('controller_node', intruder.started)
+    message = w.conflict_naming('controller_node', intruder.started)
     result = w.result(handle)
     time.sleep(0.5)
     cmds, statuses = w.answers_stamped_after(w.conflict_stamp('controller_node',
