@@ -25,7 +25,7 @@ started), never by name.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 import contextlib
 from dataclasses import dataclass, field
 import os
@@ -737,6 +737,29 @@ class Answers:
     twist: np.ndarray  # (N, 6) the feed-forward twist eq 52 took
 
 
+def _held_option(s: DesiredSamples, k: int, timeout: float
+                 ) -> Iterator[tuple[str, tuple[np.ndarray, np.ndarray]]]:
+    """The held input: sample k carried ``timeout`` (the desired input stale)."""
+    yield 'held', carried(s, k, timeout, timeout)[:2]
+
+
+def _carry_options(s: DesiredSamples, k: int, tau: float, twist: np.ndarray, timeout: float,
+                   name: str) -> Iterator[tuple[str, tuple[np.ndarray, np.ndarray]]]:
+    """The inputs a controller can have made of sample k carried ``tau`` s, newest first.
+
+    The twist rate is from its previous complete sample: k - 1, or an older one when those
+    between reached it after k (a late process), none older than ``timeout``; or no rate.
+    Last, the pose that came before its twist: it carries the ``twist`` before it. Made one
+    at a time, so the first that matches ends the search.
+    """
+    before = 1
+    while before <= k and int(s.ns[k]) - int(s.ns[k - before]) <= timeout * 1e9:
+        yield name, carried(s, k, tau, timeout, before)[:2]
+        before += 1
+    yield name, carried(s, k, tau, timeout, k + 1)[:2]  # no rate
+    yield 'late twist', (s.p[k] + twist[:3] * tau, _rotate(twist[3:] * tau) @ s.R[k])
+
+
 def controller_states(b: Bag, rows: np.ndarray, config: Any, desired_timeout: float
                       ) -> Answers:
     """Read the controller_state rows ``rows`` and check each against the bag.
@@ -779,20 +802,9 @@ def controller_states(b: Bag, rows: np.ndarray, config: Any, desired_timeout: fl
             continue
         tau = float(cs.desired_carry[r])
         newest = max(int(np.searchsorted(s.ns, stamps[i], side='right')) - 1, 0)
-        if status[i] == 'holding':
-            options = [('held', carried(s, k, desired_timeout, desired_timeout)[:2])]
-        else:
-            # The twist rate is from the controller's previous complete sample: k - 1, or an
-            # older one when those between reached it after k (a late process), none older
-            # than desired_timeout. Each candidate is checked exactly.
-            name = 'in force' if k == newest else 'late sample'
-            options = [(name, carried(s, k, tau, desired_timeout, before)[:2])
-                       for before in range(1, k + 1)
-                       if int(s.ns[k]) - int(s.ns[k - before]) <= desired_timeout * 1e9]
-            options.append((name, carried(s, k, tau, desired_timeout, k + 1)[:2]))  # no rate
-            # The pose came before its twist: it carries the twist before it.
-            options.append(('late twist', (s.p[k] + twist[:3] * tau,
-                                           _rotate(twist[3:] * tau) @ s.R[k])))
+        options = (_held_option(s, k, desired_timeout) if status[i] == 'holding' else
+                   _carry_options(s, k, tau, twist, desired_timeout,
+                                  'in force' if k == newest else 'late sample'))
         sample[i] = next((name for name, (p, R) in options
                           if np.abs(p - p_used).max() <= MATCH
                           and np.abs(R - R_used).max() <= MATCH), 'mismatch')
