@@ -79,6 +79,7 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report',
     F64 = ts.types['std_msgs/msg/Float64MultiArray']
     Layout = ts.types['std_msgs/msg/MultiArrayLayout']
     Twist = ts.types['geometry_msgs/msg/Twist']
+    Accel = ts.types['geometry_msgs/msg/Accel']
     Vector3 = ts.types['geometry_msgs/msg/Vector3']
     PathMsg = ts.types['nav_msgs/msg/Path']
     DiagArray = ts.types['diagnostic_msgs/msg/DiagnosticArray']
@@ -155,10 +156,13 @@ def write_bag(path: Path, sc: Scenario, model: str = 'report',
             msg = State(
                 header=Header(stamp=_stamp(ts, sc.t[k]), frame_id='base_link'),
                 status='input_stale' if stop else 'ok', answers_joint_state=not stop,
-                desired_stamp=_stamp(ts, sc.t[k]), desired_carry=0.0,
+                desired_stamp=_stamp(ts, sc.t[k]), desired_twist_stamp=_stamp(ts, sc.t[k]),
+                desired_twist_rate_from=_stamp(ts, sc.t[max(k - 1, 0)]), desired_carry=0.0,
                 desired_pose=_pose_msg(ts, sc.t[k], T_act[k]).pose,
                 desired_twist=Twist(linear=Vector3(x=0.0, y=0.0, z=0.0),
                                     angular=Vector3(x=0.0, y=0.0, z=0.0)),
+                desired_twist_rate=Accel(linear=Vector3(x=0.0, y=0.0, z=0.0),
+                                         angular=Vector3(x=0.0, y=0.0, z=0.0)),
                 position_error=Vector3(x=ep[0], y=ep[1], z=ep[2]),
                 orientation_error=Vector3(x=eo[0], y=eo[1], z=eo[2]),
                 command=np.zeros(6) if stop else np.full(6, 0.1), velocity_scale=1.0,

@@ -155,20 +155,25 @@ class ControllerStates(StampedSeries):
     The log order is the order of the commands (one publisher, both sent together), so the
     i-th state is the i-th command's. ``t_stamp``: the joint state answered. Per state:
     ``status`` (cycle status strings), ``answers`` (False: the watchdog's stop),
-    ``desired_stamp_ns`` (the desired sample used, 0: none), ``desired_carry`` (s),
-    ``desired_p`` (N, 3) m and ``desired_quat`` (N, 4) x y z w (NaN: the law did not run),
-    ``desired_twist`` (N, 6) m/s, rad/s, ``ep`` (N, 3) m, ``eo`` (N, 3) rad (NaN: not run),
-    ``command`` (N, 6) rad/s, ``velocity_scale``, ``sigma_min``, ``damping`` (N,),
+    ``desired_stamp_ns`` (the desired sample used, 0: none), ``desired_twist_stamp_ns`` (the
+    sample whose twist was carried, 0: none), ``desired_twist_rate_from_ns`` (the sample the
+    twist rate is against, 0: no rate), ``desired_carry`` (s), ``desired_p`` (N, 3) m and
+    ``desired_quat`` (N, 4) x y z w (NaN: the law did not run), ``desired_twist`` (N, 6) m/s,
+    rad/s, ``desired_twist_rate`` (N, 6) m/s^2, rad/s^2, ``ep`` (N, 3) m, ``eo`` (N, 3) rad
+    (NaN: not run), ``command`` (N, 6) rad/s, ``velocity_scale``, ``sigma_min``, ``damping`` (N,),
     ``acceleration_limited`` and ``orientation_damped`` (N,) bool; base frame.
     """
 
     status: NDArray[np.str_]
     answers: NDArray[np.bool_]
     desired_stamp_ns: Nanoseconds
+    desired_twist_stamp_ns: Nanoseconds
+    desired_twist_rate_from_ns: Nanoseconds
     desired_carry: Array
     desired_p: Array
     desired_quat: Array
     desired_twist: Array
+    desired_twist_rate: Array
     ep: Array
     eo: Array
     command: Array
@@ -350,14 +355,18 @@ def _controller_states(rows: list[tuple[int, Any]], t0: int) -> ControllerStates
     def xyz(v: Any) -> list[float]:
         return [v.x, v.y, v.z]
 
+    def stamp(name: str) -> Nanoseconds:
+        return np.array([_time_ns(getattr(m, name)) for m in msgs], dtype=np.int64)
+
     return ControllerStates(
         _seconds(t_log, t0), _seconds(stamps, t0),
         np.array([m.status for m in msgs], dtype=np.str_), flat('answers_joint_state', bool),
-        np.array([_time_ns(m.desired_stamp) for m in msgs], dtype=np.int64),
+        stamp('desired_stamp'), stamp('desired_twist_stamp'), stamp('desired_twist_rate_from'),
         flat('desired_carry'),
         vec(lambda m: xyz(m.desired_pose.position), 3),
         vec(lambda m: [*xyz(m.desired_pose.orientation), m.desired_pose.orientation.w], 4),
         vec(lambda m: xyz(m.desired_twist.linear) + xyz(m.desired_twist.angular), 6),
+        vec(lambda m: xyz(m.desired_twist_rate.linear) + xyz(m.desired_twist_rate.angular), 6),
         vec(lambda m: xyz(m.position_error), 3), vec(lambda m: xyz(m.orientation_error), 3),
         vec(lambda m: list(m.command), 6), flat('velocity_scale'), flat('sigma_min'),
         flat('damping'), flat('acceleration_limited', bool), flat('orientation_damped', bool),

@@ -25,7 +25,7 @@ started), never by name.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 import contextlib
 from dataclasses import dataclass, field
 import os
@@ -656,32 +656,34 @@ def _rotate(rotation_vector: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(rotation_vector).as_matrix()
 
 
-def carried(s: DesiredSamples, k: int, tau: float, timeout: float, before: int = 1
+def carried(p: np.ndarray, R: np.ndarray, twist: np.ndarray, rate: np.ndarray, tau: float
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sample k carried ``tau`` s on, the controller's second-order hold: ``p + v tau + a
-    tau^2 / 2``, ``rot(w tau + alpha tau^2 / 2) R``, ``[v + a tau; w + alpha tau]``, the twist
-    rate ``[a; alpha]`` from sample k - ``before`` (the controller's previous complete sample;
-    k - 1 unless the ones between reached it after sample k) when that one is at most
-    ``timeout`` older (else 0).
+    """A desired pose (m, rotation) carried ``tau`` s on by the controller's second-order
+    hold: ``p + v tau + a tau^2 / 2``, ``rot(w tau + alpha tau^2 / 2) R`` and the twist
+    ``[v + a tau; w + alpha tau]``, with ``twist = [v; w]`` and ``rate = [a; alpha]``.
 
     Returns:
         (p_des (3,), R_des (3, 3), twist (6,)).
     """
-    accel = np.zeros(6)
-    j = k - before
-    if j >= 0:
-        gap = (int(s.ns[k]) - int(s.ns[j])) * 1e-9
+    moved = twist * tau + 0.5 * tau * tau * rate
+    return p + moved[:3], _rotate(moved[3:]) @ R, twist + rate * tau
+
+
+def twist_rate(s: DesiredSamples, k: int, timeout: float) -> np.ndarray:
+    """The twist rate (6,) of sample k against sample k - 1, m/s^2 and rad/s^2 (zero when
+    there is none at most ``timeout`` s older)."""
+    if k >= 1:
+        gap = (int(s.ns[k]) - int(s.ns[k - 1])) * 1e-9
         if 0.0 < gap <= timeout:
-            accel = (s.twist[k] - s.twist[j]) / gap
-    moved = s.twist[k] * tau + 0.5 * tau * tau * accel
-    return s.p[k] + moved[:3], _rotate(moved[3:]) @ s.R[k], s.twist[k] + accel * tau
+            return (s.twist[k] - s.twist[k - 1]) / gap
+    return np.zeros(6)
 
 
 def desired_in_force(s: DesiredSamples, stamps_ns: np.ndarray, timeout: float
                      ) -> tuple[np.ndarray, ...]:
     """What eq 52 takes at each stamp when the controller has every sample in time: the newest
     sample stamped at or before it (the first if none is), carried to the stamp (tau clipped
-    to +-timeout) by :func:`carried`.
+    to +-timeout) by :func:`carried` with the rate of :func:`twist_rate`.
 
     Returns:
         (p (N, 3), R (N, 3, 3), v (N, 3), w (N, 3), index of the sample (N,)).
@@ -690,7 +692,7 @@ def desired_in_force(s: DesiredSamples, stamps_ns: np.ndarray, timeout: float
     p, R, v, w = [], [], [], []
     for stamp, k in zip(np.asarray(stamps_ns, dtype=np.int64), k_all):
         tau = min(max((int(stamp) - int(s.ns[k])) * 1e-9, -timeout), timeout)
-        pk, Rk, twk = carried(s, int(k), tau, timeout)
+        pk, Rk, twk = carried(s.p[k], s.R[k], s.twist[k], twist_rate(s, int(k), timeout), tau)
         p.append(pk)
         R.append(Rk)
         v.append(twk[:3])
@@ -705,7 +707,8 @@ MATCH = 1e-10
 """m, rad: the desired pose a controller_state reports is the bag's sample carried (float
 rounding of the carry and of the quaternion: ~1e-15)."""
 EXACT = 1e-9
-"""rad/s: a command equals what the law gives (float rounding of the inputs: ~1e-14)."""
+"""rad/s: a command equals what the law gives (float rounding of the inputs: ~1e-14); also
+s for a carry and m/s^2, rad/s^2 (relative above 1) for a twist rate."""
 
 
 @dataclass(frozen=True)
@@ -713,14 +716,17 @@ class Answers:
     """Some of the controller's answers as its ``controller_state`` reports them.
 
     Each state names the joint state it answers (its stamp, joined exactly), the desired
-    sample it used (its stamp) and how far it carried it, the pose and twist that eq 52 took,
-    and the command it sent. ``sample`` says how that input relates to the bag's desired
-    samples: 'in force' (the newest one stamped at or before the joint state, carried by the
-    second-order hold), 'late sample' (an older one: the newest had not reached the
-    controller), 'late twist' (the pose came before its twist: the twist before it, first
-    order), 'held' (the newest, carried desired_timeout, no twist: the desired input stale),
-    'not in the bag' (the recorder lacks that sample), 'mismatch' (the reported pose is none
-    of these: a failure) or 'no law' (a stop: the law did not run).
+    sample it used, the sample whose twist carried it and the one its twist rate is against
+    (their stamps), how far it carried it, the pose and twist that eq 52 took, and the
+    command it sent. Each is checked against the bag's samples with no search: the rate must
+    be that of the two named twists, the carry that of the stamps, and the pose and twist
+    the named sample carried by them. ``sample`` says what the check found: 'in force' (the
+    newest sample stamped at or before the joint state), 'late sample' (an older one: the
+    newest had not reached the controller), 'late twist' (its pose came before its twist:
+    the newest twist before it carried it), 'held' (the newest, carried desired_timeout, no
+    twist: the desired input stale), 'not in the bag' (the recorder lacks a sample it
+    names), 'mismatch: <what>' (the report disagrees with the bag: a failure) or 'no law' (a
+    stop: the law did not run).
     """
 
     rows: np.ndarray  # indices into the bag's controller_state (log order)
@@ -737,27 +743,62 @@ class Answers:
     twist: np.ndarray  # (N, 6) the feed-forward twist eq 52 took
 
 
-def _held_option(s: DesiredSamples, k: int, timeout: float
-                 ) -> Iterator[tuple[str, tuple[np.ndarray, np.ndarray]]]:
-    """The held input: sample k carried ``timeout`` (the desired input stale)."""
-    yield 'held', carried(s, k, timeout, timeout)[:2]
+class _Recorded:
+    """The bag's desired poses and twists by stamp (ns), as the controller decodes them."""
+
+    def __init__(self, b: Bag) -> None:
+        self.pose_at = {int(t): i for i, t in enumerate(b.des_ns)}
+        self.twist_at = {int(t): i for i, t in enumerate(b.tw_ns)}
+        self.b = b
+
+    def pose(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
+        i = self.pose_at.get(stamp_ns)
+        if i is None:
+            return None
+        return self.b.des_p[i], rotation_from_quaternion(self.b.des_quat[i])
+
+    def twist(self, stamp_ns: int) -> np.ndarray | None:
+        """The twist of a stamp (0: the zero twist of no sample; None: not recorded)."""
+        if stamp_ns == 0:
+            return np.zeros(6)
+        i = self.twist_at.get(stamp_ns)
+        return None if i is None else self.b.tw[i]
 
 
-def _carry_options(s: DesiredSamples, k: int, tau: float, twist: np.ndarray, timeout: float,
-                   name: str) -> Iterator[tuple[str, tuple[np.ndarray, np.ndarray]]]:
-    """The inputs a controller can have made of sample k carried ``tau`` s, newest first.
-
-    The twist rate is from its previous complete sample: k - 1, or an older one when those
-    between reached it after k (a late process), none older than ``timeout``; or no rate.
-    Last, the pose that came before its twist: it carries the ``twist`` before it. Made one
-    at a time, so the first that matches ends the search.
-    """
-    before = 1
-    while before <= k and int(s.ns[k]) - int(s.ns[k - before]) <= timeout * 1e9:
-        yield name, carried(s, k, tau, timeout, before)[:2]
-        before += 1
-    yield name, carried(s, k, tau, timeout, k + 1)[:2]  # no rate
-    yield 'late twist', (s.p[k] + twist[:3] * tau, _rotate(twist[3:] * tau) @ s.R[k])
+def _check_input(rec: _Recorded, cs: Any, r: int, js_ns: int, holding: bool, newest_ns: int,
+                 timeout: float) -> str:
+    """What the desired input of controller_state row ``r`` is, checked against the bag
+    (see :class:`Answers`): the reported rate, carry, pose and twist must all be the named
+    samples' own, to float rounding."""
+    d_ns, ts_ns = int(cs.desired_stamp_ns[r]), int(cs.desired_twist_stamp_ns[r])
+    rf_ns = int(cs.desired_twist_rate_from_ns[r])
+    pose, tw = rec.pose(d_ns), rec.twist(ts_ns)
+    tw_from = rec.twist(rf_ns) if rf_ns else np.zeros(6)
+    if pose is None or tw is None or tw_from is None:
+        return 'not in the bag'
+    rate = np.zeros(6)
+    if rf_ns:
+        gap = (d_ns - rf_ns) * 1e-9
+        if ts_ns != d_ns or not 0.0 < gap <= timeout:
+            return 'mismatch: a twist rate that is not of two own twists within the timeout'
+        rate = (tw - tw_from) / gap
+    reported_rate = cs.desired_twist_rate[r]
+    if np.abs(reported_rate - rate).max() > EXACT * max(1.0, np.abs(rate).max()):
+        return 'mismatch: twist rate'
+    tau = timeout if holding else min(max((js_ns - d_ns) * 1e-9, -timeout), timeout)
+    if abs(float(cs.desired_carry[r]) - tau) > EXACT:
+        return 'mismatch: carry'
+    p, R, twist = carried(pose[0], pose[1], tw, reported_rate, float(cs.desired_carry[r]))
+    if (np.abs(p - cs.desired_p[r]).max() > MATCH
+            or np.abs(R - rotation_from_quaternion(cs.desired_quat[r])).max() > MATCH):
+        return 'mismatch: pose'
+    if np.abs((np.zeros(6) if holding else twist) - cs.desired_twist[r]).max() > EXACT:
+        return 'mismatch: twist'
+    if holding:
+        return 'held'
+    if ts_ns != d_ns:
+        return 'late twist'
+    return 'in force' if d_ns == newest_ns else 'late sample'
 
 
 def controller_states(b: Bag, rows: np.ndarray, config: Any, desired_timeout: float
@@ -772,7 +813,7 @@ def controller_states(b: Bag, rows: np.ndarray, config: Any, desired_timeout: fl
 
     Returns:
         :class:`Answers`; eq 52 is evaluated on each state's own reported input (``u``), and
-        the input is compared with the bag's desired samples (``sample``).
+        the input is checked against the bag's desired samples (``sample``).
     """
     from ur10_controller import pose_control_law
     cs = b.states
@@ -785,29 +826,19 @@ def controller_states(b: Bag, rows: np.ndarray, config: Any, desired_timeout: fl
     js[answers] = stamp_index(b.js_ns, stamps[answers], 'controller_state')
     ran = cs.law_ran[rows] & answers
     s = desired_samples(b)
-    where = {int(k): i for i, k in enumerate(s.ns)}
+    rec = _Recorded(b)
     u = np.full((n, 6), np.nan)
     sample = ['no law'] * n
     status = [str(x) for x in cs.status[rows]]
     for i in np.flatnonzero(ran):
         r = int(rows[i])
-        p_used = cs.desired_p[r]
-        R_used = rotation_from_quaternion(cs.desired_quat[r])
         twist = cs.desired_twist[r]
         q = b.js_q[js[i]]
-        u[i] = pose_control_law(q, p_used, R_used, twist[:3], twist[3:], config).q_dot
-        k = where.get(int(cs.desired_stamp_ns[r]))
-        if k is None:
-            sample[i] = 'not in the bag'
-            continue
-        tau = float(cs.desired_carry[r])
+        u[i] = pose_control_law(q, cs.desired_p[r], rotation_from_quaternion(cs.desired_quat[r]),
+                                twist[:3], twist[3:], config).q_dot
         newest = max(int(np.searchsorted(s.ns, stamps[i], side='right')) - 1, 0)
-        options = (_held_option(s, k, desired_timeout) if status[i] == 'holding' else
-                   _carry_options(s, k, tau, twist, desired_timeout,
-                                  'in force' if k == newest else 'late sample'))
-        sample[i] = next((name for name, (p, R) in options
-                          if np.abs(p - p_used).max() <= MATCH
-                          and np.abs(R - R_used).max() <= MATCH), 'mismatch')
+        sample[i] = _check_input(rec, cs, r, int(stamps[i]), status[i] == 'holding',
+                                 int(s.ns[newest]) if len(s.ns) else -1, desired_timeout)
     return Answers(rows, js, stamps, sample, status, ran, cs.acceleration_limited[rows],
                    cs.command[rows], u, cs.ep[rows], cs.eo[rows], cs.desired_twist[rows])
 

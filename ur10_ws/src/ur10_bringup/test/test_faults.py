@@ -494,17 +494,19 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
           f'{relations}; the commands topic holds them in order (the first {r.head} before '
           f'the recorder matched it)')
     # Every answer is what the controller says it computed: the desired input it reports is
-    # a sample the planner sent, carried by the second-order hold to the joint state's stamp
-    # (or the twist before it, when the pose came first; or held), and its command is eq 52
-    # on that input (with the feed-forward twist; on a held pose without), a step of the
-    # acceleration ramp towards it (exactly parallel), the start of a ramp (the measured
-    # velocity) or a stop. A sample the controller used may, rarely, be missing from the bag:
-    # at most one answer in a thousand may be left unchecked, counted.
+    # the sample it names, carried by the second-order hold to the joint state's stamp (or
+    # held) along the twist and the twist rate of the samples it names, all as the planner
+    # sent them, and its command is eq 52 on that input (with the feed-forward twist; on a
+    # held pose without), a step of the acceleration ramp towards it (exactly parallel), the
+    # start of a ramp (the measured velocity) or a stop. A sample the controller used may,
+    # rarely, be missing from the bag: at most one answer in a thousand may be left
+    # unchecked, counted.
     unknown = samples.get('not in the bag', 0)
     assert unknown <= max(1, len(a.sample) // 1000), f'answers without their input: {samples}'
-    assert 'mismatch' not in samples, (
-        f'reported desired inputs that are no sample of the bag: {samples}, the first at stamp '
-        f'{r.stamps[a.sample.index("mismatch")]:.4f} s')
+    wrong = [i for i, x in enumerate(a.sample) if x.startswith('mismatch')]
+    assert not wrong, (
+        f'reported desired inputs that are not the samples of the bag carried: {samples}, the '
+        f'first at stamp {r.stamps[wrong[0]]:.4f} s')
     assert all(r.relation), (
         f'{r.relation.count("")} answers have no command that is eq 52 on their input or a '
         f'ramp step towards it, the first at stamp {r.stamps[r.relation.index("")]:.4f} s')

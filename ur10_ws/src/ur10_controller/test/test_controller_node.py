@@ -328,6 +328,13 @@ def test_command_is_eq52_and_tcp_pose_is_forward_kinematics(harness: Harness) ->
                                                                 t.header.stamp.nanosec)
         assert m.desired_stamp.sec * 10 ** 9 + m.desired_stamp.nanosec == sample_ns
         assert m.desired_carry == pytest.approx((js_ns - sample_ns) * 1e-9, abs=1e-9)
+        # Its own (zero) twist carried it, at the rate against an earlier (zero) one: zero.
+        assert m.desired_twist_stamp.sec * 10 ** 9 + m.desired_twist_stamp.nanosec == sample_ns
+        rate_from = m.desired_twist_rate_from
+        assert rate_from.sec * 10 ** 9 + rate_from.nanosec < sample_ns
+        a = m.desired_twist_rate
+        assert [a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y,
+                a.angular.z] == [0.0] * 6
         p, o = m.desired_pose.position, m.desired_pose.orientation
         np.testing.assert_allclose([p.x, p.y, p.z], T_des[:3, 3], atol=1e-12)
         np.testing.assert_allclose(Rotation.from_quat([o.x, o.y, o.z, o.w]).as_matrix(),

@@ -568,3 +568,23 @@ def test_non_finite_law_output_becomes_a_stop() -> None:
 def test_limiter_refuses_bad_bounds(bad: object) -> None:
     with pytest.raises(InvalidGainError, match='max_joint_acceleration'):
         AccelerationLimiter(bad)  # type: ignore[arg-type]
+
+
+def test_a_pose_before_its_twist_is_carried_by_the_newest_twist_without_a_rate() -> None:
+    c = PoseController(CONFIG, desired_timeout=0.1)
+    T = desired_pose()
+    with pytest.raises(ValueError, match='twist_pending'):
+        c.set_desired(0.0, T, TWIST, stamp=0.0, twist_pending=True)
+    c.set_desired(0.0, T, TWIST, stamp=0.0)
+    c.set_desired(0.01, T, stamp=0.01, twist_pending=True)
+    out = c.update(0.015, Q, stamp=0.015)
+    used = c.used
+    assert used is not None and not used.own_twist
+    assert (used.stamp, used.twist_stamp, used.accel_from) == (0.01, 0.0, None)
+    np.testing.assert_allclose(out.q_dot, law(carried(T, TWIST, 0.005), TWIST).q_dot,
+                               rtol=1e-12, atol=1e-15)
+    assert c.attach_twist(2 * TWIST, 0.01)
+    c.update(0.016, Q, stamp=0.016)
+    used = c.used
+    assert used is not None and used.own_twist and used.accel_from == 0.0
+    np.testing.assert_allclose(used.accel, TWIST / 0.01, rtol=1e-12)

@@ -328,28 +328,54 @@ def test_what_goes_out_with_each_answer_real_time_and_lockstep() -> None:
     (no_pose,) = js(rt, START)
     # Every answer carries what its controller_state says of the desired sample used: none
     # before the first one, in a stop or for invalid joint states (stamp 0).
-    assert no_pose.measure_latency and no_pose.desired_stamp_ns == 0
+    assert no_pose.measure_latency and no_pose.desired.stamp_ns == 0
     twist = np.array([0.1, 0.0, -0.2, 0.0, 0.3, 0.0])
     rt.on_desired_pose(START, goal(0.01), START)
     rt.on_desired_twist(START, twist)
     (answer,) = js(rt, START + PERIOD)
     assert answer.measure_latency and not answer.publish_lockstep_answer
-    assert answer.desired_stamp_ns == START
-    assert answer.desired_carry_s == pytest.approx(PERIOD / NS, abs=1e-12)
-    np.testing.assert_array_equal(answer.desired_twist, twist)  # the first: no twist rate
+    assert answer.desired.stamp_ns == START
+    assert answer.desired.carry_s == pytest.approx(PERIOD / NS, abs=1e-12)
+    np.testing.assert_array_equal(answer.desired.twist, twist)  # the first: no twist rate
+    assert (answer.desired.twist_stamp_ns, answer.desired.twist_rate_from_ns) == (START, 0)
     (bad,) = rt.on_joint_state(START + 2 * PERIOD, None, None, START, 0, 0, 'NaN')
-    assert not (bad.measure_latency or bad.publish_tcp_pose) and bad.desired_stamp_ns == 0
+    assert not (bad.measure_latency or bad.publish_tcp_pose) and bad.desired.stamp_ns == 0
     stop = rt.on_watchdog(START + NS, 0)
     assert stop is not None and not stop.measure_latency and not stop.answers_joint_state
-    assert stop.desired_stamp_ns == 0
+    assert stop.desired.stamp_ns == 0
     rt_lockstep, _ = lockstep_runtime()
     sample(rt_lockstep, START + 10 * PERIOD)
     (answer,) = js(rt_lockstep, START + PERIOD)
     assert answer.publish_lockstep_answer
     assert not answer.measure_latency  # lockstep: stamps are sim time, no wall latency
     # The only sample is newer than the joint state: it is carried back to it.
-    assert answer.desired_stamp_ns == START + 10 * PERIOD
-    assert answer.desired_carry_s == pytest.approx(-9 * PERIOD / NS, abs=1e-12)
+    assert answer.desired.stamp_ns == START + 10 * PERIOD
+    assert answer.desired.carry_s == pytest.approx(-9 * PERIOD / NS, abs=1e-12)
+
+
+def test_controller_state_names_the_twist_and_rate_that_carried_the_sample() -> None:
+    rt, _ = runtime()
+    tw1, tw2 = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.2]), np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    rt.on_desired_pose(START, goal(0.0), START)
+    rt.on_desired_twist(START, tw1)
+    # The next pose comes before its twist: the newest twist (sample START's) carries it,
+    # and no rate is made up from a twist that is not its own.
+    rt.on_desired_pose(START + PERIOD, goal(0.01), START + PERIOD)
+    (early,) = js(rt, START + 2 * PERIOD)
+    d = early.desired
+    assert (d.stamp_ns, d.twist_stamp_ns, d.twist_rate_from_ns) == (START + PERIOD, START, 0)
+    np.testing.assert_array_equal(d.twist, tw1)
+    np.testing.assert_array_equal(d.twist_rate, np.zeros(6))
+    # Its own twist comes: the rate is that of the two samples' own twists.
+    rt.on_desired_twist(START + PERIOD, tw2)
+    (late,) = js(rt, START + 3 * PERIOD)
+    d = late.desired
+    assert (d.stamp_ns, d.twist_stamp_ns, d.twist_rate_from_ns) == (
+        START + PERIOD, START + PERIOD, START)
+    rate = (tw2 - tw1) / (PERIOD / NS)
+    np.testing.assert_allclose(d.twist_rate, rate, rtol=1e-9)
+    np.testing.assert_allclose(d.twist, tw2 + rate * (2 * PERIOD / NS), rtol=1e-9)
+    assert d.carry_s == pytest.approx(2 * PERIOD / NS, abs=1e-12)
 
 
 def test_status_stamp_and_periods() -> None:
@@ -416,7 +442,7 @@ def test_a_writer_conflict_answers_zero_with_an_error_until_it_ends() -> None:
     (answer,) = js(rt, START + 4 * PERIOD)
     assert answer.output.status is CycleStatus.WRITER_CONFLICT
     assert np.all(answer.output.q_dot == 0.0) and answer.output.message == reason
-    assert answer.report_now and answer.desired_stamp_ns == 0
+    assert answer.report_now and answer.desired.stamp_ns == 0
     rt.set_writer_conflict(reason)  # the same conflict seen again: not a new one
     rt.set_writer_conflict('')
     assert 'writer' not in rt.status(0).message

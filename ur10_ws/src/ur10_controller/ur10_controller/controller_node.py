@@ -290,7 +290,7 @@ class ControllerNode(RuntimeNode):
 
     def _publish_state(self, answer: Answer) -> None:
         """Publish ~/controller_state of one answer (NaN pose and errors: the law did not run)."""
-        out = answer.output
+        out, d = answer.output, answer.desired
         if out.T_base_tool is not None and out.p_des is not None and out.R_des is not None:
             pose = [*out.p_des.tolist(), *quaternion_from_rotation_unchecked(out.R_des)]
             ep, eo = out.ep.tolist(), out.eo.tolist()
@@ -298,8 +298,8 @@ class ControllerNode(RuntimeNode):
             pose, ep, eo = _NAN7, _NAN3, _NAN3
         self._state_pub.publish(self._state_encoder.encode(
             answer.stamp_ns, out.status.value, answer.answers_joint_state,
-            answer.desired_stamp_ns, answer.desired_carry_s, pose,
-            answer.desired_twist.tolist(), ep, eo, out.q_dot.tolist(), out.scale,
+            (d.stamp_ns, d.twist_stamp_ns, d.twist_rate_from_ns), d.carry_s, pose,
+            d.twist.tolist(), d.twist_rate.tolist(), ep, eo, out.q_dot.tolist(), out.scale,
             out.sigma_min, out.damping, out.acceleration_limited, out.L_damped))
 
     def _subscriber_counts(self) -> tuple[int, int, int]:

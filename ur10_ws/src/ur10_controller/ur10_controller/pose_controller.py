@@ -32,11 +32,21 @@ _ZERO_TWIST.flags.writeable = False
 
 
 @dataclass
-class _DesiredSample:
-    """One desired sample of :class:`PoseController`.
+class DesiredSample:
+    """One desired sample as :class:`PoseController` keeps it.
 
-    Reception time and stamp (s), pose (m, base frame), twist (m/s, rad/s) and the twist's
-    rate of change estimated from the previous sample (m/s^2, rad/s^2).
+    Attributes:
+        t_received: s, when it came (the clock of :meth:`PoseController.update`'s ``t``).
+        stamp: s, the time it is for (None: unstamped).
+        p: (3,) m and R: (3, 3), the desired tool pose in the base frame.
+        twist: (6,) ``[v; w]`` m/s, rad/s, base axes.
+        twist_stamp: s, the stamp of the sample whose twist ``twist`` is: ``stamp`` once its
+            own twist is in; before that the newest sample's twist stands in (the desired
+            twist changes smoothly); None: a zero twist that belongs to no sample.
+        accel: (6,) the twist's rate of change, m/s^2 and rad/s^2, estimated against
+            ``accel_from``.
+        accel_from: s, the stamp of the sample the rate is estimated against (None: no
+            rate, ``accel`` is zero).
     """
 
     t_received: float
@@ -44,7 +54,14 @@ class _DesiredSample:
     p: NDArray[np.float64]
     R: NDArray[np.float64]
     twist: NDArray[np.float64]
+    twist_stamp: float | None
     accel: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
+    accel_from: float | None = None
+
+    @property
+    def own_twist(self) -> bool:
+        """True when ``twist`` is this sample's own (not a stand-in for it)."""
+        return self.twist_stamp == self.stamp
 
 
 class PoseController:
@@ -88,13 +105,13 @@ class PoseController:
             raise InvalidGainError(f'desired_timeout must be > 0 s, got {desired_timeout}')
         self.config = config
         self.desired_timeout = float(desired_timeout)
-        self._samples: list[_DesiredSample] = []  # by stamp, oldest first
+        self._samples: list[DesiredSample] = []  # by stamp, oldest first
         self._hold: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self._limiter = AccelerationLimiter(config.max_joint_acceleration, config.speed_limits)
         self._t_previous = -math.inf       # s, stamp of the previous command (stops included)
         self._t_sent_previous = -math.inf  # s, when it was sent (-inf: not known)
-        self.used_stamp: float | None = None
-        """s: stamp of the desired sample the last cycle's law used (None: none used)."""
+        self.used: DesiredSample | None = None
+        """The desired sample the last cycle's law used (None: the law used none)."""
         self.used_carry = 0.0
         """s: how far that sample was carried to the measurement (holding: desired_timeout)."""
         self.used_twist = _ZERO_TWIST
@@ -134,7 +151,8 @@ class PoseController:
         return self._samples[-1].stamp if self._samples else None
 
     def set_desired(self, t: float, T_base_des: ArrayLike,
-                    twist_des: ArrayLike | None = None, stamp: float | None = None) -> None:
+                    twist_des: ArrayLike | None = None, stamp: float | None = None,
+                    twist_pending: bool = False) -> None:
         """Store a desired tool pose and twist received at time ``t`` (s).
 
         Args:
@@ -145,6 +163,9 @@ class PoseController:
                 samples are kept (the newest DESIRED_BUFFER) and each measurement takes the
                 newest one stamped at or before it (see :meth:`update`); a sample with the
                 stamp of one already kept replaces it. None: this sample replaces them all.
+            twist_pending: the pose came before its twist (``twist_des`` must be None): the
+                newest sample's twist stands in until :meth:`attach_twist` brings its own,
+                without a twist rate (see :class:`DesiredSample`).
 
         Raises:
             InvalidInputError: shape or NaN problems; NotOrthonormalError for a bad rotation.
@@ -154,8 +175,16 @@ class PoseController:
         R = validate_rotation(T[:3, :3], 'desired orientation', tolerance=1e-6)
         tw = np.zeros(6) if twist_des is None else as_finite_array(
             twist_des, 'desired twist', shape=(6,))
-        sample = _DesiredSample(float(t), None if stamp is None else float(stamp),
-                                T[:3, 3].copy(), R.copy(), tw.copy())
+        own = None if stamp is None else float(stamp)
+        twist_stamp = own
+        if twist_pending:
+            if twist_des is not None:
+                raise ValueError('twist_pending with a twist: the pose has its twist')
+            newest = self._samples[-1] if self._samples else None
+            tw = np.zeros(6) if newest is None else newest.twist
+            twist_stamp = None if newest is None else newest.twist_stamp
+        sample = DesiredSample(float(t), own, T[:3, 3].copy(), R.copy(), tw.copy(),
+                               twist_stamp)
         self._hold = None
         samples = self._samples
         if sample.stamp is None or not samples or samples[-1].stamp is None:
@@ -197,23 +226,30 @@ class PoseController:
                 return False
             k = found[0]
         self._samples[k].twist = tw
+        self._samples[k].twist_stamp = self._samples[k].stamp
         self._estimate_accel(k)
         self._estimate_accel(k + 1)
         self._hold = None
         return True
 
     def _estimate_accel(self, k: int) -> None:
-        """Set sample k's twist rate from sample k - 1 (zero without a close predecessor)."""
+        """Set sample k's twist rate from sample k - 1.
+
+        Zero without a predecessor at most desired_timeout older, or when either twist is a
+        stand-in: a rate from a twist that is not the sample's own would be made up.
+        """
         samples = self._samples
         if not 0 <= k < len(samples):
             return
         sample = samples[k]
-        sample.accel = np.zeros(6)
+        sample.accel, sample.accel_from = np.zeros(6), None
         if k == 0 or sample.stamp is None or samples[k - 1].stamp is None:
             return
-        gap = sample.stamp - float(samples[k - 1].stamp)  # type: ignore[arg-type]
-        if 0.0 < gap <= self.desired_timeout:
-            sample.accel = (sample.twist - samples[k - 1].twist) / gap
+        before = samples[k - 1]
+        gap = sample.stamp - float(before.stamp)  # type: ignore[arg-type]
+        if 0.0 < gap <= self.desired_timeout and sample.own_twist and before.own_twist:
+            sample.accel = (sample.twist - before.twist) / gap
+            sample.accel_from = before.stamp
 
     def update(self, t: float, q: ArrayLike, stamp: float | None = None,
                q_dot_measured: ArrayLike | None = None,
@@ -275,7 +311,7 @@ class PoseController:
         self._t_sent_previous = -math.inf if t_sent is None else float(t_sent)
         return dt
 
-    def _sample_for(self, stamp: float | None) -> _DesiredSample:
+    def _sample_for(self, stamp: float | None) -> DesiredSample:
         """The newest sample stamped at or before ``stamp``.
 
         Older ones are dropped but for the one before it, which its twist rate needs when its
@@ -301,14 +337,14 @@ class PoseController:
             else:
                 qa = as_finite_array(q, 'joint positions', shape=(6,))
         except KinematicsError as err:
-            self.used_stamp, self.used_carry, self.used_twist = None, 0.0, _ZERO_TWIST
+            self.used, self.used_carry, self.used_twist = None, 0.0, _ZERO_TWIST
             return zero_output(CycleStatus.INPUT_INVALID, str(err))
         if not self._samples:
-            self.used_stamp, self.used_carry, self.used_twist = None, 0.0, _ZERO_TWIST
+            self.used, self.used_carry, self.used_twist = None, 0.0, _ZERO_TWIST
             return zero_output(CycleStatus.NO_DESIRED, 'no desired pose received yet')
         newest = self._samples[-1]
         if t - newest.t_received > self.desired_timeout:
-            self.used_stamp, self.used_carry = newest.stamp, self.desired_timeout
+            self.used, self.used_carry = newest, self.desired_timeout
             self.used_twist = _ZERO_TWIST
             if self._hold is None:
                 # The desired stream stopped (planner stalled or gone): hold the desired pose
@@ -323,11 +359,11 @@ class PoseController:
         if stamp is not None and sample.stamp is not None:
             tau = min(max(stamp - sample.stamp, -self.desired_timeout), self.desired_timeout)
         p_des, R_des, twist = _carried(sample, tau)
-        self.used_stamp, self.used_carry, self.used_twist = sample.stamp, tau, twist
+        self.used, self.used_carry, self.used_twist = sample, tau, twist
         return pose_control_law(qa, p_des, R_des, twist[:3], twist[3:], self.config)
 
 
-def _carried(sample: _DesiredSample, tau: float
+def _carried(sample: DesiredSample, tau: float
              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """A desired sample carried tau seconds on: pose (m, rotation) and twist (m/s, rad/s).
 

@@ -117,6 +117,41 @@ class LatencyHistogram:
 
 
 @dataclass(frozen=True)
+class DesiredInput:
+    """The desired input one answer's law took: enough to recompute its desired pose exactly.
+
+    The law's desired pose is the pose of sample ``stamp_ns`` carried ``carry_s`` to second
+    order along the twist of sample ``twist_stamp_ns`` and the rate ``twist_rate`` (see
+    :meth:`~ur10_controller.pose_controller.PoseController.update`), so a reader of the bag
+    checks each answer against the samples it recorded, with no guess about which was used.
+
+    Attributes:
+        stamp_ns: the stamp of the desired sample used (0: the law did not run, or used none).
+        carry_s: s that sample was carried to the joint state's stamp (holding:
+            desired_timeout, the hold's carry).
+        twist: (6,) the feed-forward twist the law took, ``[v; w]`` m/s and rad/s, base axes
+            (zero while holding).
+        twist_stamp_ns: the stamp of the sample whose twist was carried: ``stamp_ns`` once
+            that sample's own twist had come, else the newest one before it (0: a zero twist
+            of no sample).
+        twist_rate: (6,) the twist's rate of change used in the carry, m/s^2 and rad/s^2.
+        twist_rate_from_ns: the stamp of the sample the rate was estimated against (0: no
+            rate, ``twist_rate`` is zero).
+    """
+
+    stamp_ns: int = 0
+    carry_s: float = 0.0
+    twist: NDArray[np.float64] = field(default_factory=lambda: _ZERO6)
+    twist_stamp_ns: int = 0
+    twist_rate: NDArray[np.float64] = field(default_factory=lambda: _ZERO6)
+    twist_rate_from_ns: int = 0
+
+
+NO_DESIRED_INPUT = DesiredInput()
+"""The desired input of an answer whose law used no desired sample."""
+
+
+@dataclass(frozen=True)
 class Answer:
     """What to publish for one cycle.
 
@@ -129,10 +164,8 @@ class Answer:
         report_now: the status became worse than the last one reported, or than the cycle
             before (a warning seen between two reports is not hidden by an earlier one):
             publish /diagnostics now.
-        desired_stamp_ns: the stamp of the desired sample the law used (0: the law did not
-            run, or used none); for ~/controller_state, published with every answer.
-        desired_carry_s: s that sample was carried to ``stamp_ns`` (holding: desired_timeout).
-        desired_twist: (6,) the feed-forward twist the law took, m/s and rad/s, base axes.
+        desired: the desired input the law took (:class:`DesiredInput`), for
+            ~/controller_state, published with every answer.
         publish_lockstep_answer: lockstep: send the answer (stamp + command) on
             lockstep_answer, after the command.
         measure_latency: real time and a valid stamp: count the stamp-to-sent latency.
@@ -144,9 +177,7 @@ class Answer:
     decoded: bool = True
     publish_tcp_pose: bool = False
     report_now: bool = False
-    desired_stamp_ns: int = 0
-    desired_carry_s: float = 0.0
-    desired_twist: NDArray[np.float64] = field(default_factory=lambda: _ZERO6)
+    desired: DesiredInput = field(default_factory=lambda: NO_DESIRED_INPUT)
     publish_lockstep_answer: bool = False
     measure_latency: bool = False
 
@@ -300,6 +331,12 @@ class ControllerRuntime:
             self._epoch_ns = stamp_ns - stamp_ns % NS
         return (stamp_ns - self._epoch_ns) * 1e-9
 
+    def _ns(self, seconds: float | None) -> int:
+        """The stamp (ns) of a time on :meth:`seconds`' scale (None or no epoch yet: 0)."""
+        if seconds is None or self._epoch_ns is None:
+            return 0
+        return self._epoch_ns + int(round(seconds * 1e9))
+
     def set_writer_conflict(self, reason: str) -> None:
         """A second writer on a loop topic (``reason`` names it), or none any more ('').
 
@@ -378,8 +415,7 @@ class ControllerRuntime:
         twist = self._pending_twists.pop(stamp_ns, None)
         try:
             self.controller.set_desired(stamp if self.lockstep else now_ns / NS, T_base_des,
-                                        twist if twist is not None
-                                        else self.controller.twist_des, stamp=stamp)
+                                        twist, stamp=stamp, twist_pending=twist is None)
         except KinematicsError as err:
             return self.refuse_desired('desired_pose', str(err))
         # Poses come in order: a twist still waiting for an older pose will not get it.
@@ -498,19 +534,19 @@ class ControllerRuntime:
             self.controller.stopped(stamp, sent)
         else:
             out = self.controller.update(now, js.q, stamp, js.q_dot, t_sent=sent)
-        used_ns, carry, twist = 0, 0.0, _ZERO6
-        used = self.controller.used_stamp
-        if out.T_base_tool is not None and used is not None and self._epoch_ns is not None:
-            used_ns = self._epoch_ns + int(round(used * 1e9))
-            carry, twist = self.controller.used_carry, self.controller.used_twist
+        desired = NO_DESIRED_INPUT
+        used = self.controller.used
+        if out.T_base_tool is not None and used is not None and used.stamp is not None:
+            desired = DesiredInput(self._ns(used.stamp), self.controller.used_carry,
+                                   self.controller.used_twist, self._ns(used.twist_stamp),
+                                   used.accel, self._ns(used.accel_from))
         tcp_due = False
         if out.T_base_tool is not None and self._state_period_ns > 0 and not (
                 0 <= js.stamp_ns - self._last_state_ns < self._state_period_ns):
             self._last_state_ns = js.stamp_ns
             tcp_due = True
         return self._finish(Answer(js.stamp_ns, out, publish_tcp_pose=tcp_due,
-                                   desired_stamp_ns=used_ns, desired_carry_s=carry,
-                                   desired_twist=twist))
+                                   desired=desired))
 
     def _last_valid_time(self) -> float:
         return self.seconds(self.prev_js_stamp_ns) if self._epoch_ns is not None else -math.inf

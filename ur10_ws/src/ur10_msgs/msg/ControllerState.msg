@@ -14,9 +14,17 @@ bool answers_joint_state
 # header.stamp (s; holding: desired_timeout), and the carried pose and twist that the law
 # took (pose NaN when the law did not run; twist zero when holding).
 builtin_interfaces/Time desired_stamp
+# The carry, to second order: the twist of the sample stamped desired_twist_stamp (the
+# sample's own, or until it comes the newest one before it; 0: a zero twist) and its rate
+# of change, estimated against the sample stamped desired_twist_rate_from (0: no rate).
+# With these a reader recomputes desired_pose from the recorded samples exactly.
+builtin_interfaces/Time desired_twist_stamp
+builtin_interfaces/Time desired_twist_rate_from
 float64 desired_carry
 geometry_msgs/Pose desired_pose
 geometry_msgs/Twist desired_twist
+# m/s^2 and rad/s^2, base axes.
+geometry_msgs/Accel desired_twist_rate
 
 # ep (m) and eo (rad, Siciliano's 1/2 sum n x n_d), base axes; NaN when the law did not run.
 geometry_msgs/Vector3 position_error

@@ -279,42 +279,50 @@ def test_controller_state_bytes_and_fields_equal_rclpy(frame, status):
     encoder = ControllerStateEncoder(frame)
     for stamp in STAMPS:
         for answers, limited, damped in ((True, False, True), (False, True, False)):
-            v = RNG.normal(size=29)
-            desired_ns = STAMPS[(STAMPS.index(stamp) + 1) % len(STAMPS)]
-            ours = encoder.encode(stamp, status, answers, desired_ns, v[0], v[1:8], v[8:14],
-                                  v[14:17], v[17:20], v[20:26], v[26], v[27], v[28],
+            v = RNG.normal(size=35)
+            at = STAMPS.index(stamp)
+            desired = tuple(STAMPS[(at + k) % len(STAMPS)] for k in (1, 2, 3))
+            ours = encoder.encode(stamp, status, answers, desired, v[0], v[1:8], v[8:14],
+                                  v[14:20], v[20:23], v[23:26], v[26:32], v[32], v[33], v[34],
                                   limited, damped)
             msg = controller_state.ControllerState()
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 10 ** 9)
             msg.header.frame_id = frame
             msg.status, msg.answers_joint_state = status, answers
-            msg.desired_stamp.sec, msg.desired_stamp.nanosec = divmod(desired_ns, 10 ** 9)
+            for field, ns in zip((msg.desired_stamp, msg.desired_twist_stamp,
+                                  msg.desired_twist_rate_from), desired):
+                field.sec, field.nanosec = divmod(ns, 10 ** 9)
             msg.desired_carry = v[0]
             p, o = msg.desired_pose.position, msg.desired_pose.orientation
             p.x, p.y, p.z, o.x, o.y, o.z, o.w = v[1:8].tolist()
             tw = msg.desired_twist
             (tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x, tw.angular.y,
              tw.angular.z) = v[8:14].tolist()
+            a = msg.desired_twist_rate
+            (a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y,
+             a.angular.z) = v[14:20].tolist()
             e, f = msg.position_error, msg.orientation_error
-            e.x, e.y, e.z, f.x, f.y, f.z = v[14:20].tolist()
-            msg.command = v[20:26].tolist()
-            msg.velocity_scale, msg.sigma_min, msg.damping = v[26:29].tolist()
+            e.x, e.y, e.z, f.x, f.y, f.z = v[20:26].tolist()
+            msg.command = v[26:32].tolist()
+            msg.velocity_scale, msg.sigma_min, msg.damping = v[32:35].tolist()
             msg.acceleration_limited, msg.orientation_damped = limited, damped
             _assert_same_bytes(ours, msg)
             got = decode_controller_state(serialization.serialize_message(msg))
             assert (got.stamp_ns, got.frame_id, got.status, got.answers_joint_state,
-                    got.desired_stamp_ns) == (stamp, frame, status, answers, desired_ns)
+                    got.desired_stamp_ns, got.desired_twist_stamp_ns,
+                    got.desired_twist_rate_from_ns) == (stamp, frame, status, answers, *desired)
             np.testing.assert_array_equal(np.r_[
                 got.desired_carry_s, got.desired_position, got.desired_quaternion,
-                got.desired_twist, got.ep, got.eo, got.command, got.velocity_scale,
-                got.sigma_min, got.damping], v)
+                got.desired_twist, got.desired_twist_rate, got.ep, got.eo, got.command,
+                got.velocity_scale, got.sigma_min, got.damping], v)
             assert (got.acceleration_limited, got.orientation_damped) == (limited, damped)
 
 
 def test_controller_state_keeps_nan_and_refuses_truncated_bytes_and_bad_bools():
     nan3 = [np.nan] * 3  # the law did not run: NaN travels as a value
     data = ControllerStateEncoder('base').encode(
-        5, 'input_invalid', True, 3, 0.0, [np.nan] * 7, np.zeros(6), nan3, nan3,
+        5, 'input_invalid', True, (3, 0, 0), 0.0, [np.nan] * 7, np.zeros(6), np.zeros(6),
+        nan3, nan3,
         np.zeros(6), 1.0, 0.1, 0.0, False, False)
     got = decode_controller_state(data)
     assert np.all(np.isnan(np.r_[got.desired_position, got.desired_quaternion, got.ep, got.eo]))

@@ -604,10 +604,12 @@ def decode_twist_stamped(data: bytes | bytearray | memoryview
 
 # --- ur10_msgs/ControllerState ----------------------------------------------------------------
 
-_STATE_VALUES = struct.Struct('<29d??')
-"""What follows the desired stamp (8-aligned): desired_carry, desired_pose (7), desired_twist
-(6), position_error and orientation_error (3 each), command (6), velocity_scale, sigma_min,
-damping, then the two bools."""
+_STATE_STAMPS = struct.Struct('<iIiIiI')
+"""desired_stamp, desired_twist_stamp, desired_twist_rate_from (sec, nanosec each)."""
+_STATE_VALUES = struct.Struct('<35d??')
+"""What follows the three desired stamps (8-aligned): desired_carry, desired_pose (7),
+desired_twist (6), desired_twist_rate (6), position_error and orientation_error (3 each),
+command (6), velocity_scale, sigma_min, damping, then the two bools."""
 
 
 @dataclass(frozen=True)
@@ -620,9 +622,12 @@ class ControllerStateData:
         status: the cycle status (ur10_controller CycleStatus value).
         answers_joint_state: False for the watchdog's stop.
         desired_stamp_ns: stamp of the desired sample used, ns (0: none).
+        desired_twist_stamp_ns: stamp of the sample whose twist was carried, ns (0: none).
+        desired_twist_rate_from_ns: stamp of the sample the twist rate is against (0: none).
         desired_carry_s: s the sample was carried to ``stamp_ns``.
         desired_position: (3,) m; desired_quaternion: (4,) x y z w (NaN: law not run).
         desired_twist: (6,) [v; w], m/s and rad/s.
+        desired_twist_rate: (6,) the carry's twist rate, m/s^2 and rad/s^2.
         ep: (3,) m; eo: (3,) rad (NaN: law not run).
         command: (6,) rad/s.
         velocity_scale, sigma_min, damping: the law's (see the .msg file).
@@ -634,10 +639,13 @@ class ControllerStateData:
     status: str
     answers_joint_state: bool
     desired_stamp_ns: int
+    desired_twist_stamp_ns: int
+    desired_twist_rate_from_ns: int
     desired_carry_s: float
     desired_position: NDArray[np.float64]
     desired_quaternion: NDArray[np.float64]
     desired_twist: NDArray[np.float64]
+    desired_twist_rate: NDArray[np.float64]
     ep: NDArray[np.float64]
     eo: NDArray[np.float64]
     command: NDArray[np.float64]
@@ -651,7 +659,7 @@ class ControllerStateData:
 class ControllerStateEncoder:
     """Encodes ControllerState messages of one frame.
 
-    The bytes between the stamp and the desired stamp (frame, status, the bool, padding)
+    The bytes between the stamp and the desired stamps (frame, status, the bool, padding)
     depend on the status only: they are built once per status, so a message costs one pack.
     """
 
@@ -671,31 +679,35 @@ class ControllerStateEncoder:
             w.buf += b'\x01' if answers_joint_state else b'\x00'
             w.align(4)
             before = bytes(w.buf[12:])
-            w.buf += bytes(8)  # desired stamp
+            w.buf += bytes(_STATE_STAMPS.size)
             at = len(w.buf)
             w.align(8)
             parts = self._middle[key] = (before, bytes(w.buf[at:]))
         return parts
 
     def encode(self, stamp_ns: int, status: str, answers_joint_state: bool,
-               desired_stamp_ns: int, desired_carry_s: float,
+               desired_stamps_ns: tuple[int, int, int], desired_carry_s: float,
                desired_pose: Sequence[float], desired_twist: Sequence[float],
+               desired_twist_rate: Sequence[float],
                ep: Sequence[float], eo: Sequence[float], command: Sequence[float],
                velocity_scale: float, sigma_min: float, damping: float,
                acceleration_limited: bool, orientation_damped: bool) -> bytes:
         """Return the CDR bytes of one state (units and frames: :class:`ControllerStateData`).
 
+        ``desired_stamps_ns`` is (desired stamp, twist stamp, twist rate from), ns;
         ``desired_pose`` is (7,): position m, quaternion x y z w.
         """
         before, pad = self._parts(status, answers_joint_state)
         sec, nanosec = _split_stamp(stamp_ns)
-        d_sec, d_nanosec = _split_stamp(desired_stamp_ns)
+        d_sec, d_nanosec = _split_stamp(desired_stamps_ns[0])
+        t_sec, t_nanosec = _split_stamp(desired_stamps_ns[1])
+        r_sec, r_nanosec = _split_stamp(desired_stamps_ns[2])
         return b''.join((
             ENCAPSULATION_LE, struct.pack('<iI', sec, nanosec), before,
-            struct.pack('<iI', d_sec, d_nanosec), pad,
-            _STATE_VALUES.pack(desired_carry_s, *desired_pose, *desired_twist, *ep, *eo,
-                               *command, velocity_scale, sigma_min, damping,
-                               acceleration_limited, orientation_damped)))
+            _STATE_STAMPS.pack(d_sec, d_nanosec, t_sec, t_nanosec, r_sec, r_nanosec), pad,
+            _STATE_VALUES.pack(desired_carry_s, *desired_pose, *desired_twist,
+                               *desired_twist_rate, *ep, *eo, *command, velocity_scale,
+                               sigma_min, damping, acceleration_limited, orientation_damped)))
 
 
 def decode_controller_state(data: bytes | bytearray | memoryview) -> ControllerStateData:
@@ -709,10 +721,12 @@ def decode_controller_state(data: bytes | bytearray | memoryview) -> ControllerS
     status = r.string('status')
     answers = r.boolean('answers_joint_state')
     desired_stamp = r.stamp('desired_stamp')
-    v = r.doubles(29, 'desired_carry .. damping')
+    twist_stamp = r.stamp('desired_twist_stamp')
+    rate_from = r.stamp('desired_twist_rate_from')
+    v = r.doubles(35, 'desired_carry .. damping')
     acceleration_limited = r.boolean('acceleration_limited')
     orientation_damped = r.boolean('orientation_damped')
     return ControllerStateData(
-        stamp, frame, status, answers, desired_stamp, float(v[0]), v[1:4], v[4:8], v[8:14],
-        v[14:17], v[17:20], v[20:26], float(v[26]), float(v[27]), float(v[28]),
-        acceleration_limited, orientation_damped)
+        stamp, frame, status, answers, desired_stamp, twist_stamp, rate_from, float(v[0]),
+        v[1:4], v[4:8], v[8:14], v[14:20], v[20:23], v[23:26], v[26:32], float(v[32]),
+        float(v[33]), float(v[34]), acceleration_limited, orientation_damped)
