@@ -22,7 +22,10 @@ T = TypeVar('T')
 
 @dataclass(frozen=True)
 class Stats:
-    """Final, largest and RMS value of a non-negative series (NaN when it is empty)."""
+    """Final, largest and RMS value of a non-negative series.
+
+    All three are NaN when the series is empty (no sample to take them from).
+    """
 
     final: float = math.nan
     max: float = math.nan
@@ -66,7 +69,11 @@ class JointStatesTiming:
 
 @dataclass(frozen=True)
 class SigmaMin:
-    """Smallest singular value of J over the run, when (s) it occurred, and at the end."""
+    """The smallest singular value of the geometric Jacobian at the joint states.
+
+    ``min`` over the run, ``t_s`` when it occurred (s since the bag's start), ``final`` at
+    the last joint state.
+    """
 
     min: float = math.nan
     t_s: float = math.nan

@@ -331,6 +331,11 @@ def wait_until(cond: Callable[[], T | None], timeout: float, what: str,
         time.sleep(period)
 
 
+def future_result(future: Any, timeout: float, what: str) -> Any:
+    """Wait up to ``timeout`` s for an rclpy future (another thread spins it); its result."""
+    return wait_until(lambda: future.result() if future.done() else None, timeout, what)
+
+
 def wait_for_file(path: Path, timeout: float = 30.0, alive: Iterable[Proc] = ()) -> Path:
     """Wait until ``path`` exists (while ``alive`` run); return it."""
     return wait_until(lambda: path if path.exists() else None, timeout, f'file {path}', alive)

@@ -22,6 +22,7 @@ from typing import Any, TypeVar
 
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from graph_harness import (
+    future_result,
     INSTALL,
     Processes,
     ros_domain,
@@ -130,14 +131,13 @@ class Client:
         fut = self.on_spin_thread(lambda: self.action.send_goal_async(
             goal, feedback_callback=(lambda m: feedback.append((time.monotonic(), m.feedback)))
             if feedback is not None else None))
-        handle = wait_until(lambda: fut.result() if fut.done() else None, 20.0, 'goal response')
+        handle = future_result(fut, 20.0, 'goal response')
         assert handle.accepted
         return handle
 
     def result(self, handle: Any, timeout: float = 60.0) -> Any:
         fut = self.on_spin_thread(handle.get_result_async)
-        result = wait_until(lambda: fut.result() if fut.done() else None, timeout,
-                            'result').result
+        result = future_result(fut, timeout, 'result').result
         self.results.append((bytes(handle.goal_id.uuid).hex(), result.error_code))
         return result
 

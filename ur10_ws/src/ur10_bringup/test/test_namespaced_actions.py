@@ -22,11 +22,11 @@ import time
 from typing import Any
 
 from graph_harness import (
+    future_result,
     Processes,
     ros_domain,
     ros_env,
     wait_for_action_graph,
-    wait_until,
     write_ur_params,
 )
 import numpy as np
@@ -88,14 +88,12 @@ class Client:
             orientation_xyzw=quaternion_from_rotation(T_START[:3, :3]).tolist())])
         action = self.actions[f'/{arm}']
         sent = self.executor.create_task(lambda: action.send_goal_async(goal))
-        fut = wait_until(lambda: sent.result() if sent.done() else None, 10.0, 'send_goal')
-        handle = wait_until(lambda: fut.result() if fut.done() else None, 20.0,
-                            f'{arm} goal response')
+        handle = future_result(future_result(sent, 10.0, 'send_goal'), 20.0,
+                               f'{arm} goal response')
         assert handle.accepted
         asked = self.executor.create_task(handle.get_result_async)
-        res = wait_until(lambda: asked.result() if asked.done() else None, 10.0, 'get_result')
-        return wait_until(lambda: res.result() if res.done() else None, 60.0,
-                          f'{arm} result').result
+        return future_result(future_result(asked, 10.0, 'get_result'), 60.0,
+                             f'{arm} result').result
 
     def close(self) -> None:
         self.executor.shutdown()

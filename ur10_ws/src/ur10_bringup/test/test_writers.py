@@ -16,6 +16,7 @@ controller then drives a goal to success.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 import math
 from pathlib import Path
 import signal
@@ -46,6 +47,20 @@ from ur10_ros.wire import stamp_to_ns
 COMMANDS = 'forward_velocity_controller/commands'
 INTRUDER_COMMAND = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0123]  # rad/s: tells its commands from ours
 DETECTION_S = 1.0  # the issue's bound from the second writer's appearance to the ERROR
+
+
+@dataclass(frozen=True)
+class Reported:
+    """How a node reported a second writer on /diagnostics.
+
+    ``after_s``: s from the intruder's start to the node's first writer_conflict ERROR;
+    ``message``: its first such report that names the intruder; ``stamp``: s, the header
+    stamp (the node's clock) of the first report.
+    """
+
+    after_s: float
+    message: str
+    stamp: float
 
 
 class Watcher(Client):
@@ -125,6 +140,12 @@ class Watcher(Client):
         """
         return self.status_since(node, since, 10.0, lambda level, m: (
             level == 2 and 'writer_conflict' in m and who in m))[1]
+
+    def reported(self, node: str, intruder: Intruder) -> Reported:
+        """How ``node`` reported the intruder (waits for its reports, 10 s at most)."""
+        t, _ = self.conflict(node, intruder.started)
+        return Reported(t - intruder.started, self.conflict_naming(node, intruder.started),
+                        self.conflict_stamp(node, intruder.started))
 
     def cleared(self, node: str, since: float, timeout: float = 10.0) -> tuple[float, str]:
         """The first status of ``node`` after ``since`` without a writer conflict."""
@@ -212,11 +233,13 @@ def still_stamped_after(w: Watcher, stamp: float) -> tuple[int, float]:
     return len(after), float(np.max(np.abs(np.array([q for q, _ in after]) - after[0][0])))
 
 
-def cruising(w: Watcher) -> Any:
-    """Send a 0.3 m lin and return its goal handle 1 s later, the tool cruising."""
+def cruising(graph: tuple[Processes, Watcher, Path]) -> tuple[Watcher, Any]:
+    """Send a 0.3 m lin to the graph; its watcher and the goal's handle 1 s later, the tool
+    cruising."""
+    w = graph[1]
     handle = w.send([lin(0.0, 0.3)])
     time.sleep(1.0)
-    return handle
+    return w, handle
 
 
 def wait_settled(w: Watcher, after: float) -> None:
@@ -228,60 +251,49 @@ def wait_settled(w: Watcher, after: float) -> None:
     wait_until(settled, 30.0, 'the arm at the held pose')
 
 
-def resume_and_succeed(w: Watcher, intruder: Intruder, nodes: tuple[str, ...]) -> float:
+def resume_and_succeed(w: Watcher, intruder: Intruder, nodes: tuple[str, ...]) -> None:
     """Remove the intruder, wait until ``nodes`` report no conflict and the arm is back at
     the planner's held pose (the controller brings it there, as after a restart); a goal
-    then succeeds.
-
-    Returns:
-        s from the intruder's removal to the last of those statuses.
+    then succeeds. Prints the s from the intruder's removal to the last of those statuses.
     """
     gone = intruder.close()
     last = max(w.cleared(n, gone)[0] for n in nodes)
-
+    print(f'[writers] resumed {last - gone:.3f} s after the intruder left')
     wait_settled(w, last)
     result = w.result(w.send([lin(0.0)]))  # back to the start pose
     assert result.error_code == CODES['SUCCEEDED'], result.message
-    return last - gone
 
 
 def test_a_second_commander_stops_the_arm_until_it_is_gone(
         graph: tuple[Processes, Watcher, Path]) -> None:
-    _, w, _ = graph
-    handle = cruising(w)
+    w, handle = cruising(graph)
     intruder = Intruder(w, {COMMANDS: Float64MultiArray},
                         lambda _: Float64MultiArray(data=INTRUDER_COMMAND))
-    t_ctrl, _ = w.conflict('controller_node', intruder.started)
-    t_sim, _ = w.conflict('sim_node', intruder.started)
-    message = w.conflict_naming('controller_node', intruder.started)
-    sim_message = w.conflict_naming('sim_node', intruder.started)
-    stopped_at = w.conflict_stamp('sim_node', intruder.started)
+    ctrl, sim = w.reported('controller_node', intruder), w.reported('sim_node', intruder)
     result = w.result(handle)
     time.sleep(0.5)
-    n, moved = still_stamped_after(w, stopped_at)
+    n, moved = still_stamped_after(w, sim.stamp)
     # Every answer to a joint state stamped after the controller's report is a zero command.
-    cmds, statuses = w.answers_stamped_after(w.conflict_stamp('controller_node',
-                                                              intruder.started))
-    print(f'\n[writers] second commander: controller ERROR after '
-          f'{t_ctrl - intruder.started:.3f} s, sim after {t_sim - intruder.started:.3f} s; '
-          f'{n} joint states after it at rest (moved {moved:.1e} rad); {len(cmds)} of our '
-          f'commands, all zero; goal {result.error_code}: {result.message}')
-    assert 'intruder' in message and 'intruder' in sim_message and COMMANDS in message
-    assert t_ctrl - intruder.started < DETECTION_S and t_sim - intruder.started < DETECTION_S
+    cmds, statuses = w.answers_stamped_after(ctrl.stamp)
+    print(f'\n[writers] second commander: controller ERROR after {ctrl.after_s:.3f} s, sim '
+          f'after {sim.after_s:.3f} s; {n} joint states after it at rest (moved {moved:.1e} '
+          f'rad); {len(cmds)} of our commands, all zero; goal {result.error_code}: '
+          f'{result.message}')
+    assert 'intruder' in ctrl.message and 'intruder' in sim.message
+    assert COMMANDS in ctrl.message
+    assert ctrl.after_s < DETECTION_S and sim.after_s < DETECTION_S
     assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
     # The planner names what the controller's state says (not only its silence).
     assert 'writer_conflict' in result.message, result.message
     assert moved == 0.0
     assert len(cmds) > 50 and np.all(cmds == 0.0)
     assert statuses == {'writer_conflict'}
-    resumed = resume_and_succeed(w, intruder, ('controller_node', 'sim_node'))
-    print(f'[writers] resumed {resumed:.3f} s after the intruder left')
+    resume_and_succeed(w, intruder, ('controller_node', 'sim_node'))
 
 
 def test_a_second_planner_stops_the_stream_and_the_commands(
         graph: tuple[Processes, Watcher, Path]) -> None:
-    _, w, _ = graph
-    handle = cruising(w)
+    w, handle = cruising(graph)
     with w.lock:
         held = w.desired[-1].copy()
 
@@ -298,38 +310,31 @@ def test_a_second_planner_stops_the_stream_and_the_commands(
         return msg
 
     intruder = Intruder(w, {'desired_pose': PoseStamped, 'desired_twist': TwistStamped}, sample)
-    t_planner, _ = w.conflict('planner_node', intruder.started)
-    t_ctrl, _ = w.conflict('controller_node', intruder.started)
-    message = w.conflict_naming('planner_node', intruder.started)
-    ctrl_message = w.conflict_naming('controller_node', intruder.started)
-    ctrl_stopped_at = w.conflict_stamp('controller_node', intruder.started)
+    planner = w.reported('planner_node', intruder)
+    ctrl = w.reported('controller_node', intruder)
     result = w.result(handle)
     time.sleep(0.5)
-    cmds, _ = w.answers_stamped_after(ctrl_stopped_at)
+    cmds, _ = w.answers_stamped_after(ctrl.stamp)
     # The controller's zero commands reach the sim, or its command_timeout (0.1 s) stops the
     # arm: on the sim's clock, at rest from then on.
-    n, moved = still_stamped_after(w, ctrl_stopped_at + 0.1)
+    n, moved = still_stamped_after(w, ctrl.stamp + 0.1)
     print(f'\n[writers] second planner: planner ERROR after '
-          f'{t_planner - intruder.started:.3f} s, controller after '
-          f'{t_ctrl - intruder.started:.3f} s; {len(cmds)} commands after it, all zero; '
-          f'goal {result.error_code}: {result.message}')
-    assert 'intruder' in message and 'intruder' in ctrl_message
-    assert t_planner - intruder.started < DETECTION_S
-    assert t_ctrl - intruder.started < DETECTION_S
+          f'{planner.after_s:.3f} s, controller after {ctrl.after_s:.3f} s; {len(cmds)} '
+          f'commands after it, all zero; goal {result.error_code}: {result.message}')
+    assert 'intruder' in planner.message and 'intruder' in ctrl.message
+    assert planner.after_s < DETECTION_S and ctrl.after_s < DETECTION_S
     assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
     assert len(cmds) > 50 and np.all(cmds == 0.0) and moved == 0.0
     # A goal sent while the other planner is still there ends at once; nothing moves.
     during = w.result(w.send([lin(0.0, -0.1)]), timeout=10.0)
     assert during.error_code == CODES['CONTROLLER_FAULT'], during.message
     assert 'another publisher of the desired stream' in during.message
-    resumed = resume_and_succeed(w, intruder, ('controller_node', 'planner_node'))
-    print(f'[writers] resumed {resumed:.3f} s after the intruder left')
+    resume_and_succeed(w, intruder, ('controller_node', 'planner_node'))
 
 
 def test_a_second_joint_state_source_stops_the_commands(
         graph: tuple[Processes, Watcher, Path]) -> None:
-    _, w, _ = graph
-    handle = cruising(w)
+    w, handle = cruising(graph)
     with w.lock:
         q = w.js[-1][1].copy()
     names = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
@@ -341,17 +346,15 @@ def test_a_second_joint_state_source_stops_the_commands(
         return msg
 
     intruder = Intruder(w, {'joint_states': JointState}, state)
-    t_ctrl, _ = w.conflict('controller_node', intruder.started)
-    message = w.conflict_naming('controller_node', intruder.started)
+    ctrl = w.reported('controller_node', intruder)
     result = w.result(handle)
     time.sleep(0.5)
-    cmds, statuses = w.answers_stamped_after(w.conflict_stamp('controller_node',
-                                                              intruder.started))
+    cmds, statuses = w.answers_stamped_after(ctrl.stamp)
     print(f'\n[writers] second joint-state source: controller ERROR after '
-          f'{t_ctrl - intruder.started:.3f} s; {len(cmds)} commands after it, all zero; '
+          f'{ctrl.after_s:.3f} s; {len(cmds)} commands after it, all zero; '
           f'goal {result.error_code}')
-    assert 'intruder' in message and 'joint_states' in message
-    assert t_ctrl - intruder.started < DETECTION_S
+    assert 'intruder' in ctrl.message and 'joint_states' in ctrl.message
+    assert ctrl.after_s < DETECTION_S
     assert result.error_code == CODES['CONTROLLER_FAULT'], result.message
     assert 'writer_conflict' in result.message, result.message
     assert len(cmds) > 50 and np.all(cmds == 0.0)

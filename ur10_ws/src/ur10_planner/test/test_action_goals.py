@@ -48,6 +48,14 @@ def started() -> PlannerRuntime:
     return rt
 
 
+def idle() -> tuple[PlannerRuntime, Run]:
+    """A started runtime, ticked 0.1 s at its start pose, and its Run."""
+    rt = started()
+    run = Run(rt)
+    run.ticks(0.1)
+    return rt, run
+
+
 class Run:
     """Ticks a runtime at RATE_HZ and keeps every sample and outcome."""
 
@@ -71,6 +79,10 @@ class Run:
             self.take(self.rt.on_tick(self.t_ns))
             self.t_ns += int(1e9 / RATE_HZ)
 
+    def send(self, key: str, goal: Any, mode: str) -> Any:
+        """Send an action goal (``key``, its program, its mode) now, keeping what it gives."""
+        return self.take(self.rt.on_action_goal(key, goal, mode, self.t_ns))
+
     def outcome(self, key: str) -> Any:
         found = [o for o in self.outcomes if o.key == key]
         assert len(found) == 1, (key, self.outcomes)
@@ -88,9 +100,7 @@ def test_motion_document_leaves_out_what_is_not_given() -> None:
 
 
 def test_accepted_goal_succeeds_with_feedback() -> None:
-    rt = started()
-    run = Run(rt)
-    run.ticks(0.1)
+    rt, run = idle()
     run.take(rt.on_action_goal('g1', program(lin(0.05, name='first'), lin(0.05, 0.05)),
                                'replace', run.t_ns))
     assert not run.outcomes
@@ -112,15 +122,13 @@ def test_accepted_goal_succeeds_with_feedback() -> None:
 ])
 def test_refused_goals_name_their_code_and_nothing_moves(motion: dict[str, Any],
                                                          code: str) -> None:
-    rt = started()
-    run = Run(rt)
-    run.ticks(0.1)
+    rt, run = idle()
     try:
         prog = program(motion)
     except ValueError as err:  # refused by the program checks: the node's INVALID_GOAL
         assert code == 'INVALID_GOAL', err
         return
-    run.take(rt.on_action_goal('bad', prog, 'replace', run.t_ns))
+    run.send('bad', prog, 'replace')
     assert run.outcome('bad').code == code, run.outcome('bad')
     run.ticks(0.5)
     assert all(np.array_equal(T, T0) for T in run.T)
@@ -128,10 +136,8 @@ def test_refused_goals_name_their_code_and_nothing_moves(motion: dict[str, Any],
 
 
 def test_cancel_stops_on_the_path_without_a_twist_step() -> None:
-    rt = started()
-    run = Run(rt)
-    run.ticks(0.1)
-    run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
+    rt, run = idle()
+    run.send('g', program(lin(0.3)), 'replace')
     run.ticks(1.0)  # cruising at 0.2 m/s
     n_before = len(run.twist)
     ok, out = rt.on_action_cancel('g', run.t_ns)
@@ -154,12 +160,10 @@ def test_cancel_stops_on_the_path_without_a_twist_step() -> None:
 
 
 def test_cancel_of_a_queued_goal_keeps_the_running_one() -> None:
-    rt = started()
-    run = Run(rt)
-    run.ticks(0.1)
-    run.take(rt.on_action_goal('a', program(lin(0.05)), 'queue', run.t_ns))
-    run.take(rt.on_action_goal('b', program(lin(0.05, 0.05)), 'queue', run.t_ns))
-    run.take(rt.on_action_goal('c', program(lin(0.05, 0.1)), 'queue', run.t_ns))
+    rt, run = idle()
+    run.send('a', program(lin(0.05)), 'queue')
+    run.send('b', program(lin(0.05, 0.05)), 'queue')
+    run.send('c', program(lin(0.05, 0.1)), 'queue')
     run.ticks(0.2)
     ok, out = rt.on_action_cancel('b', run.t_ns)
     run.take(out)
@@ -171,14 +175,12 @@ def test_cancel_of_a_queued_goal_keeps_the_running_one() -> None:
 
 
 def test_reject_mode_refuses_while_moving_and_queue_appends() -> None:
-    rt = started()
-    run = Run(rt)
+    rt, run = idle()
+    run.send('a', program(lin(0.05)), 'replace')
     run.ticks(0.1)
-    run.take(rt.on_action_goal('a', program(lin(0.05)), 'replace', run.t_ns))
-    run.ticks(0.1)
-    run.take(rt.on_action_goal('r', program(lin(0.0, 0.05)), 'reject', run.t_ns))
+    run.send('r', program(lin(0.0, 0.05)), 'reject')
     assert run.outcome('r').code == 'INVALID_GOAL'
-    run.take(rt.on_action_goal('q', program(lin(0.05, 0.05)), 'queue', run.t_ns))
+    run.send('q', program(lin(0.05, 0.05)), 'queue')
     run.ticks(4.0)
     assert run.outcome('a').code == 'SUCCEEDED' and run.outcome('q').code == 'SUCCEEDED'
     assert run.outcome('a').stamp_ns < run.outcome('q').stamp_ns
@@ -186,12 +188,10 @@ def test_reject_mode_refuses_while_moving_and_queue_appends() -> None:
 
 
 def test_replace_stops_the_running_goal_and_runs_the_new_one() -> None:
-    rt = started()
-    run = Run(rt)
-    run.ticks(0.1)
-    run.take(rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    rt, run = idle()
+    run.send('old', program(lin(0.3)), 'replace')
     run.ticks(1.0)
-    run.take(rt.on_action_goal('new', program(lin(0.0, 0.1)), 'replace', run.t_ns))
+    run.send('new', program(lin(0.0, 0.1)), 'replace')
     run.ticks(4.0)
     old, new = run.outcome('old'), run.outcome('new')
     assert old.code == 'PREEMPTED' and new.code == 'SUCCEEDED'
@@ -202,10 +202,8 @@ def test_replace_stops_the_running_goal_and_runs_the_new_one() -> None:
 
 
 def test_controller_fault_stops_and_ends_the_goal() -> None:
-    rt = started()
-    run = Run(rt)
-    run.ticks(0.1)
-    run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
+    rt, run = idle()
+    run.send('g', program(lin(0.3)), 'replace')
     run.ticks(0.5)
     run.take(rt.on_abort('CONTROLLER_FAULT', 'no controller_state for 1.0 s', run.t_ns))
     run.ticks(1.5)
@@ -242,7 +240,7 @@ def test_speed_scaling_half_halves_the_speed_along_the_same_path() -> None:
     for rt, factor in ((full, 1.0), (half, 0.5)):
         run = Run(rt)
         run.take(rt.on_speed_scaling(factor, run.t_ns))
-        run.take(rt.on_action_goal('g', program(lin(0.1), lin(0.1, 0.05)), 'replace', run.t_ns))
+        run.send('g', program(lin(0.1), lin(0.1, 0.05)), 'replace')
         run.ticks(8.0)
         assert run.outcome('g').code == 'SUCCEEDED'
         runs.append(run)
@@ -261,7 +259,7 @@ def test_speed_scaling_half_halves_the_speed_along_the_same_path() -> None:
 def test_speed_scaling_zero_pauses_and_resumes_without_a_twist_step() -> None:
     rt = started()
     run = Run(rt)
-    run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
+    run.send('g', program(lin(0.3)), 'replace')
     run.ticks(1.0)
     run.take(rt.on_speed_scaling(0.0, run.t_ns))
     run.ticks(1.0)
@@ -323,7 +321,7 @@ def moving(rt: PlannerRuntime) -> Run:
     """A run of ``rt`` 1 s into goal 'old', a 0.3 m lin (cruising at 0.2 m/s)."""
     run = Run(rt)
     run.ticks(0.1)
-    run.take(rt.on_action_goal('old', program(lin(0.3)), 'replace', run.t_ns))
+    run.send('old', program(lin(0.3)), 'replace')
     run.ticks(1.0)
     return run
 
@@ -442,7 +440,7 @@ def test_a_second_planner_ends_the_goals_and_stops_a_parameter_motion_on_its_pat
         run = Run(rt)
         run.ticks(0.1)
         if action:
-            run.take(rt.on_action_goal('g', program(lin(0.3)), 'replace', run.t_ns))
+            run.send('g', program(lin(0.3)), 'replace')
         run.ticks(0.5)
         assert np.linalg.norm(run.twist[-1][:3]) > 0.05  # moving
         run.take(rt.on_writer_conflict('2 publishers of /desired_pose (1 allowed): /a, /b',

@@ -101,9 +101,10 @@ PLANNER_PARAMETERS = ParameterSchema('planner_node', 'ur10_planner', [
           high=100000),
     Param('wait_for_subscribers', 0, '', 'the parameter goal starts only when desired_pose and '
           'desired_twist have this many subscribers (0: do not wait)', low=0, high=100),
-    Param('lockstep', False, '', 'deterministic mode (with use_sim_time and sim_node '
-          'lockstep): samples on a grid of 1 / rate_hz from the first joint state, published '
-          'up to two periods ahead of each joint state, instead of the rate_hz timer'),
+    Param('lockstep', False, '',
+          'deterministic mode (with use_sim_time and sim_node lockstep): samples on a grid of '
+          '1 / rate_hz from the first joint state, published up to two periods ahead of each '
+          'joint state, instead of the rate_hz timer'),
     Param('path_position_tolerance', 0.02, 'm', 'execute_motion goals: a tracking error |ep| '
           'above this for longer than path_tolerance_time aborts the goal (PATH_TOLERANCE)',
           low=1e-9, high=10.0),

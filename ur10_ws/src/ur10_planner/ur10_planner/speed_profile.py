@@ -37,24 +37,22 @@ from ur10_planner.time_law import (
     quintic_scalar,
 )
 
-Array = NDArray[np.float64]
-
 
 @dataclass(frozen=True)
 class PieceLimits:
     """A piece of path and the largest path speed, acceleration and jerk allowed on it.
 
-    Attributes:
-        length: path units (m, or rad for a rotation), > 0.
-        speed: units/s, > 0.
-        acceleration: units/s^2, > 0.
-        jerk: units/s^3, > 0.
+    All four are > 0: ``length`` in path units (m, or rad for a rotation), ``speed``,
+    ``acceleration`` and ``jerk`` in those units per s, s^2 and s^3.
     """
 
     length: float
     speed: float
     acceleration: float
     jerk: float
+
+
+Array = NDArray[np.float64]
 
 
 def ramp(v0: float, v1: float, acceleration: float, jerk: float) -> tuple[float, float]:

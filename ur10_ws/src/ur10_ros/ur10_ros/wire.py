@@ -612,6 +612,10 @@ desired_twist (6), desired_twist_rate (6), position_error and orientation_error 
 command (6), velocity_scale, sigma_min, damping, then the two bools."""
 
 
+Vector = NDArray[np.float64]
+"""A vector field of a decoded message (its length in the field's description)."""
+
+
 @dataclass(frozen=True)
 class ControllerStateData:
     """A decoded ur10_msgs/ControllerState (see its .msg file for every field's meaning).
@@ -642,13 +646,13 @@ class ControllerStateData:
     desired_twist_stamp_ns: int
     desired_twist_rate_from_ns: int
     desired_carry_s: float
-    desired_position: NDArray[np.float64]
-    desired_quaternion: NDArray[np.float64]
-    desired_twist: NDArray[np.float64]
-    desired_twist_rate: NDArray[np.float64]
-    ep: NDArray[np.float64]
-    eo: NDArray[np.float64]
-    command: NDArray[np.float64]
+    desired_position: Vector
+    desired_quaternion: Vector
+    desired_twist: Vector
+    desired_twist_rate: Vector
+    ep: Vector
+    eo: Vector
+    command: Vector
     velocity_scale: float
     sigma_min: float
     damping: float
