@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The whole test suite: lint (ruff), types (mypy on the ROS-free cores), then pytest over every
+# The whole test suite: lint (ruff), types (mypy --strict, every module), then pytest over every
 # package's test/ folder (unit tests, real rclpy nodes over DDS on loopback, real bags).
 # Sets up .venv and builds the workspace on first use (see scripts/env.sh).
 #   ./run_tests.sh            everything
@@ -17,7 +17,7 @@ export ROS_DOMAIN_ID="${UR10_TEST_DOMAIN_ID:-$(( 101 + $$ % 100 ))}"
 
 echo '== ruff'
 ruff check ur10_ws/src scripts
-echo '== mypy (cores)'
+echo '== mypy'
 mypy --config-file mypy.ini
 echo '== pytest'
 # The unit tier starts no ROS process and shares no domain, clock or file: it runs on every

@@ -54,13 +54,13 @@ def analyze_main(argv: list[str] | None = None) -> int:
         print(f'analyze_bag: error: {err}', file=sys.stderr)
         return 1
     v = res.run
-    for err in (v.tracking_error_fk, v.tracking_error):
-        if err:
-            print(f'tracking error ({err.source}): position final '
-                  f"{_num(err.position_m.final, 1e3, ' mm')}, max "
-                  f"{_num(err.position_m.max, 1e3, ' mm')}; orientation |eo| final "
-                  f"{_num(err.orientation_eo_rad.final, 1e3, ' mrad')}, max "
-                  f"{_num(err.orientation_eo_rad.max, 1e3, ' mrad')}")
+    for error in (v.tracking_error_fk, v.tracking_error):
+        if error:
+            print(f'tracking error ({error.source}): position final '
+                  f"{_num(error.position_m.final, 1e3, ' mm')}, max "
+                  f"{_num(error.position_m.max, 1e3, ' mm')}; orientation |eo| final "
+                  f"{_num(error.orientation_eo_rad.final, 1e3, ' mrad')}, max "
+                  f"{_num(error.orientation_eo_rad.max, 1e3, ' mrad')}")
     ans, lockstep = v.joint_states_answered, v.lockstep
     if ans:
         latency = ('' if lockstep else

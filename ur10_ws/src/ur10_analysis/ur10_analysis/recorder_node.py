@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from datetime import datetime
+from functools import partial
 import importlib
 import sys
 import threading
@@ -180,8 +181,7 @@ class RecorderNode(Node):
                         else DurabilityPolicy.VOLATILE))
         topic.qos = qos
         topic.subscription = self.create_subscription(
-            topic.msg_class, topic.relative, lambda data, t=topic: self._on_message(t, data),
-            qos, raw=True)
+            topic.msg_class, topic.relative, partial(self._on_message, topic), qos, raw=True)
         topic.resolved = topic.subscription.topic_name
 
     def _on_message(self, topic: _Topic, data: bytes) -> None:

@@ -97,6 +97,10 @@ NODE_NAME = 'planner_node'
 class PlannerNode(RuntimeNode):
     """ROS shell around :class:`PlannerRuntime`: joint_states in, desired pose / twist out."""
 
+    finish_keeps_process = False
+    """True in a composed process: when this node finishes (exit_when_done) with code 0, the
+    other nodes of the process go on (see :func:`ur10_ros.ros_node.run_nodes`)."""
+
     def __init__(self, local_joint_states: bool = False) -> None:
         """Declare the parameters and create the topics.
 
