@@ -179,13 +179,17 @@ def test_goal_succeeds_with_feedback_at_10_hz(graph: tuple[Processes, Client]) -
     assert np.allclose([p.x, p.y, p.z], T_START[:3, 3] + [0.05, 0.05, 0.0], atol=1e-9)
     assert result.final_position_error < 2e-3
     # The planner's rate, judged by the stamps it puts on the feedback (when it published),
-    # not by when this process's executor got around to each message.
+    # not by when this process's executor got around to each message: its period is the
+    # median interval (a stall of the machine delays a feedback and sends no burst after
+    # it, so a mean over 2 s would measure the stall), and no interval reaches 0.5 s.
     times = np.array([f.desired_pose.header.stamp.sec + f.desired_pose.header.stamp.nanosec
                       * 1e-9 for _, f in feedback])
-    rate = (len(times) - 1) / (times[-1] - times[0])
-    print(f'\n[action] {len(feedback)} feedback messages at {rate:.1f} Hz; final |ep| '
-          f'{result.final_position_error * 1e3:.3f} mm')
-    assert rate >= 9.0 and np.max(np.diff(times)) < 0.5
+    intervals = np.diff(times)
+    print(f'\n[action] {len(feedback)} feedback messages, median interval '
+          f'{np.median(intervals) * 1e3:.1f} ms (largest {intervals.max() * 1e3:.1f} ms); '
+          f'final |ep| {result.final_position_error * 1e3:.3f} mm')
+    assert len(times) >= 10
+    assert 0.09 <= np.median(intervals) <= 0.11 and intervals.max() < 0.5
     progress = [f.progress for _, f in feedback]
     assert progress == sorted(progress) and 0.0 <= progress[0] < progress[-1] <= 1.0
     assert {f.primitive_name for _, f in feedback} == {'out', 'across'}
