@@ -754,13 +754,12 @@ class _Recorded:
     def __init__(self, b: Bag) -> None:
         self.pose_at = {int(t): i for i, t in enumerate(b.des_ns)}
         self.twist_at = {int(t): i for i, t in enumerate(b.tw_ns)}
+        self.R = [rotation_from_quaternion(q) for q in b.des_quat]
         self.b = b
 
     def pose(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
         i = self.pose_at.get(stamp_ns)
-        if i is None:
-            return None
-        return self.b.des_p[i], rotation_from_quaternion(self.b.des_quat[i])
+        return None if i is None else (self.b.des_p[i], self.R[i])
 
     def twist(self, stamp_ns: int) -> np.ndarray | None:
         """The twist of a stamp (0: the zero twist of no sample; None: not recorded)."""
@@ -770,11 +769,11 @@ class _Recorded:
         return None if i is None else self.b.tw[i]
 
 
-def _check_input(rec: _Recorded, cs: Any, r: int, js_ns: int, holding: bool, newest_ns: int,
-                 timeout: float) -> str:
-    """What the desired input of controller_state row ``r`` is, checked against the bag
-    (see :class:`Answers`): the reported rate, carry, pose and twist must all be the named
-    samples' own, to float rounding."""
+def _check_input(rec: _Recorded, cs: Any, r: int, R_used: np.ndarray, js_ns: int,
+                 holding: bool, newest_ns: int, timeout: float) -> str:
+    """What the desired input of controller_state row ``r`` (its rotation ``R_used``) is,
+    checked against the bag (see :class:`Answers`): the reported rate, carry, pose and twist
+    must all be the named samples' own, to float rounding."""
     d_ns, ts_ns = int(cs.desired_stamp_ns[r]), int(cs.desired_twist_stamp_ns[r])
     rf_ns = int(cs.desired_twist_rate_from_ns[r])
     pose, tw = rec.pose(d_ns), rec.twist(ts_ns)
@@ -795,7 +794,7 @@ def _check_input(rec: _Recorded, cs: Any, r: int, js_ns: int, holding: bool, new
         return 'mismatch: carry'
     p, R, twist = carried(pose[0], pose[1], tw, reported_rate, float(cs.desired_carry[r]))
     if (np.abs(p - cs.desired_p[r]).max() > MATCH
-            or np.abs(R - rotation_from_quaternion(cs.desired_quat[r])).max() > MATCH):
+            or np.abs(R - R_used).max() > MATCH):
         return 'mismatch: pose'
     if np.abs((np.zeros(6) if holding else twist) - cs.desired_twist[r]).max() > EXACT:
         return 'mismatch: twist'
@@ -839,10 +838,10 @@ def controller_states(b: Bag, rows: np.ndarray, config: Any, desired_timeout: fl
         r = int(rows[i])
         twist = cs.desired_twist[r]
         q = b.js_q[js[i]]
-        u[i] = pose_control_law(q, cs.desired_p[r], rotation_from_quaternion(cs.desired_quat[r]),
-                                twist[:3], twist[3:], config).q_dot
+        R_used = rotation_from_quaternion(cs.desired_quat[r])
+        u[i] = pose_control_law(q, cs.desired_p[r], R_used, twist[:3], twist[3:], config).q_dot
         newest = max(int(np.searchsorted(s.ns, stamps[i], side='right')) - 1, 0)
-        sample[i] = _check_input(rec, cs, r, int(stamps[i]), status[i] == 'holding',
+        sample[i] = _check_input(rec, cs, r, R_used, int(stamps[i]), status[i] == 'holding',
                                  int(s.ns[newest]) if len(s.ns) else -1, desired_timeout)
     return Answers(rows, js, stamps, sample, status, ran, cs.acceleration_limited[rows],
                    cs.command[rows], u, cs.ep[rows], cs.eo[rows], cs.desired_twist[rows])

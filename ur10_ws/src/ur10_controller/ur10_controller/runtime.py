@@ -177,7 +177,7 @@ class Answer:
     decoded: bool = True
     publish_tcp_pose: bool = False
     report_now: bool = False
-    desired: DesiredInput = field(default_factory=lambda: NO_DESIRED_INPUT)
+    desired: DesiredInput = NO_DESIRED_INPUT
     publish_lockstep_answer: bool = False
     measure_latency: bool = False
 
