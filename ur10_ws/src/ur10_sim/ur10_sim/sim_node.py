@@ -57,6 +57,8 @@ from ur10_ros.writers import CONFLICT_REPORT_PERIOD_S, WriterGuard
 from ur10_sim.config import build_sim_settings, SIM_PARAMETERS
 from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 
+STATUS_PERIOD_NS = 1_000_000_000
+"""ns of wall time between the /diagnostics statuses (the loop thread publishes them)."""
 
 class SimNode(RuntimeNode):
     """Kinematic simulator node (see the module docstring)."""
@@ -96,7 +98,8 @@ class SimNode(RuntimeNode):
             self.create_subscription(
                 Float64MultiArray, COMMANDS, self.on_command_bytes,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
-        self.create_timer(1.0, self._publish_diagnostics)
+        # The status is published by the loop thread (see _status_if_due), not by a timer.
+        self._status_due_ns = 0
         self.writers = WriterGuard(self, {COMMANDS: 1}, cfg.writer_clear_time, self._on_writers)
         """Counts the publishers of the commands (one: the controller)."""
         # While the commands have two writers the status is repeated ten times a second: a
@@ -159,6 +162,7 @@ class SimNode(RuntimeNode):
                 self.runtime.missed_ticks += missed
                 sample = self.runtime.real_time_step(self._now_ns())
             self._publish_joint_states(sample)
+            self._status_if_due()
 
     def _run_lockstep(self) -> None:
         """Publish, wait for the answer (or lockstep_timeout), step one period; repeat."""
@@ -176,6 +180,19 @@ class SimNode(RuntimeNode):
             if clock_due:
                 self._publish_clock(sample.stamp_ns)
             self._publish_joint_states(sample)
+            self._status_if_due()
+
+    def _status_if_due(self) -> None:
+        """Publish the /diagnostics status when STATUS_PERIOD_NS (wall time) has passed.
+
+        The loop thread publishes it, not an executor timer: in a composed lockstep graph the
+        loop runs flat out and the executor's callbacks wait seconds for the GIL, so a timer
+        could let a whole run pass without a status (and the bag without the sim's model).
+        """
+        now_ns = time.monotonic_ns()
+        if now_ns >= self._status_due_ns:
+            self._status_due_ns = now_ns + STATUS_PERIOD_NS
+            self._publish_diagnostics()
 
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)
