@@ -14,7 +14,9 @@ time:
 1. planner_node SIGKILLed 3 s into the motion X0 -> Xf; the controller holds; 5 s later the
    planner is started again (it starts from the actual pose and moves on to Xf: motion 2);
 2. controller_node SIGKILLed 3 s into motion 2 and started again once its DDS lease (3 s) is
-   over; it converges;
+   over, with gains 1.5 times the report's (RESTART_KP, RESTART_KO: it settles in two thirds
+   of the time, and the accumulated error asks at most 1.7 rad/s of any joint, under every
+   limit); it converges;
 3. sim_node stopped with SIGINT, started again 1 s later at the last joint positions it
    published (read by a probe subscriber in this process);
 4. the recorder is stopped with SIGINT (its bag is the measurement of 1-3); a second recorder
@@ -81,7 +83,7 @@ RATE_HZ = 500.0
 COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3.yaml
 DESIRED_TIMEOUT = 0.1  # s, controller_node in report_4_3.yaml
 JS_TIMEOUT = 0.1  # s, controller_node's joint_state_timeout (its default)
-KP, KO = 0.5, 1.0  # 1/s, controller_node in report_4_3.yaml
+RESTART_KP, RESTART_KO = 0.75, 1.5  # 1/s, the restarted controller's (report_4_3.yaml: 0.5, 1)
 SCHEDULING_MARGIN = 0.05  # s
 VMAX = get_model('report').velocity_limits  # rad/s
 NS = 1_000_000_000
@@ -89,7 +91,7 @@ NS = 1_000_000_000
 # Timeline (s)
 KILL_AFTER_MOVING = 3.0  # the planner's 'moving to' line -> the SIGKILL
 PLANNER_DOWN = 5.0  # the planner's SIGKILL -> its restart (the arm comes to rest)
-CONTROLLER_SETTLE = 22.0  # the restarted controller's first motion -> the sim fault
+CONTROLLER_SETTLE = 15.0  # the restarted controller's first motion -> the sim fault
 SIM_DOWN = 1.0  # the sim's exit -> its restart
 SIM_UP = 5.0  # the sim's restart -> the recorder's SIGINT
 RECORD_BEFORE_KILL = 3.5  # the second recorder's first joint_states -> its SIGKILL
@@ -149,7 +151,9 @@ def faults(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Faults]:
         # max_joint_state_age (0.5 s, its default) ago: its first ones can be a burst of 1-2 s
         # old ones (seen under load: sim_node's reliable writer resends its history to a
         # reader that it matched before the data reached it).
-        controller = g.node('controller_node', '-p', 'controller_node:wait_for_subscribers:=2')
+        controller = g.node('controller_node', '-p', 'controller_node:wait_for_subscribers:=2',
+                            '-p', f'controller_node:kp:={[RESTART_KP] * 3}',
+                            '-p', f'controller_node:ko:={[RESTART_KO] * 3}')
         ev['controller_restart'] = controller.started
         controller.wait_log('desired_timeout')  # constructed
         # Settling is counted from the restarted controller's first motion of the arm (its
@@ -434,7 +438,7 @@ def restart_of(faults: Faults) -> Restart:
         return faults.cache['restart']  # type: ignore[return-value]
     b, ev = faults.bag, faults.events
     t_kill, t_end = ev['controller_kill'], ev['sim_stop']
-    config = ControllerConfig.create(KP, KO, SCENARIO_MODEL)
+    config = ControllerConfig.create(RESTART_KP, RESTART_KO, SCENARIO_MODEL)
     # Up to the stopped sim's last joint state in the bag: what it had sent but the recorder,
     # lagging under load, had not received yet died with it (its answers have no input here).
     last_js_ns = b.js_ns[b.js_ns < t_end * NS].max()
@@ -473,7 +477,8 @@ def restart_of(faults: Faults) -> Restart:
     ep0, eo0 = (float(np.linalg.norm(x)) for x in (a.ep[first], a.eo[first]))
     v0, w0 = a.twist[first, :3], a.twist[first, 3:]
     J = geometric_jacobian(b.js_q[a.js[first]], 'report')
-    qd_bound = float(np.hypot(np.linalg.norm(v0) + KP * ep0, np.linalg.norm(w0) + KO * eo0)
+    qd_bound = float(np.hypot(np.linalg.norm(v0) + RESTART_KP * ep0,
+                              np.linalg.norm(w0) + RESTART_KO * eo0)
                      / np.linalg.svd(J, compute_uv=False)[-1])
     bound = np.where(np.array(relation) == 'stop', np.inf, ACCELERATION * dt)
     restart = Restart(a, relation, cmd, prev, step, bound, commands, head,
@@ -524,7 +529,7 @@ def test_restarted_controller_resumes_tracking(faults: Faults) -> None:
     # grows by at most |v_des| x the ramp time).
     t_ramp = float(r.stamps[k_ff] - r.t_answer)
     v_des = float(np.abs(np.linalg.norm(b.tw[:, :3], axis=1)).max())
-    envelope = (1.2 * (r.ep0 + v_des * t_ramp) * np.exp(-0.9 * KP * np.maximum(
+    envelope = (1.2 * (r.ep0 + v_des * t_ramp) * np.exp(-0.9 * RESTART_KP * np.maximum(
         t - t[0] - t_ramp, 0.0)) + 1e-3)
     after_ramp = slice(k_ff, None)
     print(f'[faults] controller restart: first command {r.t_first - ev["controller_kill"]:.2f} s'

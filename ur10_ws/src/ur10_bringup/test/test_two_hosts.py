@@ -16,10 +16,10 @@ Host A runs sim_node and recorder_node, host B controller_node and planner_node,
 as ``ip netns exec <ns> <installed executable> --ros-args --params-file <scenario>`` in a
 process group of its own (graph_harness.Processes), in the order and with the parameters of
 run_graph.sh (``--lockstep`` ones in lockstep), and stopped with SIGINT (then SIGTERM, SIGKILL)
-by its process group id. The scenario is the
-report's 4.3 one with a longer planner hold (HOLD_TIME) so that the error has decayed below
-1e-6 m when the planner exits; the graph is stopped a second later. Every node runs with
-ROS_DOMAIN_ID 229 (``ros_domain('two_hosts')``, ``ros_env`` of graph_harness) and
+by its process group id. The scenario is the report's 4.3 one with four times its Kp (GAIN)
+and a longer planner hold (HOLD_TIME), so that the error has decayed below 1e-6 m when the
+planner exits; the graph is stopped a second later. Every node runs with ROS_DOMAIN_ID 229
+(``ros_domain('two_hosts')``, ``ros_env`` of graph_harness) and
 
 * ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET: Fast DDS's default multicast discovery, as on a LAN.
   What limits it to the two namespaces is the network itself, not a DDS setting: each has lo

@@ -36,10 +36,15 @@ VETH = {'a': 'ur10veth-a', 'b': 'ur10veth-b'}
 PREFIX = NETWORK.prefixlen
 MODES = ('lockstep', 'real_time')
 
-HOLD_TIME = {'lockstep': 11.0, 'real_time': 11.0}
-"""s, the planner's hold after the motion. Lockstep: |ep| = 4.7e-7 m when it exits (as offline).
-Real time: |ep| decays as exp(-Kp t) (Kp = 0.5 / s) from its value at the motion's end: 11 s
-bring the 20 mm bound of the motion below the final bound, 1e-4 m (ln(200) / Kp = 10.6 s)."""
+GAIN = 2.0
+"""1/s, the controller's Kp and Ko on these runs (the report's are 0.5 and 1): what is tested
+here is the link, and with four times the report's Kp the error settles in a quarter of the
+time."""
+HOLD_TIME = {'lockstep': 3.0, 'real_time': 3.0}
+"""s, the planner's hold after the motion. |ep| decays as exp(-Kp t) from its value at the
+motion's end: the 20 mm bound of the motion falls below the real-time final bound, 1e-4 m, in
+ln(200) / Kp = 2.6 s; in lockstep (1e-4 m at the motion's end with the report's gains, a
+quarter of that with these) it ends well below 1e-6 m."""
 AFTER_PLANNER = 1.0  # s of wall time between the planner's exit and the stop
 GRAPH_TIMEOUT = 150.0  # s, a run's planner must have exited by then
 SOCKET_BUFFER = 4 << 20
@@ -334,6 +339,7 @@ def run_graph(nets: Namespaces, out: Path, base_env: dict[str, str], mode: str,
     out.mkdir(parents=True)
     doc = yaml.safe_load(SCENARIO.read_text())
     doc['planner_node']['ros__parameters']['hold_time'] = HOLD_TIME[mode]
+    doc['controller_node']['ros__parameters'].update(kp=[GAIN] * 3, ko=[GAIN] * 3)
     doc['ur10_scenario']['ros__parameters']['settle_time'] = AFTER_PLANNER
     scenario = out / 'scenario.yaml'
     scenario.write_text(yaml.safe_dump(doc, sort_keys=False))

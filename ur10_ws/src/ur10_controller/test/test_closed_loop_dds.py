@@ -1,12 +1,13 @@
 """Closed loop over real DDS: sim_node + controller_node + planner_node as real processes.
 
 The graph script (ur10_bringup run_graph.sh --separate) starts the three nodes, each a process
-of its own, with the report's section 4.3 scenario in real time; this test listens on the
-graph's topics with its own rclpy node and asserts what must hold however slow or busy the
-machine is: clean exits, every command finite, within the speed limits and within the
-acceleration limit's step, and convergence after the settle time. How well it tracks in real
-time depends on the machine; that is measured by benchmarks/bench_budget.py, and the strict
-bounds are asserted where they are deterministic (offline, lockstep).
+of its own, with the report's section 4.3 scenario in real time, but for the gains: Kp = Ko =
+GAIN, four times the report's Kp, so that the error settles in a quarter of the time. This
+test listens on the graph's topics with its own rclpy node and asserts what must hold however
+slow or busy the machine is: clean exits, every command finite, within the speed limits and
+within the acceleration limit's step, and convergence after the settle time. How well it
+tracks in real time depends on the machine; that is measured by benchmarks/bench_budget.py,
+and the strict bounds are asserted where they are deterministic (offline, lockstep).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 rclpy = pytest.importorskip('rclpy')
 
@@ -37,20 +39,31 @@ from ur10_ros.wire import (  # noqa: E402
     JointStateDecoder,
 )
 
-SETTLE = 15.0
+GAIN = 2.0  # 1/s, Kp and Ko
+SETTLE = 4.0
 
-# After the motion the error decays as exp(-K t) (Kp = 0.5 /s, Ko = 1 /s): over the settle
-# time at least by exp(-0.5 * 15) = 5.5e-4, whatever the error was when the motion ended.
+# After the motion the error decays as exp(-K t): over the settle time at least by
+# exp(-GAIN * SETTLE) = 3.4e-4, whatever the error was when the motion ended.
 DECAY = 1e-3
 MAX_COMMAND_STEP = 10.0 * 0.01  # rad/s: max_joint_acceleration x the longest gap it counts
 
 
-def _graph_script() -> Path:
+def _installed(relative: str) -> Path:
     for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        p = Path(prefix) / 'lib/ur10_bringup/run_graph.sh'
+        p = Path(prefix) / relative
         if p.is_file():
             return p
-    pytest.fail('run_graph.sh not installed: build the workspace (scripts/env.sh)')
+    pytest.fail(f'{relative} not installed: build the workspace (scripts/env.sh)')
+
+
+def _stiff_scenario(out: Path) -> Path:
+    """report_4_3.yaml with Kp = Ko = GAIN; the file written in ``out``."""
+    doc = yaml.safe_load(
+        _installed('share/ur10_bringup/config/scenarios/report_4_3.yaml').read_text())
+    doc['controller_node']['ros__parameters'].update(kp=[GAIN] * 3, ko=[GAIN] * 3)
+    path = out / 'report_4_3_stiff.yaml'
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
 
 
 @pytest.fixture(scope='module')
@@ -82,7 +95,8 @@ def graph_run(tmp_path_factory):
     time.sleep(1.0)  # let the listener's endpoints be discovered first
     try:
         proc = subprocess.run(
-            [str(_graph_script()), '--scenario', 'report_4_3', '--output-dir', str(out),
+            [str(_installed('lib/ur10_bringup/run_graph.sh')), '--scenario',
+             str(_stiff_scenario(tmp_path_factory.mktemp('scenario'))), '--output-dir', str(out),
              '--no-record', '--settle-time', str(SETTLE), '--separate'],
             env=env, capture_output=True, text=True, timeout=180)
     finally:
