@@ -357,6 +357,18 @@ def write_ur_params(path: Path, sections: dict[str, dict[str, Any]]) -> Path:
     return path
 
 
+def stiff_scenario(source: Path, path: Path, gain: float) -> Path:
+    """Write the scenario ``source`` at ``path`` with the controller's Kp = Ko = ``gain`` (1/s).
+
+    For tests of something other than the report's gains: the error after a motion decays as
+    exp(-gain t), so a run settles in 0.5 / gain of the time it takes at the report's Kp.
+    """
+    doc = yaml.safe_load(source.read_text())
+    doc['controller_node']['ros__parameters'].update(kp=[gain] * 3, ko=[gain] * 3)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
 def wait_for_action_graph(server: Any, joint_states: Callable[[], int], planner: Proc,
                           alive: Iterable[Proc], what: str = '') -> None:
     """Wait until a graph takes motion goals: ``server`` (an rclpy ActionClient) sees its

@@ -4,10 +4,11 @@ The issue: "1 kHz rates; a second process busy on one core while the graph runs:
 degradation (latency, missed cycles, tracking error) instead of hiding it."
 
 One module fixture runs the installed ``run_graph.sh`` with scenario report_4_3_1khz (sim and
-planner at 1000 Hz) in REAL TIME (not lockstep), ROS domain ``ros_domain('load')``, settle time
-12 s, while a ``python3 -c 'while True: pass'`` started here (pinned to core 0 with taskset
-when it exists) keeps one core busy; both are started by graph_harness.Processes and stopped
-by their process group id when the fixture ends. The bag is then read back with
+planner at 1000 Hz; Kp = Ko = GAIN, four times the report's Kp, so that it settles sooner) in
+REAL TIME (not lockstep), ROS domain ``ros_domain('load')``, settle time 3 s, while a
+``python3 -c 'while True: pass'`` started here (pinned to core 0 with taskset when it exists)
+keeps one core busy; both are started by graph_harness.Processes and stopped by their process
+group id when the fixture ends. The bag is then read back with
 ur10_analysis's reader (exact integer ns stamps, and the metrics) and the tests assert what
 must hold however late the processes are (safety, not timing):
 
@@ -45,7 +46,16 @@ import sys
 import time
 from typing import Any
 
-from graph_harness import Bag, cpu_seconds, Processes, read_bag, ros_domain, ros_env, SCENARIOS
+from graph_harness import (
+    Bag,
+    cpu_seconds,
+    Processes,
+    read_bag,
+    ros_domain,
+    ros_env,
+    SCENARIOS,
+    stiff_scenario,
+)
 import numpy as np
 import pytest
 
@@ -57,7 +67,8 @@ SCENARIO = SCENARIOS / 'report_4_3_1khz.yaml'
 DOMAIN = ros_domain('load')
 RATE_HZ = 1000.0  # sim_node and planner_node in report_4_3_1khz.yaml
 COMMAND_TIMEOUT = 0.1  # s, sim_node in report_4_3_1khz.yaml
-SETTLE = 12.0  # s after the planner's hold: |ep| ~ exp(-Kp t), 0.1 m -> < 0.3 mm
+GAIN = 2.0  # 1/s, the controller's Kp and Ko here
+SETTLE = 3.0  # s after the planner's 1 s hold: |ep| ~ exp(-GAIN t), 0.1 m -> < 0.04 mm
 MODEL = 'ur'  # report_4_3_1khz.yaml: joint states in UR's convention
 VMAX = get_model(MODEL).velocity_limits  # rad/s
 FINAL_POSITION_ERROR = 2e-3  # m, |ep| at the end (about 0.05 mm on an idle machine)
@@ -209,7 +220,8 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
         busy = procs.start('busy', busy_cmd)
         time.sleep(0.5)
         t0 = time.monotonic()
-        graph = procs.run_graph('--scenario', str(SCENARIO), '--output-dir', str(out / 'graph'),
+        scenario = stiff_scenario(SCENARIO, out / 'scenario.yaml', GAIN)
+        graph = procs.run_graph('--scenario', str(scenario), '--output-dir', str(out / 'graph'),
                                 '--settle-time', f'{SETTLE:g}', '--timeout', '120')
         code = graph.wait_exit(timeout=200)  # (else stopped: its trap stops every node)
         wall_s = time.monotonic() - t0
