@@ -298,15 +298,16 @@ def test_speed_scaling_halves_the_speed_and_zero_pauses(graph: tuple[Processes, 
     _, client = graph
     client.result(client.send([lin(0.0)]))  # back to the start
     speeds = {}
-    for factor in (1.0, 0.5):  # the factor scales time: any path's peak speed halves
+    # The factor scales time: any path's peak speed halves. The same 0.1 m line there at 1
+    # and back at 0.5 (a quintic profile is symmetric in time).
+    for factor, goal in ((1.0, lin(0.0, 0.1)), (0.5, lin(0.0))):
         client.scaling.publish(Float64(data=factor))
         time.sleep(0.3)
         with client.lock:
             client.twist.clear()
-        client.result(client.send([lin(0.0, 0.1)]))
+        client.result(client.send([goal]))
         with client.lock:
             speeds[factor] = max(float(np.linalg.norm(v)) for _, v in client.twist)
-        client.result(client.send([lin(0.0)]))
     print(f'\n[action] peak desired speed at scaling 1: {speeds[1.0]:.4f} m/s, at 0.5: '
           f'{speeds[0.5]:.4f} m/s')
     assert speeds[0.5] == pytest.approx(0.5 * speeds[1.0], rel=0.02)
