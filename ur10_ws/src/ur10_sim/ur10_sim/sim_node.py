@@ -60,6 +60,7 @@ from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 STATUS_PERIOD_NS = 1_000_000_000
 """ns of wall time between the /diagnostics statuses (the loop thread publishes them)."""
 
+
 class SimNode(RuntimeNode):
     """Kinematic simulator node (see the module docstring)."""
 
@@ -186,8 +187,8 @@ class SimNode(RuntimeNode):
         """Publish the /diagnostics status when STATUS_PERIOD_NS (wall time) has passed.
 
         The loop thread publishes it, not an executor timer: in a composed lockstep graph the
-        loop runs flat out and the executor's callbacks wait seconds for the GIL, so a timer
-        could let a whole run pass without a status (and the bag without the sim's model).
+        loop runs flat out and starves the executor's timers, so a timer could let a whole run
+        pass without a status (and its bag without the model the sim reports).
         """
         now_ns = time.monotonic_ns()
         if now_ns >= self._status_due_ns:
