@@ -2,7 +2,7 @@
 # The whole test suite: lint (ruff), types (mypy --strict, every module), then pytest over every
 # package's test/ folder (unit tests, real rclpy nodes over DDS on loopback, real bags).
 # Sets up .venv and builds the workspace on first use (see scripts/env.sh).
-#   ./run_tests.sh            everything
+#   ./run_tests.sh            everything (and the 15 slowest tests of the node and graph tiers)
 #   ./run_tests.sh --fast     lint, types and the tests that need no ROS 2 graph (pytest -m
 #                             unit, on every core; the tiers are set in ur10_ws/src/conftest.py)
 #   ./run_tests.sh ARGS...    pytest ARGS (e.g. -m node, -k replace, a test file)
@@ -30,7 +30,7 @@ if [ $# -eq 0 ]; then
   rc=0
   python -m pytest -m unit -n auto || rc=$?
   echo '== pytest (node and graph tiers, one test at a time)'
-  python -m pytest -m 'not unit' || rc=$?
+  python -m pytest -m 'not unit' --durations=15 || rc=$?
   exit "$rc"
 fi
 exec python -m pytest "$@"

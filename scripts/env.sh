@@ -65,6 +65,12 @@ _ur10_build() {
     tail -n 30 "$log" >&2
     return 1
   fi
+  # Byte-compile the installed modules, as pip does when it installs a wheel: where
+  # PYTHONDONTWRITEBYTECODE is set, every node process would otherwise compile them again.
+  if ! python3 -m compileall -q "$UR10_WS/install" >>"$log" 2>&1; then
+    _ur10_log "error: could not byte-compile $UR10_WS/install; see $log"
+    return 1
+  fi
   printf '%s\n' "$want" > "$stamp"
 }
 

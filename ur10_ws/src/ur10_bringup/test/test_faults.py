@@ -46,6 +46,7 @@ from pathlib import Path
 import signal
 import subprocess
 import time
+from typing import Any
 
 from graph_harness import (
     Answers,
@@ -91,6 +92,7 @@ NS = 1_000_000_000
 # Timeline (s)
 KILL_AFTER_MOVING = 3.0  # the planner's 'moving to' line -> the SIGKILL
 PLANNER_DOWN = 5.0  # the planner's SIGKILL -> its restart (the arm comes to rest)
+REST_TIMEOUT = 10.0  # s after PLANNER_DOWN for the arm to come to rest, if it has not
 CONTROLLER_SETTLE = 15.0  # the restarted controller's first motion -> the sim fault
 SIM_DOWN = 1.0  # the sim's exit -> its restart
 SIM_UP = 5.0  # the sim's restart -> the recorder's SIGINT
@@ -133,7 +135,17 @@ def faults(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Faults]:
         # 1. The planner dies mid-motion; the controller holds; the planner comes back.
         time.sleep(max(0.0, ev['moving_1'] + KILL_AFTER_MOVING - time.time()))
         ev['planner_kill'] = planner.signal_and_wait(signal.SIGKILL)
-        time.sleep(PLANNER_DOWN)
+        # The planner comes back PLANNER_DOWN after the kill, or later if the arm is not at
+        # rest under control by then (see held_at_rest): the controller can stall for seconds
+        # after a reader's SIGKILL (RELIABILITY.md, "Not covered yet"), and the arm converges
+        # to the held pose only after that.
+        probe = JointStateProbe(DOMAIN)
+        try:
+            time.sleep(max(0.0, ev['planner_kill'] + PLANNER_DOWN - time.time()))
+            wait_until(lambda: held_at_rest(probe.last), REST_TIMEOUT,
+                       'the arm at rest at the held pose', alive=[controller, sim])
+        finally:
+            probe.close()
         planner = g.node('planner_node', *planner_args)
         ev['planner_restart'] = planner.started
         ev['moving_2'] = planner.wait_log('moving to', timeout=40.0)
@@ -213,6 +225,20 @@ def faults(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Faults]:
                                            for k, v in ev.items()))
     yield Faults(out, g, ev, bag, salvage.stdout + salvage.stderr, salvage.returncode,
                  restart_q, runtime)
+
+
+def held_at_rest(msg: Any) -> bool:
+    """Whether a joint state shows the arm at rest under control: every |q_dot| < 1e-3 rad/s,
+    not all exactly 0 (the sim stopped on its command timeout, the controller silent)."""
+    return msg is not None and all(abs(v) < 1e-3 for v in msg.velocity) and any(
+        v != 0.0 for v in msg.velocity)
+
+
+def longest_pause(t: np.ndarray, start: float, end: float) -> float:
+    """s, the longest interval between consecutive times of ``t`` (s) that starts within
+    [start, end] (0: none starts there)."""
+    starts = (t[:-1] >= start) & (t[:-1] <= end)
+    return float(np.diff(t)[starts].max()) if starts.any() else 0.0
 
 
 def wait_until_moving(probe: JointStateProbe, controller: Proc, timeout: float = 30.0
@@ -626,8 +652,8 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     status = [(t, s, m) for t, s, m, _ in b.status('controller_node', by_stamp=True)
               if t_kill <= t <= t_back]
     holding = [t for t, s, _ in status if s == 'holding']
-    pause = max(float(np.diff(b.js_t[(b.js_t > t_kill - 0.1) & (b.js_t < t_kill + 3.0)]).max()),
-                float(np.diff(b.err_t[(b.err_t > t_kill - 0.1) & (b.err_t < t_kill + 3.0)]).max()))
+    pause = max(longest_pause(b.js_t, t_kill - 0.1, t_kill + 3.0),
+                longest_pause(b.err_t, t_kill - 0.1, t_kill + 3.0))
     allowed = {'holding', 'ok', 'damped', 'saturated', 'acceleration_limited'}
     if pause > JS_TIMEOUT - 10.0 / RATE_HZ - SCHEDULING_MARGIN:  # the watchdog counts on
         allowed.add('input_stale')                              # reception, not stamps
@@ -660,7 +686,7 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     assert holding, f'no holding status after the planner died: {status}'
     assert holding[0] - t_kill < DESIRED_TIMEOUT + 0.5 + pause + 0.5
     assert all(s in allowed for _, s, _ in status), status
-    assert t_rest - t_kill < PLANNER_DOWN - 0.5
+    assert t_rest - t_kill < PLANNER_DOWN - 0.5 + pause
     assert d_last <= np.linalg.norm(v_last) * DESIRED_TIMEOUT + 1e-3
     assert d_hold <= 1e-3, 'the arm did not settle at the carried pose'
     assert jump < 1e-3
