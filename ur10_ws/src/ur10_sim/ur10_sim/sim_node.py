@@ -58,7 +58,7 @@ from ur10_sim.config import build_sim_settings, SIM_PARAMETERS
 from ur10_sim.runtime import JointSample, next_deadline, SimRuntime
 
 STATUS_PERIOD_NS = 1_000_000_000
-"""ns of wall time between the /diagnostics statuses (the loop thread publishes them)."""
+"""ns of wall time between the /diagnostics statuses."""
 
 
 class SimNode(RuntimeNode):
@@ -99,8 +99,11 @@ class SimNode(RuntimeNode):
             self.create_subscription(
                 Float64MultiArray, COMMANDS, self.on_command_bytes,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
-        # The status is published by the loop thread (see _status_if_due), not by a timer.
+        # In lockstep the loop thread publishes the status (see _status_if_due); in real time a
+        # timer does, so that no /diagnostics send can hold up a joint state.
         self._status_due_ns = 0
+        if not self._lockstep:
+            self.create_timer(STATUS_PERIOD_NS * 1e-9, self._publish_diagnostics)
         self.writers = WriterGuard(self, {COMMANDS: 1}, cfg.writer_clear_time, self._on_writers)
         """Counts the publishers of the commands (one: the controller)."""
         # While the commands have two writers the status is repeated ten times a second: a
@@ -163,7 +166,6 @@ class SimNode(RuntimeNode):
                 self.runtime.missed_ticks += missed
                 sample = self.runtime.real_time_step(self._now_ns())
             self._publish_joint_states(sample)
-            self._status_if_due()
 
     def _run_lockstep(self) -> None:
         """Publish, wait for the answer (or lockstep_timeout), step one period; repeat."""
@@ -184,11 +186,11 @@ class SimNode(RuntimeNode):
             self._status_if_due()
 
     def _status_if_due(self) -> None:
-        """Publish the /diagnostics status when STATUS_PERIOD_NS (wall time) has passed.
+        """Lockstep: publish the /diagnostics status when STATUS_PERIOD_NS (wall time) has passed.
 
-        The loop thread publishes it, not an executor timer: in a composed lockstep graph the
-        loop runs flat out and starves the executor's timers, so a timer could let a whole run
-        pass without a status (and its bag without the model the sim reports).
+        In lockstep the loop thread publishes it, not an executor timer: in a composed lockstep
+        graph the loop runs flat out and starves the executor's timers, so a timer could let a
+        whole run pass without a status (and its bag without the model the sim reports).
         """
         now_ns = time.monotonic_ns()
         if now_ns >= self._status_due_ns:
