@@ -11,12 +11,12 @@ a process group of its own (graph_harness.Processes; ROS domain ``ros_domain('fa
 discovery on localhost only), and performs the faults in sequence on that one graph, in real
 time:
 
-1. planner_node SIGKILLed 3 s into the motion X0 -> Xf; the controller holds; 5 s later the
-   planner is started again (it starts from the actual pose and moves on to Xf: motion 2);
+1. planner_node SIGKILLed 3 s into the motion X0 -> Xf; the controller holds; 5 s later, or
+   once the arm is at rest under control if that is later, the planner is started again (it
+   starts from the actual pose and moves on to Xf: motion 2);
 2. controller_node SIGKILLed 3 s into motion 2 and started again once its DDS lease (3 s) is
    over, with gains 1.5 times the report's (RESTART_KP, RESTART_KO: it settles in two thirds
-   of the time, and the accumulated error asks at most 1.7 rad/s of any joint, under every
-   limit); it converges;
+   of the time; the test asserts that it never saturates); it converges;
 3. sim_node stopped with SIGINT, started again 1 s later at the last joint positions it
    published (read by a probe subscriber in this process);
 4. the recorder is stopped with SIGINT (its bag is the measurement of 1-3); a second recorder
