@@ -222,11 +222,15 @@ def still_stamped_after(w: Watcher, stamp: float) -> tuple[int, float]:
     clock) after ``stamp`` plus one 2 ms step; asserts each has zero velocity.
 
     By stamp, not by arrival: a state stepped just before ``stamp`` can reach this process
-    after the report that carries it.
+    after the report that carries it. It waits (up to 10 s) until more than 50 such joint
+    states have arrived: this process's reader can lag the 500 Hz stream under load.
     """
-    with w.lock:
-        after = [(q, qd) for (_, q, qd), ts in zip(w.js, w.js_stamps) if ts > stamp + 0.002]
-    assert len(after) > 50, 'too few joint states to tell'
+    def stamped_after() -> list[tuple[np.ndarray, np.ndarray]] | None:
+        with w.lock:
+            after = [(q, qd) for (_, q, qd), ts in zip(w.js, w.js_stamps)
+                     if ts > stamp + 0.002]
+        return after if len(after) > 50 else None
+    after = wait_until(stamped_after, 10.0, 'more than 50 joint states stamped after the stop')
     moving = [k for k, (_, qd) in enumerate(after) if np.any(qd != 0.0)]
     assert not moving, (f'the arm moved after the stop: {len(moving)} of {len(after)} joint '
                         f'states, e.g. #{moving[0]}: {after[moving[0]][1].tolist()}')
@@ -422,10 +426,13 @@ def test_a_controller_restarted_after_sigkill_commands_within_the_lease(
     # The restarted controller follows the sim's report: zero commands meanwhile, then a
     # ramp from rest (max_joint_acceleration 10 rad/s^2: 0.1 rad/s per 10 ms at most), never
     # a command that grew while the arm stood still.
-    with w.lock:
-        first_moving = next((qd for t, _, qd in w.js if t > t_clear and np.any(qd != 0.0)),
-                            None)
-    assert first_moving is not None
+    def moving_after_clear() -> tuple[np.ndarray] | None:
+        with w.lock:
+            return next(((qd,) for t, _, qd in w.js if t > t_clear and np.any(qd != 0.0)),
+                        None)
+    # (Up to 10 s: this process's reader can lag the 500 Hz stream under load.)
+    first_moving, = wait_until(moving_after_clear, 10.0,
+                               'a joint velocity after the sim resumed')
     print(f'[writers] first joint velocity after the sim resumed: '
           f'{np.max(np.abs(first_moving)):.4f} rad/s')
     assert np.max(np.abs(first_moving)) <= 0.1
