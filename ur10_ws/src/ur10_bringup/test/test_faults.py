@@ -241,6 +241,14 @@ def longest_pause(t: np.ndarray, start: float, end: float) -> float:
     return float(np.diff(t)[starts].max()) if starts.any() else 0.0
 
 
+def paused(t: np.ndarray, start: float, end: float, longer_than: float) -> float:
+    """s, the sum of the intervals between consecutive times of ``t`` (s) longer than
+    ``longer_than`` that start within [start, end]."""
+    gaps = np.diff(t)
+    use = (t[:-1] >= start) & (t[:-1] <= end) & (gaps > longer_than)
+    return float(gaps[use].sum())
+
+
 def wait_until_moving(probe: JointStateProbe, controller: Proc, timeout: float = 30.0
                       ) -> float:
     """Wall time at which the probe first sees a joint state with a velocity (the restarted
@@ -686,7 +694,9 @@ def test_planner_sigkill_controller_holds_the_pose(faults: Faults) -> None:
     assert holding, f'no holding status after the planner died: {status}'
     assert holding[0] - t_kill < DESIRED_TIMEOUT + 0.5 + pause + 0.5
     assert all(s in allowed for _, s, _ in status), status
-    assert t_rest - t_kill < PLANNER_DOWN - 0.5 + pause
+    # (Every pause of the answers after the kill postpones the convergence by its length.)
+    assert t_rest - t_kill < PLANNER_DOWN - 0.5 + paused(b.err_t, t_kill - 0.1, t_kill + 3.0,
+                                                         JS_TIMEOUT)
     assert d_last <= np.linalg.norm(v_last) * DESIRED_TIMEOUT + 1e-3
     assert d_hold <= 1e-3, 'the arm did not settle at the carried pose'
     assert jump < 1e-3

@@ -104,10 +104,18 @@ class Watcher(Client):
 
     def answers_stamped_after(self, stamp: float) -> tuple[np.ndarray, set[str]]:
         """The commands (rad/s) and the statuses of the controller_states that answer joint
-        states stamped after ``stamp`` (s): each state carries the command sent with it."""
-        with self.lock:
-            chosen = [(c, status) for _, _, status, ts, c in self.states if ts > stamp]
-        return np.array([c for c, _ in chosen]).reshape(-1, 6), {st for _, st in chosen}
+        states stamped after ``stamp`` (s): each state carries the command sent with it.
+
+        Waits (up to 10 s) until more than 50 have arrived: this process's reader can lag the
+        500 Hz stream under load.
+        """
+        deadline = time.monotonic() + 10.0
+        while True:
+            with self.lock:
+                chosen = [(c, status) for _, _, status, ts, c in self.states if ts > stamp]
+            if len(chosen) > 50 or time.monotonic() > deadline:
+                return np.array([c for c, _ in chosen]).reshape(-1, 6), {st for _, st in chosen}
+            time.sleep(0.05)
 
     def status_since(self, node: str, since: float, timeout: float,
                      match: Callable[[int, str], bool]) -> tuple[float, str]:
